@@ -1,0 +1,212 @@
+"""Command line: ``python pipeline.py [COMMAND] [options]`` (also installed as ``aliv3-ident``).
+
+Commands: ``run`` (default) runs every stage; ``list`` shows the stages and whether each is up to
+date; ``show [KEY]`` prints params.yaml or one dotted key (``validation.*`` keys read the model
+stages' results); ``simulate`` runs one scenario; any stage name runs that stage and what it needs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+DEFAULT_CAMPAIGN = Path("data") / "raw" / "aliv3_2013"
+
+
+def project_root() -> Path:
+    """Where ``data/`` lives: $ALIV3_ROOT, else the current folder."""
+    return Path(os.environ.get("ALIV3_ROOT") or Path.cwd())
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--campaign", metavar="DIR", help=f"campaign folder with bench.yaml (default {DEFAULT_CAMPAIGN})")
+    p.add_argument("--out", metavar="DIR", help="output folder (default data/processed/<campaign name>)")
+    p.add_argument("--force", action="store_true", help="recompute even when up to date")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only errors and the summary")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .stages import STAGES
+
+    ap = argparse.ArgumentParser(prog="pipeline.py", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog="Stages (in order):\n" + "\n".join(f"  {s.name:<11} {s.help}" for s in STAGES))
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+    p = sub.add_parser("run", help="run every stage (only what changed)")
+    _common(p)
+    p.add_argument("--strict", action="store_true", help="exit 3 when the validation verdict is FAIL")
+    p.add_argument("--mc-n", type=int, default=None, metavar="N", help="Monte Carlo vehicles (default 200)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes for Monte Carlo")
+    p.add_argument("--dask", metavar="ADDRESS", help="send Monte Carlo batches to this Dask scheduler")
+    p = sub.add_parser("list", help="list the stages and whether each is up to date")
+    _common(p)
+    p = sub.add_parser("show", help="print params.yaml, or one dotted KEY (quantities print their SI value)")
+    _common(p)
+    p.add_argument("key", nargs="?", default="", help="e.g. vehicle.inertia.Ixx, motors.1.hover_pwm, validation.verdict")
+    p = sub.add_parser("simulate", help="simulate one scenario from params.yaml")
+    _common(p)
+    p.add_argument("--scenario", required=True, help="scenario name (see --list-scenarios)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="seconds")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--params", metavar="PATH", help="params.yaml to use (default the campaign's)")
+    for s in STAGES:
+        p = sub.add_parser(s.name, help=s.help)
+        _common(p)
+        if s.name == "export":
+            p.add_argument("--format", default="all",
+                           choices=["json", "matlab", "rotorpy", "gazebo", "gz", "urdf", "all"])
+        if s.name in ("validate",):
+            p.add_argument("--strict", action="store_true", help="exit 3 when the verdict is FAIL")
+        if s.name == "montecarlo":
+            p.add_argument("--n", type=int, default=None, help="number of vehicles (default 200)")
+            p.add_argument("--workers", type=int, default=None, help="local worker processes")
+            p.add_argument("--dask", metavar="ADDRESS", help="Dask scheduler address")
+            p.add_argument("--seed", type=int, default=None)
+    return ap
+
+
+def _paths(args):
+    root = project_root()
+    camp = Path(args.campaign) if args.campaign else root / DEFAULT_CAMPAIGN
+    return camp
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = build_parser()
+    if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
+        argv = ["run"] + argv
+    args = ap.parse_args(argv)
+    try:
+        return _dispatch(args)
+    except KeyboardInterrupt:
+        print("interrupted; previous complete outputs are kept", file=sys.stderr)
+        return 130
+    except Exception as e:  # noqa: BLE001 - one clear line for the user, not a traceback
+        from .errors import InputError, StageError
+
+        if isinstance(e, (InputError, StageError)):
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        if os.environ.get("ALIV3_DEBUG"):
+            raise
+        print(f"error: {type(e).__name__}: {e} (set ALIV3_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 1
+
+
+def _dispatch(args) -> int:
+    from .campaign import load_campaign
+    from .errors import InputError
+
+    camp_dir = _paths(args)
+    campaign = load_campaign(camp_dir)
+    out = Path(args.out) if args.out else project_root() / "data" / "processed" / campaign.name
+    if args.command == "show":
+        return _show(out, args.key)
+    from .runner import Runner
+    from .stages import STAGES
+
+    options = {}
+    if getattr(args, "format", None):
+        options["export"] = {"format": args.format}
+    mc = {}
+    for k, a in (("n", "n"), ("n", "mc_n"), ("workers", "workers"), ("dask", "dask"), ("seed", "seed")):
+        v = getattr(args, a, None)
+        if v is not None and args.command in ("run", "montecarlo"):
+            mc[k] = v
+    if mc:
+        options["montecarlo"] = mc
+    echo = (lambda *a, **k: None) if getattr(args, "quiet", False) else print
+    runner = Runner(campaign, out, STAGES, force=getattr(args, "force", False), options=options, echo=echo)
+    if args.command == "list":
+        for name, status, help_ in runner.status():
+            print(f"{name:<12} {status:<11} {help_}")
+        return 0
+    if args.command == "simulate":
+        return _simulate(runner, args)
+    targets = None if args.command == "run" else [args.command]
+    runner.run(targets)
+    if getattr(args, "strict", False):
+        v = _validation(out).get("verdict")
+        if v != "PASS":
+            print(f"validation verdict: {v} (--strict)", file=sys.stderr)
+            return 3
+    if args.command == "run":
+        print(f"outputs in {out}")
+    return 0
+
+
+def _validation(out: Path) -> dict:
+    """Merged ``results`` of the model stages (what ``show validation.*`` reads)."""
+    from .stages import MODEL_STAGES
+
+    merged = {}
+    for name in MODEL_STAGES:
+        p = out / "stages" / name / "result.json"
+        if p.exists():
+            r = json.loads(p.read_text()).get("results") or {}
+            if isinstance(r, dict):
+                merged.update(r)
+    return merged
+
+
+def _show(out: Path, key: str) -> int:
+    import yaml
+
+    from .params import format_node, lookup
+
+    if key == "validation" or key.startswith("validation."):
+        data = {"validation": _validation(out)}
+        if not data["validation"]:
+            print(f"error: no validation results in {out}; run 'python pipeline.py run' first", file=sys.stderr)
+            return 1
+    else:
+        path = out / "params.yaml"
+        if not path.exists():
+            print(f"error: {path} not found; run 'python pipeline.py run' first", file=sys.stderr)
+            return 1
+        data = yaml.safe_load(path.read_text())
+        if not key:
+            print(path.read_text(), end="")
+            return 0
+    try:
+        node = lookup(data, key)
+    except KeyError as e:
+        print(f"error: unknown key '{e.args[0]}'" + (f" (in '{key}')" if e.args[0] != key else ""), file=sys.stderr)
+        return 1
+    print(format_node(node))
+    return 0
+
+
+def _simulate(runner, args) -> int:
+    import io
+
+    from .runner import atomic_write_bytes
+
+    params = Path(args.params) if args.params else runner.out / "params.yaml"
+    if not args.params:
+        runner.run(["params"])
+    try:
+        from sim.stages import simulate_scenario
+    except ImportError as e:
+        print(f"error: the simulator is not available ({e})", file=sys.stderr)
+        return 1
+    res = simulate_scenario(str(params), args.scenario, duration=args.duration, seed=args.seed)
+    d = runner.out / "simulations" / f"{args.scenario}_seed{args.seed}"
+    for name, df in res.get("tables", {}).items():
+        buf = io.BytesIO()
+        df.to_parquet(buf)
+        atomic_write_bytes(d / f"{name}.parquet", buf.getvalue())
+    import matplotlib.pyplot as plt
+
+    for name, fig in res.get("figures", {}).items():
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
+        atomic_write_bytes(d / f"{name}.png", buf.getvalue())
+    print(json.dumps(res.get("results", {}), indent=2, default=str))
+    print(f"trajectory and figure in {d}")
+    return 0

@@ -1,0 +1,261 @@
+"""Mass properties (thesis 3.1): moments of inertia from damped free oscillations on a torsion rig.
+
+Method (thesis 3.1.2, eqs. 3.2-3.6): the rig's stiffness k comes from a calibration prism of known
+inertia; each free oscillation gives its period T and decay rate gamma = ln(A0/A1)/T, and
+
+    I = k / (omega_d**2 + gamma**2),   omega_d = 2*pi/T.
+
+The vehicle's inertia about an axis is the measured total (vehicle on the rig) minus the rig alone.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import InputError, StageError
+from .stage import Check, StageInput, StageResult, compare, quantity
+
+STAGE = "inertia"
+AXES = ("x", "y", "z")
+THESIS_TABLE_3_1 = {"x": 0.0367, "y": 0.0262, "z": 0.0504}   # kg m^2, printed with 4 decimals
+
+
+def decay_rate(a0: float, a1: float, period: float) -> float:
+    """gamma = ln(A0/A1)/T in 1/s (amplitudes in any common unit, T in s)."""
+    return math.log(a0 / a1) / period
+
+
+def stiffness(i_known: float, period: float, gamma: float) -> float:
+    """Rig stiffness k in N m/rad from a body of known inertia ``i_known`` (kg m^2)."""
+    return i_known * ((2 * math.pi / period) ** 2 + gamma ** 2)
+
+
+def inertia(k: float, period: float, gamma: float) -> float:
+    """Inertia in kg m^2 of what oscillates on a rig of stiffness ``k`` with period T and decay gamma."""
+    return k / ((2 * math.pi / period) ** 2 + gamma ** 2)
+
+
+def vehicle_inertias(meas: dict, i_prism: float) -> dict:
+    """Vehicle inertias from measurements ``{setup: (A0, A1, T)}`` with setups prism, rig, x, y, z.
+
+    Returns ``{'k': ..., 'total': {setup: I}, 'vehicle': {axis: I}}`` (SI).
+    """
+    a0, a1, t = meas["prism"]
+    k = stiffness(i_prism, t, decay_rate(a0, a1, t))
+    total = {s: inertia(k, v[2], decay_rate(*v)) for s, v in meas.items()}
+    veh = {ax: total[ax] - total["rig"] for ax in AXES if ax in total}
+    return {"k": k, "total": total, "vehicle": veh}
+
+
+def propagate(meas: dict, i_prism: float, sd: dict) -> dict:
+    """Standard error of each vehicle inertia by linear propagation of independent reading errors.
+
+    ``sd`` holds the standard deviation of each amplitude (``'A'``, rad) and period (``'T'``, s).
+    """
+    base = vehicle_inertias(meas, i_prism)["vehicle"]
+    var = {ax: 0.0 for ax in base}
+    for setup, vals in meas.items():
+        for j, s in enumerate((sd["A"], sd["A"], sd["T"])):
+            h = max(abs(vals[j]) * 1e-6, 1e-9)
+            up = dict(meas); up[setup] = tuple(v + (h if i == j else 0.0) for i, v in enumerate(vals))
+            dn = dict(meas); dn[setup] = tuple(v - (h if i == j else 0.0) for i, v in enumerate(vals))
+            vu = vehicle_inertias(up, i_prism)["vehicle"]
+            vd = vehicle_inertias(dn, i_prism)["vehicle"]
+            for ax in base:
+                var[ax] += ((vu[ax] - vd[ax]) / (2 * h) * s) ** 2
+    return {ax: math.sqrt(v) for ax, v in var.items()}
+
+
+def fit_damped_oscillation(t: np.ndarray, angle: np.ndarray) -> dict:
+    """Fit ``angle = A exp(-gamma t) cos(omega_d t + phi) + c`` (scipy curve_fit).
+
+    Returns period T (s), gamma (1/s), amplitude A (rad), their standard errors and the rms residual.
+    """
+    from scipy.optimize import curve_fit
+
+    t = np.asarray(t, float)
+    y = np.asarray(angle, float)
+    y0 = y - np.mean(y)
+    # initial guess from zero crossings and the envelope
+    zc = t[1:][np.diff(np.signbit(y0)) != 0]
+    if len(zc) < 3:
+        raise StageError("oscillation trace has fewer than 3 zero crossings; cannot fit a period")
+    period0 = 2 * np.median(np.diff(zc))
+    amp0 = np.max(np.abs(y0[: max(3, len(y0) // 10)]))
+    peaks = np.abs(y0)
+    n_half = max(1, int(len(t) / 2))
+    g0 = max(1e-3, math.log(max(peaks[:n_half].max(), 1e-12) / max(peaks[n_half:].max(), 1e-12)) / max(t[-1] / 2, 1e-9))
+
+    def model(tt, a, g, w, ph, c):
+        return a * np.exp(-g * tt) * np.cos(w * tt + ph) + c
+
+    ph0 = 0.0 if y0[0] >= 0 else math.pi
+    p0 = [amp0, g0, 2 * math.pi / period0, ph0, float(np.mean(y))]
+    popt, pcov = curve_fit(model, t - t[0], y, p0=p0, maxfev=20000)
+    a, g, w, ph, c = popt
+    perr = np.sqrt(np.diag(pcov))
+    resid = y - model(t - t[0], *popt)
+    return {"T": 2 * math.pi / abs(w), "T_stderr": 2 * math.pi * perr[2] / w ** 2, "gamma": abs(g),
+            "gamma_stderr": perr[1], "A": abs(a), "rms": float(np.sqrt(np.mean(resid ** 2))),
+            "omega_d": abs(w), "params": popt.tolist()}
+
+
+def identify_inertia(inp: StageInput) -> StageResult:
+    """Stage: inertia from ``inertia_oscillations`` tables and/or ``inertia_trace`` logs."""
+    st = inp.settings
+    res = StageResult()
+    tables = inp.of_kind("inertia_oscillations")
+    traces = inp.of_kind("inertia_trace")
+    if not tables and not traces:
+        res.skipped = "no inertia_oscillations or inertia_trace log in the campaign"
+        return res
+    names = {"prism": st.get("prism_setup", "prism"), "rig": st.get("rig_setup", "structure"),
+             "x": st.get("x_setup", "x"), "y": st.get("y_setup", "y"), "z": st.get("z_setup", "z")}
+    i_prism = float(st.get("prism_inertia_kg_m2", 0.0051))
+    res_a = math.radians(float(st.get("amplitude_resolution_deg", 1.0)))
+    res_t = float(st.get("period_resolution_s", 0.01))
+    sd = {"A": res_a / math.sqrt(12), "T": res_t / math.sqrt(12)}   # uniform reading error
+    meas, printed, rows = {}, {}, []
+    for lname, df in tables.items():
+        by = {str(r["setup"]): (line, r) for line, r in zip(df.index, df.to_dict("records"))}
+        for role, setup in names.items():
+            if setup not in by:
+                continue
+            line, r = by[setup]
+            a0, a1, T = r["a0_rad"], r["a1_rad"], r["t_s"]
+            for c, v in (("a0_rad", a0), ("a1_rad", a1), ("t_s", T)):
+                if not np.isfinite(v) or v <= 0:
+                    raise InputError("must be a positive number", file=df.attrs.get("source"), row=int(line),
+                                     column=(df.attrs.get("headers") or {}).get(c, c))
+            if a1 >= a0:
+                raise InputError("A1 must be smaller than A0 for a damped oscillation",
+                                 file=df.attrs.get("source"), row=int(line), column="A1")
+            meas[role] = (a0, a1, T)
+            printed[role] = {"gamma": r.get("gamma_1_s"), "I": r.get("i_kg_m2"),
+                             "dT1": r.get("dt1_s"), "dT2": r.get("dt2_s")}
+    for lname, df in traces.items():
+        spec = inp.logs[lname]
+        role = next((r for r, s in names.items() if s == str(spec.meta.get("setup"))), None)
+        if role is None:
+            raise InputError(f"inertia_trace needs 'setup:' in bench.yaml, one of {sorted(names.values())}",
+                             file="bench.yaml", column=f"logs.{lname}.setup")
+        fit = fit_damped_oscillation(df["time_s"].to_numpy(), df["angle_rad"].to_numpy())
+        T, g = fit["T"], fit["gamma"]
+        meas[role] = (math.exp(g * T), 1.0, T)   # equivalent amplitudes with ln(A0/A1) = gamma*T
+        sd = {"A": sd["A"], "T": max(sd["T"], fit["T_stderr"])}
+        res.results.setdefault("trace_fits", {})[role] = {k: v for k, v in fit.items() if k != "params"}
+        res.figures[f"trace_{role}"] = _trace_figure(df, fit, role)
+    missing = [r for r in ("prism", "rig") if r not in meas]
+    if missing:
+        raise InputError(f"inertia needs the setups {', '.join(names[m] for m in missing)} "
+                         f"(calibration prism and rig alone)", file="bench.yaml", column="settings.inertia")
+    out = vehicle_inertias(meas, i_prism)
+    se = propagate(meas, i_prism, sd)
+    res.results["stiffness_N_m_rad"] = out["k"]
+    res.results["total_recomputed_kg_m2"] = out["total"]
+    res.results["vehicle_recomputed_kg_m2"] = out["vehicle"]
+    res.results["stderr_kg_m2"] = se
+
+    # the rig row of Table A.1: dT1 + dT2 should equal T
+    for role, p in printed.items():
+        if p["dT1"] is not None and p["dT2"] is not None and np.isfinite(p["dT1"]) and np.isfinite(p["dT2"]):
+            T = meas[role][2]
+            if abs(p["dT1"] + p["dT2"] - T) > 0.011:
+                msg = (f"setup '{names[role]}': dT1 + dT2 = {p['dT1'] + p['dT2']:.4g} s but T = {T:.4g} s; "
+                       f"T as printed is used (it reproduces the published inertias)")
+                res.warnings.append(msg)
+                res.checks.append(Check(f"A.1 {names[role]}: dT1 + dT2 = T", ours=p["dT1"] + p["dT2"], thesis=T,
+                                        unit="s", status="differs", reason=msg))
+        if p["gamma"] is not None and np.isfinite(p["gamma"]):
+            res.checks.append(compare(f"A.1 gamma ({names[role]})", decay_rate(*meas[role]), p["gamma"], "1/s",
+                                      digits=4, reason_if_differs="printed gamma rounded from other amplitudes"))
+
+    use = st.get("total_from", "recomputed")
+    have_printed = all(printed.get(r, {}).get("I") is not None and np.isfinite(printed[r]["I"])
+                       for r in ("rig",) + tuple(a for a in AXES if a in meas))
+    if use == "printed" and not have_printed:
+        res.warnings.append("settings.inertia.total_from = printed but the table has no I column; recomputed")
+        use = "recomputed"
+    if use not in ("printed", "recomputed"):
+        raise InputError("must be 'printed' or 'recomputed'", file="bench.yaml", column="settings.inertia.total_from")
+    veh = {}
+    for ax in AXES:
+        if ax not in meas:
+            continue
+        rec_total = out["total"][ax]
+        if have_printed:
+            pr_total = printed[ax]["I"]
+            res.checks.append(compare(f"A.1 I total about {ax} from its own T, A0, A1", rec_total, pr_total,
+                                      "kg*m^2", digits=4,
+                                      reason_if_differs=f"the printed total is not reproduced by its own row "
+                                                        f"({rec_total:.5f}); the difference is within the "
+                                                        f"reading-resolution stderr {se[ax]:.5f}"))
+            printed_veh = pr_total - printed["rig"]["I"]
+        veh[ax] = printed_veh if use == "printed" else out["vehicle"][ax]
+        if ax in THESIS_TABLE_3_1:
+            res.checks.append(compare(f"Table 3.1 I{ax}{ax} ({use} totals)", veh[ax], THESIS_TABLE_3_1[ax],
+                                      "kg*m^2", digits=4))
+            res.checks.append(compare(f"Table 3.1 I{ax}{ax} recomputed from A0, A1, T", out["vehicle"][ax],
+                                      THESIS_TABLE_3_1[ax], "kg*m^2", digits=4,
+                                      reason_if_differs="Table A.1's printed I for the rig/y/z rows is not "
+                                                        "reproduced by their own T and gamma (within stderr)"))
+    if have_printed:
+        res.checks.append(compare("A.1 rig I from its T = 3.86 s", out["total"]["rig"], printed["rig"]["I"],
+                                  "kg*m^2", digits=4, reason_if_differs="printed rig inertia not reproduced "
+                                                                        "by its own row (within stderr)"))
+    res.results["vehicle_kg_m2"] = veh
+    res.results["total_from"] = use
+    inertia_params = {}
+    for ax in veh:
+        key = "I" + ax * 2
+        inertia_params[key] = quantity(round(veh[ax], 6), "kg*m^2", stage=STAGE, stderr=round(se[ax], 6),
+                                       note=f"totals {use}; stderr from reading resolution "
+                                            f"(A {math.degrees(res_a):g} deg, T {res_t:g} s, uniform)")
+    res.params = {"vehicle": {"inertia": inertia_params}}
+    res.figures["inertia"] = _bar_figure(veh, se, out["vehicle"])
+    import pandas as pd
+    res.tables["inertia"] = pd.DataFrame(
+        [{"setup": names[r], "A0_rad": m[0], "A1_rad": m[1], "T_s": m[2], "gamma_1_s": decay_rate(*m),
+          "I_recomputed_kg_m2": out["total"][r],
+          "I_printed_kg_m2": (printed.get(r) or {}).get("I")} for r, m in meas.items()])
+    return res
+
+
+def _bar_figure(veh, se, rec):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    axes = list(veh)
+    x = np.arange(len(axes))
+    ax.bar(x - 0.2, [veh[a] for a in axes], 0.2, yerr=[se[a] for a in axes], label="identified", capsize=3)
+    ax.bar(x, [rec[a] for a in axes], 0.2, label="recomputed from A0, A1, T")
+    ax.bar(x + 0.2, [THESIS_TABLE_3_1.get(a, np.nan) for a in axes], 0.2, label="thesis Table 3.1")
+    ax.set_xticks(x, [f"I{a}{a}" for a in axes])
+    ax.set_ylabel("moment of inertia [kg m$^2$]")
+    ax.set_title("Vehicle moments of inertia (thesis 3.1.2)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _trace_figure(df, fit, role):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = df["time_s"].to_numpy()
+    a, g, w, ph, c = fit["params"]
+    fig, ax = plt.subplots(figsize=(6, 3))
+    ax.plot(t, np.degrees(df["angle_rad"].to_numpy()), ".", ms=2, label="measured")
+    tt = t - t[0]
+    ax.plot(t, np.degrees(a * np.exp(-g * tt) * np.cos(w * tt + ph) + c), "-", label=f"fit T={fit['T']:.3f} s")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("angle [deg]")
+    ax.set_title(f"Free oscillation ({role})")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

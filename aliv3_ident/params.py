@@ -1,0 +1,180 @@
+"""The parameter file ``params.yaml``: the only interface between identification and simulation.
+
+Built from the campaign's bench.yaml (measured constants and assumptions) and the identification
+stages' ``params`` trees, validated against ``schema/params.schema.json`` on every write.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from importlib import resources
+
+from . import __version__
+from .campaign import bench_value
+from .errors import InputError
+from .stage import quantity
+
+SCHEMA_VERSION = 1
+
+
+def load_schema() -> dict:
+    """The JSON Schema of params.yaml shipped with the package."""
+    return json.loads(resources.files("aliv3_ident").joinpath("schema/params.schema.json").read_text())
+
+
+def _q(bench, key, unit, out_unit=None, **kw):
+    v = bench_value(bench, key, unit)
+    if v is None:
+        return None
+    node = bench
+    for p in key.split("."):
+        node = node[p]
+    src = node.get("source") if isinstance(node, dict) else None
+    note = node.get("note") if isinstance(node, dict) else None
+    return quantity(v, out_unit or unit, source=kw.pop("source", src or f"bench.yaml {key}"),
+                    note=kw.pop("note", note), **kw)
+
+
+def base_params(bench: dict, campaign: str) -> dict:
+    """The part of params.yaml that comes straight from bench.yaml (converted to SI)."""
+    p: dict = {"schema_version": SCHEMA_VERSION, "campaign": campaign, "package_version": __version__}
+    veh = {"mass": _q(bench, "vehicle.mass", "kg"), "arm_length": _q(bench, "vehicle.arm_length", "m"),
+           "cg_height": _q(bench, "vehicle.cg_height", "m")}
+    for k in ("mass", "arm_length"):
+        if veh[k] is None:
+            raise InputError("missing required value", file="bench.yaml", column=f"vehicle.{k}")
+    p["vehicle"] = {k: v for k, v in veh.items() if v is not None}
+    env = {"gravity": _q(bench, "conditions.gravity", "m/s^2"),
+           "air_density": _q(bench, "conditions.air_density", "kg/m^3"),
+           "temperature": _q(bench, "conditions.temperature", "K"),
+           "pressure": _q(bench, "conditions.pressure", "Pa"),
+           "sea_level_pressure": _q(bench, "conditions.sea_level_pressure", "Pa")}
+    if env["gravity"] is None:
+        env["gravity"] = quantity(9.81, "m/s^2", source="default (thesis 2.3.4)")
+    if env["sea_level_pressure"] is None:
+        env["sea_level_pressure"] = quantity(101325.0, "Pa", source="default (thesis eq. 2.105)")
+    if env["air_density"] is None and env["temperature"] and env["pressure"]:
+        rho = env["pressure"]["value"] / (287.05 * env["temperature"]["value"])
+        env["air_density"] = quantity(round(rho, 5), "kg/m^3", source="ideal gas from bench conditions")
+    p["environment"] = {k: v for k, v in env.items() if v is not None}
+    bat = {"nominal_voltage": _q(bench, "battery.nominal_voltage", "V"),
+           "capacity": _q(bench, "battery.capacity", "C")}
+    p["battery"] = {k: v for k, v in bat.items() if v is not None}
+    prop = {"radius": _q(bench, "propeller.radius", "m")}
+    if bench.get("propeller", {}).get("blades") is not None:
+        prop["blades"] = quantity(int(bench["propeller"]["blades"]), "1", source="bench.yaml propeller.blades")
+    p["propeller"] = {k: v for k, v in prop.items() if v is not None}
+    act = {"pwm_min": _q(bench, "actuator.pwm_min", "us"), "pwm_max": _q(bench, "actuator.pwm_max", "us"),
+           "dead_zone": _q(bench, "actuator.dead_zone", "us"),
+           "quantization": _q(bench, "actuator.quantization", "us")}
+    tau = _q(bench, "assumptions.motor_time_constant", "s", assumed=True)
+    if tau is not None:
+        act["time_constant"] = tau
+    p["actuator"] = {k: v for k, v in act.items() if v is not None}
+    rotors = (bench.get("vehicle") or {}).get("rotors") or {}
+    if rotors:
+        p["motors"] = {}
+        for rid, r in rotors.items():
+            rid = str(rid)
+            if not isinstance(r, dict) or "position" not in r or r.get("spin") not in ("cw", "ccw"):
+                raise InputError("each rotor needs position [x, y, z] (m) and spin cw|ccw",
+                                 file="bench.yaml", column=f"vehicle.rotors.{rid}")
+            p["motors"][rid] = {"position": quantity([float(x) for x in r["position"]], "m",
+                                                     source="bench.yaml", note="body frame x fwd, y right, z down"),
+                                "spin": quantity(r["spin"], "", source="bench.yaml",
+                                                 note="seen from above; ccw rotors give yaw moment -Q")}
+    sens = bench.get("sensors") or {}
+    if sens:
+        s = {}
+        if "sample_rate" in sens:
+            s["sample_rate"] = _q(bench, "sensors.sample_rate", "Hz")
+        if "position" in sens:
+            pos = _q(bench, "sensors.position", "m")
+            s["accelerometer"] = {"position": pos}
+            s["gyroscope"] = {"position": copy.deepcopy(pos)}
+        if s:
+            p["sensors"] = s
+    return p
+
+
+def deep_merge(a: dict, b: dict) -> dict:
+    """Merge ``b`` into a copy of ``a``; quantity leaves of ``b`` replace those of ``a``."""
+    out = copy.deepcopy(a)
+    for k, v in b.items():
+        if isinstance(v, dict) and "value" not in v and isinstance(out.get(k), dict) and "value" not in out[k]:
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def validate_params(p: dict) -> None:
+    """Raise ValueError with the failing key path if ``p`` does not satisfy the schema."""
+    import jsonschema
+
+    v = jsonschema.Draft202012Validator(load_schema())
+    errors = sorted(v.iter_errors(json.loads(json.dumps(p))), key=lambda e: list(e.absolute_path))
+    if errors:
+        e = errors[0]
+        raise ValueError(f"params.yaml invalid at {'.'.join(map(str, e.absolute_path)) or '<top>'}: {e.message}")
+
+
+HEADER = """# params.yaml — the identified model of campaign {campaign} (aliv3-ident {version}).
+# Every leaf is {{value, unit, stderr?, ci95?, stage|source, assumed?, synthetic?, note?}}.
+# SI units (kg, m, s, rad, N, N*m, V, Pa) except PWM (us) and RPM/V lines (rpm/V, rpm/(V*us)).
+# Frames: inertial NED; body x -> rotor 1, y -> rotor 4, z down.  Noise powers are Pow = sigma^2/f_s
+# (two-sided white-noise density); density N = sqrt(Pow).  Schema: aliv3_ident/schema/params.schema.json
+"""
+
+
+def dump(p: dict) -> str:
+    """params.yaml text (header comment + YAML)."""
+    import yaml
+
+    return HEADER.format(campaign=p.get("campaign"), version=p.get("package_version")) + \
+        yaml.safe_dump(p, sort_keys=False, allow_unicode=True, width=100)
+
+
+def lookup(d: dict, dotted: str):
+    """The node at a dotted key (``motors.1.hover_pwm``); KeyError naming the first missing part."""
+    node = d
+    parts = dotted.split(".") if dotted else []
+    for i, part in enumerate(parts):
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        else:
+            raise KeyError(".".join(parts[: i + 1]))
+    return node
+
+
+def format_node(node) -> str:
+    """What ``show`` prints: a quantity's value alone, a list or mapping as JSON, else the text."""
+    if isinstance(node, dict) and "value" in node and "unit" in node:
+        node = node["value"]
+    if isinstance(node, (dict, list)):
+        return json.dumps(node, indent=2)
+    if isinstance(node, float):
+        return repr(node) if abs(node) < 1e-4 or abs(node) >= 1e6 else f"{node:.10g}"
+    return str(node)
+
+
+def params_stage(inp):
+    """Stage: merge bench.yaml constants and every identification stage's params; validate; emit the file."""
+    from .stage import StageResult
+
+    p = base_params(inp.bench, inp.bench.get("_campaign") or inp.bench.get("campaign", "campaign"))
+    used = []
+    for name, r in inp.upstream.items():
+        if r.skipped:
+            continue
+        p = deep_merge(p, r.params)
+        used.append(name)
+    p["provenance"] = {"stages": used, "bench": "bench.yaml",
+                       "skipped": {n: r.skipped for n, r in inp.upstream.items() if r.skipped}}
+    validate_params(p)
+    res = StageResult(params=p, results={"stages_used": used})
+    res.files["params.yaml"] = dump(p)
+    return res

@@ -1,0 +1,38 @@
+"""One reader per log format: ``read(path, spec) -> DataFrame`` with SI column names.
+
+Readers convert units (see :mod:`aliv3_ident.units`), index rows by their 1-based source line
+(index name ``line``) and raise :class:`~aliv3_ident.errors.InputError` naming file, row, column.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+# format name -> "module:function"; modules are imported only when a log of that format is read.
+FORMATS = {
+    "csv": "aliv3_ident.readers.csv_tidy:read",
+    "rcbenchmark": "aliv3_ident.readers.rcbenchmark:read",
+    "uiuc": "aliv3_ident.readers.uiuc:read",
+    "apm_imu": "aliv3_ident.readers.apm_logger:read_imu",
+    "apm_compass": "aliv3_ident.readers.apm_logger:read_compass",
+    "apm_baro": "aliv3_ident.readers.apm_logger:read_baro",
+    "dataflash": "aliv3_ident.readers.flightlogs:read_dataflash",
+    "ulog": "aliv3_ident.readers.flightlogs:read_ulog",
+}
+
+
+def get_reader(fmt: str):
+    """The reader function of format ``fmt``."""
+    mod, func = FORMATS[fmt].split(":")
+    return getattr(importlib.import_module(mod), func)
+
+
+def read_log(spec):
+    """Read one log (a :class:`~aliv3_ident.stage.LogSpec`) with the reader of its format."""
+    from ..errors import InputError
+
+    if not spec.path.exists():
+        raise InputError("file not found", file=spec.path)
+    if spec.path.is_dir():
+        raise InputError("is a folder, expected a file", file=spec.path)
+    return get_reader(spec.format)(spec.path, spec)

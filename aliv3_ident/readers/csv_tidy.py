@@ -1,0 +1,130 @@
+"""Tidy CSV reader: one header row of ``name [unit]`` or ``name (unit)`` cells.
+
+Accepts UTF-8 with or without BOM, ``,`` ``;`` or tab separators (sniffed from the header),
+decimal commas in ``;``/tab files ("0,5272"), and ``-`` or an empty cell as missing.
+Headers without a unit are text (identifier) columns.  Values are converted to SI.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+from ..errors import InputError
+from ..units import column_name, split_header, to_si
+
+MISSING = {"", "-", "–", "—", "nan", "NaN", "NA"}
+
+
+def sniff_delimiter(header_line: str) -> str:
+    """``;`` or tab when the header uses it, else ``,``."""
+    if "\t" in header_line:
+        return "\t"
+    if ";" in header_line:
+        return ";"
+    return ","
+
+
+def parse_number(cell: str, *, decimal_comma: bool) -> float:
+    """Parse one cell; raises ValueError for anything but a plain number."""
+    s = cell.strip()
+    if decimal_comma:
+        if s.count(",") > 1 or ("," in s and "." in s):
+            raise ValueError(cell)
+        s = s.replace(",", ".")
+    v = float(s)
+    if math.isinf(v):
+        raise ValueError(cell)
+    return v
+
+
+def read_text(path: Path) -> str:
+    """File text as UTF-8 (BOM stripped); InputError for empty or non-UTF-8 files."""
+    raw = Path(path).read_bytes()
+    if not raw.strip():
+        raise InputError("file is empty", file=path)
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise InputError(f"not UTF-8 text (byte {e.start})", file=path) from None
+
+
+def read_rows(path: Path):
+    """(headers, rows, delimiter): rows are (line number, cells) for non-blank lines."""
+    text = read_text(path)
+    lines = text.splitlines()
+    delim = sniff_delimiter(lines[0])
+    reader = csv.reader(io.StringIO(text), delimiter=delim)
+    rows = []
+    headers = None
+    for cells in reader:
+        lineno = reader.line_num
+        if headers is None:
+            headers = [c.strip() for c in cells]
+            continue
+        if not any(c.strip() for c in cells):
+            continue
+        rows.append((lineno, cells))
+    return headers, rows, delim
+
+
+def read(path: Path, spec=None):
+    """Read a tidy CSV log into a DataFrame with SI column names (index ``line``)."""
+    import pandas as pd
+
+    headers, rows, delim = read_rows(path)
+    if not headers or not any(headers):
+        raise InputError("no header row", file=path, row=1)
+    while headers and headers[-1] == "":
+        headers.pop()  # trailing separator
+    if any(h == "" for h in headers):
+        raise InputError("empty column header", file=path, row=1, column=f"#{headers.index('') + 1}")
+    cols, conv = [], []
+    for h in headers:
+        name, unit = split_header(h)
+        if unit is None:
+            cols.append(column_name(name, None))
+            conv.append(None)
+            continue
+        try:
+            tok, fac, off = to_si(unit, name)
+        except KeyError:
+            raise InputError(f"unknown unit '{unit}'", file=path, row=1, column=h) from None
+        cols.append(column_name(name, tok))
+        conv.append((fac, off))
+    seen = {}
+    for h, c in zip(headers, cols):
+        if c in seen:
+            raise InputError(f"duplicate column (same as '{seen[c]}')", file=path, row=1, column=h)
+        seen[c] = h
+    if not rows:
+        raise InputError("no data rows after the header", file=path, row=2)
+    decimal_comma = delim != ","
+    data = {c: [] for c in cols}
+    index = []
+    for lineno, cells in rows:
+        while len(cells) > len(headers) and cells[-1].strip() == "":
+            cells = cells[:-1]
+        if len(cells) > len(headers):
+            raise InputError(f"{len(cells)} cells but the header has {len(headers)} columns", file=path, row=lineno)
+        cells = list(cells) + [""] * (len(headers) - len(cells))
+        for h, c, cv, cell in zip(headers, cols, conv, cells):
+            cell = cell.strip()
+            if cv is None:
+                data[c].append(None if cell in MISSING else cell)
+                continue
+            if cell in MISSING:
+                data[c].append(float("nan"))
+                continue
+            try:
+                v = parse_number(cell, decimal_comma=decimal_comma)
+            except ValueError:
+                raise InputError(f"'{cell}' is not a number", file=path, row=lineno, column=h) from None
+            data[c].append(v * cv[0] + cv[1])
+        index.append(lineno)
+    df = pd.DataFrame(data, index=pd.Index(index, name="line"))
+    df.attrs["headers"] = dict(zip(cols, headers))
+    df.attrs["source"] = str(path)
+    return df

@@ -1,0 +1,372 @@
+"""The runner: a fixed graph of stages, content-hash caching, atomic outputs and a manifest.
+
+A stage re-runs only when its inputs (raw log bytes, upstream results, params.yaml), its settings or
+the code changed.  Every file is written to a temporary name and renamed into place, so an
+interrupted run leaves the previous complete outputs.  ``manifest.json`` records, per stage, the
+hash key, the input hashes, the settings, the package version, the time taken and the outputs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import __version__
+from .campaign import Campaign
+from .errors import InputError
+from .stage import StageInput, StageResult
+
+PKG_DIRS = [Path(__file__).resolve().parent, Path(__file__).resolve().parent.parent / "sim"]
+
+
+@dataclass(frozen=True)
+class StageDef:
+    """A stage: its function ("module:function"), the log kinds it reads and the stages it needs.
+
+    ``role`` is 'identify' (tables in, params tree out), 'params' (writes params.yaml), or 'model'
+    (reads params.yaml through ``StageInput.bench['_params_path']``; runs after params).
+    """
+
+    name: str
+    func: str
+    kinds: tuple = ()
+    after: tuple = ()
+    role: str = "identify"
+    help: str = ""
+    optional: bool = False      # a missing module skips the stage instead of failing
+
+
+@dataclass
+class Outcome:
+    name: str
+    status: str                 # 'ran' | 'up to date' | 'skipped'
+    seconds: float = 0.0
+    message: str = ""
+    result: StageResult | None = None
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def sha256_json(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
+
+
+_CODE_HASH = None
+
+
+def code_hash() -> str:
+    """Hash of the package's (and sim's) source files: any code change re-runs the stages."""
+    global _CODE_HASH
+    if _CODE_HASH is None:
+        h = hashlib.sha256(__version__.encode())
+        for d in PKG_DIRS:
+            for p in sorted(d.rglob("*")):
+                if p.suffix in (".py", ".json") and "__pycache__" not in p.parts:
+                    h.update(str(p.relative_to(d)).encode())
+                    h.update(p.read_bytes())
+        _CODE_HASH = h.hexdigest()
+    return _CODE_HASH
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file in the same folder and an atomic rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def load_callable(spec: str):
+    mod, func = spec.split(":")
+    return getattr(importlib.import_module(mod), func)
+
+
+class Runner:
+    """Runs the stages of one campaign into ``out`` (``data/processed/<campaign>/``)."""
+
+    def __init__(self, campaign: Campaign, out: Path, stages, *, force: bool = False, options: dict | None = None,
+                 echo=print):
+        self.c = campaign
+        self.out = Path(out)
+        self.stages = {s.name: s for s in stages}
+        self.force = force
+        self.options = options or {}
+        self.echo = echo
+        self.manifest_path = self.out / "manifest.json"
+        self.manifest = self._load_manifest()
+        self._results: dict[str, StageResult] = {}
+        self._keys: dict[str, str] = {}
+        self._raw_hash: dict[str, str] = {}
+
+    # ----------------------------------------------------------------- graph
+    def order(self, targets=None) -> list[str]:
+        """Stage names in dependency order; with ``targets`` only those and what they need."""
+        seen, out = set(), []
+
+        def visit(n):
+            if n in seen:
+                return
+            seen.add(n)
+            for a in self.stages[n].after:
+                visit(a)
+            out.append(n)
+
+        for n in (targets or list(self.stages)):
+            if n not in self.stages:
+                raise KeyError(n)
+            visit(n)
+        return out
+
+    # ------------------------------------------------------------- manifest
+    def _load_manifest(self) -> dict:
+        try:
+            m = json.loads(self.manifest_path.read_text())
+            if isinstance(m, dict) and isinstance(m.get("stages"), dict):
+                return m
+        except (OSError, ValueError):
+            pass
+        return {"stages": {}}
+
+    def _save_manifest(self) -> None:
+        self.manifest.update({"campaign": self.c.name, "campaign_dir": str(self.c.root),
+                              "package_version": __version__, "code_hash": code_hash()})
+        atomic_write_text(self.manifest_path, json.dumps(self.manifest, indent=2, sort_keys=True, default=str))
+
+    # ------------------------------------------------------------------ keys
+    def raw_hash(self, log) -> str:
+        if log.name not in self._raw_hash:
+            if not log.path.exists():
+                raise InputError("file not found", file=log.path)
+            self._raw_hash[log.name] = sha256_file(log.path)
+        return self._raw_hash[log.name]
+
+    def logs_for(self, sd: StageDef):
+        return [l for l in self.c.logs.values() if l.kind in sd.kinds]
+
+    def settings_for(self, sd: StageDef) -> dict:
+        return self.c.settings(sd.name)
+
+    def key(self, name: str) -> str:
+        if name in self._keys:
+            return self._keys[name]
+        sd = self.stages[name]
+        inputs = {l.name: [self.raw_hash(l), l.kind, l.format, sorted(l.meta.items(), key=str)] for l in self.logs_for(sd)}
+        k = {"stage": name, "code": code_hash(), "inputs": inputs, "settings": self.settings_for(sd),
+             "upstream": {a: self.key(a) for a in sd.after}, "options": self.options.get(name, {})}
+        if sd.role in ("params", "identify"):
+            k["bench"] = {kk: v for kk, v in self.c.bench.items() if kk not in ("settings", "logs")}
+        self._keys[name] = sha256_json(k)
+        return self._keys[name]
+
+    def up_to_date(self, name: str) -> bool:
+        if self.force:
+            return False
+        m = self.manifest["stages"].get(name)
+        if not m or m.get("key") != self.key(name):
+            return False
+        return all((self.out / o).exists() for o in m.get("outputs", []))
+
+    def status(self) -> list[tuple[str, str, str]]:
+        """(stage, 'up to date' | 'needs run', help) for ``list``."""
+        rows = []
+        for n in self.order():
+            try:
+                s = "up to date" if self.up_to_date(n) else "needs run"
+            except InputError as e:
+                s = f"error: {e}"
+            rows.append((n, s, self.stages[n].help))
+        return rows
+
+    # ------------------------------------------------------------ results
+    def result(self, name: str) -> StageResult:
+        """The result of an up-to-date stage, loaded from disk (tables lazily as DataFrames)."""
+        if name in self._results:
+            return self._results[name]
+        d = self.out / "stages" / name
+        meta = json.loads((d / "result.json").read_text())
+        tables = {}
+        if meta.get("tables"):
+            import pandas as pd
+            tables = {t: pd.read_parquet(d / f"{t}.parquet") for t in meta["tables"]}
+        r = StageResult.coerce({**meta, "tables": tables, "figures": {}})
+        self._results[name] = r
+        return r
+
+    def load_tables(self, sd: StageDef) -> dict:
+        import pandas as pd
+
+        out = {}
+        for l in self.logs_for(sd):
+            p = self.out / "tables" / f"{l.name}.parquet"
+            df = pd.read_parquet(p)
+            meta = json.loads((self.out / "tables" / f"{l.name}.json").read_text())
+            df.attrs = {"source": meta["source"], "headers": meta["headers"]}
+            out[l.name] = df
+        return out
+
+    # ---------------------------------------------------------------- run
+    def run(self, targets=None) -> list[Outcome]:
+        names = self.order(targets)
+        outcomes = []
+        self.ingest([n for n in names])
+        for n in names:
+            outcomes.append(self.run_stage(n))
+        return outcomes
+
+    def ingest(self, names) -> None:
+        """Read and validate every log the stages ``names`` need; write tables only if all are valid."""
+        need = {l.name: l for n in names for l in self.logs_for(self.stages[n])}
+        todo = []
+        for l in need.values():
+            m = self.manifest.setdefault("ingest", {}).get(l.name)
+            tp = self.out / "tables" / f"{l.name}.parquet"
+            want = sha256_json([self.raw_hash(l), l.kind, l.format, sorted(l.meta.items(), key=str), code_hash()])
+            if self.force or not m or m.get("key") != want or not tp.exists():
+                todo.append((l, want))
+        if not todo:
+            return
+        t0 = time.perf_counter()
+        from .readers import read_log
+        from .validate import validate
+
+        frames = []
+        for l, want in todo:
+            df = validate(read_log(l), l.kind)
+            frames.append((l, want, df))
+        import io
+
+        for l, want, df in frames:
+            buf = io.BytesIO()
+            attrs = dict(df.attrs)
+            df = df.copy()
+            df.attrs = {}
+            df.to_parquet(buf)
+            atomic_write_bytes(self.out / "tables" / f"{l.name}.parquet", buf.getvalue())
+            atomic_write_text(self.out / "tables" / f"{l.name}.json",
+                              json.dumps({"source": attrs.get("source", str(l.path)), "headers": attrs.get("headers", {}),
+                                          "kind": l.kind, "format": l.format, "rows": len(df)}, indent=1))
+            self.manifest["ingest"][l.name] = {"key": want, "raw": str(l.path), "sha256": self.raw_hash(l),
+                                               "kind": l.kind, "format": l.format, "rows": len(df)}
+        self._save_manifest()
+        self.echo(f"{'ingest':<14} ran         {time.perf_counter() - t0:6.2f} s  ({len(todo)} log(s))")
+
+    def _input(self, sd: StageDef) -> StageInput:
+        bench = dict(self.c.bench)
+        bench["_params_path"] = str(self.out / "params.yaml")
+        bench["_out"] = str(self.out)
+        bench["_options"] = self.options.get(sd.name, {})
+        bench["_campaign"] = self.c.name
+        return StageInput(tables=self.load_tables(sd), logs={l.name: l for l in self.logs_for(sd)},
+                          settings=self.settings_for(sd), bench=bench,
+                          upstream={a: self.result(a) for a in sd.after})
+
+    def run_stage(self, name: str) -> Outcome:
+        sd = self.stages[name]
+        if self.up_to_date(name):
+            m = self.manifest["stages"][name]
+            msg = m.get("skipped") or ""
+            self.echo(f"{name:<14} up to date" + (f"  (skipped: {msg})" if msg else ""))
+            return Outcome(name, "up to date", 0.0, msg)
+        t0 = time.perf_counter()
+        try:
+            func = load_callable(sd.func)
+        except (ImportError, AttributeError) as e:
+            if not sd.optional:
+                raise
+            res = StageResult(skipped=f"module not available ({e})")
+        else:
+            res = StageResult.coerce(func(self._input(sd)))
+        outputs = self._write(name, res)
+        dt = time.perf_counter() - t0
+        self.manifest["stages"][name] = {
+            "key": self.key(name), "ran_at": time.strftime("%Y-%m-%dT%H:%M:%S"), "seconds": round(dt, 3),
+            "inputs": {l.name: {"path": str(l.path), "sha256": self.raw_hash(l)} for l in self.logs_for(sd)},
+            "upstream": list(sd.after), "settings": self.settings_for(sd), "package_version": __version__,
+            "outputs": outputs, "skipped": res.skipped, "warnings": len(res.warnings)}
+        self._save_manifest()
+        self._results[name] = res
+        if res.skipped:
+            self.echo(f"{name:<14} skipped     {dt:6.2f} s  ({res.skipped})")
+        else:
+            extra = f"  ({len(res.warnings)} warning(s))" if res.warnings else ""
+            self.echo(f"{name:<14} ran         {dt:6.2f} s{extra}")
+        for w in res.warnings:
+            self.echo(f"  warning [{name}]: {w}", file=sys.stderr) if self.echo is print else self.echo(f"  warning [{name}]: {w}")
+        return Outcome(name, "ran", dt, res.skipped or "", res)
+
+    def _write(self, name: str, res: StageResult) -> list[str]:
+        """Write a stage's figures, tables and result.json atomically; return the output paths."""
+        outputs = []
+        fig_names = []
+        if res.figures:
+            import io
+
+            for fname, fig in res.figures.items():
+                rel = Path("figures") / f"{name}_{fname}.png"
+                buf = io.BytesIO()
+                fig.savefig(buf, format="png", dpi=110)
+                import matplotlib.pyplot as plt
+                plt.close(fig)
+                atomic_write_bytes(self.out / rel, buf.getvalue())
+                outputs.append(str(rel))
+                fig_names.append(str(rel))
+        stages_dir = self.out / "stages"
+        stages_dir.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=stages_dir))
+        try:
+            for tname, df in res.tables.items():
+                df = df.copy()
+                df.attrs = {}
+                df.to_parquet(tmp / f"{tname}.parquet")
+                outputs.append(f"stages/{name}/{tname}.parquet")
+            from .stage import _jsonable
+            meta = {"stage": name, "params": res.params, "results": _jsonable(res.results),
+                    "checks": [c.to_dict() for c in res.checks], "warnings": res.warnings,
+                    "skipped": res.skipped, "tables": list(res.tables), "figures": fig_names}
+            (tmp / "result.json").write_text(json.dumps(meta, indent=1, default=str))
+            outputs.append(f"stages/{name}/result.json")
+            final = stages_dir / name
+            old = stages_dir / f".{name}.old"
+            if old.exists():
+                shutil.rmtree(old)
+            if final.exists():
+                os.replace(final, old)
+            os.replace(tmp, final)
+            if old.exists():
+                shutil.rmtree(old)
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
+        for rel, data in res.files.items():
+            path = self.out / rel
+            if not path.resolve().is_relative_to(self.out.resolve()):
+                raise ValueError(f"stage {name} tried to write outside the output folder: {rel}")
+            atomic_write_bytes(path, data.encode("utf-8") if isinstance(data, str) else data)
+            outputs.append(str(rel))
+        return outputs

@@ -1,0 +1,93 @@
+"""Units of log headers: parsing ``name [unit]`` / ``name (unit)``, conversion to SI, column names.
+
+Processed tables keep the SI unit in the column name: ``speed motor 1 [rpm]`` becomes
+``speed_motor_1_rad_s`` with values multiplied by 2*pi/60.  PWM stays in microseconds (``_us``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import unicodedata
+
+G0 = 9.80665  # standard gravity used for gram-force / kilogram-force, m/s^2
+RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
+DEG = math.pi / 180.0
+
+# unit as written (normalised: lower-case except where case matters) -> (SI token, factor, offset)
+_UNITS: dict[str, tuple[str, float, float]] = {
+    "s": ("s", 1.0, 0.0), "sec": ("s", 1.0, 0.0), "ms": ("s", 1e-3, 0.0),
+    "min": ("s", 60.0, 0.0), "h": ("s", 3600.0, 0.0),
+    "us": ("us", 1.0, 0.0), "µs": ("us", 1.0, 0.0), "μs": ("us", 1.0, 0.0),
+    "rpm": ("rad_s", RPM, 0.0), "rad/s": ("rad_s", 1.0, 0.0),
+    "deg/s": ("rad_s", DEG, 0.0), "°/s": ("rad_s", DEG, 0.0),
+    "rpm/v": ("rad_s_V", RPM, 0.0), "rad/s/v": ("rad_s_V", 1.0, 0.0), "rad/(s*v)": ("rad_s_V", 1.0, 0.0),
+    "v": ("V", 1.0, 0.0), "mv": ("V", 1e-3, 0.0),
+    "a": ("A", 1.0, 0.0), "ma": ("A", 1e-3, 0.0),
+    "w": ("W", 1.0, 0.0),
+    "n": ("N", 1.0, 0.0), "g": ("N", G0 * 1e-3, 0.0), "gr": ("N", G0 * 1e-3, 0.0),
+    "gf": ("N", G0 * 1e-3, 0.0), "kgf": ("N", G0, 0.0), "lbf": ("N", 4.4482216152605, 0.0),
+    "n*m": ("N_m", 1.0, 0.0), "n·m": ("N_m", 1.0, 0.0), "nm": ("N_m", 1.0, 0.0), "n.m": ("N_m", 1.0, 0.0),
+    "deg": ("rad", DEG, 0.0), "°": ("rad", DEG, 0.0), "rad": ("rad", 1.0, 0.0),
+    "pa": ("Pa", 1.0, 0.0), "hpa": ("Pa", 100.0, 0.0), "kpa": ("Pa", 1000.0, 0.0), "mbar": ("Pa", 100.0, 0.0),
+    "m": ("m", 1.0, 0.0), "cm": ("m", 1e-2, 0.0), "mm": ("m", 1e-3, 0.0),
+    "m/s": ("m_s", 1.0, 0.0), "m/s^2": ("m_s2", 1.0, 0.0), "m/s2": ("m_s2", 1.0, 0.0), "m/s²": ("m_s2", 1.0, 0.0),
+    "kg*m^2": ("kg_m2", 1.0, 0.0), "kg m^2": ("kg_m2", 1.0, 0.0), "kg×m^2": ("kg_m2", 1.0, 0.0),
+    "kg*m2": ("kg_m2", 1.0, 0.0), "kg m2": ("kg_m2", 1.0, 0.0), "kg·m²": ("kg_m2", 1.0, 0.0), "kg·m^2": ("kg_m2", 1.0, 0.0),
+    "1/s": ("1_s", 1.0, 0.0), "s^-1": ("1_s", 1.0, 0.0), "hz": ("Hz", 1.0, 0.0),
+    "k": ("K", 1.0, 0.0), "°c": ("K", 1.0, 273.15), "ºc": ("K", 1.0, 273.15), "degc": ("K", 1.0, 273.15), "c": ("C", 1.0, 0.0), "a*s": ("C", 1.0, 0.0),
+    "gauss": ("T", 1e-4, 0.0), "mgauss": ("T", 1e-7, 0.0), "ut": ("T", 1e-6, 0.0),
+    "counts": ("counts", 1.0, 0.0), "count": ("counts", 1.0, 0.0), "lsb": ("counts", 1.0, 0.0),
+    "-": ("1", 1.0, 0.0), "1": ("1", 1.0, 0.0), "%": ("1", 0.01, 0.0),
+    "kg": ("kg", 1.0, 0.0),
+    "kg/m^3": ("kg_m3", 1.0, 0.0), "kg/m3": ("kg_m3", 1.0, 0.0),
+    "mah": ("C", 3.6, 0.0), "ah": ("C", 3600.0, 0.0),
+}
+
+_HEADER = re.compile(r"^\s*(?P<name>.*?)\s*(?:\[(?P<u1>[^\]]*)\]|\((?P<u2>[^)]*)\))\s*$")
+
+
+def split_header(header: str) -> tuple[str, str | None]:
+    """Split ``'speed motor 1 [rpm]'`` into ``('speed motor 1', 'rpm')``; no unit gives ``None``."""
+    m = _HEADER.match(header)
+    if not m:
+        return header.strip(), None
+    unit = m.group("u1") if m.group("u1") is not None else m.group("u2")
+    return m.group("name").strip(), unit.strip()
+
+
+def slug(name: str) -> str:
+    """Lower-case identifier made of ``[a-z0-9_]`` from a free-text column name."""
+    name = unicodedata.normalize("NFKD", name)
+    name = name.replace("/", " per ").replace("µ", "u").replace("μ", "u")
+    s = re.sub(r"[^0-9a-zA-Z]+", "_", name).strip("_").lower()
+    return s or "col"
+
+
+def to_si(unit: str, name: str = "") -> tuple[str, float, float]:
+    """Return ``(si_token, factor, offset)`` so that ``si = raw * factor + offset``.
+
+    ``g`` is grams(-force) except for acceleration columns (name starting with acc / vibration),
+    where it is the standard gravity.  Raises ``KeyError`` for an unknown unit.
+    """
+    u = unit.strip().replace(" ", " ")
+    key = u.lower().replace("²", "^2")
+    if key == "g" and re.match(r"\s*(acc|vib)", name.lower()):
+        return ("m_s2", G0, 0.0)
+    if key in _UNITS:
+        return _UNITS[key]
+    key2 = key.replace(" ", "")
+    if key2 in _UNITS:
+        return _UNITS[key2]
+    raise KeyError(unit)
+
+
+def column_name(name: str, si_token: str | None) -> str:
+    """SI column name: ``slug(name) + '_' + token`` (just the slug for text columns)."""
+    s = slug(name)
+    return s if si_token is None else f"{s}_{si_token}"
+
+
+def known_units() -> list[str]:
+    """The unit spellings the readers understand."""
+    return sorted(_UNITS)
