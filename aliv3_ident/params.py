@@ -98,6 +98,18 @@ def base_params(bench: dict, campaign: str) -> dict:
     return p
 
 
+def prune(d: dict) -> dict:
+    """Drop empty mappings (recursively)."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and "value" not in v:
+            v = prune(v)
+            if not v:
+                continue
+        out[k] = v
+    return out
+
+
 def deep_merge(a: dict, b: dict) -> dict:
     """Merge ``b`` into a copy of ``a``; quantity leaves of ``b`` replace those of ``a``."""
     out = copy.deepcopy(a)
@@ -174,6 +186,7 @@ def params_stage(inp):
         used.append(name)
     p["provenance"] = {"stages": used, "bench": "bench.yaml",
                        "skipped": {n: r.skipped for n, r in inp.upstream.items() if r.skipped}}
+    p = prune(p)
     validate_params(p)
     res = StageResult(params=p, results={"stages_used": used})
     res.files["params.yaml"] = dump(p)

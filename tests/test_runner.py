@@ -1,0 +1,149 @@
+"""The runner: caching by content hash, manifest, atomic outputs, stage selection, show."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+import yaml
+
+from conftest import write_campaign
+
+INERTIA = ("setup;A0 [deg];A1 [deg];T [s];I [kg*m^2]\nprism;33,75;20;0,95;0,0051\nstructure;40;25;3,86;0,0841\n"
+           "x;33,75;18,25;4,63;0,1208\n")
+
+
+def _camp(tmp_path):
+    return write_campaign(tmp_path / "camp", [{"name": "inertia", "kind": "inertia_oscillations", "format": "csv",
+                                               "path": "inertia.csv"}], {"inertia.csv": INERTIA},
+                          "settings:\n  inertia:\n    total_from: recomputed\n")
+
+
+def _status(stdout, stage):
+    line = next(l for l in stdout.splitlines() if l.startswith(stage + " "))
+    return line.split()[1] + (" " + line.split()[2] if line.split()[1] == "up" else "")
+
+
+def test_second_run_is_up_to_date(tmp_path, cli):
+    camp, out = _camp(tmp_path), tmp_path / "out"
+    code, s1, _ = cli("run", "--campaign", camp, "--out", out)
+    assert code == 0 and _status(s1, "inertia") == "ran" and _status(s1, "params") == "ran"
+    code, s2, _ = cli("run", "--campaign", camp, "--out", out)
+    assert code == 0
+    for line in s2.splitlines()[:-1]:
+        assert "up to date" in line, line
+    code, s3, _ = cli("list", "--campaign", camp, "--out", out)
+    assert all("up to date" in l for l in s3.splitlines()), s3
+
+
+def test_setting_change_reruns_dependants_only(tmp_path, cli):
+    camp, out = _camp(tmp_path), tmp_path / "out"
+    cli("run", "--campaign", camp, "--out", out)
+    bench = camp / "bench.yaml"
+    bench.write_text(bench.read_text().replace("total_from: recomputed", "total_from: printed"))
+    code, s, _ = cli("run", "--campaign", camp, "--out", out)
+    assert code == 0
+    assert _status(s, "inertia") == "ran" and _status(s, "params") == "ran"
+    assert _status(s, "motors") == "up to"
+    assert "ingest" not in s  # raw data unchanged: nothing re-read
+
+
+def test_raw_change_reingests(tmp_path, cli):
+    camp, out = _camp(tmp_path), tmp_path / "out"
+    cli("run", "--campaign", camp, "--out", out)
+    ixx1 = yaml.safe_load((out / "params.yaml").read_text())["vehicle"]["inertia"]["Ixx"]["value"]
+    (camp / "inertia.csv").write_text(INERTIA.replace("4,63", "4,70"))
+    code, s, _ = cli("run", "--campaign", camp, "--out", out)
+    assert code == 0 and s.startswith("ingest") and _status(s, "inertia") == "ran"
+    ixx2 = yaml.safe_load((out / "params.yaml").read_text())["vehicle"]["inertia"]["Ixx"]["value"]
+    assert ixx2 > ixx1  # a longer period means a larger inertia
+
+
+def test_force_reruns(tmp_path, cli):
+    camp, out = _camp(tmp_path), tmp_path / "out"
+    cli("run", "--campaign", camp, "--out", out)
+    code, s, _ = cli("inertia", "--campaign", camp, "--out", out, "--force")
+    assert code == 0 and _status(s, "inertia") == "ran"
+    assert "params" not in s  # a single stage runs only what it needs
+
+
+def test_manifest_records_inputs_settings_version(tmp_path, cli):
+    import hashlib
+
+    from aliv3_ident import __version__
+
+    camp, out = _camp(tmp_path), tmp_path / "out"
+    cli("run", "--campaign", camp, "--out", out)
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["package_version"] == __version__
+    st = m["stages"]["inertia"]
+    sha = hashlib.sha256((camp / "inertia.csv").read_bytes()).hexdigest()
+    assert st["inputs"]["inertia"]["sha256"] == sha
+    assert st["settings"] == {"total_from": "recomputed"}
+    assert "stages/inertia/result.json" in st["outputs"]
+    assert m["ingest"]["inertia"]["sha256"] == sha
+
+
+def test_crash_mid_write_keeps_previous_outputs(tmp_path, cli, monkeypatch):
+    camp, out = _camp(tmp_path), tmp_path / "out"
+    cli("run", "--campaign", camp, "--out", out)
+    before = (out / "params.yaml").read_bytes()
+    res_before = (out / "stages" / "inertia" / "result.json").read_bytes()
+    (camp / "inertia.csv").write_text(INERTIA.replace("4,63", "4,70"))
+    real_replace = os.replace
+    calls = {"n": 0}
+
+    def flaky(src, dst):
+        if str(dst).endswith("params.yaml"):
+            raise OSError("disk full (simulated)")
+        calls["n"] += 1
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky)
+    code, _, err = cli("run", "--campaign", camp, "--out", out)
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert code != 0 and "disk full" in err
+    assert (out / "params.yaml").read_bytes() == before          # old complete file kept
+    assert not [p for p in out.iterdir() if p.name.startswith(".params.yaml")]  # no temp left behind
+    assert res_before != (out / "stages" / "inertia" / "result.json").read_bytes()  # stage itself finished
+    code, s, _ = cli("run", "--campaign", camp, "--out", out)     # the next run completes the job
+    assert code == 0 and _status(s, "params") == "ran"
+    assert (out / "params.yaml").read_bytes() != before
+
+
+def test_show_keys(tmp_path, cli):
+    camp, out = _camp(tmp_path), tmp_path / "out"
+    cli("run", "--campaign", camp, "--out", out)
+    code, s, _ = cli("show", "vehicle.mass", "--campaign", camp, "--out", out)
+    assert code == 0 and s.strip() == "1.903"
+    code, s, _ = cli("show", "vehicle.arm_length", "--campaign", camp, "--out", out)
+    assert s.strip() == "0.3"
+    code, s, _ = cli("show", "vehicle.inertia", "--campaign", camp, "--out", out)
+    assert code == 0 and json.loads(s)["Ixx"]["unit"] == "kg*m^2"
+    code, s, err = cli("show", "vehicle.inertia.Iqq", "--campaign", camp, "--out", out)
+    assert code == 1 and "unknown key 'vehicle.inertia.Iqq'" in err
+    code, s, _ = cli("show", "--campaign", camp, "--out", out)
+    assert code == 0 and yaml.safe_load(s)["schema_version"] == 1
+
+
+def test_params_file_valid_against_schema(tmp_path, cli):
+    from aliv3_ident.params import validate_params
+
+    camp, out = _camp(tmp_path), tmp_path / "out"
+    cli("run", "--campaign", camp, "--out", out)
+    p = yaml.safe_load((out / "params.yaml").read_text())
+    validate_params(p)
+    bad = json.loads(json.dumps(p))
+    bad["vehicle"]["mass"]["value"] = -1.0
+    with pytest.raises(ValueError, match="vehicle.mass"):
+        validate_params(bad)
+    del bad["vehicle"]["mass"]["unit"]
+    with pytest.raises(ValueError, match="unit"):
+        validate_params(bad)
+
+
+def test_help_lists_stages(cli):
+    with pytest.raises(SystemExit) as e:
+        cli("--help")
+    assert e.value.code == 0
