@@ -82,11 +82,16 @@ def code_hash() -> str:
     return _CODE_HASH
 
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file in the same folder and an atomic rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -301,7 +306,12 @@ class Runner:
                 raise
             res = StageResult(skipped=f"module not available ({e})")
         else:
-            res = StageResult.coerce(func(self._input(sd)))
+            try:
+                res = StageResult.coerce(func(self._input(sd)))
+            except ModuleNotFoundError as e:
+                if not sd.optional:
+                    raise
+                res = StageResult(skipped=f"module not available ({e})")
         outputs = self._write(name, res)
         dt = time.perf_counter() - t0
         self.manifest["stages"][name] = {

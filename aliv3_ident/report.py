@@ -1,0 +1,205 @@
+"""Campaign report: one self-contained HTML page (figures embedded as PNG data, no external links).
+
+Sections follow the thesis (3.1, 3.2, 3.3, 4.1, 4.2-4.3, validation, Monte Carlo).  Each shows its
+figures, then every thesis-vs-ours check with the difference and a status.  The report only
+assembles what the stages produced; `build_report` is pure, `report_stage` gathers the files.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+from pathlib import Path
+
+from . import __version__
+
+SECTIONS = [
+    ("3.1", "Mass properties", ["inertia"]),
+    ("3.2", "Actuators: motors, battery, BEC, endurance, propellers", ["motors", "propellers", "hover"]),
+    ("3.3", "Sensors", ["sensors", "noise"]),
+    ("4.1", "Control: linearisation, controllability, LQR", ["linearize", "control"]),
+    ("4.2-4.3", "Estimation and simulation results", ["scenarios", "realistic"]),
+    ("V", "Validation verdict", ["validate"]),
+    ("MC", "Monte Carlo robustness", ["montecarlo"]),
+    ("X", "Simulator exports", ["export"]),
+]
+
+CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:0;color:#1d2330;background:#f6f7f9}
+header{background:#1d2b4f;color:#fff;padding:18px 28px}
+header h1{margin:0 0 6px 0;font-size:22px} header .meta{font-size:13px;opacity:.85}
+.verdict{display:inline-block;padding:4px 14px;border-radius:4px;font-weight:700;margin-left:10px}
+.PASS{background:#2e9d5b;color:#fff}.FAIL{background:#c0392b;color:#fff}.NONE{background:#888;color:#fff}
+main{padding:10px 28px 40px 28px;max-width:1300px}
+section{background:#fff;border:1px solid #dde1e7;border-radius:6px;margin:18px 0;padding:6px 20px 16px 20px}
+h2{font-size:19px;border-bottom:2px solid #1d2b4f;padding-bottom:4px} h3{font-size:15px;margin:14px 0 6px}
+.figs{display:flex;flex-wrap:wrap;gap:12px} figure{margin:0;flex:0 1 560px}
+figure img{width:100%;border:1px solid #e3e6ea} figcaption{font-size:12px;color:#555}
+table{border-collapse:collapse;font-size:12.5px;margin:6px 0;width:100%}
+th,td{border:1px solid #dde1e7;padding:3px 6px;text-align:left;vertical-align:top}
+th{background:#eef1f6} td.num{text-align:right;font-family:ui-monospace,Menlo,monospace}
+.matches{color:#1e7d45;font-weight:600}.differs{color:#b9770e;font-weight:600}
+.warning{color:#c0392b;font-weight:600}.info{color:#555}
+.skipped{color:#777;font-style:italic} ul.warn li{color:#8a4b00;font-size:13px}
+.small{font-size:12px;color:#555}
+"""
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, (int, float)):
+        if v == 0:
+            return "0"
+        a = abs(v)
+        return f"{v:.4g}" if 1e-3 <= a < 1e5 else f"{v:.4e}"
+    if isinstance(v, (list, tuple)):
+        if len(v) > 8:
+            return f"[{len(v)} values]"
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return str(v)
+
+
+def _diff(ours, thesis) -> str:
+    if isinstance(ours, (int, float)) and isinstance(thesis, (int, float)) and not isinstance(ours, bool) \
+            and not isinstance(thesis, bool):
+        d = ours - thesis
+        rel = f" ({100 * d / thesis:+.2f} %)" if thesis else ""
+        return _fmt(d) + rel
+    return ""
+
+
+def _natural(s: str):
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", s)]
+
+
+def _img(png: bytes, alt: str) -> str:
+    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
+
+
+def checks_table(checks: list) -> str:
+    if not checks:
+        return ""
+    rows = ["<tr><th>quantity</th><th>ours</th><th>thesis</th><th>unit</th><th>difference</th>"
+            "<th>status</th><th>reason</th></tr>"]
+    for c in checks:
+        st = c.get("status", "info")
+        rows.append("<tr>" + f"<td>{html.escape(str(c.get('name', '')))}</td>"
+                    f"<td class=num>{html.escape(_fmt(c.get('ours')))}</td>"
+                    f"<td class=num>{html.escape(_fmt(c.get('thesis')))}</td>"
+                    f"<td>{html.escape(str(c.get('unit', '')))}</td>"
+                    f"<td class=num>{html.escape(_diff(c.get('ours'), c.get('thesis')))}</td>"
+                    f"<td class='{html.escape(st)}'>{html.escape(st)}</td>"
+                    f"<td>{html.escape(str(c.get('reason', '')))}</td></tr>")
+    return "<table>" + "".join(rows) + "</table>"
+
+
+def _flat_quantities(p: dict, prefix=""):
+    for k, v in p.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and "value" in v and "unit" in v:
+            yield key, v
+        elif isinstance(v, dict):
+            yield from _flat_quantities(v, key + ".")
+
+
+def params_table(params: dict) -> str:
+    rows = ["<tr><th>key</th><th>value</th><th>unit</th><th>stderr / ci95</th><th>from</th><th>flags</th></tr>"]
+    for key, q in _flat_quantities(params):
+        unc = _fmt(q.get("stderr")) if "stderr" in q else (_fmt(q.get("ci95")) if "ci95" in q else "")
+        flags = " ".join(f for f in ("assumed", "synthetic") if q.get(f))
+        src = q.get("stage") and f"stage {q['stage']}" or q.get("source", "")
+        rows.append(f"<tr><td>{html.escape(key)}</td><td class=num>{html.escape(_fmt(q['value']))}</td>"
+                    f"<td>{html.escape(q.get('unit', ''))}</td><td class=num>{html.escape(unc)}</td>"
+                    f"<td>{html.escape(str(src))}</td><td class=warning>{html.escape(flags)}</td></tr>")
+    return "<table>" + "".join(rows) + "</table>"
+
+
+def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, params: dict | None,
+                 verdict: str | None) -> str:
+    """The HTML text.  ``stages``: {name: result.json dict}; ``figures``: {name: [(file name, png)]}."""
+    v = verdict or "NONE"
+    inputs = manifest.get("ingest", {})
+    hashes = "".join(f"<tr><td>{html.escape(n)}</td><td>{html.escape(Path(m.get('raw', '')).name)}</td>"
+                     f"<td>{html.escape(m.get('kind', ''))}</td><td class=num>{m.get('rows', '')}</td>"
+                     f"<td class=small>{html.escape(m.get('sha256', ''))}</td></tr>" for n, m in sorted(inputs.items()))
+    parts = [f"<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>aliv3-ident report — "
+             f"{html.escape(campaign)}</title><style>{CSS}</style></head><body>",
+             f"<header><h1>aliv3-ident report: {html.escape(campaign)} <span class='verdict {v}' id=verdict>"
+             f"{html.escape(verdict or 'no verdict')}</span></h1>"
+             f"<div class=meta>package version {html.escape(__version__)} · code "
+             f"{html.escape(str(manifest.get('code_hash', ''))[:12])} · campaign folder "
+             f"{html.escape(str(manifest.get('campaign_dir', '')))}</div></header><main>"]
+    # assumptions and warnings first: what a reader must know before trusting the numbers
+    assumed = [(k, q) for k, q in _flat_quantities(params or {}) if q.get("assumed") or q.get("synthetic")]
+    warn = [(n, w) for n, r in stages.items() for w in (r.get("warnings") or [])]
+    skipped = [(n, r.get("skipped")) for n, r in stages.items() if r.get("skipped")]
+    parts.append("<section id=assumptions><h2>Assumptions, synthetic inputs and warnings</h2>")
+    if assumed:
+        parts.append("<ul>" + "".join(
+            f"<li><b>{html.escape(k)}</b> = {html.escape(_fmt(q['value']))} {html.escape(q.get('unit', ''))}: "
+            f"{'ASSUMED' if q.get('assumed') else 'SYNTHETIC'} — {html.escape(q.get('note', '') or q.get('source', ''))}</li>"
+            for k, q in assumed) + "</ul>")
+    if warn:
+        parts.append("<h3>Warnings from the stages</h3><ul class=warn>" + "".join(
+            f"<li>[{html.escape(n)}] {html.escape(w)}</li>" for n, w in warn) + "</ul>")
+    if skipped:
+        parts.append("<h3>Skipped stages</h3><ul>" + "".join(
+            f"<li class=skipped>{html.escape(n)}: {html.escape(str(s))}</li>" for n, s in skipped) + "</ul>")
+    parts.append("</section>")
+    for num, title, names in SECTIONS:
+        present = [n for n in names if n in stages and not stages[n].get("skipped")]
+        parts.append(f"<section id='s{html.escape(num)}'><h2>{html.escape(num)} {html.escape(title)}</h2>")
+        if not present:
+            why = "; ".join(f"{n}: {stages[n].get('skipped')}" for n in names if n in stages) or "stage not run"
+            parts.append(f"<p class=skipped>Skipped — {html.escape(why)}.</p></section>")
+            continue
+        for n in present:
+            r = stages[n]
+            figs = sorted(figures.get(n, []), key=lambda f: _natural(f[0]))
+            if figs:
+                parts.append("<div class=figs>" + "".join(
+                    f"<figure>{_img(png, fname)}<figcaption>{html.escape(fname)}</figcaption></figure>"
+                    for fname, png in figs) + "</div>")
+            if r.get("checks"):
+                parts.append(f"<h3>{html.escape(n)}: ours vs the thesis</h3>" + checks_table(r["checks"]))
+        parts.append("</section>")
+    if params:
+        parts.append("<section id=params><h2>The identified model (params.yaml)</h2>" + params_table(params) + "</section>")
+    parts.append(f"<section id=inputs><h2>Inputs</h2><table><tr><th>log</th><th>file</th><th>kind</th><th>rows</th>"
+                 f"<th>sha256</th></tr>{hashes}</table></section>")
+    parts.append("</main><script>window.addEventListener('load',function(){var b=0;"
+                 "document.querySelectorAll('img').forEach(function(i){if(!i.complete||i.naturalWidth==0)b++;});"
+                 "document.body.setAttribute('data-images',document.images.length);"
+                 "document.body.setAttribute('data-broken',b);});</script></body></html>")
+    return "".join(parts)
+
+
+def report_stage(inp):
+    """Stage: gather every stage's result.json and figures from the output folder; emit report.html."""
+    import yaml
+
+    from .stage import StageResult
+
+    out = Path(inp.bench["_out"])
+    stages, figures = {}, {}
+    for name in inp.upstream:
+        p = out / "stages" / name / "result.json"
+        if not p.exists():
+            continue
+        r = json.loads(p.read_text())
+        stages[name] = r
+        figures[name] = [(Path(f).name, (out / f).read_bytes()) for f in r.get("figures", []) if (out / f).exists()]
+    try:
+        manifest = json.loads((out / "manifest.json").read_text())
+    except (OSError, ValueError):
+        manifest = {}
+    pp = out / "params.yaml"
+    params = yaml.safe_load(pp.read_text()) if pp.exists() else None
+    verdict = (stages.get("validate", {}).get("results") or {}).get("verdict")
+    text = build_report(inp.bench.get("_campaign", ""), stages, figures, manifest, params, verdict)
+    return StageResult(files={"report.html": text}, results={"report": {"path": "report.html", "bytes": len(text)}})

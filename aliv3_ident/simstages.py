@@ -1,0 +1,65 @@
+"""Runner adapters for the simulator stages (thesis Chapter 4).
+
+``sim`` reads only the params.yaml written by the ``params`` stage; these adapters pass it the
+path and this campaign's settings and return its plain-dict results.  (aliv3_ident may import
+sim; sim never imports aliv3_ident.)
+"""
+
+from __future__ import annotations
+
+from .stage import StageInput
+
+
+def _params(inp: StageInput) -> str:
+    return inp.bench["_params_path"]
+
+
+def linearize(inp: StageInput):
+    """A, B, C, D at hover, ranks and Kalman decomposition (4.1.2, Appendix C)."""
+    from sim.stages import linearize_stage
+
+    return linearize_stage(_params(inp))
+
+
+def control(inp: StageInput):
+    """LQR 12- and 6-state, continuous and discrete; step metrics (4.1.3, 4.3.1)."""
+    from sim.stages import control_stage
+
+    return control_stage(_params(inp))
+
+
+def scenarios(inp: StageInput):
+    """Ideal-sensor scenarios (Figures 4.1, 4.4, 4.7-4.12) and Table 4.4-like metrics."""
+    from sim.stages import scenarios_stage
+
+    return scenarios_stage(_params(inp), seed=int(inp.settings.get("seed", 0)))
+
+
+def realistic(inp: StageInput):
+    """Closed loop with EKF, high-pass vertical velocity and noisy sensors (4.3.2)."""
+    from sim.realistic import realistic_stage
+
+    return realistic_stage(_params(inp), settings=inp.settings)
+
+
+def montecarlo(inp: StageInput):
+    """Monte Carlo over the identified uncertainty (N vehicles, seeded)."""
+    from sim.montecarlo import montecarlo_stage
+
+    opts = dict(inp.bench.get("_options") or {})
+    settings = dict(inp.settings)
+    return montecarlo_stage(_params(inp), n=int(opts.get("n", settings.pop("n", 200))),
+                            workers=opts.get("workers", settings.pop("workers", None)),
+                            dask=opts.get("dask"), seed=int(opts.get("seed", settings.pop("seed", 0))),
+                            settings=settings)
+
+
+def validate(inp: StageInput):
+    """PASS/FAIL per criterion and the overall verdict (criteria from settings.validate)."""
+    from sim.validation import validate_stage
+
+    results = {}
+    for name, r in inp.upstream.items():
+        if not r.skipped:
+            results.update(r.results)
+    return validate_stage(results, criteria=inp.settings)

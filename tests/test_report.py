@@ -1,0 +1,63 @@
+"""The report: self-contained HTML, checked in a real headless Chromium (screenshot + DOM)."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+
+import pytest
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync", "--disable-quic", "--hide-scrollbars"]
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    from aliv3_ident.cli import main
+    from conftest import THESIS_CAMPAIGN
+
+    out = tmp_path_factory.mktemp("report") / "out"
+    assert main(["report", "--campaign", str(THESIS_CAMPAIGN), "--out", str(out), "-q"]) == 0
+    return out / "report.html"
+
+
+def test_report_is_self_contained(report):
+    text = report.read_text()
+    assert text.startswith("<!DOCTYPE html>")
+    # no external resources: every src/href is inline data or an in-page anchor
+    for m in re.finditer(r'(?:src|href)\s*=\s*["\']?([^"\' >]+)', text):
+        assert m.group(1).startswith(("data:", "#")), m.group(1)
+    assert "http://" not in text.replace("http://www.w3.org", "") and "https://" not in text
+    assert "0.0367" in text                      # Table 3.1 Ixx beside the thesis value
+    assert "Assumptions" in text and "ASSUMED" in text   # the motor time constant is flagged
+
+
+def _chromium(args, tmp_path, timeout=120):
+    prof = tmp_path / "profile"
+    return subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={prof}", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (apt-get install chromium)")
+def test_report_renders_in_chromium(report, tmp_path):
+    from PIL import Image
+    import numpy as np
+
+    shot = tmp_path / "shot.png"
+    r = _chromium([f"--screenshot={shot}", "--window-size=1280,2400", "--virtual-time-budget=5000",
+                   report.as_uri()], tmp_path)
+    assert shot.exists(), r.stderr[-2000:]
+    img = np.asarray(Image.open(shot).convert("L"), dtype=float)
+    assert img.shape[0] >= 1000 and img.std() > 10        # not blank: text, tables and plots drawn
+    assert (img < 128).mean() > 0.01                       # some dark ink on the page
+    dom = _chromium(["--dump-dom", "--virtual-time-budget=5000", report.as_uri()], tmp_path).stdout
+    n_img = int(re.search(r'data-images="(\d+)"', dom).group(1))
+    broken = int(re.search(r'data-broken="(\d+)"', dom).group(1))
+    assert n_img >= 1 and broken == 0
+    body = re.sub(r"<[^>]+>", " ", dom)
+    for number in ("0.0367", "0.0262", "0.0504"):
+        assert number in body
+    shutil.copy(shot, report.parent / "report_screenshot.png")
