@@ -1,0 +1,277 @@
+"""LQR design and step metrics (thesis 4.1.1-4.1.3, 4.3.1).
+
+python-control is used for ``lqr``, ``dlqr``, ``ctrb`` and ``step_info``. We go around it where it
+does not do the job:
+
+- 12-state LQR: the ALIV3 model is not stabilisable (rank 10, a Jordan block at 0 in psi/R), so the
+  CARE has no stabilising solution. Without slycot, ``control.lqr`` falls back to scipy, which
+  returns a "solution" with a residual of ~1e11 and slightly wrong poles without any warning (slycot
+  raises). :func:`lqr` therefore checks stabilisability (PBH test), the CARE residual and the
+  closed-loop poles, and :func:`lqr_controllable` solves the problem on the controllable subspace.
+- ``lqrd`` (MATLAB) does not exist in python-control: :func:`lqrd` discretises the continuous cost
+  with Van Loan's method and calls ``control.dlqr`` with the resulting cross term.
+- Rise time "0 -> 90 %" (the thesis's definition) is ``step_info`` with ``RiseTimeLimits=(0, 0.9)``
+  on the response normalised from its initial to its final (reference) value.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+import scipy.linalg as sla
+
+from .model import STATE_NAMES
+
+__all__ = ["Q12", "R12", "Q6", "R6", "LQRResult", "LQRError", "lqr", "lqr_controllable",
+           "c2d_zoh", "lqrd", "dlqr_zoh", "step_metrics", "initial_response", "LQRController",
+           "is_stabilizable", "STATES6_INDEX"]
+
+#: eq. 4.12-4.13 (12 states, ideal LQR)
+Q12 = np.diag([5.0, 5, 10, 100, 100, 50, 4, 4, 30, 150, 150, 150])
+R12 = 0.01 * np.eye(4)
+#: eq. 4.22-4.23 (6 states [W, P, Q, Z, phi, theta])
+Q6 = np.diag([50.0, 100, 100, 100, 250, 250])
+R6 = 0.01 * np.eye(4)
+#: indices of [W, P, Q, Z, phi, theta] in the 12-state vector
+STATES6_INDEX = (2, 3, 4, 8, 9, 10)
+
+
+class LQRError(RuntimeError):
+    """The Riccati solution is not trustworthy (not stabilisable, large residual, unstable)."""
+
+
+@dataclass
+class LQRResult:
+    """Gain ``K`` (u = -K x), Riccati solution ``S``, closed-loop ``poles``, diagnostics ``info``."""
+
+    K: np.ndarray
+    S: np.ndarray | None
+    poles: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+def is_stabilizable(A, B, tol: float = 1e-9) -> bool:
+    """PBH test: rank [A - lambda I, B] = n for every eigenvalue with Re(lambda) >= -tol."""
+    n = A.shape[0]
+    for lam in np.linalg.eigvals(A):
+        if lam.real >= -tol:
+            M = np.hstack([A - lam * np.eye(n), B])
+            sv = np.linalg.svd(M, compute_uv=False)
+            if np.sum(sv > max(M.shape) * np.finfo(float).eps * max(sv[0], 1.0) * 1e3) < n:
+                return False
+    return True
+
+
+def _care_residual(A, B, Q, R, S):
+    Rinv_BtS = np.linalg.solve(R, B.T @ S)
+    res = A.T @ S + S @ A - S @ B @ Rinv_BtS + Q
+    return float(np.abs(res).max() / max(np.abs(Q).max(), 1.0))
+
+
+def lqr(A, B, Q, R, *, check: bool = True) -> LQRResult:
+    """Continuous LQR through ``control.lqr``, with guards.
+
+    Raises
+    ------
+    LQRError
+        If (A, B) is not stabilisable, the CARE residual exceeds 1e-6 (relative to ``Q``), or the
+        closed loop is not asymptotically stable. Use :func:`lqr_controllable` then.
+    """
+    import control
+
+    A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
+    if check and not is_stabilizable(A, B):
+        raise LQRError("(A, B) is not stabilisable: the CARE has no stabilising solution "
+                       "(solve on the controllable subspace with lqr_controllable)")
+    K, S, E = control.lqr(A, B, Q, R)
+    K, S = np.asarray(K), np.asarray(S)
+    res = _care_residual(A, B, Q, R, S)
+    poles = np.linalg.eigvals(A - B @ K)
+    if check and (res > 1e-6 or np.any(poles.real >= 0)):
+        raise LQRError(f"CARE solution rejected: relative residual {res:.3g}, "
+                       f"max Re(pole) {poles.real.max():.3g}")
+    return LQRResult(K=K, S=S, poles=_sort(poles), info={"method": "control.lqr", "care_residual": res})
+
+
+def lqr_controllable(A, B, Q, R, tol: float | None = None) -> LQRResult:
+    """LQR solved on the controllable subspace (Kalman controllability decomposition).
+
+    With T = [Tc | Tu] orthonormal (Tc spans range(ctrb)), the CARE is solved for
+    (Tc' A Tc, Tc' B, Tc' Q Tc, R); the gain is K = Kc Tc'. The closed-loop poles are those of the
+    controllable part plus the (unchanged) uncontrollable eigenvalues.
+
+    Returns
+    -------
+    LQRResult
+        ``info`` holds ``rank``, ``tol``, ``singular_values``, ``care_residual`` and
+        ``poles_controllable``/``poles_uncontrollable``.
+    """
+    import control
+
+    from .linearize import rank_info
+
+    A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
+    n = A.shape[0]
+    Cm = control.ctrb(A, B)
+    ri = rank_info(Cm, tol)
+    U, _, _ = np.linalg.svd(Cm)
+    Tc, Tu = U[:, :ri.rank], U[:, ri.rank:]
+    Ac, Bc, Qc = Tc.T @ A @ Tc, Tc.T @ B, Tc.T @ Q @ Tc
+    sub = lqr(Ac, Bc, Qc, R)
+    K = sub.K @ Tc.T
+    poles = np.linalg.eigvals(A - B @ K)
+    unc = np.linalg.eigvals(Tu.T @ A @ Tu) if Tu.shape[1] else np.zeros(0)
+    info = {"method": "controllable subspace", "rank": ri.rank, "tol": ri.tol,
+            "singular_values": ri.singular_values, "care_residual": sub.info["care_residual"],
+            "poles_controllable": sub.poles, "poles_uncontrollable": _sort(unc), "n": n}
+    return LQRResult(K=K, S=None, poles=_sort(poles), info=info)
+
+
+def c2d_zoh(A, B, Ts: float):
+    """Zero-order-hold discretisation: Ad = e^(A Ts), Bd = int_0^Ts e^(A s) ds B (eq. 4.15, no A^-1)."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = sla.expm(M * Ts)
+    return E[:n, :n], E[:n, n:]
+
+
+def lqrd(A, B, Q, R, Ts: float, N=None) -> LQRResult:
+    """Discrete LQR for a continuous plant and cost, sampled with ZOH (MATLAB ``lqrd``).
+
+    The continuous cost over one sample with held input is discretised exactly (Van Loan 1978):
+    with F = [[A, B], [0, 0]] and W = [[Q, N], [N', R]],
+    expm([[-F', W], [0, F]] Ts) = [[., G], [0, Phi]] and [[Qd, Nd], [Nd', Rd]] = Phi' G.
+    Then ``control.dlqr(Ad, Bd, Qd, Rd, Nd)``.
+    """
+    import control
+
+    A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
+    n, m = B.shape
+    N = np.zeros((n, m)) if N is None else np.asarray(N, float)
+    F = np.zeros((n + m, n + m))
+    F[:n, :n], F[:n, n:] = A, B
+    W = np.block([[Q, N], [N.T, R]])
+    Mvl = np.block([[-F.T, W], [np.zeros_like(F), F]]) * Ts
+    E = sla.expm(Mvl)
+    Phi = E[n + m:, n + m:]
+    Wd = Phi.T @ E[:n + m, n + m:]
+    Wd = 0.5 * (Wd + Wd.T)
+    Ad, Bd = Phi[:n, :n], Phi[:n, n:]
+    Qd, Nd, Rd = Wd[:n, :n], Wd[:n, n:], Wd[n:, n:]
+    K, S, E_ = control.dlqr(Ad, Bd, Qd, Rd, Nd)
+    K = np.asarray(K)
+    poles = np.linalg.eigvals(Ad - Bd @ K)
+    return LQRResult(K=K, S=np.asarray(S), poles=_sort(poles),
+                     info={"method": "lqrd (Van Loan)", "Ts": Ts, "Ad": Ad, "Bd": Bd, "Qd": Qd,
+                           "Rd": Rd, "Nd": Nd})
+
+
+def dlqr_zoh(A, B, Q, R, Ts: float) -> LQRResult:
+    """``control.dlqr`` on the ZOH-discretised plant with the continuous weights unchanged."""
+    import control
+
+    Ad, Bd = c2d_zoh(np.asarray(A, float), np.asarray(B, float), Ts)
+    K, S, E = control.dlqr(Ad, Bd, Q, R)
+    K = np.asarray(K)
+    return LQRResult(K=K, S=np.asarray(S), poles=_sort(np.linalg.eigvals(Ad - Bd @ K)),
+                     info={"method": "dlqr on ZOH plant", "Ts": Ts, "Ad": Ad, "Bd": Bd})
+
+
+def _sort(p):
+    p = np.asarray(p, dtype=complex)
+    return p[np.lexsort((p.imag, np.round(p.real, 9)))]
+
+
+# --------------------------------------------------------------------------- metrics
+def step_metrics(t, y, y0: float | None = None, y_final: float | None = None,
+                 rise_limits=(0.0, 0.9), settle: float = 0.02) -> dict:
+    """Rise and settling time of a response going from ``y0`` to ``y_final``.
+
+    The response is normalised, s = (y - y0)/(y_final - y0), and passed to ``control.step_info``
+    with ``RiseTimeLimits=rise_limits`` (thesis: 0 -> 90 %) and ``SettlingTimeThreshold=settle``
+    (2 % of the change).
+
+    Parameters
+    ----------
+    t, y : array_like
+        Time [s] (starting at the step) and response.
+    y0, y_final : float, optional
+        Initial and final values (default: first and last samples; give the reference for
+        noisy nonlinear runs).
+
+    Returns
+    -------
+    dict
+        ``rise_s``, ``settle_s`` [s], ``overshoot_pct`` [%]; NaN when the response never reaches
+        the upper rise limit.
+    """
+    import control
+
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    y0 = y[0] if y0 is None else y0
+    y_final = y[-1] if y_final is None else y_final
+    if y_final == y0:
+        raise ValueError("response has no change (y_final == y0)")
+    s = (y - y0) / (y_final - y0)
+    if not np.any(s >= rise_limits[1]):  # never reaches the upper rise limit: undefined
+        return {"rise_s": float("nan"), "settle_s": float("nan"), "overshoot_pct": float("nan")}
+    info = control.step_info(s, t - t[0], yfinal=1.0, SettlingTimeThreshold=settle,
+                             RiseTimeLimits=tuple(rise_limits))
+    return {"rise_s": float(info["RiseTime"]), "settle_s": float(info["SettlingTime"]),
+            "overshoot_pct": float(info["Overshoot"])}
+
+
+def initial_response(A, B, K, x0, t):
+    """Linear closed-loop response x' = (A - B K) x from ``x0`` (``control.initial_response``).
+
+    Returns the states, shape (len(t), n).
+    """
+    import control
+
+    Acl = np.asarray(A) - np.asarray(B) @ np.asarray(K)
+    n = Acl.shape[0]
+    sys = control.ss(Acl, np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)))
+    r = control.initial_response(sys, np.asarray(t, float), np.asarray(x0, float))
+    return np.asarray(r.outputs).T
+
+
+# --------------------------------------------------------------------------- controller
+class LQRController:
+    """State feedback u = u0 - K (x[states] - x_ref[states]) on the true state (ideal sensors).
+
+    Parameters
+    ----------
+    K : ndarray (4, n)
+        Gain [us per state unit].
+    u0 : array_like (4,) or (N, 4)
+        Trim PWM [us].
+    states : sequence of int, optional
+        Indices of the controlled states in the 12-state vector (default all 12; 6-state:
+        ``STATES6_INDEX``).
+    x_ref : array_like (12,) or callable t -> (12,), optional
+        Reference (default the hover point, Z = -1 m).
+    """
+
+    def __init__(self, K, u0, states: Sequence[int] | None = None, x_ref=None):
+        self.K = np.asarray(K, float)
+        self.u0 = np.asarray(u0, float)
+        self.idx = np.arange(12) if states is None else np.asarray(states, int)
+        if self.K.shape != (4, self.idx.size):
+            raise ValueError(f"K must be (4, {self.idx.size}), got {self.K.shape}")
+        if x_ref is None:
+            x_ref = np.zeros(12)
+            x_ref[8] = -1.0
+        self.x_ref = x_ref
+        self._psi = np.flatnonzero(self.idx == STATE_NAMES.index("psi"))
+
+    def reference(self, t: float) -> np.ndarray:
+        return np.asarray(self.x_ref(t) if callable(self.x_ref) else self.x_ref, float)
+
+    def __call__(self, t, meas, x):
+        e = x[:, self.idx] - self.reference(t)[..., self.idx]
+        if self._psi.size:
+            e[:, self._psi] = (e[:, self._psi] + np.pi) % (2 * np.pi) - np.pi
+        return self.u0 - e @ self.K.T

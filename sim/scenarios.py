@@ -1,0 +1,251 @@
+"""Named simulation scenarios of thesis Chapter 4 (Figures 4.1, 4.4, 4.7-4.12).
+
+Every scenario returns a :class:`ScenarioResult` with the trajectory DataFrame (columns with
+units: ``t_s, U_m_s, ..., phi_rad, ..., omega1_rad_s, ..., pwm1_us, ...``), the sensor samples and
+JSON-able metrics. Controllers use the true state (the thesis's "ideal" loops); the sensors are
+simulated and recorded anyway (motors-on noise).
+
+"Continuous" controllers run at the plant rate (500 Hz, i.e. quasi-continuous, as the thesis's
+continuous Simulink model); "discrete" ones at 50 Hz with the ``lqrd`` gain and a zero-order hold.
+The motor chain is the thesis's (saturation, dead zone, quantiser, RPM/V lines, no lag: Figure
+2.19 has none) unless a scenario says otherwise; ``hover6_ic_lag`` adds the assumed lag.
+
+Choices the thesis leaves open (documented here and in ``meta``):
+
+- ``lqr12_steps``: Figure 4.2's reference set is only a picture; we use X: 0 -> 1 m at 1 s,
+  Y: 0 -> 1 m at 6 s, Z: -1 -> -2 m at 11 s (1 m up), psi: 0 -> 10 deg at 16 s, 25 s in all.
+- ``hover6_perturbed`` (second test, Figure 4.9): the perturbation is not given; while hovering
+  at Z = -1 m, phi and theta jump by +0.2 rad at t = 2 s (metrics measured from the jump).
+- Table 4.4 statistics (mse, std, mean of phi, theta in deg) are taken for t >= 5 s, after the
+  initial transient (the thesis's std of 0.0002 deg can only be a steady-state figure).
+- ``hover6_ic``: X0 = [0, 0, 0, -2, 0.2, 0.2] (the 7-entry vector printed in 4.3.1 read as in
+  DESIGN.md).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .control import (Q6, Q12, R6, R12, STATES6_INDEX, LQRController, lqr, lqr_controllable, lqrd,
+                      step_metrics)
+from .linearize import linearize, reduce_to_6
+from .model import MotorOptions, hover_trim
+from .params import Vehicle
+from .sensors import SensorOptions
+from .simulate import OpenLoop, SimResult, simulate
+
+__all__ = ["ScenarioResult", "SCENARIOS", "STANDARD", "run_scenario", "attitude_stats", "design"]
+
+PLANT_RATE = 500.0
+CTRL_RATE_DISCRETE = 50.0
+
+
+@dataclass
+class ScenarioResult:
+    """Outcome of one scenario: ``sim`` (SimResult), ``trajectory`` and ``measurements`` DataFrames,
+    ``metrics`` (JSON-able dict) and ``meta`` (description, thesis figure, settings)."""
+
+    name: str
+    sim: SimResult
+    trajectory: object
+    measurements: object
+    metrics: dict
+    meta: dict = field(default_factory=dict)
+
+
+def design(vehicle: Vehicle, Ts: float = 1.0 / CTRL_RATE_DISCRETE) -> dict:
+    """Trim, linear models and the three gains used by the scenarios."""
+    trim = hover_trim(vehicle)
+    lin = linearize(vehicle)
+    lin6 = reduce_to_6(lin)
+    return {"trim": trim, "lin": lin, "lin6": lin6,
+            "K12": lqr_controllable(lin.A, lin.B, Q12, R12).K,
+            "K6": lqr(lin6.A, lin6.B, Q6, R6).K,
+            "K6d": lqrd(lin6.A, lin6.B, Q6, R6, Ts).K}
+
+
+def attitude_stats(t, x, t_from: float = 0.0) -> dict:
+    """Table 4.4 statistics of phi and theta [deg]: mse (about 0), std and mean, for t >= t_from."""
+    sel = np.asarray(t) >= t_from
+    out = {}
+    for name, i in (("phi", 9), ("theta", 10)):
+        a = np.degrees(x[sel, i])
+        out[name] = {"mse_deg2": float(np.mean(a ** 2)), "std_deg": float(np.std(a)),
+                     "mean_deg": float(np.mean(a))}
+    return out
+
+
+def _drift(t, x) -> dict:
+    return {"horizontal_drift_m": float(np.hypot(x[-1, 6], x[-1, 7])),
+            "yaw_final_deg": float(np.degrees(x[-1, 11])),
+            "z_final_m": float(x[-1, 8])}
+
+
+def _steps(t, x, names=("Z", "phi", "theta"), ref=None) -> dict:
+    idx = {"Z": 8, "phi": 9, "theta": 10}
+    ref = ref or {"Z": -1.0, "phi": 0.0, "theta": 0.0}
+    out = {}
+    for n in names:
+        y = x[:, idx[n]]
+        if abs(y[0] - ref[n]) < 0.01:  # no step in this state (m or rad)
+            continue
+        out[n] = step_metrics(t, y, y0=y[0], y_final=ref[n])
+    return out
+
+
+def _x0(Z=-1.0, phi=0.0, theta=0.0):
+    x = np.zeros(12)
+    x[8], x[9], x[10] = Z, phi, theta
+    return x
+
+
+def _run6(vehicle, d, x0, duration, seed, *, discrete: bool, motors: MotorOptions, impulses=()):
+    K = d["K6d"] if discrete else d["K6"]
+    ctrl = LQRController(K, d["trim"].pwm, states=STATES6_INDEX)
+    rate = CTRL_RATE_DISCRETE if discrete else PLANT_RATE
+    return simulate(vehicle, x0, duration, ctrl, seed=seed, plant_rate=PLANT_RATE, control_rate=rate,
+                    motors=motors, sensors=SensorOptions(), impulses=impulses)
+
+
+#: Table 4.4 statistics are taken after this initial transient [s]
+STATS_FROM_S = 5.0
+#: hover6_perturbed: attitude jump phi, theta += 0.2 rad at this time [s]
+PERTURB_T_S = 2.0
+PERTURB_RAD = 0.2
+
+
+def _hover_family(x0, default_duration, discrete, motors, figure, description, stats: bool,
+                  impulses=()):
+    def run(vehicle, duration=None, seed=0):
+        duration = default_duration if duration is None else duration
+        d = design(vehicle)
+        sim = _run6(vehicle, d, x0, duration, seed, discrete=discrete, motors=motors, impulses=impulses)
+        t, x = sim.t, sim.x[0]
+        metrics = {"final": _drift(t, x)}
+        if stats:
+            metrics["attitude"] = attitude_stats(t, x, STATS_FROM_S)
+            metrics["attitude_stats_from_s"] = STATS_FROM_S
+        else:
+            t_step = impulses[0][0] if impulses else 0.0
+            sel = t >= t_step
+            xs = x[sel]
+            metrics["step"] = _steps(t[sel] - t_step, xs)
+        meta = {"figure": figure, "description": description, "x0": list(map(float, x0)),
+                "impulses": [{"t_s": float(ti), "dx": list(map(float, dx))} for ti, dx in impulses],
+                "controller": "6-state lqrd @ 50 Hz (ZOH)" if discrete else "6-state continuous LQR @ 500 Hz",
+                "motors": vars(motors).copy(), "duration_s": duration, "seed": seed}
+        return sim, metrics, meta
+    return run
+
+
+def _open_loop(vehicle, duration=None, seed=0):
+    duration = 5.0 if duration is None else duration
+    trim = hover_trim(vehicle)
+    motors = MotorOptions.thesis()
+    sim = simulate(vehicle, trim.x, duration, OpenLoop(trim.pwm), seed=seed, plant_rate=PLANT_RATE,
+                   control_rate=CTRL_RATE_DISCRETE, motors=motors)
+    t, x = sim.t, sim.x[0]
+    dev = np.sqrt(np.sum((x[:, 6:9] - trim.x[6:9]) ** 2, axis=1))
+    att = np.degrees(np.max(np.abs(x[:, 9:11]), axis=1))
+    first = lambda m: float(t[np.argmax(m)]) if np.any(m) else None  # noqa: E731
+    metrics = {"final": _drift(t, x), "max_attitude_deg": float(att.max()),
+               "position_error_final_m": float(dev[-1]),
+               "t_attitude_gt_10deg_s": first(att > 10.0), "t_position_gt_1m_s": first(dev > 1.0),
+               "diverges": bool(dev[-1] > 0.5 or att.max() > 10.0)}
+    meta = {"figure": "4.1", "description": "open loop from hover, trim PWM through the quantiser",
+            "motors": vars(motors).copy(), "duration_s": duration, "seed": seed}
+    return sim, metrics, meta
+
+
+LQR12_STEPS = ((1.0, "X", 1.0), (6.0, "Y", 1.0), (11.0, "Z", -2.0), (16.0, "psi", np.radians(10.0)))
+
+
+def _lqr12(vehicle, duration=None, seed=0):
+    duration = 25.0 if duration is None else duration
+    d = design(vehicle)
+    idx = {"X": 6, "Y": 7, "Z": 8, "psi": 11}
+
+    def ref(t):
+        r = _x0()
+        for ts, n, val in LQR12_STEPS:
+            if t >= ts - 1e-12:
+                r[idx[n]] = val
+        return r
+
+    ctrl = LQRController(d["K12"], d["trim"].pwm, x_ref=ref)
+    motors = MotorOptions.thesis()
+    sim = simulate(vehicle, _x0(), duration, ctrl, seed=seed, plant_rate=PLANT_RATE,
+                   control_rate=PLANT_RATE, motors=motors)
+    t, x = sim.t, sim.x[0]
+    final_ref = ref(duration)
+    metrics = {"final_error": {n: float(x[-1, i] - final_ref[i]) for n, i in idx.items()},
+               "follows": {}, "step": {}}
+    for k, (ts, n, val) in enumerate(LQR12_STEPS):
+        sel = t >= ts
+        i = idx[n]
+        y = x[sel, i]
+        y0 = float(np.interp(ts, t, x[:, i]))
+        te = LQR12_STEPS[k + 1][0] if k + 1 < len(LQR12_STEPS) else duration
+        seg = t[sel] <= te
+        err = abs(float(x[t <= te][-1, i]) - val)
+        metrics["follows"][n] = bool(err < 0.1 * abs(val - y0))
+        if metrics["follows"][n]:
+            metrics["step"][n] = step_metrics(t[sel][seg], y[seg], y0=y0, y_final=val)
+    meta = {"figure": "4.4", "description": "12-state ideal LQR following steps in X, Y, Z, psi "
+            "(Figure 4.2's reference set is a picture only; steps chosen of similar size)",
+            "steps": [{"t_s": ts, "state": n, "value": float(v)} for ts, n, v in LQR12_STEPS],
+            "controller": "12-state LQR on the controllable subspace @ 500 Hz",
+            "motors": vars(motors).copy(), "duration_s": duration, "seed": seed}
+    return sim, metrics, meta
+
+
+THESIS = MotorOptions.thesis()
+SCENARIOS: dict[str, Callable] = {
+    "open_loop": _open_loop,
+    "lqr12_steps": _lqr12,
+    "hover6": _hover_family(_x0(), 20.0, False, THESIS, "4.7",
+                            "6-state continuous LQR, hover at -1 m from rest", stats=True),
+    "hover6_perturbed": _hover_family(_x0(), 12.0, False, THESIS, "4.9",
+                                      "6-state continuous LQR hovering at -1 m, attitude perturbation "
+                                      "phi, theta += 0.2 rad at t = 2 s", stats=False,
+                                      impulses=((PERTURB_T_S, _x0(Z=0.0, phi=PERTURB_RAD, theta=PERTURB_RAD)),)),
+    "hover6_ic": _hover_family(_x0(Z=-2.0, phi=0.2, theta=0.2), 10.0, False, THESIS, "4.8",
+                               "6-state continuous LQR from X0=[0,0,0,-2,0.2,0.2]", stats=False),
+    "hover6_noquant": _hover_family(_x0(), 20.0, False, MotorOptions.thesis(quantizer=False), "4.10",
+                                    "6-state continuous LQR from rest, without the quantiser", stats=True),
+    "hover6_discrete": _hover_family(_x0(), 20.0, True, THESIS, "4.11",
+                                     "6-state lqrd at 50 Hz, hover at -1 m from rest", stats=True),
+    "hover6_discrete_ic": _hover_family(_x0(Z=-2.0, phi=0.2, theta=0.2), 10.0, True, THESIS, "4.12",
+                                        "6-state lqrd at 50 Hz from X0=[0,0,0,-2,0.2,0.2]", stats=False),
+    "hover6_ic_lag": _hover_family(_x0(Z=-2.0, phi=0.2, theta=0.2), 10.0, False, MotorOptions(), "-",
+                                   "as hover6_ic with the ASSUMED first-order motor lag tau", stats=False),
+}
+#: scenarios run by ``pipeline.py run``
+STANDARD = tuple(SCENARIOS)
+
+
+def run_scenario(name: str, vehicle: Vehicle, duration: float | None = None, seed: int = 0) -> ScenarioResult:
+    """Run scenario ``name`` (see ``SCENARIOS``) for ``vehicle``.
+
+    Parameters
+    ----------
+    name : str
+    vehicle : Vehicle
+    duration : float, optional
+        Override of the scenario's duration [s].
+    seed : int
+        Sensor-noise seed.
+
+    Raises
+    ------
+    KeyError
+        Unknown scenario (the message lists the known ones).
+    """
+    if name not in SCENARIOS:
+        raise KeyError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
+    sim, metrics, meta = SCENARIOS[name](vehicle, duration=duration, seed=seed)
+    meta = {"name": name, **meta}
+    return ScenarioResult(name=name, sim=sim, trajectory=sim.frame(0), measurements=sim.meas_frame(0),
+                          metrics=metrics, meta=meta)

@@ -1,0 +1,216 @@
+"""Sensor models of the ALIV3 IMU shield (thesis 2.4, 2.6.2).
+
+- gyroscope (eq. 2.98): Omega + white noise + slowly varying bias (random walk);
+- accelerometer (eq. 2.100 with the sign of DESIGN.md, which reproduces Appendix C's D):
+  a = S g^I - (dOmega/dt x r_s + Omega x (Omega x r_s)) + noise. ``accel_model='specific_force'``
+  also subtracts the CG acceleration (dV/dt + Omega x V), i.e. the accelerometer reads minus the
+  specific force (0 in free fall), which the thesis neglects;
+- compass (eq. 2.103): S [1, 0, 0]^T + noise + bias;
+- barometer (eqs. 2.105-2.106): p = p0 (1 + Z/44330)^5.255 (NED Z, -Z = altitude), p + noise, and
+  the altitude it implies.
+
+Noise: sigma = sqrt(Pow * f_s) per sample, with Pow the two-sided spectral power of params.yaml
+(DESIGN.md "Noise"). Each vehicle has one ``SeedSequence``; it is spawned into independent
+streams per sensor (gyro noise, gyro bias, accelerometer, compass, barometer), so changing one
+sensor's settings does not change the others' noise, and the same seed gives the same samples.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .model import VehicleStack
+from .params import NOISE_SETS
+
+__all__ = ["SensorOptions", "SensorSuite", "measure", "sensor_streams", "barometric_pressure",
+           "barometric_altitude", "STREAMS"]
+
+STREAMS = ("gyro", "gyro_bias", "accel", "mag", "baro")
+BARO_H0 = 44330.0
+BARO_EXP = 5.255
+
+
+@dataclass(frozen=True)
+class SensorOptions:
+    """Sensor settings.
+
+    Parameters
+    ----------
+    ideal : bool
+        No noise and no bias (models only).
+    noise : {'motors_on', 'motors_off', 'theoretical'}
+        Which spectral powers of params.yaml to use (thesis flag of 2.6.2).
+    accel_model : {'thesis', 'specific_force'}
+        'thesis' neglects the CG acceleration (eq. 2.100); 'specific_force' includes it.
+    gyro_bias : bool
+        Add the random-walk gyro bias (density ``Vehicle.gyro_bias_rw``, assumed).
+    gyro_bias0 : float or (3,)
+        Initial gyro bias [rad/s].
+    mag_bias : (3,)
+        Constant compass bias (hard iron) [1].
+    """
+
+    ideal: bool = False
+    noise: str = "motors_on"
+    accel_model: str = "thesis"
+    gyro_bias: bool = True
+    gyro_bias0: float | tuple = 0.0
+    mag_bias: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        if self.noise not in NOISE_SETS:
+            raise ValueError(f"noise must be one of {NOISE_SETS}, got {self.noise!r}")
+        if self.accel_model not in ("thesis", "specific_force"):
+            raise ValueError("accel_model must be 'thesis' or 'specific_force'")
+
+
+def barometric_pressure(Z, p0=101325.0):
+    """Static pressure [Pa] at NED height Z [m] (inverse of eq. 2.105)."""
+    return p0 * (1.0 + np.asarray(Z) / BARO_H0) ** BARO_EXP
+
+
+def barometric_altitude(p, p0=101325.0):
+    """NED Z [m] from pressure [Pa], eq. 2.105: Z = -44330 (1 - (p/p0)^(1/5.255))."""
+    return -BARO_H0 * (1.0 - (np.asarray(p) / p0) ** (1.0 / BARO_EXP))
+
+
+def measure(x, xdot, r_s, g, p0=101325.0, accel_model: str = "thesis") -> dict:
+    """Noise-free sensor outputs (vectorised over a leading axis, complex-safe).
+
+    Parameters
+    ----------
+    x, xdot : array_like (..., 12)
+        State and its derivative (for dOmega/dt and dV/dt).
+    r_s : array_like (..., 3) or (3,)
+        Accelerometer position from the CG, body FRD [m].
+    g : float or array_like (...)
+        Gravity [m/s^2].
+    p0 : float
+        Sea-level pressure [Pa].
+    accel_model : {'thesis', 'specific_force'}
+
+    Returns
+    -------
+    dict
+        ``gyro`` (..., 3) [rad/s], ``accel`` (..., 3) [m/s^2], ``mag`` (..., 3) [1],
+        ``baro_p`` (...) [Pa], ``baro_z`` (...) [m].
+    """
+    x = np.asarray(x)
+    xdot = np.asarray(xdot)
+    r_s = np.asarray(r_s)
+    rx, ry, rz = r_s[..., 0], r_s[..., 1], r_s[..., 2]
+    P, Q, R = x[..., 3], x[..., 4], x[..., 5]
+    dP, dQ, dR = xdot[..., 3], xdot[..., 4], xdot[..., 5]
+    ph, th, ps = x[..., 9], x[..., 10], x[..., 11]
+    sf, cf, st, ct, sp, cp = np.sin(ph), np.cos(ph), np.sin(th), np.cos(th), np.sin(ps), np.cos(ps)
+    # tangential dOmega x r and centripetal Omega x (Omega x r)
+    cx, cy, cz = Q * rz - R * ry, R * rx - P * rz, P * ry - Q * rx
+    lx = dQ * rz - dR * ry + Q * cz - R * cy
+    ly = dR * rx - dP * rz + R * cx - P * cz
+    lz = dP * ry - dQ * rx + P * cy - Q * cx
+    ax = -g * st - lx
+    ay = g * ct * sf - ly
+    az = g * ct * cf - lz
+    if accel_model == "specific_force":
+        U, V, W = x[..., 0], x[..., 1], x[..., 2]
+        ax = ax - (xdot[..., 0] + Q * W - R * V)
+        ay = ay - (xdot[..., 1] + R * U - P * W)
+        az = az - (xdot[..., 2] + P * V - Q * U)
+    mag = [ct * cp, cp * sf * st - cf * sp, cp * cf * st + sf * sp]
+    bp = barometric_pressure(x[..., 8], p0)
+    return {
+        "gyro": np.stack(np.broadcast_arrays(P, Q, R), axis=-1),
+        "accel": np.stack(np.broadcast_arrays(ax, ay, az), axis=-1),
+        "mag": np.stack(np.broadcast_arrays(*mag), axis=-1),
+        "baro_p": bp,
+        "baro_z": barometric_altitude(bp, p0),
+    }
+
+
+def sensor_streams(seed) -> dict:
+    """Independent ``numpy.random.Generator`` per sensor stream from one seed.
+
+    Parameters
+    ----------
+    seed : int or numpy.random.SeedSequence
+
+    Returns
+    -------
+    dict
+        ``{name: Generator}`` for ``STREAMS``.
+    """
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    return {name: np.random.default_rng(child) for name, child in zip(STREAMS, ss.spawn(len(STREAMS)))}
+
+
+class SensorSuite:
+    """All sensors of N vehicles, sampled ``n_samples`` times at ``rate`` Hz.
+
+    The noise of the whole run is drawn at construction (one call per vehicle and stream), so a
+    batch of N vehicles costs no more Python calls per sample than one vehicle.
+
+    Parameters
+    ----------
+    stack : VehicleStack
+    options : SensorOptions
+    seeds : sequence of int or SeedSequence, one per vehicle
+    n_samples : int
+    rate : float
+        Sample rate [Hz] (sets sigma = sqrt(Pow * rate) and the bias random-walk step).
+    """
+
+    def __init__(self, stack: VehicleStack, options: SensorOptions, seeds: Sequence, n_samples: int,
+                 rate: float):
+        self.options = options
+        self.n = stack.n
+        self.rate = float(rate)
+        vs = stack.vehicles
+        self.r_s = np.array([v.accel_position for v in vs])          # (N, 3)
+        self.g = stack.g                                               # (N,)
+        self.p0 = np.array([v.sea_level_pressure for v in vs])        # (N,)
+        K, N = int(n_samples), self.n
+        self.noise = None
+        if not options.ideal:
+            if len(seeds) != N:
+                raise ValueError(f"need one seed per vehicle ({N}), got {len(seeds)}")
+            out = {k: np.empty((K, N, 3)) for k in ("gyro", "accel", "mag")}
+            out["baro"] = np.empty((K, N))
+            bias = np.empty((K, N, 3))
+            dt = 1.0 / self.rate
+            b0 = np.broadcast_to(np.asarray(options.gyro_bias0, float), (3,))
+            for i, (v, sd) in enumerate(zip(vs, seeds)):
+                rng = sensor_streams(sd)
+                psd = v.noise_psd[options.noise]
+                sig = {k: np.sqrt(np.asarray(psd[k]) * self.rate) for k in ("gyro", "accel", "mag", "baro")}
+                out["gyro"][:, i] = rng["gyro"].standard_normal((K, 3)) * sig["gyro"]
+                out["accel"][:, i] = rng["accel"].standard_normal((K, 3)) * sig["accel"]
+                out["mag"][:, i] = rng["mag"].standard_normal((K, 3)) * sig["mag"]
+                out["baro"][:, i] = rng["baro"].standard_normal(K) * sig["baro"]
+                if options.gyro_bias:
+                    steps = rng["gyro_bias"].standard_normal((K, 3)) * (v.gyro_bias_rw * np.sqrt(dt))
+                    steps[0] = 0.0
+                    bias[:, i] = b0 + np.cumsum(steps, axis=0)
+                else:
+                    bias[:, i] = b0
+            out["gyro_bias"] = bias
+            self.noise = out
+        self.mag_bias = np.asarray(options.mag_bias, float)
+
+    def sample(self, k: int, x: np.ndarray, xdot: np.ndarray) -> dict:
+        """Measurements of sample ``k`` for states ``x`` (N, 12) with derivatives ``xdot`` (N, 12).
+
+        Returns ``gyro``, ``accel``, ``mag`` (N, 3), ``baro_p``, ``baro_z`` (N,) and, when not
+        ideal, ``gyro_bias`` (N, 3) (the true bias, for estimator diagnostics).
+        """
+        m = measure(x, xdot, self.r_s, self.g, self.p0, self.options.accel_model)
+        if self.noise is not None:
+            nz = self.noise
+            m["gyro"] = m["gyro"] + nz["gyro"][k] + nz["gyro_bias"][k]
+            m["accel"] = m["accel"] + nz["accel"][k]
+            m["mag"] = m["mag"] + nz["mag"][k] + self.mag_bias
+            m["baro_p"] = m["baro_p"] + nz["baro"][k]
+            m["baro_z"] = barometric_altitude(m["baro_p"], self.p0)
+            m["gyro_bias"] = nz["gyro_bias"][k]
+        return m

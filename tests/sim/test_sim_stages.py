@@ -1,0 +1,102 @@
+"""The stage functions the runner calls: shape of the returned dicts and the thesis checks."""
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sim import stages
+
+
+def _close(out):
+    import matplotlib.pyplot as plt
+
+    for f in out["figures"].values():
+        plt.close(f)
+
+
+def _statuses(out):
+    return {c["name"]: c["status"] for c in out["checks"]}
+
+
+def _valid_shape(out):
+    assert set(out) >= {"results", "tables", "figures", "checks"}
+    json.dumps(out["results"], allow_nan=False)
+    json.dumps(out["checks"], allow_nan=False)
+    for c in out["checks"]:
+        assert set(c) == {"name", "ours", "thesis", "unit", "status", "reason"}
+        assert c["status"] in ("matches", "differs", "info")
+    for t in out["tables"].values():
+        assert isinstance(t, pd.DataFrame)
+    from matplotlib.figure import Figure
+
+    for f in out["figures"].values():
+        assert isinstance(f, Figure)
+        for ax in f.axes:
+            assert ax.get_xlabel() and ax.get_ylabel()
+
+
+def test_linearize_stage(params_path):
+    out = stages.linearize_stage(params_path)
+    _valid_shape(out)
+    r = out["results"]
+    assert r["controllability_rank"] == 10 and r["observability_rank"] == 8
+    assert r["kalman_decomposition"]["co"] == 6
+    assert len(r["controllability"]["singular_values"]) == 12 and r["controllability"]["tol"] > 0
+    assert set(out["tables"]) == {"A12", "B12", "C12", "D12", "A6", "B6", "C6", "D6"}
+    assert out["tables"]["B6"].loc["Q", "PWM1"] == pytest.approx(0.11344, rel=1e-3)
+    st = _statuses(out)
+    assert st["Appendix C 12-state B[R,1] (yaw row)"] == "differs"      # the sign typo
+    assert st["Appendix C 12-state B[R,2] (yaw row)"] == "matches"
+    assert st["Appendix C 12-state A shape"] == "differs"
+    assert st["Appendix C 6-state D: entries to printed digits"] == "matches"
+    _close(out)
+
+
+def test_control_stage(params_path):
+    out = stages.control_stage(params_path)
+    _valid_shape(out)
+    r = out["results"]
+    p12 = np.array(r["lqr12"]["poles"])
+    assert p12.shape == (12, 2)
+    assert np.min(np.abs(p12[:, 0] + 15.9)) < 0.05
+    p6 = np.array(r["lqr6"]["poles"])
+    assert p6.shape == (6, 2) and np.all(p6[:, 0] < 0)
+    for s in ("Z", "phi", "theta"):
+        assert set(r["step"][s]) >= {"rise_s", "settle_s"}
+    assert r["lqr6_discrete"]["gain_diff_rel"] < 0.01
+    assert r["lqr6_discrete"]["lqrd"]["max_abs_pole"] < 1
+    st = _statuses(out)
+    assert st["Table 4.2 Z rise (0-90 %)"] == "differs"
+    assert st["Table 4.2 phi rise (0-90 %)"] == "matches"
+    assert all(v == "matches" for k, v in st.items() if k.startswith("Table 4.1"))
+    assert st["Table 4.3 poles (real parts, printed digits)"] == "matches"
+    assert {"fig4_5_poles12", "fig4_13_discrete_poles"} <= set(out["figures"])
+    _close(out)
+
+
+def test_scenarios_stage(params_path):
+    out = stages.scenarios_stage(params_path, seed=0)
+    _valid_shape(out)
+    st = _statuses(out)
+    assert st["open loop diverges from hover (Figure 4.1)"] == "matches"
+    assert st["12-state loop: X, Y, Z follow, psi does not (Figure 4.4)"] == "matches"
+    assert st["without the quantiser the attitude error and random walk shrink > 10x (Figure 4.10)"] == "matches"
+    for n in ("hover6_ic", "hover6_discrete_ic", "hover6_perturbed"):
+        assert st[f"{n}: stabilised at Z = -1 m (Figure {out['results']['_meta'][n]['figure']})"] == "matches"
+    assert "table4_4" in out["tables"]
+    # Table 4.2's phi/theta also from the nonlinear perturbation run, within 3 %
+    assert st["Table 4.2 phi rise_s from the nonlinear perturbation run"] == "matches"
+    _close(out)
+
+
+def test_simulate_scenario(params_path):
+    out = stages.simulate_scenario(params_path, "hover6_discrete_ic", duration=2.0, seed=3)
+    df = out["tables"]["trajectory"]
+    assert df["t_s"].iloc[-1] == pytest.approx(2.0)
+    assert df["Z_m"].iloc[0] == -2.0 and df["phi_rad"].iloc[0] == 0.2
+    assert "measurements" in out["tables"]
+    json.dumps(out["results"])
+    with pytest.raises(KeyError, match="unknown scenario"):
+        stages.simulate_scenario(params_path, "nope")
+    _close(out)
