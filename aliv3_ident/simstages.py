@@ -18,7 +18,11 @@ def linearize(inp: StageInput):
     """A, B, C, D at hover, ranks and Kalman decomposition (4.1.2, Appendix C)."""
     from sim.stages import linearize_stage
 
-    return linearize_stage(_params(inp))
+    res = linearize_stage(_params(inp))
+    # the matrices also as CSV (state/input/output names as labels) for MATLAB or a spreadsheet
+    res.setdefault("files", {}).update({f"linearization/{name}.csv": df.to_csv()
+                                        for name, df in res.get("tables", {}).items()})
+    return res
 
 
 def control(inp: StageInput):
