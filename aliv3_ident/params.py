@@ -32,6 +32,8 @@ def _q(bench, key, unit, out_unit=None, **kw):
         node = node[p]
     src = node.get("source") if isinstance(node, dict) else None
     note = node.get("note") if isinstance(node, dict) else None
+    if isinstance(node, dict) and node.get("assumed"):
+        kw["assumed"] = True
     return quantity(v, out_unit or unit, source=kw.pop("source", src or f"bench.yaml {key}"),
                     note=kw.pop("note", note), **kw)
 

@@ -306,6 +306,10 @@ class Runner:
                 raise
             res = StageResult(skipped=f"module not available ({e})")
         else:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            matplotlib.rcParams["figure.max_open_warning"] = 0   # the runner closes each figure it saves
             try:
                 res = StageResult.coerce(func(self._input(sd)))
             except ModuleNotFoundError as e:

@@ -7,6 +7,8 @@ sim; sim never imports aliv3_ident.)
 
 from __future__ import annotations
 
+import functools
+
 from .stage import StageInput
 
 
@@ -14,6 +16,26 @@ def _params(inp: StageInput) -> str:
     return inp.bench["_params_path"]
 
 
+def _needs_full_model(func):
+    """Skip (with the reason) instead of failing when params.yaml lacks what the simulator needs.
+
+    A campaign with only some logs (e.g. one thrust-stand file) identifies part of the model; the
+    simulator stages then have nothing to fly.
+    """
+
+    @functools.wraps(func)
+    def wrapper(inp: StageInput):
+        from sim.params import ParamsError
+
+        try:
+            return func(inp)
+        except ParamsError as e:
+            return {"skipped": f"params.yaml is incomplete for the simulator: {e}"}
+
+    return wrapper
+
+
+@_needs_full_model
 def linearize(inp: StageInput):
     """A, B, C, D at hover, ranks and Kalman decomposition (4.1.2, Appendix C)."""
     from sim.stages import linearize_stage
@@ -25,6 +47,7 @@ def linearize(inp: StageInput):
     return res
 
 
+@_needs_full_model
 def control(inp: StageInput):
     """LQR 12- and 6-state, continuous and discrete; step metrics (4.1.3, 4.3.1)."""
     from sim.stages import control_stage
@@ -32,6 +55,7 @@ def control(inp: StageInput):
     return control_stage(_params(inp))
 
 
+@_needs_full_model
 def scenarios(inp: StageInput):
     """Ideal-sensor scenarios (Figures 4.1, 4.4, 4.7-4.12) and Table 4.4-like metrics."""
     from sim.stages import scenarios_stage
@@ -39,6 +63,7 @@ def scenarios(inp: StageInput):
     return scenarios_stage(_params(inp), seed=int(inp.settings.get("seed", 0)))
 
 
+@_needs_full_model
 def realistic(inp: StageInput):
     """Closed loop with EKF, high-pass vertical velocity and noisy sensors (4.3.2)."""
     from sim.realistic import realistic_stage
@@ -46,6 +71,7 @@ def realistic(inp: StageInput):
     return realistic_stage(_params(inp), settings=inp.settings)
 
 
+@_needs_full_model
 def montecarlo(inp: StageInput):
     """Monte Carlo over the identified uncertainty (N vehicles, seeded)."""
     from sim.montecarlo import montecarlo_stage
@@ -66,4 +92,7 @@ def validate(inp: StageInput):
     for name, r in inp.upstream.items():
         if not r.skipped:
             results.update(r.results)
+    if not results:
+        return {"skipped": "no simulator results to judge (" + "; ".join(
+            f"{n}: {r.skipped}" for n, r in inp.upstream.items() if r.skipped) + ")"}
     return validate_stage(results, criteria=inp.settings)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import write_campaign
+from campaign_helpers import write_campaign
 
 PWM_OK = "PWM [us];speed motor 1 [rpm]\n1150;2903\n1250;3686\n1350;4279\n"
 

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from aliv3_ident import mass_properties as mp
-from conftest import write_campaign
+from campaign_helpers import write_campaign
 
 
 def test_table_3_1_from_the_raw_table(thesis_campaign, tmp_path, cli):

@@ -16,7 +16,7 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--dis
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     from aliv3_ident.cli import main
-    from conftest import THESIS_CAMPAIGN
+    from campaign_helpers import THESIS_CAMPAIGN
 
     out = tmp_path_factory.mktemp("report") / "out"
     assert main(["report", "--campaign", str(THESIS_CAMPAIGN), "--out", str(out), "-q"]) == 0

@@ -8,7 +8,7 @@ import os
 import pytest
 import yaml
 
-from conftest import write_campaign
+from campaign_helpers import write_campaign
 
 INERTIA = ("setup;A0 [deg];A1 [deg];T [s];I [kg*m^2]\nprism;33,75;20;0,95;0,0051\nstructure;40;25;3,86;0,0841\n"
            "x;33,75;18,25;4,63;0,1208\n")

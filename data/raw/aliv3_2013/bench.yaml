@@ -38,7 +38,7 @@ battery:
 actuator:
   pwm_min: {value: 900, unit: us, source: thesis Appendix E (Arduino refuses other values)}
   pwm_max: {value: 2100, unit: us, source: thesis Appendix E}
-  dead_zone: {value: 950, unit: us, note: "assumed: below this the rotor does not turn (A.2 starts at 952 us)"}
+  dead_zone: {value: 950, unit: us, assumed: true, note: "below this the rotor does not turn (A.2 starts at 952 us)"}
   quantization: {value: 1, unit: us, source: integer PWM (thesis 2.6.3)}
 
 assumptions:
@@ -51,6 +51,42 @@ sensors:
   sample_rate: {value: 50, unit: Hz, source: thesis 2.4}
   position: {value: [0.0, 0.0, -0.032], unit: m, source: "thesis 3.3.2: r_s from the CG, body frame"}
   # >>> sensors datasheet (issue 4)
+  # APM1 IMU shield, thesis 3.3.1 Tables 3.6-3.10, in the units the datasheets print (the stages convert).
+  # Log entries of format apm_imu/apm_compass take this block through the alias `datasheet: *apm1`,
+  # so the ADC-count conversion of the logs follows any change made here.
+  datasheet: &apm1
+    adc: {bits: 12, reference_voltage: {value: 3.3, unit: V}, source: "thesis 3.3.1 (2^12 = 4096 intervals, 3,3 V)"}
+    accelerometer:
+      part: XL335B
+      range: {value: 3.0, unit: g, note: "min; typ 3.6 g"}
+      sensitivity: {value: 0.300, unit: V/g, min: 0.270, max: 0.330}
+      sensitivity_supply: {value: 3.0, unit: V, note: "the XL335B's sensitivity is specified at Vs = 3 V; ratiometric"}
+      supply: {value: 3.3, unit: V, note: "APM1 sensor supply: 0.33 V/g, which gives eq. 3.9's printed 0.02395 m/s^2"}
+      noise_density: {value: [150, 150, 300], unit: ug/sqrt(Hz), note: "rms; x, y, z"}
+      g: {value: 9.81, unit: m/s^2, note: "the g of eq. 3.9"}
+      source: thesis Table 3.6
+    gyroscope:
+      part: [IDG-500, IDG-500, ISZ-500]
+      range: {value: 500, unit: deg/s}
+      sensitivity: {value: [2.0, 2.0, 2.0], unit: mV/(deg/s)}
+      noise_rms: {value: [0.8, 0.8, 0.5], unit: mV}
+      bias: {value: 2.8, unit: (deg/s)/s, note: "as printed; 'bias varying rate' 0.1 Hz"}
+      source: thesis Tables 3.7-3.8
+    magnetometer:
+      part: HMC5843
+      range: {value: 360, unit: deg}
+      resolution: {value: 7, unit: mgauss}
+      signal_to_noise: {value: 70, unit: dB}
+      gain: {value: 1300, unit: counts/gauss, note: "HMC5843 default gain (datasheet, not in the thesis)"}
+      source: thesis Table 3.9
+    barometer:
+      part: BMP085
+      range: {value: [300, 1100], unit: hPa}
+      noise: {value: 0.05, unit: hPa}
+      noise_altitude: {value: 0.4, unit: m}
+      resolution: {value: 0.01, unit: hPa}
+      resolution_altitude: {value: 0.08, unit: m}
+      source: thesis Table 3.10
   # <<< sensors datasheet
 
 settings:
@@ -62,12 +98,70 @@ settings:
     period_resolution_s: 0.01         # tachometer, printed to 0.01 s
     total_from: printed               # Table A.1 prints I per setup; see docs/thesis_discrepancies.md
   # >>> motors settings (issue 3)
+  motors:                           # thesis 3.2.3-3.2.7, see docs/actuators.md
+    compare_with_thesis: true
+    pwm_rpm:
+      operating_region_us: [1400, 1600]   # 3.2.3: linear around the point of operation
+      operating_point_us: 1500
+      exclude_above_us: {"1": 1850}       # 3.2.3: motor 1 vibrates at full load, not used above 1850 us
+    time_rpm:
+      outlier_k: 4                        # robust sigmas from the two-regime fit (1550 us at 520 s)
+    rpm_per_volt:
+      fit_range_us:                       # 3.2.5: these ranges reproduce the printed lines (DESIGN.md #1)
+        "1": [1150, 1750]
+        "2": [1150, 1750]
+        "3": [1150, 1900]
+        "4": [1150, 1750]
+      validation_region_us: [1400, 1600]
+    endurance:
+      assumed_hover_current_A: 18.805     # Fernandes' sizing estimate (eq. 3.7)
+      design_endurance_min: 10
+      collapse_factor: 4
+  hover:
+    compare_with_thesis: true
   # <<< motors settings
   # >>> propellers settings (issue 3)
+  propellers:                       # thesis 3.2.8
+    compare_with_thesis: true
+    coefficients_from: recomputed     # C_T, C_P from T, V, I, RPM/V (or: tabulated)
+    operating_region_us: [1350, 1650]
+    outliers: list                    # the thesis's own choice; the code default is mad (median +- k MAD)
+    mad_k: 3
+    exclude_us: {"2": [1550, 1650], "3": [1650]}
+    include_us: {"2": [1750], "3": [1750]}
   # <<< propellers settings
   # >>> sensors settings (issue 4)
+  sensors:
+    theoretical_rate: {value: 50, unit: Hz}   # f of Pow = sigma^2/f for the datasheet rms noises (thesis: 50 Hz)
+  noise:
+    rate: thesis            # f of Pow = sigma^2/f: thesis (sensors.sample_rate = 50 Hz for every sensor, as the
+                            # thesis did; the compass logs at ~10 Hz, the barometer at ~20 Hz), measured, or Hz
+    tolerance: 0.10         # recovered vs Tables 3.11-3.15 (synthetic logs: see make_noise_logs.py)
+    gap_factor: 1.5         # a step > 1.5 x the median step is a gap: the log is split there
+    min_segment_s: 5        # shorter contiguous segments are dropped (and reported)
+    welch_segment_s: 10     # Welch window length
+    allan_tau_max_fraction: 0.1
   # <<< sensors settings
   # >>> validation settings (issue 6)
+  realistic:                    # 4.3.2 closed loop with EKF (sim/realistic.py DEFAULTS lists every key)
+    n_seeds: 8                  # noise realisations averaged for Tables 4.5-4.6
+    seed: 0
+    ekf_variant: consistent     # consistent | thesis_literal | per_step (eqs. 4.18, 4.26-4.27)
+    w_input: ideal_z            # high-pass W from the ideal Z; 'baro' (4.2.3 literally) diverges
+    height: ideal               # ideal Z (thesis) | estimator (barometer + accelerometer Kalman)
+    motor_lag: false            # thesis motor chain (Figure 2.19); true adds the ASSUMED tau
+  montecarlo:                   # robustness over the identified uncertainty (n, workers: CLI)
+    duration_s: 15.0            # each of the two tests [s]
+    chunk_size: 100             # vehicles per batch: fixes the computation (reproducible for any workers)
+    rpmv_corr: -0.99            # corr(slope, intercept) of the RPM/V fits (OLS over PWM 1150-1750 us)
+    noise_rel_sd: 0.10          # relative spread of the noise powers when params.yaml has no stderr
+  validate:                     # PASS/FAIL criteria (sim/validation.py DEFAULT_CRITERIA)
+    continuous_poles_max_real: 0.0    # rad/s
+    discrete_poles_max_abs: 1.0
+    attitude_std_max_deg: 2.0         # realistic loop, test 1
+    attitude_max_err_max_deg: 5.0     # realistic loop, test 1
+    z_settle_max_s: 10.0              # realistic loop, test 2 (2 % band)
+    # montecarlo_success_min: 0.8     # uncomment to make the Monte Carlo part of the verdict
   # <<< validation settings
 
 logs:
@@ -79,4 +173,18 @@ logs:
   - {name: bec_on_off, kind: bec, format: csv, path: bec_on_off.csv, table: A.6, motor: 3, pwm_us: 1450}
   - {name: endurance, kind: endurance, format: csv, path: endurance.csv, table: A.7, pwm_us: 1500}
   # >>> sensor logs (issue 4)
+  # SYNTHETIC: the thesis publishes no raw noise logs; make_noise_logs.py draws them from Tables 3.11-3.15
+  # and writes them in the Appendix E loggers' formats (python make_noise_logs.py rewrites them identically).
+  - {name: noise_imu_motors_off, kind: imu_noise, format: apm_imu, path: noise_imu_motors_off.log, condition: motors_off,
+     synthetic: true, generator: make_noise_logs.py, seed: 1, datasheet: *apm1}
+  - {name: noise_imu_motors_on, kind: imu_noise, format: apm_imu, path: noise_imu_motors_on.log, condition: motors_on,
+     synthetic: true, generator: make_noise_logs.py, seed: 2, datasheet: *apm1}
+  - {name: noise_compass_motors_off, kind: compass_noise, format: apm_compass, path: noise_compass_motors_off.log,
+     condition: motors_off, synthetic: true, generator: make_noise_logs.py, seed: 3, datasheet: *apm1}
+  - {name: noise_compass_motors_on, kind: compass_noise, format: apm_compass, path: noise_compass_motors_on.log,
+     condition: motors_on, synthetic: true, generator: make_noise_logs.py, seed: 4, datasheet: *apm1}
+  - {name: noise_baro_motors_off, kind: baro_noise, format: apm_baro, path: noise_baro_motors_off.log,
+     condition: motors_off, synthetic: true, generator: make_noise_logs.py, seed: 5}
+  - {name: noise_baro_motors_on, kind: baro_noise, format: apm_baro, path: noise_baro_motors_on.log,
+     condition: motors_on, synthetic: true, generator: make_noise_logs.py, seed: 6}
   # <<< sensor logs

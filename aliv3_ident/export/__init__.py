@@ -1,0 +1,164 @@
+"""Parameter files for simulators, made from params.yaml alone (stage ``export``).
+
+Formats (``python pipeline.py export --format F``; ``run`` writes all of them):
+
+=========  ==========================================  =========================================
+json       ``exports/aliv3.json``                      params.yaml as JSON (schema-valid)
+matlab     ``exports/aliv3_params.m``                  MATLAB/Octave/Simulink struct script
+rotorpy    ``exports/rotorpy_aliv3.py``                RotorPy ``quad_params`` + helpers
+gazebo     ``exports/gazebo/aliv3/model.sdf`` ...      PX4 Gazebo Classic model + motor plugins
+gz         ``exports/gz/aliv3/model.sdf`` ...          gz-sim model + MulticopterMotorModel
+urdf       ``exports/urdf/aliv3.urdf``                 gym-pybullet-drones URDF
+=========  ==========================================  =========================================
+
+Every file states its frame, units, noise convention and the status (identified, given, assumed,
+derived, defaulted) of its values, and carries the sha256 of the params.yaml it was made from.
+Settings (bench.yaml ``settings.export``, all optional): ``name`` (model name, default ``aliv3``),
+``noise_set`` (IMU noise for single-set consumers, default ``motors_on``), ``rotor_mass_kg``
+(Gazebo rotor links, default 0.010), ``rotor_velocity_slowdown`` (Gazebo, default 10).
+See docs/exports.md.
+"""
+
+from __future__ import annotations
+
+import re
+
+FORMATS = ("json", "matlab", "rotorpy", "gazebo", "gz", "urdf")
+
+
+def build_exports(params: dict, fmt: str = "all", settings: dict | None = None, *, sha256: str = ""):
+    """All export files for ``fmt`` from a parsed params.yaml (pure function).
+
+    Parameters
+    ----------
+    params : dict
+        params.yaml as parsed by ``yaml.safe_load``.
+    fmt : str
+        One of FORMATS or 'all'.
+    settings : dict, optional
+        bench.yaml ``settings.export``.
+    sha256 : str
+        sha256 of the params.yaml bytes, written into every file.
+
+    Returns
+    -------
+    files : dict
+        ``{path relative to exports/: text}``.
+    model : Model
+        The flattened model (values with status).
+    warnings : list of str
+        Skipped formats and flagged defaults.
+    """
+    from ..errors import InputError
+    from .model import build_model
+
+    settings = dict(settings or {})
+    if fmt != "all" and fmt not in FORMATS:
+        raise InputError(f"unknown export format '{fmt}' (choose from {', '.join(FORMATS)}, all)")
+    name = str(settings.get("name", "aliv3"))
+    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", name):
+        raise InputError("must be a letter followed by letters, digits or '_' (a MATLAB identifier)",
+                         file="bench.yaml", column="settings.export.name")
+    m = build_model(params, sha256=sha256, name=name, noise_set=str(settings.get("noise_set", "motors_on")))
+    want = FORMATS if fmt == "all" else (fmt,)
+    files: dict = {}
+    warnings = list(m.warnings)
+    for f in want:
+        if f == "json":
+            from .json_export import export_json
+            files.update(export_json(params, m))
+        elif f == "matlab":
+            from .matlab import export_matlab
+            files.update(export_matlab(m))
+        elif f == "rotorpy":
+            from .rotorpy import export_rotorpy
+            fs, w = export_rotorpy(m)
+            files.update(fs)
+            warnings += w
+        elif f in ("gazebo", "gz"):
+            from .gazebo import export_gazebo
+            try:
+                fs, w = export_gazebo(f, m, settings)
+            except ValueError as e:
+                raise InputError(str(e), file="bench.yaml", column="settings.export.rotor_mass_kg") from None
+            files.update(fs)
+            warnings += w
+        elif f == "urdf":
+            from .urdf import export_urdf
+            fs, w = export_urdf(m)
+            files.update(fs)
+            warnings += w
+    return files, m, warnings
+
+
+def export_stage(inp):
+    """Stage ``export``: read params.yaml (``inp.bench['_params_path']``), write exports/.
+
+    The requested format is ``inp.bench['_options']['format']`` (default 'all').  Returns the files
+    (written atomically by the runner), a listing in ``results`` and checks: the JSON export against
+    the package's schema, and every exported core value against params.yaml.
+    """
+    import json
+
+    import yaml
+
+    from ..errors import InputError
+    from ..stage import Check, StageResult
+    from .model import params_sha256
+
+    path = inp.bench.get("_params_path")
+    if not path:
+        raise InputError("no params.yaml path given to the export stage")
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except FileNotFoundError:
+        raise InputError("file not found; run 'python pipeline.py params' first", file=path) from None
+    try:
+        params = yaml.safe_load(raw.decode("utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as e:
+        raise InputError(f"not valid YAML: {str(e).splitlines()[0]}", file=path) from None
+    fmt = (inp.bench.get("_options") or {}).get("format", "all")
+    sha = params_sha256(raw)
+    files, m, warnings = build_exports(params, fmt, inp.settings, sha256=sha)
+    checks = []
+    if "aliv3.json" in files:
+        from ..params import validate_params
+        try:
+            validate_params(json.loads(files["aliv3.json"]))
+            checks.append(Check("exports.json.schema", "valid", "valid", status="matches"))
+        except ValueError as e:
+            checks.append(Check("exports.json.schema", str(e), "valid", status="differs",
+                                reason="the JSON export does not satisfy params.schema.json"))
+    for key, unit in (("mass", "kg"), ("K_T", "N*s^2/rad^2"), ("K_Q", "N*m*s^2/rad^2"), ("tau", "s")):
+        if key in m.vals:
+            checks.append(Check(f"exports.{key}", m.v(key), m.v(key), unit, "info",
+                                f"{m.vals[key].status}: {m.vals[key].source}"))
+    for r in m.rotors:
+        if r.omega_max is not None:
+            checks.append(Check(f"exports.motors.{r.id}.omega_max", r.omega_max.value, None, "rad/s", "info",
+                                r.omega_max.source))
+    skipped = sorted(set(FORMATS if fmt == "all" else (fmt,)) - {_fmt_of(p) for p in files})
+    out = {f"exports/{p}": t for p, t in files.items()}
+    results = {"exports": {"format": fmt, "files": sorted(out), "skipped_formats": skipped,
+                           "params_sha256": sha, "missing_keys": m.missing, "status": m.status_table()}}
+    manifest = {"params_sha256": sha, "params": str(path), "format": fmt, "files": sorted(files),
+                "skipped_formats": skipped, "warnings": warnings, "status": m.status_table()}
+    out["exports/manifest.json"] = json.dumps(manifest, indent=1) + "\n"
+    return StageResult(results=results, checks=checks, warnings=warnings, files=out)
+
+
+def _fmt_of(path: str) -> str:
+    if path.endswith(".json"):
+        return "json"
+    if path.endswith(".m"):
+        return "matlab"
+    if path.startswith("rotorpy"):
+        return "rotorpy"
+    if path.startswith("gazebo/"):
+        return "gazebo"
+    if path.startswith("gz/"):
+        return "gz"
+    if path.startswith("urdf/"):
+        return "urdf"
+    return path

@@ -1,0 +1,43 @@
+"""JSON export: params.yaml as JSON, valid against ``aliv3_ident/schema/params.schema.json``.
+
+JSON has no comments, so the header (frame, units, noise convention, status of each value) goes
+into ``provenance.export``, the one free-form object the schema allows.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+
+from .model import Model, header_lines
+
+FILE = "aliv3.json"
+FRAME = "as params.yaml: inertial NED; body FRD, x -> rotor 1, y -> rotor 4, z down."
+
+
+def export_json(params: dict, m: Model) -> dict[str, str]:
+    """``{'aliv3.json': text}``: ``params`` unchanged plus ``provenance.export``."""
+    d = copy.deepcopy(params)
+    prov = d.setdefault("provenance", {})
+    if not isinstance(prov, dict):
+        prov = d["provenance"] = {"original": prov}
+    prov["export"] = {
+        "format": "aliv3-ident params (JSON)",
+        "schema": "aliv3_ident/schema/params.schema.json",
+        "params_sha256": m.params_sha256,
+        "header": header_lines(m, "JSON", FRAME),
+        "status": m.status_table(),
+    }
+    return {FILE: json.dumps(d, indent=2, ensure_ascii=False, default=_default) + "\n"}
+
+
+def _default(o):
+    try:
+        import numpy as np
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        if isinstance(o, np.generic):
+            return o.item()
+    except ImportError:  # pragma: no cover
+        pass
+    raise TypeError(f"not JSON-serialisable: {type(o).__name__}")

@@ -1,0 +1,425 @@
+"""The vehicle as the exporters see it: params.yaml flattened to SI numbers with a status each.
+
+Every exported number carries one of these statuses (stated in every export's header):
+
+``identified``  computed by an identification stage (the leaf has ``stage:``)
+``given``       a bench.yaml constant (measured or printed in the thesis)
+``assumed``     marked ``assumed: true`` in params.yaml (e.g. the motor time constant)
+``derived``     computed here from the values above (e.g. the top speed from an RPM/V line)
+``defaulted``   absent from params.yaml: the exporter's default (e.g. drag coefficients = 0)
+
+Frames: params.yaml is body FRD / inertial NED.  Consumers with a z-up world and an FLU body
+(RotorPy, Gazebo, PyBullet) get ``C @ v`` and ``C @ I @ C.T`` with ``C = diag(1, -1, -1)``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+RPM = 2.0 * math.pi / 60.0            # rad/s per rpm
+C_FLU = np.diag([1.0, -1.0, -1.0])    # FRD -> FLU (and NED -> north-west-up)
+NOISE_SETS = ("theoretical", "motors_off", "motors_on")
+STATUSES = ("identified", "given", "assumed", "derived", "defaulted")
+
+
+@dataclass
+class Val:
+    """One exported number: SI ``value``, its ``unit``, ``status`` and where it came from."""
+
+    value: object
+    unit: str
+    status: str
+    source: str
+    note: str = ""
+
+    def tag(self) -> str:
+        """Short provenance text for a comment: ``identified: propeller.K_T``."""
+        t = f"{self.status}: {self.source}"
+        return f"{t}; {self.note}" if self.note else t
+
+
+@dataclass
+class Rotor:
+    """One rotor, body FRD.  ``yaw_sign`` is the sign of its torque about body z (down):
+    Mz = sum(yaw_sign_i K_Q w_i^2); params.yaml's 'ccw' gives -1 (DESIGN.md, thesis eq. 2.8)."""
+
+    id: str
+    position: Val                  # (3,) m, FRD
+    spin: str                      # label as in params.yaml
+    yaw_sign: int
+    rpmv_slope: Val | None = None      # rad/s/(V us)
+    rpmv_intercept: Val | None = None  # rad/s/V
+    omega_max: Val | None = None       # rad/s
+    omega_dead_zone: Val | None = None  # rad/s, slowest running speed
+    hover_pwm: Val | None = None
+
+    @property
+    def position_flu(self) -> np.ndarray:
+        return C_FLU @ np.asarray(self.position.value, float)
+
+    @property
+    def yaw_sign_flu(self) -> int:
+        """Sign of the rotor's torque about body z UP (FLU): -yaw_sign."""
+        return -self.yaw_sign
+
+
+@dataclass
+class Model:
+    """Everything the exporters need, SI, with provenance.  Build it with :func:`build_model`."""
+
+    name: str
+    campaign: str
+    package_version: str
+    params_sha256: str
+    vals: dict = field(default_factory=dict)         # key -> Val (scalars, vectors, matrices)
+    rotors: list = field(default_factory=list)       # [Rotor] in motor order "1".."n"
+    noise: dict = field(default_factory=dict)        # sensor -> set -> Val (Pow, two-sided)
+    missing: list = field(default_factory=list)      # params keys that were absent
+    warnings: list = field(default_factory=list)
+    noise_set: str = "motors_on"                     # set given to single-IMU consumers
+
+    def get(self, key: str) -> Val | None:
+        return self.vals.get(key)
+
+    def v(self, key: str, default=None):
+        """The SI value of ``key`` (or ``default`` when absent)."""
+        x = self.vals.get(key)
+        return default if x is None else x.value
+
+    def has(self, *keys: str) -> bool:
+        return all(k in self.vals for k in keys)
+
+    @property
+    def inertia_frd(self) -> np.ndarray:
+        return np.asarray(self.v("inertia"), float)
+
+    @property
+    def inertia_flu(self) -> np.ndarray:
+        return C_FLU @ self.inertia_frd @ C_FLU.T
+
+    def status_table(self) -> dict:
+        """{key: status} of every exported value (rotor values as ``motors.<id>.<name>``)."""
+        out = {k: v.status for k, v in self.vals.items()}
+        for r in self.rotors:
+            for n in ("position", "rpmv_slope", "rpmv_intercept", "omega_max", "omega_dead_zone", "hover_pwm"):
+                x = getattr(r, n)
+                if x is not None:
+                    out[f"motors.{r.id}.{n}"] = x.status
+        for s, sets in self.noise.items():
+            for ns, x in sets.items():
+                out[f"sensors.{s}.noise_power.{ns}"] = x.status
+        return out
+
+    def flagged(self) -> list[str]:
+        """Human lines naming every assumed, defaulted or derived value (for headers)."""
+        lines = []
+        for st in ("assumed", "defaulted", "derived"):
+            keys = [k for k, s in self.status_table().items() if s == st]
+            if keys:
+                lines.append(f"{st.upper()}: " + ", ".join(keys))
+        return lines
+
+
+# --------------------------------------------------------------------------- reading params
+def _node(p: dict, key: str):
+    node = p
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def _status(leaf: dict) -> str:
+    if leaf.get("assumed"):
+        return "assumed"
+    if leaf.get("stage"):
+        return "identified"
+    src = str(leaf.get("source", ""))
+    if src.lower().startswith("default"):
+        return "defaulted"
+    return "given"
+
+
+def _leaf(p: dict, key: str, unit_factor: float = 1.0) -> Val | None:
+    leaf = _node(p, key)
+    if leaf is None:
+        return None
+    if not isinstance(leaf, dict) or "value" not in leaf:
+        raise InputError("expected a quantity {value, unit}", file="params.yaml", column=key)
+    v = leaf["value"]
+    if not isinstance(v, str):
+        try:
+            arr = np.asarray(v, float) * unit_factor
+        except (TypeError, ValueError):
+            raise InputError(f"not numeric: {v!r}", file="params.yaml", column=key) from None
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"not finite: {v!r}", file="params.yaml", column=key)
+        v = float(arr) if arr.ndim == 0 else arr
+    note = " ".join(x for x in ("synthetic data" if leaf.get("synthetic") else "",) if x)
+    return Val(v, str(leaf.get("unit", "")), _status(leaf), key, note)
+
+
+def _rate_factor(unit: str, key: str) -> float:
+    u = unit.replace(" ", "").lower()
+    if u.startswith("rpm"):
+        return RPM
+    if u.startswith("rad/s") or u.startswith("rad/(s"):
+        return 1.0
+    raise InputError(f"unit '{unit}' is neither rpm/... nor rad/s/...", file="params.yaml", column=key)
+
+
+def params_sha256(text_or_obj) -> str:
+    """sha256 of the params file's bytes (or of a canonical JSON dump of a mapping)."""
+    if isinstance(text_or_obj, (bytes, str)):
+        b = text_or_obj.encode() if isinstance(text_or_obj, str) else text_or_obj
+    else:
+        import json
+        b = json.dumps(text_or_obj, sort_keys=True, default=str).encode()
+    return hashlib.sha256(b).hexdigest()
+
+
+def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: str = "motors_on") -> Model:
+    """Flatten a parsed params.yaml into a :class:`Model` (SI, FRD) with a status per value.
+
+    Parameters
+    ----------
+    p : dict
+        params.yaml as parsed by ``yaml.safe_load``.
+    sha256 : str
+        Hash of the params file (written into every export).
+    name : str
+        Model name used in the exports.
+    noise_set : str
+        Noise set the consumers with a single IMU model get (RotorPy): one of NOISE_SETS.
+
+    Raises
+    ------
+    InputError
+        params.yaml is not a mapping, or a leaf is malformed.
+    """
+    if not isinstance(p, dict):
+        raise InputError("top level must be a mapping", file="params.yaml")
+    if noise_set not in NOISE_SETS:
+        raise InputError(f"noise_set must be one of {list(NOISE_SETS)}, got {noise_set!r}",
+                         file="bench.yaml", column="settings.export.noise_set")
+    m = Model(name=name, campaign=str(p.get("campaign", "")), package_version=str(p.get("package_version", "")),
+              params_sha256=sha256)
+    vals = m.vals
+
+    def take(key, out=None, need=False, factor=1.0):
+        x = _leaf(p, key, factor)
+        if x is None:
+            m.missing.append(key)
+            if need:
+                m.warnings.append(f"params.yaml has no '{key}'")
+            return None
+        vals[out or key.split(".")[-1]] = x
+        return x
+
+    take("vehicle.mass", "mass", need=True)
+    take("vehicle.arm_length", "arm_length", need=True)
+    take("vehicle.cg_height", "cg_height")
+    g = take("environment.gravity", "gravity")
+    if g is None:
+        vals["gravity"] = Val(9.81, "m/s^2", "defaulted", "default g0 (thesis 2.3.4)")
+    rho = take("environment.air_density", "air_density")
+    take("battery.nominal_voltage", "battery_voltage", need=True)
+    take("propeller.radius", "prop_radius")
+    take("propeller.blades", "prop_blades")
+    take("propeller.C_T", "C_T")
+    take("propeller.C_P", "C_P")
+    # inertia tensor (FRD): principal moments from params, products 0 unless given
+    diag = [_leaf(p, f"vehicle.inertia.{k}") for k in ("Ixx", "Iyy", "Izz")]
+    if all(d is not None for d in diag):
+        I = np.diag([d.value for d in diag])
+        prods = {"Ixy": (0, 1), "Ixz": (0, 2), "Iyz": (1, 2)}
+        given = []
+        for k, (i, j) in prods.items():
+            x = _leaf(p, f"vehicle.inertia.{k}")
+            if x is not None:
+                I[i, j] = I[j, i] = x.value
+                given.append(k)
+        st = {d.status for d in diag}
+        vals["inertia"] = Val(I, "kg*m^2", "identified" if st == {"identified"} else sorted(st)[0],
+                              "vehicle.inertia.Ixx/Iyy/Izz",
+                              "" if len(given) == 3 else
+                              "products of inertia " + ("not in params.yaml: defaulted to 0 (principal axes)"
+                                                        if not given else f"{sorted(set(prods) - set(given))} defaulted to 0"))
+        for d, k in zip(diag, ("Ixx", "Iyy", "Izz")):
+            vals[k] = d
+    else:
+        m.missing.append("vehicle.inertia")
+        m.warnings.append("params.yaml has no complete 'vehicle.inertia' (Ixx, Iyy, Izz)")
+    # thrust and torque constants (K = rho pi r^4 C_T, rho pi r^5 C_P when only C_T/C_P exist)
+    if take("propeller.K_T", "K_T") is None and "C_T" in vals and rho is not None and "prop_radius" in vals:
+        r = vals["prop_radius"].value
+        vals["K_T"] = Val(rho.value * math.pi * r ** 4 * vals["C_T"].value, "N*s^2/rad^2", "derived",
+                          "rho*pi*r^4*C_T (eq. 2.111) from propeller.C_T")
+    if take("propeller.K_Q", "K_Q") is None and "C_P" in vals and rho is not None and "prop_radius" in vals:
+        r = vals["prop_radius"].value
+        vals["K_Q"] = Val(rho.value * math.pi * r ** 5 * vals["C_P"].value, "N*m*s^2/rad^2", "derived",
+                          "rho*pi*r^5*C_P (eq. 2.112) from propeller.C_P")
+    for k in ("K_T", "K_Q"):
+        if k not in vals:
+            m.warnings.append(f"params.yaml has no 'propeller.{k}' (nor C_T/C_P to derive it)")
+    # actuator
+    tau = take("actuator.time_constant", "tau")
+    if tau is not None and tau.status != "assumed":
+        tau.note = (tau.note + "; " if tau.note else "") + "not marked assumed in params.yaml"
+    take("actuator.pwm_min", "pwm_min")
+    take("actuator.pwm_max", "pwm_max")
+    take("actuator.dead_zone", "dead_zone")
+    take("actuator.quantization", "quantization")
+    drag = _leaf(p, "vehicle.drag_coefficients")
+    if drag is None:
+        vals["drag"] = Val(np.zeros(3), "N*s/m", "defaulted", "not identified (thesis: no aerodynamic drag)")
+    else:
+        vals["drag"] = Val(np.broadcast_to(np.asarray(drag.value, float), (3,)).copy(), drag.unit, drag.status,
+                           drag.source)
+    # rotors
+    motors = p.get("motors") or {}
+    ids = sorted((k for k in motors if str(k).isdigit()), key=int)
+    volt = m.v("battery_voltage")
+    for rid in ids:
+        base = f"motors.{rid}"
+        pos = _leaf(p, f"{base}.position")
+        spin = _node(p, f"{base}.spin")
+        spin = str(spin.get("value") if isinstance(spin, dict) else spin or "").strip().lower()
+        if pos is None or np.shape(pos.value) != (3,) or spin not in ("cw", "ccw"):
+            raise InputError("each motor needs position [x, y, z] (m) and spin cw|ccw",
+                             file="params.yaml", column=base)
+        r = Rotor(id=str(rid), position=pos, spin=spin, yaw_sign=-1 if spin == "ccw" else 1)
+        sl = _node(p, f"{base}.rpm_per_volt.slope")
+        ic = _node(p, f"{base}.rpm_per_volt.intercept")
+        if isinstance(sl, dict) and isinstance(ic, dict):
+            r.rpmv_slope = _leaf(p, f"{base}.rpm_per_volt.slope",
+                                 _rate_factor(str(sl.get("unit", "rpm")), f"{base}.rpm_per_volt.slope"))
+            r.rpmv_slope.unit = "rad/s/(V*us)"
+            r.rpmv_intercept = _leaf(p, f"{base}.rpm_per_volt.intercept",
+                                     _rate_factor(str(ic.get("unit", "rpm")), f"{base}.rpm_per_volt.intercept"))
+            r.rpmv_intercept.unit = "rad/s/V"
+            if volt is not None and "pwm_max" in vals:
+                pm = vals["pwm_max"].value
+                w = volt * (r.rpmv_slope.value * pm + r.rpmv_intercept.value)
+                r.omega_max = Val(w, "rad/s", "derived", f"{base}.rpm_per_volt at pwm_max {pm:g} us and "
+                                  f"nominal {volt:g} V", "line extrapolated beyond its fit range")
+            if volt is not None and "dead_zone" in vals:
+                dz = vals["dead_zone"].value
+                w = volt * (r.rpmv_slope.value * dz + r.rpmv_intercept.value)
+                r.omega_dead_zone = Val(max(w, 0.0), "rad/s", "derived",
+                                        f"{base}.rpm_per_volt at dead_zone {dz:g} us and nominal {volt:g} V")
+        else:
+            m.missing.append(f"{base}.rpm_per_volt")
+        r.hover_pwm = _leaf(p, f"{base}.hover_pwm")
+        m.rotors.append(r)
+    if not ids:
+        m.missing.append("motors")
+        m.warnings.append("params.yaml has no 'motors'")
+    elif any(r.omega_max is None for r in m.rotors):
+        m.warnings.append("no RPM/V lines (motors.<i>.rpm_per_volt) or pwm_max: rotor top speeds unknown")
+    # sensors
+    take("sensors.sample_rate", "sample_rate")
+    for s in ("accelerometer", "gyroscope"):
+        x = _leaf(p, f"sensors.{s}.position")
+        if x is None:
+            vals[f"{s}_position"] = Val(np.zeros(3), "m", "defaulted", "at the CG (not in params.yaml)")
+        else:
+            vals[f"{s}_position"] = x
+    units = {"accelerometer": "(m/s^2)^2/Hz", "gyroscope": "(rad/s)^2/Hz", "magnetometer": "rad^2/Hz",
+             "barometer": "Pa^2/Hz"}
+    for s in units:
+        for ns in NOISE_SETS:
+            key = f"sensors.{s}.spectral_power.{ns}"
+            node = _node(p, key)
+            if node is None:
+                continue
+            if isinstance(node, dict) and "value" not in node:
+                ax = [_leaf(p, f"{key}.{a}") for a in "xyz"]
+                if any(a is None for a in ax):
+                    raise InputError("expected x, y, z spectral powers", file="params.yaml", column=key)
+                v = np.array([_deg_to_rad(a) for a in ax])
+                st = {a.status for a in ax}
+                m.noise.setdefault(s, {})[ns] = Val(v, units[s], "identified" if "identified" in st
+                                                    else sorted(st)[0], key, ax[0].note)
+            else:
+                x = _leaf(p, key)
+                x.value = _deg_to_rad(x)
+                x.unit = units[s]
+                m.noise.setdefault(s, {})[ns] = x
+        a = _leaf(p, f"sensors.{s}.altitude_spectral_power.motors_on")
+        if s == "barometer" and a is not None:
+            for ns in NOISE_SETS:
+                y = _leaf(p, f"sensors.barometer.altitude_spectral_power.{ns}")
+                if y is not None:
+                    m.noise.setdefault("barometer_altitude", {})[ns] = y
+    m.noise_set = noise_set
+    return m
+
+
+def _deg_to_rad(x: Val) -> float:
+    u = x.unit.lower()
+    if "deg" in u or "°" in u:
+        return float(x.value) * (math.pi / 180.0) ** 2
+    return float(x.value)
+
+
+# --------------------------------------------------------------------------- common derived values
+def hover_speed(m: Model) -> float:
+    """Equal-thrust hover speed sqrt(m g / (n K_T)) in rad/s."""
+    return math.sqrt(m.v("mass") * m.v("gravity") / (len(m.rotors) * m.v("K_T")))
+
+
+def require(m: Model, fmt: str, *, speeds: bool = True) -> list[str]:
+    """Keys a dynamic-simulator export ``fmt`` needs that the model lacks (empty when complete)."""
+    keys = {"mass": "vehicle.mass", "inertia": "vehicle.inertia", "K_T": "propeller.K_T", "K_Q": "propeller.K_Q"}
+    need = [v for k, v in keys.items() if k not in m.vals]
+    if not m.rotors:
+        need.append("motors")
+    if speeds and any(r.omega_max is None for r in m.rotors):
+        need.append("motors.<i>.rpm_per_volt (rotor top speed)")
+    return need
+
+
+def density_from_power(pow_two_sided):
+    """White-noise density N = sqrt(Pow) (units/sqrt(Hz)) from the two-sided spectral power Pow."""
+    return np.sqrt(np.asarray(pow_two_sided, float))
+
+
+def rotorpy_density(pow_two_sided):
+    """RotorPy's IMU ``noise_density``: it draws sigma = density*sqrt(f_s/2) per sample, and our
+    sigma = sqrt(Pow*f_s), so its density is sqrt(2*Pow) (DESIGN.md)."""
+    return np.sqrt(2.0 * np.asarray(pow_two_sided, float))
+
+
+def header_lines(m: Model, fmt: str, frame: str, extra: list[str] | None = None) -> list[str]:
+    """The common header of every export (plain lines, no comment markers)."""
+    lines = [
+        f"{m.name} - {fmt} export of campaign '{m.campaign}', written by aliv3-ident {m.package_version}",
+        f"from params.yaml sha256 {m.params_sha256 or '(unknown)'}; do not edit: regenerate with "
+        f"python pipeline.py export (format {FORMAT_KEYS.get(fmt, 'all')}).",
+        f"FRAME: {frame}",
+        "UNITS: SI (kg, m, s, rad, N, N*m, V) unless a line says otherwise; PWM in microseconds.",
+        "NOISE: Pow = sigma^2/f_s is the two-sided white-noise spectral power of params.yaml (thesis 3.3.2);"
+        " density N = sqrt(Pow) per sqrt(Hz) = Allan deviation at 1 s; per-sample sigma = sqrt(Pow*f_s).",
+        "STATUS of each value: identified (identification stage) | given (bench.yaml constant) | "
+        "assumed (params.yaml says assumed) | derived (computed by the exporter) | defaulted (absent: "
+        "exporter default).",
+    ]
+    lines += m.flagged()
+    if "tau" in m.vals:
+        lines.append(f"MOTOR TIME CONSTANT tau = {m.v('tau'):g} s is {m.vals['tau'].status.upper()} "
+                     "(the thesis does not identify it).")
+    lines.append("YAW: params.yaml's rotor torque about body z (down) is yaw_sign*K_Q*w^2 with yaw_sign = -1 for "
+                 "'ccw' (Mz = -Q1 + Q2 + Q3 - Q4, thesis eq. 2.8); this export keeps those torque signs.")
+    return lines + list(extra or [])
+
+
+FORMAT_KEYS = {"JSON": "json", "MATLAB": "matlab", "RotorPy": "rotorpy", "Gazebo Classic": "gazebo",
+               "Gazebo (gz-sim)": "gz", "URDF (gym-pybullet-drones)": "urdf"}

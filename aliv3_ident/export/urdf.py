@@ -1,0 +1,144 @@
+"""URDF export for gym-pybullet-drones (utiasDSL), whose parser reads elements by POSITION.
+
+``BaseAviary._parseURDFParameters`` reads ``root[0]`` as ``<properties>`` (arm, kf, km, thrust2weight,
+max_speed_kmh, gnd_eff_coeff, prop_radius, drag_coeff_xy, drag_coeff_z, dw_coeff_1..3),
+``root[1]`` as base_link with ``[0]`` inertial (``[0][1]`` mass, ``[0][2]`` inertia) and ``[2]``
+collision (``[2][0]`` origin, ``[2][1][0]`` cylinder radius/length).  ``_physics`` then applies rotor
+i's thrust ``kf*rpm^2`` at link i (prop0..prop3, located by the prop link's inertial origin, since
+PyBullet's link frame is its inertial frame) and the yaw torque, hard-coded as
+
+    z_torque = -Q0 + Q1 - Q2 + Q3      (about body z up, Qi = km*rpm_i^2)
+
+at link 4 (center_of_mass_link).  Its '+' model (cf2p) has prop0 +x, prop1 +y, prop2 -x, prop3 -y.
+Our rotors map onto it geometrically: rotor i -> prop(i-1) (FLU: rotor 1 +x, 2 +y, 3 -x, 4 -y), which
+makes thrust, roll and pitch exact.  The hard-coded yaw torque gives opposite pairs the same sign; the
+ALIV3 has ADJACENT pairs (1,4 and 2,3), so no mapping reproduces its yaw torque: gym-pybullet-drones
+applies -Q1 + Q2 - Q3 + Q4 where the model has +Q1 - Q2 - Q3 + Q4 (FLU).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from .model import RPM, Model, header_lines, require
+
+FILE = "urdf/aliv3.urdf"
+FRAME = ("PyBullet/gym-pybullet-drones: world z up, body FLU: x -> rotor 1, y -> rotor 2 (left), z up, origin at "
+         "the CG; converted from our FRD with C = diag(1, -1, -1).")
+GPD_G = 9.8                       # gym-pybullet-drones' BaseAviary.G
+GPD_YAW_SIGNS = (-1, 1, -1, 1)    # its hard-coded z_torque signs for props 0..3 (about z up)
+GPD_PLUS_LAYOUT = ((1, 0), (0, 1), (-1, 0), (0, -1))   # cf2p prop directions (FLU)
+DEFAULTS = {  # gym-pybullet-drones' cf2x/cf2p values, NOT identified for this vehicle
+    "max_speed_kmh": 30.0, "gnd_eff_coeff": 11.36859, "dw_coeff_1": 2267.18, "dw_coeff_2": 0.16,
+    "dw_coeff_3": -0.11}
+
+
+def _f(x) -> str:
+    x = float(x)
+    return "0" if x == 0 else repr(x)
+
+
+def _sub(parent, tag, **attrib):
+    return ET.SubElement(parent, tag, {k: v if isinstance(v, str) else _f(v) for k, v in attrib.items()})
+
+
+def properties(m: Model) -> dict:
+    """The ``<properties>`` attributes (SI, rpm-based kf/km as gym-pybullet-drones expects)."""
+    rpm_max = min(r.omega_max.value for r in m.rotors) / RPM
+    kf = m.v("K_T") * RPM ** 2
+    km = m.v("K_Q") * RPM ** 2
+    drag = np.asarray(m.v("drag"), float)
+    return {"arm": m.v("arm_length"), "kf": kf, "km": km,
+            "thrust2weight": len(m.rotors) * kf * rpm_max ** 2 / (GPD_G * m.v("mass")),
+            "max_speed_kmh": DEFAULTS["max_speed_kmh"], "gnd_eff_coeff": DEFAULTS["gnd_eff_coeff"],
+            "prop_radius": m.v("prop_radius", 0.1),
+            "drag_coeff_xy": 0.0 if not np.any(drag) else float(np.mean(drag[:2])),
+            "drag_coeff_z": 0.0 if not np.any(drag) else float(drag[2]),
+            "dw_coeff_1": DEFAULTS["dw_coeff_1"], "dw_coeff_2": DEFAULTS["dw_coeff_2"],
+            "dw_coeff_3": DEFAULTS["dw_coeff_3"]}
+
+
+def yaw_mismatch(m: Model) -> list[str]:
+    """Rotor ids whose yaw-torque sign gym-pybullet-drones gets wrong with the mapping rotor i -> prop(i-1)."""
+    return [r.id for r, s in zip(m.rotors, GPD_YAW_SIGNS) if int(r.yaw_sign_flu) != s]
+
+
+def export_urdf(m: Model) -> tuple[dict[str, str], list[str]]:
+    """``({'urdf/aliv3.urdf': text}, warnings)``."""
+    need = require(m, "urdf")
+    if m.rotors and len(m.rotors) != 4:
+        need.append("exactly 4 motors (gym-pybullet-drones is quadrotor-only)")
+    if need:
+        return {}, [f"urdf export skipped: params.yaml lacks {', '.join(need)}"]
+    warn = []
+    l = m.v("arm_length")
+    for r, (dx, dy) in zip(m.rotors, GPD_PLUS_LAYOUT):
+        if not np.allclose(r.position_flu, [dx * l, dy * l, 0.0], atol=1e-3 * l):
+            warn.append(f"urdf: rotor {r.id} is not at the '+' position gym-pybullet-drones' DYN mode assumes; "
+                        "PYB modes use the link positions and stay correct")
+            break
+    props = properties(m)
+    bad = yaw_mismatch(m)
+    I = m.inertia_flu
+    robot = ET.Element("robot", {"name": m.name})
+    _sub(robot, "properties", **props)
+    base = _sub(robot, "link", name="base_link")
+    inert = _sub(base, "inertial")
+    _sub(inert, "origin", rpy="0 0 0", xyz="0 0 0")
+    _sub(inert, "mass", value=m.v("mass"))
+    _sub(inert, "inertia", ixx=I[0, 0], ixy=I[0, 1], ixz=I[0, 2], iyy=I[1, 1], iyz=I[1, 2], izz=I[2, 2])
+    h = 2 * m.v("cg_height", 0.05)
+    span = l + m.v("prop_radius", 0.1)
+    vis = _sub(base, "visual")
+    _sub(vis, "origin", rpy="0 0 0", xyz="0 0 0")
+    _sub(_sub(vis, "geometry"), "box", size=f"{_f(2 * l)} {_f(0.04)} {_f(0.02)}")
+    mat = _sub(vis, "material", name="grey")
+    _sub(mat, "color", rgba="0.5 0.5 0.5 1")
+    col = _sub(base, "collision")
+    _sub(col, "origin", rpy="0 0 0", xyz="0 0 0")
+    _sub(_sub(col, "geometry"), "cylinder", radius=span, length=h)
+    for i, r in enumerate(m.rotors):
+        link = _sub(robot, "link", name=f"prop{i}_link")
+        li = _sub(link, "inertial")
+        p = r.position_flu
+        _sub(li, "origin", rpy="0 0 0", xyz=" ".join(_f(x) for x in p))
+        _sub(li, "mass", value=0.0)
+        _sub(li, "inertia", ixx=0.0, ixy=0.0, ixz=0.0, iyy=0.0, iyz=0.0, izz=0.0)
+        j = _sub(robot, "joint", name=f"prop{i}_joint", type="fixed")
+        _sub(j, "parent", link="base_link")
+        _sub(j, "child", link=f"prop{i}_link")
+    link = _sub(robot, "link", name="center_of_mass_link")
+    li = _sub(link, "inertial")
+    _sub(li, "origin", rpy="0 0 0", xyz="0 0 0")
+    _sub(li, "mass", value=0.0)
+    _sub(li, "inertia", ixx=0.0, ixy=0.0, ixz=0.0, iyy=0.0, iyz=0.0, izz=0.0)
+    j = _sub(robot, "joint", name="center_of_mass_joint", type="fixed")
+    _sub(j, "parent", link="base_link")
+    _sub(j, "child", link="center_of_mass_link")
+    ET.indent(robot, "  ")
+    rpm_max = min(r.omega_max.value for r in m.rotors) / RPM
+    extra = [
+        "ELEMENT ORDER matters: gym-pybullet-drones reads properties, base_link (inertial, visual, collision), "
+        "prop0..prop3, center_of_mass_link by position.",
+        "ROTOR MAPPING: " + ", ".join(f"rotor {r.id} -> prop{i}_link (link {i})" for i, r in enumerate(m.rotors))
+        + "; center_of_mass_link is link 4.",
+        "kf = K_T*(2*pi/60)^2 [N/rpm^2], km = K_Q*(2*pi/60)^2 [N*m/rpm^2]; arm [m]; prop_radius [m].",
+        f"thrust2weight = 4*kf*rpm_max^2/(9.8*mass) with rpm_max = {rpm_max:.1f} rpm, the slowest motor's top speed "
+        "(DERIVED: RPM/V line at PWM max, nominal voltage); gym-pybullet-drones uses g = 9.8.",
+        "DEFAULTED (not identified, gym-pybullet-drones cf2x values): max_speed_kmh, gnd_eff_coeff, dw_coeff_1..3; "
+        "drag_coeff_xy = drag_coeff_z = 0 (thesis: no drag) unless params.yaml has drag.",
+        "Base link carries the total mass and inertia (prop links are massless, as in gym-pybullet-drones).",
+        "YAW: gym-pybullet-drones hard-codes z_torque = -Q0 + Q1 - Q2 + Q3 (opposite rotors alike); this "
+        "vehicle's yaw torque (FLU) is " + " ".join(f"{'+' if r.yaw_sign_flu > 0 else '-'}Q{r.id}" for r in m.rotors)
+        + (f": the sign is WRONG for rotor(s) {', '.join(bad)} in gym-pybullet-drones (not representable)." if bad
+           else ": representable."),
+        "Collision cylinder: radius = arm + prop radius, length = 2*cg_height (placeholder geometry).",
+    ]
+    if bad:
+        warn.append(f"urdf: gym-pybullet-drones' hard-coded yaw torque has the wrong sign for rotor(s) {', '.join(bad)}")
+    head = "\n".join("  " + s.replace("--", "- -") for s in header_lines(m, "URDF (gym-pybullet-drones)", FRAME, extra))
+    text = '<?xml version="1.0" ?>\n<!--\n' + head + '\n-->\n' + ET.tostring(robot, encoding="unicode") + "\n"
+    return {FILE: text}, warn
+

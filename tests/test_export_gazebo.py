@@ -1,0 +1,110 @@
+"""The Gazebo exports in the parser Gazebo itself uses: libsdformat (``sdf::Root::Load``) loads each
+model.sdf without errors and reports the links' masses, inertias and poses, the joints and the plugins.
+
+Needs g++ and the Debian package ``libsdformat-dev`` (SDFormat 12, the parser of gz-sim 6 and able to
+read SDF 1.6 for Gazebo Classic); skips with a reason otherwise.  Tolerance: 1e-15 relative (doubles
+printed with 17 digits).  Gazebo itself (physics, the plugins' .so) is not run here.
+"""
+
+from __future__ import annotations
+
+import glob
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from aliv3_ident.export import build_exports
+
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "params_thesis.yaml"
+GXX = shutil.which("g++")
+SDF_INC = sorted(glob.glob("/usr/include/sdformat-*"))
+MATH_INC = sorted(glob.glob("/usr/include/ignition/math*")) + sorted(glob.glob("/usr/include/gz/math*"))
+UTILS_INC = sorted(glob.glob("/usr/include/ignition/utils*")) + sorted(glob.glob("/usr/include/gz/utils*"))
+pytestmark = pytest.mark.skipif(not (GXX and SDF_INC and MATH_INC),
+                                reason="needs g++ and libsdformat-dev (apt-get install libsdformat-dev)")
+
+CHECKER = r"""
+#include <iostream>
+#include <sdf/Root.hh>
+#include <sdf/Model.hh>
+#include <sdf/Link.hh>
+#include <sdf/Joint.hh>
+int main(int argc, char **argv) {
+  sdf::Root root;
+  sdf::Errors errors = root.Load(argv[1]);
+  for (auto &e : errors) std::cout << "ERROR " << e.Message() << "\n";
+  if (!errors.empty()) return 1;
+  const sdf::Model *m = root.Model();
+  if (!m) { std::cout << "ERROR no model\n"; return 2; }
+  std::cout.precision(17);
+  std::cout << "model " << m->Name() << "\n";
+  for (uint64_t i = 0; i < m->LinkCount(); ++i) {
+    const sdf::Link *l = m->LinkByIndex(i);
+    auto mm = l->Inertial().MassMatrix();
+    auto pos = l->RawPose().Pos();
+    std::cout << "link " << l->Name() << " " << mm.Mass() << " " << mm.Ixx() << " " << mm.Iyy() << " " << mm.Izz()
+              << " " << mm.Ixy() << " " << pos.X() << " " << pos.Y() << " " << pos.Z() << "\n";
+  }
+  for (uint64_t i = 0; i < m->JointCount(); ++i) {
+    const sdf::Joint *j = m->JointByIndex(i);
+    std::cout << "joint " << j->Name() << " " << j->ParentLinkName() << " " << j->ChildLinkName() << "\n";
+  }
+  for (auto p = m->Element()->GetElement("plugin"); p; p = p->GetNextElement("plugin"))
+    std::cout << "plugin " << p->Get<std::string>("filename") << " " << p->GetElement("motorConstant")->Get<double>()
+              << " " << p->GetElement("turningDirection")->Get<std::string>() << "\n";
+  return 0;
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def checker(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sdfcheck")
+    (d / "check.cc").write_text(CHECKER)
+    lib = "sdformat" + SDF_INC[-1].split("-")[-1].split(".")[0]
+    cmd = [GXX, "-std=c++17", "-O0", "check.cc", f"-I{SDF_INC[-1]}", f"-I{MATH_INC[-1]}"] + \
+          [f"-I{u}" for u in UTILS_INC[-1:]] + [f"-l{lib}", "-o", "check"]
+    r = subprocess.run(cmd, cwd=d, capture_output=True, text=True, timeout=300)
+    if r.returncode != 0:
+        pytest.skip(f"could not build the libsdformat checker: {r.stderr[-400:]}")
+    return d / "check"
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    files, _, _ = build_exports(yaml.safe_load(FIXTURE.read_text()), "all")
+    d = tmp_path_factory.mktemp("models")
+    out = {}
+    for kind in ("gazebo", "gz"):
+        path = d / kind / "model.sdf"
+        path.parent.mkdir()
+        path.write_text(files[f"{kind}/aliv3/model.sdf"])
+        out[kind] = path
+    return out
+
+
+@pytest.mark.parametrize("kind", ["gazebo", "gz"])
+def test_libsdformat_loads_the_model(checker, models, kind):
+    r = subprocess.run([str(checker), str(models[kind])], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = [l.split() for l in r.stdout.splitlines()]
+    links = {l[1]: [float(x) for x in l[2:]] for l in lines if l[0] == "link"}
+    joints = {l[1]: l[2:] for l in lines if l[0] == "joint"}
+    plugins = [l[1:] for l in lines if l[0] == "plugin"]
+    assert set(links) == {"base_link", "rotor_1", "rotor_2", "rotor_3", "rotor_4"}
+    total = sum(v[0] for v in links.values())
+    assert total == pytest.approx(1.903, rel=1e-15)
+    # assembled inertia about the CG (rotors on the axes, base CoM at the origin): Table 3.1, FLU
+    I = np.array(links["base_link"][1:4])
+    for name in ("rotor_1", "rotor_2", "rotor_3", "rotor_4"):
+        m, ixx, iyy, izz, _, x, y, z = links[name]
+        I += [ixx + m * (y * y + z * z), iyy + m * (x * x + z * z), izz + m * (x * x + y * y)]
+    assert np.allclose(I, [0.0367, 0.0262, 0.0504], rtol=1e-14, atol=0)
+    assert [links[f"rotor_{i}"][5:8] for i in (1, 2, 3, 4)] == [[0.3, 0, 0], [0, 0.3, 0], [-0.3, 0, 0], [0, -0.3, 0]]
+    assert joints == {f"rotor_{i}_joint": ["base_link", f"rotor_{i}"] for i in (1, 2, 3, 4)}
+    assert len(plugins) == 4 and all(float(pl[1]) == 1.4016e-05 for pl in plugins)
+    assert [pl[2] for pl in plugins] == ["cw", "ccw", "ccw", "cw"]

@@ -1,0 +1,164 @@
+"""The RotorPy export in its real consumer (rotorpy's Multirotor and Imu).
+
+1. Trajectory: RotorPy's Multirotor built from the exported module and our nonlinear model (sim.model)
+   driven by the same rotor-speed commands (first-order motor lag, tau = 0.05 s, both) for 2 s from
+   hover, through a roll and a pitch doublet that also excites yaw (Mz = Q2 - Q4 during the roll
+   doublet).  Tolerance: 1e-6 m in position, 1e-6 rad in attitude, 1e-5 rad/s in rates (RotorPy's own
+   RK45 at its default tolerances; observed ~1e-9).  A wrong spin mapping misses by > 1e-2 rad.
+2. Noise: RotorPy's Imu with the exported noise_density draws samples whose std is sqrt(Pow*f_s).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("rotorpy", reason="rotorpy not installed (pip install -e '.[interop]')")
+from rotorpy.vehicles.multirotor import Multirotor  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from aliv3_ident.export import build_exports  # noqa: E402
+
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "params_thesis.yaml"
+C = np.diag([1.0, -1.0, -1.0])
+DT, T_END, DELTA = 0.01, 2.0, 6.0
+
+
+def _load_module(text: str, tmp_path: Path, name="rotorpy_aliv3"):
+    p = tmp_path / f"{name}.py"
+    p.write_text(text)
+    spec = importlib.util.spec_from_file_location(name, p)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def mod(tmp_path_factory):
+    files, _, _ = build_exports(yaml.safe_load(FIXTURE.read_text()), "rotorpy")
+    return _load_module(files["rotorpy_aliv3.py"], tmp_path_factory.mktemp("rotorpy"))
+
+
+def _command(t: float, w0: float) -> np.ndarray:
+    """Roll doublet (rotors 2/4), then pitch doublet (rotors 1/3), then hover speeds (rad/s)."""
+    d = np.zeros(4)
+    if t < 0.25:
+        d[[1, 3]] = DELTA, -DELTA
+    elif t < 0.5:
+        d[[1, 3]] = -DELTA, DELTA
+    elif t < 0.75:
+        d[[0, 2]] = DELTA, -DELTA
+    elif t < 1.0:
+        d[[0, 2]] = -DELTA, DELTA
+    return w0 + d
+
+
+def _rotorpy_run(vehicle, w0):
+    s = dict(vehicle.initial_state)
+    out = []
+    for k in range(int(round(T_END / DT))):
+        s = vehicle.step(s, {"cmd_motor_speeds": _command(k * DT, w0)}, DT)
+        out.append((s["x"].copy(), Rotation.from_quat(s["q"]).as_matrix(), s["w"].copy()))
+    return out
+
+
+def _our_run(w0):
+    sim_params = pytest.importorskip("sim.params", reason="sim/ not importable")
+    sim_model = pytest.importorskip("sim.model", reason="sim/ not importable")
+    veh = sim_params.load_params(FIXTURE)
+    x = np.zeros(16)
+    x[12:] = w0
+
+    def f(t, x, wc):   # sim's rigid body + the first-order motor lag tau (thesis 2.6.3)
+        return np.concatenate([sim_model.dynamics(x[:12], x[12:], veh), (wc - x[12:]) / veh.tau])
+
+    out = []
+    for k in range(int(round(T_END / DT))):
+        x = solve_ivp(f, (0.0, DT), x, args=(_command(k * DT, w0),), rtol=1e-10, atol=1e-10).y[:, -1]
+        pos = C @ x[6:9]
+        R = C @ sim_model.rotation_matrix(*x[9:12]).T @ C      # body FLU -> world z-up
+        out.append((pos, R, C @ x[3:6]))
+    return out
+
+
+def _errors(a, b):
+    ep = max(np.abs(pa - pb).max() for (pa, _, _), (pb, _, _) in zip(a, b))
+    ea = max(np.abs(Rotation.from_matrix(Ra.T @ Rb).as_rotvec()).max() for (_, Ra, _), (_, Rb, _) in zip(a, b))
+    ew = max(np.abs(wa - wb).max() for (_, _, wa), (_, _, wb) in zip(a, b))
+    return ep, ea, ew
+
+
+@pytest.fixture(scope="module")
+def ours(mod):
+    return _our_run(mod.HOVER_ROTOR_SPEED)
+
+
+def test_rotorpy_mixer_is_singular_and_make_multirotor_uses_the_pseudo_inverse(mod):
+    """Documented limitation: RotorPy inverts its mixer, singular without yaw authority (rank 3)."""
+    with pytest.raises(np.linalg.LinAlgError):
+        Multirotor(mod.quad_params)     # exact zero pivot with the thesis's K_T, K_Q
+    v = mod.make_multirotor()
+    assert np.linalg.matrix_rank(v.f_to_TM) == 3
+    assert np.allclose(v.TM_to_f, np.linalg.pinv(v.f_to_TM))
+    assert list(v.rotor_dir) == [1, -1, -1, 1]
+
+
+def test_rotorpy_flies_the_same_trajectory_as_our_model(mod, ours):
+    rp = _rotorpy_run(mod.make_multirotor(), mod.HOVER_ROTOR_SPEED)
+    ep, ea, ew = _errors(rp, ours)
+    assert ep < 1e-6 and ea < 1e-6 and ew < 1e-5, (ep, ea, ew)
+    # the manoeuvre is not trivial: it tilts, yaws and moves the vehicle
+    _, R, _ = ours[-1]
+    roll, pitch, yaw = Rotation.from_matrix(R).as_euler("xyz")
+    assert abs(roll) > 0.05 and abs(pitch) > 0.05 and abs(yaw) > 5e-3
+    assert np.linalg.norm(ours[-1][0]) > 0.5
+
+
+def test_a_wrong_spin_mapping_is_detected(mod, ours):
+    """The comparison can fail: RotorPy with rotor_directions = +yaw_sign (label read as physical spin)."""
+    v = mod.make_multirotor()
+    v.rotor_dir = -v.rotor_dir
+    _, ea, _ = _errors(_rotorpy_run(v, mod.HOVER_ROTOR_SPEED), ours)
+    assert ea > 1e-2
+
+
+def test_exported_dict_values(mod):
+    q = mod.quad_params
+    assert q["mass"] == 1.903 and (q["Ixx"], q["Iyy"], q["Izz"]) == (0.0367, 0.0262, 0.0504)
+    assert q["k_eta"] == 1.4016e-05 and q["k_m"] == 4.1958e-07 and q["tau_m"] == 0.05
+    assert list(q["rotor_directions"]) == [1, -1, -1, 1]
+    assert [list(v) for v in q["rotor_pos"].values()] == [[0.3, 0, 0], [0, 0.3, 0], [-0.3, 0, 0], [0, -0.3, 0]]
+    for k in ("c_Dx", "c_Dy", "c_Dz", "k_d", "k_z", "k_flap"):
+        assert q[k] == 0.0
+    w = 11.1 * (np.array([0.5272, 0.5003, 0.5180, 0.5250]) * 2100
+                 + np.array([-364.17, -331.63, -341.19, -360.84])) * 2 * np.pi / 60
+    assert np.allclose(mod.ROTOR_SPEED_MAX_PER_ROTOR, w, rtol=1e-14) and q["rotor_speed_max"] == min(mod.ROTOR_SPEED_MAX_PER_ROTOR)
+    assert q["rotor_speed_min"] == 0.0
+    assert np.allclose(mod.HOVER_ROTOR_SPEED, np.sqrt(1.903 * 9.81 / (4 * 1.4016e-05)), rtol=1e-15)
+    assert list(q["rI"]) == [0.0, 0.0, 0.032]                  # 32 mm ABOVE the CG: -0.032 in FRD
+
+
+def test_imu_noise_density_reproduces_our_per_sample_sigma(mod):
+    """RotorPy draws sigma = noise_density * sqrt(f_s/2); with density sqrt(2 Pow) that is sqrt(Pow f_s)."""
+    np.random.seed(3)
+    imu = mod.make_imu()
+    state = {"x": np.zeros(3), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3)}
+    acc = {"vdot": np.zeros(3), "wdot": np.zeros(3)}
+    n = 10000
+    a = np.empty((n, 3))
+    g = np.empty((n, 3))
+    for i in range(n):
+        m = imu.measurement(state, acc)
+        a[i], g[i] = m["accel"], m["gyro"]
+    pow_acc = np.array([0.0212, 0.013, 0.0186])            # Table 3.12, motors on, (m/s^2)^2/Hz
+    pow_gyr = np.array([6.1655e-05, 2.4339e-05, 3.0736e-05])
+    # std of a normal sample of n: relative standard error 1/sqrt(2n) = 0.7 %; allow 3 %
+    assert np.allclose(a.std(axis=0), np.sqrt(pow_acc * 50), rtol=0.03)
+    assert np.allclose(g.std(axis=0), np.sqrt(pow_gyr * 50), rtol=0.03)
+    # and RotorPy's accelerometer reads the specific force (+g up at rest)
+    assert a.mean(axis=0)[2] == pytest.approx(9.81, abs=0.01)
