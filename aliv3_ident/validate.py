@@ -46,15 +46,17 @@ KINDS: dict[str, KindSpec] = {
                     description="RPM and RPM/V with and without BEC (Table A.6)"),
     "endurance": KindSpec(("time_s", "voltage_V"), time_increasing=True,
                           description="battery voltage over an endurance run (Table A.7)"),
-    "thrust_stand": KindSpec(("pwm_us", "thrust_N"), description="thrust-stand log (one motor)"),
+    "thrust_stand": KindSpec(("pwm_us", "thrust_N"),
+                             description="thrust-stand log of one motor (RCbenchmark/Tyto): ESC command and thrust; "
+                                         "speed, voltage, current, torque where present; time may go backwards"),
     "propeller_catalogue": KindSpec(("speed_rad_s", "c_t_1", "c_p_1"),
                                     description="catalogue propeller coefficients (thesis convention)"),
-    "imu_noise": KindSpec(("time_s",), one_of=(r"^(gyro|acc)_[xyz]_\w+$",), time_increasing=True,
-                          description="static IMU record (gyro rad/s, accel m/s^2)"),
-    "compass_noise": KindSpec(("time_s",), one_of=(r"^(heading_rad|mag_[xyz]_\w+)$",), time_increasing=True,
-                              description="static compass record"),
+    "imu_noise": KindSpec(("time_s",), one_of=(r"^(gyro_[xyz]_rad_s|acc_[xyz]_m_s2)$",), time_increasing=True,
+                          description="static IMU record (gyro_<axis>_rad_s, acc_<axis>_m_s2; optional temperature)"),
+    "compass_noise": KindSpec(("time_s",), one_of=(r"^(heading_rad|mag_[xyz]_(T|counts))$",), time_increasing=True,
+                              description="static compass record (heading_rad and/or mag_<axis>_T)"),
     "baro_noise": KindSpec(("time_s",), one_of=(r"^(pressure_Pa|altitude_m)$",), time_increasing=True,
-                           description="static barometer record"),
+                           description="static barometer record (pressure_Pa, altitude_m, temperature_K)"),
 }
 
 

@@ -1,0 +1,711 @@
+"""Propellers (thesis 3.2.8): thrust and power coefficients, K_T, K_Q, R_e.
+
+Thesis convention (../shared/DESIGN.md)::
+
+    T = rho pi r^4 C_T w^2 = K_T w^2        C_T = T / (rho pi r^4 w^2)
+    P = V I = rho pi r^5 C_P w^3            C_P = V I / (rho pi r^5 w^3),  K_Q = rho pi r^5 C_P
+    R_e = r C_P / C_T   (the lever arm of the rotor torque: Q = R_e T)
+
+C_P uses the ELECTRICAL power V*I, so K_Q includes the motor and ESC losses (a UIUC C_P is shaft
+power: smaller by the efficiency).
+
+From Table A.5 (kind ``pwm_rpm_per_volt``) the coefficients are recomputed per motor and PWM with
+``w = RPM/V * V`` (the table has no RPM column), compared with the tabulated ones, averaged per
+motor over the operating region with an outlier rule, then averaged over the motors.  From
+thrust-stand steps (upstream ``motors`` table ``stand_steps``) K_T and K_Q come from OLS fits through
+the origin of T on w^2 and V*I on w^3 (95 % intervals from the regression).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .campaign import bench_value
+from .errors import InputError
+from .motors import _mkey, _num, _per_motor, _range, _sig, ols_fit, robust_sigma, stand_tables
+from .stage import Check, StageInput, StageResult, compare, quantity
+from .units import RPM
+
+STAGE = "propellers"
+# Table 3.5 (printed)
+THESIS_TABLE_3_5 = {"1": (0.0143, 0.0033), "2": (0.0141, 0.0035), "3": (0.0135, 0.0032), "4": (0.0140, 0.0033)}
+THESIS_MEANS = {"C_T": 0.0140, "C_P": 0.0033, "K_T": 1.40e-5, "K_Q": 4.2e-7}
+PRINTED_UNIT = 1e-4          # A.5's C_T and C_P are printed to 4 decimals
+
+
+def thrust_coefficient(thrust_N, omega_rad_s, rho: float, r: float):
+    """C_T = T / (rho pi r^4 w^2) (dimensionless); T in N, w in rad/s, rho in kg/m^3, r in m."""
+    w = np.asarray(omega_rad_s, float)
+    return np.asarray(thrust_N, float) / (rho * math.pi * r ** 4 * w ** 2)
+
+
+def power_coefficient(power_W, omega_rad_s, rho: float, r: float):
+    """C_P = P / (rho pi r^5 w^3) (dimensionless); P in W (electrical V*I in the thesis)."""
+    w = np.asarray(omega_rad_s, float)
+    return np.asarray(power_W, float) / (rho * math.pi * r ** 5 * w ** 3)
+
+
+def a5_coefficients(df, rho: float, r: float, *, approx_rel_tol: float = 0.02):
+    """C_T and C_P per motor and PWM recomputed from Table A.5's raw columns, vs the tabulated ones.
+
+    A tabulated value is flagged when it differs from the recomputed one by more than half a printed
+    unit (1e-4) plus the effect of the inputs' printed rounding (T to 1 g, I and V to 0.01, RPM/V to
+    0.1) plus ``approx_rel_tol`` (relative): w = RPM/V * V only approximates the RPM the thesis
+    measured (RPM/V is a 1000 s mean), which alone moves the coefficients by about 1 %.
+    """
+    import pandas as pd
+
+    from .units import G0
+
+    out = pd.DataFrame({"motor": df["motor"].map(_mkey), "pwm_us": df["pwm_us"].astype(float)}, index=df.index)
+    k = df["rpm_per_v_rad_s_V"].to_numpy(float)
+    V = df["voltage_V"].to_numpy(float)
+    I = df["current_A"].to_numpy(float)
+    T = df["thrust_N"].to_numpy(float)
+    w = k * V
+    out["omega_rad_s"] = w
+    out["thrust_N"] = T
+    out["voltage_V"] = V
+    out["current_A"] = I
+    out["power_W"] = V * I
+    out["c_t_recomputed"] = thrust_coefficient(T, w, rho, r)
+    out["c_p_recomputed"] = power_coefficient(V * I, w, rho, r)
+    out["c_t_tabulated"] = df["c_t_1"].to_numpy(float) if "c_t_1" in df else np.nan
+    out["c_p_tabulated"] = df["c_p_1"].to_numpy(float) if "c_p_1" in df else np.nan
+    dk = 0.05 * RPM / k               # RPM/V printed to 0.1 rpm/V
+    dV, dI, dT = 0.005 / V, 0.005 / I, 0.5e-3 * G0 / T
+    tol_t = 0.5 * PRINTED_UNIT + out["c_t_recomputed"].abs() * (dT + 2 * (dk + dV) + approx_rel_tol)
+    tol_p = 0.5 * PRINTED_UNIT + out["c_p_recomputed"].abs() * (dV + dI + 3 * (dk + dV) + approx_rel_tol)
+    out["c_t_diff"] = out["c_t_tabulated"] - out["c_t_recomputed"]
+    out["c_p_diff"] = out["c_p_tabulated"] - out["c_p_recomputed"]
+    out["c_t_flag"] = (out["c_t_diff"].abs() > tol_t).fillna(False)
+    out["c_p_flag"] = (out["c_p_diff"].abs() > tol_p).fillna(False)
+    out["c_t_tolerance"] = tol_t
+    out["c_p_tolerance"] = tol_p
+    return out
+
+
+def select_points(coef, region, rule: str, *, k: float = 3.0, exclude=None, include=None,
+                  scope: str = "pooled") -> dict:
+    """Which (motor, PWM) points enter each motor's average, per coefficient column.
+
+    ``coef`` has columns motor, pwm_us and the value column(s) ``C_T``/``C_P``.  Candidates are the
+    PWMs inside ``region``; then
+
+    - ``rule='list'``: drop ``exclude[motor]`` PWMs and add ``include[motor]`` PWMs (the thesis's
+      own choice: motor 2 without 1550, 1650 but with 1750; motor 3 without 1650 but with 1750);
+    - ``rule='mad'``: drop values further than ``k`` robust sigmas (1.4826 MAD) from the median of all
+      motors' candidates (``scope='pooled'``) or of the motor's own (``scope='motor'``);
+    - ``rule='none'``: keep every candidate.
+
+    Returns ``{column: boolean mask (numpy) over coef rows}``.
+    """
+    exclude = exclude or {}
+    include = include or {}
+    pwm = coef["pwm_us"].to_numpy(float)
+    mot = coef["motor"].to_numpy()
+    cand = (pwm >= region[0]) & (pwm <= region[1])
+    out = {}
+    for col in ("C_T", "C_P"):
+        val = coef[col].to_numpy(float)
+        m = cand & np.isfinite(val)
+        if rule == "list":
+            for i in range(len(m)):
+                ex = [float(x) for x in (exclude.get(mot[i]) or exclude.get("*") or [])]
+                inc = [float(x) for x in (include.get(mot[i]) or include.get("*") or [])]
+                if pwm[i] in ex:
+                    m[i] = False
+                if pwm[i] in inc and np.isfinite(val[i]):
+                    m[i] = True
+        elif rule == "mad":
+            if scope == "pooled":
+                med, sig = np.median(val[m]), robust_sigma(val[m])
+                m &= np.abs(val - med) <= k * sig if sig > 0 else m
+            else:
+                for mk in set(mot):
+                    sel = m & (mot == mk)
+                    if sel.sum() >= 3:
+                        med, sig = np.median(val[sel]), robust_sigma(val[sel])
+                        if sig > 0:
+                            m &= ~(sel & (np.abs(val - med) > k * sig))
+        elif rule != "none":
+            raise InputError("must be 'mad', 'list' or 'none'", file="bench.yaml", column="settings.propellers.outliers")
+        out[col] = m
+    return out
+
+
+def motor_means(coef, masks) -> dict:
+    """Per-motor mean, std, n and stderr of C_T and C_P over the selected points."""
+    out = {}
+    for mk in sorted(set(coef["motor"]), key=lambda s: int(s) if str(s).isdigit() else 0):
+        d = {}
+        for col in ("C_T", "C_P"):
+            sel = masks[col] & (coef["motor"].to_numpy() == mk)
+            v = coef[col].to_numpy(float)[sel]
+            d[col] = {"mean": float(np.mean(v)) if len(v) else math.nan, "n": int(len(v)),
+                      "std": float(np.std(v, ddof=1)) if len(v) > 1 else math.nan,
+                      "pwm_us": coef["pwm_us"].to_numpy(float)[sel].tolist()}
+            d[col]["stderr"] = d[col]["std"] / math.sqrt(len(v)) if len(v) > 1 else math.nan
+        out[mk] = d
+    return out
+
+
+def combine(means: dict, rho: float, r: float) -> dict:
+    """Means over motors of C_T and C_P, with K_T, K_Q, R_e and standard errors.
+
+    With several motors the stderr is the spread between motors / sqrt(n) (the controller uses one
+    propeller model for four different propellers); with one motor it is that motor's stderr.
+    The between-motor standard deviation is kept as ``sd`` for Monte Carlo.
+    """
+    out = {}
+    for col in ("C_T", "C_P"):
+        v = np.array([m[col]["mean"] for m in means.values()], float)
+        v = v[np.isfinite(v)]
+        if len(v) > 1:
+            sd = float(np.std(v, ddof=1))
+            se = sd / math.sqrt(len(v))
+        else:
+            m0 = next(iter(means.values()))[col]
+            sd, se = m0.get("std", math.nan), m0.get("stderr", math.nan)
+        out[col] = {"value": float(np.mean(v)), "stderr": se, "sd": sd, "n_motors": int(len(v))}
+    return derived(out, rho, r)
+
+
+def derived(c: dict, rho: float, r: float) -> dict:
+    """Add K_T = rho pi r^4 C_T, K_Q = rho pi r^5 C_P and R_e = r C_P / C_T (with stderr) to ``c``."""
+    ct, cp = c["C_T"], c["C_P"]
+    ft, fq = rho * math.pi * r ** 4, rho * math.pi * r ** 5
+    c["K_T"] = {"value": ft * ct["value"], "stderr": _mul(ft, ct.get("stderr")), "sd": _mul(ft, ct.get("sd"))}
+    if ct.get("ci95") is not None:
+        c["K_T"]["ci95"] = [ft * x for x in ct["ci95"]]
+    c["K_Q"] = {"value": fq * cp["value"], "stderr": _mul(fq, cp.get("stderr")), "sd": _mul(fq, cp.get("sd"))}
+    if cp.get("ci95") is not None:
+        c["K_Q"]["ci95"] = [fq * x for x in cp["ci95"]]
+    re_ = r * cp["value"] / ct["value"]
+    rel = [x for x in (_rel(cp), _rel(ct)) if x is not None]
+    c["R_e"] = {"value": re_, "stderr": re_ * math.sqrt(sum(x * x for x in rel)) if rel else None}
+    return c
+
+
+def _mul(f, v):
+    return None if v is None or not np.isfinite(v) else f * v
+
+
+def _rel(q):
+    s = q.get("stderr")
+    return None if s is None or not np.isfinite(s) else s / q["value"]
+
+
+def origin_fit(x, y, sx=None, sy=None) -> dict:
+    """``y = K x`` through the origin with 95 % interval.
+
+    With per-point standard errors of both variables (``sx``, ``sy``: plateau std / sqrt(n)) the fit
+    is weighted least squares with the effective variance ``sy^2 + K^2 sx^2`` (errors in the rotor
+    speed matter as much as in the thrust), iterated on K, and the interval is scaled by the
+    residuals (statsmodels WLS); otherwise ordinary least squares.
+    """
+    import statsmodels.api as sm
+
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    f = ols_fit(x, y, through_origin=True)
+    f["method"] = "OLS"
+    if sx is None or sy is None:
+        return f
+    sx, sy = np.asarray(sx, float), np.asarray(sy, float)
+    if not (np.all(np.isfinite(sx)) and np.all(np.isfinite(sy)) and np.all(sy > 0)) or len(x) < 3:
+        return f
+    K = f["slope"]
+    for _ in range(4):
+        wts = 1.0 / (sy ** 2 + (K * sx) ** 2)
+        rr = sm.WLS(y, x[:, None], weights=wts).fit()
+        K = float(rr.params[0])
+    ci = np.asarray(rr.conf_int(0.05))[0]
+    return {"slope": K, "intercept": 0.0, "slope_stderr": float(rr.bse[0]), "intercept_stderr": 0.0,
+            "slope_ci95": [float(ci[0]), float(ci[1])], "intercept_ci95": [0.0, 0.0], "r2": float(rr.rsquared),
+            "rse": float(math.sqrt(rr.scale)), "n": int(len(x)), "dof": int(rr.df_resid), "through_origin": True,
+            "cov": [[0.0, 0.0], [0.0, float(rr.bse[0] ** 2)]],
+            "method": "WLS, effective variance from the plateau scatter (scaled by the residuals)"}
+
+
+def _se(d, col, sel):
+    """Standard error of the plateau means of ``col`` (None when the steps carry no scatter)."""
+    if f"{col}_std" not in d or "n" not in d:
+        return None
+    s = d[f"{col}_std"].to_numpy(float)[sel] / np.sqrt(d["n"].to_numpy(float)[sel])
+    return s if np.all(np.isfinite(s)) and np.all(s > 0) else None
+
+
+def stand_coefficients(steps, rho: float, r: float, *, min_speed_fraction: float = 0.05) -> dict:
+    """K_T, K_Q (and K_Q from the torque cell) per motor from thrust-stand steps.
+
+    Fits through the origin (:func:`origin_fit`): ``T = K_T w^2`` and ``V I = K_Q w^3`` (thesis
+    convention, electrical power), ``Q = K_Q,shaft w^2`` when a torque column exists.  Only steps with
+    the rotor turning (``w > min_speed_fraction * max w``) and a positive thrust are used.  SI units.
+    """
+    out = {}
+    rho0, r0 = rho, r
+    for mk, d in steps.groupby("motor"):
+        rho, r = rho0, r0
+        for col in ("radius_m", "air_density_kg_m3"):
+            if col in d and d[col].notna().any():
+                vals = d[col].dropna().unique()
+                if len(vals) > 1:
+                    raise InputError(f"motor {mk}: its logs give different {col} ({', '.join(map(str, vals))}); "
+                                     f"use one motor id per propeller", file="bench.yaml", column="logs")
+                if col == "radius_m":
+                    r = float(vals[0])
+                else:
+                    rho = float(vals[0])
+        w = d["speed_rad_s"].to_numpy(float)
+        T = d["thrust_N"].to_numpy(float)
+        ok = np.isfinite(w) & np.isfinite(T) & (w > min_speed_fraction * np.nanmax(w)) & (T > 0)
+        if ok.sum() < 3:
+            continue
+        sw, sT = _se(d, "speed_rad_s", ok), _se(d, "thrust_N", ok)
+        f = origin_fit(w[ok] ** 2, T[ok], None if sw is None else 2 * w[ok] * sw, sT)
+        m = {"n": int(ok.sum()), "K_T_fit": f, "omega_range_rad_s": [float(w[ok].min()), float(w[ok].max())],
+             "radius_m": r, "air_density_kg_m3": rho}
+        ct = thrust_coefficient(T[ok], w[ok], rho, r)
+        m["C_T_steps"] = ct.tolist()
+        ft = rho * math.pi * r ** 4
+        m["C_T"] = {"value": f["slope"] / ft, "stderr": f["slope_stderr"] / ft, "ci95": [x / ft for x in f["slope_ci95"]],
+                    "sd": float(np.std(ct, ddof=1))}
+        if {"voltage_V", "current_A"} <= set(d.columns):
+            P = (d["voltage_V"] * d["current_A"]).to_numpy(float)
+            okp = ok & np.isfinite(P)
+            if okp.sum() >= 3:
+                sw, sV, sI = _se(d, "speed_rad_s", okp), _se(d, "voltage_V", okp), _se(d, "current_A", okp)
+                sP = None if sV is None or sI is None else np.hypot(d["current_A"].to_numpy(float)[okp] * sV,
+                                                                    d["voltage_V"].to_numpy(float)[okp] * sI)
+                fp = origin_fit(w[okp] ** 3, P[okp], None if sw is None else 3 * w[okp] ** 2 * sw, sP)
+                fq = rho * math.pi * r ** 5
+                cp = power_coefficient(P[okp], w[okp], rho, r)
+                m["K_Q_fit"] = fp
+                m["C_P_steps"] = cp.tolist()
+                m["C_P"] = {"value": fp["slope"] / fq, "stderr": fp["slope_stderr"] / fq,
+                            "ci95": [x / fq for x in fp["slope_ci95"]], "sd": float(np.std(cp, ddof=1))}
+        if "torque_N_m" in d.columns:
+            Q = d["torque_N_m"].to_numpy(float)
+            okq = ok & np.isfinite(Q)
+            if okq.sum() >= 3:
+                sw, sQ = _se(d, "speed_rad_s", okq), _se(d, "torque_N_m", okq)
+                m["K_Q_shaft_fit"] = origin_fit(w[okq] ** 2, Q[okq], None if sw is None else 2 * w[okq] * sw, sQ)
+        out[mk] = m
+    return out
+
+
+def catalogue_summary(cat, w_range=None) -> dict:
+    """Mean catalogue C_T, C_P (thesis convention) over its speeds, or over ``w_range`` (rad/s)."""
+    w = cat["speed_rad_s"].to_numpy(float)
+    sel = np.ones(len(w), bool) if w_range is None else (w >= w_range[0]) & (w <= w_range[1])
+    if sel.sum() == 0:
+        sel = np.ones(len(w), bool)
+    return {"C_T_mean": float(cat["c_t_1"].to_numpy(float)[sel].mean()),
+            "C_P_mean": float(cat["c_p_1"].to_numpy(float)[sel].mean()),
+            "speed_range_rad_s": [float(w.min()), float(w.max())], "n_used": int(sel.sum()),
+            "over_measured_range": bool(w_range is not None and sel.sum() < len(w))}
+
+
+def _q(c: dict, unit: str, note: str, n: int = 6) -> dict:
+    se = c.get("stderr")
+    q = quantity(_sig(c["value"], n), unit, stage=STAGE,
+                 stderr=_sig(se, 3) if se is not None and np.isfinite(se) else None,
+                 ci95=_sig(c["ci95"], n) if c.get("ci95") is not None else None, note=note)
+    if c.get("sd") is not None and np.isfinite(c["sd"]):
+        q["sd"] = _sig(c["sd"], 3)
+    return q
+
+
+def identify_propellers(inp: StageInput) -> StageResult:
+    """Stage ``propellers``: C_T, C_P per motor and PWM (Table A.5) or per stand step, their means,
+    K_T, K_Q, R_e with uncertainties, and a comparison with catalogue propellers.
+
+    Settings (``settings.propellers``): ``coefficients_from`` recomputed|tabulated,
+    ``operating_region_us`` [1350, 1650], ``outliers`` mad|list|none (default mad), ``mad_k`` (3),
+    ``mad_scope`` pooled|motor, ``exclude_us`` / ``include_us`` {motor: [PWM, ...]} (rule 'list'),
+    ``approx_rel_tol`` (0.02), ``compare_with_thesis`` (true).
+    """
+    st = inp.settings or {}
+    res = StageResult()
+    a5s = inp.of_kind("pwm_rpm_per_volt")
+    cats = inp.of_kind("propeller_catalogue")
+    mot = inp.upstream.get("motors")
+    steps = mot.tables.get("stand_steps") if mot is not None and not mot.skipped else None
+    if steps is None and inp.of_kind("thrust_stand"):
+        steps, _ = stand_tables(inp, ((inp.bench.get("settings") or {}).get("motors") or {}).get("stand") or {})
+    if not a5s and steps is None and not cats:
+        res.skipped = "no pwm_rpm_per_volt, thrust_stand or propeller_catalogue log in the campaign"
+        return res
+    rho = bench_value(inp.bench, "conditions.air_density", "kg/m^3")
+    r = bench_value(inp.bench, "propeller.radius", "m")
+    if rho is None or r is None:
+        if rho is None and bench_value(inp.bench, "conditions.pressure", "Pa") and \
+                bench_value(inp.bench, "conditions.temperature", "K"):
+            rho = bench_value(inp.bench, "conditions.pressure", "Pa") / (287.05 * bench_value(inp.bench, "conditions.temperature", "K"))
+            res.warnings.append(f"air density from the ideal gas law: {rho:.4f} kg/m^3")
+        if r is None:
+            raise InputError("missing required value (the coefficients need the propeller radius)",
+                             file="bench.yaml", column="propeller.radius")
+        if rho is None:
+            raise InputError("missing required value (or conditions.pressure and temperature)",
+                             file="bench.yaml", column="conditions.air_density")
+    thesis = bool(st.get("compare_with_thesis", True))
+    res.results["air_density_kg_m3"] = rho
+    res.results["radius_m"] = r
+    done, skipped = [], []
+    res.results["sub_analyses"] = {"done": done, "skipped": skipped}
+    combined = None
+
+    # Table A.5 --------------------------------------------------------------------------------
+    if a5s:
+        name, a5 = sorted(a5s.items())[0]
+        if len(a5s) > 1:
+            res.warnings.append(f"{len(a5s)} pwm_rpm_per_volt logs; only {name} is used")
+        tol = _num(st.get("approx_rel_tol"), "settings.propellers.approx_rel_tol", 0.02)
+        coef = a5_coefficients(a5, rho, r, approx_rel_tol=tol)
+        src = str(st.get("coefficients_from", "recomputed"))
+        if src not in ("recomputed", "tabulated"):
+            raise InputError("must be 'recomputed' or 'tabulated'", file="bench.yaml",
+                             column="settings.propellers.coefficients_from")
+        coef["C_T"] = coef[f"c_t_{src}"]
+        coef["C_P"] = coef[f"c_p_{src}"]
+        region = _range(st.get("operating_region_us"), "settings.propellers.operating_region_us", (1350.0, 1650.0))
+        rule = str(st.get("outliers", "mad"))
+        k = _num(st.get("mad_k"), "settings.propellers.mad_k", 3.0)
+        scope = str(st.get("mad_scope", "pooled"))
+        excl, incl = _per_motor(st.get("exclude_us")), _per_motor(st.get("include_us"))
+        masks = select_points(coef, region, rule, k=k, exclude=excl, include=incl, scope=scope)
+        means = motor_means(coef, masks)
+        combined = combine(means, rho, r)
+        coef["used_C_T"] = masks["C_T"]
+        coef["used_C_P"] = masks["C_P"]
+        res.tables["coefficients"] = coef
+        flagged = coef[coef["c_t_flag"] | coef["c_p_flag"]]
+        flags = [{"motor": row.motor, "pwm_us": row.pwm_us, "line": int(ix),
+                  "C_T": [row.c_t_tabulated, row.c_t_recomputed] if row.c_t_flag else None,
+                  "C_P": [row.c_p_tabulated, row.c_p_recomputed] if row.c_p_flag else None}
+                 for ix, row in flagged.iterrows()]
+        for f in flags:
+            what = "; ".join(f"{c} tabulated {v[0]:.4f} vs recomputed {v[1]:.4f}" for c, v in
+                             (("C_T", f["C_T"]), ("C_P", f["C_P"])) if v is not None)
+            res.warnings.append(f"Table A.5 motor {f['motor']} at {f['pwm_us']:g} us (line {f['line']}): {what} — "
+                                f"beyond rounding")
+        unflagged = coef[~coef["c_t_flag"]]
+        res.results["a5"] = {
+            "source": name, "coefficients_from": src, "operating_region_us": list(region), "outliers": rule,
+            "mad_k": k, "mad_scope": scope, "exclude_us": excl, "include_us": incl, "flagged": flags,
+            "largest_unflagged_C_T_rel_diff_pct": float((unflagged["c_t_diff"] / unflagged["c_t_recomputed"]).abs().max() * 100),
+            "motor_means": means}
+        # the other choices, for the report
+        alt = {}
+        for rname, rr in (("mad", "mad"), ("list", "list"), ("none", "none")):
+            for s2 in ("recomputed", "tabulated"):
+                c2 = coef.copy()
+                c2["C_T"], c2["C_P"] = c2[f"c_t_{s2}"], c2[f"c_p_{s2}"]
+                mm = motor_means(c2, select_points(c2, region, rr, k=k, exclude=excl, include=incl, scope=scope))
+                cb = combine(mm, rho, r)
+                alt[f"{s2}/{rname}"] = {"per_motor": {m: {"C_T": v["C_T"]["mean"], "C_P": v["C_P"]["mean"]}
+                                                      for m, v in mm.items()},
+                                        "C_T": cb["C_T"]["value"], "C_P": cb["C_P"]["value"]}
+        res.results["a5"]["alternatives"] = alt
+        pooled = ols_fit(coef["omega_rad_s"].to_numpy(float)[masks["C_T"]] ** 2,
+                         coef["thrust_N"].to_numpy(float)[masks["C_T"]], through_origin=True)
+        res.results["a5"]["K_T_pooled_regression"] = {k2: pooled[k2] for k2 in ("slope", "slope_stderr", "slope_ci95", "n")}
+        res.figures["fig3_16_ct"] = _fig_coef(coef, "C_T", means, region, combined)
+        res.figures["fig3_17_cp"] = _fig_coef(coef, "C_P", means, region, combined)
+        done.append("Table A.5 coefficients (3.2.8)")
+        if thesis:
+            _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, src, rho, r)
+    else:
+        skipped.append("Table A.5 coefficients (no pwm_rpm_per_volt log)")
+
+    # thrust stands ------------------------------------------------------------------------------
+    stand = None
+    if steps is not None and "speed_rad_s" in steps:
+        frac = _num(st.get("min_speed_fraction"), "settings.propellers.min_speed_fraction", 0.05)
+        stand = stand_coefficients(steps, rho, r, min_speed_fraction=frac)
+        if stand:
+            res.results["stand"] = stand
+            means_s = {mk: {"C_T": {"mean": m["C_T"]["value"], "stderr": m["C_T"]["stderr"], "std": m["C_T"]["sd"]},
+                            "C_P": {"mean": m.get("C_P", {}).get("value", math.nan),
+                                    "stderr": m.get("C_P", {}).get("stderr", math.nan),
+                                    "std": m.get("C_P", {}).get("sd", math.nan)}} for mk, m in stand.items()}
+            if len(stand) == 1:
+                m0 = next(iter(stand.values()))
+                cs = {"C_T": dict(m0["C_T"], n_motors=1),
+                      "C_P": dict(m0.get("C_P") or {"value": math.nan, "stderr": None}, n_motors=1)}
+                cs = derived(cs, m0["air_density_kg_m3"], m0["radius_m"])
+            else:
+                if len({(m["radius_m"], m["air_density_kg_m3"]) for m in stand.values()}) > 1:
+                    res.warnings.append("thrust-stand motors with different propeller radius or air density are "
+                                        "averaged as C_T, C_P; K_T, K_Q use bench.yaml's radius and density")
+                cs = combine(means_s, rho, r)
+            for mk, m in stand.items():
+                if "K_Q_shaft_fit" in m and "K_Q_fit" in m:
+                    m["efficiency_shaft_over_electrical"] = m["K_Q_shaft_fit"]["slope"] / m["K_Q_fit"]["slope"]
+            res.results["stand_combined"] = cs
+            res.figures["stand_ct_cp"] = _fig_stand(steps, stand, rho, r, cats)
+            if combined is None:
+                combined = cs
+                res.results["params_from"] = "thrust_stand"
+            else:
+                res.warnings.append("both Table A.5 and thrust-stand data: params.yaml keeps Table A.5's coefficients")
+            done.append("thrust-stand coefficients")
+        else:
+            res.warnings.append("thrust-stand steps: fewer than 3 steps with the rotor turning; no coefficients")
+            skipped.append("thrust-stand coefficients (too few steps)")
+    elif steps is not None:
+        skipped.append("thrust-stand coefficients (no rotor-speed column)")
+    else:
+        skipped.append("thrust-stand coefficients (no thrust_stand log)")
+
+    # catalogue ----------------------------------------------------------------------------------
+    if cats:
+        w_range = None
+        if stand:
+            w_range = [min(m["omega_range_rad_s"][0] for m in stand.values()),
+                       max(m["omega_range_rad_s"][1] for m in stand.values())]
+        elif a5s:
+            w = res.tables["coefficients"]["omega_rad_s"].to_numpy(float)
+            w_range = [float(np.nanmin(w)), float(np.nanmax(w))]
+        res.results["catalogue"] = {nm: catalogue_summary(c, w_range) for nm, c in sorted(cats.items())}
+        res.figures["catalogue_comparison"] = _fig_catalogue(cats, res.tables.get("coefficients"), steps, rho, r,
+                                                             combined, stand)
+        if combined is not None:
+            for nm, s in res.results["catalogue"].items():
+                res.checks.append(Check(f"C_T measured vs catalogue {nm}", ours=_sig(combined["C_T"]["value"], 4),
+                                        thesis=_sig(s["C_T_mean"], 4), status="info",
+                                        reason="catalogue in the thesis convention (UIUC CT x 4/pi^3); "
+                                               "its C_P is shaft power, ours electrical (larger by 1/efficiency)"))
+        done.append("catalogue comparison")
+    else:
+        skipped.append("catalogue comparison (no propeller_catalogue log)")
+
+    if combined is not None:
+        res.results.update({k: combined[k] for k in ("C_T", "C_P", "K_T", "K_Q", "R_e")})
+        how = res.results.get("params_from") or (
+            f"Table A.5 {res.results['a5']['coefficients_from']}, {res.results['a5']['outliers']} outlier rule, "
+            f"mean over {combined['C_T'].get('n_motors', 1)} motors; stderr = between-motor sd / sqrt(n)")
+        p = {"C_T": _q(combined["C_T"], "1", f"T = rho pi r^4 C_T w^2; {how}"),
+             "K_T": _q(combined["K_T"], "N*s^2/rad^2", "T = K_T w^2 (thesis prints 'gr*s^2': the unit is N*s^2/rad^2)")}
+        if np.isfinite(combined["C_P"]["value"]):
+            p["C_P"] = _q(combined["C_P"], "1", f"C_P = V I / (rho pi r^5 w^3), electrical power; {how}")
+            p["K_Q"] = _q(combined["K_Q"], "N*m*s^2/rad^2", "Q = K_Q w^2 from electrical power (includes motor/ESC "
+                                                           "losses; thesis prints 'gr*m*s^2')")
+            p["R_e"] = _q(combined["R_e"], "m", "R_e = r C_P / C_T")
+        res.params["propeller"] = p
+        if stand:
+            shaft = [m["K_Q_shaft_fit"]["slope"] for m in stand.values() if "K_Q_shaft_fit" in m]
+            if shaft and res.results.get("params_from") == "thrust_stand":
+                f = next(m["K_Q_shaft_fit"] for m in stand.values() if "K_Q_shaft_fit" in m)
+                p["K_Q_shaft"] = quantity(_sig(float(np.mean(shaft))), "N*m*s^2/rad^2", stage=STAGE,
+                                          stderr=_sig(f["slope_stderr"], 3), ci95=_sig(f["slope_ci95"]),
+                                          note="Q = K_Q_shaft w^2 from the torque cell (shaft torque)")
+        per = {}
+        if a5s:
+            for mk, mm in res.results["a5"]["motor_means"].items():
+                per[mk] = {"C_T": quantity(_sig(mm["C_T"]["mean"]), "1", stage=STAGE,
+                                           stderr=_sig(mm["C_T"]["stderr"], 3) if np.isfinite(mm["C_T"]["stderr"]) else None,
+                                           note=f"mean over PWM {', '.join(f'{x:g}' for x in mm['C_T']['pwm_us'])} us"),
+                           "C_P": quantity(_sig(mm["C_P"]["mean"]), "1", stage=STAGE,
+                                           stderr=_sig(mm["C_P"]["stderr"], 3) if np.isfinite(mm["C_P"]["stderr"]) else None,
+                                           note=f"mean over PWM {', '.join(f'{x:g}' for x in mm['C_P']['pwm_us'])} us")}
+        elif stand:
+            for mk, m in stand.items():
+                per[mk] = {"C_T": _q(m["C_T"], "1", f"T = K_T w^2 through the origin ({m['K_T_fit']['method']})")}
+                if "C_P" in m:
+                    per[mk]["C_P"] = _q(m["C_P"], "1", f"V I = K_Q w^3 through the origin ({m['K_Q_fit']['method']})")
+        if per:
+            res.params["motors"] = {mk: {"propeller": v} for mk, v in per.items()}
+    if skipped:
+        res.warnings.append("skipped: " + "; ".join(skipped))
+    return res
+
+
+def _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, src, rho, r):
+    """Checks against Table 3.5 and the means of 3.2.8."""
+    label = f"{src}, {rule}"
+    for mk, (tct, tcp) in THESIS_TABLE_3_5.items():
+        if mk not in means:
+            continue
+        for c, tv in (("C_T", tct), ("C_P", tcp)):
+            ours = means[mk][c]["mean"]
+            res.checks.append(compare(f"Table 3.5 motor {mk} {c} ({label})", ours, tv, "", digits=4,
+                                      reason_if_differs=_why_35(mk, c, ours, alt)))
+    tab = alt.get("tabulated/list")
+    if tab and f"{src}/{rule}" != "tabulated/list":
+        for mk, (tct, tcp) in THESIS_TABLE_3_5.items():
+            if mk in tab["per_motor"]:
+                for c, tv in (("C_T", tct), ("C_P", tcp)):
+                    v = tab["per_motor"][mk][c]
+                    res.checks.append(compare(f"Table 3.5 motor {mk} {c} (tabulated, thesis exclusions)", v, tv, "",
+                                              digits=4, reason_if_differs=_why_35(mk, c, v, alt)))
+    ct, cp = combined["C_T"]["value"], combined["C_P"]["value"]
+    res.checks.append(compare("3.2.8 C_T mean over the motors", ct, THESIS_MEANS["C_T"], "", digits=4))
+    mean_35 = float(np.mean([v[1] for v in THESIS_TABLE_3_5.values()]))
+    res.checks.append(compare("3.2.8 C_P mean over the motors", cp, THESIS_MEANS["C_P"], "", digits=4,
+                              reason_if_differs=f"the data give {cp:.5f}; the thesis averaged Table 3.5 as printed "
+                                                f"({mean_35:.6f} -> 0.0033), whose motor-1 C_P is not reproduced"))
+    res.checks.append(compare("3.2.8 C_P mean of Table 3.5 as printed", mean_35, THESIS_MEANS["C_P"], "", digits=4))
+    kt, kq = combined["K_T"]["value"], combined["K_Q"]["value"]
+    res.checks.append(compare("3.2.8 K_T", kt, THESIS_MEANS["K_T"], "N*s^2/rad^2", rel=0.005 / 1.40,
+                              reason_if_differs="from the identified C_T"))
+    kq_thesis_cp = rho * math.pi * r ** 5 * THESIS_MEANS["C_P"]
+    res.checks.append(compare("3.2.8 K_Q", kq, THESIS_MEANS["K_Q"], "N*m*s^2/rad^2", rel=0.05 / 4.2,
+                              reason_if_differs=f"from C_P = {cp:.5f} (data); with the thesis's C_P = 0.0033, "
+                                                f"K_Q = {kq_thesis_cp:.4g} matches"))
+    res.checks.append(compare("3.2.8 K_Q with the thesis's C_P = 0.0033", kq_thesis_cp, THESIS_MEANS["K_Q"],
+                              "N*m*s^2/rad^2", rel=0.05 / 4.2))
+    res.checks.append(Check("3.2.8 unit of K_T and K_Q", ours="N*s^2/rad^2, N*m*s^2/rad^2", thesis="gr*s^2, gr*m*s^2",
+                            status="differs", reason="the printed numbers are in N, not grams (DESIGN.md known problem 3)"))
+    res.checks.append(compare("3.2.8 R_e = r C_P / C_T (thesis values)", 0.127 * 0.0033 / 0.0140, 0.029936, "m", digits=6))
+    # the tabulated-vs-recomputed flags
+    m3 = coef[(coef["motor"] == "3") & (coef["pwm_us"] == 1650)]
+    if len(m3):
+        row = m3.iloc[0]
+        k_printed = row.omega_rad_s
+        volt = row.voltage_V
+        # the RPM/V that the tabulated C_T implies (same T and V)
+        w_impl = math.sqrt(row.thrust_N / (rho * math.pi * r ** 4 * row.c_t_tabulated))
+        res.checks.append(Check("Table A.5 motor 3 at 1650 us: C_T tabulated vs recomputed", ours=_sig(row.c_t_recomputed, 4),
+                                thesis=row.c_t_tabulated, status="differs" if row.c_t_flag else "matches",
+                                reason=f"its RPM/V is an outlier (the motor-3 line gives 513.5 rpm/V, Table A.5's own "
+                                       f"relative-error column 0.98 %); the tabulated C_T implies a rotor speed of "
+                                       f"{w_impl / RPM:.0f} rpm ({w_impl / RPM / volt:.1f} rpm/V) instead of RPM/V x V = "
+                                       f"{k_printed / RPM:.0f} rpm: the "
+                                       f"thesis used the measured RPM (DESIGN.md known problem 2)"))
+    others = coef[(coef["c_t_flag"] | coef["c_p_flag"]) & ~((coef["motor"] == "3") & (coef["pwm_us"] == 1650))]
+    res.checks.append(Check("Table A.5 other coefficients agree with the raw columns within rounding",
+                            ours=int(len(others)), thesis=0, unit="points flagged",
+                            status="matches" if len(others) == 0 else "differs",
+                            reason="; ".join(f"motor {o.motor} {o.pwm_us:g} us" for o in others.itertuples())))
+
+
+def _why_35(mk, c, ours, alt) -> str:
+    """Why a Table 3.5 entry is not reproduced."""
+    if mk == "1" and c == "C_P":
+        return (f"Table A.5 averaged over 1350-1650 us gives {ours:.5f}; Table 3.5's 0.0033 is not reproduced "
+                f"(DESIGN.md known problem 2)")
+    if mk == "3" and c == "C_T":
+        return (f"with the thesis's exclusions the tabulated values average to "
+                f"{alt['tabulated/list']['per_motor'][mk][c]:.6f} and the recomputed ones to "
+                f"{alt['recomputed/list']['per_motor'][mk][c]:.6f}: both just below the 0.01345 rounding boundary; "
+                f"the thesis rounded from unrounded data")
+    if abs(ours * 1e4 - round(ours * 1e4 - 0.5) - 0.5) < 0.02:
+        return (f"{ours:.6f} sits on the rounding boundary of the printed digit; the thesis rounded from unrounded data "
+                f"(tabulated {alt['tabulated/list']['per_motor'][mk][c]:.6f}, recomputed "
+                f"{alt['recomputed/list']['per_motor'][mk][c]:.6f} with the thesis's exclusions)")
+    return "averaging choice differs from the thesis's"
+
+
+# ------------------------------------------------------------------------------------- figures
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _fig_coef(coef, col, means, region, combined):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.axvspan(region[0], region[1], color="0.92", label="operating region")
+    tab = "c_t_tabulated" if col == "C_T" else "c_p_tabulated"
+    flag = "c_t_flag" if col == "C_T" else "c_p_flag"
+    for i, mk in enumerate(sorted(means)):
+        d = coef[coef["motor"] == mk]
+        c = f"C{i}"
+        used = d[f"used_{col}"].to_numpy(bool)
+        x = d["pwm_us"].to_numpy(float)
+        y = d[col].to_numpy(float)
+        ax.plot(x, y, "-", color=c, lw=0.8)
+        ax.plot(x[used], y[used], "o", color=c, ms=5, label=f"motor {mk}: mean {means[mk][col]['mean']:.4f}")
+        ax.plot(x[~used], y[~used], "o", mfc="none", color=c, ms=5)
+        ax.plot(x, d[tab].to_numpy(float), "+", color=c, ms=7)
+        fl = d[flag].to_numpy(bool)
+        if fl.any():
+            ax.plot(x[fl], d[tab].to_numpy(float)[fl], "s", mfc="none", color="r", ms=10)
+    ax.axhline(combined[col]["value"], color="k", ls="--", lw=0.8, label=f"mean of motors {combined[col]['value']:.4f}")
+    ax.set_xlabel("PWM [µs]")
+    ax.set_ylabel(f"{col} [-]")
+    fign = "3.16" if col == "C_T" else "3.17"
+    ax.set_title(f"{col} per motor (thesis Figure {fign}): filled = used, open = excluded, + = Table A.5 as printed,\n"
+                 f"red square = tabulated value that disagrees with the raw columns", fontsize=8)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_stand(steps, stand, rho, r, cats):
+    plt = _plt()
+    fig, axs = plt.subplots(1, 2, figsize=(9, 4))
+    for i, (mk, m) in enumerate(sorted(stand.items())):
+        d = steps[steps["motor"] == mk]
+        w = d["speed_rad_s"].to_numpy(float)
+        T = d["thrust_N"].to_numpy(float)
+        ok = np.isfinite(w) & (w > 0)
+        axs[0].plot(w[ok] ** 2, T[ok], "o", color=f"C{i}", ms=4, label=f"motor {mk} steps")
+        q = np.linspace(0, np.nanmax(w[ok]) ** 2, 50)
+        f = m["K_T_fit"]
+        axs[0].plot(q, f["slope"] * q, "-", color=f"C{i}",
+                    label=f"K_T = {f['slope']:.4g} [{f['slope_ci95'][0]:.4g}, {f['slope_ci95'][1]:.4g}]")
+        rho, r = m["air_density_kg_m3"], m["radius_m"]
+        ct = thrust_coefficient(T[ok], w[ok], rho, r)
+        axs[1].plot(w[ok] / RPM, ct, "o", color=f"C{i}", ms=4, label=f"C_T motor {mk}")
+        if {"voltage_V", "current_A"} <= set(d.columns):
+            cp = power_coefficient((d["voltage_V"] * d["current_A"]).to_numpy(float)[ok], w[ok], rho, r)
+            axs[1].plot(w[ok] / RPM, cp, "s", color=f"C{i}", ms=4, mfc="none", label=f"C_P (electrical) motor {mk}")
+    for nm, c in sorted((cats or {}).items()):
+        axs[1].plot(c["speed_rad_s"] / RPM, c["c_t_1"], "-", label=f"{nm} C_T")
+        axs[1].plot(c["speed_rad_s"] / RPM, c["c_p_1"], "--", label=f"{nm} C_P (shaft)")
+    axs[0].set_xlabel("ω² [rad²/s²]")
+    axs[0].set_ylabel("thrust [N]")
+    axs[0].set_title("T = K_T ω² (fit through the origin)", fontsize=9)
+    axs[1].set_xlabel("rotor speed [rpm]")
+    axs[1].set_ylabel("coefficient [-] (thesis convention)")
+    axs[1].set_title("C_T, C_P per step", fontsize=9)
+    for a in axs:
+        a.legend(fontsize=6)
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_catalogue(cats, coef, steps, rho, r, combined, stand=None):
+    plt = _plt()
+    fig, axs = plt.subplots(1, 2, figsize=(9, 4))
+    for nm, c in sorted(cats.items()):
+        axs[0].plot(c["speed_rad_s"] / RPM, c["c_t_1"], "-", lw=1.5, label=f"catalogue {nm}")
+        axs[1].plot(c["speed_rad_s"] / RPM, c["c_p_1"], "-", lw=1.5, label=f"catalogue {nm} (shaft power)")
+    if coef is not None:
+        axs[0].plot(coef["omega_rad_s"] / RPM, coef["C_T"], "o", ms=3, color="k", label="Table A.5 (recomputed)")
+        axs[1].plot(coef["omega_rad_s"] / RPM, coef["C_P"], "o", ms=3, color="k", label="Table A.5 (electrical power)")
+    elif steps is not None and "speed_rad_s" in steps:
+        for i, (mk, d) in enumerate(steps.groupby("motor")):
+            m = (stand or {}).get(mk) or {}
+            rr, rh = m.get("radius_m", r), m.get("air_density_kg_m3", rho)
+            w = d["speed_rad_s"].to_numpy(float)
+            ok = w > 0.05 * np.nanmax(w)
+            c = f"C{i + 1}"
+            axs[0].plot(w[ok] / RPM, thrust_coefficient(d["thrust_N"].to_numpy(float)[ok], w[ok], rh, rr), "o", ms=3,
+                        color=c, label=f"motor {mk} stand steps (r = {rr:g} m)")
+            if {"voltage_V", "current_A"} <= set(d.columns):
+                P = (d["voltage_V"] * d["current_A"]).to_numpy(float)[ok]
+                axs[1].plot(w[ok] / RPM, power_coefficient(P, w[ok], rh, rr), "o", ms=3, color=c,
+                            label=f"motor {mk} stand steps (electrical)")
+    if combined is not None:
+        axs[0].axhline(combined["C_T"]["value"], color="k", ls="--", lw=0.8, label="identified")
+        if np.isfinite(combined["C_P"]["value"]):
+            axs[1].axhline(combined["C_P"]["value"], color="k", ls="--", lw=0.8, label="identified")
+    axs[0].set_ylabel("C_T [-] = T/(ρπr⁴ω²)")
+    axs[1].set_ylabel("C_P [-] = P/(ρπr⁵ω³)")
+    for a in axs:
+        a.set_xlabel("rotor speed [rpm]")
+        a.legend(fontsize=6)
+        a.grid(alpha=0.3)
+    fig.suptitle("Measured propeller vs catalogue (UIUC converted: C_T×4/π³, C_P×4/π⁴)", fontsize=9)
+    fig.tight_layout()
+    return fig
