@@ -147,3 +147,27 @@ def test_help_lists_stages(cli):
     with pytest.raises(SystemExit) as e:
         cli("--help")
     assert e.value.code == 0
+
+
+def test_partial_campaign_runs_and_says_what_was_skipped(tmp_path, cli):
+    """One stand log, no rotor layout: identification runs, the rest is skipped with reasons."""
+    import re
+    import shutil
+
+    from campaign_helpers import FIXTURES
+
+    camp = tmp_path / "stand"
+    shutil.copytree(FIXTURES / "stand_campaign", camp)
+    bench = camp / "bench.yaml"
+    bench.write_text(re.sub(r"\n  rotors:.*?\n(?=\S)", "\n", bench.read_text(), flags=re.S))
+    out = tmp_path / "out"
+    code, s, err = cli("run", "--campaign", camp, "--out", out)
+    assert code == 0, err
+    assert "inertia        skipped" in s and "no inertia_oscillations" in s
+    assert "motors         ran" in s and "propellers     ran" in s
+    assert "linearize      skipped" in s and "vehicle.inertia" in s
+    p = yaml.safe_load((out / "params.yaml").read_text())
+    assert "K_T" in p["propeller"] and "slope" in p["motors"]["1"]["rpm_per_volt"]
+    assert p["provenance"]["skipped"]["inertia"].startswith("no inertia")
+    html = (out / "report.html").read_text()
+    assert "Skipped" in html and "no inertia_oscillations" in html
