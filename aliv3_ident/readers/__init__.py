@@ -18,6 +18,7 @@ FORMATS = {
     "apm_baro": "aliv3_ident.readers.apm_logger:read_baro",
     "dataflash": "aliv3_ident.readers.flightlogs:read_dataflash",
     "ulog": "aliv3_ident.readers.flightlogs:read_ulog",
+    "sensor_csv": "aliv3_ident.readers.sensor_csv:read",
 }
 
 

@@ -160,7 +160,8 @@ settings:
     discrete_poles_max_abs: 1.0
     attitude_std_max_deg: 2.0         # realistic loop, test 1
     attitude_max_err_max_deg: 5.0     # realistic loop, test 1
-    z_settle_max_s: 10.0              # realistic loop, test 2 (2 % band)
+    z_settle_max_s: 10.0              # realistic loop, test 2 (2 % band of the final value)
+    z_offset_max_m: 0.25              # realistic loop, test 2: |final Z - (-1 m)|
     # montecarlo_success_min: 0.8     # uncomment to make the Monte Carlo part of the verdict
   # <<< validation settings
 
