@@ -1,0 +1,79 @@
+#!/usr/bin/env python3
+"""Benchmark (not a test): the realistic closed loop (EKF + high-pass W + 50 Hz LQR, 500 Hz RK4 plant)
+for 1000 vehicles x 10 s in ONE vectorised batch must take <= 10 s on this 2-core machine; printed
+next to the same vehicles flown one at a time (``--single`` of them, timed and scaled to 1000).
+
+Usage: python benchmarks/bench_montecarlo.py [--params PATH] [-n 1000] [--duration 10] [--single 20]
+       [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+TARGET_S = 10.0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--params", default=str(ROOT / "tests" / "fixtures" / "params_thesis.yaml"))
+    ap.add_argument("-n", type=int, default=1000)
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--single", type=int, default=20, help="single-vehicle runs timed (scaled to n)")
+    ap.add_argument("--workers", type=int, default=0, help="also time the batch split over N processes")
+    a = ap.parse_args()
+
+    from sim.montecarlo import _split_settings, draw_vehicles, run_chunk
+    from sim.params import load_params
+    from sim.realistic import design_realistic
+
+    import yaml
+
+    tree = yaml.safe_load(open(a.params, encoding="utf-8"))
+    nominal = load_params(a.params)
+    mc, loop = _split_settings({"tests": ["hover"], "duration_s": a.duration, "stats_from_s": 1.0})
+    design = design_realistic(nominal, loop["Q_lqr"], loop["R_lqr"])
+    d = {"K": design["K"], "u0": design["u0"]}
+    t0 = time.perf_counter()
+    vehicles, devs, seeds, _ = draw_vehicles(nominal, tree, a.n, 0)
+    t_draw = time.perf_counter() - t0
+
+    def payload(i, j):
+        return {"vehicles": vehicles[i:j], "seeds": seeds[i:j], "design": d, "nominal": nominal, "loop": loop,
+                "mc": mc, "index": i}
+
+    run_chunk(payload(0, 2))  # warm-up (imports, caches)
+    t0 = time.perf_counter()
+    out = run_chunk(payload(0, a.n))
+    t_batch = time.perf_counter() - t0
+    ok = sum(1 for m in out if not m["diverged"])
+    k = max(1, min(a.single, a.n))
+    t0 = time.perf_counter()
+    for i in range(k):
+        run_chunk(payload(i, i + 1))
+    t_single = (time.perf_counter() - t0) / k
+    print(f"draw {a.n} parameter sets:                {t_draw:7.2f} s")
+    print(f"batch  {a.n} vehicles x {a.duration:g} s (EKF, 1 process): {t_batch:7.2f} s   target <= {TARGET_S:g} s "
+          f"-> {'OK' if t_batch <= TARGET_S else 'SLOWER THAN TARGET'}  ({ok} stable)")
+    print(f"single vehicle x {a.duration:g} s (mean of {k}):       {t_single:7.3f} s")
+    print(f"{a.n} single runs (scaled):                 {t_single * a.n:7.1f} s   ratio single/batch = "
+          f"{t_single * a.n / t_batch:5.1f}x")
+    if a.workers and a.workers > 1:
+        from sim.montecarlo import _execute
+
+        half = (a.n + a.workers - 1) // a.workers
+        pls = [payload(i, min(a.n, i + half)) for i in range(0, a.n, half)]
+        t0 = time.perf_counter()
+        _execute(pls, a.workers, None, False)
+        t_w = time.perf_counter() - t0
+        print(f"batch split over {a.workers} processes (incl. start-up): {t_w:7.2f} s")
+    return 0 if t_batch <= TARGET_S else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
