@@ -129,6 +129,11 @@ def _dispatch(args) -> int:
         return _simulate(runner, args)
     targets = None if args.command == "run" else [args.command]
     runner.run(targets)
+    names = runner.order(targets)
+    if "validate" in names:
+        v = _validation(out).get("verdict")
+        if v:
+            print(f"validation verdict: {v}")
     if getattr(args, "strict", False):
         v = _validation(out).get("verdict")
         if v != "PASS":

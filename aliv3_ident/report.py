@@ -26,6 +26,34 @@ SECTIONS = [
     ("X", "Simulator exports", ["export"]),
 ]
 
+# figure file (without .png) -> thesis figure it re-draws
+CAPTIONS = {
+    "inertia_inertia": "Table 3.1 — vehicle moments of inertia (identified, recomputed, thesis)",
+    "motors_fig3_7_pwm_rpm": "Figure 3.7 — PWM-RPM per motor with cubic splines",
+    "motors_fig3_8_time_rpm": "Figure 3.8 — Time-RPM of motor 3: two regimes",
+    "motors_fig3_9_battery_vs_supply": "Figure 3.9 — battery vs 11.1 V power supply",
+    "motors_fig3_11_rpm_per_volt_time": "Figure 3.11 — RPM/V vs time, motor 3, 1450 us",
+    "motors_fig3_12_rpm_per_volt": "Figure 3.12 — RPM/V vs PWM, all motors, with the regression lines",
+    "motors_fig3_13_relative_error": "Figure 3.13 — relative error of the RPM/V model",
+    "motors_fig3_14_bec": "Figure 3.14 — BEC vs no BEC",
+    "motors_fig3_15_endurance": "Figure 3.15 — endurance: battery voltage over time",
+    "propellers_fig3_16_ct": "Figure 3.16 — C_T, all motors",
+    "propellers_fig3_17_cp": "Figure 3.17 — C_P, all motors",
+    "scenarios_open_loop": "Figure 4.1 — open-loop response from hover (diverges)",
+    "scenarios_lqr12_steps": "Figure 4.4 — 12-state LQR following X, Y, Z, psi steps (psi does not follow)",
+    "control_fig4_5_poles12": "Figure 4.5 — closed-loop poles, 12-state LQR",
+    "scenarios_hover6": "Figure 4.7 — 6-state LQR, first test (hover from rest at -1 m)",
+    "scenarios_hover6_ic": "Figure 4.8 — 6-state LQR, third test (X0 = [0, 0, 0, -2, 0.2, 0.2])",
+    "scenarios_hover6_perturbed": "Figure 4.9 — 6-state LQR, second test (attitude perturbation)",
+    "scenarios_fig4_10_quantiser": "Figure 4.10 — response without the quantiser",
+    "scenarios_hover6_discrete": "Figure 4.11 — discrete 6-state LQR, hover",
+    "scenarios_hover6_discrete_ic": "Figure 4.12 — discrete 6-state LQR with initial conditions",
+    "control_fig4_13_discrete_poles": "Figure 4.13 — discrete closed-loop poles",
+    "realistic_fig4_15_attitude_estimation": "Figure 4.15 — attitude stabilisation with estimation feedback",
+    "realistic_fig4_16_initial_condition": "Figure 4.16 — estimation feedback with initial conditions",
+    "montecarlo_distributions": "Monte Carlo — distributions of the criteria over the drawn vehicles",
+}
+
 CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:0;color:#1d2330;background:#f6f7f9}
 header{background:#1d2b4f;color:#fff;padding:18px 28px}
@@ -71,6 +99,16 @@ def _diff(ours, thesis) -> str:
         rel = f" ({100 * d / thesis:+.2f} %)" if thesis else ""
         return _fmt(d) + rel
     return ""
+
+
+def _caption(fname: str) -> str:
+    stem = fname[:-4] if fname.endswith(".png") else fname
+    if stem in CAPTIONS:
+        return CAPTIONS[stem]
+    if "_psd_" in stem or "_allan_" in stem:
+        kind, sensor = stem.split("_", 2)[1:]
+        return f"{'Welch PSD' if kind == 'psd' else 'Allan deviation'} — {sensor}, motors off vs on, datasheet level"
+    return stem.replace("_", " ")
 
 
 def _natural(s: str):
@@ -163,7 +201,7 @@ def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, par
             figs = sorted(figures.get(n, []), key=lambda f: _natural(f[0]))
             if figs:
                 parts.append("<div class=figs>" + "".join(
-                    f"<figure>{_img(png, fname)}<figcaption>{html.escape(fname)}</figcaption></figure>"
+                    f"<figure>{_img(png, fname)}<figcaption>{html.escape(_caption(fname))}</figcaption></figure>"
                     for fname, png in figs) + "</div>")
             if r.get("checks"):
                 parts.append(f"<h3>{html.escape(n)}: ours vs the thesis</h3>" + checks_table(r["checks"]))

@@ -61,3 +61,15 @@ def test_report_renders_in_chromium(report, tmp_path):
     for number in ("0.0367", "0.0262", "0.0504"):
         assert number in body
     shutil.copy(shot, report.parent / "report_screenshot.png")
+
+
+def test_every_thesis_figure_with_data_is_in_the_report(report):
+    text = report.read_text()
+    figures = ["3.7", "3.8", "3.9", "3.11", "3.12", "3.13", "3.14", "3.15", "3.16", "3.17",
+               "4.1", "4.4", "4.5", "4.7", "4.8", "4.9", "4.10", "4.11", "4.12", "4.13", "4.15", "4.16"]
+    missing = [f for f in figures if f"<figcaption>Figure {f} —" not in text]
+    assert not missing
+    for sensor in ("accelerometer", "gyroscope", "magnetometer", "barometer"):
+        assert f"Welch PSD — {sensor}" in text and f"Allan deviation — {sensor}" in text
+    assert "Monte Carlo — distributions" in text
+    assert "0.5272" in text                    # motor 1's RPM/V slope beside the thesis value
