@@ -177,11 +177,21 @@ def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, par
     warn = [(n, w) for n, r in stages.items() for w in (r.get("warnings") or [])]
     skipped = [(n, r.get("skipped")) for n, r in stages.items() if r.get("skipped")]
     parts.append("<section id=assumptions><h2>Assumptions, synthetic inputs and warnings</h2>")
-    if assumed:
+    only_assumed = [(k, q) for k, q in assumed if q.get("assumed")]
+    synthetic = [k for k, q in assumed if q.get("synthetic") and not q.get("assumed")]
+    if only_assumed:
         parts.append("<ul>" + "".join(
             f"<li><b>{html.escape(k)}</b> = {html.escape(_fmt(q['value']))} {html.escape(q.get('unit', ''))}: "
-            f"{'ASSUMED' if q.get('assumed') else 'SYNTHETIC'} — {html.escape(q.get('note', '') or q.get('source', ''))}</li>"
-            for k, q in assumed) + "</ul>")
+            f"ASSUMED — {html.escape(q.get('note', '') or q.get('source', ''))}</li>" for k, q in only_assumed) + "</ul>")
+    if synthetic:
+        groups: dict = {}
+        for k in synthetic:
+            g = ".".join(k.split(".")[:2])
+            groups[g] = groups.get(g, 0) + 1
+        parts.append("<p><b>SYNTHETIC</b> — " + str(len(synthetic)) + " values come from synthetic logs (made by a "
+                     "seeded generator from the thesis's printed tables, not measured): " + ", ".join(
+                         f"{html.escape(g)}.* ({n})" for g, n in groups.items()) + ". The parameter table below "
+                     "flags each one.</p>")
     if warn:
         parts.append("<h3>Warnings from the stages</h3><ul class=warn>" + "".join(
             f"<li>[{html.escape(n)}] {html.escape(w)}</li>" for n, w in warn) + "</ul>")
