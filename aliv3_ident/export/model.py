@@ -292,11 +292,14 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
         pos = _leaf(p, f"{base}.position")
         spin = _node(p, f"{base}.spin")
         spin = str(spin.get("value") if isinstance(spin, dict) else spin or "").strip().lower()
-        if pos is None or np.shape(pos.value) != (3,) or spin not in ("cw", "ccw"):
+        if pos is None and not spin:
             # e.g. a thrust-stand campaign without vehicle.rotors in bench.yaml: no layout to export
             m.warnings.append(f"params.yaml '{base}' has no position [x, y, z] and spin cw|ccw "
                               f"(set vehicle.rotors in bench.yaml): rotor left out of the exports")
             continue
+        if pos is None or np.shape(pos.value) != (3,) or spin not in ("cw", "ccw"):
+            raise InputError("each motor needs position [x, y, z] (m) and spin cw|ccw",
+                             file="params.yaml", column=base)
         r = Rotor(id=str(rid), position=pos, spin=spin, yaw_sign=-1 if spin == "ccw" else 1)
         sl = _node(p, f"{base}.rpm_per_volt.slope")
         ic = _node(p, f"{base}.rpm_per_volt.intercept")

@@ -72,8 +72,6 @@ def read_rows(path: Path):
 
 def read(path: Path, spec=None):
     """Read a tidy CSV log into a DataFrame with SI column names (index ``line``)."""
-    import pandas as pd
-
     headers, rows, delim = read_rows(path)
     if not headers or not any(headers):
         raise InputError("no header row", file=path, row=1)
@@ -94,10 +92,21 @@ def read(path: Path, spec=None):
             raise InputError(f"unknown unit '{unit}'", file=path, row=1, column=h) from None
         cols.append(column_name(name, tok))
         conv.append((fac, off))
+    return frame_from_rows(path, headers, cols, conv, rows, delim)
+
+
+def frame_from_rows(path: Path, headers: list, cols: list, conv: list, rows: list, delim: str, *,
+                    pad_short_rows: bool = True, first: str | None = None):
+    """DataFrame from parsed rows: ``cols[i]`` is the SI name of ``headers[i]``, ``conv[i]`` its
+    ``(factor, offset)`` or ``None`` for a text column.  Checks duplicate columns, missing data rows,
+    row lengths and numbers (InputError naming file, row, column).  ``first`` puts that column first.
+    """
+    import pandas as pd
+
     seen = {}
     for h, c in zip(headers, cols):
         if c in seen:
-            raise InputError(f"duplicate column (same as '{seen[c]}')", file=path, row=1, column=h)
+            raise InputError(f"duplicate column '{c}' (same as '{seen[c]}')", file=path, row=1, column=h)
         seen[c] = h
     if not rows:
         raise InputError("no data rows after the header", file=path, row=2)
@@ -107,7 +116,7 @@ def read(path: Path, spec=None):
     for lineno, cells in rows:
         while len(cells) > len(headers) and cells[-1].strip() == "":
             cells = cells[:-1]
-        if len(cells) > len(headers):
+        if len(cells) > len(headers) or (not pad_short_rows and len(cells) < len(headers)):
             raise InputError(f"{len(cells)} cells but the header has {len(headers)} columns", file=path, row=lineno)
         cells = list(cells) + [""] * (len(headers) - len(cells))
         for h, c, cv, cell in zip(headers, cols, conv, cells):
@@ -124,7 +133,8 @@ def read(path: Path, spec=None):
                 raise InputError(f"'{cell}' is not a number", file=path, row=lineno, column=h) from None
             data[c].append(v * cv[0] + cv[1])
         index.append(lineno)
-    df = pd.DataFrame(data, index=pd.Index(index, name="line"))
-    df.attrs["headers"] = dict(zip(cols, headers))
+    order = ([first] if first in data else []) + [c for c in cols if c != first]
+    df = pd.DataFrame({c: data[c] for c in order}, index=pd.Index(index, name="line"))
+    df.attrs["headers"] = {c: seen[c] for c in order}
     df.attrs["source"] = str(path)
     return df

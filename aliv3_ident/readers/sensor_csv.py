@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..units import slug, split_header, to_si
-from .csv_tidy import MISSING, parse_number, read_rows
+from .csv_tidy import frame_from_rows, read_rows
 
 # name suffix (lower-case slug) -> unit as understood by units.to_si; longest first
 _SUFFIX = [("_rad_s", "rad/s"), ("_deg_s", "deg/s"), ("_dps", "deg/s"), ("_m_s2", "m/s^2"), ("_m_s_s", "m/s^2"),
@@ -61,8 +61,6 @@ def _canonical(name: str) -> str:
 
 def read(path: Path, spec=None):
     """Read a sensor CSV into SI columns (``time_s`` first; index ``line``)."""
-    import pandas as pd
-
     headers, rows, delim = read_rows(path)
     while headers and headers[-1] == "":
         headers.pop()
@@ -93,35 +91,4 @@ def read(path: Path, spec=None):
         conv.append((fac, off))
     if "time_s" not in cols:
         raise InputError("a sensor CSV needs a time column (t_s, time [s], timestamp_us, ...)", file=path, row=1)
-    seen = {}
-    for h, c in zip(headers, cols):
-        if c in seen:
-            raise InputError(f"duplicate column '{c}' (same as '{seen[c]}')", file=path, row=1, column=h)
-        seen[c] = h
-    if not rows:
-        raise InputError("no data rows after the header", file=path, row=2)
-    dec = delim != ","
-    data = {c: [] for c in cols}
-    index = []
-    for lineno, cells in rows:
-        while len(cells) > len(headers) and cells[-1].strip() == "":
-            cells = cells[:-1]
-        if len(cells) != len(headers):
-            raise InputError(f"{len(cells)} cells but the header has {len(headers)} columns", file=path, row=lineno)
-        for h, c, cv, cell in zip(headers, cols, conv, cells):
-            cell = cell.strip()
-            if cv is None:
-                data[c].append(None if cell in MISSING else cell)
-            elif cell in MISSING:
-                data[c].append(float("nan"))
-            else:
-                try:
-                    data[c].append(parse_number(cell, decimal_comma=dec) * cv[0] + cv[1])
-                except ValueError:
-                    raise InputError(f"'{cell}' is not a number", file=path, row=lineno, column=h) from None
-        index.append(lineno)
-    order = ["time_s"] + [c for c in cols if c != "time_s"]
-    df = pd.DataFrame({c: data[c] for c in order}, index=pd.Index(index, name="line"))
-    df.attrs["headers"] = {c: seen[c] for c in order}
-    df.attrs["source"] = str(path)
-    return df
+    return frame_from_rows(path, headers, cols, conv, rows, delim, pad_short_rows=False, first="time_s")
