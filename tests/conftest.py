@@ -6,7 +6,9 @@ import shutil
 
 import pytest
 
-from campaign_helpers import THESIS_CAMPAIGN
+from campaign_helpers import FIXTURES, THESIS_CAMPAIGN
+
+PARAMS_THESIS = FIXTURES / "params_thesis.yaml"
 
 
 @pytest.fixture
@@ -28,3 +30,17 @@ def cli(tmp_path, capsys):
         return code, out.out, out.err
 
     return run
+
+
+@pytest.fixture(scope="session")
+def params_path():
+    """The hand-written params.yaml with the thesis's printed values."""
+    return PARAMS_THESIS
+
+
+@pytest.fixture(scope="session")
+def veh():
+    """The simulator's Vehicle loaded from the thesis params fixture."""
+    from sim.params import load_params
+
+    return load_params(PARAMS_THESIS)

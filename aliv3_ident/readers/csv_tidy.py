@@ -40,14 +40,20 @@ def parse_number(cell: str, *, decimal_comma: bool) -> float:
     return v
 
 
-def read_text(path: Path) -> str:
-    """File text as UTF-8 (BOM stripped); InputError for empty or non-UTF-8 files."""
+def read_text(path: Path, *, fallback=None) -> str:
+    """File text as UTF-8 (BOM stripped); InputError for empty or non-UTF-8 files.
+
+    ``fallback(raw_bytes) -> encoding | None`` may name another encoding for files that are not UTF-8.
+    """
     raw = Path(path).read_bytes()
     if not raw.strip():
         raise InputError("file is empty", file=path)
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as e:
+        enc = fallback(raw) if fallback is not None else None
+        if enc:
+            return raw.decode(enc, errors="replace")
         raise InputError(f"not UTF-8 text (byte {e.start})", file=path) from None
 
 

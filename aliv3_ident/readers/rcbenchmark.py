@@ -32,6 +32,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..units import column_name, slug, split_header, to_si
+from .csv_tidy import read_text
 
 MISSING = {"", "nan", "NaN", "NA", "-", "inf", "-inf"}
 
@@ -49,17 +50,13 @@ _ESSENTIAL = {
 }
 
 
+def _windows_export(raw: bytes):
+    """cp1252 for old Windows exports (µ = 0xB5) of a stand log, else None."""
+    return "cp1252" if b"ESC" in raw.split(b"\n", 1)[0] and b"\x00" not in raw[:4096] else None
+
+
 def _decode(path: Path) -> str:
-    raw = Path(path).read_bytes()
-    if not raw.strip():
-        raise InputError("file is empty", file=path)
-    try:
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        first = raw.split(b"\n", 1)[0]
-        if b"ESC" in first and b"\x00" not in raw[:4096]:
-            return raw.decode("cp1252", errors="replace")   # old Windows exports: µ = 0xB5
-        raise InputError(f"not UTF-8 text (byte {e.start})", file=path) from None
+    return read_text(path, fallback=_windows_export)
 
 
 def _norm_header(h: str) -> str:

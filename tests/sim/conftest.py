@@ -1,26 +1,7 @@
 """Shared fixtures of the simulator tests (thesis parameter fixture, linear models)."""
-import sys
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-PARAMS = ROOT / "tests" / "fixtures" / "params_thesis.yaml"
-
-
-@pytest.fixture(scope="session")
-def params_path():
-    return PARAMS
-
-
-@pytest.fixture(scope="session")
-def veh():
-    from sim.params import load_params
-
-    return load_params(PARAMS)
+# params_path and veh (the thesis params fixture) come from tests/conftest.py
 
 
 @pytest.fixture(scope="session")
