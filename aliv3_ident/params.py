@@ -34,6 +34,11 @@ def _q(bench, key, unit, out_unit=None, **kw):
     note = node.get("note") if isinstance(node, dict) else None
     if isinstance(node, dict) and node.get("assumed"):
         kw["assumed"] = True
+    if isinstance(node, dict) and "stderr" in node and isinstance(v, float):
+        # same unit conversion as the value (bench_value of a shifted copy gives the factor)
+        scale = bench_value({"q": {"value": 1.0, "unit": node.get("unit", unit)}}, "q", unit) - \
+            bench_value({"q": {"value": 0.0, "unit": node.get("unit", unit)}}, "q", unit)
+        kw["stderr"] = abs(float(node["stderr"]) * scale)
     return quantity(v, out_unit or unit, source=kw.pop("source", src or f"bench.yaml {key}"),
                     note=kw.pop("note", note), **kw)
 

@@ -39,6 +39,7 @@ def test_show_inertia_keys(thesis_campaign, tmp_path, cli):
         assert code == 0 and s.strip() == printed
     p = yaml.safe_load((out / "params.yaml").read_text())
     assert p["vehicle"]["mass"]["value"] == 1.903
+    assert p["vehicle"]["mass"]["stderr"] == pytest.approx(0.0003)   # passed through from bench.yaml
     assert p["vehicle"]["inertia"]["Ixx"]["stage"] == "inertia" and p["vehicle"]["inertia"]["Ixx"]["stderr"] > 0
 
 

@@ -171,3 +171,23 @@ def test_partial_campaign_runs_and_says_what_was_skipped(tmp_path, cli):
     assert p["provenance"]["skipped"]["inertia"].startswith("no inertia")
     html = (out / "report.html").read_text()
     assert "Skipped" in html and "no inertia_oscillations" in html
+
+
+def test_bench_stderr_converted_with_its_unit(tmp_path, cli):
+    camp = _camp(tmp_path)
+    bench = camp / "bench.yaml"
+    bench.write_text(bench.read_text().replace("mass: {value: 1.903, unit: kg}", "mass: {value: 1903, unit: g_mass, stderr: 2}"))
+    code, _, err = cli("run", "--campaign", camp, "--out", tmp_path / "out")
+    assert code == 2 and "vehicle.mass" in err  # 'g_mass' is no unit
+    bench.write_text(bench.read_text().replace("unit: g_mass", "unit: kg").replace("value: 1903", "value: 1.903")
+                     .replace("stderr: 2", "stderr: 0.002"))
+    code, _, err = cli("run", "--campaign", camp, "--out", tmp_path / "out")
+    assert code == 0, err
+    p = yaml.safe_load((tmp_path / "out" / "params.yaml").read_text())
+    assert p["vehicle"]["mass"]["stderr"] == pytest.approx(0.002)
+    bench.write_text(bench.read_text().replace("arm_length: {value: 0.3, unit: m}",
+                                               "arm_length: {value: 300, unit: mm, stderr: 1}"))
+    code, _, err = cli("run", "--campaign", camp, "--out", tmp_path / "out")
+    p = yaml.safe_load((tmp_path / "out" / "params.yaml").read_text())
+    assert p["vehicle"]["arm_length"]["value"] == pytest.approx(0.3)
+    assert p["vehicle"]["arm_length"]["stderr"] == pytest.approx(0.001)

@@ -8,7 +8,7 @@ description: >
 
 vehicle:
   name: ALIV3 tilt-quadrotor
-  mass: {value: 1.903, unit: kg, source: thesis 3.1.1}
+  mass: {value: 1.903, unit: kg, stderr: 0.0003, source: "thesis 3.1.1 (1903 g; stderr: assumed 1 g scale resolution, uniform)"}
   cg_height: {value: 0.161, unit: m, source: thesis 3.1.1 (from the base)}
   arm_length: {value: 0.30, unit: m, source: "derived: the l that reproduces Appendix C's B is 0.2998 m"}
   rotors:            # body frame x to rotor 1 (fixed arm), y to rotor 4 (swivel arm), z down
