@@ -474,6 +474,11 @@ def scenarios_stage(params_path, seed: int = 0, names=None) -> dict:
     figures = {f"{n}": _fig_states(r, f"{n} (thesis Figure {r.meta.get('figure', '-')}): "
                                       f"{r.meta.get('description', '')}") for n, r in runs.items()}
     checks = []
+    if any(n.endswith("_ic") for n in runs):
+        checks.append(_check("4.3.1 third test initial condition", [0, 0, 0, -2, 0.2, 0.2],
+                             [0, 0, 0, -1, 0, 2, 0.2], "", "differs",
+                             "printed with 7 entries in 4.3.1; the later text (and Figures 4.8, 4.12) use "
+                             "X0 = [W, P, Q, Z, phi, theta] = [0, 0, 0, -2, 0.2, 0.2], which is what is simulated"))
     if "open_loop" in runs:
         m = runs["open_loop"].metrics
         checks.append(_check("open loop diverges from hover (Figure 4.1)", m["diverges"], True, "",
