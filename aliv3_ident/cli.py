@@ -99,7 +99,6 @@ def main(argv=None) -> int:
 
 def _dispatch(args) -> int:
     from .campaign import load_campaign
-    from .errors import InputError
 
     camp_dir = _paths(args)
     campaign = load_campaign(camp_dir)

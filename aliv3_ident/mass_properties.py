@@ -117,7 +117,7 @@ def identify_inertia(inp: StageInput) -> StageResult:
     res_a = math.radians(float(st.get("amplitude_resolution_deg", 1.0)))
     res_t = float(st.get("period_resolution_s", 0.01))
     sd = {"A": res_a / math.sqrt(12), "T": res_t / math.sqrt(12)}   # uniform reading error
-    meas, printed, rows = {}, {}, []
+    meas, printed = {}, {}
     for lname, df in tables.items():
         by = {str(r["setup"]): (line, r) for line, r in zip(df.index, df.to_dict("records"))}
         for role, setup in names.items():

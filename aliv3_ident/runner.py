@@ -13,10 +13,9 @@ import importlib
 import json
 import os
 import shutil
-import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from . import __version__
@@ -331,7 +330,7 @@ class Runner:
             extra = f"  ({len(res.warnings)} warning(s))" if res.warnings else ""
             self.echo(f"{name:<14} ran         {dt:6.2f} s{extra}")
         for w in res.warnings:
-            self.echo(f"  warning [{name}]: {w}", file=sys.stderr) if self.echo is print else self.echo(f"  warning [{name}]: {w}")
+            self.echo(f"  warning [{name}]: {w}")
         return Outcome(name, "ran", dt, res.skipped or "", res)
 
     def _write(self, name: str, res: StageResult) -> list[str]:

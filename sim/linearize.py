@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .model import INPUT_NAMES, STATE_NAMES, STATE_UNITS, _deriv, hover_trim, omega_line, stack_vehicles
+from .model import INPUT_NAMES, STATE_NAMES, _deriv, hover_trim, omega_line, stack_vehicles
 from .params import Vehicle
 from .sensors import measure
 

@@ -15,7 +15,6 @@ floats (fast single vehicle), numpy arrays of shape (N,) (batch) and complex arr
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple, Sequence
 

@@ -12,7 +12,7 @@ import numpy as np
 from . import thesis as th
 from .control import (Q6, Q12, R6, R12, LQRError, dlqr_zoh, initial_response, lqr, lqr_controllable,
                       lqrd, step_metrics)
-from .linearize import (controllability, kalman_decomposition, linearize, observability, rank_info,
+from .linearize import (controllability, kalman_decomposition, linearize, observability,
                         reduce_to_6)
 from .model import STATE_NAMES, hover_trim
 from .params import load_params

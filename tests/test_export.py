@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from aliv3_ident.errors import InputError
-from aliv3_ident.export import FORMATS, build_exports, export_stage
+from aliv3_ident.export import build_exports, export_stage
 from aliv3_ident.stage import StageInput
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "params_thesis.yaml"

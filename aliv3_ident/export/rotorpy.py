@@ -75,8 +75,8 @@ def quad_params_dict(m: Model) -> tuple[dict, dict, list[str]]:
     if np.any(drag != 0):
         kd = float(np.mean(drag[:2])) / (n * w0)
         kz = float(drag[2]) / (n * w0)
-        put("k_d", kd, f"kg/rad: our linear drag d_xy/(n*w_hover) (DERIVED; exact only at hover speed)")
-        put("k_z", kz, f"kg/rad: our linear drag d_z/(n*w_hover) (DERIVED; exact only at hover speed)")
+        put("k_d", kd, "kg/rad: our linear drag d_xy/(n*w_hover) (DERIVED; exact only at hover speed)")
+        put("k_z", kz, "kg/rad: our linear drag d_z/(n*w_hover) (DERIVED; exact only at hover speed)")
         if drag[0] != drag[1]:
             warn.append("RotorPy's rotor drag k_d is one value for x and y: the mean of drag x and y is used")
     else:
