@@ -129,15 +129,21 @@ def imu_log(cond: str, duration: float, rng) -> tuple[str, dict]:
     draws["temperature"] = np.round(TEMP_V / LSB_V + 0.8 * rng.standard_normal(n + pre)).astype(int)
     draws["pitot"] = np.zeros(n + pre, dtype=int)
     rows = np.column_stack([draws[c] for c in order])
-    lines = [INIT["imu"], HEADER["imu"]]
     data = [" ".join(str(v) for v in r) + " \r\n" for r in rows]
+    return assemble("imu", data, pre), report
+
+
+def assemble(logger: str, data: list, pre: int) -> str:
+    """The log text: the sketch's start-up lines, then the data, with an echo block (a PWM typed
+    at the serial console) after each of the first ``pre`` records."""
+    lines = [INIT[logger], HEADER[logger]]
     if pre:
         for i, ps in enumerate(echo_block()):
             lines.append(data[i])
             lines.extend(ps)
         data = data[pre:]
     lines.extend(data)
-    return "".join(lines), report
+    return "".join(lines)
 
 
 def compass_log(cond: str, duration: float, rng) -> tuple[str, dict]:
@@ -159,14 +165,7 @@ def compass_log(cond: str, duration: float, rng) -> tuple[str, dict]:
     heading = np.degrees(np.arctan2(-mags["y"].astype(float), mags["x"].astype(float)))
     report["heading"] = {"target_var_deg2": HEADING[cond] * F_THESIS}
     data = [f"{hd:.2f} {my} {mx} {mz}\r\n" for hd, my, mx, mz in zip(heading, mags["y"], mags["x"], mags["z"])]
-    lines = [INIT["compass"], HEADER["compass"]]
-    if pre:
-        for i, ps in enumerate(echo_block()):
-            lines.append(data[i])
-            lines.extend(ps)
-        data = data[pre:]
-    lines.extend(data)
-    return "".join(lines), report
+    return assemble("compass", data, pre), report
 
 
 def baro_log(cond: str, duration: float, rng) -> tuple[str, dict]:
@@ -183,14 +182,7 @@ def baro_log(cond: str, duration: float, rng) -> tuple[str, dict]:
     temp = np.round(T_MEAN_C * 10 + 0.5 * rng.standard_normal(n + pre)).astype(int)   # BMP085 Temp, 0.1 degC
     alt = 44330.0 * (1.0 - (p / 101325.0) ** 0.190295)
     data = [f"{pp} {tt / 10.0:.2f} {aa:.2f}\r\n" for pp, tt, aa in zip(p, temp, alt)]
-    lines = [INIT["baro"], HEADER["baro"]]
-    if pre:
-        for i, ps in enumerate(echo_block(ending="\n")):
-            lines.append(data[i])
-            lines.extend(ps)
-        data = data[pre:]
-    lines.extend(data)
-    return "".join(lines), report
+    return assemble("baro", data, pre), report
 
 
 MAKERS = {"imu": imu_log, "compass": compass_log, "baro": baro_log}
