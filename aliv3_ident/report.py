@@ -63,7 +63,7 @@ header h1{margin:0 0 6px 0;font-size:22px} header .meta{font-size:13px;opacity:.
 main{padding:10px 28px 40px 28px;max-width:1300px}
 section{background:#fff;border:1px solid #dde1e7;border-radius:6px;margin:18px 0;padding:6px 20px 16px 20px}
 h2{font-size:19px;border-bottom:2px solid #1d2b4f;padding-bottom:4px} h3{font-size:15px;margin:14px 0 6px}
-.figs{display:flex;flex-wrap:wrap;gap:12px} figure{margin:0;flex:0 1 560px}
+.figs{display:flex;flex-wrap:wrap;gap:12px} figure{margin:0;flex:0 1 560px;max-width:100%}
 figure img{width:100%;border:1px solid #e3e6ea} figcaption{font-size:12px;color:#555}
 table{border-collapse:collapse;font-size:12.5px;margin:6px 0;width:100%}
 th,td{border:1px solid #dde1e7;padding:3px 6px;text-align:left;vertical-align:top}
@@ -84,7 +84,7 @@ def _fmt(v) -> str:
         if v == 0:
             return "0"
         a = abs(v)
-        return f"{v:.4g}" if 1e-3 <= a < 1e5 else f"{v:.4e}"
+        return f"{v:.6g}" if 1e-3 <= a < 1e6 else f"{v:.4e}"
     if isinstance(v, (list, tuple)):
         if len(v) > 8:
             return f"[{len(v)} values]"
@@ -117,6 +117,13 @@ def _natural(s: str):
 
 def _img(png: bytes, alt: str) -> str:
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
+
+
+def _display_width(png: bytes) -> int:
+    """On-page width in px: 80 % of the PNG's pixel width (read from its IHDR), so that a wide
+    multi-panel figure gets a whole row and a single plot half of one, at the same text size."""
+    width = int.from_bytes(png[16:20], "big") if png[:8] == b"\x89PNG\r\n\x1a\n" else 700
+    return max(300, int(width * 0.8))
 
 
 def checks_table(checks: list) -> str:
@@ -211,7 +218,8 @@ def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, par
             figs = sorted(figures.get(n, []), key=lambda f: _natural(f[0]))
             if figs:
                 parts.append("<div class=figs>" + "".join(
-                    f"<figure>{_img(png, fname)}<figcaption>{html.escape(_caption(fname))}</figcaption></figure>"
+                    f"<figure style='flex-basis:{_display_width(png)}px'>{_img(png, fname)}"
+                    f"<figcaption>{html.escape(_caption(fname))}</figcaption></figure>"
                     for fname, png in figs) + "</div>")
             if r.get("checks"):
                 parts.append(f"<h3>{html.escape(n)}: ours vs the thesis</h3>" + checks_table(r["checks"]))
