@@ -76,6 +76,18 @@ def read_rows(path: Path):
     return headers, rows, delim
 
 
+def si_column(path: Path, header: str, name: str, unit: str | None):
+    """(SI column name, (factor, offset) or None for a text column) of one header; InputError
+    naming the header for an unknown unit."""
+    if unit is None:
+        return column_name(name, None), None
+    try:
+        tok, fac, off = to_si(unit, name)
+    except KeyError:
+        raise InputError(f"unknown unit '{unit}'", file=path, row=1, column=header) from None
+    return column_name(name, tok), (fac, off)
+
+
 def read(path: Path, spec=None):
     """Read a tidy CSV log into a DataFrame with SI column names (index ``line``)."""
     headers, rows, delim = read_rows(path)
@@ -87,17 +99,9 @@ def read(path: Path, spec=None):
         raise InputError("empty column header", file=path, row=1, column=f"#{headers.index('') + 1}")
     cols, conv = [], []
     for h in headers:
-        name, unit = split_header(h)
-        if unit is None:
-            cols.append(column_name(name, None))
-            conv.append(None)
-            continue
-        try:
-            tok, fac, off = to_si(unit, name)
-        except KeyError:
-            raise InputError(f"unknown unit '{unit}'", file=path, row=1, column=h) from None
-        cols.append(column_name(name, tok))
-        conv.append((fac, off))
+        col, cv = si_column(path, h, *split_header(h))
+        cols.append(col)
+        conv.append(cv)
     return frame_from_rows(path, headers, cols, conv, rows, delim)
 
 

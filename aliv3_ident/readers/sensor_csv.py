@@ -17,8 +17,8 @@ import re
 from pathlib import Path
 
 from ..errors import InputError
-from ..units import slug, split_header, to_si
-from .csv_tidy import frame_from_rows, read_rows
+from ..units import slug, split_header
+from .csv_tidy import frame_from_rows, read_rows, si_column
 
 # name suffix (lower-case slug) -> unit as understood by units.to_si; longest first
 _SUFFIX = [("_rad_s", "rad/s"), ("_deg_s", "deg/s"), ("_dps", "deg/s"), ("_m_s2", "m/s^2"), ("_m_s_s", "m/s^2"),
@@ -79,16 +79,9 @@ def read(path: Path, spec=None):
             cols.append("time_s")
             conv.append((_TIME_FACTOR[u], 0.0))
             continue
-        if unit is None:
-            cols.append(canon)
-            conv.append(None)
-            continue
-        try:
-            tok, fac, off = to_si(unit, canon)
-        except KeyError:
-            raise InputError(f"unknown unit '{unit}'", file=path, row=1, column=h) from None
-        cols.append(f"{canon}_{tok}")
-        conv.append((fac, off))
+        col, cv = si_column(path, h, canon, unit)
+        cols.append(col)
+        conv.append(cv)
     if "time_s" not in cols:
         raise InputError("a sensor CSV needs a time column (t_s, time [s], timestamp_us, ...)", file=path, row=1)
     return frame_from_rows(path, headers, cols, conv, rows, delim, pad_short_rows=False, first="time_s")
