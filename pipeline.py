@@ -3,7 +3,7 @@
 
 import sys
 
-from aliv3_ident.cli import main
+from aliv3_ident.pipeline.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -14,6 +14,6 @@ scenarios   named scenarios of Chapter 4 (``SCENARIOS``, ``run_scenario``)
 stages      functions for the runner: ``linearize_stage``, ``control_stage``, ``scenarios_stage``,
             ``simulate_scenario``
 """
-from .params import ParamsError, Vehicle, load_params
+from sim.params import ParamsError, Vehicle, load_params
 
 __all__ = ["Vehicle", "ParamsError", "load_params"]

@@ -21,7 +21,7 @@ from typing import Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from .model import STATE_NAMES
+from sim.model import STATE_NAMES
 
 __all__ = ["Q12", "R12", "Q6", "R6", "LQRResult", "LQRError", "lqr", "lqr_controllable",
            "c2d_zoh", "lqrd", "dlqr_zoh", "step_metrics", "initial_response", "LQRController",
@@ -109,7 +109,7 @@ def lqr_controllable(A, B, Q, R, tol: float | None = None) -> LQRResult:
     """
     import control
 
-    from .linearize import rank_info
+    from sim.linearize import rank_info
 
     A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
     n = A.shape[0]

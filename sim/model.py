@@ -20,7 +20,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from .params import Vehicle
+from sim.params import Vehicle
 
 __all__ = [
     "STATE_NAMES", "STATE_UNITS", "STATE_COLUMNS", "INPUT_NAMES", "MotorOptions", "Trim",

@@ -3,7 +3,7 @@
 N vehicles are drawn from the uncertainties of params.yaml and each is flown, with the controller
 and the EKF designed ONCE on the nominal parameters, through both tests of 4.3.2 (from rest, and
 from X0 = [0, 0, 0, -2, 0.2, 0.2]). The result is the probability of meeting each criterion of
-:mod:`sim.validation`, the distributions and the worst cases with their parameters.
+:mod:`sim.verdict`, the distributions and the worst cases with their parameters.
 
 Draws (seeded, :func:`draw_vehicles`; vehicle i depends only on (seed, i), not on N or chunking):
 
@@ -33,10 +33,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .params import Vehicle, load_params
-from .realistic import (DEFAULTS as REALISTIC_DEFAULTS, X0_TEST1, X0_TEST2, design_realistic, hover_metrics,
+from sim.params import Vehicle, load_params
+from sim.realistic import (DEFAULTS as REALISTIC_DEFAULTS, X0_TEST1, X0_TEST2, design_realistic, hover_metrics,
                         ic_metrics, merge_settings, run_loops)
-from .validation import evaluate_vehicle, merge_criteria
+from sim.verdict import evaluate_vehicle, merge_criteria
 
 __all__ = ["MC_DEFAULTS", "draw_vehicles", "run_chunk", "montecarlo_stage", "uncertainty_sources"]
 
@@ -48,7 +48,7 @@ MC_DEFAULTS = {
     "rpmv_corr": -0.99,
     "noise_rel_sd": 0.10,
     "tau_rel_sd": 0.0,
-    "criteria": {},           # overrides of sim.validation.DEFAULT_CRITERIA for the per-vehicle verdict
+    "criteria": {},           # overrides of sim.verdict.DEFAULT_CRITERIA for the per-vehicle verdict
     "tests": ["hover", "ic"],
 }
 #: realistic-loop settings that make no sense per Monte Carlo vehicle
@@ -332,7 +332,7 @@ def _trim_imbalance(vehicles: Sequence[Vehicle], u0, quantizer: bool) -> list[di
     Returns per vehicle ``trim_Mx_Nm``, ``trim_My_Nm`` (roll/pitch moments [N m]) and
     ``trim_thrust_excess_N`` (sum of thrusts - m g [N]).
     """
-    from .model import MotorOptions, motor_command, rotor_forces
+    from sim.model import MotorOptions, motor_command, rotor_forces
 
     out = []
     opts = MotorOptions(saturation=True, dead_zone=True, quantizer=quantizer, lag=False)
@@ -388,7 +388,7 @@ def _inf(v):
 
 
 def _json(v):
-    from .realistic import _json as j
+    from sim.realistic import _json as j
 
     return j(v)
 

@@ -34,13 +34,13 @@ from typing import Sequence
 
 import numpy as np
 
-from .control import lqr, lqrd
-from .estimation import VARIANTS, AttitudeEKF, HeightKF, HighPassVelocity, attitude_tuning
-from .linearize import linearize, reduce_to_6
-from .model import MotorOptions, hover_trim
-from .params import Vehicle, load_params
-from .sensors import SensorOptions, barometric_pressure
-from .simulate import simulate_batch
+from sim.control import lqr, lqrd
+from sim.estimation import VARIANTS, AttitudeEKF, HeightKF, HighPassVelocity, attitude_tuning
+from sim.linearize import linearize, reduce_to_6
+from sim.model import MotorOptions, hover_trim
+from sim.params import Vehicle, load_params
+from sim.sensors import SensorOptions, barometric_pressure
+from sim.simulate import simulate_batch
 
 __all__ = ["DEFAULTS", "Q_REALISTIC", "R_REALISTIC", "TABLE_4_5", "TABLE_4_6", "X0_TEST1", "X0_TEST2",
            "design_realistic", "EstimatedStateController", "VerticalAccelChannel", "run_loops",

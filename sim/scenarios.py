@@ -28,13 +28,13 @@ from typing import Callable
 
 import numpy as np
 
-from .control import (Q6, Q12, R6, R12, STATES6_INDEX, LQRController, lqr, lqr_controllable, lqrd,
+from sim.control import (Q6, Q12, R6, R12, STATES6_INDEX, LQRController, lqr, lqr_controllable, lqrd,
                       step_metrics)
-from .linearize import linearize, reduce_to_6
-from .model import MotorOptions, hover_trim
-from .params import Vehicle
-from .sensors import SensorOptions
-from .simulate import OpenLoop, SimResult, simulate
+from sim.linearize import linearize, reduce_to_6
+from sim.model import MotorOptions, hover_trim
+from sim.params import Vehicle
+from sim.sensors import SensorOptions
+from sim.simulate import OpenLoop, SimResult, simulate
 
 __all__ = ["ScenarioResult", "SCENARIOS", "STANDARD", "run_scenario", "attitude_stats", "design"]
 

@@ -21,8 +21,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .model import VehicleStack
-from .params import NOISE_SETS
+from sim.model import VehicleStack
+from sim.params import NOISE_SETS
 
 __all__ = ["SensorOptions", "SensorSuite", "measure", "sensor_streams", "barometric_pressure",
            "barometric_altitude", "STREAMS"]

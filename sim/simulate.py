@@ -23,9 +23,9 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .model import STATE_COLUMNS, MotorOptions, _deriv, hover_trim, motor_command, stack_vehicles
-from .params import Vehicle
-from .sensors import SensorOptions, SensorSuite
+from sim.model import STATE_COLUMNS, MotorOptions, _deriv, hover_trim, motor_command, stack_vehicles
+from sim.params import Vehicle
+from sim.sensors import SensorOptions, SensorSuite
 
 __all__ = ["simulate", "simulate_batch", "SimResult", "OpenLoop"]
 

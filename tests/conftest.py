@@ -23,7 +23,7 @@ def thesis_campaign(tmp_path) -> Path:
 @pytest.fixture
 def cli(tmp_path, capsys):
     """Run ``pipeline.py`` in-process: ``cli(args...) -> (exit_code, stdout, stderr)``."""
-    from aliv3_ident.cli import main
+    from aliv3_ident.pipeline.cli import main
 
     def run(*args):
         code = main([str(a) for a in args])

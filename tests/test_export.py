@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import yaml
 
-from aliv3_ident.errors import InputError
+from aliv3_ident.core.errors import InputError
 from aliv3_ident.export import build_exports, export_stage
-from aliv3_ident.stage import StageInput
+from aliv3_ident.core.results import StageInput
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "params_thesis.yaml"
 RPM = 2 * math.pi / 60
@@ -89,7 +89,7 @@ def test_unknown_format_and_bad_name_are_input_errors(params):
 
 # ----------------------------------------------------------------------------- JSON
 def test_json_is_params_and_valid_against_the_schema(params, files):
-    from aliv3_ident.params import validate_params
+    from aliv3_ident.model.params import validate_params
 
     d = json.loads(files["aliv3.json"])
     validate_params(d)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from aliv3_ident import mass_properties as mp
+from aliv3_ident.identify import inertia as mp
 from campaign_helpers import write_campaign
 
 

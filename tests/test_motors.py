@@ -13,14 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aliv3_ident.campaign import load_campaign
-from aliv3_ident.errors import InputError
-from aliv3_ident.motors import (detect_plateaus, fit_two_regimes, identify_hover, identify_motors, ols_fit,
+from aliv3_ident.ingest.campaign import load_campaign
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.identify.motors import (detect_plateaus, fit_two_regimes, identify_hover, identify_motors, ols_fit,
                                 rpm_per_volt_regressions, stand_lines, stand_steps)
-from aliv3_ident.readers import read_log
-from aliv3_ident.stage import StageInput
-from aliv3_ident.stages import STAGES
-from aliv3_ident.validate import validate
+from aliv3_ident.ingest.readers import read_log
+from aliv3_ident.core.results import StageInput
+from aliv3_ident.pipeline.graph import STAGES
+from aliv3_ident.ingest.tables import validate
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "data" / "raw" / "aliv3_2013"
@@ -51,7 +51,7 @@ def motors():
 
 @pytest.fixture(scope="module")
 def hover(motors):
-    from aliv3_ident.propellers import identify_propellers
+    from aliv3_ident.identify.propellers import identify_propellers
     prop = identify_propellers(stage_input("propellers", upstream={"motors": motors}))
     return identify_hover(stage_input("hover", upstream={"motors": motors, "propellers": prop}))
 
@@ -117,7 +117,7 @@ def test_pwm_rpm_spline_line_and_spread(motors):
 
 def test_exclusion_setting_drops_points():
     inp = stage_input("motors")
-    from aliv3_ident.motors import pwm_rpm_analysis
+    from aliv3_ident.identify.motors import pwm_rpm_analysis
     a = pwm_rpm_analysis(inp.of_kind("pwm_rpm")["pwm_rpm"], {"exclude_above_us": {"2": 1750}})
     assert a["motors"]["2"]["n_excluded"] == 3 and a["motors"]["2"]["pwm_range_us"][1] == 1750
 
@@ -255,7 +255,7 @@ def test_plateau_detection_rejects_ramps_and_settling():
 
 
 def test_averaged_steps_pass_through():
-    from aliv3_ident.readers.rcbenchmark import read
+    from aliv3_ident.ingest.readers.rcbenchmark import read
     p = STAND / "steps_gf.csv"
     df = read(p)
     steps, info = stand_steps(df, {}, {}, "steps")
@@ -264,7 +264,7 @@ def test_averaged_steps_pass_through():
 
 
 def test_continuous_log_plateaus_and_sign():
-    from aliv3_ident.readers.rcbenchmark import read
+    from aliv3_ident.ingest.readers.rcbenchmark import read
     df = read(STAND / "continuous_N_negative.csv")
     steps, info = stand_steps(df, {}, {"plateau_min_samples": 5, "plateau_settle_s": 0.5}, "cont")
     # synth.py: idle at 1000 us, then 1150..1750 us by 100 with 3 s holds at 10 Hz, 1 s ramps
@@ -281,7 +281,7 @@ def test_continuous_log_plateaus_and_sign():
 
 
 def test_stand_log_without_usable_rows(tmp_path):
-    from aliv3_ident.readers.rcbenchmark import read
+    from aliv3_ident.ingest.readers.rcbenchmark import read
     p = tmp_path / "empty_thrust.csv"
     p.write_text("Time (s),ESC signal (\u00b5s),Thrust (N),\n0.1,1200,,\n0.2,1300,,\n", encoding="utf-8")
     with pytest.raises(InputError, match="no row has both") as e:
@@ -299,7 +299,7 @@ def test_stand_log_without_usable_rows(tmp_path):
 def test_stand_line_confidence_intervals_cover_the_truth():
     """20 synthetic logs: the 95 % intervals of slope and intercept must cover the truth >= 16 times."""
     s = synth()
-    from aliv3_ident.readers.rcbenchmark import read
+    from aliv3_ident.ingest.readers.rcbenchmark import read
     import tempfile
     hit = {"slope": 0, "intercept": 0}
     a, b = s.TRUTH["slope_rpm"] * RPM, s.TRUTH["intercept_rpm"] * RPM
@@ -330,7 +330,7 @@ def test_ols_fit_matches_closed_form():
 def test_stand_campaign_runs_end_to_end(tmp_path):
     """One stand log + bench.yaml: inertia/sensors skipped with a message, motors/propellers/hover run."""
     import yaml
-    from aliv3_ident.runner import Runner
+    from aliv3_ident.pipeline.runner import Runner
 
     s = synth()
     camp = load_campaign(Path(__file__).resolve().parent / "fixtures" / "stand_campaign")

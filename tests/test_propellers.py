@@ -13,15 +13,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from aliv3_ident.campaign import load_campaign
-from aliv3_ident.errors import InputError
-from aliv3_ident.motors import stand_steps
-from aliv3_ident.propellers import (a5_coefficients, identify_propellers, motor_means, power_coefficient,
+from aliv3_ident.ingest.campaign import load_campaign
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.identify.motors import stand_steps
+from aliv3_ident.identify.propellers import (a5_coefficients, identify_propellers, motor_means, power_coefficient,
                                     select_points, stand_coefficients, thrust_coefficient)
-from aliv3_ident.readers import read_log
-from aliv3_ident.stage import LogSpec, StageInput
-from aliv3_ident.stages import STAGES
-from aliv3_ident.validate import validate
+from aliv3_ident.ingest.readers import read_log
+from aliv3_ident.core.results import LogSpec, StageInput
+from aliv3_ident.pipeline.graph import STAGES
+from aliv3_ident.ingest.tables import validate
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "raw" / "aliv3_2013"
 STAND = Path(__file__).resolve().parent / "fixtures" / "stand"
@@ -141,7 +141,7 @@ def test_outlier_rule_on_synthetic_coefficients():
 def test_stand_fit_intervals_cover_the_truth():
     """20 synthetic logs: the 95 % intervals of K_T and K_Q (electrical) cover the truth >= 16 times."""
     s = synth()
-    from aliv3_ident.readers.rcbenchmark import read
+    from aliv3_ident.ingest.readers.rcbenchmark import read
     hit = {"K_T": 0, "K_Q": 0}
     with tempfile.TemporaryDirectory() as d:
         for seed in range(20):
@@ -158,8 +158,8 @@ def test_stand_fit_intervals_cover_the_truth():
 
 def test_catalogue_comparison_and_stand_only_stage():
     s = synth()
-    from aliv3_ident.readers.rcbenchmark import read
-    from aliv3_ident.readers.uiuc import read as read_uiuc
+    from aliv3_ident.ingest.readers.rcbenchmark import read
+    from aliv3_ident.ingest.readers.uiuc import read as read_uiuc
     stand = STAND / "heinz_kgf_optical.csv"
     cat = STAND / "uiuc_10in_static_lf.txt"
     logs = {"stand": LogSpec("stand", "thrust_stand", "rcbenchmark", stand, {"motor": 2}),

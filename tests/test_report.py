@@ -15,7 +15,7 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--dis
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    from aliv3_ident.cli import main
+    from aliv3_ident.pipeline.cli import main
     from campaign_helpers import THESIS_CAMPAIGN
 
     out = tmp_path_factory.mktemp("report") / "out"

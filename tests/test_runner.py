@@ -128,7 +128,7 @@ def test_show_keys(tmp_path, cli):
 
 
 def test_params_file_valid_against_schema(tmp_path, cli):
-    from aliv3_ident.params import validate_params
+    from aliv3_ident.model.params import validate_params
 
     camp, out = _camp(tmp_path), tmp_path / "out"
     cli("run", "--campaign", camp, "--out", out)

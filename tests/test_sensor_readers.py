@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aliv3_ident.errors import InputError
-from aliv3_ident.readers import FORMATS, get_reader
-from aliv3_ident.readers.apm_logger import read_baro, read_compass, read_imu
-from aliv3_ident.stage import LogSpec
-from aliv3_ident.validate import validate
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.ingest.readers import FORMATS, get_reader
+from aliv3_ident.ingest.readers.apm_logger import read_baro, read_compass, read_imu
+from aliv3_ident.core.results import LogSpec
+from aliv3_ident.ingest.tables import validate
 
 DEG = math.pi / 180
 RES_ACC = 3.3 * 9.81 / (4096 * 0.330)       # eq. 3.9 (0.3 V/g at 3 V, ratiometric at 3.3 V)
@@ -275,7 +275,7 @@ def test_dataflash_reader(tmp_path):
     assert df["acc_z_m_s2"].iloc[0] == pytest.approx(-9.8, rel=1e-6)       # specific force, as logged
     assert df.attrs["headers"]["gyro_x_rad_s"] == "IMU.GyrX"
     validate(df, "imu_noise")
-    from aliv3_ident.sensors import time_base
+    from aliv3_ident.identify.sensors import time_base
 
     tb = time_base(df["time_s"].to_numpy())
     assert tb["rate_hz"] == pytest.approx(50.0) and len(tb["gaps"]) == 1

@@ -15,9 +15,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from aliv3_ident import sensors as S
-from aliv3_ident.errors import InputError
-from aliv3_ident.stage import LogSpec, StageInput, StageResult
+from aliv3_ident.identify import sensors as S
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.results import LogSpec, StageInput, StageResult
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGN = ROOT / "data" / "raw" / "aliv3_2013"
@@ -348,9 +348,9 @@ def test_heading_wraps_and_barometer_altitude():
 
 @pytest.fixture(scope="module")
 def campaign_noise():
-    from aliv3_ident.campaign import load_campaign
-    from aliv3_ident.readers import read_log
-    from aliv3_ident.validate import validate
+    from aliv3_ident.ingest.campaign import load_campaign
+    from aliv3_ident.ingest.readers import read_log
+    from aliv3_ident.ingest.tables import validate
 
     c = load_campaign(CAMPAIGN)
     noise_logs = {n: l for n, l in c.logs.items() if l.kind in ("imu_noise", "compass_noise", "baro_noise")}

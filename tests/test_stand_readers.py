@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aliv3_ident.errors import InputError
-from aliv3_ident.readers import FORMATS, get_reader
-from aliv3_ident.readers import rcbenchmark, uiuc
-from aliv3_ident.stage import LogSpec
-from aliv3_ident.validate import validate
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.ingest.readers import FORMATS, get_reader
+from aliv3_ident.ingest.readers import rcbenchmark, uiuc
+from aliv3_ident.core.results import LogSpec
+from aliv3_ident.ingest.tables import validate
 
 FIX = Path(__file__).resolve().parent / "fixtures" / "stand"
 G0 = 9.80665

@@ -49,8 +49,8 @@ def build_exports(params: dict, fmt: str = "all", settings: dict | None = None, 
     warnings : list of str
         Skipped formats and flagged defaults.
     """
-    from ..errors import InputError
-    from .model import build_model
+    from aliv3_ident.core.errors import InputError
+    from aliv3_ident.export.model import build_model
 
     settings = dict(settings or {})
     if fmt != "all" and fmt not in FORMATS:
@@ -65,18 +65,18 @@ def build_exports(params: dict, fmt: str = "all", settings: dict | None = None, 
     warnings = list(m.warnings)
     for f in want:
         if f == "json":
-            from .json_export import export_json
+            from aliv3_ident.export.json_export import export_json
             files.update(export_json(params, m))
         elif f == "matlab":
-            from .matlab import export_matlab
+            from aliv3_ident.export.matlab import export_matlab
             files.update(export_matlab(m))
         elif f == "rotorpy":
-            from .rotorpy import export_rotorpy
+            from aliv3_ident.export.rotorpy import export_rotorpy
             fs, w = export_rotorpy(m)
             files.update(fs)
             warnings += w
         elif f in ("gazebo", "gz"):
-            from .gazebo import export_gazebo
+            from aliv3_ident.export.gazebo import export_gazebo
             try:
                 fs, w = export_gazebo(f, m, settings)
             except ValueError as e:
@@ -84,7 +84,7 @@ def build_exports(params: dict, fmt: str = "all", settings: dict | None = None, 
             files.update(fs)
             warnings += w
         elif f == "urdf":
-            from .urdf import export_urdf
+            from aliv3_ident.export.urdf import export_urdf
             fs, w = export_urdf(m)
             files.update(fs)
             warnings += w
@@ -102,9 +102,9 @@ def export_stage(inp):
 
     import yaml
 
-    from ..errors import InputError
-    from ..stage import Check, StageResult
-    from .model import params_sha256
+    from aliv3_ident.core.errors import InputError
+    from aliv3_ident.core.results import Check, StageResult
+    from aliv3_ident.export.model import params_sha256
 
     path = inp.bench.get("_params_path")
     if not path:
@@ -123,7 +123,7 @@ def export_stage(inp):
     files, m, warnings = build_exports(params, fmt, inp.settings, sha256=sha)
     checks = []
     if "aliv3.json" in files:
-        from ..params import validate_params
+        from aliv3_ident.model.params import validate_params
         try:
             validate_params(json.loads(files["aliv3.json"]))
             checks.append(Check("exports.json.schema", "valid", "valid", status="matches"))

@@ -22,7 +22,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .model import Model, header_lines, require
+from aliv3_ident.export.model import Model, header_lines, require
 
 FRAME = ("Gazebo: world z up (ENU), model/body FLU: x -> rotor 1, y -> rotor 2 (left), z up, origin at the CG; "
          "converted from our FRD with C = diag(1, -1, -1).")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import copy
 import json
 
-from .model import Model, header_lines
+from aliv3_ident.export.model import Model, header_lines
 
 FILE = "aliv3.json"
 FRAME = "as params.yaml: inertial NED; body FRD, x -> rotor 1, y -> rotor 4, z down."

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .model import NOISE_SETS, Model, Val, header_lines, hover_speed
+from aliv3_ident.export.model import NOISE_SETS, Model, Val, header_lines, hover_speed
 
 FILE = "aliv3_params.m"
 FRAME = ("inertial NED; body FRD: x -> rotor 1 (fixed arm), y -> rotor 4 (swivel arm), z down; "

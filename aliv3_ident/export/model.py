@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from aliv3_ident.core.errors import InputError
 
 RPM = 2.0 * math.pi / 60.0            # rad/s per rpm
 C_FLU = np.diag([1.0, -1.0, -1.0])    # FRD -> FLU (and NED -> north-west-up)

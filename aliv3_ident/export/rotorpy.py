@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import NOISE_SETS, C_FLU, Model, header_lines, hover_speed, require, rotorpy_density
+from aliv3_ident.export.model import NOISE_SETS, C_FLU, Model, header_lines, hover_speed, require, rotorpy_density
 
 FILE = "rotorpy_aliv3.py"
 FRAME = ("RotorPy: world z up (our NED -> north, west, up), body FLU: x -> rotor 1, y -> rotor 2 (left), "

@@ -22,7 +22,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .model import RPM, Model, header_lines, require
+from aliv3_ident.export.model import RPM, Model, header_lines, require
 
 FILE = "urdf/aliv3.urdf"
 FRAME = ("PyBullet/gym-pybullet-drones: world z up, body FLU: x -> rotor 1, y -> rotor 2 (left), z up, origin at "

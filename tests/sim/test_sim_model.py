@@ -145,6 +145,6 @@ def test_sim_never_imports_aliv3_ident():
     root = Path(__file__).resolve().parents[2]
     for f in (root / "sim").glob("*.py"):
         assert "aliv3_ident" not in f.read_text(encoding="utf-8").replace("never imports aliv3_ident", ""), f
-    code = ("import sys; import sim, sim.stages, sim.scenarios, sim.simulate; "
+    code = ("import sys; import sim, sim.chapter4, sim.scenarios, sim.simulate; "
             "assert not any(m.startswith('aliv3_ident') for m in sys.modules)")
     subprocess.run([sys.executable, "-c", code], cwd=root, check=True)

@@ -7,7 +7,7 @@ import yaml
 
 from sim.realistic import (TABLE_4_5, X0_TEST1, X0_TEST2, design_realistic, merge_settings,
                            noisy_step_metrics, realistic_stage, run_loops)
-from sim.validation import DEFAULT_CRITERIA, validate_stage
+from sim.verdict import DEFAULT_CRITERIA, validate_stage
 
 SHORT = {"n_seeds": 2, "duration_s": 6.0, "ic_duration_s": 12.0, "stats_from_s": 2.0}
 

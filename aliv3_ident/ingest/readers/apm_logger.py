@@ -38,7 +38,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from ..errors import InputError
+from aliv3_ident.core.errors import InputError
 
 IMU_CHANNELS = ("gyro_z", "gyro_x", "gyro_y", "temperature", "acc_x", "acc_y", "acc_z", "pitot")
 COMPASS_FIELDS = ("heading", "mag_y", "mag_x", "mag_z")     # as the sketch prints them
@@ -191,7 +191,7 @@ def _datasheet(meta, path, required=True):
                              "'datasheet: *apm1' (the bench.yaml sensors.datasheet block)", file=path,
                              column="datasheet")
         return None
-    from ..sensors import parse_datasheet
+    from aliv3_ident.identify.sensors import parse_datasheet
 
     return parse_datasheet(ds, key="logs.datasheet")
 

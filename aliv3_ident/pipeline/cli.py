@@ -29,7 +29,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .stages import STAGES
+    from aliv3_ident.pipeline.graph import STAGES
 
     ap = argparse.ArgumentParser(prog="pipeline.py", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -86,7 +86,7 @@ def main(argv=None) -> int:
         print("interrupted; previous complete outputs are kept", file=sys.stderr)
         return 130
     except Exception as e:  # noqa: BLE001 - one clear line for the user, not a traceback
-        from .errors import InputError, StageError
+        from aliv3_ident.core.errors import InputError, StageError
 
         if isinstance(e, (InputError, StageError)):
             print(f"error: {e}", file=sys.stderr)
@@ -98,15 +98,15 @@ def main(argv=None) -> int:
 
 
 def _dispatch(args) -> int:
-    from .campaign import load_campaign
+    from aliv3_ident.ingest.campaign import load_campaign
 
     camp_dir = _paths(args)
     campaign = load_campaign(camp_dir)
     out = Path(args.out) if args.out else project_root() / "data" / "processed" / campaign.name
     if args.command == "show":
         return _show(out, args.key)
-    from .runner import Runner
-    from .stages import STAGES
+    from aliv3_ident.pipeline.runner import Runner
+    from aliv3_ident.pipeline.graph import STAGES
 
     options = {}
     if getattr(args, "format", None):
@@ -145,7 +145,7 @@ def _dispatch(args) -> int:
 
 def _validation(out: Path) -> dict:
     """Merged ``results`` of the model stages (what ``show validation.*`` reads)."""
-    from .stages import MODEL_STAGES
+    from aliv3_ident.pipeline.graph import MODEL_STAGES
 
     merged = {}
     for name in MODEL_STAGES:
@@ -160,7 +160,7 @@ def _validation(out: Path) -> dict:
 def _show(out: Path, key: str) -> int:
     import yaml
 
-    from .params import format_node, lookup
+    from aliv3_ident.model.params import format_node, lookup
 
     if key == "validation" or key.startswith("validation."):
         data = {"validation": _validation(out)}
@@ -188,13 +188,13 @@ def _show(out: Path, key: str) -> int:
 def _simulate(runner, args) -> int:
     import io
 
-    from .runner import atomic_write_bytes
+    from aliv3_ident.pipeline.runner import atomic_write_bytes
 
     params = Path(args.params) if args.params else runner.out / "params.yaml"
     if not args.params:
         runner.run(["params"])
     try:
-        from sim.stages import simulate_scenario
+        from sim.chapter4 import simulate_scenario
     except ImportError as e:
         print(f"error: the simulator is not available ({e})", file=sys.stderr)
         return 1

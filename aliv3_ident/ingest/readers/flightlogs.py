@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
+from aliv3_ident.core.errors import InputError
 
 EXTRA_HINT = "pip install 'aliv3-ident[logs]'"
 

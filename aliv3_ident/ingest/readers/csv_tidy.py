@@ -12,8 +12,8 @@ import io
 import math
 from pathlib import Path
 
-from ..errors import InputError
-from ..units import column_name, split_header, to_si
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.units import column_name, split_header, to_si
 
 MISSING = {"", "-", "–", "—", "nan", "NaN", "NA"}
 

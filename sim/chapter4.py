@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import thesis as th
-from .control import (Q6, Q12, R6, R12, LQRError, dlqr_zoh, initial_response, lqr, lqr_controllable,
+from sim import thesis as th
+from sim.control import (Q6, Q12, R6, R12, LQRError, dlqr_zoh, initial_response, lqr, lqr_controllable,
                       lqrd, step_metrics)
-from .linearize import (controllability, kalman_decomposition, linearize, observability,
+from sim.linearize import (controllability, kalman_decomposition, linearize, observability,
                         reduce_to_6)
-from .model import STATE_NAMES, hover_trim
-from .params import load_params
+from sim.model import STATE_NAMES, hover_trim
+from sim.params import load_params
 
 __all__ = ["linearize_stage", "control_stage", "scenarios_stage", "simulate_scenario"]
 
@@ -464,7 +464,7 @@ def _order_check(name, ours, thesis_v, unit):
 
 def scenarios_stage(params_path, seed: int = 0, names=None) -> dict:
     """Run the standard scenarios; metrics, Table 4.4-like statistics, figures and checks."""
-    from .scenarios import STANDARD, run_scenario
+    from sim.scenarios import STANDARD, run_scenario
 
     veh = load_params(params_path)
     names = list(STANDARD if names is None else names)
@@ -542,7 +542,7 @@ def scenarios_stage(params_path, seed: int = 0, names=None) -> dict:
 
 def simulate_scenario(params_path, name: str, duration: float | None = None, seed: int = 0) -> dict:
     """One scenario: ``{"results": metrics, "tables": {"trajectory", "measurements"}, "figures": {...}}``."""
-    from .scenarios import run_scenario
+    from sim.scenarios import run_scenario
 
     veh = load_params(params_path)
     r = run_scenario(name, veh, duration=duration, seed=seed)

@@ -13,7 +13,7 @@ import json
 import re
 from pathlib import Path
 
-from . import __version__
+from aliv3_ident import __version__
 
 SECTIONS = [
     ("3.1", "Mass properties", ["inertia"]),
@@ -239,7 +239,7 @@ def report_stage(inp):
     """Stage: gather every stage's result.json and figures from the output folder; emit report.html."""
     import yaml
 
-    from .stage import StageResult
+    from aliv3_ident.core.results import StageResult
 
     out = Path(inp.bench["_out"])
     stages, figures = {}, {}

@@ -22,11 +22,11 @@ import math
 
 import numpy as np
 
-from .campaign import bench_value
-from .errors import InputError
-from .motors import _mkey, _num, _per_motor, _range, _sig, ols_fit, robust_sigma, stand_tables
-from .stage import Check, StageInput, StageResult, compare, quantity
-from .units import RPM
+from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.identify.motors import _mkey, _num, _per_motor, _range, _sig, ols_fit, robust_sigma, stand_tables
+from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
+from aliv3_ident.core.units import RPM
 
 STAGE = "propellers"
 # Table 3.5 (printed)
@@ -57,7 +57,7 @@ def a5_coefficients(df, rho: float, r: float, *, approx_rel_tol: float = 0.02):
     """
     import pandas as pd
 
-    from .units import G0
+    from aliv3_ident.core.units import G0
 
     out = pd.DataFrame({"motor": df["motor"].map(_mkey), "pwm_us": df["pwm_us"].astype(float)}, index=df.index)
     k = df["rpm_per_v_rad_s_V"].to_numpy(float)

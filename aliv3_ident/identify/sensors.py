@@ -22,8 +22,8 @@ import re
 
 import numpy as np
 
-from .errors import InputError
-from .stage import Check, StageInput, StageResult, compare, quantity
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
 
 DEG = math.pi / 180.0
 AXES = ("x", "y", "z")
@@ -440,7 +440,7 @@ def identify_datasheet(inp: StageInput) -> StageResult:
     ``sensors.sample_rate``, 50 Hz) is the f of ``Pow = sigma^2/f`` for the rms noises
     (gyroscopes, barometer).  The accelerometer's datasheet density is squared directly (thesis).
     """
-    from .campaign import bench_value
+    from aliv3_ident.ingest.campaign import bench_value
 
     res = StageResult()
     sens = inp.bench.get("sensors") or {}
@@ -617,7 +617,7 @@ def identify_noise(inp: StageInput) -> StageResult:
     (0.1), ``tolerance`` (0.10, against the thesis's Tables 3.11-3.15), ``compare_thesis`` (true),
     ``quantization_sigma_lsb`` (0.58: below it the analog noise is not identifiable from the counts).
     """
-    from .campaign import bench_value
+    from aliv3_ident.ingest.campaign import bench_value
 
     res = StageResult()
     tables = inp.of_kind("imu_noise", "compass_noise", "baro_noise")

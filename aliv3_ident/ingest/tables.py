@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
-from .errors import InputError
+from aliv3_ident.core.errors import InputError
 
 PWM_RANGE_US = (900.0, 2100.0)
 VOLTAGE_RANGE_V = (0.0, 60.0)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 
-from .stage import StageInput
+from aliv3_ident.core.results import StageInput
 
 
 def _params(inp: StageInput) -> str:
@@ -38,7 +38,7 @@ def _needs_full_model(func):
 @_needs_full_model
 def linearize(inp: StageInput):
     """A, B, C, D at hover, ranks and Kalman decomposition (4.1.2, Appendix C)."""
-    from sim.stages import linearize_stage
+    from sim.chapter4 import linearize_stage
 
     res = linearize_stage(_params(inp))
     # the matrices also as CSV (state/input/output names as labels) for MATLAB or a spreadsheet
@@ -50,7 +50,7 @@ def linearize(inp: StageInput):
 @_needs_full_model
 def control(inp: StageInput):
     """LQR 12- and 6-state, continuous and discrete; step metrics (4.1.3, 4.3.1)."""
-    from sim.stages import control_stage
+    from sim.chapter4 import control_stage
 
     return control_stage(_params(inp))
 
@@ -58,7 +58,7 @@ def control(inp: StageInput):
 @_needs_full_model
 def scenarios(inp: StageInput):
     """Ideal-sensor scenarios (Figures 4.1, 4.4, 4.7-4.12) and Table 4.4-like metrics."""
-    from sim.stages import scenarios_stage
+    from sim.chapter4 import scenarios_stage
 
     return scenarios_stage(_params(inp), seed=int(inp.settings.get("seed", 0)))
 
@@ -86,7 +86,7 @@ def montecarlo(inp: StageInput):
 
 def validate(inp: StageInput):
     """PASS/FAIL per criterion and the overall verdict (criteria from settings.validate)."""
-    from sim.validation import validate_stage
+    from sim.verdict import validate_stage
 
     results = {}
     for name, r in inp.upstream.items():

@@ -10,17 +10,17 @@ import copy
 import json
 from importlib import resources
 
-from . import __version__
-from .campaign import bench_value
-from .errors import InputError
-from .stage import quantity
+from aliv3_ident import __version__
+from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.results import quantity
 
 SCHEMA_VERSION = 1
 
 
 def load_schema() -> dict:
     """The JSON Schema of params.yaml shipped with the package."""
-    return json.loads(resources.files("aliv3_ident").joinpath("schema/params.schema.json").read_text())
+    return json.loads(resources.files("aliv3_ident.model").joinpath("schema/params.schema.json").read_text())
 
 
 def _q(bench, key, unit, out_unit=None, **kw):
@@ -182,7 +182,7 @@ def format_node(node) -> str:
 
 def params_stage(inp):
     """Stage: merge bench.yaml constants and every identification stage's params; validate; emit the file."""
-    from .stage import StageResult
+    from aliv3_ident.core.results import StageResult
 
     p = base_params(inp.bench, inp.bench.get("_campaign") or inp.bench.get("campaign", "campaign"))
     used = []

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from .errors import InputError, StageError
-from .stage import Check, StageInput, StageResult, compare, quantity
+from aliv3_ident.core.errors import InputError, StageError
+from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
 
 STAGE = "inertia"
 AXES = ("x", "y", "z")

@@ -18,12 +18,12 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import __version__
-from .campaign import Campaign
-from .errors import InputError
-from .stage import StageInput, StageResult
+from aliv3_ident import __version__
+from aliv3_ident.ingest.campaign import Campaign
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.results import StageInput, StageResult
 
-PKG_DIRS = [Path(__file__).resolve().parent, Path(__file__).resolve().parent.parent / "sim"]
+PKG_DIRS = [Path(__file__).resolve().parents[1], Path(__file__).resolve().parents[2] / "sim"]
 
 
 @dataclass(frozen=True)
@@ -256,8 +256,8 @@ class Runner:
         if not todo:
             return
         t0 = time.perf_counter()
-        from .readers import read_log
-        from .validate import validate
+        from aliv3_ident.ingest.readers import read_log
+        from aliv3_ident.ingest.tables import validate
 
         frames = []
         for l, want in todo:
@@ -358,7 +358,7 @@ class Runner:
                 df.attrs = {}
                 df.to_parquet(tmp / f"{tname}.parquet")
                 outputs.append(f"stages/{name}/{tname}.parquet")
-            from .stage import _jsonable
+            from aliv3_ident.core.results import _jsonable
             meta = {"stage": name, "params": res.params, "results": _jsonable(res.results),
                     "checks": [c.to_dict() for c in res.checks], "warnings": res.warnings,
                     "skipped": res.skipped, "tables": list(res.tables), "figures": fig_names}

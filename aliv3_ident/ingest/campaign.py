@@ -10,8 +10,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import InputError
-from .stage import LogSpec
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.results import LogSpec
 
 BENCH_FILE = "bench.yaml"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -75,8 +75,8 @@ def load_campaign(root: str | Path) -> Campaign:
     InputError
         Missing folder or file, invalid YAML, unknown kind/format, duplicate log name, bad path.
     """
-    from .readers import FORMATS
-    from .validate import KINDS
+    from aliv3_ident.ingest.readers import FORMATS
+    from aliv3_ident.ingest.tables import KINDS
 
     root = Path(root)
     if not root.is_dir():
@@ -128,9 +128,9 @@ def bench_value(bench: dict, dotted: str, unit: str | None = None, default=None,
                 file: str = BENCH_FILE):
     """A number from bench.yaml given as ``x`` or ``{value: x, unit: u}``, converted to ``unit``.
 
-    Conversion uses :mod:`aliv3_ident.units` when the written unit differs from the expected one.
+    Conversion uses :mod:`aliv3_ident.core.units` when the written unit differs from the expected one.
     """
-    from .units import to_si
+    from aliv3_ident.core.units import to_si
 
     node = bench
     for part in dotted.split("."):

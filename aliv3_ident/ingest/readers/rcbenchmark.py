@@ -8,7 +8,7 @@ or per averaged step (the "steps" scripts).  Quirks handled:
 - a trailing comma on every line (one extra empty cell), rows with fewer fields (padded: missing);
 - two header families: ``ESC signal (µs)``/``Servo 1 (µs)`` ... and ``ESC (µs)``/``Servo (µs)``;
 - thrust in kgf, gf, g, N or lbf (converted to N; the sign is kept as logged, see ``thrust_sign`` in
-  :func:`aliv3_ident.motors.stand_steps`); torque in N·m;
+  :func:`aliv3_ident.identify.motors.stand_steps`); torque in N·m;
 - debug columns (load cells, pin states, ``Debug n``), ``App message`` and columns appended by
   user scripts (no unit: kept as text or numbers, as written);
 - a non-monotonic ``Time (s)`` (kept as logged; rows stay in file order).
@@ -30,9 +30,9 @@ import math
 import unicodedata
 from pathlib import Path
 
-from ..errors import InputError
-from ..units import column_name, slug, split_header, to_si
-from .csv_tidy import read_text
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.units import column_name, slug, split_header, to_si
+from aliv3_ident.ingest.readers.csv_tidy import read_text
 
 MISSING = {"", "nan", "NaN", "NA", "-", "inf", "-inf"}
 

@@ -16,8 +16,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..errors import InputError
-from ..units import RPM
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.units import RPM
 
 CT_FACTOR = 4.0 / math.pi ** 3   # UIUC CT -> thesis C_T
 CP_FACTOR = 4.0 / math.pi ** 4   # UIUC CP -> thesis C_P

@@ -21,10 +21,10 @@ import re
 
 import numpy as np
 
-from .campaign import bench_value
-from .errors import InputError
-from .stage import Check, StageInput, StageResult, compare, quantity
-from .units import RPM
+from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
+from aliv3_ident.core.units import RPM
 
 STAGE = "motors"
 HOVER_STAGE = "hover"

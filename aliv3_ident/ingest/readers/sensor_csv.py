@@ -16,9 +16,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from ..errors import InputError
-from ..units import slug, split_header
-from .csv_tidy import frame_from_rows, read_rows, si_column
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.units import slug, split_header
+from aliv3_ident.ingest.readers.csv_tidy import frame_from_rows, read_rows, si_column
 
 # name suffix (lower-case slug) -> unit as understood by units.to_si; longest first
 _SUFFIX = [("_rad_s", "rad/s"), ("_deg_s", "deg/s"), ("_dps", "deg/s"), ("_m_s2", "m/s^2"), ("_m_s_s", "m/s^2"),
