@@ -107,7 +107,7 @@ def test_json_of_an_invalid_params_is_reported_by_the_stage(tmp_path, params):
     p["vehicle"]["mass"]["value"] = -1.0
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump(p))
-    res = export_stage(StageInput(bench={"_params_path": str(path), "_options": {"format": "json"}}))
+    res = export_stage(StageInput(params=yaml.safe_load(path.read_text()), options={"format": "json"}))
     chk = {c.name: c for c in res.checks}
     assert chk["exports.json.schema"].status == "differs"
     assert "vehicle.mass" in chk["exports.json.schema"].ours
@@ -295,20 +295,20 @@ def test_malformed_params_are_input_errors(params):
 
 
 # ----------------------------------------------------------------------------- stage and CLI
-def test_stage_reads_the_params_file_and_returns_files(tmp_path):
+def test_stage_takes_the_parsed_params_and_returns_files(tmp_path):
     path = tmp_path / "params.yaml"
     path.write_bytes(FIXTURE.read_bytes())
     import hashlib
 
-    res = export_stage(StageInput(bench={"_params_path": str(path), "_options": {"format": "all"}}))
     sha = hashlib.sha256(FIXTURE.read_bytes()).hexdigest()
+    res = export_stage(StageInput(params=yaml.safe_load(path.read_text()), params_sha256=sha, options={"format": "all"}))
     assert set(res.files) >= {"exports/aliv3.json", "exports/rotorpy_aliv3.py", "exports/manifest.json"}
     assert all(sha in t for k, t in res.files.items() if not k.endswith(("model.config", "manifest.json")))
     assert res.results["exports"]["skipped_formats"] == []
     man = json.loads(res.files["exports/manifest.json"])
     assert man["params_sha256"] == sha and len(man["files"]) == 10
     with pytest.raises(InputError, match="run 'python pipeline.py params' first"):
-        export_stage(StageInput(bench={"_params_path": str(tmp_path / "nope.yaml")}))
+        export_stage(StageInput())
 
 
 def test_cli_export_writes_the_exports_folder(tmp_path, cli):

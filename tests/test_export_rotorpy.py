@@ -99,9 +99,19 @@ def ours(mod):
 
 
 def test_rotorpy_mixer_is_singular_and_make_multirotor_uses_the_pseudo_inverse(mod):
-    """Documented limitation: RotorPy inverts its mixer, singular without yaw authority (rank 3)."""
-    with pytest.raises(np.linalg.LinAlgError):
-        Multirotor(mod.quad_params)     # exact zero pivot with the thesis's K_T, K_Q
+    """Documented limitation: RotorPy inverts its mixer, singular without yaw authority (rank 3).
+
+    The property is tested, not one numpy version's reaction to the singular matrix (older numpy
+    raises LinAlgError, newer returns entries of ~1e17): the mixer RotorPy builds from the export
+    has rank 3 / an enormous condition number, and ``make_multirotor`` uses the pseudo-inverse.
+    """
+    try:
+        plain = Multirotor(mod.quad_params)
+    except np.linalg.LinAlgError:
+        plain = None                    # exact zero pivot with the thesis's K_T, K_Q
+    if plain is not None:
+        assert np.linalg.matrix_rank(plain.f_to_TM) == 3
+        assert np.linalg.cond(plain.f_to_TM) > 1e12
     v = mod.make_multirotor()
     assert np.linalg.matrix_rank(v.f_to_TM) == 3
     assert np.allclose(v.TM_to_f, np.linalg.pinv(v.f_to_TM))

@@ -41,13 +41,24 @@ class Check:
 
 @dataclass
 class StageInput:
-    """Everything a stage may look at."""
+    """Everything a stage may look at; the runner fills it, the stage never opens a file.
+
+    ``params`` (the parsed params.yaml) and ``params_sha256`` are set for the stages that run
+    after ``params``; ``figures`` (output-relative path -> PNG bytes of the upstream stages'
+    figures) and ``manifest`` only for the report.
+    """
 
     tables: dict = field(default_factory=dict)      # log name -> DataFrame (SI columns)
     logs: dict = field(default_factory=dict)        # log name -> LogSpec
     settings: dict = field(default_factory=dict)    # bench.yaml settings.<stage>
     bench: dict = field(default_factory=dict)       # the whole bench.yaml mapping
     upstream: dict = field(default_factory=dict)    # stage name -> StageResult
+    params: dict | None = None                      # parsed params.yaml (model stages)
+    params_sha256: str = ""                         # sha256 of params.yaml's bytes
+    options: dict = field(default_factory=dict)     # command-line options of this stage
+    campaign: str = ""                              # campaign name
+    figures: dict = field(default_factory=dict)     # upstream figure path -> PNG bytes (report)
+    manifest: dict = field(default_factory=dict)    # the run manifest (report)
 
     def of_kind(self, *kinds: str) -> dict:
         """Tables of the logs whose kind is one of ``kinds`` (log name -> DataFrame)."""

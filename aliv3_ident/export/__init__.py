@@ -92,34 +92,22 @@ def build_exports(params: dict, fmt: str = "all", settings: dict | None = None, 
 
 
 def export_stage(inp):
-    """Stage ``export``: read params.yaml (``inp.bench['_params_path']``), write exports/.
+    """Stage ``export``: the parsed params.yaml (``inp.params``) -> files under exports/.
 
-    The requested format is ``inp.bench['_options']['format']`` (default 'all').  Returns the files
+    The requested format is ``inp.options['format']`` (default 'all').  Returns the files
     (written atomically by the runner), a listing in ``results`` and checks: the JSON export against
     the package's schema, and every exported core value against params.yaml.
     """
     import json
 
-    import yaml
-
     from aliv3_ident.core.errors import InputError
     from aliv3_ident.core.results import Check, StageResult
-    from aliv3_ident.export.model import params_sha256
 
-    path = inp.bench.get("_params_path")
-    if not path:
-        raise InputError("no params.yaml path given to the export stage")
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except FileNotFoundError:
-        raise InputError("file not found; run 'python pipeline.py params' first", file=path) from None
-    try:
-        params = yaml.safe_load(raw.decode("utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as e:
-        raise InputError(f"not valid YAML: {str(e).splitlines()[0]}", file=path) from None
-    fmt = (inp.bench.get("_options") or {}).get("format", "all")
-    sha = params_sha256(raw)
+    if inp.params is None:
+        raise InputError("no params.yaml given to the export stage; run 'python pipeline.py params' first")
+    params = inp.params
+    fmt = inp.options.get("format", "all")
+    sha = inp.params_sha256
     files, m, warnings = build_exports(params, fmt, inp.settings, sha256=sha)
     checks = []
     if "aliv3.json" in files:
@@ -142,7 +130,7 @@ def export_stage(inp):
     out = {f"exports/{p}": t for p, t in files.items()}
     results = {"exports": {"format": fmt, "files": sorted(out), "skipped_formats": skipped,
                            "params_sha256": sha, "missing_keys": m.missing, "status": m.status_table()}}
-    manifest = {"params_sha256": sha, "params": str(path), "format": fmt, "files": sorted(files),
+    manifest = {"params_sha256": sha, "params": "params.yaml", "format": fmt, "files": sorted(files),
                 "skipped_formats": skipped, "warnings": warnings, "status": m.status_table()}
     out["exports/manifest.json"] = json.dumps(manifest, indent=1) + "\n"
     return StageResult(results=results, checks=checks, warnings=warnings, files=out)

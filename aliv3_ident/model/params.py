@@ -155,7 +155,7 @@ def dump(p: dict) -> str:
         yaml.safe_dump(p, sort_keys=False, allow_unicode=True, width=100)
 
 
-def lookup(d: dict, dotted: str):
+def lookup(d: dict, dotted: str):  # noqa: D103 (kept for show)
     """The node at a dotted key (``motors.1.hover_pwm``); KeyError naming the first missing part."""
     node = d
     parts = dotted.split(".") if dotted else []
@@ -184,7 +184,7 @@ def params_stage(inp):
     """Stage: merge bench.yaml constants and every identification stage's params; validate; emit the file."""
     from aliv3_ident.core.results import StageResult
 
-    p = base_params(inp.bench, inp.bench.get("_campaign") or inp.bench.get("campaign", "campaign"))
+    p = base_params(inp.bench, inp.campaign or inp.bench.get("campaign", "campaign"))
     used = []
     for name, r in inp.upstream.items():
         if r.skipped:

@@ -190,26 +190,21 @@ def _simulate(runner, args) -> int:
 
     from aliv3_ident.pipeline.runner import atomic_write_bytes
 
+    from sim.chapter4 import simulate_scenario
+    from sim.params import load_params
+
     params = Path(args.params) if args.params else runner.out / "params.yaml"
     if not args.params:
         runner.run(["params"])
-    try:
-        from sim.chapter4 import simulate_scenario
-    except ImportError as e:
-        print(f"error: the simulator is not available ({e})", file=sys.stderr)
-        return 1
-    res = simulate_scenario(str(params), args.scenario, duration=args.duration, seed=args.seed)
+    res = simulate_scenario(load_params(params), args.scenario, duration=args.duration, seed=args.seed)
     d = runner.out / "simulations" / f"{args.scenario}_seed{args.seed}"
     for name, df in res.get("tables", {}).items():
         buf = io.BytesIO()
         df.to_parquet(buf)
         atomic_write_bytes(d / f"{name}.parquet", buf.getvalue())
-    import matplotlib.pyplot as plt
-
     for name, fig in res.get("figures", {}).items():
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=110)
-        plt.close(fig)
         atomic_write_bytes(d / f"{name}.png", buf.getvalue())
     print(json.dumps(res.get("results", {}), indent=2, default=str))
     print(f"trajectory and figure in {d}")

@@ -1,46 +1,56 @@
-"""The stage graph of a campaign run, in thesis order (3.1 -> 3.2 -> 3.3 -> params -> 4 -> report)."""
+"""The stage graph of a campaign run, in thesis order (3.1 -> 3.2 -> 3.3 -> params -> 4 -> report).
+
+Each entry names the stage function itself; ``needs`` lists the optional packages it imports.
+"""
 
 from __future__ import annotations
 
+from aliv3_ident.export import export_stage
+from aliv3_ident.identify.inertia import identify_inertia
+from aliv3_ident.identify.motors import identify_hover, identify_motors
+from aliv3_ident.identify.propellers import identify_propellers
+from aliv3_ident.identify.sensors import identify_datasheet, identify_noise
+from aliv3_ident.model.params import params_stage
+from aliv3_ident.pipeline import simulator
 from aliv3_ident.pipeline.runner import StageDef
+from aliv3_ident.report.html import report_stage
 
 IDENTIFY = ("inertia", "motors", "propellers", "hover", "sensors", "noise")
 
 STAGES = [
-    StageDef("inertia", "aliv3_ident.identify.inertia:identify_inertia",
-             kinds=("inertia_oscillations", "inertia_trace"), help="3.1.2 moments of inertia"),
-    StageDef("motors", "aliv3_ident.identify.motors:identify_motors",
+    StageDef("inertia", identify_inertia, kinds=("inertia_oscillations", "inertia_trace"),
+             help="3.1.2 moments of inertia"),
+    StageDef("motors", identify_motors,
              kinds=("pwm_rpm", "time_rpm", "battery_vs_supply", "pwm_rpm_per_volt", "bec", "endurance", "thrust_stand"),
-             optional=True, help="3.2.3-3.2.7 PWM-RPM, Time-RPM, RPM/V lines, BEC, endurance"),
-    StageDef("propellers", "aliv3_ident.identify.propellers:identify_propellers",
+             help="3.2.3-3.2.7 PWM-RPM, Time-RPM, RPM/V lines, BEC, endurance"),
+    StageDef("propellers", identify_propellers,
              kinds=("pwm_rpm_per_volt", "thrust_stand", "propeller_catalogue"), after=("motors",),
-             optional=True, help="3.2.8 C_T, C_P, K_T, K_Q, R_e"),
-    StageDef("hover", "aliv3_ident.identify.motors:identify_hover", kinds=("pwm_rpm_per_volt", "endurance", "thrust_stand"),
-             after=("motors", "propellers"), optional=True, help="hover PWM per motor, thrust/weight, hover current"),
-    StageDef("sensors", "aliv3_ident.identify.sensors:identify_datasheet", optional=True,
-             help="3.3.1 sensor resolutions and theoretical noise powers"),
-    StageDef("noise", "aliv3_ident.identify.sensors:identify_noise", kinds=("imu_noise", "compass_noise", "baro_noise"),
-             after=("sensors",), optional=True, help="3.3.2 noise powers, Welch PSD, Allan deviation"),
-    StageDef("params", "aliv3_ident.model.params:params_stage", after=IDENTIFY, role="params",
+             help="3.2.8 C_T, C_P, K_T, K_Q, R_e"),
+    StageDef("hover", identify_hover, kinds=("pwm_rpm_per_volt", "endurance", "thrust_stand"),
+             after=("motors", "propellers"), help="hover PWM per motor, thrust/weight, hover current"),
+    StageDef("sensors", identify_datasheet, help="3.3.1 sensor resolutions and theoretical noise powers"),
+    StageDef("noise", identify_noise, kinds=("imu_noise", "compass_noise", "baro_noise"),
+             after=("sensors",), help="3.3.2 noise powers, Welch PSD, Allan deviation"),
+    StageDef("params", params_stage, after=IDENTIFY, role="params",
              help="assemble and validate params.yaml"),
-    StageDef("export", "aliv3_ident.export:export_stage", after=("params",), role="model", optional=True,
+    StageDef("export", export_stage, after=("params",), role="model",
              help="parameter files for MATLAB, RotorPy, Gazebo, URDF"),
-    StageDef("linearize", "aliv3_ident.pipeline.simulator:linearize", after=("params",), role="model", optional=True,
+    StageDef("linearize", simulator.linearize, after=("params",), role="model",
              help="A, B, C, D at hover; controllability/observability"),
-    StageDef("control", "aliv3_ident.pipeline.simulator:control", after=("params",), role="model", optional=True,
+    StageDef("control", simulator.control, after=("params",), role="model",
              help="4.1/4.3.1 LQR 12- and 6-state, continuous and discrete"),
-    StageDef("scenarios", "aliv3_ident.pipeline.simulator:scenarios", after=("control",), role="model", optional=True,
+    StageDef("scenarios", simulator.scenarios, after=("control",), role="model",
              help="standard ideal-sensor scenarios (Figures 4.1-4.12)"),
-    StageDef("realistic", "aliv3_ident.pipeline.simulator:realistic", after=("control",), role="model", optional=True,
+    StageDef("realistic", simulator.realistic, after=("control",), role="model",
              help="4.3.2 closed loop with EKF and noisy sensors"),
-    StageDef("montecarlo", "aliv3_ident.pipeline.simulator:montecarlo", after=("realistic",), role="model", optional=True,
+    StageDef("montecarlo", simulator.montecarlo, after=("realistic",), role="model",
              help="robustness over the identified uncertainty"),
-    StageDef("validate", "aliv3_ident.pipeline.simulator:validate",
-             after=("linearize", "control", "realistic", "montecarlo"), role="model", optional=True,
+    StageDef("validate", simulator.validate,
+             after=("linearize", "control", "realistic", "montecarlo"), role="model",
              help="PASS/FAIL verdict against the criteria"),
-    StageDef("report", "aliv3_ident.report.html:report_stage",
+    StageDef("report", report_stage,
              after=IDENTIFY + ("params", "export", "linearize", "control", "scenarios", "realistic",
-                               "montecarlo", "validate"), role="model", optional=True,
+                               "montecarlo", "validate"), role="model",
              help="self-contained report.html"),
 ]
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import importlib.util
 import json
 import os
 import shutil
@@ -17,10 +18,11 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from aliv3_ident import __version__
 from aliv3_ident.ingest.campaign import Campaign
-from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.results import StageInput, StageResult
 
 PKG_DIRS = [Path(__file__).resolve().parents[1], Path(__file__).resolve().parents[2] / "sim"]
@@ -28,19 +30,22 @@ PKG_DIRS = [Path(__file__).resolve().parents[1], Path(__file__).resolve().parent
 
 @dataclass(frozen=True)
 class StageDef:
-    """A stage: its function ("module:function"), the log kinds it reads and the stages it needs.
+    """A stage: its function, the log kinds it reads and the stages it needs.
 
     ``role`` is 'identify' (tables in, params tree out), 'params' (writes params.yaml), or 'model'
-    (reads params.yaml through ``StageInput.bench['_params_path']``; runs after params).
+    (gets the parsed params.yaml in ``StageInput.params``; runs after params).  ``needs`` lists the
+    optional packages the stage imports, as ``(module, extra)`` pairs: when one is not installed the
+    stage is skipped with "needs MODULE (pip install '.[EXTRA]')".  Any exception raised inside a
+    stage is an error with its message, never a skip.
     """
 
     name: str
-    func: str
+    func: Callable
     kinds: tuple = ()
     after: tuple = ()
     role: str = "identify"
     help: str = ""
-    optional: bool = False      # a missing module skips the stage instead of failing
+    needs: tuple = ()
 
 
 @dataclass
@@ -106,9 +111,12 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def load_callable(spec: str):
-    mod, func = spec.split(":")
-    return getattr(importlib.import_module(mod), func)
+def missing_needs(sd: "StageDef") -> str | None:
+    """The skip reason when an optional package of ``sd`` is not installed, else None."""
+    for module, extra in sd.needs:
+        if importlib.util.find_spec(module) is None:
+            return f"needs {module} (pip install '.[{extra}]')"
+    return None
 
 
 class Runner:
@@ -280,15 +288,42 @@ class Runner:
         self._save_manifest()
         self.echo(f"{'ingest':<14} ran         {time.perf_counter() - t0:6.2f} s  ({len(todo)} log(s))")
 
+    def _params_tree(self) -> tuple[dict | None, str]:
+        """params.yaml parsed once per run (and its sha256), for the model stages."""
+        if not hasattr(self, "_params_cache"):
+            import yaml
+
+            path = self.out / "params.yaml"
+            try:
+                raw = path.read_bytes()
+            except FileNotFoundError:
+                raise InputError("file not found; run 'python pipeline.py params' first", file=path) from None
+            try:
+                tree = yaml.safe_load(raw.decode("utf-8"))
+            except (yaml.YAMLError, UnicodeDecodeError) as e:
+                raise InputError(f"not valid YAML: {str(e).splitlines()[0]}", file=path) from None
+            self._params_cache = (tree, hashlib.sha256(raw).hexdigest())
+        return self._params_cache
+
     def _input(self, sd: StageDef) -> StageInput:
-        bench = dict(self.c.bench)
-        bench["_params_path"] = str(self.out / "params.yaml")
-        bench["_out"] = str(self.out)
-        bench["_options"] = self.options.get(sd.name, {})
-        bench["_campaign"] = self.c.name
-        return StageInput(tables=self.load_tables(sd), logs={l.name: l for l in self.logs_for(sd)},
-                          settings=self.settings_for(sd), bench=bench,
-                          upstream={a: self.result(a) for a in sd.after})
+        upstream = {a: self.result(a) for a in sd.after}
+        inp = StageInput(tables=self.load_tables(sd), logs={l.name: l for l in self.logs_for(sd)},
+                         settings=self.settings_for(sd), bench=dict(self.c.bench), upstream=upstream,
+                         options=dict(self.options.get(sd.name, {})), campaign=self.c.name)
+        if sd.role == "model":
+            inp.params, inp.params_sha256 = self._params_tree()
+        if sd.name == "report":
+            # the report embeds every upstream figure and the manifest; the runner reads them
+            inp.manifest = json.loads(json.dumps(self.manifest, default=str))
+            for name in self.order(sd.after):
+                try:
+                    meta = json.loads((self.out / "stages" / name / "result.json").read_text())
+                except (OSError, ValueError):
+                    continue
+                for f in meta.get("figures", []):
+                    if (self.out / f).exists():
+                        inp.figures[f] = (self.out / f).read_bytes()
+        return inp
 
     def run_stage(self, name: str) -> Outcome:
         sd = self.stages[name]
@@ -298,24 +333,22 @@ class Runner:
             self.echo(f"{name:<14} up to date" + (f"  (skipped: {msg})" if msg else ""))
             return Outcome(name, "up to date", 0.0, msg)
         t0 = time.perf_counter()
-        try:
-            func = load_callable(sd.func)
-        except (ImportError, AttributeError) as e:
-            if not sd.optional:
-                raise
-            res = StageResult(skipped=f"module not available ({e})")
+        reason = missing_needs(sd)
+        if reason:
+            res = StageResult(skipped=reason)
         else:
             import matplotlib
 
             matplotlib.use("Agg")
-            matplotlib.rcParams["figure.max_open_warning"] = 0   # the runner closes each figure it saves
             try:
-                res = StageResult.coerce(func(self._input(sd)))
-            except ModuleNotFoundError as e:
-                if not sd.optional:
-                    raise
-                res = StageResult(skipped=f"module not available ({e})")
+                res = StageResult.coerce(sd.func(self._input(sd)))
+            except (InputError, StageError, KeyboardInterrupt):
+                raise
+            except Exception as e:   # an error inside a stage is never a skip
+                raise StageError(f"stage '{name}' failed: {type(e).__name__}: {e}") from e
         outputs = self._write(name, res)
+        if "params.yaml" in res.files:
+            self.__dict__.pop("_params_cache", None)
         dt = time.perf_counter() - t0
         self.manifest["stages"][name] = {
             "key": self.key(name), "ran_at": time.strftime("%Y-%m-%dT%H:%M:%S"), "seconds": round(dt, 3),
@@ -344,8 +377,7 @@ class Runner:
                 rel = Path("figures") / f"{name}_{fname}.png"
                 buf = io.BytesIO()
                 fig.savefig(buf, format="png", dpi=110)
-                import matplotlib.pyplot as plt
-                plt.close(fig)
+                _close(fig)
                 atomic_write_bytes(self.out / rel, buf.getvalue())
                 outputs.append(str(rel))
                 fig_names.append(str(rel))
@@ -383,3 +415,12 @@ class Runner:
             atomic_write_bytes(path, data.encode("utf-8") if isinstance(data, str) else data)
             outputs.append(str(rel))
         return outputs
+
+
+def _close(fig) -> None:
+    """Release a figure: pyplot-managed ones through pyplot, plain ``Figure`` objects need nothing."""
+    import sys as _sys
+
+    plt = _sys.modules.get("matplotlib.pyplot")
+    if plt is not None:
+        plt.close(fig)

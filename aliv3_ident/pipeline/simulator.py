@@ -1,8 +1,8 @@
 """Runner adapters for the simulator stages (thesis Chapter 4).
 
-``sim`` reads only the params.yaml written by the ``params`` stage; these adapters pass it the
-path and this campaign's settings and return its plain-dict results.  (aliv3_ident may import
-sim; sim never imports aliv3_ident.)
+The runner hands each stage the parsed params.yaml (``StageInput.params``); ``sim.params`` is the
+one place that turns it into numbers (a :class:`sim.params.Vehicle`).  aliv3_ident may import sim;
+sim never imports aliv3_ident.
 """
 
 from __future__ import annotations
@@ -12,8 +12,10 @@ import functools
 from aliv3_ident.core.results import StageInput
 
 
-def _params(inp: StageInput) -> str:
-    return inp.bench["_params_path"]
+def _vehicle(inp: StageInput):
+    from sim.params import Vehicle
+
+    return Vehicle.from_dict(inp.params or {}, source="params.yaml")
 
 
 def _needs_full_model(func):
@@ -40,7 +42,7 @@ def linearize(inp: StageInput):
     """A, B, C, D at hover, ranks and Kalman decomposition (4.1.2, Appendix C)."""
     from sim.chapter4 import linearize_stage
 
-    res = linearize_stage(_params(inp))
+    res = linearize_stage(_vehicle(inp))
     # the matrices also as CSV (state/input/output names as labels) for MATLAB or a spreadsheet
     res.setdefault("files", {}).update({f"linearization/{name}.csv": df.to_csv()
                                         for name, df in res.get("tables", {}).items()})
@@ -52,7 +54,7 @@ def control(inp: StageInput):
     """LQR 12- and 6-state, continuous and discrete; step metrics (4.1.3, 4.3.1)."""
     from sim.chapter4 import control_stage
 
-    return control_stage(_params(inp))
+    return control_stage(_vehicle(inp))
 
 
 @_needs_full_model
@@ -60,7 +62,7 @@ def scenarios(inp: StageInput):
     """Ideal-sensor scenarios (Figures 4.1, 4.4, 4.7-4.12) and Table 4.4-like metrics."""
     from sim.chapter4 import scenarios_stage
 
-    return scenarios_stage(_params(inp), seed=int(inp.settings.get("seed", 0)))
+    return scenarios_stage(_vehicle(inp), seed=int(inp.settings.get("seed", 0)))
 
 
 @_needs_full_model
@@ -68,7 +70,7 @@ def realistic(inp: StageInput):
     """Closed loop with EKF, high-pass vertical velocity and noisy sensors (4.3.2)."""
     from sim.realistic import realistic_stage
 
-    return realistic_stage(_params(inp), settings=inp.settings)
+    return realistic_stage(_vehicle(inp), settings=inp.settings)
 
 
 @_needs_full_model
@@ -76,9 +78,16 @@ def montecarlo(inp: StageInput):
     """Monte Carlo over the identified uncertainty (N vehicles, seeded)."""
     from sim.montecarlo import montecarlo_stage
 
-    opts = dict(inp.bench.get("_options") or {})
+    opts = dict(inp.options)
     settings = dict(inp.settings)
-    return montecarlo_stage(_params(inp), n=int(opts.get("n", settings.pop("n", 200))),
+    if opts.get("dask"):
+        import importlib.util
+
+        from aliv3_ident.core.errors import InputError
+
+        if importlib.util.find_spec("distributed") is None:
+            raise InputError("--dask needs dask.distributed (pip install '.[dask]')", column="--dask")
+    return montecarlo_stage(_vehicle(inp), inp.params or {}, n=int(opts.get("n", settings.pop("n", 200))),
                             workers=opts.get("workers", settings.pop("workers", None)),
                             dask=opts.get("dask"), seed=int(opts.get("seed", settings.pop("seed", 0))),
                             settings=settings)

@@ -236,26 +236,18 @@ def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, par
 
 
 def report_stage(inp):
-    """Stage: gather every stage's result.json and figures from the output folder; emit report.html."""
-    import yaml
+    """Stage: every upstream stage's result and figures (handed in by the runner) -> report.html."""
+    from aliv3_ident.core.results import StageResult, _jsonable
 
-    from aliv3_ident.core.results import StageResult
-
-    out = Path(inp.bench["_out"])
     stages, figures = {}, {}
-    for name in inp.upstream:
-        p = out / "stages" / name / "result.json"
-        if not p.exists():
-            continue
-        r = json.loads(p.read_text())
-        stages[name] = r
-        figures[name] = [(Path(f).name, (out / f).read_bytes()) for f in r.get("figures", []) if (out / f).exists()]
-    try:
-        manifest = json.loads((out / "manifest.json").read_text())
-    except (OSError, ValueError):
-        manifest = {}
-    pp = out / "params.yaml"
-    params = yaml.safe_load(pp.read_text()) if pp.exists() else None
+    for name, r in inp.upstream.items():
+        d = {"stage": name, "params": r.params, "results": _jsonable(r.results),
+             "checks": [c.to_dict() for c in r.checks], "warnings": r.warnings, "skipped": r.skipped,
+             "tables": list(r.tables)}
+        figs = sorted(f for f in inp.figures if Path(f).name.startswith(f"{name}_"))
+        d["figures"] = figs
+        stages[name] = d
+        figures[name] = [(Path(f).name, inp.figures[f]) for f in figs]
     verdict = (stages.get("validate", {}).get("results") or {}).get("verdict")
-    text = build_report(inp.bench.get("_campaign", ""), stages, figures, manifest, params, verdict)
+    text = build_report(inp.campaign, stages, figures, inp.manifest, inp.params, verdict)
     return StageResult(files={"report.html": text}, results={"report": {"path": "report.html", "bytes": len(text)}})

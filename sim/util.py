@@ -1,0 +1,78 @@
+"""Small helpers shared by the simulator modules: JSON conversion, checks, figures, dotted lookups.
+
+The simulator cannot import ``aliv3_ident`` (it must run from a parameter file alone), so it keeps
+its own copy of these four helpers; every sim module uses the ones here.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ["jsonable", "check", "new_figure", "get_path", "STYLE"]
+
+#: matplotlib rc settings applied to every simulator figure (no pyplot global state is touched)
+STYLE = {"axes.grid": True, "grid.alpha": 0.3, "font.size": 9, "legend.fontsize": 8,
+         "axes.titlesize": 10, "figure.dpi": 110}
+
+
+def jsonable(v: Any) -> Any:
+    """Convert numpy scalars/arrays (and complex numbers) to plain JSON values; NaN/inf -> None."""
+    if isinstance(v, Mapping):
+        return {str(k): jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return jsonable(v.tolist())
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, (complex, np.complexfloating)):
+        return [float(v.real), float(v.imag)]
+    return v
+
+
+def check(name: str, ours, thesis, unit: str, status: str, reason: str = "") -> dict:
+    """One comparison as a plain dict (the runner turns it into its ``Check``).
+
+    ``thesis`` holds only a value printed in the thesis (or None); ``status`` is 'matches',
+    'differs', 'warning' or 'info'; ``reason`` explains a difference or the basis of the tolerance.
+    """
+    return {"name": name, "ours": jsonable(ours), "thesis": jsonable(thesis), "unit": unit,
+            "status": status, "reason": reason}
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), **subplot_kw):
+    """A matplotlib ``Figure`` and its axes, built without pyplot (safe in threads and workers).
+
+    Returns ``(fig, axes)`` like ``plt.subplots``; the caller hands ``fig`` to the runner, which
+    saves it as PNG.
+    """
+    import matplotlib
+    from matplotlib.figure import Figure
+
+    with matplotlib.rc_context(STYLE):
+        fig = Figure(figsize=figsize, layout="constrained")
+        axes = fig.subplots(nrows, ncols, squeeze=True, **subplot_kw)
+    return fig, axes
+
+
+def get_path(tree: Mapping, dotted: str, default: Any = KeyError) -> Any:
+    """The node at a dotted key (``motors.1.line.slope``); ``default`` when missing, else KeyError."""
+    node: Any = tree
+    parts = dotted.split(".") if dotted else []
+    for i, part in enumerate(parts):
+        if isinstance(node, Mapping) and part in node:
+            node = node[part]
+        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        else:
+            if default is KeyError:
+                raise KeyError(".".join(parts[: i + 1]))
+            return default
+    return node
