@@ -29,6 +29,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of ``python pipeline.py`` (one sub-command per stage)."""
     from aliv3_ident.pipeline.graph import STAGES
 
     ap = argparse.ArgumentParser(prog="pipeline.py", description=__doc__.split("\n\n")[0],
@@ -75,6 +76,7 @@ def _paths(args):
 
 
 def main(argv=None) -> int:
+    """Run the command line; returns the exit code (0 ok, 1 internal error, 2 bad input, 3 FAIL under --strict)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = build_parser()
     if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):

@@ -127,6 +127,7 @@ def _display_width(png: bytes) -> int:
 
 
 def checks_table(checks: list) -> str:
+    """HTML table of a stage's checks (name, ours, thesis, unit, status, reason)."""
     if not checks:
         return ""
     rows = ["<tr><th>quantity</th><th>ours</th><th>thesis</th><th>unit</th><th>difference</th>"
@@ -153,6 +154,7 @@ def _flat_quantities(p: dict, prefix=""):
 
 
 def params_table(params: dict) -> str:
+    """HTML table of every quantity leaf of params.yaml with unit, uncertainty, provenance and flags."""
     rows = ["<tr><th>key</th><th>value</th><th>unit</th><th>stderr / ci95</th><th>from</th><th>flags</th></tr>"]
     for key, q in _flat_quantities(params):
         unc = _fmt(q.get("stderr")) if "stderr" in q else (_fmt(q.get("ci95")) if "ci95" in q else "")
