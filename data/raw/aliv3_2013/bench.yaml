@@ -10,7 +10,7 @@ vehicle:
   name: ALIV3 tilt-quadrotor
   mass: {value: 1.903, unit: kg, stderr: 0.0003, source: "thesis 3.1.1 (1903 g; stderr: assumed 1 g scale resolution, uniform)"}
   cg_height: {value: 0.161, unit: m, source: thesis 3.1.1 (from the base)}
-  arm_length: {value: 0.30, unit: m, source: "derived: the l that reproduces Appendix C's B is 0.2998 m"}
+  arm_length: {value: 0.30, unit: m, source: "derived: the l that reproduces Appendix C's B is 0.2998 m"}  # not measured: docs/numerics.md "Arm length"
   rotors:            # body frame x to rotor 1 (fixed arm), y to rotor 4 (swivel arm), z down
     "1": {position: [0.30, 0.0, 0.0], spin: ccw}
     "2": {position: [0.0, -0.30, 0.0], spin: cw}
@@ -41,7 +41,7 @@ actuator:
   dead_zone: {value: 950, unit: us, assumed: true, note: "below this the rotor does not turn (A.2 starts at 952 us)"}
   quantization: {value: 1, unit: us, source: integer PWM (thesis 2.6.3)}
 
-assumptions:
+assumptions:                     # not identified in the thesis: docs/thesis_errata.md E6
   motor_time_constant:
     value: 0.05
     unit: s
@@ -50,7 +50,7 @@ assumptions:
 sensors:
   sample_rate: {value: 50, unit: Hz, source: thesis 2.4}
   position: {value: [0.0, 0.0, -0.032], unit: m, source: "thesis 3.3.2: r_s from the CG, body frame"}
-  # >>> sensors datasheet (issue 4)
+  # >>> sensors datasheet
   # APM1 IMU shield, thesis 3.3.1 Tables 3.6-3.10, in the units the datasheets print (the stages convert).
   # Log entries of format apm_imu/apm_compass take this block through the alias `datasheet: *apm1`,
   # so the ADC-count conversion of the logs follows any change made here.
@@ -96,8 +96,8 @@ settings:
     prism_inertia_kg_m2: 0.0051
     amplitude_resolution_deg: 1.0     # amplitudes were read by eye
     period_resolution_s: 0.01         # tachometer, printed to 0.01 s
-    total_from: printed               # Table A.1 prints I per setup; see docs/thesis_discrepancies.md
-  # >>> motors settings (issue 3)
+    total_from: printed               # Table A.1 prints I per setup; see docs/thesis_errata.md E4
+  # >>> motors settings
   motors:                           # thesis 3.2.3-3.2.7, see docs/actuators.md
     compare_with_thesis: true
     pwm_rpm:
@@ -107,7 +107,7 @@ settings:
     time_rpm:
       outlier_k: 4                        # robust sigmas from the two-regime fit (1550 us at 520 s)
     rpm_per_volt:
-      fit_range_us:                       # 3.2.5: these ranges reproduce the printed lines (DESIGN.md #1)
+      fit_range_us:                       # 3.2.5: these ranges reproduce the printed lines (docs/thesis_errata.md E1)
         "1": [1150, 1750]
         "2": [1150, 1750]
         "3": [1150, 1900]
@@ -120,7 +120,7 @@ settings:
   hover:
     compare_with_thesis: true
   # <<< motors settings
-  # >>> propellers settings (issue 3)
+  # >>> propellers settings
   propellers:                       # thesis 3.2.8
     compare_with_thesis: true
     coefficients_from: recomputed     # C_T, C_P from T, V, I, RPM/V (or: tabulated)
@@ -130,7 +130,7 @@ settings:
     exclude_us: {"2": [1550, 1650], "3": [1650]}
     include_us: {"2": [1750], "3": [1750]}
   # <<< propellers settings
-  # >>> sensors settings (issue 4)
+  # >>> sensors settings
   sensors:
     theoretical_rate: {value: 50, unit: Hz}   # f of Pow = sigma^2/f for the datasheet rms noises (thesis: 50 Hz)
   noise:
@@ -142,7 +142,7 @@ settings:
     welch_segment_s: 10     # Welch window length
     allan_tau_max_fraction: 0.1
   # <<< sensors settings
-  # >>> validation settings (issue 6)
+  # >>> validation settings
   realistic:                    # 4.3.2 closed loop with EKF (sim/realistic.py DEFAULTS lists every key)
     n_seeds: 8                  # noise realisations averaged for Tables 4.5-4.6
     seed: 0
@@ -173,7 +173,7 @@ logs:
   - {name: pwm_rpm_per_volt, kind: pwm_rpm_per_volt, format: csv, path: pwm_rpm_per_volt.csv, table: A.5}
   - {name: bec_on_off, kind: bec, format: csv, path: bec_on_off.csv, table: A.6, motor: 3, pwm_us: 1450}
   - {name: endurance, kind: endurance, format: csv, path: endurance.csv, table: A.7, pwm_us: 1500}
-  # >>> sensor logs (issue 4)
+  # >>> sensor logs
   # SYNTHETIC: the thesis publishes no raw noise logs; make_noise_logs.py draws them from Tables 3.11-3.15
   # and writes them in the Appendix E loggers' formats (python make_noise_logs.py rewrites them identically).
   - {name: noise_imu_motors_off, kind: imu_noise, format: apm_imu, path: noise_imu_motors_off.log, condition: motors_off,
