@@ -105,6 +105,9 @@ def _dispatch(args) -> int:
     camp_dir = _paths(args)
     campaign = load_campaign(camp_dir)
     out = Path(args.out) if args.out else project_root() / "data" / "processed" / campaign.name
+    if (out / "RUNNING").exists() and args.command in ("show", "list"):
+        print(f"warning: {out} is incomplete: the last run did not finish, so its outputs may not belong "
+              "together (run again)", file=sys.stderr)
     if args.command == "show":
         return _show(out, args.key)
     from aliv3_ident.pipeline.runner import Runner

@@ -46,6 +46,7 @@ class StageDef:
     role: str = "identify"
     help: str = ""
     needs: tuple = ()
+    defaults: tuple = ()        # (option, value) pairs of the pipeline's own run of this stage
 
 
 @dataclass
@@ -122,6 +123,11 @@ def missing_needs(sd: "StageDef") -> str | None:
     return None
 
 
+EXECUTION_OPTIONS = frozenset({"workers", "dask"})
+_UNSET = object()
+RUNNING = "RUNNING"
+
+
 class Runner:
     """Runs the stages of one campaign into ``out`` (``data/processed/<campaign>/``)."""
 
@@ -169,9 +175,32 @@ class Runner:
         return {"stages": {}}
 
     def _save_manifest(self) -> None:
-        self.manifest.update({"campaign": self.c.name, "campaign_dir": str(self.c.root),
+        self.manifest.update({"campaign": self.c.name, "campaign_dir": self.campaign_dir_rel(),
                               "package_version": __version__, "code_hash": code_hash()})
         atomic_write_text(self.manifest_path, json.dumps(self.manifest, indent=2, sort_keys=True, default=str))
+
+    def campaign_dir_rel(self) -> str:
+        """The campaign folder relative to the output folder (reproducible across checkouts)."""
+        return os.path.relpath(self.c.root.resolve(), self.out.resolve())
+
+    def rel(self, path: Path) -> str:
+        """A campaign file's path relative to the campaign folder."""
+        try:
+            return str(Path(path).resolve().relative_to(self.c.root.resolve()))
+        except ValueError:
+            return str(path)
+
+    def check_owner(self) -> None:
+        """Refuse an output folder that holds another campaign folder's outputs (same ``campaign:`` name)."""
+        other = self.manifest.get("campaign_dir")
+        if not other or not self.manifest.get("stages"):
+            return
+        if not os.path.isabs(other):
+            other = os.path.normpath(os.path.join(self.out.resolve(), other))
+        if Path(other).resolve() != self.c.root.resolve():
+            raise InputError(f"holds the outputs of the campaign folder {other} (same campaign name "
+                             f"'{self.c.name}'); give this campaign its own --out or another 'campaign:' name",
+                             file=self.out)
 
     # ------------------------------------------------------------------ keys
     def raw_hash(self, log) -> str:
@@ -187,22 +216,56 @@ class Runner:
     def settings_for(self, sd: StageDef) -> dict:
         return self.c.settings(sd.name)
 
+    def variant(self, name: str) -> dict:
+        """The options of this run that change what stage ``name`` computes.
+
+        Execution options (``workers``, ``dask``) never change a result; options equal to the
+        pipeline's own (the stage's ``defaults``, overridden by its bench.yaml settings) are dropped.
+        An empty dict is the pipeline's run of the stage; anything else is an ad-hoc variant whose
+        result is kept apart (``stages/<name>.<option>-<value>/``).
+        """
+        sd = self.stages[name]
+        defaults = dict(sd.defaults)
+        st = self.settings_for(sd)
+        defaults.update({k: st[k] for k in defaults if k in st})
+        return {k: v for k, v in sorted(self.options.get(name, {}).items())
+                if k not in EXECUTION_OPTIONS and v is not None and defaults.get(k, _UNSET) != v}
+
+    def stage_id(self, name: str) -> str:
+        """``name`` for the pipeline's run, ``name.opt-value`` for an ad-hoc variant."""
+        v = self.variant(name)
+        return name + "".join(f".{k}-{val}" for k, val in v.items())
+
+    def params_sha256(self) -> str:
+        """sha256 of the params.yaml now on disk ('' when there is none)."""
+        try:
+            return sha256_file(self.out / "params.yaml")
+        except FileNotFoundError:
+            return ""
+
     def key(self, name: str) -> str:
+        """Hash of everything stage ``name`` reads: its logs' bytes, its parsed settings, the code,
+        its upstream results (model stages: params.yaml's bytes instead of the params stage's key)
+        and the options that change its result."""
         if name in self._keys:
             return self._keys[name]
         sd = self.stages[name]
         inputs = {l.name: [self.raw_hash(l), l.kind, l.format, sorted(l.meta.items(), key=str)] for l in self.logs_for(sd)}
+        upstream = {a: self.key(a) for a in sd.after if not (sd.role == "model" and a == "params")}
         k = {"stage": name, "code": code_hash(), "inputs": inputs, "settings": self.settings_for(sd),
-             "upstream": {a: self.key(a) for a in sd.after}, "options": self.options.get(name, {})}
+             "upstream": upstream, "options": self.variant(name)}
         if sd.role in ("params", "identify"):
             k["bench"] = {kk: v for kk, v in self.c.bench.items() if kk not in ("settings", "logs")}
+        if sd.role == "model":
+            k["params_sha256"] = self.params_sha256()
         self._keys[name] = sha256_json(k)
         return self._keys[name]
 
     def up_to_date(self, name: str) -> bool:
+        """True when the manifest holds this stage's current key and all its outputs exist."""
         if self.force:
             return False
-        m = self.manifest["stages"].get(name)
+        m = self.manifest["stages"].get(self.stage_id(name))
         if not m or m.get("key") != self.key(name):
             return False
         return all((self.out / o).exists() for o in m.get("outputs", []))
@@ -223,7 +286,7 @@ class Runner:
         """The result of an up-to-date stage, loaded from disk (tables lazily as DataFrames)."""
         if name in self._results:
             return self._results[name]
-        d = self.out / "stages" / name
+        d = self.out / "stages" / name   # downstream stages read the pipeline's run, never a variant
         meta = json.loads((d / "result.json").read_text())
         tables = {}
         if meta.get("tables"):
@@ -247,12 +310,50 @@ class Runner:
 
     # ---------------------------------------------------------------- run
     def run(self, targets=None) -> list[Outcome]:
+        """Run ``targets`` (default: every stage) and what they need; only what changed re-runs.
+
+        Before the first output is replaced a ``RUNNING`` marker is written into the output folder;
+        it is removed when the run ends, so a killed or failed run leaves the folder visibly
+        incomplete (``show`` and ``list`` say so).  Leftovers of a killed run are cleaned first.
+        """
         names = self.order(targets)
+        self.check_owner()
+        self.clean_leftovers()
         outcomes = []
         self.ingest([n for n in names])
         for n in names:
             outcomes.append(self.run_stage(n))
+        if self._running:
+            self.manifest["generation"] = int(self.manifest.get("generation", 0)) + 1
+            self._save_manifest()
+            (self.out / RUNNING).unlink(missing_ok=True)
+            self._running = False
         return outcomes
+
+    _running = False
+
+    def _mark_running(self) -> None:
+        if not self._running:
+            self.out.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(self.out / RUNNING, "a run is writing this folder; if no run is active it was "
+                                                  "interrupted: outputs may not belong together (run again)\n")
+            self._running = True
+
+    def clean_leftovers(self) -> None:
+        """Remove temporary files and folders a killed run left behind (``.*.tmp``, ``stages/.*``)."""
+        if not self.out.exists():
+            return
+        for p in list(self.out.rglob(".*.tmp")):
+            p.unlink(missing_ok=True)
+        sd = self.out / "stages"
+        if sd.exists():
+            for p in sd.iterdir():
+                if p.name.startswith(".") and p.is_dir():
+                    shutil.rmtree(p, ignore_errors=True)
+
+    def incomplete(self) -> bool:
+        """True when the output folder carries the marker of an unfinished run."""
+        return (self.out / RUNNING).exists()
 
     def ingest(self, names) -> None:
         """Read and validate every log the stages ``names`` need; write tables only if all are valid."""
@@ -282,11 +383,13 @@ class Runner:
             df = df.copy()
             df.attrs = {}
             df.to_parquet(buf)
+            self._mark_running()
             atomic_write_bytes(self.out / "tables" / f"{l.name}.parquet", buf.getvalue())
             atomic_write_text(self.out / "tables" / f"{l.name}.json",
-                              json.dumps({"source": attrs.get("source", str(l.path)), "headers": attrs.get("headers", {}),
+                              json.dumps({"source": self.rel(l.path), "headers": attrs.get("headers", {}),
                                           "kind": l.kind, "format": l.format, "rows": len(df)}, indent=1))
-            self.manifest["ingest"][l.name] = {"key": want, "raw": str(l.path), "sha256": self.raw_hash(l),
+            self._mark_running()
+            self.manifest["ingest"][l.name] = {"key": want, "raw": self.rel(l.path), "sha256": self.raw_hash(l),
                                                "kind": l.kind, "format": l.format, "rows": len(df)}
         self._save_manifest()
         self.echo(f"{'ingest':<14} ran         {time.perf_counter() - t0:6.2f} s  ({len(todo)} log(s))")
@@ -329,12 +432,15 @@ class Runner:
         return inp
 
     def run_stage(self, name: str) -> Outcome:
+        """Run one stage unless it is up to date; write its outputs and its manifest entry."""
         sd = self.stages[name]
+        sid = self.stage_id(name)
         if self.up_to_date(name):
-            m = self.manifest["stages"][name]
+            m = self.manifest["stages"][sid]
             msg = m.get("skipped") or ""
-            self.echo(f"{name:<14} up to date" + (f"  (skipped: {msg})" if msg else ""))
+            self.echo(f"{sid:<14} up to date" + (f"  (skipped: {msg})" if msg else ""))
             return Outcome(name, "up to date", 0.0, msg)
+        self.echo(f"{sid:<14} running ...")
         t0 = time.perf_counter()
         reason = missing_needs(sd)
         if reason:
@@ -349,22 +455,25 @@ class Runner:
                 raise
             except Exception as e:   # an error inside a stage is never a skip
                 raise StageError(f"stage '{name}' failed: {type(e).__name__}: {e}") from e
-        outputs = self._write(name, res)
+        self._mark_running()
+        outputs = self._write(sid, res)
         if "params.yaml" in res.files:
             self.__dict__.pop("_params_cache", None)
         dt = time.perf_counter() - t0
-        self.manifest["stages"][name] = {
+        self.manifest["stages"][sid] = {
             "key": self.key(name), "ran_at": time.strftime("%Y-%m-%dT%H:%M:%S"), "seconds": round(dt, 3),
-            "inputs": {l.name: {"path": str(l.path), "sha256": self.raw_hash(l)} for l in self.logs_for(sd)},
+            "options": self.variant(name),
+            "inputs": {l.name: {"path": self.rel(l.path), "sha256": self.raw_hash(l)} for l in self.logs_for(sd)},
             "upstream": list(sd.after), "settings": self.settings_for(sd), "package_version": __version__,
             "outputs": outputs, "skipped": res.skipped, "warnings": len(res.warnings)}
         self._save_manifest()
-        self._results[name] = res
+        if sid == name:
+            self._results[name] = res
         if res.skipped:
-            self.echo(f"{name:<14} skipped     {dt:6.2f} s  ({res.skipped})")
+            self.echo(f"{sid:<14} skipped     {dt:6.2f} s  ({res.skipped})")
         else:
             extra = f"  ({len(res.warnings)} warning(s))" if res.warnings else ""
-            self.echo(f"{name:<14} ran         {dt:6.2f} s{extra}")
+            self.echo(f"{sid:<14} ran         {dt:6.2f} s{extra}")
         for w in res.warnings:
             self.echo(f"  warning [{name}]: {w}")
         return Outcome(name, "ran", dt, res.skipped or "", res)
