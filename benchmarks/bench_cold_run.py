@@ -1,0 +1,59 @@
+#!/usr/bin/env python3
+"""Benchmark: a cold ``python pipeline.py run`` (empty output folder) <= 20 s, a warm one <= 1 s.
+
+Times, in subprocesses and in the same run: a baseline (a bare ``python -c "import numpy"``
+start-up), one cold run into a fresh folder, its per-stage seconds (read from manifest.json), and
+N warm runs (nothing changed).  The targets are for the 2-core reference machine; the baseline
+says how loaded this machine is (compare ratios between machines, not seconds).
+Usage: python benchmarks/bench_cold_run.py [--campaign DIR] [-n N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+COLD_TARGET_S = 20.0
+WARM_TARGET_S = 1.0
+
+
+def timed(cmd) -> float:
+    """Wall seconds of one subprocess run (output discarded; a failure raises)."""
+    t0 = time.perf_counter()
+    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def main() -> int:
+    """Print the baseline, the cold run with its stages, the warm runs and PASS/FAIL per target."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--campaign", default=str(ROOT / "data" / "raw" / "aliv3_2013"))
+    ap.add_argument("-n", type=int, default=5, help="warm runs and baseline repetitions")
+    a = ap.parse_args()
+    base = [timed([sys.executable, "-c", "import numpy"]) for _ in range(a.n)]
+    out = Path(tempfile.mkdtemp(prefix="aliv3-cold-")) / "out"
+    run = [sys.executable, str(ROOT / "pipeline.py"), "run", "--campaign", a.campaign, "--out", str(out), "-q"]
+    cold = timed(run)
+    stages = json.loads((out / "manifest.json").read_text())["stages"]
+    warm = [timed(run) for _ in range(a.n)]
+    b, w = statistics.median(base), statistics.median(warm)
+    print(f"baseline: python + numpy start-up {b:7.3f} s (median of {a.n})")
+    print(f"cold run                          {cold:7.2f} s   ({cold / b:.0f} x baseline)")
+    for name, m in sorted(stages.items(), key=lambda kv: -float(kv[1].get("seconds", 0))):
+        print(f"  {name:<28} {float(m.get('seconds', 0)):7.2f} s")
+    print(f"warm run (median of {a.n})           {w:7.3f} s   ({w / b:.1f} x baseline)")
+    ok_c, ok_w = cold <= COLD_TARGET_S, w <= WARM_TARGET_S
+    print(f"cold target <= {COLD_TARGET_S:g} s: {'PASS' if ok_c else 'FAIL'}; "
+          f"warm target <= {WARM_TARGET_S:g} s: {'PASS' if ok_w else 'FAIL'}")
+    return 0 if ok_c and ok_w else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
