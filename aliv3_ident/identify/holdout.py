@@ -1,0 +1,705 @@
+"""Stage ``holdout``: the identified actuator model judged on bench data it was not fitted on,
+and its physical feasibility.
+
+Every criterion compares a measurement with a prediction; no printed thesis number is an input.
+``results["holdout"]["criteria"][name]`` is ``{value, limit, pass, unit, why}`` (``pass`` is None,
+with the reason in ``why``, when the data cannot decide); the other keys of ``results["holdout"]``
+hold the per-point details.  Relative errors are fractions (unit ``1``).
+
+Criteria
+--------
+thrust_to_weight
+    Sum over the rotors of each motor's thrust measured at its highest measured PWM (Table A.5 or
+    thrust-stand steps) over m g; must be >= ``thrust_to_weight_min``.
+hover_pwm_in_measured_range
+    Each motor's hover PWM (hover stage) inside the PWM range its RPM/V line was fitted on, and the
+    thrust measured at the top of that motor's measured range exceeds the hover thrust m g / n by at
+    least ``control_margin_min`` of it; value = the smallest margin.
+rpm_per_volt_loo
+    Leave-one-out of each motor's RPM/V line over its fit range: relative RMS of (line without the
+    point - measured) / measured at the left-out PWM.
+speed_other_logs
+    The RPM/V line times a known voltage against the speeds of the other logs (here Table A.6, whose
+    RPM and RPM/V columns give the voltage; logs with a ``voltage`` entry in bench.yaml).  Logs
+    without a known voltage are listed with the reason they are left out.
+thrust_K_T
+    K_T w^2 (w = measured RPM/V x measured V) against the measured thrusts at the PWMs the
+    propellers stage did not average into C_T.
+electrical_power_K_Q / torque_K_Q
+    K_Q w^3 against V I (the thesis's electrical convention) at the PWMs not averaged into C_P; and
+    K_Q_shaft w^2 against a torque column when a thrust stand has one.
+endurance
+    Battery capacity / current at the endurance log's PWM against the knee of its voltage; reported
+    as information (pass None): the usable capacity is the label's, not a measurement.
+
+Limits (``settings.holdout``; defaults and their basis)
+-------------------------------------------------------
+thrust_to_weight_min : 1.3
+    Common multirotor sizing floor (hover at <= 77 % of full thrust leaves room to climb and tilt).
+control_margin_min : 0.2
+    Thrust above hover at the top of the measured range, as a fraction of the hover thrust: 20 % is
+    what the attitude controller needs for differential thrust when hovering.
+k_sigma : 3
+    Coverage factor: an error limit is ``k_sigma`` x the RMS standard uncertainty that the
+    measurement resolution alone gives the compared quantity (with the leave-one-out leverage
+    1 / (1 - h_ii) for the lines).  A model error above it is larger than what the bench can resolve.
+speed_resolution_rpm : 1.0
+    Rotor speeds were read on an optical tachometer and printed to 1 rpm (Tables A.2-A.4, A.6).
+speed_accuracy_rel : 0.0005
+    A handheld optical tachometer's accuracy, +-(0.05 % + 1 digit) (the digit is the resolution).
+voltage_resolution_V : 0.01, current_resolution_A : 0.01, thrust_resolution_N : 0.00980665 (1 g)
+    The printed digits of Table A.5 (V and A to 0.01, thrust to 1 g).
+rpm_per_volt_step_rpm_V : inferred
+    The print step of the RPM/V columns (0.1 rpm/V in A.5, 1 rpm/V in A.6), inferred from the values.
+pwm_resolution_us : bench.yaml actuator.quantization (1 us)
+    The command is an integer number of microseconds.
+basis : resolution
+    ``repeatability`` adds, in quadrature, the relative scatter of RPM/V measured at one fixed PWM
+    (the ``bec`` log, Table A.6: sd / mean of each RPM/V column; times 2 for thrust, 3 for power):
+    the limit then says whether the model predicts to within what the bench itself repeats.
+
+A resolution step q counts as a uniform error, standard uncertainty q / sqrt(12); an accuracy
++-a as a / sqrt(3).  Thrust-stand steps use their own scatter, std / sqrt(n), instead.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+
+from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.results import StageInput, StageResult
+from aliv3_ident.ingest.campaign import bench_value
+
+STAGE = "holdout"
+RPM = 2.0 * math.pi / 60.0          # rad/s per rpm
+GRAM_N = 9.80665e-3                 # N per gram-force
+
+DEFAULTS = {
+    "thrust_to_weight_min": 1.3,
+    "control_margin_min": 0.2,
+    "k_sigma": 3.0,
+    "speed_resolution_rpm": 1.0,
+    "speed_accuracy_rel": 0.0005,
+    "voltage_resolution_V": 0.01,
+    "current_resolution_A": 0.01,
+    "thrust_resolution_N": GRAM_N,
+    "rpm_per_volt_step_rpm_V": None,     # None: inferred from the printed values
+    "pwm_resolution_us": None,           # None: bench.yaml actuator.quantization, else 1 us
+    "basis": "resolution",               # or "repeatability": add the bench's own RPM/V scatter at fixed PWM
+}
+_SQ12 = math.sqrt(12.0)
+
+
+# ------------------------------------------------------------------------------------ helpers
+def _settings(inp: StageInput) -> dict:
+    """``settings.holdout`` (also accepts a nested ``holdout:`` block) merged over DEFAULTS."""
+    raw = dict(inp.settings or {})
+    raw.update(raw.pop("holdout", None) or {})
+    out = dict(DEFAULTS)
+    for k, v in raw.items():
+        if k not in DEFAULTS:
+            continue
+        if v is None:
+            continue
+        if k == "basis":
+            if v not in ("resolution", "repeatability"):
+                raise InputError(f"'{v}' is not resolution or repeatability", file="bench.yaml",
+                                 column="settings.holdout.basis")
+            out[k] = v
+            continue
+        try:
+            out[k] = float(v)
+        except (TypeError, ValueError):
+            raise InputError(f"'{v}' is not a number", file="bench.yaml", column=f"settings.holdout.{k}") from None
+    if out["pwm_resolution_us"] is None:
+        out["pwm_resolution_us"] = bench_value(inp.bench, "actuator.quantization", "us", 1.0) or 1.0
+    return out
+
+
+def _ok(res) -> bool:
+    return res is not None and not res.skipped
+
+
+def _mk(m) -> str:
+    try:
+        return str(int(m))
+    except (TypeError, ValueError):
+        return str(m)
+
+
+def print_step(values, *, max_decimals: int = 4) -> float | None:
+    """The largest decimal step 10^-d (d = 0..max_decimals) of which every value is a multiple.
+
+    Parameters
+    ----------
+    values : array_like
+        Numbers in the unit they were printed in (NaNs ignored).
+
+    Returns
+    -------
+    float or None
+        The print step, or None when no step up to ``10**-max_decimals`` fits.
+    """
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return None
+    for d in range(max_decimals + 1):
+        s = v * 10.0 ** d
+        if np.all(np.abs(s - np.round(s)) < 1e-6 * np.maximum(1.0, np.abs(s))):
+            return 10.0 ** -d
+    return None
+
+
+def rel_rms(pred, meas) -> float:
+    """RMS of (pred - meas) / meas over the finite pairs (nan when none)."""
+    p, m = np.asarray(pred, float), np.asarray(meas, float)
+    ok = np.isfinite(p) & np.isfinite(m) & (m != 0)
+    return float(np.sqrt(np.mean(((p[ok] - m[ok]) / m[ok]) ** 2))) if ok.any() else math.nan
+
+
+def loo_line(x, y) -> dict:
+    """Leave-one-out predictions of a straight line ``y = a x + b`` (ordinary least squares).
+
+    Parameters
+    ----------
+    x, y : array_like
+        Abscissae (e.g. PWM, us) and ordinates (e.g. RPM/V, rad/s/V); at least 3 points.
+
+    Returns
+    -------
+    dict
+        ``fit`` (in-sample predictions), ``loo`` (prediction at each point from the other points),
+        ``leverage`` h_ii, ``slope``, ``intercept`` (all points).  Uses the exact identity
+        ``y_i - loo_i = (y_i - fit_i) / (1 - h_ii)``.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if len(x) < 3:
+        raise ValueError("leave-one-out of a line needs at least 3 points")
+    X = np.column_stack([x, np.ones_like(x)])
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    fit = X @ coef
+    h = np.einsum("ij,jk,ik->i", X, np.linalg.inv(X.T @ X), X)
+    loo = y - (y - fit) / (1.0 - h)
+    return {"fit": fit, "loo": loo, "leverage": h, "slope": float(coef[0]), "intercept": float(coef[1])}
+
+
+def _crit(value, limit, passed, unit, why, **extra) -> dict:
+    def f(v):
+        return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else float(v)
+    return {"value": f(value), "limit": f(limit), "pass": passed, "unit": unit, "why": why, **extra}
+
+
+def _first(inp, kind):
+    tabs = inp.of_kind(kind)
+    return sorted(tabs.items())[0] if tabs else (None, None)
+
+
+# -------------------------------------------------------------------------- measured points
+def measured_points(inp: StageInput, s: dict):
+    """Per-motor measured steps: pwm_us, rpm_per_v_rad_s_V, thrust_N, voltage_V, current_A (SI),
+    torque_N_m when present, and the standard uncertainty of each from the resolution settings.
+
+    From Table A.5 (kind ``pwm_rpm_per_volt``) when present, else from the thrust-stand steps of the
+    motors stage (or the raw ``thrust_stand`` tables: median thrust at the highest command).
+    Returns ``(DataFrame or None, source str)``.
+    """
+    import pandas as pd
+
+    name, a5 = _first(inp, "pwm_rpm_per_volt")
+    if a5 is not None:
+        d = pd.DataFrame({"motor": [_mk(m) for m in a5["motor"]], "pwm_us": a5["pwm_us"].to_numpy(float),
+                          "line": a5.index.to_numpy()})
+        for c in ("rpm_per_v_rad_s_V", "thrust_N", "voltage_V", "current_A", "torque_N_m"):
+            d[c] = a5[c].to_numpy(float) if c in a5 else np.nan
+        q_k = s["rpm_per_volt_step_rpm_V"] or print_step(d["rpm_per_v_rad_s_V"] / RPM) or 0.0
+        s["_rpmv_step_a5_rpm_V"] = q_k
+        u_v = s["voltage_resolution_V"] / _SQ12
+        w = d["rpm_per_v_rad_s_V"] * d["voltage_V"]
+        u_w = np.sqrt((s["speed_resolution_rpm"] * RPM / _SQ12) ** 2 + (s["speed_accuracy_rel"] * w / math.sqrt(3)) ** 2)
+        # RPM/V = rpm / V computed on the bench, then printed with step q_k
+        d["u_rpm_per_v"] = np.sqrt((d["rpm_per_v_rad_s_V"] * np.hypot(u_w / w, u_v / d["voltage_V"])) ** 2
+                                   + (q_k * RPM / _SQ12) ** 2)
+        d["u_thrust"] = s["thrust_resolution_N"] / _SQ12
+        d["u_voltage"] = u_v
+        d["u_current"] = s["current_resolution_A"] / _SQ12
+        d["u_torque"] = np.nan
+        return d, name
+    mot = inp.upstream.get("motors")
+    steps = mot.tables.get("stand_steps") if _ok(mot) else None
+    if steps is not None and len(steps):
+        d = pd.DataFrame({"motor": [_mk(m) for m in steps["motor"]], "pwm_us": steps["pwm_us"].to_numpy(float),
+                          "line": steps.get("line_first", pd.Series(np.zeros(len(steps)))).to_numpy()})
+        n = steps["n"].to_numpy(float) if "n" in steps else np.ones(len(steps))
+
+        def col(c):
+            return steps[c].to_numpy(float) if c in steps else np.full(len(steps), np.nan)
+
+        def se(c, floor):
+            sd = col(f"{c}_std")
+            return np.where(np.isfinite(sd), sd / np.sqrt(np.maximum(n, 1)), floor)
+
+        w, v = col("speed_rad_s"), col("voltage_V")
+        d["rpm_per_v_rad_s_V"] = w / v
+        d["thrust_N"], d["voltage_V"], d["current_A"], d["torque_N_m"] = col("thrust_N"), v, col("current_A"), col("torque_N_m")
+        u_w = se("speed_rad_s", s["speed_resolution_rpm"] * RPM / _SQ12)
+        u_v = se("voltage_V", s["voltage_resolution_V"] / _SQ12)
+        d["u_rpm_per_v"] = np.abs(d["rpm_per_v_rad_s_V"]) * np.hypot(u_w / w, u_v / v)
+        d["u_thrust"] = se("thrust_N", s["thrust_resolution_N"] / _SQ12)
+        d["u_voltage"] = u_v
+        d["u_current"] = se("current_A", s["current_resolution_A"] / _SQ12)
+        d["u_torque"] = se("torque_N_m", math.nan)
+        return d, "stand_steps (motors stage)"
+    stands = inp.of_kind("thrust_stand")
+    if stands:
+        rows = []
+        for nm, t in sorted(stands.items()):
+            meta = inp.logs[nm].meta if nm in inp.logs else {}
+            p, T = t["pwm_us"].to_numpy(float), t["thrust_N"].to_numpy(float)
+            ok = np.isfinite(p) & np.isfinite(T)
+            if not ok.any():
+                continue
+            top = p[ok].max()
+            at = ok & (np.abs(p - top) <= 0.5)
+            Tm = float(np.median(T[at]))
+            rows.append({"motor": _mk(meta.get("motor", 1)), "pwm_us": float(top), "line": int(t.index[np.flatnonzero(at)[0]]),
+                         "thrust_N": abs(Tm), "u_thrust": float(np.std(T[at], ddof=1) / math.sqrt(at.sum()))
+                         if at.sum() > 1 else s["thrust_resolution_N"] / _SQ12})
+        if rows:
+            return pd.DataFrame(rows), "thrust_stand tables (median thrust at the highest command)"
+    return None, ""
+
+
+def top_thrusts(pts) -> dict:
+    """Per motor: the highest measured PWM that has a thrust, and that thrust (N)."""
+    out = {}
+    for mk, d in pts.groupby("motor"):
+        d = d[np.isfinite(d["thrust_N"].to_numpy(float)) & np.isfinite(d["pwm_us"].to_numpy(float))]
+        if not len(d):
+            continue
+        i = int(np.argmax(d["pwm_us"].to_numpy(float)))
+        out[mk] = {"pwm_us": float(d["pwm_us"].iloc[i]), "thrust_N": float(d["thrust_N"].iloc[i]),
+                   "max_thrust_N": float(d["thrust_N"].max()), "pwm_range_us": [float(d["pwm_us"].min()), float(d["pwm_us"].max())]}
+    return out
+
+
+def repeatability(inp: StageInput) -> dict:
+    """Relative scatter of RPM/V measured at one fixed PWM over time (kind ``bec``, Table A.6).
+
+    Returns
+    -------
+    dict
+        ``per_column`` {column: sd / mean} and ``rpm_per_v_rel_sd`` (their RMS), or {} without data.
+    """
+    per = {}
+    for nm, df in sorted(inp.of_kind("bec").items()):
+        for c in df.columns:
+            if c.startswith("rpm_per_v") and c.endswith("_rad_s_V"):
+                v = df[c].to_numpy(float)
+                v = v[np.isfinite(v)]
+                if len(v) >= 3 and v.mean() > 0:
+                    per[f"{nm}.{c}"] = float(np.std(v, ddof=1) / v.mean())
+    if not per:
+        return {}
+    return {"per_column": per, "rpm_per_v_rel_sd": float(np.sqrt(np.mean(np.square(list(per.values())))))}
+
+
+# ----------------------------------------------------------------------------------- stage
+def identify_holdout(inp: StageInput) -> StageResult:
+    """Stage ``holdout``: feasibility and held-out prediction errors of the identified model.
+
+    Parameters
+    ----------
+    inp : StageInput
+        Tables of kinds pwm_rpm, time_rpm, battery_vs_supply, bec, endurance, pwm_rpm_per_volt,
+        thrust_stand; upstream ``motors``, ``propellers``, ``hover`` (each may be missing or skipped);
+        ``settings`` = bench.yaml ``settings.holdout`` (see the module docstring).
+
+    Returns
+    -------
+    StageResult
+        ``results["holdout"]`` with ``criteria`` and details; figure ``prediction_vs_fit``.
+    """
+    s = _settings(inp)
+    res = StageResult()
+    k = s["k_sigma"]
+    mot, prop, hov = (inp.upstream.get(n) for n in ("motors", "propellers", "hover"))
+    missing = {n: ("missing" if r is None else f"skipped: {r.skipped}") for n, r in
+               (("motors", mot), ("propellers", prop), ("hover", hov)) if not _ok(r)}
+    crit, det = {}, {"upstream_unavailable": missing}
+    out = {"criteria": crit, "settings": {kk: v for kk, v in s.items() if not kk.startswith("_")}}
+
+    pts, src = measured_points(inp, s)
+    det["measured_source"] = src
+    det["repeatability"] = rep_ = repeatability(inp)
+    r_rel = rep_.get("rpm_per_v_rel_sd") if s["basis"] == "repeatability" else None
+    if s["basis"] == "repeatability" and r_rel is None:
+        res.warnings.append("settings.holdout.basis is repeatability but no bec log gives RPM/V at a fixed PWM; "
+                            "the limits use the resolution only")
+    r2 = (r_rel or 0.0) ** 2
+    basis = "the RMS resolution uncertainty" + (f" and the bench's repeatability ({100 * r_rel:.2f} % RPM/V sd "
+                                                 f"at fixed PWM)" if r_rel else "")
+    m = bench_value(inp.bench, "vehicle.mass", "kg")
+    g = bench_value(inp.bench, "conditions.gravity", "m/s^2", 9.81)
+    n_rot = len((inp.bench.get("vehicle") or {}).get("rotors") or {}) or 4
+    if _ok(hov) and hov.results.get("rotors"):
+        n_rot = int(hov.results["rotors"])
+    det["mass_kg"], det["gravity_m_s2"], det["rotors"] = m, g, n_rot
+
+    # a. feasibility -------------------------------------------------------------------------
+    tops = top_thrusts(pts) if pts is not None else {}
+    det["top_thrust"] = tops
+    lim = s["thrust_to_weight_min"]
+    why_tw = (f"sum over the {n_rot} rotors of each motor's thrust measured at its highest measured PWM, over m g; "
+              f"the limit {lim:g} is the usual multirotor sizing floor (settings.holdout.thrust_to_weight_min)")
+    if not tops or m is None:
+        crit["thrust_to_weight"] = _crit(None, lim, None, "1", why_tw + ". Not evaluated: " +
+                                         ("no measured thrust (no pwm_rpm_per_volt or thrust_stand log)" if not tops
+                                          else "no vehicle.mass in bench.yaml"))
+    else:
+        T = [v["thrust_N"] for v in tops.values()]
+        total = sum(T) if len(T) >= n_rot else n_rot * float(np.mean(T))
+        tw = total / (m * g)
+        note = "" if len(T) >= n_rot else f" ({len(T)} motor(s) measured: {n_rot} x their mean)"
+        crit["thrust_to_weight"] = _crit(tw, lim, bool(tw >= lim), "1", why_tw + note,
+                                         thrust_total_N=total, weight_N=m * g)
+
+    lim_m = s["control_margin_min"]
+    why_h = (f"every motor's hover PWM must lie inside the PWM range its RPM/V line was fitted on (no extrapolation) "
+             f"and the thrust measured at the top of its measured range must exceed the hover thrust m g / n by at "
+             f"least {lim_m:g} of it (settings.holdout.control_margin_min: room for differential thrust at hover); "
+             f"value = the smallest margin")
+    lines = ((mot.results.get("rpm_per_volt") or {}).get("lines") or {}) if _ok(mot) else {}
+    hmot = (hov.results.get("motors") or {}) if _ok(hov) else {}
+    if not tops or m is None or not hmot or not lines:
+        why = []
+        if not hmot:
+            why.append(f"no hover PWM (hover {missing.get('hover', 'has no motors')})")
+        if not lines:
+            why.append(f"no RPM/V lines (motors {missing.get('motors', 'has no lines')})")
+        if not tops or m is None:
+            why.append("no measured thrust or no vehicle.mass")
+        crit["hover_pwm_in_measured_range"] = _crit(None, lim_m, None, "1", why_h + ". Not evaluated: " + "; ".join(why))
+    else:
+        T_h = m * g / n_rot
+        per, allin = {}, True
+        for mk, hm in sorted(hmot.items()):
+            pwm_h = float(hm["hover_pwm_us"])
+            fit = lines.get(mk)
+            rng = None
+            if fit is not None:
+                xs = fit.get("pwm_us") or fit.get("fit_range_us")
+                rng = [float(min(xs)), float(max(xs))]
+            inside = rng is not None and rng[0] <= pwm_h <= rng[1]
+            top = tops.get(mk)
+            margin = (top["thrust_N"] - T_h) / T_h if top else math.nan
+            if top:
+                inside = inside and top["pwm_range_us"][0] <= pwm_h <= top["pwm_range_us"][1]
+            allin &= bool(inside)
+            per[mk] = {"hover_pwm_us": pwm_h, "line_pwm_range_us": rng, "inside": bool(inside),
+                       "thrust_at_top_N": top["thrust_N"] if top else None, "margin": margin}
+        margins = [p["margin"] for p in per.values() if math.isfinite(p["margin"])]
+        vmin = min(margins) if margins else math.nan
+        ok = bool(allin and margins and len(margins) == len(per) and vmin >= lim_m)
+        crit["hover_pwm_in_measured_range"] = _crit(
+            vmin, lim_m, ok, "1", why_h + f"; hover thrust {T_h:.3f} N per rotor" +
+            ("" if allin else "; a hover PWM lies outside its measured range"), motors=per)
+
+    # b1. leave-one-out on the RPM/V lines ----------------------------------------------------
+    loo_rows = []
+    why_loo = (f"leave-one-out of each motor's RPM/V line over its fit range: the line refitted without a point "
+               f"predicts it; limit = {k:g} x {basis} of RPM/V (tachometer "
+               f"{s['speed_resolution_rpm']:g} rpm and +-{100 * s['speed_accuracy_rel']:g} %, voltage "
+               f"{s['voltage_resolution_V']:g} V, printed step {s.get('_rpmv_step_a5_rpm_V', 0):g} rpm/V, PWM "
+               f"{s['pwm_resolution_us']:g} us) with the leave-one-out leverage")
+    if not lines or pts is None or not np.isfinite(pts.get("rpm_per_v_rad_s_V", np.nan)).any():
+        crit["rpm_per_volt_loo"] = _crit(None, None, None, "1", why_loo + ". Not evaluated: " +
+                                         ("no RPM/V lines (motors " + missing.get("motors", "has none") + ")"
+                                          if not lines else "no measured RPM/V"))
+    else:
+        u2_loo, lev = [], []
+        for mk, fit in sorted(lines.items()):
+            d = pts[pts["motor"] == mk]
+            rng = fit.get("fit_range_us") or [-math.inf, math.inf]
+            x, y = d["pwm_us"].to_numpy(float), d["rpm_per_v_rad_s_V"].to_numpy(float)
+            sel = np.isfinite(x) & np.isfinite(y) & (x >= rng[0]) & (x <= rng[1])
+            if sel.sum() < 3:
+                continue
+            L = loo_line(x[sel], y[sel])
+            u = np.hypot(d["u_rpm_per_v"].to_numpy(float)[sel], abs(L["slope"]) * s["pwm_resolution_us"] / _SQ12)
+            for xi, yi, fi, li, hi, ui, ln in zip(x[sel], y[sel], L["fit"], L["loo"], L["leverage"], u,
+                                                  d["line"].to_numpy()[sel]):
+                loo_rows.append({"motor": mk, "pwm_us": float(xi), "measured": float(yi), "fit": float(fi),
+                                 "loo": float(li), "leverage": float(hi), "u": float(ui), "line": int(ln)})
+                u2_loo.append((ui / yi) ** 2 / (1 - hi))
+                lev.append(hi)
+        if loo_rows:
+            meas = [r["measured"] for r in loo_rows]
+            e_loo = rel_rms([r["loo"] for r in loo_rows], meas)
+            e_fit = rel_rms([r["fit"] for r in loo_rows], meas)
+            lim_l = k * math.sqrt(float(np.mean(u2_loo)) + r2 * float(np.mean(1 / (1 - np.array(lev)))))
+            crit["rpm_per_volt_loo"] = _crit(e_loo, lim_l, bool(e_loo <= lim_l), "1", why_loo,
+                                             fit_error=e_fit, n_points=len(loo_rows),
+                                             resolution_rms=math.sqrt(float(np.mean(u2_loo))))
+        else:
+            crit["rpm_per_volt_loo"] = _crit(None, None, None, "1", why_loo + ". Not evaluated: no motor has 3 "
+                                             "measured points inside its fit range")
+    det["rpm_per_volt_loo_points"] = loo_rows
+
+    # b2. line x voltage vs the speeds of other logs ------------------------------------------
+    other, skipped_logs = [], {}
+    u2_other = []
+    for nm in sorted(inp.tables):
+        spec = inp.logs.get(nm)
+        if spec is None or spec.kind not in ("pwm_rpm", "time_rpm", "battery_vs_supply", "bec"):
+            continue
+        df, meta = inp.tables[nm], spec.meta
+        vdoc = bench_value({"v": meta["voltage"]}, "v", "V") if "voltage" in meta else None
+        mk_log = _mk(meta["motor"]) if "motor" in meta else None
+        if not lines:
+            skipped_logs[nm] = "no RPM/V lines"
+            continue
+        if spec.kind == "bec":
+            pwm = meta.get("pwm_us")
+            fit = lines.get(mk_log) if mk_log else None
+            if pwm is None or fit is None:
+                skipped_logs[nm] = ("its bench.yaml entry gives no pwm_us" if pwm is None else
+                                    f"no RPM/V line for its motor ({mk_log or 'bench.yaml gives none'})")
+                continue
+            pwm = float(pwm)
+            rng = fit.get("fit_range_us") or [-math.inf, math.inf]
+            if not rng[0] <= pwm <= rng[1]:
+                skipped_logs[nm] = f"pwm_us {pwm:g} is outside motor {mk_log}'s fit range"
+                continue
+            kline = fit["slope"] * pwm + fit["intercept"]
+            q = s["rpm_per_volt_step_rpm_V"] or None
+            for tag in ("with_bec", "without_bec"):
+                wc, kc = f"speed_{tag}_rad_s", f"rpm_per_v_{tag}_rad_s_V"
+                if wc not in df or kc not in df:
+                    continue
+                w, kk = df[wc].to_numpy(float), df[kc].to_numpy(float)
+                qk = q or print_step(kk / RPM) or 0.0
+                ok = np.isfinite(w) & np.isfinite(kk) & (kk > 0)
+                V = w / kk
+                for ti, wi, Vi, ki, ln in zip(df["time_s"].to_numpy(float)[ok], w[ok], V[ok], kk[ok], df.index[ok]):
+                    # pred/meas = line RPM/V / measured RPM/V: the printed RPM/V step dominates
+                    u_rel = math.hypot(qk * RPM / _SQ12 / ki, fit["slope"] * s["pwm_resolution_us"] / _SQ12 / kline)
+                    other.append({"log": nm, "column": wc, "time_s": float(ti), "pwm_us": pwm, "motor": mk_log,
+                                  "voltage_V": float(Vi), "voltage_from": "speed / (RPM/V) of the same row",
+                                  "measured_rad_s": float(wi), "predicted_rad_s": float(kline * Vi), "line": int(ln)})
+                    u2_other.append(u_rel ** 2)
+            continue
+        if vdoc is None:
+            what = {"pwm_rpm": "Table A.2 has no voltage column",
+                    "time_rpm": "the Time-RPM log has no voltage column (the battery sags during it)",
+                    "battery_vs_supply": "the supply's and the battery's voltages are not recorded"}[spec.kind]
+            skipped_logs[nm] = (f"{what} and its bench.yaml entry gives no 'voltage'; a voltage fitted to the "
+                                f"speeds would not be held out")
+            continue
+        # a log with a documented constant voltage
+        cols = [c for c in df.columns if c.startswith("speed") and c.endswith("_rad_s")]
+        for c in cols:
+            if spec.kind == "pwm_rpm":
+                mk_c = c[len("speed_motor_"):-len("_rad_s")]
+                pw = df["pwm_us"].to_numpy(float)
+            else:
+                mk_c = mk_log
+                pwm = meta.get("pwm_us")
+                mm = re.match(r"^speed_(\d+)us", c)
+                pwm = float(mm.group(1)) if mm else pwm
+                if pwm is None:
+                    continue
+                pw = np.full(len(df), float(pwm))
+            fit = lines.get(mk_c)
+            if fit is None:
+                continue
+            rng = fit.get("fit_range_us") or [-math.inf, math.inf]
+            w = df[c].to_numpy(float)
+            ok = np.isfinite(w) & (pw >= rng[0]) & (pw <= rng[1])
+            for pi, wi, ln in zip(pw[ok], w[ok], df.index[ok]):
+                kl = fit["slope"] * pi + fit["intercept"]
+                other.append({"log": nm, "column": c, "pwm_us": float(pi), "motor": mk_c, "voltage_V": vdoc,
+                              "voltage_from": "bench.yaml log entry 'voltage'", "measured_rad_s": float(wi),
+                              "predicted_rad_s": float(kl * vdoc), "line": int(ln)})
+                u_w = math.hypot(s["speed_resolution_rpm"] * RPM / _SQ12, s["speed_accuracy_rel"] * wi / math.sqrt(3))
+                u2_other.append((u_w / wi) ** 2 + (s["voltage_resolution_V"] / _SQ12 / vdoc) ** 2)
+    why_o = (f"the RPM/V line times a known voltage against the measured speeds of the logs the line was not fitted "
+             f"on; limit = {k:g} x {basis} of the ratio (printed RPM/V step, tachometer "
+             f"{s['speed_resolution_rpm']:g} rpm, voltage {s['voltage_resolution_V']:g} V, PWM {s['pwm_resolution_us']:g} us)")
+    det["speed_other_logs_points"] = other
+    det["speed_other_logs_left_out"] = skipped_logs
+    if other:
+        e = rel_rms([r["predicted_rad_s"] for r in other], [r["measured_rad_s"] for r in other])
+        lim_o = k * math.sqrt(float(np.mean(u2_other)) + r2)
+        fit_e = crit.get("rpm_per_volt_loo", {}).get("fit_error")
+        crit["speed_other_logs"] = _crit(e, lim_o, bool(e <= lim_o), "1", why_o +
+                                         (f"; left out: {', '.join(sorted(skipped_logs))}" if skipped_logs else ""),
+                                         fit_error=fit_e, n_points=len(other),
+                                         logs=sorted({r["log"] for r in other}))
+    else:
+        reason = "; ".join(f"{nm}: {r}" for nm, r in skipped_logs.items()) or "no other speed log"
+        if not lines:
+            reason = "no RPM/V lines (motors " + missing.get("motors", "has none") + ")"
+        crit["speed_other_logs"] = _crit(None, None, None, "1", why_o + ". Not evaluated: " + reason)
+
+    # b3. K_T w^2 vs thrust, K_Q w^3 vs V I, K_Q_shaft w^2 vs torque ----------------------------
+    prop_res = prop.results if _ok(prop) else {}
+    used_ct, used_cp = {}, {}
+    for mk, mm_ in ((prop_res.get("a5") or {}).get("motor_means") or {}).items():
+        used_ct[mk] = set(float(p) for p in (mm_.get("C_T") or {}).get("pwm_us", []))
+        used_cp[mk] = set(float(p) for p in (mm_.get("C_P") or {}).get("pwm_us", []))
+    kt = (prop_res.get("K_T") or {}).get("value")
+    kq = (prop_res.get("K_Q") or {}).get("value")
+
+    def coeff_test(name, coef, used, qty, power, why, unit_pred):
+        need = {"rpm_per_v_rad_s_V", "voltage_V", "u_rpm_per_v", "u_voltage"}
+        if coef is None or pts is None or not need <= set(pts.columns):
+            crit[name] = _crit(None, None, None, "1", why + ". Not evaluated: " +
+                               ("no coefficient (propellers " + missing.get("propellers", "has none") + ")"
+                                if coef is None else "no measured points"))
+            return []
+        w = pts["rpm_per_v_rad_s_V"].to_numpy(float) * pts["voltage_V"].to_numpy(float)
+        meas = qty(pts)
+        u_w_rel = np.hypot(pts["u_rpm_per_v"].to_numpy(float) / pts["rpm_per_v_rad_s_V"].to_numpy(float),
+                           pts["u_voltage"].to_numpy(float) / pts["voltage_V"].to_numpy(float))
+        pred = coef * w ** power
+        ok = np.isfinite(pred) & np.isfinite(meas) & (meas > 0)
+        rows, u2h, u2f = [], [], []
+        for i in np.flatnonzero(ok):
+            mk, p = pts["motor"].iloc[i], float(pts["pwm_us"].iloc[i])
+            held = not used or p not in used.get(mk, set())
+            u_rel = math.hypot(power * u_w_rel[i], float(unit_pred(pts, i)) / meas[i])
+            rows.append({"motor": mk, "pwm_us": p, "measured": float(meas[i]), "predicted": float(pred[i]),
+                         "held_out": bool(held), "u_rel": u_rel, "line": int(pts["line"].iloc[i])})
+            (u2h if held else u2f).append(u_rel ** 2)
+        held = [r for r in rows if r["held_out"]]
+        fitr = [r for r in rows if not r["held_out"]]
+        e_f = rel_rms([r["predicted"] for r in fitr], [r["measured"] for r in fitr]) if fitr else None
+        if not used:
+            crit[name] = _crit(None, None, None, "1", why + ". Not evaluated: the propellers stage does not say which "
+                               "points it averaged, so none is known to be held out", fit_error=e_f)
+        elif not held:
+            crit[name] = _crit(None, None, None, "1", why + ". Not evaluated: every measured point was used in the fit",
+                               fit_error=e_f)
+        else:
+            e_h = rel_rms([r["predicted"] for r in held], [r["measured"] for r in held])
+            lim_c = k * math.sqrt(float(np.mean(u2h)) + power ** 2 * r2)
+            crit[name] = _crit(e_h, lim_c, bool(e_h <= lim_c), "1", why, fit_error=e_f, n_points=len(held),
+                               n_fit_points=len(fitr))
+        return rows
+
+    why_t = (f"K_T w^2, w = measured RPM/V x measured V, against the thrusts measured at the PWMs the propellers stage "
+             f"did not average into C_T; limit = {k:g} x {basis} (thrust "
+             f"{s['thrust_resolution_N'] / GRAM_N:g} g, twice the relative uncertainty of w)")
+    det["thrust_K_T_points"] = coeff_test("thrust_K_T", kt, used_ct, lambda d: d["thrust_N"].to_numpy(float), 2,
+                                          why_t, lambda d, i: d["u_thrust"].iloc[i])
+    why_q = (f"K_Q w^3 against the electrical power V I (the convention K_Q was identified in) at the PWMs not "
+             f"averaged into C_P; limit = {k:g} x {basis} (V {s['voltage_resolution_V']:g} V, "
+             f"I {s['current_resolution_A']:g} A, three times the relative uncertainty of w)")
+
+    def p_unc(d, i):
+        V, I = d["voltage_V"].iloc[i], d["current_A"].iloc[i]
+        return math.hypot(V * d["u_current"].iloc[i], I * d["u_voltage"].iloc[i])
+
+    det["electrical_power_K_Q_points"] = coeff_test(
+        "electrical_power_K_Q", kq, used_cp, lambda d: (d["voltage_V"] * d["current_A"]).to_numpy(float), 3, why_q, p_unc)
+    # shaft torque: only a thrust stand with a torque cell has one
+    why_s = "K_Q_shaft w^2 against a measured shaft torque (thrust stand with a torque cell)"
+    has_torque = (pts is not None and {"torque_N_m", "rpm_per_v_rad_s_V", "voltage_V"} <= set(pts.columns)
+                  and bool(np.isfinite(pts["torque_N_m"].to_numpy(float)).any()))
+    kqs = (((prop.params if _ok(prop) else {}).get("propeller") or {}).get("K_Q_shaft") or {}).get("value")
+    if not has_torque:
+        crit["torque_K_Q"] = _crit(None, None, None, "1", why_s + ". Not evaluated: no torque column in the measured "
+                                   "points (Table A.5 has the electrical power only: see electrical_power_K_Q)")
+    elif kqs is None:
+        crit["torque_K_Q"] = _crit(None, None, None, "1", why_s + ". Not evaluated: no K_Q_shaft from the propellers stage")
+    else:
+        w = pts["rpm_per_v_rad_s_V"].to_numpy(float) * pts["voltage_V"].to_numpy(float)
+        e = rel_rms(kqs * w ** 2, pts["torque_N_m"].to_numpy(float))
+        crit["torque_K_Q"] = _crit(e, None, None, "1", why_s + ". Information only: K_Q_shaft was fitted on every "
+                                   "stand step, so no step is held out (the value is the fit error)", fit_error=e)
+
+    # b4. endurance ----------------------------------------------------------------------------
+    why_e = ("battery capacity / total current at the endurance log's PWM (Table A.5's currents) against the knee of "
+             "the logged voltage; limit = half the sampling interval that brackets the knee, over the knee time")
+    e_res = (mot.results.get("endurance") or {}) if _ok(mot) else {}
+    ename, edf = _first(inp, "endurance")
+    if edf is None:
+        crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: no endurance log")
+    elif not e_res:
+        crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: no endurance analysis (motors "
+                                  + missing.get("motors", "has none") + ")")
+    elif not e_res.get("knee_s") or not e_res.get("predicted_endurance_s"):
+        crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: " +
+                                  ("no voltage knee in the log" if not e_res.get("knee_s")
+                                   else "no current at the log's PWM (needs pwm_us in bench.yaml and Table A.5)"))
+    else:
+        knee, pred = float(e_res["knee_s"]), float(e_res["predicted_endurance_s"])
+        br = e_res.get("knee_bracket_s") or [knee, knee]
+        lim_e = 0.5 * (br[1] - br[0]) / knee
+        val = (pred - knee) / knee
+        inside = br[0] <= pred <= br[1]
+        crit["endurance"] = _crit(
+            val, lim_e, None, "1", why_e + f". Information only (pass None): predicted {pred / 60:.2f} min vs knee "
+            f"{knee / 60:.2f} min (bracket {br[0] / 60:g}-{br[1] / 60:g} min, prediction "
+            f"{'inside' if inside else 'outside'}); the usable capacity is the battery's label, not a measurement, "
+            f"and the log does not record its current or how many motors ran",
+            predicted_s=pred, knee_s=knee, knee_bracket_s=br,
+            hover_endurance_s=(hov.results.get("hover_endurance_s") if _ok(hov) else None),
+            hover_note="the hover endurance (hover current) is not comparable: the log ran at its own PWM, not at hover")
+
+    out.update(det)
+    res.results["holdout"] = out
+    if missing:
+        res.warnings.append("upstream not available: " + "; ".join(f"{k_}: {v}" for k_, v in missing.items())
+                            + " (their criteria are reported with pass None)")
+    failed = [n for n, c in crit.items() if c["pass"] is False]
+    if failed:
+        res.warnings.append("holdout criteria failed: " + ", ".join(failed))
+    res.figures["prediction_vs_fit"] = _figure(crit, loo_rows)
+    return res
+
+
+# ----------------------------------------------------------------------------------- figure
+def _figure(crit: dict, loo_rows: list):
+    """Bars of prediction vs fit error (and the limit) per criterion; leave-one-out residuals vs PWM."""
+    from aliv3_ident.core.figures import new_figure
+
+    fig, (a1, a2) = new_figure(1, 2, figsize=(10.0, 4.0))
+    names = [n for n in ("rpm_per_volt_loo", "speed_other_logs", "thrust_K_T", "electrical_power_K_Q", "torque_K_Q")
+             if n in crit]
+    xs = np.arange(len(names))
+    pv = [100 * (crit[n]["value"] or 0.0) if crit[n]["value"] is not None else 0.0 for n in names]
+    fv = [100 * (crit[n].get("fit_error") or 0.0) for n in names]
+    a1.bar(xs - 0.2, fv, 0.4, label="fit error (in-sample RMS)", color="tab:blue")
+    a1.bar(xs + 0.2, pv, 0.4, label="prediction error (held out)", color="tab:orange")
+    for x, n in zip(xs, names):
+        lim = crit[n]["limit"]
+        if lim is not None:
+            a1.plot([x - 0.4, x + 0.4], [100 * lim] * 2, "k--", lw=1)
+        if crit[n]["pass"] is None:
+            a1.text(x, 0, "n/a", ha="center", va="bottom", fontsize=7)
+    a1.plot([], [], "k--", lw=1, label="limit")
+    a1.set_xticks(xs)
+    a1.set_xticklabels([n.replace("_", "\n", 1) for n in names], fontsize=7)
+    a1.set_ylabel("relative RMS error [%]")
+    a1.set_title("held-out prediction vs fit")
+    a1.legend()
+    if loo_rows:
+        for mk in sorted({r["motor"] for r in loo_rows}):
+            rr = [r for r in loo_rows if r["motor"] == mk]
+            p = np.array([r["pwm_us"] for r in rr])
+            y = np.array([r["measured"] for r in rr])
+            a2.plot(p, 100 * (np.array([r["loo"] for r in rr]) - y) / y, "o-", ms=4, label=f"motor {mk}")
+            a2.plot(p, 100 * (np.array([r["fit"] for r in rr]) - y) / y, "x:", ms=4, color=a2.lines[-1].get_color())
+        a2.axhline(0, color="k", lw=0.8)
+        a2.set_xlabel("PWM [us]")
+        a2.set_ylabel("(line - measured) / measured RPM/V [%]")
+        a2.set_title("RPM/V lines: leave-one-out (o) and in-sample (x)")
+        a2.legend(fontsize=7)
+    else:
+        a2.text(0.5, 0.5, "no RPM/V lines", ha="center", va="center", transform=a2.transAxes)
+    return fig
