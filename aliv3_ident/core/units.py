@@ -22,6 +22,9 @@ _UNITS: dict[str, tuple[str, float, float]] = {
     "rpm": ("rad_s", RPM, 0.0), "rad/s": ("rad_s", 1.0, 0.0),
     "deg/s": ("rad_s", DEG, 0.0), "°/s": ("rad_s", DEG, 0.0),
     "rpm/v": ("rad_s_V", RPM, 0.0), "rad/s/v": ("rad_s_V", 1.0, 0.0), "rad/(s*v)": ("rad_s_V", 1.0, 0.0),
+    # motor-line slope and the slope/intercept covariance of params.yaml (PWM stays in us)
+    "rpm/(v*us)": ("rad_s_V_us", RPM, 0.0), "rad/s/(v*us)": ("rad_s_V_us", 1.0, 0.0),
+    "(rpm/v)^2/us": ("rad2_s2_V2_us", RPM ** 2, 0.0), "(rad/s/v)^2/us": ("rad2_s2_V2_us", 1.0, 0.0),
     "v": ("V", 1.0, 0.0), "mv": ("V", 1e-3, 0.0),
     "a": ("A", 1.0, 0.0), "ma": ("A", 1e-3, 0.0),
     "w": ("W", 1.0, 0.0),
@@ -86,6 +89,14 @@ def column_name(name: str, si_token: str | None) -> str:
     """SI column name: ``slug(name) + '_' + token`` (just the slug for text columns)."""
     s = slug(name)
     return s if si_token is None else f"{s}_{si_token}"
+
+
+#: how params.yaml spells each SI token of the table above
+SI_SPELLING = {"s": "s", "us": "us", "rad_s": "rad/s", "rad_s_V": "rad/s/V", "rad_s_V_us": "rad/s/(V*us)",
+               "rad2_s2_V2_us": "(rad/s/V)^2/us", "V": "V", "A": "A", "W": "W", "N": "N", "N_m": "N*m",
+               "rad": "rad", "Pa": "Pa", "m": "m", "m_s": "m/s", "m_s2": "m/s^2", "kg_m2": "kg*m^2",
+               "1_s": "1/s", "Hz": "Hz", "K": "K", "C": "C", "T": "T", "counts": "counts", "1": "1",
+               "kg": "kg", "kg_m3": "kg/m^3"}
 
 
 def known_units() -> list[str]:
