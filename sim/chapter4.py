@@ -1,9 +1,9 @@
-"""Stage functions of the simulator, called by the runner (``python pipeline.py ...``).
+"""Chapter 4 stage functions of the simulator, called by the runner (``python pipeline.py ...``).
 
-Each takes the params.yaml path and returns a plain dict
-``{"results": {...JSON-able...}, "tables": {name: DataFrame}, "figures": {name: Figure},
+Each takes a :class:`sim.params.Vehicle` (``sim.params.load_params(path)`` reads one) and returns a
+plain dict ``{"results": {...JSON-able...}, "tables": {name: DataFrame}, "figures": {name: Figure},
 "checks": [{name, ours, thesis, unit, status, reason}]}`` with status 'matches' | 'differs' | 'info'.
-Stages do no I/O besides reading the params file.
+Stages do no I/O. The figures are built in :mod:`sim.figures`.
 """
 from __future__ import annotations
 
@@ -15,44 +15,14 @@ from sim.control import (Q6, Q12, R6, R12, LQRError, dlqr_zoh, initial_response,
 from sim.linearize import (controllability, kalman_decomposition, linearize, observability,
                         reduce_to_6)
 from sim.model import STATE_NAMES, hover_trim
-from sim.params import load_params
+from sim.figures import (fig_discrete_poles, fig_poles12, fig_quantiser, fig_singular_values, fig_states,
+                         fig_step6)
+from sim.params import Vehicle
+from sim.util import check, jsonable
 
 __all__ = ["linearize_stage", "control_stage", "scenarios_stage", "simulate_scenario"]
 
 TS_DISCRETE = 0.02
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _jsonable(v):
-    """numpy scalars/arrays -> Python floats/lists (NaN -> None)."""
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (np.bool_, bool)):
-        return bool(v)
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return float(v) if np.isfinite(v) else None
-    if isinstance(v, complex):
-        return [v.real, v.imag]
-    return v
-
-
-def _check(name, ours, thesis, unit, status, reason=""):
-    return {"name": name, "ours": _jsonable(ours), "thesis": _jsonable(thesis), "unit": unit,
-            "status": status, "reason": reason}
 
 
 def _poles_json(p):
@@ -65,9 +35,22 @@ def _num(x):
 
 
 # =========================================================================== linearize
-def linearize_stage(params_path) -> dict:
-    """Linearisation at hover (Z = -1 m), ranks, Kalman decomposition, checks vs Appendix C."""
-    veh = load_params(params_path)
+def linearize_stage(vehicle: Vehicle) -> dict:
+    """Linearisation at hover (Z = -1 m), ranks, Kalman decomposition, checks vs Appendix C.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Parameters (SI, PWM in us).
+
+    Returns
+    -------
+    dict
+        ``results`` (ranks, singular values [-], trim rotor speeds [rad/s] and PWM [us], ...),
+        ``tables`` (A, B, C, D of the 12- and 6-state models; B in 1/us per state unit),
+        ``figures`` {"singular_values"}, ``checks``.
+    """
+    veh = vehicle
     lin = linearize(veh, method="complex-step")
     lin_an = linearize(veh, method="analytic")
     lin_fd = linearize(veh, method="finite-difference")
@@ -96,26 +79,26 @@ def linearize_stage(params_path) -> dict:
         "notes": list(veh.notes),
     }
     checks = []
-    checks.append(_check("controllability rank (12 states)", rc.rank, th.CTRB_RANK, "1",
+    checks.append(check("controllability rank (12 states)", rc.rank, th.CTRB_RANK, "1",
                          "matches" if rc.rank == th.CTRB_RANK else "differs",
                          f"singular values {rc.singular_values[-3:].tolist()}, tol {rc.tol:.3g}"))
-    checks.append(_check("observability rank (12 states)", ro.rank, th.OBSV_RANK, "1",
+    checks.append(check("observability rank (12 states)", ro.rank, th.OBSV_RANK, "1",
                          "matches" if ro.rank == th.OBSV_RANK else "differs",
                          f"singular values {ro.singular_values[-5:].tolist()}, tol {ro.tol:.3g}"))
-    checks.append(_check("rank with a finite-difference B", rc_fd.rank, th.CTRB_RANK, "1", "info",
+    checks.append(check("rank with a finite-difference B", rc_fd.rank, th.CTRB_RANK, "1", "info",
                          "central differences lift the two zero singular values to "
                          f"{rc_fd.singular_values[-2:].tolist()} > tol {rc_fd.tol:.3g}: never use them here"))
-    checks.append(_check("controllable and observable dimension (Kalman decomposition)", kd.dims["co"],
+    checks.append(check("controllable and observable dimension (Kalman decomposition)", kd.dims["co"],
                          th.CO_DIM, "1", "matches" if kd.dims["co"] == th.CO_DIM else "differs",
                          f"dims {kd.dims}"))
-    checks.append(_check("uncontrollable directions", kd.uncontrollable_text, ["psi", "R"], "", "differs",
+    checks.append(check("uncontrollable directions", kd.uncontrollable_text, ["psi", "R"], "", "differs",
                          "the thesis names psi and R; the uncontrollable pair is a Jordan block at 0 that "
                          "also mixes phi, theta, P, Q (Mz = K_Q/(K_T l) (Mx - My) for this rotor layout)"))
-    checks.append(_check("unobservable directions", kd.unobservable_text, ["X", "Y", "U", "V"], "",
+    checks.append(check("unobservable directions", kd.unobservable_text, ["X", "Y", "U", "V"], "",
                          "matches" if sorted(kd.unobservable_text) == ["U", "V", "X", "Y"] else "differs"))
     checks += _matrix_checks(lin, lin6, veh)
-    figures = {"singular_values": _fig_singular_values(rc, ro, rc_fd)}
-    return {"results": _jsonable(results), "tables": tables, "figures": figures, "checks": checks}
+    figures = {"singular_values": fig_singular_values(rc, ro, rc_fd)}
+    return {"results": jsonable(results), "tables": tables, "figures": figures, "checks": checks}
 
 
 def _entry(lin, row, col_1based, kind):
@@ -137,12 +120,12 @@ def _matrix_checks(lin, lin6, veh):
             n_ok += ok
             n_ok_t += ok_t
             worst = max(worst, abs(v / float(s) - 1))
-            checks.append(_check(f"Appendix C 6-state {kind}[{row},{col}]", round(v, 7), float(s),
+            checks.append(check(f"Appendix C 6-state {kind}[{row},{col}]", round(v, 7), float(s),
                                  "1/us" if kind == "B" else "m/s^2/us", "matches" if ok else "differs",
                                  "" if ok else f"{abs(v / float(s) - 1) * 100:.3f} % off; with the thesis's "
                                  f"printed K_T = 1.40e-5, K_Q = 4.2e-7 it is {vt:.7f}"
                                  f" ({'matches' if ok_t else 'differs'})"))
-        checks.append(_check(f"Appendix C 6-state {kind}: entries to printed digits", n_ok, len(table), "1",
+        checks.append(check(f"Appendix C 6-state {kind}: entries to printed digits", n_ok, len(table), "1",
                              "matches" if n_ok == len(table) else "differs",
                              f"largest deviation {worst * 100:.3f} %; with the printed K_T = 1.40e-5 and "
                              f"K_Q = 4.2e-7 (instead of the params' more precise values) {n_ok_t}/{len(table)} "
@@ -160,7 +143,7 @@ def _matrix_checks(lin, lin6, veh):
                           "(rotor 1 turns counter-clockwise like rotor 4); magnitude matches")
             elif not mag_ok:
                 reason = f"magnitude {abs(v):.5f}"
-            checks.append(_check(f"Appendix C 12-state B[R,{col}] (yaw row)", round(v, 6), float(s), "1/us",
+            checks.append(check(f"Appendix C 12-state B[R,{col}] (yaw row)", round(v, 6), float(s), "1/us",
                                  status, reason))
         else:
             ok = th.matches_printed(v, s)
@@ -174,12 +157,12 @@ def _matrix_checks(lin, lin6, veh):
                 s6 = th.B6.get((row, col))
                 reason = (f"printed {s} disagrees with the model ({v:.6f}; {vt:.6f} with the printed K_T)"
                           + (f" and with the 6-state B of the same appendix ({s6})" if s6 else ""))
-            checks.append(_check(f"Appendix C 12-state B[{row},{col}]", round(v, 6), float(s), "1/us",
+            checks.append(check(f"Appendix C 12-state B[{row},{col}]", round(v, 6), float(s), "1/us",
                                  "matches" if ok else "differs", reason))
     for (row, col), s in th.D12.items():
         v = _entry(lin, row, col, "D")
         ok = th.matches_printed(v, s)
-        checks.append(_check(f"Appendix C 12-state D[{row},{col}]", round(v, 6), float(s), "m/s^2/us",
+        checks.append(check(f"Appendix C 12-state D[{row},{col}]", round(v, 6), float(s), "m/s^2/us",
                              "matches" if ok else "differs"))
     # printed 12 x 13 A and 11 x 13 C
     Ap = np.zeros(th.A12_PRINTED_SHAPE)
@@ -187,14 +170,14 @@ def _matrix_checks(lin, lin6, veh):
         Ap[i - 1, j - 1] = val
     A_wo = np.delete(Ap, 10, axis=1)  # drop printed column 11 (zeros)
     same = np.allclose(A_wo, lin.A)
-    checks.append(_check("Appendix C 12-state A shape", list(lin.A.shape), list(th.A12_PRINTED_SHAPE), "",
+    checks.append(check("Appendix C 12-state A shape", list(lin.A.shape), list(th.A12_PRINTED_SHAPE), "",
                          "differs", "printed 12 x 13 (thesis error); deleting the printed all-zero column 11 "
                          f"gives {'exactly' if same else 'NOT'} our A (-g at (U, theta), g at (V, phi), "
                          "identity blocks)"))
     Cp = np.zeros(th.C12_PRINTED_SHAPE)
     for (i, j), val in th.C12_PRINTED_NONZERO.items():
         Cp[i - 1, j - 1] = val
-    checks.append(_check("Appendix C 12-state C", "11 x 12 (ay = g phi, Ny = -psi, Nz = theta)",
+    checks.append(check("Appendix C 12-state C", "11 x 12 (ay = g phi, Ny = -psi, Nz = theta)",
                          "11 x 13", "", "differs",
                          "printed 11 x 13 with inconsistent column shifts (ax -9.81 and Ny -1 one column to "
                          "the right, Nz +1 not) and an empty ay row (our ay = +9.81 phi, as in the 6-state C); "
@@ -203,33 +186,28 @@ def _matrix_checks(lin, lin6, veh):
     ok6 = (np.isclose(C6[0, 5], -veh.gravity) and np.isclose(C6[1, 4], veh.gravity)
            and np.allclose(C6[2:, :], [[0, 1, 0, 0, 0, 0], [0, 0, 1, 0, 0, 0], [0, 0, 0, 1, 0, 0],
                                        [1, 0, 0, 0, 0, 0]]))
-    checks.append(_check("Appendix C 6-state A and C", "A: Z'=W, phi'=P, theta'=Q; C as printed",
+    checks.append(check("Appendix C 6-state A and C", "A: Z'=W, phi'=P, theta'=Q; C as printed",
                          "as printed", "", "matches" if ok6 and np.allclose(lin6.A[3:, :3], np.eye(3))
                          else "differs", "C rows ordered [ax, ay, gx, gy, Z, W] as printed"))
     return checks
 
 
-def _fig_singular_values(rc, ro, rc_fd):
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 4))
-    k = np.arange(1, 13)
-    floor = 1e-20
-    ax.semilogy(k, np.maximum(rc.singular_values, floor), "o-", label="ctrb, complex-step B")
-    ax.semilogy(k, np.maximum(rc_fd.singular_values, floor), "x--", label="ctrb, finite-difference B")
-    ax.semilogy(k, np.maximum(ro.singular_values, floor), "s-", label="obsv")
-    ax.axhline(rc.tol, color="k", lw=0.8, ls=":", label=f"rank tolerance {rc.tol:.1e}")
-    ax.set_xlabel("singular value index [-]")
-    ax.set_ylabel("singular value [-] (floored at 1e-20)")
-    ax.set_title("Controllability / observability matrices (12 states)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
-
-
 # =========================================================================== control
-def control_stage(params_path) -> dict:
-    """12- and 6-state LQR, discrete variants, step metrics; checks vs Tables 4.1-4.3."""
-    veh = load_params(params_path)
+def control_stage(vehicle: Vehicle) -> dict:
+    """12- and 6-state LQR, discrete variants, step metrics; checks vs Tables 4.1-4.3.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Parameters (SI, PWM in us).
+
+    Returns
+    -------
+    dict
+        ``results`` (poles [rad/s] continuous, [-] discrete as [re, im]; gains K [us per state unit];
+        step rise/settle times [s]), ``tables`` (gains), ``figures``, ``checks``.
+    """
+    veh = vehicle
     lin = linearize(veh)
     lin6 = reduce_to_6(lin)
     r12 = lqr_controllable(lin.A, lin.B, Q12, R12)
@@ -252,7 +230,7 @@ def control_stage(params_path) -> dict:
         raw = f"control.lqr returned silently with CARE residual {res_raw:.3g}"
     except Exception as exc:  # noqa: BLE001 - report whatever the backend raises
         raw = f"control.lqr raised {type(exc).__name__}: {exc}"
-    checks.append(_check("plain CARE on the 12-state problem", plain, "-", "", "info",
+    checks.append(check("plain CARE on the 12-state problem", plain, "-", "", "info",
                          f"{raw}; the LQR is solved on the controllable subspace instead"))
     # Table 4.1
     printed = th.complex_list(th.TABLE_4_1_READ)
@@ -273,8 +251,8 @@ def control_stage(params_path) -> dict:
         n_ok += ok
         reason = tol_txt
         if is_ in ("0.942", "-0.942"):
-            reason = "printed '9.42j', read as 0.942j (DESIGN.md)"
-        checks.append(_check(f"Table 4.1 pole {rs}{'+' if not is_.startswith('-') else ''}{is_}j",
+            reason = "printed '9.42j', read as 0.942j (thesis erratum E19 (docs/thesis_errata.md))"
+        checks.append(check(f"Table 4.1 pole {rs}{'+' if not is_.startswith('-') else ''}{is_}j",
                              [round(z.real, 4), round(z.imag, 4)], [float(rs), float(is_)], "rad/s",
                              "matches" if ok else "differs", reason))
     # Table 4.3
@@ -282,21 +260,21 @@ def control_stage(params_path) -> dict:
     pr = np.sort([float(s) for s in th.TABLE_4_3_REAL])
     # printed with 2 decimals after rounding to 3 significant digits: the coarser precision counts
     ok43 = all(abs(a - b) <= max(th.half_unit_sig(b, 3), 0.005) * 1.0001 for a, b in zip(re6, pr))
-    checks.append(_check("Table 4.3 poles (real parts, printed digits)", [round(x, 3) for x in re6],
+    checks.append(check("Table 4.3 poles (real parts, printed digits)", [round(x, 3) for x in re6],
                          pr.tolist(), "rad/s", "matches" if ok43 else "differs",
                          "Table 4.3 prints 3 significant digits (2 decimals) and no imaginary parts; "
                          "it is titled 'Discrete' but lists the continuous poles"))
     design_ref = [-15.82, -11.03, -1.598, -1.589, complex(-0.801, 0.617), complex(-0.801, -0.617)]
-    checks.append(_check("6-state continuous poles", _poles_json(r6.poles), _poles_json(design_ref), "rad/s",
-                         "info", "DESIGN.md's 4-digit reading: -15.82, -11.03, -1.598, -1.589, -0.801 +/- 0.617j"))
+    checks.append(check("6-state continuous poles", _poles_json(r6.poles), _poles_json(design_ref), "rad/s",
+                         "info", "4-digit reference values: -15.82, -11.03, -1.598, -1.589, -0.801 +/- 0.617j"))
     # discrete
     gain_diff = float(np.linalg.norm(d1.K - d2.K) / np.linalg.norm(d1.K))
     gain_diff_c = float(np.linalg.norm(d1.K - r6.K) / np.linalg.norm(r6.K))
-    checks.append(_check("discrete poles inside the unit circle (Figure 4.13)",
+    checks.append(check("discrete poles inside the unit circle (Figure 4.13)",
                          float(np.abs(d1.poles).max()), "< 1", "1",
                          "matches" if np.abs(d1.poles).max() < 1 and np.abs(d2.poles).max() < 1 else "differs",
                          f"lqrd max |z| = {np.abs(d1.poles).max():.4f}, dlqr max |z| = {np.abs(d2.poles).max():.4f}"))
-    checks.append(_check("lqrd vs dlqr gain (relative Frobenius difference)", gain_diff, "< 0.01", "1", "info",
+    checks.append(check("lqrd vs dlqr gain (relative Frobenius difference)", gain_diff, "< 0.01", "1", "info",
                          f"both differ from the continuous gain by {gain_diff_c * 100:.1f} %: never compare a "
                          "discrete gain with a continuous one"))
     # Table 4.2 from the linear closed loop, X0 = [0, 0, 0, -2, 0.2, 0.2] about the reference
@@ -319,7 +297,7 @@ def control_stage(params_path) -> dict:
             else:
                 status = "matches" if rel <= 0.03 else "differs"
                 reason = f"{rel * 100:.1f} % (criterion 3 %)"
-            checks.append(_check(f"Table 4.2 {name} {'rise (0-90 %)' if key == 'rise_s' else 'settling (2 %)'}",
+            checks.append(check(f"Table 4.2 {name} {'rise (0-90 %)' if key == 'rise_s' else 'settling (2 %)'}",
                                  round(v, 3), ref, "s", status, reason))
     results = {
         "lqr12": {"poles": _poles_json(r12.poles), "method": r12.info["method"], "rank": r12.info["rank"],
@@ -340,155 +318,74 @@ def control_stage(params_path) -> dict:
         "weights": {"Q12": np.diag(Q12).tolist(), "R12": np.diag(R12).tolist(), "Q6": np.diag(Q6).tolist(),
                     "R6": np.diag(R6).tolist()},
     }
-    figures = {"fig4_5_poles12": _fig_poles(r12.poles, th.complex_list(th.TABLE_4_1_READ)),
-               "fig4_13_discrete_poles": _fig_zpoles(d1.poles, d2.poles),
-               "step6_linear": _fig_step(t, xs, step)}
+    figures = {"fig4_5_poles12": fig_poles12(r12.poles, th.complex_list(th.TABLE_4_1_READ)),
+               "fig4_13_discrete_poles": fig_discrete_poles(d1.poles, d2.poles),
+               "step6_linear": fig_step6(t, xs, step)}
     import pandas as pd
 
     tables = {"K12": pd.DataFrame(r12.K, index=list(lin.input_names), columns=list(STATE_NAMES)),
               "K6": pd.DataFrame(r6.K, index=list(lin.input_names), columns=list(lin6.state_names)),
               "K6_lqrd": pd.DataFrame(d1.K, index=list(lin.input_names), columns=list(lin6.state_names)),
               "K6_dlqr": pd.DataFrame(d2.K, index=list(lin.input_names), columns=list(lin6.state_names))}
-    return {"results": _jsonable(results), "tables": tables, "figures": figures, "checks": checks}
-
-
-def _fig_poles(ours, printed):
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    ax.plot(ours.real, ours.imag, "x", ms=9, label="ours")
-    ax.plot(printed.real, printed.imag, "o", mfc="none", ms=9, label="Table 4.1 ('9.42' read 0.942)")
-    ax.axhline(0, color="k", lw=0.5)
-    ax.axvline(0, color="k", lw=0.5)
-    ax.set_xlabel("Re [rad/s]")
-    ax.set_ylabel("Im [rad/s]")
-    ax.set_title("12-state LQR closed-loop poles (Figure 4.5)")
-    ax.legend()
-    fig.tight_layout()
-    return fig
-
-
-def _fig_zpoles(p1, p2):
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 6))
-    th_ = np.linspace(0, 2 * np.pi, 400)
-    ax.plot(np.cos(th_), np.sin(th_), "k", lw=0.8, label="unit circle")
-    ax.plot(p1.real, p1.imag, "x", ms=9, label="lqrd (Van Loan)")
-    ax.plot(p2.real, p2.imag, "+", ms=9, label="dlqr on ZOH plant")
-    ax.set_aspect("equal")
-    ax.set_xlabel("Re(z) [-]")
-    ax.set_ylabel("Im(z) [-]")
-    ax.set_title("6-state discrete closed-loop poles,\nTs = 0.02 s (Figure 4.13)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
-
-
-def _fig_step(t, xs, step):
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 4))
-    for name, i in (("Z", 3), ("phi", 4), ("theta", 5)):
-        s = 1 - xs[:, i] / xs[0, i]
-        ax.plot(t, s, label=f"{name}: rise {step[name]['rise_s']:.2f} s, settle {step[name]['settle_s']:.2f} s")
-    ax.axhline(0.9, color="k", ls=":", lw=0.8)
-    ax.axhspan(0.98, 1.02, color="0.9")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("normalised response [-]")
-    ax.set_title("6-state linear closed loop from X0 = [0, 0, 0, -2, 0.2, 0.2]")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return {"results": jsonable(results), "tables": tables, "figures": figures, "checks": checks}
 
 
 # =========================================================================== scenarios
-def _fig_states(res, title):
-    plt = _plt()
-    t = res.sim.t
-    x = res.sim.x[0]
-    fig, axs = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
-    groups = [((0, 1, 2), "velocity [m/s]", ("U", "V", "W"), 1.0),
-              ((3, 4, 5), "angular rate [rad/s]", ("P", "Q", "R"), 1.0),
-              ((6, 7, 8), "position [m]", ("X", "Y", "Z"), 1.0),
-              ((9, 10, 11), "angle [deg]", ("phi", "theta", "psi"), 180 / np.pi)]
-    for ax, (idx, lab, names, k) in zip(axs.flat, groups):
-        for i, n in zip(idx, names):
-            ax.plot(t, x[:, i] * k, label=n)
-        ax.set_ylabel(lab)
-        ax.set_xlabel("t [s]")
-        ax.legend(fontsize=8, loc="best")
-        ax.grid(alpha=0.3)
-    for j in range(4):
-        axs[2, 0].plot(t, res.sim.pwm[0, :, j], label=f"PWM{j + 1}")
-        axs[2, 1].plot(t, res.sim.omega[0, :, j], label=f"omega{j + 1}")
-    axs[2, 0].set_ylabel("PWM command [us]")
-    axs[2, 1].set_ylabel("rotor speed [rad/s]")
-    for ax in axs[2]:
-        ax.set_xlabel("t [s]")
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
-    import textwrap
-
-    fig.suptitle("\n".join(textwrap.wrap(title, 110)), fontsize=10)
-    fig.tight_layout()
-    return fig
-
-
-def _fig_quant(with_q, without_q):
-    plt = _plt()
-    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
-    for res, lab in ((with_q, "with quantiser"), (without_q, "without quantiser")):
-        t, x = res.sim.t, res.sim.x[0]
-        axs[0].plot(t, np.degrees(x[:, 9]), label=f"phi, {lab}")
-        axs[0].plot(t, np.degrees(x[:, 10]), "--", label=f"theta, {lab}")
-        axs[1].plot(t, np.hypot(x[:, 6], x[:, 7]), label=lab)
-    axs[0].set_xlabel("t [s]")
-    axs[0].set_ylabel("attitude [deg]")
-    axs[1].set_xlabel("t [s]")
-    axs[1].set_ylabel("horizontal drift sqrt(X^2 + Y^2) [m]")
-    for ax in axs:
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
-    fig.suptitle("Effect of the PWM quantiser (Figure 4.10)")
-    fig.tight_layout()
-    return fig
 
 
 def _order_check(name, ours, thesis_v, unit):
     if thesis_v == 0 or ours == 0:
-        return _check(name, ours, thesis_v, unit, "info", "thesis value printed as 0 at its precision")
+        return check(name, ours, thesis_v, unit, "info", "thesis value printed as 0 at its precision")
     ratio = abs(ours) / abs(thesis_v)
     same = 0.1 <= ratio <= 10
-    return _check(name, ours, thesis_v, unit, "matches" if same else "differs",
+    return check(name, ours, thesis_v, unit, "matches" if same else "differs",
                   f"statistical quantity (depends on the trim-PWM rounding): compared by order of magnitude, "
                   f"ratio {ratio:.2g}")
 
 
-def scenarios_stage(params_path, seed: int = 0, names=None) -> dict:
-    """Run the standard scenarios; metrics, Table 4.4-like statistics, figures and checks."""
+def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
+    """Run the standard scenarios; metrics, Table 4.4-like statistics, figures and checks.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Parameters (SI, PWM in us).
+    seed : int
+        Root seed of the sensor noise.
+    names : sequence of str, optional
+        Scenarios to run (default ``sim.scenarios.STANDARD``).
+
+    Returns
+    -------
+    dict
+        ``results`` {name: metrics (attitude in deg, positions in m, times in s), "_meta": ...},
+        ``tables`` {"table4_4"}, ``figures``, ``checks``.
+    """
     from sim.scenarios import STANDARD, run_scenario
 
-    veh = load_params(params_path)
+    veh = vehicle
     names = list(STANDARD if names is None else names)
     runs = {n: run_scenario(n, veh, seed=seed) for n in names}
     results = {n: r.metrics for n, r in runs.items()}
     results["_meta"] = {n: r.meta for n, r in runs.items()}
-    figures = {f"{n}": _fig_states(r, f"{n} (thesis Figure {r.meta.get('figure', '-')}): "
+    figures = {f"{n}": fig_states(r, f"{n} (thesis Figure {r.meta.get('figure', '-')}): "
                                       f"{r.meta.get('description', '')}") for n, r in runs.items()}
     checks = []
     if any(n.endswith("_ic") for n in runs):
-        checks.append(_check("4.3.1 third test initial condition", [0, 0, 0, -2, 0.2, 0.2],
+        checks.append(check("4.3.1 third test initial condition", [0, 0, 0, -2, 0.2, 0.2],
                              [0, 0, 0, -1, 0, 2, 0.2], "", "differs",
                              "printed with 7 entries in 4.3.1; the later text (and Figures 4.8, 4.12) use "
                              "X0 = [W, P, Q, Z, phi, theta] = [0, 0, 0, -2, 0.2, 0.2], which is what is simulated"))
     if "open_loop" in runs:
         m = runs["open_loop"].metrics
-        checks.append(_check("open loop diverges from hover (Figure 4.1)", m["diverges"], True, "",
+        checks.append(check("open loop diverges from hover (Figure 4.1)", m["diverges"], True, "",
                              "matches" if m["diverges"] else "differs",
                              f"position error {m['position_error_final_m']:.2f} m, max attitude "
                              f"{m['max_attitude_deg']:.1f} deg after {runs['open_loop'].meta['duration_s']} s"))
     if "lqr12_steps" in runs:
         f = runs["lqr12_steps"].metrics["follows"]
         ok = f.get("X") and f.get("Y") and f.get("Z") and not f.get("psi")
-        checks.append(_check("12-state loop: X, Y, Z follow, psi does not (Figure 4.4)", f,
+        checks.append(check("12-state loop: X, Y, Z follow, psi does not (Figure 4.4)", f,
                              {"X": True, "Y": True, "Z": True, "psi": False}, "", "matches" if ok else "differs",
                              "follows = within 10 % of the step before the next one"))
     if "hover6" in runs and "hover6_noquant" in runs:
@@ -497,11 +394,11 @@ def scenarios_stage(params_path, seed: int = 0, names=None) -> dict:
         eb = abs(b["attitude"]["phi"]["mean_deg"]) + abs(b["attitude"]["theta"]["mean_deg"])
         da, db = a["final"]["horizontal_drift_m"], b["final"]["horizontal_drift_m"]
         ok = eb < 0.1 * ea and db < 0.1 * da
-        checks.append(_check("without the quantiser the attitude error and random walk shrink > 10x (Figure 4.10)",
+        checks.append(check("without the quantiser the attitude error and random walk shrink > 10x (Figure 4.10)",
                              {"attitude_error_deg": [ea, eb], "drift_m": [da, db]}, "> 10x smaller", "",
                              "matches" if ok else "differs",
                              "with the exact trim PWM and no quantiser the model stays at the equilibrium"))
-        figures["fig4_10_quantiser"] = _fig_quant(runs["hover6"], runs["hover6_noquant"])
+        figures["fig4_10_quantiser"] = fig_quantiser(runs["hover6"], runs["hover6_noquant"])
     for key, run_name in (("continuous", "hover6"), ("discrete", "hover6_discrete")):
         if run_name in runs:
             st = runs[run_name].metrics["attitude"]
@@ -514,7 +411,7 @@ def scenarios_stage(params_path, seed: int = 0, names=None) -> dict:
             r = runs[n]
             zf = r.metrics["final"]["z_final_m"]
             ok = abs(zf + 1.0) < 0.05
-            checks.append(_check(f"{n}: stabilised at Z = -1 m (Figure {r.meta['figure']})", zf, -1.0, "m",
+            checks.append(check(f"{n}: stabilised at Z = -1 m (Figure {r.meta['figure']})", zf, -1.0, "m",
                                  "matches" if ok else "differs",
                                  f"step metrics (nonlinear, with quantiser): {r.metrics['step']}"))
     if "hover6_perturbed" in runs:
@@ -524,7 +421,7 @@ def scenarios_stage(params_path, seed: int = 0, names=None) -> dict:
                 for key, ref in (("rise_s", th.TABLE_4_2[ang][0]), ("settle_s", th.TABLE_4_2[ang][1])):
                     v = st[ang][key]
                     ok = v is not None and np.isfinite(v) and abs(v / ref - 1) <= 0.03
-                    checks.append(_check(f"Table 4.2 {ang} {key} from the nonlinear perturbation run",
+                    checks.append(check(f"Table 4.2 {ang} {key} from the nonlinear perturbation run",
                                          _num(v), ref, "s", "matches" if ok else "differs",
                                          "nonlinear model with quantiser, perturbation of 0.2 rad at t = 2 s"))
     import pandas as pd
@@ -537,16 +434,34 @@ def scenarios_stage(params_path, seed: int = 0, names=None) -> dict:
                 rows.append({"model": key, "angle": ang, **{f"ours_{q}": st[ang][q] for q in st[ang]},
                              **{f"thesis_{q}": v for q, v in th.TABLE_4_4[key][ang].items()}})
     tables = {"table4_4": pd.DataFrame(rows)} if rows else {}
-    return {"results": _jsonable(results), "tables": tables, "figures": figures, "checks": checks}
+    return {"results": jsonable(results), "tables": tables, "figures": figures, "checks": checks}
 
 
-def simulate_scenario(params_path, name: str, duration: float | None = None, seed: int = 0) -> dict:
-    """One scenario: ``{"results": metrics, "tables": {"trajectory", "measurements"}, "figures": {...}}``."""
+def simulate_scenario(vehicle: Vehicle, name: str, duration: float | None = None, seed: int = 0) -> dict:
+    """One scenario of ``sim.scenarios.SCENARIOS``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Parameters (SI, PWM in us).
+    name : str
+        Scenario name (KeyError "unknown scenario" otherwise).
+    duration : float, optional
+        Run length [s] (default the scenario's).
+    seed : int
+        Seed of the sensor noise.
+
+    Returns
+    -------
+    dict
+        ``results`` {"metrics", "meta"}, ``tables`` {"trajectory", "measurements"} (SI columns),
+        ``figures`` {name}, ``checks`` (empty).
+    """
     from sim.scenarios import run_scenario
 
-    veh = load_params(params_path)
+    veh = vehicle
     r = run_scenario(name, veh, duration=duration, seed=seed)
-    fig = _fig_states(r, f"{name} (thesis Figure {r.meta.get('figure', '-')}): {r.meta.get('description', '')}")
-    return {"results": _jsonable({"metrics": r.metrics, "meta": r.meta}),
+    fig = fig_states(r, f"{name} (thesis Figure {r.meta.get('figure', '-')}): {r.meta.get('description', '')}")
+    return {"results": jsonable({"metrics": r.metrics, "meta": r.meta}),
             "tables": {"trajectory": r.trajectory, "measurements": r.measurements},
             "figures": {name: fig}, "checks": []}

@@ -118,6 +118,7 @@ def lqr_controllable(A, B, Q, R, tol: float | None = None) -> LQRResult:
     U, _, _ = np.linalg.svd(Cm)
     Tc, Tu = U[:, :ri.rank], U[:, ri.rank:]
     Ac, Bc, Qc = Tc.T @ A @ Tc, Tc.T @ B, Tc.T @ Q @ Tc
+    Qc = 0.5 * (Qc + Qc.T)  # exact symmetry: python-control rejects a rounding asymmetry in Q
     sub = lqr(Ac, Bc, Qc, R)
     K = sub.K @ Tc.T
     poles = np.linalg.eigvals(A - B @ K)

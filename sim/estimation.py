@@ -11,13 +11,13 @@
   vertical accelerometer channel, states [Z, W, b_a] (NED, accelerometer bias).
 
 Units: SI throughout (rad, rad/s, m/s^2, m, m/s). Spectral powers are the two-sided densities of
-params.yaml (Pow = sigma^2 / f_s, DESIGN.md "Noise"), so a per-sample variance is Pow / T.
+params.yaml (Pow = sigma^2 / f_s), so a per-sample variance is Pow / T.
 
 The three readings of eqs. 4.18 and 4.26-4.27
 ---------------------------------------------
 The thesis prints R_k = diag(0.0212, 0.013, 0.2024, 0.0799): the accelerometer x, y motors-on powers
 in (m/s^2)^2/Hz and the gyroscope x, y powers in (deg/s)^2/Hz (6.1655e-5 (rad/s)^2/Hz * (180/pi)^2 =
-0.2024), while the states are in rad (DESIGN.md known problem 8). Q_k = diag(5e-5, 5e-5) is a
+0.2024), while the states are in rad (thesis erratum E8, docs/thesis_errata.md). Q_k = diag(5e-5, 5e-5) is a
 continuous density [rad^2/s]: eq. 4.18b with A = 0 gives Q_d = Q_k T, and eq. 4.18a R_d = R_k / T.
 
 - ``'consistent'``: every power in SI, Q_d = Q_k T, R_d = R_k / T (per-sample variances).

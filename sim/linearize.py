@@ -2,7 +2,7 @@
 
 Jacobians are computed by complex step (exact to rounding: f(x + i h e)/h, no subtraction), or in
 closed form (``method='analytic'``). Finite differences are offered only to show the trap of
-DESIGN.md: they lift the two zero singular values of the controllability matrix to ~1e-12 and a
+docs/numerics.md: they lift the two zero singular values of the controllability matrix to ~1e-12 and a
 default rank tolerance then reports 12 instead of 10.
 
 Outputs (11, thesis 2.6.1 and Appendix C): Y = [ax, ay, az, gx, gy, gz, Nx, Ny, Nz, Z, W]

@@ -6,7 +6,7 @@ Input: rotor speeds omega [rad/s] (4), obtained from PWM [us] by the motor chain
 
 Equations: 2.89 (position kinematics, S^T V), 2.92 (Euler rates), 2.94 (rates), 2.96 (velocity),
 thrust T_i = K_T w_i^2 along -z_body (2.109), rotor torque Q_i = K_Q w_i^2 with
-Mz = sum(yaw_sign_i Q_i) = -Q1 + Q2 + Q3 - Q4 (DESIGN.md), Mx = -sum(y_i T_i), My = sum(x_i T_i).
+Mz = sum(yaw_sign_i Q_i) = -Q1 + Q2 + Q3 - Q4 (rotors 1 and 4 ccw), Mx = -sum(y_i T_i), My = sum(x_i T_i).
 No aerodynamic drag (thesis assumption) unless ``Vehicle.drag`` is non-zero (linear, body axes).
 
 The right-hand side is written component-wise (``_deriv``) so the same code runs on Python

@@ -19,7 +19,7 @@ Choices the thesis leaves open (documented here and in ``meta``):
 - Table 4.4 statistics (mse, std, mean of phi, theta in deg) are taken for t >= 5 s, after the
   initial transient (the thesis's std of 0.0002 deg can only be a steady-state figure).
 - ``hover6_ic``: X0 = [0, 0, 0, -2, 0.2, 0.2] (the 7-entry vector printed in 4.3.1 read as in
-  DESIGN.md).
+  thesis erratum E7 (docs/thesis_errata.md)).
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Sensor models of the ALIV3 IMU shield (thesis 2.4, 2.6.2).
 
 - gyroscope (eq. 2.98): Omega + white noise + slowly varying bias (random walk);
-- accelerometer (eq. 2.100 with the sign of DESIGN.md, which reproduces Appendix C's D):
+- accelerometer (eq. 2.100 with the sign that reproduces Appendix C's D, thesis erratum E9):
   a = S g^I - (dOmega/dt x r_s + Omega x (Omega x r_s)) + noise. ``accel_model='specific_force'``
   also subtracts the CG acceleration (dV/dt + Omega x V), i.e. the accelerometer reads minus the
   specific force (0 in free fall), which the thesis neglects;
@@ -9,8 +9,8 @@
 - barometer (eqs. 2.105-2.106): p = p0 (1 + Z/44330)^5.255 (NED Z, -Z = altitude), p + noise, and
   the altitude it implies.
 
-Noise: sigma = sqrt(Pow * f_s) per sample, with Pow the two-sided spectral power of params.yaml
-(DESIGN.md "Noise"). Each vehicle has one ``SeedSequence``; it is spawned into independent
+Noise: sigma = sqrt(Pow * f_s) per sample, with Pow the two-sided spectral power of params.yaml.
+Each vehicle has one ``SeedSequence``; it is spawned into independent
 streams per sensor (gyro noise, gyro bias, accelerometer, compass, barometer), so changing one
 sensor's settings does not change the others' noise, and the same seed gives the same samples.
 """

@@ -32,7 +32,7 @@ C12_PRINTED_NONZERO = {(1, 12): -9.81, (4, 4): 1.0, (5, 5): 1.0, (6, 6): 1.0, (8
 TABLE_4_1 = [("-15.9", "0"), ("-11.1", "0"), ("-1.09", "9.42"), ("-1.09", "-9.42"),
              ("-1.09", "0.945"), ("-1.09", "-0.945"), ("-0.95", "0"), ("-0.95", "0"),
              ("-0.55", "0.50"), ("-0.55", "-0.50"), ("2.19e-17", "1.97e-10"), ("2.19e-17", "1.97e-10")]
-#: Table 4.1 with "9.42" read as 0.942 (DESIGN.md)
+#: Table 4.1 with "9.42" read as 0.942 (thesis erratum E19 (docs/thesis_errata.md))
 TABLE_4_1_READ = [(r, "0.942" if i == "9.42" else "-0.942" if i == "-9.42" else i) for r, i in TABLE_4_1]
 #: Table 4.2 (continuous 6-state): state -> (rise [s], settle [s])
 TABLE_4_2 = {"Z": (2.60, 3.04), "phi": (1.52, 2.60), "theta": (1.54, 2.52)}
@@ -72,4 +72,5 @@ def matches_printed(value: float, printed: str) -> bool:
 
 
 def complex_list(pairs) -> np.ndarray:
+    """Complex array from printed (real, imaginary) string pairs, e.g. Table 4.1's poles [rad/s]."""
     return np.array([complex(float(r), float(i)) for r, i in pairs])

@@ -1,6 +1,6 @@
 """Small helpers shared by the simulator modules: JSON conversion, checks, figures, dotted lookups.
 
-The simulator cannot import ``aliv3_ident`` (it must run from a parameter file alone), so it keeps
+The simulator never imports aliv3_ident (it must run from a parameter file alone), so it keeps
 its own copy of these four helpers; every sim module uses the ones here.
 """
 

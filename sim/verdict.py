@@ -15,7 +15,7 @@ Criteria (value vs limit):
 - ``attitude_max_error``: max(phi, theta) max |error| (test 1) < ``attitude_max_err_max_deg``.
 - ``z_settled``: Z settling time of test 2 (2 % band) <= ``z_settle_max_s`` (not settled = FAIL).
 - ``montecarlo_success``: Monte Carlo success rate (always reported); counted in the verdict only
-  when ``montecarlo_success_min`` is set (the issue's criteria judge the nominal model; the Monte
+  when ``montecarlo_success_min`` is set (the validation criteria judge the nominal model; the Monte
   Carlo gives the probability of meeting them).
 - ``z_offset``: steady height error |Z_final - (-1 m)| of test 2 <= ``z_offset_max_m`` (None: off).
   Settling is measured to the final value (thesis 4.3.1); the proportional LQR has no integral
@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import math
 from typing import Mapping
+
+from sim.util import get_path
 
 __all__ = ["DEFAULT_CRITERIA", "validate_stage", "merge_criteria", "evaluate_vehicle"]
 
@@ -75,14 +77,6 @@ def _poles(obj) -> list[complex]:
             re, im = (list(p) + [0.0])[:2]
             out.append(complex(float(re), float(im)))
     return out
-
-
-def _get(d, *path):
-    for k in path:
-        if not isinstance(d, Mapping) or k not in d:
-            return None
-        d = d[k]
-    return d
 
 
 def _num(v):
@@ -143,10 +137,10 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
     crit = {}
     # ---- continuous poles
     sources = {}
-    p = _poles(_get(results, "lqr6", "poles"))
+    p = _poles(get_path(results, "lqr6.poles", None))
     if p:
         sources["control lqr6 (Q eq. 4.22)"] = p
-    p = _poles(_get(results, "realistic", "design", "poles_continuous"))
+    p = _poles(get_path(results, "realistic.design.poles_continuous", None))
     if p:
         sources["realistic design (Q eq. 4.24)"] = p
     lim = c["continuous_poles_max_real"]
@@ -163,10 +157,10 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
     # ---- discrete poles
     sources = {}
     for key in ("lqrd", "dlqr"):
-        p = _poles(_get(results, "lqr6_discrete", key, "poles"))
+        p = _poles(get_path(results, f"lqr6_discrete.{key}.poles", None))
         if p:
             sources[f"control lqr6_discrete {key}"] = p
-    p = _poles(_get(results, "realistic", "design", "poles_discrete"))
+    p = _poles(get_path(results, "realistic.design.poles_discrete", None))
     if p:
         sources["realistic design lqrd"] = p
     lim = c["discrete_poles_max_abs"]
@@ -197,15 +191,15 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
         crit[name] = _criterion(val, lim, val < lim,
                                 f"realistic loop test 1: phi {what} {vals[0]:.3f} deg, theta {vals[1]:.3f} deg "
                                 f"(mean over {rl.get('n_seeds', '?')} noise realisations, t >= "
-                                f"{_get(rl, 'settings', 'stats_from_s')} s)")
+                                f"{get_path(rl, 'settings.stats_from_s', None)} s)")
     lim = c["z_settle_max_s"]
     if rl is None:
         crit["z_settled"] = _criterion(None, lim, None, "not evaluated: realistic stage missing")
     else:
-        zs = _num(_get(rl, "ic_test", "Z", "settle_s"))
-        band = _get(rl, "ic_test", "settle_band")
+        zs = _num(get_path(rl, "ic_test.Z.settle_s", None))
+        band = get_path(rl, "ic_test.settle_band", None)
         if zs is None or div:
-            n_ok = _get(rl, "ic_test", "Z", "settled_runs")
+            n_ok = get_path(rl, "ic_test.Z.settled_runs", None)
             crit["z_settled"] = _criterion(None, lim, False, f"Z did not settle within the {band} band in every "
                                            f"run of test 2 ({n_ok} of {rl.get('n_seeds', '?')} settled)")
         else:
@@ -213,7 +207,7 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
                                            f"settling time, band {band} of the 1 m change, mean over runs")
     if c.get("z_offset_max_m") is not None:
         lim = c["z_offset_max_m"]
-        zf = _num(_get(rl, "ic_test", "z_final_m")) if rl else None
+        zf = _num(get_path(rl, "ic_test.z_final_m", None)) if rl else None
         if rl is None:
             crit["z_offset"] = _criterion(None, lim, None, "not evaluated: realistic stage missing")
         elif zf is None or div:

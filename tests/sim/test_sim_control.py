@@ -8,14 +8,14 @@ import scipy.linalg as sla
 from sim.control import (Q6, Q12, R6, R12, LQRError, c2d_zoh, dlqr_zoh, initial_response, lqr,
                          lqr_controllable, lqrd, step_metrics)
 
-# Table 4.1 as printed, with "9.42" read as 0.942 (DESIGN.md); the last two are numerically zero
+# Table 4.1 as printed, with "9.42" read as 0.942 (thesis erratum E19); the last two are numerically zero
 TABLE_4_1 = [("-15.9", "0"), ("-11.1", "0"), ("-1.09", "0.942"), ("-1.09", "-0.942"),
              ("-1.09", "0.945"), ("-1.09", "-0.945"), ("-0.95", "0"), ("-0.95", "0"),
              ("-0.55", "0.50"), ("-0.55", "-0.50")]
 # Table 4.3 real parts, printed with 2 decimals after rounding to 3 significant digits
 # ("-15.80", "-11.00", ..., "-0.80"): the precision is the coarser of the two
 TABLE_4_3 = [-15.8, -11.0, -1.60, -1.59, -0.80, -0.80]
-# DESIGN.md's 4-digit values of the 6-state poles
+# 4-digit reference values of the 6-state poles
 DESIGN_6 = [-15.82, -11.03, -1.598, -1.589, complex(-0.801, 0.617), complex(-0.801, -0.617)]
 # Table 4.2: rise (0-90 %) and 2 % settling [s]
 TABLE_4_2 = {"phi": (1.52, 2.60), "theta": (1.54, 2.52)}
@@ -112,7 +112,7 @@ def test_table_4_2_step_metrics(lin6):
         assert m["rise_s"] == pytest.approx(rise, rel=0.03)
         assert m["settle_s"] == pytest.approx(settle, rel=0.03)
     mz = step_metrics(t, x[:, 3], y_final=0.0)
-    # Table 4.2 prints 2.60 s / 3.04 s for Z, which the stated weights cannot give (DESIGN.md: 2.92 / 3.66 s)
+    # Table 4.2 prints 2.60 s / 3.04 s for Z, which the stated weights cannot give (thesis erratum E20: 2.92 / 3.66 s)
     assert mz["rise_s"] == pytest.approx(2.92, abs=0.02)
     assert mz["settle_s"] == pytest.approx(3.66, abs=0.02)
     assert abs(mz["rise_s"] - 2.60) > 0.2 and abs(mz["settle_s"] - 3.04) > 0.4

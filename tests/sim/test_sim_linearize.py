@@ -96,7 +96,7 @@ def test_ranks_10_and_8(lin):
 
 
 def test_finite_differences_lie_about_the_rank(veh):
-    """DESIGN.md trap: finite differences lift the zero singular values above the default tolerance."""
+    """Numerical trap (docs/numerics.md): finite differences lift the zero singular values above the default tolerance."""
     fd = linearize(veh, method="finite-difference")
     rc = controllability(fd.A, fd.B)
     assert rc.rank == 12

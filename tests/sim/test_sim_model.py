@@ -26,8 +26,8 @@ def test_hover_trim(veh):
     tr = hover_trim(veh)
     w0 = math.sqrt(veh.mass * veh.gravity / (4 * veh.K_T))
     np.testing.assert_allclose(tr.omega, w0)
-    assert w0 == pytest.approx(577.0, abs=0.1)  # DESIGN.md: 577.0 rad/s (5510 rpm)
-    # identified hover PWM of the fixture / DESIGN.md
+    assert w0 == pytest.approx(577.0, abs=0.1)  # 577.0 rad/s (5510 rpm)
+    # identified hover PWM of the fixture
     np.testing.assert_allclose(tr.pwm, [1632.4, 1655.1, 1617.0, 1632.9], atol=0.05)
     np.testing.assert_allclose(dynamics(tr.x, tr.omega, veh), 0.0, atol=1e-12)
     assert tr.x[8] == -1.0
@@ -145,6 +145,7 @@ def test_sim_never_imports_aliv3_ident():
     root = Path(__file__).resolve().parents[2]
     for f in (root / "sim").glob("*.py"):
         assert "aliv3_ident" not in f.read_text(encoding="utf-8").replace("never imports aliv3_ident", ""), f
-    code = ("import sys; import sim, sim.chapter4, sim.scenarios, sim.simulate; "
+    code = ("import sys; import sim, sim.chapter4, sim.scenarios, sim.simulate, sim.realistic, sim.montecarlo, "
+            "sim.closedloop, sim.metrics, sim.figures, sim.protocols, sim.verdict, sim.util; "
             "assert not any(m.startswith('aliv3_ident') for m in sys.modules)")
     subprocess.run([sys.executable, "-c", code], cwd=root, check=True)

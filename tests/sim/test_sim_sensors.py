@@ -26,7 +26,7 @@ def test_accelerometer_tilt_eq_2_101():
 
 
 def test_accelerometer_lever_arm_sign():
-    """DESIGN.md: a = S g - (dOmega x r_s + Omega x (Omega x r_s)) with r_s = [0, 0, -0.032] m."""
+    """Accelerometer model: a = S g - (dOmega x r_s + Omega x (Omega x r_s)) with r_s = [0, 0, -0.032] m."""
     r = np.array([0.0, 0.0, -0.032])
     x = np.zeros((1, 12))
     xd = np.zeros((1, 12))

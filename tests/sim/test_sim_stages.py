@@ -5,14 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sim import stages
-
-
-def _close(out):
-    import matplotlib.pyplot as plt
-
-    for f in out["figures"].values():
-        plt.close(f)
+from sim import chapter4 as stages
 
 
 def _statuses(out):
@@ -36,8 +29,8 @@ def _valid_shape(out):
             assert ax.get_xlabel() and ax.get_ylabel()
 
 
-def test_linearize_stage(params_path):
-    out = stages.linearize_stage(params_path)
+def test_linearize_stage(veh):
+    out = stages.linearize_stage(veh)
     _valid_shape(out)
     r = out["results"]
     assert r["controllability_rank"] == 10 and r["observability_rank"] == 8
@@ -50,11 +43,10 @@ def test_linearize_stage(params_path):
     assert st["Appendix C 12-state B[R,2] (yaw row)"] == "matches"
     assert st["Appendix C 12-state A shape"] == "differs"
     assert st["Appendix C 6-state D: entries to printed digits"] == "matches"
-    _close(out)
 
 
-def test_control_stage(params_path):
-    out = stages.control_stage(params_path)
+def test_control_stage(veh):
+    out = stages.control_stage(veh)
     _valid_shape(out)
     r = out["results"]
     p12 = np.array(r["lqr12"]["poles"])
@@ -72,11 +64,10 @@ def test_control_stage(params_path):
     assert all(v == "matches" for k, v in st.items() if k.startswith("Table 4.1"))
     assert st["Table 4.3 poles (real parts, printed digits)"] == "matches"
     assert {"fig4_5_poles12", "fig4_13_discrete_poles"} <= set(out["figures"])
-    _close(out)
 
 
-def test_scenarios_stage(params_path):
-    out = stages.scenarios_stage(params_path, seed=0)
+def test_scenarios_stage(veh):
+    out = stages.scenarios_stage(veh, seed=0)
     _valid_shape(out)
     st = _statuses(out)
     assert st["open loop diverges from hover (Figure 4.1)"] == "matches"
@@ -87,16 +78,14 @@ def test_scenarios_stage(params_path):
     assert "table4_4" in out["tables"]
     # Table 4.2's phi/theta also from the nonlinear perturbation run, within 3 %
     assert st["Table 4.2 phi rise_s from the nonlinear perturbation run"] == "matches"
-    _close(out)
 
 
-def test_simulate_scenario(params_path):
-    out = stages.simulate_scenario(params_path, "hover6_discrete_ic", duration=2.0, seed=3)
+def test_simulate_scenario(veh):
+    out = stages.simulate_scenario(veh, "hover6_discrete_ic", duration=2.0, seed=3)
     df = out["tables"]["trajectory"]
     assert df["t_s"].iloc[-1] == pytest.approx(2.0)
     assert df["Z_m"].iloc[0] == -2.0 and df["phi_rad"].iloc[0] == 0.2
     assert "measurements" in out["tables"]
     json.dumps(out["results"])
     with pytest.raises(KeyError, match="unknown scenario"):
-        stages.simulate_scenario(params_path, "nope")
-    _close(out)
+        stages.simulate_scenario(veh, "nope")

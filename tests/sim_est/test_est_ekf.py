@@ -1,4 +1,4 @@
-"""Attitude EKF of Algorithm 4.1 on synthetic data of known truth (issue 6)."""
+"""Attitude EKF of Algorithm 4.1 on synthetic data of known truth."""
 import math
 
 import numpy as np

@@ -14,8 +14,8 @@ def tree(params_path):
 
 
 @pytest.fixture(scope="module")
-def serial(params_path):
-    return montecarlo_stage(params_path, n=5, seed=3, settings=TINY)
+def serial(veh, tree):
+    return montecarlo_stage(veh, tree, n=5, seed=3, settings=TINY)
 
 
 def test_draws_follow_the_params_uncertainty(veh, tree):
@@ -55,43 +55,43 @@ def test_uncertainty_sources_read_ci95_and_stderr(tree):
     assert src["noise_baro"] == 0.10
 
 
-def test_results_keys_and_reproducible_with_a_seed(params_path, serial):
+def test_results_keys_and_reproducible_with_a_seed(veh, tree, serial):
     R = serial["results"]["montecarlo"]
     assert R["n"] == 5 and 0.0 <= R["success_rate"] <= 1.0
     assert set(R["per_criterion"]) >= {"stable", "attitude_std", "attitude_max_error", "z_settled"}
     assert len(R["worst"]) == 5 and "params_rel_dev" in R["worst"][0] and "at_nominal_trim" in R["worst"][0]
     assert "distributions" in serial["figures"]
-    again = montecarlo_stage(params_path, n=5, seed=3, settings={**TINY, "chunk_size": 5})
+    again = montecarlo_stage(veh, tree, n=5, seed=3, settings={**TINY, "chunk_size": 5})
     assert again["tables"]["vehicles"].equals(serial["tables"]["vehicles"]) or np.allclose(
         again["tables"]["vehicles"].select_dtypes("number").to_numpy(dtype=float),
         serial["tables"]["vehicles"].select_dtypes("number").to_numpy(dtype=float), rtol=0, atol=1e-9,
         equal_nan=True)
-    other = montecarlo_stage(params_path, n=5, seed=4, settings=TINY)
+    other = montecarlo_stage(veh, tree, n=5, seed=4, settings=TINY)
     assert not np.allclose(other["tables"]["vehicles"]["phi_std_deg"], serial["tables"]["vehicles"]["phi_std_deg"])
 
 
-def test_worker_processes_give_identical_results(params_path, serial):
-    par = montecarlo_stage(params_path, n=5, seed=3, workers=2, settings=TINY)
+def test_worker_processes_give_identical_results(veh, tree, serial):
+    par = montecarlo_stage(veh, tree, n=5, seed=3, workers=2, settings=TINY)
     assert par["results"]["montecarlo"]["backend"].startswith("processes")
     assert par["tables"]["vehicles"].equals(serial["tables"]["vehicles"])
 
 
-def test_dask_local_cluster_gives_identical_results(params_path, serial):
+def test_dask_local_cluster_gives_identical_results(veh, tree, serial):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster:
-        r = montecarlo_stage(params_path, n=5, seed=3, dask=cluster.scheduler_address, settings=TINY)
+        r = montecarlo_stage(veh, tree, n=5, seed=3, dask=cluster.scheduler_address, settings=TINY)
         with distributed.Client(cluster) as client:  # a client object works too
-            r2 = montecarlo_stage(params_path, n=3, seed=3, dask=client, settings=TINY)
+            r2 = montecarlo_stage(veh, tree, n=3, seed=3, dask=client, settings=TINY)
     assert r["results"]["montecarlo"]["backend"].startswith("dask")
     assert r["tables"]["vehicles"].equals(serial["tables"]["vehicles"])
     assert r2["tables"]["vehicles"].equals(serial["tables"]["vehicles"].iloc[:3])
 
 
-def test_bad_settings(params_path):
+def test_bad_settings(veh, tree):
     with pytest.raises(ValueError, match="unknown setting 'sample_size'"):
-        montecarlo_stage(params_path, n=2, settings={"sample_size": 3})
+        montecarlo_stage(veh, tree, n=2, settings={"sample_size": 3})
     with pytest.raises(ValueError, match="n must be"):
-        montecarlo_stage(params_path, n=0)
+        montecarlo_stage(veh, tree, n=0)
     with pytest.raises(ValueError, match="tests"):
-        montecarlo_stage(params_path, n=2, settings={"tests": ["loop"]})
+        montecarlo_stage(veh, tree, n=2, settings={"tests": ["loop"]})

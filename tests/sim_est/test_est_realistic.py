@@ -1,20 +1,24 @@
-"""Realistic closed loop (4.3.2) and the validation verdict (issue 6)."""
+"""Realistic closed loop (4.3.2) and the validation verdict."""
 import math
 
 import numpy as np
 import pytest
 import yaml
 
-from sim.realistic import (TABLE_4_5, X0_TEST1, X0_TEST2, design_realistic, merge_settings,
-                           noisy_step_metrics, realistic_stage, run_loops)
+from sim.closedloop import (X0_TEST1, X0_TEST2, ClosedLoop, EstimatedStateController, RealisticEstimator,
+                            StateFeedbackLQR, TrueStateChannel, design_realistic, merge_settings, run_loops)
+from sim.metrics import noisy_step_metrics
+from sim.params import load_params
+from sim.protocols import Controller, Estimator, GyroPassThrough, HoldTrim, Sensor
+from sim.realistic import TABLE_4_5, realistic_stage
 from sim.verdict import DEFAULT_CRITERIA, validate_stage
 
 SHORT = {"n_seeds": 2, "duration_s": 6.0, "ic_duration_s": 12.0, "stats_from_s": 2.0}
 
 
 @pytest.fixture(scope="module")
-def stage(params_path):
-    return realistic_stage(params_path, SHORT)
+def stage(veh):
+    return realistic_stage(veh, SHORT)
 
 
 def test_stage_keys_figures_and_thesis_order_of_magnitude(stage):
@@ -87,7 +91,7 @@ def test_verdict_fails_for_a_bad_vehicle(tmp_path, params_path):
     def slow_motors(d):
         d["actuator"]["time_constant"]["value"] *= 20
     p = _bad_params(tmp_path, params_path, slow_motors)
-    r = realistic_stage(p, {**SHORT, "n_seeds": 1, "compare_variants": False, "compare_height": False,
+    r = realistic_stage(load_params(p), {**SHORT, "n_seeds": 1, "compare_variants": False, "compare_height": False,
                             "motor_lag": True})
     v = validate_stage(r["results"], {})
     assert v["results"]["verdict"] == "FAIL"
@@ -95,18 +99,18 @@ def test_verdict_fails_for_a_bad_vehicle(tmp_path, params_path):
 
 
 @pytest.mark.parametrize("perturb,failed", [({"mass": 1.3}, "z_offset"), ({"inertia": 0.1}, "attitude_std")])
-def test_verdict_fails_when_the_flown_vehicle_is_bad(params_path, perturb, failed):
+def test_verdict_fails_when_the_flown_vehicle_is_bad(veh, perturb, failed):
     """Controller designed on the nominal params, flown on a changed vehicle (robustness)."""
-    r = realistic_stage(params_path, {**SHORT, "n_seeds": 1, "compare_variants": False,
-                                      "compare_height": False, "perturb": perturb})
+    r = realistic_stage(veh, {**SHORT, "n_seeds": 1, "compare_variants": False,
+                              "compare_height": False, "perturb": perturb})
     v = validate_stage(r["results"], {})
     assert v["results"]["verdict"] == "FAIL"
     assert v["results"]["criteria"][failed]["pass"] is False
 
 
-def test_inertia_x3_is_tolerated(params_path):
+def test_inertia_x3_is_tolerated(veh):
     """Finding: 3x inertia changes little (the attitude error is set by the estimation noise)."""
-    r = realistic_stage(params_path, {**SHORT, "n_seeds": 1, "compare_variants": False, "compare_height": False,
+    r = realistic_stage(veh, {**SHORT, "n_seeds": 1, "compare_variants": False, "compare_height": False,
                                       "perturb": {"inertia": 3}})
     assert validate_stage(r["results"], {})["results"]["verdict"] == "PASS"
 
@@ -149,13 +153,13 @@ def test_noisy_step_metrics_on_a_known_response():
     assert m["settle_s"] is None and m["final"] == pytest.approx(1.0, abs=0.02)
 
 
-def test_settings_are_checked(params_path):
+def test_settings_are_checked(veh):
     with pytest.raises(ValueError, match="unknown setting 'duration'"):
         merge_settings({"duration": 3})
     with pytest.raises(ValueError, match="w_input"):
         merge_settings({"w_input": "gps"})
     with pytest.raises(ValueError, match="stats_from_s"):
-        realistic_stage(params_path, {"n_seeds": 1, "duration_s": 1.0, "ic_duration_s": 1.0, "stats_from_s": 5,
+        realistic_stage(veh, {"n_seeds": 1, "duration_s": 1.0, "ic_duration_s": 1.0, "stats_from_s": 5,
                                       "compare_variants": False, "compare_height": False})
 
 
@@ -172,3 +176,37 @@ def test_batch_row_equals_single_run(veh):
         one, e1 = run_loops([veh], d, [X0_TEST1, X0_TEST2][i], 1.0, [fresh(ss[i])], [rows[i]], s)
         assert np.allclose(one.x[0], sim.x[i], rtol=0, atol=1e-9)
         assert np.allclose(e1["phi"][0], est["phi"][i], rtol=0, atol=1e-12)
+
+
+def test_loop_parts_follow_the_protocols(veh):
+    """The default parts satisfy sim.protocols; a user's estimator or controller plugs into run_loops."""
+    s = merge_settings({})
+    d = design_realistic(veh)
+    rows = [{"variant": "consistent", "w": "ideal_z", "z": "ideal"}]
+    est = RealisticEstimator(0.02, [[1e-6, 1e-6]], [[1e-2, 1e-2, 1e-2, 1e-2]], w_source=["ideal"], z_source=["ideal"])
+    assert isinstance(est, Estimator) and isinstance(StateFeedbackLQR(d["K"], d["u0"]), Controller)
+    assert isinstance(TrueStateChannel(), Sensor)
+    assert isinstance(GyroPassThrough(), Estimator) and isinstance(HoldTrim(d["u0"]), Controller)
+    fresh = lambda: [np.random.SeedSequence(5)]  # noqa: E731
+    ref, e_ref = run_loops([veh], d, X0_TEST1, 1.0, fresh(), rows, s)
+    # the same loop composed by hand: identical numbers
+    from sim.estimation import attitude_tuning
+    tu = attitude_tuning(veh, "consistent", Qk=s["Qk"], dt=0.02, noise=s["noise"])
+    mine = RealisticEstimator(0.02, [tu.Qd], [tu.Rd], w_source=["ideal_z"], z_source=["ideal"], g=veh.gravity)
+    same, e_same = run_loops([veh], d, X0_TEST1, 1.0, fresh(), rows, s, estimator=mine,
+                             controller=StateFeedbackLQR(d["K"], d["u0"]))
+    assert np.array_equal(ref.x, same.x) and np.array_equal(e_ref["phi"], e_same["phi"])
+    # a user's estimator (no attitude filter) and an open-loop controller
+    alt, e_alt = run_loops([veh], d, X0_TEST1, 1.0, fresh(), rows, s, estimator=GyroPassThrough())
+    assert alt.x.shape == ref.x.shape and np.all(e_alt["phi"] == 0.0)
+    held, _ = run_loops([veh], d, X0_TEST1, 1.0, fresh(), rows, s, controller=HoldTrim(d["u0"]))
+    assert np.allclose(held.pwm[0], d["u0"])
+
+
+def test_estimated_state_controller_is_the_default_loop(veh):
+    """The backward-compatible EstimatedStateController is the composed ClosedLoop of run_loops."""
+    d = design_realistic(veh)
+    ctl = EstimatedStateController(d["K"], d["u0"], 0.02, [[1e-6, 1e-6]], [[1e-2] * 4], w_source=["ideal_z"],
+                                   z_source=["ideal"])
+    assert isinstance(ctl, ClosedLoop) and isinstance(ctl.estimator, RealisticEstimator)
+    assert [type(c) for c in ctl.sensors] == [TrueStateChannel]

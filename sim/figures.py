@@ -1,0 +1,203 @@
+"""Figures of the simulator stages (chapter 4, realistic loop, Monte Carlo).
+
+Every figure is a matplotlib ``Figure`` built with :func:`sim.util.new_figure` (no pyplot, so no global
+state: safe in threads and worker processes); the runner saves it with ``fig.savefig``.
+"""
+from __future__ import annotations
+
+import textwrap
+
+import numpy as np
+
+from sim.util import new_figure
+
+__all__ = ["fig_singular_values", "fig_poles12", "fig_discrete_poles", "fig_step6", "fig_states", "fig_quantiser", "fig_attitude_estimation", "fig_initial_condition", "fig_ekf_variants", "fig_montecarlo_distributions"]
+
+
+def fig_singular_values(rc, ro, rc_fd):
+    """Singular values of the 12-state controllability/observability matrices (``sim.linearize.rank_info`` results) [-]."""
+    fig, ax = new_figure(figsize=(6.4, 4))
+    k = np.arange(1, 13)
+    floor = 1e-20
+    ax.semilogy(k, np.maximum(rc.singular_values, floor), "o-", label="ctrb, complex-step B")
+    ax.semilogy(k, np.maximum(rc_fd.singular_values, floor), "x--", label="ctrb, finite-difference B")
+    ax.semilogy(k, np.maximum(ro.singular_values, floor), "s-", label="obsv")
+    ax.axhline(rc.tol, color="k", lw=0.8, ls=":", label=f"rank tolerance {rc.tol:.1e}")
+    ax.set_xlabel("singular value index [-]")
+    ax.set_ylabel("singular value [-] (floored at 1e-20)")
+    ax.set_title("Controllability / observability matrices (12 states)")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def fig_poles12(ours, printed):
+    """12-state LQR closed-loop poles ``ours`` vs Table 4.1 ``printed`` (complex arrays) [rad/s] (Figure 4.5)."""
+    fig, ax = new_figure(figsize=(6.4, 4.4))
+    ax.plot(ours.real, ours.imag, "x", ms=9, label="ours")
+    ax.plot(printed.real, printed.imag, "o", mfc="none", ms=9, label="Table 4.1 ('9.42' read 0.942)")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.axvline(0, color="k", lw=0.5)
+    ax.set_xlabel("Re [rad/s]")
+    ax.set_ylabel("Im [rad/s]")
+    ax.set_title("12-state LQR closed-loop poles (Figure 4.5)")
+    ax.legend()
+    return fig
+
+
+def fig_discrete_poles(p1, p2):
+    """Discrete 6-state closed-loop poles of lqrd ``p1`` and dlqr ``p2`` (complex) in the z-plane [-] (Figure 4.13)."""
+    fig, ax = new_figure(figsize=(6, 6))
+    th_ = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(th_), np.sin(th_), "k", lw=0.8, label="unit circle")
+    ax.plot(p1.real, p1.imag, "x", ms=9, label="lqrd (Van Loan)")
+    ax.plot(p2.real, p2.imag, "+", ms=9, label="dlqr on ZOH plant")
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re(z) [-]")
+    ax.set_ylabel("Im(z) [-]")
+    ax.set_title("6-state discrete closed-loop poles,\nTs = 0.02 s (Figure 4.13)")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def fig_step6(t, xs, step):
+    """Normalised linear 6-state response ``xs`` (K, 6) over ``t`` [s] with the rise/settle times ``step`` [s]."""
+    fig, ax = new_figure(figsize=(6.4, 4))
+    for name, i in (("Z", 3), ("phi", 4), ("theta", 5)):
+        s = 1 - xs[:, i] / xs[0, i]
+        ax.plot(t, s, label=f"{name}: rise {step[name]['rise_s']:.2f} s, settle {step[name]['settle_s']:.2f} s")
+    ax.axhline(0.9, color="k", ls=":", lw=0.8)
+    ax.axhspan(0.98, 1.02, color="0.9")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("normalised response [-]")
+    ax.set_title("6-state linear closed loop from X0 = [0, 0, 0, -2, 0.2, 0.2]")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def fig_states(res, title):
+    """States [m, m/s, deg, rad/s], PWM [us] and rotor speeds [rad/s] of vehicle 0 of a scenario result ``res``."""
+    t = res.sim.t
+    x = res.sim.x[0]
+    fig, axs = new_figure(3, 2, figsize=(10, 8), sharex=True)
+    groups = [((0, 1, 2), "velocity [m/s]", ("U", "V", "W"), 1.0),
+              ((3, 4, 5), "angular rate [rad/s]", ("P", "Q", "R"), 1.0),
+              ((6, 7, 8), "position [m]", ("X", "Y", "Z"), 1.0),
+              ((9, 10, 11), "angle [deg]", ("phi", "theta", "psi"), 180 / np.pi)]
+    for ax, (idx, lab, names, k) in zip(axs.flat, groups):
+        for i, n in zip(idx, names):
+            ax.plot(t, x[:, i] * k, label=n)
+        ax.set_ylabel(lab)
+        ax.set_xlabel("t [s]")
+        ax.legend(fontsize=8, loc="best")
+        ax.grid(alpha=0.3)
+    for j in range(4):
+        axs[2, 0].plot(t, res.sim.pwm[0, :, j], label=f"PWM{j + 1}")
+        axs[2, 1].plot(t, res.sim.omega[0, :, j], label=f"omega{j + 1}")
+    axs[2, 0].set_ylabel("PWM command [us]")
+    axs[2, 1].set_ylabel("rotor speed [rad/s]")
+    for ax in axs[2]:
+        ax.set_xlabel("t [s]")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle("\n".join(textwrap.wrap(title, 110)), fontsize=10)
+    return fig
+
+
+def fig_quantiser(with_q, without_q):
+    """Attitude [deg] and horizontal drift [m] with and without the PWM quantiser (Figure 4.10)."""
+    fig, axs = new_figure(1, 2, figsize=(10, 4))
+    for res, lab in ((with_q, "with quantiser"), (without_q, "without quantiser")):
+        t, x = res.sim.t, res.sim.x[0]
+        axs[0].plot(t, np.degrees(x[:, 9]), label=f"phi, {lab}")
+        axs[0].plot(t, np.degrees(x[:, 10]), "--", label=f"theta, {lab}")
+        axs[1].plot(t, np.hypot(x[:, 6], x[:, 7]), label=lab)
+    axs[0].set_xlabel("t [s]")
+    axs[0].set_ylabel("attitude [deg]")
+    axs[1].set_xlabel("t [s]")
+    axs[1].set_ylabel("horizontal drift sqrt(X^2 + Y^2) [m]")
+    for ax in axs:
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle("Effect of the PWM quantiser (Figure 4.10)")
+    return fig
+
+
+def fig_attitude_estimation(t, x, est, title):
+    """True and EKF-estimated phi, theta [deg] of one run over ``t`` [s] (Figure 4.15); ``x`` (K, 12), ``est`` {phi, theta} (K,) [rad]."""
+    fig, axs = new_figure(2, 1, figsize=(9, 6), sharex=True)
+    for ax, name, j in ((axs[0], "phi", 9), (axs[1], "theta", 10)):
+        ax.plot(t, np.degrees(x[:, j]), lw=1.0, label=f"{name} true")
+        ax.plot(t, np.degrees(est[name]), lw=0.8, alpha=0.8, label=f"{name} EKF estimate")
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_ylabel(f"{name} [deg]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    axs[1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    return fig
+
+
+def fig_initial_condition(t, x, est, title, height="ideal"):
+    """Z [m], phi, theta [deg] (true and estimated) of test 2 over ``t`` [s] (Figure 4.16); ``x`` (K, 12), ``est`` [rad, m]."""
+    fig, axs = new_figure(3, 1, figsize=(9, 8), sharex=True)
+    axs[0].plot(t, x[:, 8], label=f"Z true (fed back: {'ideal' if height == 'ideal' else 'HeightKF'})")
+    if height != "ideal":
+        axs[0].plot(t, est["Z"], lw=0.8, alpha=0.8, label="Z HeightKF estimate")
+    axs[0].axhline(-1.0, color="k", ls=":", lw=0.8, label="reference")
+    axs[0].set_ylabel("Z [m] (NED)")
+    for ax, name, j in ((axs[1], "phi", 9), (axs[2], "theta", 10)):
+        ax.plot(t, np.degrees(x[:, j]), label=f"{name} true")
+        ax.plot(t, np.degrees(est[name]), lw=0.8, alpha=0.8, label=f"{name} EKF estimate")
+        ax.axhline(0.0, color="k", ls=":", lw=0.8)
+        ax.set_ylabel(f"{name} [deg]")
+    for ax in axs:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    axs[2].set_xlabel("t [s]")
+    fig.suptitle(title)
+    return fig
+
+
+def fig_ekf_variants(t, x, est, labels, stats_from):
+    """phi estimation error and true phi [deg] of the EKF readings ``labels`` (rows of ``x`` (n, K, 12), ``est``) for t >= ``stats_from`` [s]."""
+    fig, axs = new_figure(1, 2, figsize=(11, 4))
+    sel = t >= stats_from
+    for i, lab in enumerate(labels):
+        axs[0].plot(t[sel], np.degrees(est["phi"][i, sel] - x[i, sel, 9]), lw=0.7, label=lab)
+        axs[1].plot(t[sel], np.degrees(x[i, sel, 9]), lw=0.7, label=lab)
+    axs[0].set_ylabel("phi estimation error [deg]")
+    axs[1].set_ylabel("phi true [deg]")
+    for ax in axs:
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("EKF readings of eqs. 4.18/4.26/4.27 on the same noise realisation")
+    return fig
+
+
+def fig_montecarlo_distributions(df, crit):
+    """Histograms of the Monte Carlo vehicles ``df`` (attitude [deg], times [s]) with the limits of ``crit``."""
+    fig, axs = new_figure(2, 2, figsize=(10, 7))
+    panels = [(axs[0, 0], ("phi_std_deg", "theta_std_deg"), crit["attitude_std_max_deg"], "attitude std [deg]"),
+              (axs[0, 1], ("phi_max_err_deg", "theta_max_err_deg"), crit["attitude_max_err_max_deg"],
+               "attitude max |error| [deg]"),
+              (axs[1, 0], ("z_settle_s",), crit["z_settle_max_s"], "Z settling time, test 2 [s]"),
+              (axs[1, 1], ("phi_rise_s", "theta_rise_s", "z_rise_s"), None, "rise time 0-90 %, test 2 [s]")]
+    for ax, cols, lim, lab in panels:
+        for c in cols:
+            if c in df:
+                v = df[c].to_numpy(dtype=float)
+                v = v[np.isfinite(v)]
+                if v.size:
+                    ax.hist(v, bins=min(30, max(5, v.size // 5)), alpha=0.6, label=c)
+        if lim is not None:
+            ax.axvline(lim, color="r", ls="--", lw=1.0, label=f"limit {lim:g}")
+        ax.set_xlabel(lab)
+        ax.set_ylabel("vehicles [-]")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    if "z_settle_s" in df:
+        n_ns = int(df["z_settle_s"].isna().sum())
+        axs[1, 0].set_title(f"not settled: {n_ns}", fontsize=9)
+    fig.suptitle(f"Monte Carlo over the identified uncertainty: {len(df)} vehicles")
+    return fig

@@ -1,0 +1,191 @@
+"""Metrics of noisy closed-loop runs (thesis 4.3.1-4.3.2, Tables 4.5-4.6) and spread statistics.
+
+Used by the realistic stage (:mod:`sim.realistic`) and the Monte Carlo (:mod:`sim.montecarlo`).
+States follow ``sim.model.STATE_NAMES`` (SI: m, m/s, rad, rad/s); angles are reported in degrees.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.closedloop import X0_TEST2, X_REF6
+
+__all__ = ["DIVERGED_DEG", "noisy_step_metrics", "diverged", "hover_metrics", "ic_metrics", "spread_stats",
+           "finite_or_none"]
+
+#: divergence: |phi| or |theta| above this [deg], or a non-finite state
+DIVERGED_DEG = 60.0
+
+
+def finite_or_none(v) -> float | None:
+    """``float(v)``, or None when it is NaN or infinite."""
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def noisy_step_metrics(t, y, y0: float, y_final: float | None = None, band: float = 0.02,
+                       hold_s: float = 1.0, final_window_s: float = 2.0) -> dict:
+    """Rise (0 -> 90 %) and settling (within ``band`` of the change) times of a noisy response.
+
+    The thesis's definitions (4.3.1): rise = time to reach 90 % of the final value, settling = time
+    to stay within 2 % of the final value. The final value of a noisy run is the mean over its last
+    ``final_window_s`` (unless ``y_final`` is given); the change is y_final - y0. Settling = the time
+    after which |y - y_final| stays <= band |y_final - y0| to the end of the record; None if the last
+    excursion leaves less than ``hold_s`` of record (not settled, the thesis's "-").
+
+    Parameters
+    ----------
+    t : (K,) array_like
+        Times [s].
+    y : (K,) array_like
+        Response [unit of y].
+    y0 : float
+        Initial value [unit of y].
+    y_final : float, optional
+        Final value [unit of y] (default: mean of the last ``final_window_s``).
+    band : float
+        Settling band as a fraction of the change [-].
+    hold_s, final_window_s : float
+        Record needed after the last excursion, window of the final value [s].
+
+    Returns
+    -------
+    dict
+        ``rise_s``, ``settle_s`` [s] (None when not reached), ``overshoot_pct`` [%], ``final``
+        [unit of y].
+    """
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    if y_final is None:
+        sel = t >= t[-1] - final_window_s
+        y_final = float(np.mean(y[sel]))
+    d = y_final - y0
+    if not (np.all(np.isfinite(y)) and math.isfinite(d)) or d == 0:
+        return {"rise_s": None, "settle_s": None, "overshoot_pct": None, "final": finite_or_none(y_final)}
+    s = (y - y0) / d
+    hit = np.flatnonzero(s >= 0.9)
+    rise = float(t[hit[0]] - t[0]) if hit.size else None
+    out = np.flatnonzero(np.abs(y - y_final) > band * abs(d))
+    if out.size == 0:
+        settle = 0.0
+    else:
+        last = out[-1]
+        settle = float(t[last + 1] - t[0]) if last + 1 < t.size and t[-1] - t[last + 1] >= hold_s else None
+    return {"rise_s": rise, "settle_s": settle, "overshoot_pct": float(max(0.0, (s.max() - 1.0) * 100.0)),
+            "final": float(y_final)}
+
+
+def diverged(x) -> np.ndarray:
+    """Which runs diverged.
+
+    Parameters
+    ----------
+    x : (N, K, 12) ndarray
+        State histories (SI).
+
+    Returns
+    -------
+    (N,) bool ndarray
+        True when a state is non-finite or |phi|, |theta| exceeds :data:`DIVERGED_DEG` [deg].
+    """
+    bad = ~np.all(np.isfinite(x), axis=(1, 2))
+    with np.errstate(invalid="ignore"):
+        big = np.nanmax(np.abs(np.degrees(x[:, :, 9:11])), axis=(1, 2)) > DIVERGED_DEG
+    return bad | big
+
+
+def hover_metrics(t, x, est, stats_from: float) -> list[dict]:
+    """Table 4.5 statistics per vehicle (test 1): true attitude about the reference 0.
+
+    Parameters
+    ----------
+    t : (K,) array_like
+        Times [s].
+    x : (N, K, 12) ndarray
+        True states (SI).
+    est : dict
+        ``phi``, ``theta`` (N, K) estimates [rad].
+    stats_from : float
+        Statistics over t >= ``stats_from`` [s].
+
+    Returns
+    -------
+    list of dict
+        One per vehicle: ``phi_mse_deg2`` [deg^2], ``phi_std_deg``, ``phi_mean_deg``, ``phi_max_err_deg``
+        [deg] (and theta), estimation errors ``phi_est_err_std_deg``/``..._mean_deg`` [deg],
+        ``z_mean_m``, ``z_std_m``, ``z_max_err_m`` [m], ``diverged``.
+    """
+    sel = np.asarray(t) >= stats_from
+    if not np.any(sel):
+        raise ValueError(f"stats_from_s = {stats_from} s is beyond the end of the run ({float(np.max(t)):g} s)")
+    div = diverged(x)
+    f = finite_or_none
+    out = []
+    for i in range(x.shape[0]):
+        m = {"diverged": bool(div[i])}
+        for name, j in (("phi", 9), ("theta", 10)):
+            a = np.degrees(x[i, sel, j])
+            e = np.degrees(est[name][i, sel] - x[i, sel, j])
+            m[f"{name}_mse_deg2"] = f(np.mean(a ** 2))
+            m[f"{name}_std_deg"] = f(np.std(a))
+            m[f"{name}_mean_deg"] = f(np.mean(a))
+            m[f"{name}_max_err_deg"] = f(np.max(np.abs(a)))
+            m[f"{name}_est_err_std_deg"] = f(np.std(e))
+            m[f"{name}_est_err_mean_deg"] = f(np.mean(e))
+        z = x[i, sel, 8]
+        m["z_mean_m"], m["z_std_m"] = f(np.mean(z)), f(np.std(z))
+        m["z_max_err_m"] = f(np.max(np.abs(z - X_REF6[3])))
+        out.append(m)
+    return out
+
+
+def ic_metrics(t, x, band: float = 0.02, hold_s: float = 1.0, x0_6=X0_TEST2) -> list[dict]:
+    """Table 4.6 metrics per vehicle (test 2): rise/settle of Z, phi, theta to their final values.
+
+    Parameters
+    ----------
+    t : (K,) array_like
+        Times [s].
+    x : (N, K, 12) ndarray
+        True states (SI).
+    band : float
+        Settling band, fraction of the change [-].
+    hold_s : float
+        Record needed after the last excursion [s].
+    x0_6 : (6,) sequence
+        Initial [W, P, Q, Z, phi, theta] [m/s, rad/s, rad/s, m, rad, rad].
+
+    Returns
+    -------
+    list of dict
+        One per vehicle: ``Z``, ``phi``, ``theta`` (:func:`noisy_step_metrics`, times in s),
+        ``z_final_m`` [m] (its offset from -1 m is the steady height error of the proportional LQR),
+        ``diverged``.
+    """
+    div = diverged(x)
+    out = []
+    for i in range(x.shape[0]):
+        m = {"diverged": bool(div[i])}
+        for name, j, k in (("Z", 8, 3), ("phi", 9, 4), ("theta", 10, 5)):
+            if abs(x0_6[k] - X_REF6[k]) < 1e-9:
+                continue
+            m[name] = noisy_step_metrics(t, x[i, :, j], y0=x0_6[k], band=band, hold_s=hold_s)
+        m["z_final_m"] = (m.get("Z") or {}).get("final")
+        out.append(m)
+    return out
+
+
+def spread_stats(values) -> dict:
+    """Mean, sample sd, min, max and count of the finite values (None and NaN are skipped).
+
+    Returns
+    -------
+    dict
+        ``mean``, ``sd``, ``min``, ``max`` (unit of the values; None when no finite value), ``n``.
+    """
+    v = np.array([np.nan if x is None else x for x in values], float)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return {"mean": None, "sd": None, "min": None, "max": None, "n": 0}
+    return {"mean": float(v.mean()), "sd": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+            "min": float(v.min()), "max": float(v.max()), "n": int(v.size)}
