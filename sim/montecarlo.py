@@ -33,12 +33,9 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from sim.closedloop import DEFAULTS as REALISTIC_DEFAULTS
-from sim.closedloop import X0_TEST1, X0_TEST2, design_realistic, merge_settings, run_loops
-from sim.figures import fig_montecarlo_distributions
-from sim.metrics import hover_metrics, ic_metrics
-from sim.params import Vehicle
-from sim.util import jsonable
+from sim.params import Vehicle, load_params
+from sim.realistic import (DEFAULTS as REALISTIC_DEFAULTS, X0_TEST1, X0_TEST2, design_realistic, hover_metrics,
+                        ic_metrics, merge_settings, run_loops)
 from sim.verdict import evaluate_vehicle, merge_criteria
 
 __all__ = ["MC_DEFAULTS", "draw_vehicles", "run_chunk", "montecarlo_stage", "uncertainty_sources"]
@@ -79,71 +76,7 @@ def _split_settings(settings) -> tuple[dict, dict]:
 
 
 # =========================================================================== draws
-def _leaf(tree, path):
-    node = tree
-    for p in path.split("."):
-        if not isinstance(node, Mapping) or p not in node:
-            return None
-        node = node[p]
-    return node if isinstance(node, Mapping) and "value" in node else None
-
-
-def _sd(leaf) -> float | None:
-    """Standard deviation of a quantity leaf in its own unit (stderr, else ci95 / 1.96)."""
-    if leaf is None:
-        return None
-    if leaf.get("stderr") is not None:
-        return abs(float(leaf["stderr"]))
-    ci = leaf.get("ci95")
-    if ci is not None and len(ci) == 2:
-        return abs(float(ci[1]) - float(ci[0])) / (2 * 1.959964)
-    return None
-
-
-def uncertainty_sources(tree: Mapping, noise: str = "motors_on", noise_rel_sd: float = 0.10) -> dict:
-    """Relative standard deviations found in a params.yaml mapping.
-
-    Returns
-    -------
-    dict
-        ``{name: rel_sd}`` for mass, Ixx/Iyy/Izz, K_T, K_Q, slope_i, intercept_i (i = 1..4) and the
-        noise powers ``noise_<sensor>_<axis>`` (relative sd of the power); absent sources are left out.
-    """
-    out = {}
-
-    def rel(path):
-        lf = _leaf(tree, path)
-        sd = _sd(lf)
-        try:
-            v = float(lf["value"]) if lf is not None else None
-        except (TypeError, ValueError):
-            return None
-        return None if sd is None or not v else sd / abs(v)
-
-    for name, path in (("mass", "vehicle.mass"), ("Ixx", "vehicle.inertia.Ixx"), ("Iyy", "vehicle.inertia.Iyy"),
-                       ("Izz", "vehicle.inertia.Izz")):
-        r = rel(path)
-        if r:
-            out[name] = r
-    for name, path, alt in (("K_T", "propeller.K_T", "propeller.C_T"), ("K_Q", "propeller.K_Q", "propeller.C_P")):
-        r = rel(path) or rel(alt)
-        if r:
-            out[name] = r
-    for i in "1234":
-        for part in ("slope", "intercept"):
-            r = rel(f"motors.{i}.rpm_per_volt.{part}")
-            if r:
-                out[f"{part}_{i}"] = r
-    for sensor, key, axes in (("gyro", "gyroscope", "xyz"), ("accel", "accelerometer", "xyz"),
-                              ("baro", "barometer", "")):
-        for ax in (axes or [""]):
-            path = f"sensors.{key}.spectral_power.{noise}" + (f".{ax}" if ax else "")
-            lf = _leaf(tree, path)
-            if lf is None and not ax:
-                continue
-            r = rel(path)
-            out[f"noise_{sensor}" + (f"_{ax}" if ax else "")] = r if r else float(noise_rel_sd)
-    return out
+from sim.params import uncertainty_sources  # noqa: E402  (the one reader of params.yaml)
 
 
 def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpmv_corr: float = -0.99,
@@ -348,21 +281,60 @@ def _trim_imbalance(vehicles: Sequence[Vehicle], u0, quantizer: bool) -> list[di
 
 
 # =========================================================================== stage
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _fig_distributions(df, crit):
+    plt = _plt()
+    fig, axs = plt.subplots(2, 2, figsize=(10, 7))
+    panels = [(axs[0, 0], ("phi_std_deg", "theta_std_deg"), crit["attitude_std_max_deg"], "attitude std [deg]"),
+              (axs[0, 1], ("phi_max_err_deg", "theta_max_err_deg"), crit["attitude_max_err_max_deg"],
+               "attitude max |error| [deg]"),
+              (axs[1, 0], ("z_settle_s",), crit["z_settle_max_s"], "Z settling time, test 2 [s]"),
+              (axs[1, 1], ("phi_rise_s", "theta_rise_s", "z_rise_s"), None, "rise time 0-90 %, test 2 [s]")]
+    for ax, cols, lim, lab in panels:
+        for c in cols:
+            if c in df:
+                v = df[c].to_numpy(dtype=float)
+                v = v[np.isfinite(v)]
+                if v.size:
+                    ax.hist(v, bins=min(30, max(5, v.size // 5)), alpha=0.6, label=c)
+        if lim is not None:
+            ax.axvline(lim, color="r", ls="--", lw=1.0, label=f"limit {lim:g}")
+        ax.set_xlabel(lab)
+        ax.set_ylabel("vehicles [-]")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    if "z_settle_s" in df:
+        n_ns = int(df["z_settle_s"].isna().sum())
+        axs[1, 0].set_title(f"not settled: {n_ns}", fontsize=9)
+    fig.suptitle(f"Monte Carlo over the identified uncertainty: {len(df)} vehicles")
+    fig.tight_layout()
+    return fig
+
+
 def _inf(v):
     return math.inf if v is None else float(v)
 
 
-def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None, dask=None, seed: int = 0,
-                     settings=None) -> dict:
+def _json(v):
+    from sim.realistic import _json as j
+
+    return j(v)
+
+
+def montecarlo_stage(params_path, n: int = 200, workers=None, dask=None, seed: int = 0, settings=None) -> dict:
     """Stage: N realistic closed loops over the identified uncertainty.
 
     Parameters
     ----------
-    vehicle : Vehicle
-        The nominal vehicle (the controller and the EKF are designed on it once).
-    tree : mapping
-        The parsed params.yaml the vehicle was read from; only its uncertainties (``stderr``, ``ci95``)
-        are used (:func:`uncertainty_sources`).
+    params_path : str or Path
     n : int
         Number of vehicles (default 200).
     workers : int, optional
@@ -372,17 +344,17 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
     seed : int
         Root seed of the draws and of the sensor noise.
     settings : mapping, optional
-        :data:`MC_DEFAULTS` keys and realistic-loop keys (``sim.closedloop.DEFAULTS``, except the
+        :data:`MC_DEFAULTS` keys and realistic-loop keys (``sim.realistic.DEFAULTS``, except the
         per-stage ones such as ``n_seeds``).
 
     Returns
     -------
     dict
-        ``results`` {"montecarlo": {n, success_rate [-], per_criterion, worst, distributions (attitude
-        in deg, heights in m, times in s), elapsed_s [s], ...}},
+        ``results`` {"montecarlo": {n, success_rate, per_criterion, worst, distributions, ...}},
         ``tables`` {"vehicles"}, ``figures`` {"distributions"}, ``checks``, ``warnings``.
     """
     import pandas as pd
+    import yaml
 
     t0 = time.perf_counter()
     n = int(n)
@@ -390,7 +362,9 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
         raise ValueError("montecarlo: n must be >= 1")
     mc, loop = _split_settings(settings)
     crit = merge_criteria(mc["criteria"])
-    nominal = vehicle
+    with open(params_path, encoding="utf-8") as fh:
+        tree = yaml.safe_load(fh)
+    nominal = load_params(params_path)
     design = design_realistic(nominal, loop["Q_lqr"], loop["R_lqr"])
     design_p = {"K": design["K"], "u0": design["u0"]}
     if float(mc["tau_rel_sd"]) > 0 and not loop["motor_lag"]:
@@ -482,6 +456,5 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
         warnings.append(f"no uncertainty in params.yaml for {missing}: not drawn")
     if "mass" not in src:
         warnings.append("vehicle.mass has no stderr in params.yaml: the mass is not drawn")
-    return {"results": {"montecarlo": jsonable(R)}, "tables": {"vehicles": df},
-            "figures": {"distributions": fig_montecarlo_distributions(df, crit)}, "checks": checks,
-            "warnings": warnings}
+    return {"results": {"montecarlo": _json(R)}, "tables": {"vehicles": df},
+            "figures": {"distributions": _fig_distributions(df, crit)}, "checks": checks, "warnings": warnings}

@@ -1,9 +1,14 @@
-"""Vehicle parameters read from a ``params.yaml`` file (the only input of ``sim``).
+"""The one reader of ``params.yaml``: quantity leaves -> SI numbers, a :class:`Vehicle`, uncertainties.
 
 The file layout is the contract described in ``docs/ARCHITECTURE.md``; see
-``tests/fixtures/params_thesis.yaml``. Every leaf is a quantity mapping
-``{value, unit, ...}``. Everything is converted to SI here, except PWM which
-stays in microseconds; the motors' RPM/V lines are converted to rad/s.
+``tests/fixtures/params_thesis.yaml``. Every leaf is a quantity mapping ``{value, unit, ...}`` whose
+unit must be the SI unit of :data:`SI_UNITS` (PWM in microseconds, the one exception); a wrong unit
+is a :class:`ParamsError` naming the key. Nothing is converted here: params.yaml is SI.
+
+- :func:`read_quantities` reads every known leaf of a (possibly incomplete) tree, unit-checked, and
+  derives K_T from C_T and K_Q from C_P when the file lacks them (eq. 2.111-2.112, the only place);
+- :meth:`Vehicle.from_dict` builds the simulator's vehicle from it (all keys required);
+- :func:`uncertainty_sources` gives the relative standard deviations the Monte Carlo draws.
 
 Example
 -------
@@ -13,6 +18,7 @@ Example
 from __future__ import annotations
 
 import dataclasses
+import fnmatch
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,62 +26,192 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["Vehicle", "ParamsError", "load_params", "NOISE_SETS"]
+__all__ = ["Vehicle", "ParamsError", "Quantities", "load_params", "read_quantities", "uncertainty_sources",
+           "si_unit", "SI_UNITS", "NOISE_SETS"]
 
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 MOTOR_KEYS = ("1", "2", "3", "4")
 NOISE_SETS = ("theoretical", "motors_off", "motors_on")
 
+#: SI unit of every quantity leaf of params.yaml (``*`` = a motor id, a noise set or an axis).
+SI_UNITS: dict[str, str] = {
+    "environment.gravity": "m/s^2", "environment.air_density": "kg/m^3", "environment.temperature": "K",
+    "environment.pressure": "Pa", "environment.sea_level_pressure": "Pa",
+    "vehicle.mass": "kg", "vehicle.arm_length": "m", "vehicle.cg_height": "m", "vehicle.inertia.*": "kg*m^2",
+    "vehicle.drag_coefficients": "N*s/m", "vehicle.thrust_to_weight": "1",
+    "battery.nominal_voltage": "V", "battery.capacity": "C",
+    "propeller.radius": "m", "propeller.blades": "1", "propeller.C_T": "1", "propeller.C_P": "1",
+    "propeller.K_T": "N*s^2/rad^2", "propeller.K_Q": "N*m*s^2/rad^2", "propeller.R_e": "m",
+    "actuator.time_constant": "s", "actuator.pwm_min": "us", "actuator.pwm_max": "us",
+    "actuator.dead_zone": "us", "actuator.quantization": "us",
+    "motors.*.position": "m", "motors.*.spin": "", "motors.*.hover_pwm": "us",
+    "motors.*.rpm_per_volt.slope": "rad/s/(V*us)", "motors.*.rpm_per_volt.intercept": "rad/s/V",
+    "motors.*.rpm_per_volt.residual_std": "rad/s/V", "motors.*.rpm_per_volt.r2": "1",
+    "motors.*.rpm_per_volt.cov_slope_intercept": "(rad/s/V)^2/us", "motors.*.rpm_per_volt.fit_range": "us",
+    "motors.*.propeller.C_T": "1", "motors.*.propeller.C_P": "1",
+    "sensors.sample_rate": "Hz",
+    "sensors.accelerometer.position": "m", "sensors.accelerometer.resolution": "m/s^2",
+    "sensors.accelerometer.spectral_power.*.*": "(m/s^2)^2/Hz",
+    "sensors.accelerometer.noise_density.*.*": "m/s^2/sqrt(Hz)", "sensors.accelerometer.std.*.*": "m/s^2",
+    "sensors.accelerometer.allan.*.*.N": "m/s^2/sqrt(Hz)",
+    "sensors.gyroscope.position": "m", "sensors.gyroscope.resolution": "rad/s",
+    "sensors.gyroscope.spectral_power.*.*": "(rad/s)^2/Hz",
+    "sensors.gyroscope.noise_density.*.*": "rad/s/sqrt(Hz)", "sensors.gyroscope.std.*.*": "rad/s",
+    "sensors.gyroscope.allan.*.*.N": "rad/s/sqrt(Hz)", "sensors.gyroscope.bias_random_walk": "rad/s/sqrt(s)",
+    "sensors.magnetometer.resolution": "T", "sensors.magnetometer.spectral_power.*": "rad^2/Hz",
+    "sensors.magnetometer.noise_density.*": "rad/sqrt(Hz)", "sensors.magnetometer.std.*": "rad",
+    "sensors.magnetometer.allan.*.N": "rad/sqrt(Hz)",
+    "sensors.barometer.resolution": "Pa", "sensors.barometer.spectral_power.*": "Pa^2/Hz",
+    "sensors.barometer.noise_density.*": "Pa/sqrt(Hz)", "sensors.barometer.std.*": "Pa",
+    "sensors.barometer.allan.*.N": "Pa/sqrt(Hz)",
+    "sensors.barometer.altitude_spectral_power.*": "m^2/Hz",
+    "sensors.barometer.altitude_noise_density.*": "m/sqrt(Hz)", "sensors.barometer.altitude_std.*": "m",
+    "sensors.barometer.altitude_allan.*.N": "m/sqrt(Hz)",
+    "hover.omega": "rad/s", "hover.current": "A", "hover.endurance": "s",
+}
+
 
 class ParamsError(ValueError):
-    """A params.yaml is missing a key or carries a value/unit sim cannot use."""
+    """A params.yaml is missing a key or carries a value/unit sim cannot use.
+
+    ``key`` is the dotted params.yaml key concerned (``''`` for the whole file).
+    """
+
+    def __init__(self, message: str, key: str = ""):
+        super().__init__(message)
+        self.key = key
+
+
+def si_unit(key: str) -> str | None:
+    """The SI unit :data:`SI_UNITS` gives the dotted params.yaml ``key`` (None: not a known leaf)."""
+    for pat, unit in SI_UNITS.items():
+        if pat.count(".") == key.count(".") and fnmatch.fnmatchcase(key, pat):
+            return unit
+    return None
 
 
 def _canon_unit(u: Any) -> str:
-    s = str(u).strip().replace("·", "*").replace(" ", "").replace("**", "^").replace("^", "")
-    return s
+    """Spelling-insensitive form of a unit (``kg m^2`` == ``kg*m^2``)."""
+    return str(u).strip().replace("·", "*").replace("**", "^").replace(" ", "*").replace("^", "")
 
 
-def _get(tree: Mapping, path: str, *, units: tuple[str, ...] | None = None,
-         default: Any = dataclasses.MISSING, shape: tuple[int, ...] | None = None,
-         with_meta: bool = False):
-    """Value of the quantity leaf at dotted ``path``; clear error naming the key."""
+def _node(tree: Mapping, path: str):
     node: Any = tree
     for part in path.split("."):
         if not isinstance(node, Mapping) or part not in node:
-            if default is not dataclasses.MISSING:
-                return (default, {}) if with_meta else default
-            raise ParamsError(f"params.yaml: missing key '{path}'")
+            return None
         node = node[part]
-    if isinstance(node, Mapping):
-        if "value" not in node:
-            raise ParamsError(f"params.yaml: key '{path}' has no 'value'")
-        value, unit = node["value"], node.get("unit", "")
-        meta = dict(node)
-    else:  # bare number tolerated (hand-written files)
-        value, unit, meta = node, None, {}
-    if units is not None and unit is not None and _canon_unit(unit) not in {_canon_unit(x) for x in units}:
-        raise ParamsError(f"params.yaml: key '{path}' has unit '{unit}', expected one of {list(units)}")
-    if not isinstance(value, str):
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ParamsError(f"params.yaml: key '{path}' is not numeric: {value!r}") from exc
-        if shape is not None and arr.shape != shape:
-            raise ParamsError(f"params.yaml: key '{path}' must have shape {shape}, got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ParamsError(f"params.yaml: key '{path}' is not finite: {value!r}")
-        value = float(arr) if arr.ndim == 0 else arr
-    return (value, meta) if with_meta else value
+    return node
 
 
-def _has(tree: Mapping, path: str) -> bool:
-    node: Any = tree
-    for part in path.split("."):
-        if not isinstance(node, Mapping) or part not in node:
-            return False
-        node = node[part]
-    return node is not None
+def _value(node: Any, path: str, unit: str | None):
+    """SI value of the quantity leaf ``node`` at ``path``, its unit checked against ``unit``."""
+    if not isinstance(node, Mapping) or "value" not in node:
+        raise ParamsError(f"params.yaml: key '{path}' is not a quantity {{value, unit}}", path)
+    value, got = node["value"], node.get("unit")
+    if unit is not None and (got is None or _canon_unit(got) != _canon_unit(unit)):
+        raise ParamsError(f"params.yaml: key '{path}' has unit '{got}', expected '{unit}'", path)
+    if isinstance(value, str):
+        return value
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ParamsError(f"params.yaml: key '{path}' is not numeric: {value!r}", path) from exc
+    if not np.all(np.isfinite(arr)):
+        raise ParamsError(f"params.yaml: key '{path}' is not finite: {value!r}", path)
+    return float(arr) if arr.ndim == 0 else arr
+
+
+@dataclass(frozen=True)
+class Quantities:
+    """Every known quantity of one params.yaml, SI (PWM in us), keyed by its dotted key.
+
+    Attributes
+    ----------
+    values : dict
+        ``{key: float | ndarray | str}`` for the leaves present, plus ``propeller.K_T`` /
+        ``propeller.K_Q`` when derived.
+    derived : dict
+        ``{key: how}`` of the values computed here rather than read (K_T, K_Q from C_T, C_P).
+    assumed : frozenset
+        Keys whose leaf says ``assumed: true``.
+    """
+
+    values: dict
+    derived: dict
+    assumed: frozenset = frozenset()
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.values
+
+    def get(self, key: str, default=None):
+        """SI value of ``key`` (``default`` when absent)."""
+        return self.values.get(key, default)
+
+    def need(self, key: str, shape: tuple[int, ...] | None = None):
+        """SI value of ``key``; ParamsError naming it when absent or not of ``shape``."""
+        if key not in self.values:
+            raise ParamsError(f"params.yaml: missing key '{key}'", key)
+        v = self.values[key]
+        if shape is not None and np.shape(v) != shape:
+            raise ParamsError(f"params.yaml: key '{key}' must have shape {shape}, got {np.shape(v)}", key)
+        return v
+
+
+def read_quantities(tree: Mapping) -> Quantities:
+    """Read every quantity leaf of :data:`SI_UNITS` from a parsed params.yaml, unit-checked.
+
+    Missing leaves are simply absent (an incomplete file is fine here; :meth:`Vehicle.from_dict`
+    requires what it needs). Leaves :data:`SI_UNITS` does not know are not read.
+    When ``propeller.K_T`` (``K_Q``) is absent it is derived, K_T = rho pi r^4 C_T [N s^2/rad^2],
+    K_Q = rho pi r^5 C_P [N m s^2/rad^2] (eq. 2.111-2.112), from ``environment.air_density``
+    [kg/m^3], ``propeller.radius`` [m] and ``propeller.C_T`` / ``C_P`` [1].
+
+    Parameters
+    ----------
+    tree : Mapping
+        params.yaml as parsed by ``yaml.safe_load``.
+
+    Returns
+    -------
+    Quantities
+
+    Raises
+    ------
+    ParamsError
+        A leaf with a wrong unit, a non-numeric or non-finite value, or not a ``{value, unit}`` mapping.
+    """
+    if not isinstance(tree, Mapping):
+        raise ParamsError("params.yaml: top level must be a mapping")
+    values: dict = {}
+    assumed: set = set()
+
+    def walk(node, path):
+        if not isinstance(node, Mapping):
+            unit = si_unit(path)
+            if unit is not None:
+                _value(node, path, unit)   # raises: a known key must be a quantity
+            return
+        if "value" in node:
+            unit = si_unit(path)
+            if unit is not None:
+                values[path] = _value(node, path, unit)
+                if node.get("assumed") is True:
+                    assumed.add(path)
+            return
+        for k, v in node.items():
+            walk(v, f"{path}.{k}" if path else str(k))
+
+    for k, v in tree.items():
+        if k not in ("schema_version", "campaign", "package_version", "provenance"):
+            walk(v, str(k))
+    derived: dict = {}
+    rho, r = values.get("environment.air_density"), values.get("propeller.radius")
+    for key, coef, power, eq in (("propeller.K_T", "propeller.C_T", 4, "2.111"),
+                                 ("propeller.K_Q", "propeller.C_P", 5, "2.112")):
+        if key not in values and coef in values and rho is not None and r is not None:
+            values[key] = rho * math.pi * r ** power * values[coef]
+            derived[key] = f"rho*pi*r^{power}*{coef.split('.')[1]} (eq. {eq}) from {coef}"
+    return Quantities(values, derived, frozenset(assumed))
 
 
 def _ro(a) -> np.ndarray:
@@ -111,9 +247,10 @@ class Vehicle:
         Rotor hubs in body FRD [m].
     spin : tuple of str
         'ccw' or 'cw' seen from above; ``yaw_sign`` is -1 for ccw, +1 for cw (Mz = sum yaw_sign*Q_i,
-        i.e. Mz = -Q1 + Q2 + Q3 - Q4 for the ALIV3, DESIGN.md).
+        i.e. Mz = -Q1 + Q2 + Q3 - Q4 for the ALIV3, thesis eq. 2.8; docs/conventions.md).
     rpmv_slope, rpmv_intercept : ndarray (4,)
-        Motor lines w/V = slope*PWM + intercept in rad/s/(V us) and rad/s/V (converted from RPM/V).
+        Motor lines w/V = slope*PWM + intercept in rad/s/(V us) and rad/s/V (params.yaml's
+        ``motors.<i>.rpm_per_volt``, stored in these units).
     battery_voltage : float
         Constant battery voltage used by the lines [V] (nominal 11.1 V).
     pwm_min, pwm_max, dead_zone, quantization : float
@@ -203,84 +340,82 @@ class Vehicle:
     # ------------------------------------------------------------------ reading
     @classmethod
     def from_dict(cls, d: Mapping, source: str = "<dict>") -> "Vehicle":
-        """Build a Vehicle from a parsed params.yaml mapping.
+        """Build a Vehicle from a parsed params.yaml mapping (via :func:`read_quantities`).
+
+        Parameters
+        ----------
+        d : Mapping
+            params.yaml as parsed by ``yaml.safe_load`` (SI units, see :data:`SI_UNITS`).
+        source : str
+            Where ``d`` came from (kept in ``Vehicle.source``).
 
         Raises
         ------
         ParamsError
             Naming the first missing key or wrong unit.
         """
-        if not isinstance(d, Mapping):
-            raise ParamsError("params.yaml: top level must be a mapping")
-        notes: list[str] = []
-        g = _get(d, "environment.gravity", units=("m/s^2", "m/s2"))
-        rho = _get(d, "environment.air_density", units=("kg/m^3", "kg/m3"))
-        p0 = _get(d, "environment.sea_level_pressure", units=("Pa",), default=101325.0)
-        mass = _get(d, "vehicle.mass", units=("kg",))
-        arm = _get(d, "vehicle.arm_length", units=("m",))
-        iu = ("kg*m^2", "kg m^2", "kg*m2", "kgm2")
-        inertia = [_get(d, f"vehicle.inertia.{k}", units=iu) for k in ("Ixx", "Iyy", "Izz")]
-        drag = _get(d, "vehicle.drag_coefficients", units=("N*s/m", "kg/s"), default=np.zeros(3))
-        drag = np.broadcast_to(np.asarray(drag, float), (3,)).copy()
-        volt = _get(d, "battery.nominal_voltage", units=("V",))
-        K_T = _get(d, "propeller.K_T", units=("N*s^2/rad^2", "N*s^2", "N s^2/rad^2"), default=None)
-        K_Q = _get(d, "propeller.K_Q", units=("N*m*s^2/rad^2", "N*m*s^2", "N m s^2/rad^2"), default=None)
-        if K_T is None or K_Q is None:  # K = rho*pi*r^4*C_T (eq. 2.111-2.112)
-            r = _get(d, "propeller.radius", units=("m",))
-            if K_T is None:
-                K_T = rho * math.pi * r ** 4 * _get(d, "propeller.C_T")
-                notes.append("K_T computed from C_T (eq. 2.111)")
-            if K_Q is None:
-                K_Q = rho * math.pi * r ** 5 * _get(d, "propeller.C_P")
-                notes.append("K_Q computed from C_P (eq. 2.112)")
-        tau, tau_meta = _get(d, "actuator.time_constant", units=("s",), with_meta=True)
-        tau_assumed = bool(tau_meta.get("assumed", False))
+        q = read_quantities(d)
+        return cls.from_quantities(q, source=source)
+
+    @classmethod
+    def from_quantities(cls, q: Quantities, source: str = "<dict>") -> "Vehicle":
+        """Build a Vehicle from :func:`read_quantities`' output (all SI; see :meth:`from_dict`)."""
+        notes: list[str] = [f"{k.split('.')[-1]} computed as {how}" for k, how in q.derived.items()]
+        g = q.need("environment.gravity")
+        rho = q.need("environment.air_density")
+        p0 = q.get("environment.sea_level_pressure", 101325.0)
+        mass = q.need("vehicle.mass")
+        arm = q.need("vehicle.arm_length")
+        inertia = [q.need(f"vehicle.inertia.{k}") for k in ("Ixx", "Iyy", "Izz")]
+        drag = np.broadcast_to(np.asarray(q.get("vehicle.drag_coefficients", np.zeros(3)), float), (3,)).copy()
+        volt = q.need("battery.nominal_voltage")
+        if "propeller.K_T" not in q:
+            q.need("propeller.radius")
+            q.need("propeller.C_T")
+        if "propeller.K_Q" not in q:
+            q.need("propeller.radius")
+            q.need("propeller.C_P")
+        K_T, K_Q = q.need("propeller.K_T"), q.need("propeller.K_Q")
+        tau = q.need("actuator.time_constant")
+        tau_assumed = "actuator.time_constant" in q.assumed
         if tau_assumed:
             notes.append(f"motor time constant tau = {tau} s is ASSUMED (not identified in the thesis)")
-        pwm_min = _get(d, "actuator.pwm_min", units=("us",))
-        pwm_max = _get(d, "actuator.pwm_max", units=("us",))
-        dead = _get(d, "actuator.dead_zone", units=("us",), default=pwm_min)
-        quant = _get(d, "actuator.quantization", units=("us",), default=0.0)
+        pwm_min = q.need("actuator.pwm_min")
+        pwm_max = q.need("actuator.pwm_max")
+        dead = q.get("actuator.dead_zone", pwm_min)
+        quant = q.get("actuator.quantization", 0.0)
 
         pos, spin, slope, icpt, hover = [], [], [], [], []
         for k in MOTOR_KEYS:
             base = f"motors.{k}"
-            pos.append(_get(d, f"{base}.position", units=("m",), shape=(3,)))
-            s = _get(d, f"{base}.spin")
-            s = str(s).strip().lower()
+            pos.append(q.need(f"{base}.position", shape=(3,)))
+            s = str(q.need(f"{base}.spin")).strip().lower()
             if s not in ("ccw", "cw"):
-                raise ParamsError(f"params.yaml: key '{base}.spin' must be 'ccw' or 'cw', got {s!r}")
+                raise ParamsError(f"params.yaml: key '{base}.spin' must be 'ccw' or 'cw', got {s!r}", f"{base}.spin")
             spin.append(s)
-            su = _get(d, f"{base}.rpm_per_volt.slope", with_meta=True)
-            iu_ = _get(d, f"{base}.rpm_per_volt.intercept", with_meta=True)
-            slope.append(su[0] * _rate_factor(su[1].get("unit", "rpm/(V*us)"), f"{base}.rpm_per_volt.slope"))
-            icpt.append(iu_[0] * _rate_factor(iu_[1].get("unit", "rpm/V"), f"{base}.rpm_per_volt.intercept"))
-            hover.append(_get(d, f"{base}.hover_pwm", units=("us",), default=np.nan))
+            slope.append(q.need(f"{base}.rpm_per_volt.slope"))
+            icpt.append(q.need(f"{base}.rpm_per_volt.intercept"))
+            hover.append(q.get(f"{base}.hover_pwm", np.nan))
         hover_arr = None if np.all(np.isnan(hover)) else np.array(hover)
 
-        fs = _get(d, "sensors.sample_rate", units=("Hz", "1/s"))
-        r_acc = _get(d, "sensors.accelerometer.position", units=("m",), shape=(3,))
-        r_gyr = _get(d, "sensors.gyroscope.position", units=("m",), default=r_acc)
+        fs = q.need("sensors.sample_rate")
+        r_acc = q.need("sensors.accelerometer.position", shape=(3,))
+        r_gyr = q.get("sensors.gyroscope.position", r_acc)
         psd: dict[str, dict] = {ns: {} for ns in NOISE_SETS}
         for sensor, key, vec in (("accel", "accelerometer", True), ("gyro", "gyroscope", True),
                                  ("mag", "magnetometer", False), ("baro", "barometer", False)):
             for ns in NOISE_SETS:
-                p = f"sensors.{key}.spectral_power.{ns}"
-                if not _has(d, p):
-                    psd[ns][sensor] = None
-                elif vec:
-                    psd[ns][sensor] = np.array([_psd(d, f"{p}.{ax}") for ax in "xyz"])
-                else:
-                    psd[ns][sensor] = _psd(d, p)
+                psd[ns][sensor] = noise_power(q, key, ns) if vec or f"sensors.{key}.spectral_power.{ns}" in q \
+                    else None
             have = [ns for ns in ("motors_off", "motors_on", "theoretical") if psd[ns][sensor] is not None]
             if not have:
                 raise ParamsError(f"params.yaml: missing key 'sensors.{key}.spectral_power' "
-                                  f"(need at least one of {list(NOISE_SETS)})")
+                                  f"(need at least one of {list(NOISE_SETS)})", f"sensors.{key}.spectral_power")
             for ns in NOISE_SETS:
                 if psd[ns][sensor] is None:
                     psd[ns][sensor] = psd[have[0]][sensor]
                     notes.append(f"no '{ns}' noise power for {key}: '{have[0]}' value used")
-        bias_rw = _get(d, "sensors.gyroscope.bias_random_walk", default=None)
+        bias_rw = q.get("sensors.gyroscope.bias_random_walk")
         if bias_rw is None:
             bias_rw = 1.0e-4
             notes.append("gyro bias random walk 1e-4 rad/s/sqrt(s) ASSUMED (not in params.yaml)")
@@ -294,25 +429,30 @@ class Vehicle:
                    source=source)
 
 
-def _psd(d: Mapping, path: str) -> float:
-    """A spectral power in SI units^2/Hz (degree-based units are converted to rad)."""
-    value, meta = _get(d, path, with_meta=True)
-    unit = _canon_unit(meta.get("unit", "")).lower()
-    if "deg" in unit or "°" in unit:
-        value = value * (math.pi / 180.0) ** 2
-    if value < 0:
-        raise ParamsError(f"params.yaml: key '{path}' must be >= 0")
-    return float(value)
+def noise_power(q: Quantities, sensor: str, noise_set: str):
+    """Two-sided white-noise power Pow [unit^2/Hz] of ``sensors.<sensor>.spectral_power.<noise_set>``.
 
+    ``(3,)`` array (x, y, z) for the accelerometer and gyroscope, float for the magnetometer and
+    barometer, None when the file lacks it.
 
-def _rate_factor(unit: str, key: str) -> float:
-    """Factor converting a motor-line unit to rad/s-based units."""
-    u = _canon_unit(unit).lower()
-    if u.startswith("rpm"):
-        return RPM_TO_RAD_S
-    if u.startswith("rad/s") or u.startswith("rad/(s"):
-        return 1.0
-    raise ParamsError(f"params.yaml: key '{key}' has unit '{unit}', expected rpm/... or rad/s/...")
+    Raises
+    ------
+    ParamsError
+        An axis is missing, or a power is negative (naming the key).
+    """
+    key = f"sensors.{sensor}.spectral_power.{noise_set}"
+    if sensor in ("accelerometer", "gyroscope"):
+        have = [f"{key}.{ax}" in q for ax in "xyz"]
+        if not any(have):
+            return None
+        v = np.array([float(q.need(f"{key}.{ax}")) for ax in "xyz"])
+    else:
+        if key not in q:
+            return None
+        v = float(q.need(key))
+    if np.any(np.asarray(v) < 0):
+        raise ParamsError(f"params.yaml: key '{key}' must be >= 0", key)
+    return v
 
 
 def load_params(path: str | Path) -> Vehicle:
@@ -336,3 +476,85 @@ def load_params(path: str | Path) -> Vehicle:
     with open(path, encoding="utf-8") as fh:
         d = yaml.safe_load(fh)
     return Vehicle.from_dict(d, source=str(path))
+
+
+# =========================================================================== uncertainties
+def _leaf(tree: Mapping, path: str):
+    """The quantity mapping at dotted ``path`` (None when absent or not a quantity)."""
+    node = _node(tree, path)
+    return node if isinstance(node, Mapping) and "value" in node else None
+
+
+def _sd(leaf) -> float | None:
+    """Standard deviation of a quantity leaf in its own unit (stderr, else ci95 / 1.96)."""
+    if leaf is None:
+        return None
+    if leaf.get("stderr") is not None:
+        return abs(float(leaf["stderr"]))
+    ci = leaf.get("ci95")
+    if ci is not None and len(ci) == 2:
+        return abs(float(ci[1]) - float(ci[0])) / (2 * 1.959964)
+    return None
+
+
+def uncertainty_sources(tree: Mapping, noise: str = "motors_on", noise_rel_sd: float = 0.10) -> dict:
+    """Relative standard deviations found in a params.yaml mapping.
+
+    Parameters
+    ----------
+    tree : Mapping
+        params.yaml as parsed by ``yaml.safe_load``; each leaf read is unit-checked (:data:`SI_UNITS`).
+    noise : str
+        Noise set whose powers are drawn, one of :data:`NOISE_SETS`.
+    noise_rel_sd : float
+        Relative sd [1] of a noise power that has no ``stderr``.
+
+    Returns
+    -------
+    dict
+        ``{name: rel_sd}`` [1] for mass, Ixx/Iyy/Izz, K_T, K_Q (else the relative sd of C_T, C_P),
+        slope_i, intercept_i (i = 1..4) and the noise powers ``noise_<sensor>_<axis>`` (relative sd
+        of the power); absent sources are left out. The sd of a leaf is its ``stderr``, else its
+        ``ci95`` half-width / 1.96.
+
+    Raises
+    ------
+    ParamsError
+        A leaf read has a wrong unit or a non-numeric value.
+    """
+    out = {}
+
+    def rel(path):
+        lf = _leaf(tree, path)
+        sd = _sd(lf)
+        if lf is None or sd is None:
+            return None
+        v = _value(lf, path, si_unit(path))
+        if isinstance(v, str) or np.ndim(v) != 0:
+            return None
+        return sd / abs(v) if v else None
+
+    for name, path in (("mass", "vehicle.mass"), ("Ixx", "vehicle.inertia.Ixx"), ("Iyy", "vehicle.inertia.Iyy"),
+                       ("Izz", "vehicle.inertia.Izz")):
+        r = rel(path)
+        if r:
+            out[name] = r
+    for name, path, alt in (("K_T", "propeller.K_T", "propeller.C_T"), ("K_Q", "propeller.K_Q", "propeller.C_P")):
+        r = rel(path) or rel(alt)
+        if r:
+            out[name] = r
+    for i in MOTOR_KEYS:
+        for part in ("slope", "intercept"):
+            r = rel(f"motors.{i}.rpm_per_volt.{part}")
+            if r:
+                out[f"{part}_{i}"] = r
+    for sensor, key, axes in (("gyro", "gyroscope", "xyz"), ("accel", "accelerometer", "xyz"),
+                              ("baro", "barometer", "")):
+        for ax in (axes or [""]):
+            path = f"sensors.{key}.spectral_power.{noise}" + (f".{ax}" if ax else "")
+            lf = _leaf(tree, path)
+            if lf is None and not ax:
+                continue
+            r = rel(path)
+            out[f"noise_{sensor}" + (f"_{ax}" if ax else "")] = r if r else float(noise_rel_sd)
+    return out

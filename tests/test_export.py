@@ -37,9 +37,10 @@ def files(params):
 
 
 def _omega_max(params, i):
-    """Top speed from the fixture's RPM/V line at PWM max and 11.1 V (rad/s)."""
+    """Top speed from the fixture's motor line (rad/s/V) at PWM max and 11.1 V (rad/s)."""
     mo = params["motors"][str(i)]["rpm_per_volt"]
-    return 11.1 * (mo["slope"]["value"] * 2100.0 + mo["intercept"]["value"]) * RPM
+    assert mo["slope"]["unit"] == "rad/s/(V*us)" and mo["intercept"]["unit"] == "rad/s/V"
+    return 11.1 * (mo["slope"]["value"] * 2100.0 + mo["intercept"]["value"])
 
 
 def _xyz(pose):
@@ -128,7 +129,7 @@ def test_frame_conversion_of_inertia_positions_and_spins():
     assert np.allclose(np.diag(I), [0.0367, 0.0262, 0.0504], rtol=0, atol=0)
     assert list(m.rotors[1].position_flu) == [0.0, 0.3, 0.0]      # rotor 2: FRD y = -0.3 -> left
     assert list(m.rotors[3].position_flu) == [0.0, -0.3, 0.0]
-    # DESIGN.md: Mz(FRD) = -Q1 + Q2 + Q3 - Q4  ->  about z up: +Q1 - Q2 - Q3 + Q4
+    # thesis eq. 2.8 (docs/conventions.md): Mz(FRD) = -Q1 + Q2 + Q3 - Q4  ->  about z up: +Q1 - Q2 - Q3 + Q4
     assert [r.yaw_sign for r in m.rotors] == [-1, 1, 1, -1]
     assert [r.yaw_sign_flu for r in m.rotors] == [1, -1, -1, 1]
 
@@ -337,3 +338,88 @@ def test_cli_export_writes_the_exports_folder(tmp_path, cli):
         assert man["params_sha256"] in (out / "exports" / f).read_text()
     code, s, e = cli("export", "--format", "all", "--campaign", camp, "--out", out)
     assert "export         up to date" in s
+
+
+# ----------------------------------------------------------------------------- one reader, SI file
+def test_export_numbers_are_the_simulators(params):
+    """build_model takes its numbers from sim.params: the same K_T, gravity, lines as the Vehicle."""
+    from aliv3_ident.export.model import build_model
+    from sim.params import Vehicle
+
+    m = build_model(params)
+    veh = Vehicle.from_dict(params)
+    assert m.vehicle is not None
+    assert m.v("gravity") == veh.gravity and m.v("K_T") == veh.K_T and m.v("K_Q") == veh.K_Q
+    assert m.v("mass") == veh.mass and list(np.diag(m.inertia_frd)) == list(veh.inertia)
+    assert [r.rpmv_slope.value for r in m.rotors] == list(veh.rpmv_slope)
+    assert [r.rpmv_intercept.value for r in m.rotors] == list(veh.rpmv_intercept)
+    assert list(m.noise["gyroscope"]["motors_on"].value) == list(veh.noise_psd["motors_on"]["gyro"])
+    assert m.uncertainty["K_T"] == pytest.approx(2.0e-7 / 1.4016e-05)
+
+
+def test_gravity_is_not_defaulted_by_the_export(params):
+    p = copy.deepcopy(params)
+    del p["environment"]["gravity"]
+    files, m, warnings = build_exports(p, "all")
+    assert "gravity" not in m.vals and "environment.gravity" in m.missing
+    assert any("no 'environment.gravity'" in w for w in warnings)
+    assert any("rotorpy export skipped" in w and "environment.gravity" in w for w in warnings)
+    assert "aliv3.g = NaN;" in files["aliv3_params.m"]
+
+
+def test_rpm_motor_lines_are_refused_naming_the_key(params):
+    p = copy.deepcopy(params)
+    p["motors"]["2"]["rpm_per_volt"]["slope"] = {"value": 0.5003, "unit": "rpm/(V*us)"}
+    with pytest.raises(InputError, match=r"motors\.2\.rpm_per_volt\.slope.*rad/s/\(V\*us\)"):
+        build_exports(p, "json")
+
+
+def test_matlab_rpm_lines_are_converted_at_the_edge(params, files):
+    text = files["aliv3_params.m"]
+    assert "aliv3.rpmv_slope = [" in text and "% [rpm/(V*us)]" in text
+    assert "aliv3.omega_per_pwm_slope = [" in text and "% [rad/s/(V*us)]" in text
+
+
+def test_schema_pins_the_units_sim_params_expects():
+    """The JSON Schema and sim.params.SI_UNITS are the same table of SI units."""
+    from aliv3_ident.model.params import load_schema
+
+    from sim.params import SI_UNITS
+
+    schema = load_schema()
+
+    def at(node, part):
+        if part == "*":
+            pp = node.get("patternProperties")
+            return next(iter(pp.values())) if pp else node["additionalProperties"]
+        return node["properties"][part]
+
+    for pat, unit in SI_UNITS.items():
+        node = schema
+        for part in pat.split("."):
+            node = at(node, part)
+        assert node["allOf"][1]["properties"]["unit"] == {"const": unit}, pat
+
+
+def test_params_tree_is_normalised_to_si_exactly():
+    """rpm-based leaves become rad/s-based (value, ci95, stderr) without rounding; SI leaves are kept."""
+    from aliv3_ident.model.params import to_si_tree, validate_params
+
+    p = {"motors": {"1": {"rpm_per_volt": {
+        "slope": {"value": 0.527157, "unit": "rpm/(V*us)", "stderr": 0.0094587, "ci95": [0.500896, 0.553419]},
+        "intercept": {"value": -364.166, "unit": "rpm/V", "stderr": 14.1539},
+        "cov_slope_intercept": {"value": -0.132709, "unit": "(rpm/V)^2/us"},
+        "r2": {"value": 0.998714, "unit": "1"}}}},
+        "vehicle": {"mass": {"value": 1.903, "unit": "kg"}, "arm_length": {"value": 0.3, "unit": "m"}}}
+    q = to_si_tree(p)
+    rv = q["motors"]["1"]["rpm_per_volt"]
+    assert rv["slope"] == {"value": 0.527157 * RPM, "unit": "rad/s/(V*us)", "stderr": 0.0094587 * RPM,
+                           "ci95": [0.500896 * RPM, 0.553419 * RPM]}
+    assert rv["intercept"]["value"] == -364.166 * RPM and rv["intercept"]["unit"] == "rad/s/V"
+    assert rv["cov_slope_intercept"]["value"] == -0.132709 * RPM ** 2
+    assert rv["cov_slope_intercept"]["unit"] == "(rad/s/V)^2/us"
+    assert rv["r2"] == p["motors"]["1"]["rpm_per_volt"]["r2"] and q["vehicle"] == p["vehicle"]
+    assert p["motors"]["1"]["rpm_per_volt"]["slope"]["unit"] == "rpm/(V*us)"   # input untouched
+    validate_params({"schema_version": 1, "campaign": "c", "package_version": "0", **q})
+    with pytest.raises(ValueError, match=r"motors\.1\.rpm_per_volt\.\w+\.unit: .* was expected"):
+        validate_params({"schema_version": 1, "campaign": "c", "package_version": "0", **p})

@@ -206,6 +206,7 @@ def plugins_xml(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
 
 
 def model_config(kind: str, m: Model) -> str:
+    """The ``model.config`` text of ``kind`` ('gazebo' or 'gz'): name, SDF file and version, params sha256."""
     k = KINDS[kind]
     root = ET.Element("model")
     _sub(root, "name", m.name)

@@ -11,7 +11,9 @@ import math
 
 import numpy as np
 
-from aliv3_ident.export.model import NOISE_SETS, Model, Val, header_lines, hover_speed
+from aliv3_ident.export.model import NOISE_SETS, RPM, Model, Val, header_lines, hover_speed
+
+RAD_S_TO_RPM = 1.0 / RPM   # rpm per rad/s: the rpmv_* fields are in rpm, as the thesis prints them
 
 FILE = "aliv3_params.m"
 FRAME = ("inertial NED; body FRD: x -> rotor 1 (fixed arm), y -> rotor 4 (swivel arm), z down; "
@@ -66,7 +68,20 @@ class _Script:
 
 
 def export_matlab(m: Model) -> dict[str, str]:
-    """``{'aliv3_params.m': text}`` defining struct ``<m.name>``."""
+    """The MATLAB/Octave script of ``m``.
+
+    Parameters
+    ----------
+    m : Model
+        The flattened model (SI).
+
+    Returns
+    -------
+    dict
+        ``{'aliv3_params.m': text}`` defining struct ``<m.name>``: SI fields, except PWM [us] and the
+        motor lines ``rpmv_slope`` [rpm/(V*us)], ``rpmv_intercept`` [rpm/V] (converted here; the same
+        lines in rad/s are ``omega_per_pwm_*``).
+    """
     var = m.name
     s = _Script(var)
     for line in header_lines(m, "MATLAB", FRAME, [
@@ -107,8 +122,9 @@ def export_matlab(m: Model) -> dict[str, str]:
               "Mz = sum(yaw_sign .* K_Q .* w.^2), body z down; spins " + "/".join(r.spin for r in m.rotors),
               "given", "given: motors.<i>.spin")
         for field, attr, unit, what, scale in (
-                ("rpmv_slope", "rpmv_slope", "rpm/(V*us)", "motor line w/V = slope*PWM + intercept", 1 / (2 * math.pi / 60)),
-                ("rpmv_intercept", "rpmv_intercept", "rpm/V", "motor line intercept", 1 / (2 * math.pi / 60)),
+                ("rpmv_slope", "rpmv_slope", "rpm/(V*us)", "motor line w/V = slope*PWM + intercept",
+                 RAD_S_TO_RPM),
+                ("rpmv_intercept", "rpmv_intercept", "rpm/V", "motor line intercept", RAD_S_TO_RPM),
                 ("omega_per_pwm_slope", "rpmv_slope", "rad/s/(V*us)", "same line in rad/s", 1.0),
                 ("omega_per_pwm_intercept", "rpmv_intercept", "rad/s/V", "same intercept in rad/s", 1.0),
                 ("omega_max", "omega_max", "rad/s", "top speed: line at pwm_max and nominal voltage", 1.0),
@@ -121,7 +137,7 @@ def export_matlab(m: Model) -> dict[str, str]:
             arr = np.array([np.nan if v is None else float(v.value) * scale for v in vs])
             st = _common([v for v in vs if v is not None])
             s.set(field, arr, unit, what, st, f"{st}: motors.<i>.{attr}")
-        if m.has("mass", "K_T"):
+        if m.has("mass", "K_T", "gravity"):
             s.set("omega_hover", hover_speed(m), "rad/s", "equal-thrust hover speed sqrt(m*g/(n*K_T))", "derived")
     s.val("tau", m.get("tau"), "s", "first-order motor time constant")
     s.val("battery_voltage", m.get("battery_voltage"), "V", "nominal battery voltage used by the motor lines")

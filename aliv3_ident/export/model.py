@@ -8,6 +8,11 @@ Every exported number carries one of these statuses (stated in every export's he
 ``derived``     computed here from the values above (e.g. the top speed from an RPM/V line)
 ``defaulted``   absent from params.yaml: the exporter's default (e.g. drag coefficients = 0)
 
+The numbers come from :mod:`sim.params` (the one reader of params.yaml: unit-checked SI values, K_T
+and K_Q derived from C_T and C_P there); this module reads only the status flags (``stage``,
+``source``, ``assumed``, ``synthetic``) from the tree.  Consumers that want rpm get it converted in
+their exporter (MATLAB ``rpmv_*``, URDF ``kf``/``km``/``max_speed_kmh``).
+
 Frames: params.yaml is body FRD / inertial NED.  Consumers with a z-up world and an FLU body
 (RotorPy, Gazebo, PyBullet) get ``C @ v`` and ``C @ I @ C.T`` with ``C = diag(1, -1, -1)``.
 """
@@ -21,8 +26,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.units import RPM  # rad/s per rpm (for the exporters' rpm edges)
+from sim.params import ParamsError, Quantities, Vehicle, noise_power, read_quantities, si_unit, uncertainty_sources
 
-RPM = 2.0 * math.pi / 60.0            # rad/s per rpm
 C_FLU = np.diag([1.0, -1.0, -1.0])    # FRD -> FLU (and NED -> north-west-up)
 NOISE_SETS = ("theoretical", "motors_off", "motors_on")
 STATUSES = ("identified", "given", "assumed", "derived", "defaulted")
@@ -47,7 +53,11 @@ class Val:
 @dataclass
 class Rotor:
     """One rotor, body FRD.  ``yaw_sign`` is the sign of its torque about body z (down):
-    Mz = sum(yaw_sign_i K_Q w_i^2); params.yaml's 'ccw' gives -1 (DESIGN.md, thesis eq. 2.8)."""
+    Mz = sum(yaw_sign_i K_Q w_i^2); params.yaml's 'ccw' gives -1 (thesis eq. 2.8, docs/conventions.md).
+
+    Values: ``position`` [m], ``rpmv_slope`` [rad/s/(V*us)], ``rpmv_intercept`` [rad/s/V],
+    ``omega_max`` and ``omega_dead_zone`` [rad/s], ``hover_pwm`` [us].
+    """
 
     id: str
     position: Val                  # (3,) m, FRD
@@ -71,7 +81,12 @@ class Rotor:
 
 @dataclass
 class Model:
-    """Everything the exporters need, SI, with provenance.  Build it with :func:`build_model`."""
+    """Everything the exporters need, SI, with provenance.  Build it with :func:`build_model`.
+
+    ``vehicle`` is the simulator's :class:`sim.params.Vehicle` of the same file (None when the file
+    is too incomplete for the simulator); ``uncertainty`` the relative standard deviations [1] of
+    :func:`sim.params.uncertainty_sources`.
+    """
 
     name: str
     campaign: str
@@ -83,6 +98,8 @@ class Model:
     missing: list = field(default_factory=list)      # params keys that were absent
     warnings: list = field(default_factory=list)
     noise_set: str = "motors_on"                     # set given to single-IMU consumers
+    vehicle: Vehicle | None = None
+    uncertainty: dict = field(default_factory=dict)
 
     def get(self, key: str) -> Val | None:
         return self.vals.get(key)
@@ -147,32 +164,13 @@ def _status(leaf: dict) -> str:
     return "given"
 
 
-def _leaf(p: dict, key: str, unit_factor: float = 1.0) -> Val | None:
-    leaf = _node(p, key)
-    if leaf is None:
+def _val(q: Quantities, p: dict, key: str) -> Val | None:
+    """The SI value of ``key`` from sim.params (``q``) with the status flags of its leaf in ``p``."""
+    if key not in q:
         return None
-    if not isinstance(leaf, dict) or "value" not in leaf:
-        raise InputError("expected a quantity {value, unit}", file="params.yaml", column=key)
-    v = leaf["value"]
-    if not isinstance(v, str):
-        try:
-            arr = np.asarray(v, float) * unit_factor
-        except (TypeError, ValueError):
-            raise InputError(f"not numeric: {v!r}", file="params.yaml", column=key) from None
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"not finite: {v!r}", file="params.yaml", column=key)
-        v = float(arr) if arr.ndim == 0 else arr
-    note = " ".join(x for x in ("synthetic data" if leaf.get("synthetic") else "",) if x)
-    return Val(v, str(leaf.get("unit", "")), _status(leaf), key, note)
-
-
-def _rate_factor(unit: str, key: str) -> float:
-    u = unit.replace(" ", "").lower()
-    if u.startswith("rpm"):
-        return RPM
-    if u.startswith("rad/s") or u.startswith("rad/(s"):
-        return 1.0
-    raise InputError(f"unit '{unit}' is neither rpm/... nor rad/s/...", file="params.yaml", column=key)
+    leaf = _node(p, key) or {}
+    note = "synthetic data" if leaf.get("synthetic") else ""
+    return Val(q.get(key), si_unit(key) or "", _status(leaf), key, note)
 
 
 def params_sha256(text_or_obj) -> str:
@@ -188,6 +186,10 @@ def params_sha256(text_or_obj) -> str:
 def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: str = "motors_on") -> Model:
     """Flatten a parsed params.yaml into a :class:`Model` (SI, FRD) with a status per value.
 
+    The numbers are :func:`sim.params.read_quantities`' (the simulator's reader; the Vehicle is built
+    from the same values); only the status flags are read from ``p`` here.  Nothing is defaulted
+    except the documented ``defaulted`` values (drag 0, sensor positions at the CG).
+
     Parameters
     ----------
     p : dict
@@ -202,19 +204,28 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     Raises
     ------
     InputError
-        params.yaml is not a mapping, or a leaf is malformed.
+        params.yaml is not a mapping, or a leaf is malformed or has a non-SI unit (naming the key).
     """
     if not isinstance(p, dict):
         raise InputError("top level must be a mapping", file="params.yaml")
     if noise_set not in NOISE_SETS:
         raise InputError(f"noise_set must be one of {list(NOISE_SETS)}, got {noise_set!r}",
                          file="bench.yaml", column="settings.export.noise_set")
+    try:
+        q = read_quantities(p)
+    except ParamsError as e:
+        raise InputError(str(e).removeprefix("params.yaml: "), file="params.yaml", column=e.key or None) from None
     m = Model(name=name, campaign=str(p.get("campaign", "")), package_version=str(p.get("package_version", "")),
               params_sha256=sha256)
+    try:
+        m.vehicle = Vehicle.from_quantities(q, source="params.yaml")
+    except ParamsError as e:
+        m.warnings.append(f"the simulator (sim.params) cannot load this params.yaml: {e}")
+    m.uncertainty = uncertainty_sources(p, noise=noise_set)
     vals = m.vals
 
-    def take(key, out=None, need=False, factor=1.0):
-        x = _leaf(p, key, factor)
+    def take(key, out=None, need=False):
+        x = _val(q, p, key)
         if x is None:
             m.missing.append(key)
             if need:
@@ -226,23 +237,21 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     take("vehicle.mass", "mass", need=True)
     take("vehicle.arm_length", "arm_length", need=True)
     take("vehicle.cg_height", "cg_height")
-    g = take("environment.gravity", "gravity")
-    if g is None:
-        vals["gravity"] = Val(9.81, "m/s^2", "defaulted", "default g0 (thesis 2.3.4)")
-    rho = take("environment.air_density", "air_density")
+    take("environment.gravity", "gravity", need=True)   # no default: the simulator's value or nothing
+    take("environment.air_density", "air_density")
     take("battery.nominal_voltage", "battery_voltage", need=True)
     take("propeller.radius", "prop_radius")
     take("propeller.blades", "prop_blades")
     take("propeller.C_T", "C_T")
     take("propeller.C_P", "C_P")
     # inertia tensor (FRD): principal moments from params, products 0 unless given
-    diag = [_leaf(p, f"vehicle.inertia.{k}") for k in ("Ixx", "Iyy", "Izz")]
+    diag = [_val(q, p, f"vehicle.inertia.{k}") for k in ("Ixx", "Iyy", "Izz")]
     if all(d is not None for d in diag):
         I = np.diag([d.value for d in diag])
         prods = {"Ixy": (0, 1), "Ixz": (0, 2), "Iyz": (1, 2)}
         given = []
         for k, (i, j) in prods.items():
-            x = _leaf(p, f"vehicle.inertia.{k}")
+            x = _val(q, p, f"vehicle.inertia.{k}")
             if x is not None:
                 I[i, j] = I[j, i] = x.value
                 given.append(k)
@@ -257,17 +266,12 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     else:
         m.missing.append("vehicle.inertia")
         m.warnings.append("params.yaml has no complete 'vehicle.inertia' (Ixx, Iyy, Izz)")
-    # thrust and torque constants (K = rho pi r^4 C_T, rho pi r^5 C_P when only C_T/C_P exist)
-    if take("propeller.K_T", "K_T") is None and "C_T" in vals and rho is not None and "prop_radius" in vals:
-        r = vals["prop_radius"].value
-        vals["K_T"] = Val(rho.value * math.pi * r ** 4 * vals["C_T"].value, "N*s^2/rad^2", "derived",
-                          "rho*pi*r^4*C_T (eq. 2.111) from propeller.C_T")
-    if take("propeller.K_Q", "K_Q") is None and "C_P" in vals and rho is not None and "prop_radius" in vals:
-        r = vals["prop_radius"].value
-        vals["K_Q"] = Val(rho.value * math.pi * r ** 5 * vals["C_P"].value, "N*m*s^2/rad^2", "derived",
-                          "rho*pi*r^5*C_P (eq. 2.112) from propeller.C_P")
+    # thrust and torque constants (sim.params derives them from C_T, C_P when the file lacks them)
     for k in ("K_T", "K_Q"):
-        if k not in vals:
+        key = f"propeller.{k}"
+        if key in q.derived:
+            vals[k] = Val(q.get(key), si_unit(key), "derived", q.derived[key])
+        elif take(key, k) is None:
             m.warnings.append(f"params.yaml has no 'propeller.{k}' (nor C_T/C_P to derive it)")
     # actuator
     tau = take("actuator.time_constant", "tau")
@@ -277,7 +281,7 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     take("actuator.pwm_max", "pwm_max")
     take("actuator.dead_zone", "dead_zone")
     take("actuator.quantization", "quantization")
-    drag = _leaf(p, "vehicle.drag_coefficients")
+    drag = _val(q, p, "vehicle.drag_coefficients")
     if drag is None:
         vals["drag"] = Val(np.zeros(3), "N*s/m", "defaulted", "not identified (thesis: no aerodynamic drag)")
     else:
@@ -289,9 +293,8 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     volt = m.v("battery_voltage")
     for rid in ids:
         base = f"motors.{rid}"
-        pos = _leaf(p, f"{base}.position")
-        spin = _node(p, f"{base}.spin")
-        spin = str(spin.get("value") if isinstance(spin, dict) else spin or "").strip().lower()
+        pos = _val(q, p, f"{base}.position")
+        spin = str(q.get(f"{base}.spin", "")).strip().lower()
         if pos is None and not spin:
             # e.g. a thrust-stand campaign without vehicle.rotors in bench.yaml: no layout to export
             m.warnings.append(f"params.yaml '{base}' has no position [x, y, z] and spin cw|ccw "
@@ -301,15 +304,9 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
             raise InputError("each motor needs position [x, y, z] (m) and spin cw|ccw",
                              file="params.yaml", column=base)
         r = Rotor(id=str(rid), position=pos, spin=spin, yaw_sign=-1 if spin == "ccw" else 1)
-        sl = _node(p, f"{base}.rpm_per_volt.slope")
-        ic = _node(p, f"{base}.rpm_per_volt.intercept")
-        if isinstance(sl, dict) and isinstance(ic, dict):
-            r.rpmv_slope = _leaf(p, f"{base}.rpm_per_volt.slope",
-                                 _rate_factor(str(sl.get("unit", "rpm")), f"{base}.rpm_per_volt.slope"))
-            r.rpmv_slope.unit = "rad/s/(V*us)"
-            r.rpmv_intercept = _leaf(p, f"{base}.rpm_per_volt.intercept",
-                                     _rate_factor(str(ic.get("unit", "rpm")), f"{base}.rpm_per_volt.intercept"))
-            r.rpmv_intercept.unit = "rad/s/V"
+        r.rpmv_slope = _val(q, p, f"{base}.rpm_per_volt.slope")
+        r.rpmv_intercept = _val(q, p, f"{base}.rpm_per_volt.intercept")
+        if r.rpmv_slope is not None and r.rpmv_intercept is not None:
             if volt is not None and "pwm_max" in vals:
                 pm = vals["pwm_max"].value
                 w = volt * (r.rpmv_slope.value * pm + r.rpmv_intercept.value)
@@ -321,8 +318,9 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
                 r.omega_dead_zone = Val(max(w, 0.0), "rad/s", "derived",
                                         f"{base}.rpm_per_volt at dead_zone {dz:g} us and nominal {volt:g} V")
         else:
+            r.rpmv_slope = r.rpmv_intercept = None
             m.missing.append(f"{base}.rpm_per_volt")
-        r.hover_pwm = _leaf(p, f"{base}.hover_pwm")
+        r.hover_pwm = _val(q, p, f"{base}.hover_pwm")
         m.rotors.append(r)
     if not ids:
         m.missing.append("motors")
@@ -332,58 +330,46 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     # sensors
     take("sensors.sample_rate", "sample_rate")
     for s in ("accelerometer", "gyroscope"):
-        x = _leaf(p, f"sensors.{s}.position")
+        x = _val(q, p, f"sensors.{s}.position")
         if x is None:
             vals[f"{s}_position"] = Val(np.zeros(3), "m", "defaulted", "at the CG (not in params.yaml)")
         else:
             vals[f"{s}_position"] = x
-    units = {"accelerometer": "(m/s^2)^2/Hz", "gyroscope": "(rad/s)^2/Hz", "magnetometer": "rad^2/Hz",
-             "barometer": "Pa^2/Hz"}
-    for s in units:
+    for s in ("accelerometer", "gyroscope", "magnetometer", "barometer"):
         for ns in NOISE_SETS:
             key = f"sensors.{s}.spectral_power.{ns}"
-            node = _node(p, key)
-            if node is None:
+            try:
+                v = noise_power(q, s, ns)
+            except ParamsError as e:
+                raise InputError(str(e).removeprefix("params.yaml: "), file="params.yaml", column=key) from None
+            if v is None:
                 continue
-            if isinstance(node, dict) and "value" not in node:
-                ax = [_leaf(p, f"{key}.{a}") for a in "xyz"]
-                if any(a is None for a in ax):
-                    raise InputError("expected x, y, z spectral powers", file="params.yaml", column=key)
-                v = np.array([_deg_to_rad(a) for a in ax])
+            if s in ("accelerometer", "gyroscope"):
+                ax = [_val(q, p, f"{key}.{a}") for a in "xyz"]
                 st = {a.status for a in ax}
-                m.noise.setdefault(s, {})[ns] = Val(v, units[s], "identified" if "identified" in st
+                m.noise.setdefault(s, {})[ns] = Val(v, si_unit(f"{key}.x"), "identified" if "identified" in st
                                                     else sorted(st)[0], key, ax[0].note)
             else:
-                x = _leaf(p, key)
-                x.value = _deg_to_rad(x)
-                x.unit = units[s]
-                m.noise.setdefault(s, {})[ns] = x
-        a = _leaf(p, f"sensors.{s}.altitude_spectral_power.motors_on")
-        if s == "barometer" and a is not None:
-            for ns in NOISE_SETS:
-                y = _leaf(p, f"sensors.barometer.altitude_spectral_power.{ns}")
-                if y is not None:
-                    m.noise.setdefault("barometer_altitude", {})[ns] = y
+                m.noise.setdefault(s, {})[ns] = _val(q, p, key)
+    if _val(q, p, "sensors.barometer.altitude_spectral_power.motors_on") is not None:
+        for ns in NOISE_SETS:
+            y = _val(q, p, f"sensors.barometer.altitude_spectral_power.{ns}")
+            if y is not None:
+                m.noise.setdefault("barometer_altitude", {})[ns] = y
     m.noise_set = noise_set
     return m
 
 
-def _deg_to_rad(x: Val) -> float:
-    u = x.unit.lower()
-    if "deg" in u or "°" in u:
-        return float(x.value) * (math.pi / 180.0) ** 2
-    return float(x.value)
-
-
 # --------------------------------------------------------------------------- common derived values
 def hover_speed(m: Model) -> float:
-    """Equal-thrust hover speed sqrt(m g / (n K_T)) in rad/s."""
+    """Equal-thrust hover speed sqrt(m g / (n K_T)) [rad/s] (mass [kg], g [m/s^2], K_T [N s^2/rad^2])."""
     return math.sqrt(m.v("mass") * m.v("gravity") / (len(m.rotors) * m.v("K_T")))
 
 
 def require(m: Model, fmt: str, *, speeds: bool = True) -> list[str]:
     """Keys a dynamic-simulator export ``fmt`` needs that the model lacks (empty when complete)."""
-    keys = {"mass": "vehicle.mass", "inertia": "vehicle.inertia", "K_T": "propeller.K_T", "K_Q": "propeller.K_Q"}
+    keys = {"mass": "vehicle.mass", "inertia": "vehicle.inertia", "K_T": "propeller.K_T", "K_Q": "propeller.K_Q",
+            "gravity": "environment.gravity"}
     need = [v for k, v in keys.items() if k not in m.vals]
     if not m.rotors:
         need.append("motors")
@@ -393,13 +379,13 @@ def require(m: Model, fmt: str, *, speeds: bool = True) -> list[str]:
 
 
 def density_from_power(pow_two_sided):
-    """White-noise density N = sqrt(Pow) (units/sqrt(Hz)) from the two-sided spectral power Pow."""
+    """White-noise density N = sqrt(Pow) [unit/sqrt(Hz)] from the two-sided spectral power Pow [unit^2/Hz]."""
     return np.sqrt(np.asarray(pow_two_sided, float))
 
 
 def rotorpy_density(pow_two_sided):
     """RotorPy's IMU ``noise_density``: it draws sigma = density*sqrt(f_s/2) per sample, and our
-    sigma = sqrt(Pow*f_s), so its density is sqrt(2*Pow) (DESIGN.md)."""
+    sigma = sqrt(Pow*f_s), so its density is sqrt(2*Pow) (docs/numerics.md)."""
     return np.sqrt(2.0 * np.asarray(pow_two_sided, float))
 
 

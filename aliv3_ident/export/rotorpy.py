@@ -9,7 +9,7 @@ RotorPy's conventions, read in its source (``rotorpy/vehicles/multirotor.py``, `
   [rotor_speed_min, rotor_speed_max];
 * parasitic drag ``-|v| diag(c_D) v`` (quadratic), rotor drag ``-w k_d v`` per rotor;
 * IMU: per-sample sigma = ``noise_density * sqrt(sampling_rate/2)``; our sigma = sqrt(Pow f_s), so
-  ``noise_density = sqrt(2 Pow)`` (DESIGN.md).  Its accelerometer reads the specific force
+  ``noise_density = sqrt(2 Pow)`` (docs/numerics.md).  Its accelerometer reads the specific force
   R^T(a - g) (+9.81 up at rest); the thesis's accelerometer model is the negative of that (FRD).
 
 RotorPy's ``Multirotor`` and ``SE3Control`` constructors invert the rotor-to-wrench (mixer) matrix,

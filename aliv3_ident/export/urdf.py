@@ -45,7 +45,12 @@ def _sub(parent, tag, **attrib):
 
 
 def properties(m: Model) -> dict:
-    """The ``<properties>`` attributes (SI, rpm-based kf/km as gym-pybullet-drones expects)."""
+    """The ``<properties>`` attributes as gym-pybullet-drones expects them.
+
+    SI except the rpm-based ``kf`` = K_T*(2*pi/60)^2 [N/rpm^2] and ``km`` = K_Q*(2*pi/60)^2
+    [N*m/rpm^2] (converted here, from the model's rad/s-based K_T, K_Q); ``thrust2weight`` uses the
+    slowest rotor's top speed in rpm and gym-pybullet-drones' g = 9.8 m/s^2.
+    """
     rpm_max = min(r.omega_max.value for r in m.rotors) / RPM
     kf = m.v("K_T") * RPM ** 2
     km = m.v("K_Q") * RPM ** 2

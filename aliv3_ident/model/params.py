@@ -1,7 +1,9 @@
 """The parameter file ``params.yaml``: the only interface between identification and simulation.
 
 Built from the campaign's bench.yaml (measured constants and assumptions) and the identification
-stages' ``params`` trees, validated against ``schema/params.schema.json`` on every write.
+stages' ``params`` trees, normalised to SI (:func:`to_si_tree`: the stages may write their leaves
+in the units of their tables, e.g. rpm/V) and validated against ``schema/params.schema.json``
+(which pins the SI unit of every known key) on every write.  ``sim.params`` reads the file.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from aliv3_ident import __version__
 from aliv3_ident.ingest.campaign import bench_value
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import quantity
+from aliv3_ident.core.units import SI_SPELLING, to_si
 
 SCHEMA_VERSION = 1
 
@@ -128,6 +131,59 @@ def deep_merge(a: dict, b: dict) -> dict:
     return out
 
 
+_SCALED = ("stderr", "sd")          # spreads: scaled, never offset
+_SHIFTED = ("value", "ci95")        # values and interval ends: scaled and offset
+
+
+def _convert(x, factor: float, offset: float):
+    if isinstance(x, list):
+        return [_convert(v, factor, offset) for v in x]
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return x
+    return x * factor + offset
+
+
+def to_si_tree(p: dict, _path: str = "") -> dict:
+    """Copy of a params tree with every quantity leaf in SI (PWM stays in us).
+
+    A leaf whose unit the unit table (:mod:`aliv3_ident.core.units`) converts with a factor other
+    than 1 (e.g. ``rpm/V`` -> ``rad/s/V``, x 2*pi/60; ``(rpm/V)^2/us`` -> ``(rad/s/V)^2/us``) gets
+    ``value`` and ``ci95`` as ``raw*factor + offset`` and ``stderr``/``sd`` as ``raw*factor``, not
+    rounded (the conversion is exact to the last bit of the multiplication).  Units the table does
+    not know (``N*s^2/rad^2``, ``Pa^2/Hz``, ...) and SI units are left as they are.
+
+    Raises
+    ------
+    ValueError
+        A convertible unit whose SI spelling is unknown (naming the key).
+    """
+    out = {}
+    for k, v in p.items():
+        key = f"{_path}.{k}" if _path else str(k)
+        if isinstance(v, dict) and "value" in v and "unit" in v:
+            try:
+                tok, factor, offset = to_si(str(v["unit"]))
+            except KeyError:
+                tok, factor, offset = None, 1.0, 0.0
+            if tok is not None and (factor != 1.0 or offset != 0.0):
+                if tok not in SI_SPELLING:
+                    raise ValueError(f"params.yaml {key}: no SI spelling for unit '{v['unit']}'")
+                v = dict(v)
+                for f in _SHIFTED:
+                    if f in v:
+                        v[f] = _convert(v[f], factor, offset)
+                for f in _SCALED:
+                    if f in v:
+                        v[f] = _convert(v[f], factor, 0.0)
+                v["unit"] = SI_SPELLING[tok]
+            out[k] = v
+        elif isinstance(v, dict):
+            out[k] = to_si_tree(v, key)
+        else:
+            out[k] = v
+    return out
+
+
 def validate_params(p: dict) -> None:
     """Raise ValueError with the failing key path if ``p`` does not satisfy the schema."""
     import jsonschema
@@ -141,9 +197,10 @@ def validate_params(p: dict) -> None:
 
 HEADER = """# params.yaml — the identified model of campaign {campaign} (aliv3-ident {version}).
 # Every leaf is {{value, unit, stderr?, ci95?, stage|source, assumed?, synthetic?, note?}}.
-# SI units (kg, m, s, rad, N, N*m, V, Pa) except PWM (us) and RPM/V lines (rpm/V, rpm/(V*us)).
+# SI units (kg, m, s, rad, N, N*m, V, Pa) except PWM (us); the motor lines motors.<i>.rpm_per_volt are
+# in rad/s/V and rad/s/(V*us) (omega = (slope*PWM + intercept)*V).
 # Frames: inertial NED; body x -> rotor 1, y -> rotor 4, z down.  Noise powers are Pow = sigma^2/f_s
-# (two-sided white-noise density); density N = sqrt(Pow).  Schema: aliv3_ident/schema/params.schema.json
+# (two-sided white-noise density); density N = sqrt(Pow).  Schema: aliv3_ident/model/schema/params.schema.json
 """
 
 
@@ -181,7 +238,8 @@ def format_node(node) -> str:
 
 
 def params_stage(inp):
-    """Stage: merge bench.yaml constants and every identification stage's params; validate; emit the file."""
+    """Stage: merge bench.yaml constants and every identification stage's params, convert to SI
+    (:func:`to_si_tree`), validate against the schema and emit ``params.yaml``."""
     from aliv3_ident.core.results import StageResult
 
     p = base_params(inp.bench, inp.campaign or inp.bench.get("campaign", "campaign"))
@@ -193,7 +251,7 @@ def params_stage(inp):
         used.append(name)
     p["provenance"] = {"stages": used, "bench": "bench.yaml",
                        "skipped": {n: r.skipped for n, r in inp.upstream.items() if r.skipped}}
-    p = prune(p)
+    p = to_si_tree(prune(p))
     validate_params(p)
     res = StageResult(params=p, results={"stages_used": used})
     res.files["params.yaml"] = dump(p)

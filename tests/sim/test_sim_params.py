@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sim.params import ParamsError, Vehicle, load_params
+from sim.params import ParamsError, Vehicle, load_params, read_quantities, uncertainty_sources
 
 
 @pytest.fixture()
@@ -18,7 +18,7 @@ def tree(params_path):
 def test_values_in_si(veh):
     assert veh.mass == 1.903
     np.testing.assert_allclose(veh.inertia, [0.0367, 0.0262, 0.0504])
-    # 0.5272 rpm/(V us) -> rad/s/(V us)
+    # the thesis's 0.5272 rpm/(V us), stored in rad/s/(V us)
     assert veh.rpmv_slope[0] == pytest.approx(0.5272 * 2 * math.pi / 60)
     assert veh.rpmv_intercept[2] == pytest.approx(-341.19 * 2 * math.pi / 60)
     assert veh.spin == ("ccw", "cw", "cw", "ccw")
@@ -49,14 +49,52 @@ def test_wrong_unit_rejected(tree):
         Vehicle.from_dict(tree)
 
 
-def test_rad_s_motor_lines_accepted(tree):
+def test_rpm_motor_lines_rejected(tree):
+    """params.yaml is SI: an rpm-based motor line is a wrong unit, named with the expected one."""
     t2 = copy.deepcopy(tree)
-    for k in "1234":
-        m = t2["motors"][k]["rpm_per_volt"]
-        m["slope"] = {"value": m["slope"]["value"] * 2 * math.pi / 60, "unit": "rad/s/(V*us)"}
-        m["intercept"] = {"value": m["intercept"]["value"] * 2 * math.pi / 60, "unit": "rad/s/V"}
-    a, b = Vehicle.from_dict(tree), Vehicle.from_dict(t2)
-    np.testing.assert_allclose(a.rpmv_slope, b.rpmv_slope)
+    m = t2["motors"]["2"]["rpm_per_volt"]
+    m["intercept"] = {"value": m["intercept"]["value"] / (2 * math.pi / 60), "unit": "rpm/V"}
+    with pytest.raises(ParamsError, match=r"'motors\.2\.rpm_per_volt\.intercept' has unit 'rpm/V', "
+                                          r"expected 'rad/s/V'") as e:
+        Vehicle.from_dict(t2)
+    assert e.value.key == "motors.2.rpm_per_volt.intercept"
+
+
+def test_noise_power_unit_checked(tree):
+    t2 = copy.deepcopy(tree)
+    t2["sensors"]["gyroscope"]["spectral_power"]["motors_on"]["y"]["unit"] = "(deg/s)^2/Hz"
+    with pytest.raises(ParamsError, match=r"sensors\.gyroscope\.spectral_power\.motors_on\.y"):
+        Vehicle.from_dict(t2)
+
+
+def test_bare_number_is_not_a_quantity(tree):
+    t2 = copy.deepcopy(tree)
+    t2["vehicle"]["mass"] = 1.903
+    with pytest.raises(ParamsError, match=r"'vehicle\.mass' is not a quantity"):
+        Vehicle.from_dict(t2)
+
+
+def test_K_T_and_K_Q_derived_from_C_T_and_C_P(tree):
+    """eq. 2.111-2.112, derived in sim.params only: K_T = rho pi r^4 C_T, K_Q = rho pi r^5 C_P."""
+    t2 = copy.deepcopy(tree)
+    del t2["propeller"]["K_T"], t2["propeller"]["K_Q"]
+    v = Vehicle.from_dict(t2)
+    assert v.K_T == 1.225 * math.pi * 0.127 ** 4 * 0.0140
+    assert v.K_Q == 1.225 * math.pi * 0.127 ** 5 * 0.0033
+    assert any("K_T computed as rho*pi*r^4*C_T (eq. 2.111)" in n for n in v.notes)
+    q = read_quantities(t2)
+    assert q.derived["propeller.K_T"].startswith("rho*pi*r^4*C_T")
+
+
+def test_uncertainty_sources_live_in_sim_params(tree):
+    import sim.montecarlo
+
+    assert sim.montecarlo.uncertainty_sources is uncertainty_sources
+    src = uncertainty_sources(tree)
+    # ci95 of motor 3's intercept, relative: unit-free, the same as in rpm/V
+    assert src["intercept_3"] == pytest.approx((385.0 - 297.4) / 2 / 1.959964 / 341.19, rel=1e-12)
+    assert src["K_T"] == pytest.approx(2.0e-7 / 1.4016e-05) and src["noise_baro"] == 0.10
+    assert "mass" not in src
 
 
 def test_replace_for_monte_carlo(veh):
