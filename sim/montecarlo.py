@@ -33,9 +33,12 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from sim.params import Vehicle, load_params
-from sim.realistic import (DEFAULTS as REALISTIC_DEFAULTS, X0_TEST1, X0_TEST2, design_realistic, hover_metrics,
-                        ic_metrics, merge_settings, run_loops)
+from sim.closedloop import DEFAULTS as REALISTIC_DEFAULTS
+from sim.closedloop import X0_TEST1, X0_TEST2, design_realistic, merge_settings, run_loops
+from sim.figures import fig_montecarlo_distributions
+from sim.metrics import hover_metrics, ic_metrics
+from sim.params import Vehicle
+from sim.util import jsonable
 from sim.verdict import evaluate_vehicle, merge_criteria
 
 __all__ = ["MC_DEFAULTS", "draw_vehicles", "run_chunk", "montecarlo_stage", "uncertainty_sources"]
@@ -281,60 +284,21 @@ def _trim_imbalance(vehicles: Sequence[Vehicle], u0, quantizer: bool) -> list[di
 
 
 # =========================================================================== stage
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _fig_distributions(df, crit):
-    plt = _plt()
-    fig, axs = plt.subplots(2, 2, figsize=(10, 7))
-    panels = [(axs[0, 0], ("phi_std_deg", "theta_std_deg"), crit["attitude_std_max_deg"], "attitude std [deg]"),
-              (axs[0, 1], ("phi_max_err_deg", "theta_max_err_deg"), crit["attitude_max_err_max_deg"],
-               "attitude max |error| [deg]"),
-              (axs[1, 0], ("z_settle_s",), crit["z_settle_max_s"], "Z settling time, test 2 [s]"),
-              (axs[1, 1], ("phi_rise_s", "theta_rise_s", "z_rise_s"), None, "rise time 0-90 %, test 2 [s]")]
-    for ax, cols, lim, lab in panels:
-        for c in cols:
-            if c in df:
-                v = df[c].to_numpy(dtype=float)
-                v = v[np.isfinite(v)]
-                if v.size:
-                    ax.hist(v, bins=min(30, max(5, v.size // 5)), alpha=0.6, label=c)
-        if lim is not None:
-            ax.axvline(lim, color="r", ls="--", lw=1.0, label=f"limit {lim:g}")
-        ax.set_xlabel(lab)
-        ax.set_ylabel("vehicles [-]")
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-    if "z_settle_s" in df:
-        n_ns = int(df["z_settle_s"].isna().sum())
-        axs[1, 0].set_title(f"not settled: {n_ns}", fontsize=9)
-    fig.suptitle(f"Monte Carlo over the identified uncertainty: {len(df)} vehicles")
-    fig.tight_layout()
-    return fig
-
-
 def _inf(v):
     return math.inf if v is None else float(v)
 
 
-def _json(v):
-    from sim.realistic import _json as j
-
-    return j(v)
-
-
-def montecarlo_stage(params_path, n: int = 200, workers=None, dask=None, seed: int = 0, settings=None) -> dict:
+def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None, dask=None, seed: int = 0,
+                     settings=None) -> dict:
     """Stage: N realistic closed loops over the identified uncertainty.
 
     Parameters
     ----------
-    params_path : str or Path
+    vehicle : Vehicle
+        The nominal vehicle (the controller and the EKF are designed on it once).
+    tree : mapping
+        The parsed params.yaml the vehicle was read from; only its uncertainties (``stderr``, ``ci95``)
+        are used (:func:`uncertainty_sources`).
     n : int
         Number of vehicles (default 200).
     workers : int, optional
@@ -344,17 +308,17 @@ def montecarlo_stage(params_path, n: int = 200, workers=None, dask=None, seed: i
     seed : int
         Root seed of the draws and of the sensor noise.
     settings : mapping, optional
-        :data:`MC_DEFAULTS` keys and realistic-loop keys (``sim.realistic.DEFAULTS``, except the
+        :data:`MC_DEFAULTS` keys and realistic-loop keys (``sim.closedloop.DEFAULTS``, except the
         per-stage ones such as ``n_seeds``).
 
     Returns
     -------
     dict
-        ``results`` {"montecarlo": {n, success_rate, per_criterion, worst, distributions, ...}},
+        ``results`` {"montecarlo": {n, success_rate [-], per_criterion, worst, distributions (attitude
+        in deg, heights in m, times in s), elapsed_s [s], ...}},
         ``tables`` {"vehicles"}, ``figures`` {"distributions"}, ``checks``, ``warnings``.
     """
     import pandas as pd
-    import yaml
 
     t0 = time.perf_counter()
     n = int(n)
@@ -362,9 +326,7 @@ def montecarlo_stage(params_path, n: int = 200, workers=None, dask=None, seed: i
         raise ValueError("montecarlo: n must be >= 1")
     mc, loop = _split_settings(settings)
     crit = merge_criteria(mc["criteria"])
-    with open(params_path, encoding="utf-8") as fh:
-        tree = yaml.safe_load(fh)
-    nominal = load_params(params_path)
+    nominal = vehicle
     design = design_realistic(nominal, loop["Q_lqr"], loop["R_lqr"])
     design_p = {"K": design["K"], "u0": design["u0"]}
     if float(mc["tau_rel_sd"]) > 0 and not loop["motor_lag"]:
@@ -456,5 +418,6 @@ def montecarlo_stage(params_path, n: int = 200, workers=None, dask=None, seed: i
         warnings.append(f"no uncertainty in params.yaml for {missing}: not drawn")
     if "mass" not in src:
         warnings.append("vehicle.mass has no stderr in params.yaml: the mass is not drawn")
-    return {"results": {"montecarlo": _json(R)}, "tables": {"vehicles": df},
-            "figures": {"distributions": _fig_distributions(df, crit)}, "checks": checks, "warnings": warnings}
+    return {"results": {"montecarlo": jsonable(R)}, "tables": {"vehicles": df},
+            "figures": {"distributions": fig_montecarlo_distributions(df, crit)}, "checks": checks,
+            "warnings": warnings}
