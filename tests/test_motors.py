@@ -15,8 +15,10 @@ import pytest
 
 from aliv3_ident.ingest.campaign import load_campaign
 from aliv3_ident.core.errors import InputError
-from aliv3_ident.identify.motors import (detect_plateaus, fit_two_regimes, identify_hover, identify_motors, ols_fit,
-                                rpm_per_volt_regressions, stand_lines, stand_steps)
+from aliv3_ident.identify.fitting import ols_fit
+from aliv3_ident.identify.hover import identify_hover
+from aliv3_ident.identify.motors import fit_two_regimes, identify_motors, rpm_per_volt_regressions
+from aliv3_ident.identify.stand import detect_plateaus, stand_lines, stand_steps
 from aliv3_ident.ingest.readers import read_log
 from aliv3_ident.core.results import StageInput
 from aliv3_ident.pipeline.graph import STAGES

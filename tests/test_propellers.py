@@ -15,9 +15,9 @@ import pytest
 
 from aliv3_ident.ingest.campaign import load_campaign
 from aliv3_ident.core.errors import InputError
-from aliv3_ident.identify.motors import stand_steps
 from aliv3_ident.identify.propellers import (a5_coefficients, identify_propellers, motor_means, power_coefficient,
                                     select_points, stand_coefficients, thrust_coefficient)
+from aliv3_ident.identify.stand import stand_steps
 from aliv3_ident.ingest.readers import read_log
 from aliv3_ident.core.results import LogSpec, StageInput
 from aliv3_ident.pipeline.graph import STAGES

@@ -275,7 +275,7 @@ def test_dataflash_reader(tmp_path):
     assert df["acc_z_m_s2"].iloc[0] == pytest.approx(-9.8, rel=1e-6)       # specific force, as logged
     assert df.attrs["headers"]["gyro_x_rad_s"] == "IMU.GyrX"
     validate(df, "imu_noise")
-    from aliv3_ident.identify.sensors import time_base
+    from aliv3_ident.identify.noise_stats import time_base
 
     tb = time_base(df["time_s"].to_numpy())
     assert tb["rate_hz"] == pytest.approx(50.0) and len(tb["gaps"]) == 1

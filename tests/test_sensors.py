@@ -15,6 +15,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from aliv3_ident.identify import noise as N
+from aliv3_ident.identify import noise_stats as NS
 from aliv3_ident.identify import sensors as S
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import LogSpec, StageInput, StageResult
@@ -130,15 +132,15 @@ def test_white_noise_round_trip_sigma_welch_allan():
     rng = np.random.default_rng(11)
     fs, sigma, n = 50.0, 0.3, 20000
     x = sigma * rng.standard_normal(n)
-    m = S.pooled_moments([x])
-    se = S.variance_rel_stderr(n)                       # sqrt(2/n) = 1 %
+    m = NS.pooled_moments([x])
+    se = NS.variance_rel_stderr(n)                       # sqrt(2/n) = 1 %
     assert m["var"] == pytest.approx(sigma ** 2, rel=4 * se)
-    assert S.white_power(m["sigma"], fs) == pytest.approx(sigma ** 2 / fs, rel=4 * se)
-    f, psd, nper = S.welch_psd([x], fs, segment_s=10)
-    lvl = S.white_level(f, psd, fs)
+    assert NS.white_power(m["sigma"], fs) == pytest.approx(sigma ** 2 / fs, rel=4 * se)
+    f, psd, nper = NS.welch_psd([x], fs, segment_s=10)
+    lvl = NS.white_level(f, psd, fs)
     # each Welch bin averages ~2*n/nper windows; the level averages many bins: error well below 5 %
     assert lvl == pytest.approx(2 * sigma ** 2 / fs, rel=0.05)
-    al = S.allan_parameters(x, fs)
+    al = NS.allan_parameters(x, fs)
     # the relative error of ADEV(1 s) from its equivalent degrees of freedom
     assert al["N"] == pytest.approx(sigma / math.sqrt(fs), rel=3 * al["N_rel_err"])
     assert al["B"] is None and "record too short" in al["B_reason"]
@@ -150,7 +152,7 @@ def test_allan_recovers_a_bias_random_walk_from_a_long_record():
     fs, n = 10.0, 100_000                       # 2.8 h
     N, K = 0.01, 0.002                          # units/sqrt(Hz), units/sqrt(s)
     x = N * math.sqrt(fs) * rng.standard_normal(n) + np.cumsum(rng.standard_normal(n)) * K / math.sqrt(fs)
-    al = S.allan_parameters(x, fs)
+    al = NS.allan_parameters(x, fs)
     assert al["N"] == pytest.approx(N, rel=0.1)
     assert al["K"] == pytest.approx(K, rel=0.3)
     # white + rate random walk: the flat minimum is sqrt(2 N K / sqrt(3)) at tau = sqrt(3) N / K
@@ -159,39 +161,39 @@ def test_allan_recovers_a_bias_random_walk_from_a_long_record():
 
 def test_pooled_moments_remove_each_segment_mean():
     a = np.array([1.0, -1.0] * 50)
-    m = S.pooled_moments([a + 10, a - 10])
+    m = NS.pooled_moments([a + 10, a - 10])
     assert m["var"] == pytest.approx(200 / 198)              # sum of squares / (n - number of segments)
     assert m["n"] == 200 and m["mean"] == pytest.approx(0.0)
 
 
 def test_variance_stderr_and_quantization_step():
-    assert S.variance_rel_stderr(2000) == pytest.approx(math.sqrt(2 / 2000))
-    assert S.variance_rel_stderr(1000, kurtosis=7.0) == pytest.approx(math.sqrt(6 / 1000))
+    assert NS.variance_rel_stderr(2000) == pytest.approx(math.sqrt(2 / 2000))
+    assert NS.variance_rel_stderr(1000, kurtosis=7.0) == pytest.approx(math.sqrt(6 / 1000))
     step = 0.02395
     x = np.round(np.random.default_rng(1).normal(0, 2, 500)) * step
-    assert S.quantization_step(x) == pytest.approx(step)
-    assert S.quantization_step(np.random.default_rng(1).normal(0, 1, 500)) is None
+    assert NS.quantization_step(x) == pytest.approx(step)
+    assert NS.quantization_step(np.random.default_rng(1).normal(0, 1, 500)) is None
 
 
 def test_altitude_through_eq_2_105():
-    assert S.altitude_from_pressure(101325.0) == pytest.approx(0.0)
+    assert NS.altitude_from_pressure(101325.0) == pytest.approx(0.0)
     # the sketch's 44330*(1-(p/101325)^0.190295) at 100 kPa
-    assert S.altitude_from_pressure(100000.0) == pytest.approx(44330 * (1 - (100000 / 101325) ** 0.190295), rel=1e-4)
+    assert NS.altitude_from_pressure(100000.0) == pytest.approx(44330 * (1 - (100000 / 101325) ** 0.190295), rel=1e-4)
     h = 1.0
-    num = (S.altitude_from_pressure(100600 - h) - S.altitude_from_pressure(100600 + h)) / (2 * h)
-    assert S.altitude_sensitivity(100600.0) == pytest.approx(num, rel=1e-6)
+    num = (NS.altitude_from_pressure(100600 - h) - NS.altitude_from_pressure(100600 + h)) / (2 * h)
+    assert NS.altitude_sensitivity(100600.0) == pytest.approx(num, rel=1e-6)
 
 
 def test_heading_from_level_magnetometer():
     psi = np.radians([10.0, 100.0, -170.0])
-    assert np.allclose(S.heading_from_mag(np.cos(psi), -np.sin(psi)), psi)
+    assert np.allclose(NS.heading_from_mag(np.cos(psi), -np.sin(psi)), psi)
 
 
 # ------------------------------------------------------------------------ time base
 
 def test_time_base_rate_gaps_jitter_and_rate_error():
     t = np.concatenate([np.arange(0, 10, 0.02), 12 + np.arange(0, 5, 0.02)])
-    tb = S.time_base(t, nominal_rate=52.0)
+    tb = NS.time_base(t, nominal_rate=52.0)
     assert tb["rate_hz"] == pytest.approx(50.0)
     assert tb["rate_error"] == pytest.approx(50 / 52 - 1)
     assert len(tb["gaps"]) == 1 and tb["gaps"][0]["duration_s"] == pytest.approx(2.02)
@@ -199,9 +201,9 @@ def test_time_base_rate_gaps_jitter_and_rate_error():
     assert tb["jitter_s"] == pytest.approx(0.0, abs=1e-9)
     rng = np.random.default_rng(0)
     tj = np.cumsum(0.02 + 0.001 * rng.standard_normal(1000))
-    assert S.time_base(tj)["jitter_s"] == pytest.approx(0.001, rel=0.1)
+    assert NS.time_base(tj)["jitter_s"] == pytest.approx(0.001, rel=0.1)
     with pytest.raises(InputError, match="time must increase"):
-        S.time_base([0.0, 0.02, 0.02, 0.04])
+        NS.time_base([0.0, 0.02, 0.02, 0.04])
 
 
 # ------------------------------------------------------------------------ noise stage on synthetic tables
@@ -228,7 +230,7 @@ def stage_input(tables: dict, conditions: dict, settings=None, kinds=None, meta=
 def test_noise_stage_recovers_known_powers_and_writes_si_params():
     sa, sg = (0.01, 0.02, 0.03), (0.001, 0.002, 0.003)
     t = {"off": imu_table(sa, sg, seed=1), "on": imu_table([10 * s for s in sa], [10 * s for s in sg], seed=2)}
-    r = S.identify_noise(stage_input(t, {"off": "motors_off", "on": "motors_on"}))
+    r = N.identify_noise(stage_input(t, {"off": "motors_off", "on": "motors_on"}))
     se = 3 * math.sqrt(2 / 3000)
     for cond, f in (("motors_off", 1), ("motors_on", 10)):
         for k, ax in enumerate("xyz"):
@@ -251,9 +253,9 @@ def test_noise_stage_recovers_known_powers_and_writes_si_params():
 
 def test_rate_convention_thesis_vs_measured():
     t = {"c": imu_table((0.01,) * 3, (0.001,) * 3, fs=10.0, seconds=200)}
-    meas = S.identify_noise(stage_input(t, {"c": "motors_off"}))
-    thes = S.identify_noise(stage_input(t, {"c": "motors_off"}, settings={"rate": "thesis"}))
-    fix = S.identify_noise(stage_input(t, {"c": "motors_off"}, settings={"rate": 25}))
+    meas = N.identify_noise(stage_input(t, {"c": "motors_off"}))
+    thes = N.identify_noise(stage_input(t, {"c": "motors_off"}, settings={"rate": "thesis"}))
+    fix = N.identify_noise(stage_input(t, {"c": "motors_off"}, settings={"rate": 25}))
     pm = leaf(meas.params, "sensors.gyroscope.spectral_power.motors_off.x")["value"]
     pt = leaf(thes.params, "sensors.gyroscope.spectral_power.motors_off.x")["value"]
     pf = leaf(fix.params, "sensors.gyroscope.spectral_power.motors_off.x")["value"]
@@ -262,7 +264,7 @@ def test_rate_convention_thesis_vs_measured():
     assert "f = 50 Hz" in thes.results["rate_convention"]
     assert "measured" in meas.results["rate_convention"]
     with pytest.raises(InputError, match="measured.*thesis") as e:
-        S.identify_noise(stage_input(t, {"c": "motors_off"}, settings={"rate": "fast"}))
+        N.identify_noise(stage_input(t, {"c": "motors_off"}, settings={"rate": "fast"}))
     assert e.value.column == "settings.noise.rate"
 
 
@@ -275,7 +277,7 @@ def test_gaps_split_the_record_and_short_segments_are_dropped():
     df = pd.concat([a, b, c])
     df.index = pd.Index(np.arange(2, len(df) + 2), name="line")
     df.attrs = {"source": "gappy", "headers": {}}
-    r = S.identify_noise(stage_input({"g": df}, {"g": "motors_off"}, settings={"min_segment_s": 5}))
+    r = N.identify_noise(stage_input({"g": df}, {"g": "motors_off"}, settings={"min_segment_s": 5}))
     info = r.results["logs"]["g"]
     assert info["gaps"] == 2 and info["segments_used"] == 2 and info["segments_dropped"] == 1
     assert any("gap" in w and "nothing interpolated" in w for w in r.warnings)
@@ -286,13 +288,13 @@ def test_gaps_split_the_record_and_short_segments_are_dropped():
 
 def test_rate_error_and_jitter_warnings():
     df = imu_table((0.01,) * 3, (0.001,) * 3, fs=45.0, seconds=30)
-    r = S.identify_noise(stage_input({"x": df}, {"x": "motors_off"}, meta={"x": {"rate_hz": 50}}))
+    r = N.identify_noise(stage_input({"x": df}, {"x": "motors_off"}, meta={"x": {"rate_hz": 50}}))
     assert r.results["logs"]["x"]["rate_error"] == pytest.approx(-0.1, abs=1e-9)
     assert any("differs from the declared 50 Hz" in w for w in r.warnings)
     rng = np.random.default_rng(2)
     df2 = imu_table((0.01,) * 3, (0.001,) * 3, seconds=30)
     df2["time_s"] = np.cumsum(0.02 + 0.004 * rng.uniform(-1, 1, len(df2)))
-    r2 = S.identify_noise(stage_input({"x": df2}, {"x": "motors_off"}))
+    r2 = N.identify_noise(stage_input({"x": df2}, {"x": "motors_off"}))
     assert any("jitter" in w for w in r2.warnings)
 
 
@@ -301,7 +303,7 @@ def test_condition_is_required():
     inp = stage_input({"x": df}, {"x": "motors_off"})
     inp.logs["x"] = LogSpec("x", "imu_noise", "csv", Path("x.csv"), {})
     with pytest.raises(InputError, match="condition") as e:
-        S.identify_noise(inp)
+        N.identify_noise(inp)
     assert e.value.column == "logs.x.condition"
 
 
@@ -311,7 +313,7 @@ def test_quantized_counts_below_half_an_lsb_are_flagged():
     df = imu_table((0.01,) * 3, (0.001,) * 3, seconds=60)
     df["gyro_x_rad_s"] = np.round(0.2 + 0.25 * rng.standard_normal(len(df))) * lsb     # sigma ~0.35 LSB
     df["gyro_y_rad_s"] = np.round(2.0 * rng.standard_normal(len(df))) * lsb            # 2 LSB: fine
-    r = S.identify_noise(stage_input({"x": df}, {"x": "motors_off"}))
+    r = N.identify_noise(stage_input({"x": df}, {"x": "motors_off"}))
     q = [c for c in r.checks if c.name.startswith("quantization")]
     assert [c.name for c in q] == ["quantization gyroscope x motors off"]
     assert q[0].status == "warning" and "not identifiable" in q[0].reason
@@ -333,7 +335,7 @@ def test_heading_wraps_and_barometer_altitude():
         d.attrs = {"source": "s", "headers": {}}
     inp = stage_input({"c": comp, "b": baro}, {"c": "motors_off", "b": "motors_off"},
                       kinds={"c": "compass_noise", "b": "baro_noise"})
-    r = S.identify_noise(inp)
+    r = N.identify_noise(inp)
     e = r.results["noise"]["magnetometer"]["motors_off"]["heading"]
     assert e["sigma"] == pytest.approx(0.03, rel=0.1)               # unwrapped, not ~3 rad
     assert abs(abs(e["mean"]) - math.pi) < 0.01
@@ -341,7 +343,7 @@ def test_heading_wraps_and_barometer_altitude():
     assert h["unit"] == "rad^2/Hz" and h["value"] == pytest.approx(0.03 ** 2 / 10, rel=0.1)
     pa = leaf(r.params, "sensors.barometer.spectral_power.motors_off")["value"]
     al = leaf(r.params, "sensors.barometer.altitude_spectral_power.motors_off")["value"]
-    assert al / pa == pytest.approx(S.altitude_sensitivity(100600.0) ** 2, rel=1e-3)
+    assert al / pa == pytest.approx(NS.altitude_sensitivity(100600.0) ** 2, rel=1e-3)
 
 
 # ------------------------------------------------------------------------ the default campaign's synthetic logs
@@ -356,7 +358,7 @@ def campaign_noise():
     noise_logs = {n: l for n, l in c.logs.items() if l.kind in ("imu_noise", "compass_noise", "baro_noise")}
     tables = {n: validate(read_log(l), l.kind) for n, l in noise_logs.items()}
     up = S.identify_datasheet(StageInput(bench=c.bench, settings=c.settings("sensors")))
-    return S.identify_noise(StageInput(tables=tables, logs=noise_logs, settings=c.settings("noise"), bench=c.bench,
+    return N.identify_noise(StageInput(tables=tables, logs=noise_logs, settings=c.settings("noise"), bench=c.bench,
                                        upstream={"sensors": up})), noise_logs
 
 
@@ -383,7 +385,7 @@ def test_campaign_recovers_tables_3_11_to_3_15_within_10_percent(campaign_noise,
     an error in a conversion factor, a rate or a unit (all >= 2x, or 5 % for 20 vs 21 ms) does not."""
     r, _ = campaign_noise
     e = r.results["noise"][sensor][cond][axis]
-    se = S.variance_rel_stderr(e["n"], e["kurtosis"])
+    se = NS.variance_rel_stderr(e["n"], e["kurtosis"])
     assert 3 * se <= 0.10, f"record too short for a 10 % tolerance: stderr {se:.3f} (n = {e['n']})"
     assert e["rate_used_hz"] == 50.0                    # settings.noise.rate: thesis
     ours = e["pow"] * fac

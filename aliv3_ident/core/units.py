@@ -1,7 +1,10 @@
-"""Units of log headers: parsing ``name [unit]`` / ``name (unit)``, conversion to SI, column names.
+"""Units of log headers, bench.yaml values and datasheets: parsing ``name [unit]`` / ``name (unit)``,
+conversion to SI (one table, :func:`to_si`), column names.
 
 Processed tables keep the SI unit in the column name: ``speed motor 1 [rpm]`` becomes
 ``speed_motor_1_rad_s`` with values multiplied by 2*pi/60.  PWM stays in microseconds (``_us``).
+Datasheet units relative to the gravity (``V/g``, ``ug/sqrt(Hz)``) scale with the ``gravity``
+given to :func:`to_si` (the datasheet's own g), else with the standard gravity.
 """
 
 from __future__ import annotations
@@ -45,7 +48,22 @@ _UNITS: dict[str, tuple[str, float, float]] = {
     "kg": ("kg", 1.0, 0.0),
     "kg/m^3": ("kg_m3", 1.0, 0.0), "kg/m3": ("kg_m3", 1.0, 0.0),
     "mah": ("C", 3.6, 0.0), "ah": ("C", 3600.0, 0.0),
+    # sensor datasheets (bench.yaml sensors.datasheet)
+    "t": ("T", 1.0, 0.0), "milli-gauss": ("T", 1e-7, 0.0),
+    "counts/gauss": ("counts_per_T", 1e4, 0.0), "lsb/gauss": ("counts_per_T", 1e4, 0.0),
+    "v/(deg/s)": ("V_per_rad_s", 1.0 / DEG, 0.0), "mv/(deg/s)": ("V_per_rad_s", 1e-3 / DEG, 0.0),
+    "v/(°/s)": ("V_per_rad_s", 1.0 / DEG, 0.0), "mv/(°/s)": ("V_per_rad_s", 1e-3 / DEG, 0.0),
+    "v/(rad/s)": ("V_per_rad_s", 1.0, 0.0), "mv/(rad/s)": ("V_per_rad_s", 1e-3, 0.0),
+    "(deg/s)/s": ("rad_s2", DEG, 0.0), "(°/s)/s": ("rad_s2", DEG, 0.0), "rad/s^2": ("rad_s2", 1.0, 0.0),
+    "m/s^2/sqrt(hz)": ("m_s2_per_sqrtHz", 1.0, 0.0),
+    "db": ("dB", 1.0, 0.0), "bits": ("1", 1.0, 0.0),
+    # relative to the gravity: the factor is multiplied (+1) or divided (-1) by g, see _PER_GRAVITY
+    "v/g": ("V_per_m_s2", 1.0, 0.0), "mv/g": ("V_per_m_s2", 1e-3, 0.0),
+    "g/sqrt(hz)": ("m_s2_per_sqrtHz", 1.0, 0.0), "mg/sqrt(hz)": ("m_s2_per_sqrtHz", 1e-3, 0.0),
+    "ug/sqrt(hz)": ("m_s2_per_sqrtHz", 1e-6, 0.0), "µg/sqrt(hz)": ("m_s2_per_sqrtHz", 1e-6, 0.0),
 }
+# units of _UNITS whose factor scales with the gravity g: exponent of g
+_PER_GRAVITY = {"v/g": -1, "mv/g": -1, "g/sqrt(hz)": 1, "mg/sqrt(hz)": 1, "ug/sqrt(hz)": 1, "µg/sqrt(hz)": 1}
 
 _HEADER = re.compile(r"^\s*(?P<name>.*?)\s*(?:\[(?P<u1>[^\]]*)\]|\((?P<u2>[^)]*)\))\s*$")
 
@@ -67,21 +85,24 @@ def slug(name: str) -> str:
     return s or "col"
 
 
-def to_si(unit: str, name: str = "") -> tuple[str, float, float]:
+def to_si(unit: str, name: str = "", *, gravity: float | None = None) -> tuple[str, float, float]:
     """Return ``(si_token, factor, offset)`` so that ``si = raw * factor + offset``.
 
-    ``g`` is grams(-force) except for acceleration columns (name starting with acc / vibration),
-    where it is the standard gravity.  Raises ``KeyError`` for an unknown unit.
+    ``g`` is grams(-force), except for acceleration columns (name starting with acc / vib) and when
+    ``gravity`` (m/s^2) is given (datasheet values): then it is that gravity (default the standard
+    gravity), as in the gravity-relative units ``V/g``, ``ug/sqrt(Hz)``.  Raises ``KeyError`` for
+    an unknown unit.
     """
-    u = unit.strip().replace(" ", " ")
-    key = u.lower().replace("²", "^2")
-    if key == "g" and re.match(r"\s*(acc|vib)", name.lower()):
-        return ("m_s2", G0, 0.0)
-    if key in _UNITS:
-        return _UNITS[key]
-    key2 = key.replace(" ", "")
-    if key2 in _UNITS:
-        return _UNITS[key2]
+    key = unit.strip().lower().replace("²", "^2").replace("√", "sqrt").replace("μ", "µ")
+    g = G0 if gravity is None else gravity
+    if key == "g" and (gravity is not None or re.match(r"\s*(acc|vib)", name.lower())):
+        return ("m_s2", g, 0.0)
+    for k in (key, key.replace(" ", "")):
+        if k in _UNITS:
+            token, factor, offset = _UNITS[k]
+            if k in _PER_GRAVITY:
+                factor = factor * g if _PER_GRAVITY[k] > 0 else factor / g
+            return token, factor, offset
     raise KeyError(unit)
 
 
@@ -99,6 +120,8 @@ SI_SPELLING = {"s": "s", "us": "us", "rad_s": "rad/s", "rad_s_V": "rad/s/V", "ra
                "kg": "kg", "kg_m3": "kg/m^3"}
 
 
-def known_units() -> list[str]:
-    """The unit spellings the readers understand."""
-    return sorted(_UNITS)
+def known_units(si_token: str | None = None) -> list[str]:
+    """The unit spellings :func:`to_si` understands (only those converting to ``si_token`` if given)."""
+    if si_token is None:
+        return sorted(_UNITS)
+    return sorted({k for k, v in _UNITS.items() if v[0] == si_token} | ({"g"} if si_token == "m_s2" else set()))

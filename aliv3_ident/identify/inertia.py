@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from aliv3_ident.core.errors import InputError, StageError
+from aliv3_ident.core.figures import new_figure
 from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
 
 STAGE = "inertia"
@@ -224,11 +225,7 @@ def identify_inertia(inp: StageInput) -> StageResult:
 
 
 def _bar_figure(veh, se, rec):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = new_figure(figsize=(6, 3.5))
     axes = list(veh)
     x = np.arange(len(axes))
     ax.bar(x - 0.2, [veh[a] for a in axes], 0.2, yerr=[se[a] for a in axes], label="identified", capsize=3)
@@ -238,18 +235,13 @@ def _bar_figure(veh, se, rec):
     ax.set_ylabel("moment of inertia [kg m$^2$]")
     ax.set_title("Vehicle moments of inertia (thesis 3.1.2)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
     return fig
 
 
 def _trace_figure(df, fit, role):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     t = df["time_s"].to_numpy()
     a, g, w, ph, c = fit["params"]
-    fig, ax = plt.subplots(figsize=(6, 3))
+    fig, ax = new_figure(figsize=(6, 3))
     ax.plot(t, np.degrees(df["angle_rad"].to_numpy()), ".", ms=2, label="measured")
     tt = t - t[0]
     ax.plot(t, np.degrees(a * np.exp(-g * tt) * np.cos(w * tt + ph) + c), "-", label=f"fit T={fit['T']:.3f} s")
@@ -257,5 +249,4 @@ def _trace_figure(df, fit, role):
     ax.set_ylabel("angle [deg]")
     ax.set_title(f"Free oscillation ({role})")
     ax.legend(fontsize=8)
-    fig.tight_layout()
     return fig

@@ -1,19 +1,11 @@
-"""Propellers (thesis 3.2.8): thrust and power coefficients, K_T, K_Q, R_e.
+"""Propellers (thesis 3.2.8): stage ``propellers`` — C_T, C_P per motor, their means, K_T, K_Q, R_e.
 
-Thesis convention (../shared/DESIGN.md)::
-
-    T = rho pi r^4 C_T w^2 = K_T w^2        C_T = T / (rho pi r^4 w^2)
-    P = V I = rho pi r^5 C_P w^3            C_P = V I / (rho pi r^5 w^3),  K_Q = rho pi r^5 C_P
-    R_e = r C_P / C_T   (the lever arm of the rotor torque: Q = R_e T)
-
-C_P uses the ELECTRICAL power V*I, so K_Q includes the motor and ESC losses (a UIUC C_P is shaft
-power: smaller by the efficiency).
-
-From Table A.5 (kind ``pwm_rpm_per_volt``) the coefficients are recomputed per motor and PWM with
-``w = RPM/V * V`` (the table has no RPM column), compared with the tabulated ones, averaged per
-motor over the operating region with an outlier rule, then averaged over the motors.  From
-thrust-stand steps (upstream ``motors`` table ``stand_steps``) K_T and K_Q come from OLS fits through
-the origin of T on w^2 and V*I on w^3 (95 % intervals from the regression).
+Coefficients in the thesis's convention (:mod:`aliv3_ident.identify.coefficients`; C_P from the
+electrical power V*I).  From Table A.5 (kind ``pwm_rpm_per_volt``) the coefficients are recomputed
+per motor and PWM with ``w = RPM/V * V`` (the table has no RPM column), compared with the tabulated
+ones, averaged per motor over the operating region with an outlier rule, then averaged over the
+motors.  From thrust-stand steps (upstream ``motors`` table ``stand_steps``) K_T and K_Q come from
+fits through the origin of T on w^2 and V*I on w^3 (95 % intervals from the regression).
 """
 
 from __future__ import annotations
@@ -22,29 +14,22 @@ import math
 
 import numpy as np
 
-from aliv3_ident.ingest.campaign import bench_value
 from aliv3_ident.core.errors import InputError
-from aliv3_ident.identify.motors import _mkey, _num, _per_motor, _range, _sig, ols_fit, robust_sigma, stand_tables
+from aliv3_ident.core.lookup import get_path
 from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
 from aliv3_ident.core.units import RPM
+from aliv3_ident.identify import figures_propellers as figs
+from aliv3_ident.identify.coefficients import derived, power_coefficient, thrust_coefficient
+from aliv3_ident.identify.fitting import ols_fit, origin_fit, robust_sigma
+from aliv3_ident.identify.settings import motor_key, per_motor, round_sig, setting_float, setting_range
+from aliv3_ident.identify.stand import stand_tables
+from aliv3_ident.ingest.campaign import bench_value
 
 STAGE = "propellers"
 # Table 3.5 (printed)
 THESIS_TABLE_3_5 = {"1": (0.0143, 0.0033), "2": (0.0141, 0.0035), "3": (0.0135, 0.0032), "4": (0.0140, 0.0033)}
 THESIS_MEANS = {"C_T": 0.0140, "C_P": 0.0033, "K_T": 1.40e-5, "K_Q": 4.2e-7}
 PRINTED_UNIT = 1e-4          # A.5's C_T and C_P are printed to 4 decimals
-
-
-def thrust_coefficient(thrust_N, omega_rad_s, rho: float, r: float):
-    """C_T = T / (rho pi r^4 w^2) (dimensionless); T in N, w in rad/s, rho in kg/m^3, r in m."""
-    w = np.asarray(omega_rad_s, float)
-    return np.asarray(thrust_N, float) / (rho * math.pi * r ** 4 * w ** 2)
-
-
-def power_coefficient(power_W, omega_rad_s, rho: float, r: float):
-    """C_P = P / (rho pi r^5 w^3) (dimensionless); P in W (electrical V*I in the thesis)."""
-    w = np.asarray(omega_rad_s, float)
-    return np.asarray(power_W, float) / (rho * math.pi * r ** 5 * w ** 3)
 
 
 def a5_coefficients(df, rho: float, r: float, *, approx_rel_tol: float = 0.02):
@@ -59,7 +44,7 @@ def a5_coefficients(df, rho: float, r: float, *, approx_rel_tol: float = 0.02):
 
     from aliv3_ident.core.units import G0
 
-    out = pd.DataFrame({"motor": df["motor"].map(_mkey), "pwm_us": df["pwm_us"].astype(float)}, index=df.index)
+    out = pd.DataFrame({"motor": df["motor"].map(motor_key), "pwm_us": df["pwm_us"].astype(float)}, index=df.index)
     k = df["rpm_per_v_rad_s_V"].to_numpy(float)
     V = df["voltage_V"].to_numpy(float)
     I = df["current_A"].to_numpy(float)
@@ -173,61 +158,6 @@ def combine(means: dict, rho: float, r: float) -> dict:
     return derived(out, rho, r)
 
 
-def derived(c: dict, rho: float, r: float) -> dict:
-    """Add K_T = rho pi r^4 C_T, K_Q = rho pi r^5 C_P and R_e = r C_P / C_T (with stderr) to ``c``."""
-    ct, cp = c["C_T"], c["C_P"]
-    ft, fq = rho * math.pi * r ** 4, rho * math.pi * r ** 5
-    c["K_T"] = {"value": ft * ct["value"], "stderr": _mul(ft, ct.get("stderr")), "sd": _mul(ft, ct.get("sd"))}
-    if ct.get("ci95") is not None:
-        c["K_T"]["ci95"] = [ft * x for x in ct["ci95"]]
-    c["K_Q"] = {"value": fq * cp["value"], "stderr": _mul(fq, cp.get("stderr")), "sd": _mul(fq, cp.get("sd"))}
-    if cp.get("ci95") is not None:
-        c["K_Q"]["ci95"] = [fq * x for x in cp["ci95"]]
-    re_ = r * cp["value"] / ct["value"]
-    rel = [x for x in (_rel(cp), _rel(ct)) if x is not None]
-    c["R_e"] = {"value": re_, "stderr": re_ * math.sqrt(sum(x * x for x in rel)) if rel else None}
-    return c
-
-
-def _mul(f, v):
-    return None if v is None or not np.isfinite(v) else f * v
-
-
-def _rel(q):
-    s = q.get("stderr")
-    return None if s is None or not np.isfinite(s) else s / q["value"]
-
-
-def origin_fit(x, y, sx=None, sy=None) -> dict:
-    """``y = K x`` through the origin with 95 % interval.
-
-    With per-point standard errors of both variables (``sx``, ``sy``: plateau std / sqrt(n)) the fit
-    is weighted least squares with the effective variance ``sy^2 + K^2 sx^2`` (errors in the rotor
-    speed matter as much as in the thrust), iterated on K, and the interval is scaled by the
-    residuals (statsmodels WLS); otherwise ordinary least squares.
-    """
-    import statsmodels.api as sm
-
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    f = ols_fit(x, y, through_origin=True)
-    f["method"] = "OLS"
-    if sx is None or sy is None:
-        return f
-    sx, sy = np.asarray(sx, float), np.asarray(sy, float)
-    if not (np.all(np.isfinite(sx)) and np.all(np.isfinite(sy)) and np.all(sy > 0)) or len(x) < 3:
-        return f
-    K = f["slope"]
-    for _ in range(4):
-        wts = 1.0 / (sy ** 2 + (K * sx) ** 2)
-        rr = sm.WLS(y, x[:, None], weights=wts).fit()
-        K = float(rr.params[0])
-    ci = np.asarray(rr.conf_int(0.05))[0]
-    return {"slope": K, "intercept": 0.0, "slope_stderr": float(rr.bse[0]), "intercept_stderr": 0.0,
-            "slope_ci95": [float(ci[0]), float(ci[1])], "intercept_ci95": [0.0, 0.0], "r2": float(rr.rsquared),
-            "rse": float(math.sqrt(rr.scale)), "n": int(len(x)), "dof": int(rr.df_resid), "through_origin": True,
-            "cov": [[0.0, 0.0], [0.0, float(rr.bse[0] ** 2)]],
-            "method": "WLS, effective variance from the plateau scatter (scaled by the residuals)"}
-
 
 def _se(d, col, sel):
     """Standard error of the plateau means of ``col`` (None when the steps carry no scatter)."""
@@ -310,11 +240,11 @@ def catalogue_summary(cat, w_range=None) -> dict:
 
 def _q(c: dict, unit: str, note: str, n: int = 6) -> dict:
     se = c.get("stderr")
-    q = quantity(_sig(c["value"], n), unit, stage=STAGE,
-                 stderr=_sig(se, 3) if se is not None and np.isfinite(se) else None,
-                 ci95=_sig(c["ci95"], n) if c.get("ci95") is not None else None, note=note)
+    q = quantity(round_sig(c["value"], n), unit, stage=STAGE,
+                 stderr=round_sig(se, 3) if se is not None and np.isfinite(se) else None,
+                 ci95=round_sig(c["ci95"], n) if c.get("ci95") is not None else None, note=note)
     if c.get("sd") is not None and np.isfinite(c["sd"]):
-        q["sd"] = _sig(c["sd"], 3)
+        q["sd"] = round_sig(c["sd"], 3)
     return q
 
 
@@ -334,7 +264,7 @@ def identify_propellers(inp: StageInput) -> StageResult:
     mot = inp.upstream.get("motors")
     steps = mot.tables.get("stand_steps") if mot is not None and not mot.skipped else None
     if steps is None and inp.of_kind("thrust_stand"):
-        steps, _ = stand_tables(inp, ((inp.bench.get("settings") or {}).get("motors") or {}).get("stand") or {})
+        steps, _ = stand_tables(inp, get_path(inp.bench, "settings.motors.stand", None) or {})
     if not a5s and steps is None and not cats:
         res.skipped = "no pwm_rpm_per_volt, thrust_stand or propeller_catalogue log in the campaign"
         return res
@@ -363,7 +293,7 @@ def identify_propellers(inp: StageInput) -> StageResult:
         name, a5 = sorted(a5s.items())[0]
         if len(a5s) > 1:
             res.warnings.append(f"{len(a5s)} pwm_rpm_per_volt logs; only {name} is used")
-        tol = _num(st.get("approx_rel_tol"), "settings.propellers.approx_rel_tol", 0.02)
+        tol = setting_float(st.get("approx_rel_tol"), "settings.propellers.approx_rel_tol", 0.02)
         coef = a5_coefficients(a5, rho, r, approx_rel_tol=tol)
         src = str(st.get("coefficients_from", "recomputed"))
         if src not in ("recomputed", "tabulated"):
@@ -371,11 +301,11 @@ def identify_propellers(inp: StageInput) -> StageResult:
                              column="settings.propellers.coefficients_from")
         coef["C_T"] = coef[f"c_t_{src}"]
         coef["C_P"] = coef[f"c_p_{src}"]
-        region = _range(st.get("operating_region_us"), "settings.propellers.operating_region_us", (1350.0, 1650.0))
+        region = setting_range(st.get("operating_region_us"), "settings.propellers.operating_region_us", (1350.0, 1650.0))
         rule = str(st.get("outliers", "mad"))
-        k = _num(st.get("mad_k"), "settings.propellers.mad_k", 3.0)
+        k = setting_float(st.get("mad_k"), "settings.propellers.mad_k", 3.0)
         scope = str(st.get("mad_scope", "pooled"))
-        excl, incl = _per_motor(st.get("exclude_us")), _per_motor(st.get("include_us"))
+        excl, incl = per_motor(st.get("exclude_us")), per_motor(st.get("include_us"))
         masks = select_points(coef, region, rule, k=k, exclude=excl, include=incl, scope=scope)
         means = motor_means(coef, masks)
         combined = combine(means, rho, r)
@@ -413,8 +343,8 @@ def identify_propellers(inp: StageInput) -> StageResult:
         pooled = ols_fit(coef["omega_rad_s"].to_numpy(float)[masks["C_T"]] ** 2,
                          coef["thrust_N"].to_numpy(float)[masks["C_T"]], through_origin=True)
         res.results["a5"]["K_T_pooled_regression"] = {k2: pooled[k2] for k2 in ("slope", "slope_stderr", "slope_ci95", "n")}
-        res.figures["fig3_16_ct"] = _fig_coef(coef, "C_T", means, region, combined)
-        res.figures["fig3_17_cp"] = _fig_coef(coef, "C_P", means, region, combined)
+        res.figures["fig3_16_ct"] = figs.fig_coefficient(coef, "C_T", means, region, combined)
+        res.figures["fig3_17_cp"] = figs.fig_coefficient(coef, "C_P", means, region, combined)
         done.append("Table A.5 coefficients (3.2.8)")
         if thesis:
             _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, src, rho, r)
@@ -424,7 +354,7 @@ def identify_propellers(inp: StageInput) -> StageResult:
     # thrust stands ------------------------------------------------------------------------------
     stand = None
     if steps is not None and "speed_rad_s" in steps:
-        frac = _num(st.get("min_speed_fraction"), "settings.propellers.min_speed_fraction", 0.05)
+        frac = setting_float(st.get("min_speed_fraction"), "settings.propellers.min_speed_fraction", 0.05)
         stand = stand_coefficients(steps, rho, r, min_speed_fraction=frac)
         if stand:
             res.results["stand"] = stand
@@ -446,7 +376,7 @@ def identify_propellers(inp: StageInput) -> StageResult:
                 if "K_Q_shaft_fit" in m and "K_Q_fit" in m:
                     m["efficiency_shaft_over_electrical"] = m["K_Q_shaft_fit"]["slope"] / m["K_Q_fit"]["slope"]
             res.results["stand_combined"] = cs
-            res.figures["stand_ct_cp"] = _fig_stand(steps, stand, rho, r, cats)
+            res.figures["stand_ct_cp"] = figs.fig_stand_coefficients(steps, stand, rho, r, cats)
             if combined is None:
                 combined = cs
                 res.results["params_from"] = "thrust_stand"
@@ -471,12 +401,12 @@ def identify_propellers(inp: StageInput) -> StageResult:
             w = res.tables["coefficients"]["omega_rad_s"].to_numpy(float)
             w_range = [float(np.nanmin(w)), float(np.nanmax(w))]
         res.results["catalogue"] = {nm: catalogue_summary(c, w_range) for nm, c in sorted(cats.items())}
-        res.figures["catalogue_comparison"] = _fig_catalogue(cats, res.tables.get("coefficients"), steps, rho, r,
+        res.figures["catalogue_comparison"] = figs.fig_catalogue(cats, res.tables.get("coefficients"), steps, rho, r,
                                                              combined, stand)
         if combined is not None:
             for nm, s in res.results["catalogue"].items():
-                res.checks.append(Check(f"C_T measured vs catalogue {nm}", ours=_sig(combined["C_T"]["value"], 4),
-                                        thesis=_sig(s["C_T_mean"], 4), status="info",
+                res.checks.append(Check(f"C_T measured vs catalogue {nm}", ours=round_sig(combined["C_T"]["value"], 4),
+                                        thesis=round_sig(s["C_T_mean"], 4), status="info",
                                         reason="catalogue in the thesis convention (UIUC CT x 4/pi^3); "
                                                "its C_P is shaft power, ours electrical (larger by 1/efficiency)"))
         done.append("catalogue comparison")
@@ -500,17 +430,17 @@ def identify_propellers(inp: StageInput) -> StageResult:
             shaft = [m["K_Q_shaft_fit"]["slope"] for m in stand.values() if "K_Q_shaft_fit" in m]
             if shaft and res.results.get("params_from") == "thrust_stand":
                 f = next(m["K_Q_shaft_fit"] for m in stand.values() if "K_Q_shaft_fit" in m)
-                p["K_Q_shaft"] = quantity(_sig(float(np.mean(shaft))), "N*m*s^2/rad^2", stage=STAGE,
-                                          stderr=_sig(f["slope_stderr"], 3), ci95=_sig(f["slope_ci95"]),
+                p["K_Q_shaft"] = quantity(round_sig(float(np.mean(shaft))), "N*m*s^2/rad^2", stage=STAGE,
+                                          stderr=round_sig(f["slope_stderr"], 3), ci95=round_sig(f["slope_ci95"]),
                                           note="Q = K_Q_shaft w^2 from the torque cell (shaft torque)")
         per = {}
         if a5s:
             for mk, mm in res.results["a5"]["motor_means"].items():
-                per[mk] = {"C_T": quantity(_sig(mm["C_T"]["mean"]), "1", stage=STAGE,
-                                           stderr=_sig(mm["C_T"]["stderr"], 3) if np.isfinite(mm["C_T"]["stderr"]) else None,
+                per[mk] = {"C_T": quantity(round_sig(mm["C_T"]["mean"]), "1", stage=STAGE,
+                                           stderr=round_sig(mm["C_T"]["stderr"], 3) if np.isfinite(mm["C_T"]["stderr"]) else None,
                                            note=f"mean over PWM {', '.join(f'{x:g}' for x in mm['C_T']['pwm_us'])} us"),
-                           "C_P": quantity(_sig(mm["C_P"]["mean"]), "1", stage=STAGE,
-                                           stderr=_sig(mm["C_P"]["stderr"], 3) if np.isfinite(mm["C_P"]["stderr"]) else None,
+                           "C_P": quantity(round_sig(mm["C_P"]["mean"]), "1", stage=STAGE,
+                                           stderr=round_sig(mm["C_P"]["stderr"], 3) if np.isfinite(mm["C_P"]["stderr"]) else None,
                                            note=f"mean over PWM {', '.join(f'{x:g}' for x in mm['C_P']['pwm_us'])} us")}
         elif stand:
             for mk, m in stand.items():
@@ -569,7 +499,7 @@ def _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, sr
         volt = row.voltage_V
         # the RPM/V that the tabulated C_T implies (same T and V)
         w_impl = math.sqrt(row.thrust_N / (rho * math.pi * r ** 4 * row.c_t_tabulated))
-        res.checks.append(Check("Table A.5 motor 3 at 1650 us: C_T tabulated vs recomputed", ours=_sig(row.c_t_recomputed, 4),
+        res.checks.append(Check("Table A.5 motor 3 at 1650 us: C_T tabulated vs recomputed", ours=round_sig(row.c_t_recomputed, 4),
                                 thesis=row.c_t_tabulated, status="differs" if row.c_t_flag else "matches",
                                 reason=f"its RPM/V is an outlier (the motor-3 line gives 513.5 rpm/V, Table A.5's own "
                                        f"relative-error column 0.98 %); the tabulated C_T implies a rotor speed of "
@@ -598,114 +528,3 @@ def _why_35(mk, c, ours, alt) -> str:
                 f"(tabulated {alt['tabulated/list']['per_motor'][mk][c]:.6f}, recomputed "
                 f"{alt['recomputed/list']['per_motor'][mk][c]:.6f} with the thesis's exclusions)")
     return "averaging choice differs from the thesis's"
-
-
-# ------------------------------------------------------------------------------------- figures
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def _fig_coef(coef, col, means, region, combined):
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.axvspan(region[0], region[1], color="0.92", label="operating region")
-    tab = "c_t_tabulated" if col == "C_T" else "c_p_tabulated"
-    flag = "c_t_flag" if col == "C_T" else "c_p_flag"
-    for i, mk in enumerate(sorted(means)):
-        d = coef[coef["motor"] == mk]
-        c = f"C{i}"
-        used = d[f"used_{col}"].to_numpy(bool)
-        x = d["pwm_us"].to_numpy(float)
-        y = d[col].to_numpy(float)
-        ax.plot(x, y, "-", color=c, lw=0.8)
-        ax.plot(x[used], y[used], "o", color=c, ms=5, label=f"motor {mk}: mean {means[mk][col]['mean']:.4f}")
-        ax.plot(x[~used], y[~used], "o", mfc="none", color=c, ms=5)
-        ax.plot(x, d[tab].to_numpy(float), "+", color=c, ms=7)
-        fl = d[flag].to_numpy(bool)
-        if fl.any():
-            ax.plot(x[fl], d[tab].to_numpy(float)[fl], "s", mfc="none", color="r", ms=10)
-    ax.axhline(combined[col]["value"], color="k", ls="--", lw=0.8, label=f"mean of motors {combined[col]['value']:.4f}")
-    ax.set_xlabel("PWM [µs]")
-    ax.set_ylabel(f"{col} [-]")
-    fign = "3.16" if col == "C_T" else "3.17"
-    ax.set_title(f"{col} per motor (thesis Figure {fign}): filled = used, open = excluded, + = Table A.5 as printed,\n"
-                 f"red square = tabulated value that disagrees with the raw columns", fontsize=8)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
-
-
-def _fig_stand(steps, stand, rho, r, cats):
-    plt = _plt()
-    fig, axs = plt.subplots(1, 2, figsize=(9, 4))
-    for i, (mk, m) in enumerate(sorted(stand.items())):
-        d = steps[steps["motor"] == mk]
-        w = d["speed_rad_s"].to_numpy(float)
-        T = d["thrust_N"].to_numpy(float)
-        ok = np.isfinite(w) & (w > 0)
-        axs[0].plot(w[ok] ** 2, T[ok], "o", color=f"C{i}", ms=4, label=f"motor {mk} steps")
-        q = np.linspace(0, np.nanmax(w[ok]) ** 2, 50)
-        f = m["K_T_fit"]
-        axs[0].plot(q, f["slope"] * q, "-", color=f"C{i}",
-                    label=f"K_T = {f['slope']:.4g} [{f['slope_ci95'][0]:.4g}, {f['slope_ci95'][1]:.4g}]")
-        rho, r = m["air_density_kg_m3"], m["radius_m"]
-        ct = thrust_coefficient(T[ok], w[ok], rho, r)
-        axs[1].plot(w[ok] / RPM, ct, "o", color=f"C{i}", ms=4, label=f"C_T motor {mk}")
-        if {"voltage_V", "current_A"} <= set(d.columns):
-            cp = power_coefficient((d["voltage_V"] * d["current_A"]).to_numpy(float)[ok], w[ok], rho, r)
-            axs[1].plot(w[ok] / RPM, cp, "s", color=f"C{i}", ms=4, mfc="none", label=f"C_P (electrical) motor {mk}")
-    for nm, c in sorted((cats or {}).items()):
-        axs[1].plot(c["speed_rad_s"] / RPM, c["c_t_1"], "-", label=f"{nm} C_T")
-        axs[1].plot(c["speed_rad_s"] / RPM, c["c_p_1"], "--", label=f"{nm} C_P (shaft)")
-    axs[0].set_xlabel("ω² [rad²/s²]")
-    axs[0].set_ylabel("thrust [N]")
-    axs[0].set_title("T = K_T ω² (fit through the origin)", fontsize=9)
-    axs[1].set_xlabel("rotor speed [rpm]")
-    axs[1].set_ylabel("coefficient [-] (thesis convention)")
-    axs[1].set_title("C_T, C_P per step", fontsize=9)
-    for a in axs:
-        a.legend(fontsize=6)
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
-
-
-def _fig_catalogue(cats, coef, steps, rho, r, combined, stand=None):
-    plt = _plt()
-    fig, axs = plt.subplots(1, 2, figsize=(9, 4))
-    for nm, c in sorted(cats.items()):
-        axs[0].plot(c["speed_rad_s"] / RPM, c["c_t_1"], "-", lw=1.5, label=f"catalogue {nm}")
-        axs[1].plot(c["speed_rad_s"] / RPM, c["c_p_1"], "-", lw=1.5, label=f"catalogue {nm} (shaft power)")
-    if coef is not None:
-        axs[0].plot(coef["omega_rad_s"] / RPM, coef["C_T"], "o", ms=3, color="k", label="Table A.5 (recomputed)")
-        axs[1].plot(coef["omega_rad_s"] / RPM, coef["C_P"], "o", ms=3, color="k", label="Table A.5 (electrical power)")
-    elif steps is not None and "speed_rad_s" in steps:
-        for i, (mk, d) in enumerate(steps.groupby("motor")):
-            m = (stand or {}).get(mk) or {}
-            rr, rh = m.get("radius_m", r), m.get("air_density_kg_m3", rho)
-            w = d["speed_rad_s"].to_numpy(float)
-            ok = w > 0.05 * np.nanmax(w)
-            c = f"C{i + 1}"
-            axs[0].plot(w[ok] / RPM, thrust_coefficient(d["thrust_N"].to_numpy(float)[ok], w[ok], rh, rr), "o", ms=3,
-                        color=c, label=f"motor {mk} stand steps (r = {rr:g} m)")
-            if {"voltage_V", "current_A"} <= set(d.columns):
-                P = (d["voltage_V"] * d["current_A"]).to_numpy(float)[ok]
-                axs[1].plot(w[ok] / RPM, power_coefficient(P, w[ok], rh, rr), "o", ms=3, color=c,
-                            label=f"motor {mk} stand steps (electrical)")
-    if combined is not None:
-        axs[0].axhline(combined["C_T"]["value"], color="k", ls="--", lw=0.8, label="identified")
-        if np.isfinite(combined["C_P"]["value"]):
-            axs[1].axhline(combined["C_P"]["value"], color="k", ls="--", lw=0.8, label="identified")
-    axs[0].set_ylabel("C_T [-] = T/(ρπr⁴ω²)")
-    axs[1].set_ylabel("C_P [-] = P/(ρπr⁵ω³)")
-    for a in axs:
-        a.set_xlabel("rotor speed [rpm]")
-        a.legend(fontsize=6)
-        a.grid(alpha=0.3)
-    fig.suptitle("Measured propeller vs catalogue (UIUC converted: C_T×4/π³, C_P×4/π⁴)", fontsize=9)
-    fig.tight_layout()
-    return fig

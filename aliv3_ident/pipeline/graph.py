@@ -6,10 +6,12 @@ Each entry names the stage function itself; ``needs`` lists the optional package
 from __future__ import annotations
 
 from aliv3_ident.export import export_stage
+from aliv3_ident.identify.hover import identify_hover
 from aliv3_ident.identify.inertia import identify_inertia
-from aliv3_ident.identify.motors import identify_hover, identify_motors
+from aliv3_ident.identify.motors import identify_motors
+from aliv3_ident.identify.noise import identify_noise
 from aliv3_ident.identify.propellers import identify_propellers
-from aliv3_ident.identify.sensors import identify_datasheet, identify_noise
+from aliv3_ident.identify.sensors import identify_datasheet
 from aliv3_ident.model.params import params_stage
 from aliv3_ident.pipeline import simulator
 from aliv3_ident.pipeline.runner import StageDef

@@ -191,7 +191,7 @@ def _datasheet(meta, path, required=True):
                              "'datasheet: *apm1' (the bench.yaml sensors.datasheet block)", file=path,
                              column="datasheet")
         return None
-    from aliv3_ident.identify.sensors import parse_datasheet
+    from aliv3_ident.ingest.datasheet import parse_datasheet
 
     return parse_datasheet(ds, key="logs.datasheet")
 

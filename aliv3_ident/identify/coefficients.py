@@ -1,0 +1,55 @@
+"""Propeller coefficients in the thesis's convention (thesis 3.2.8): C_T, C_P and the derived K_T, K_Q, R_e.
+
+Thesis convention::
+
+    T = rho pi r^4 C_T w^2 = K_T w^2        C_T = T / (rho pi r^4 w^2)
+    P = V I = rho pi r^5 C_P w^3            C_P = V I / (rho pi r^5 w^3),  K_Q = rho pi r^5 C_P
+    R_e = r C_P / C_T   (the lever arm of the rotor torque: Q = R_e T)
+
+C_P uses the ELECTRICAL power V*I, so K_Q includes the motor and ESC losses (a UIUC C_P is shaft
+power: smaller by the efficiency).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def thrust_coefficient(thrust_N, omega_rad_s, rho: float, r: float):
+    """C_T = T / (rho pi r^4 w^2) (dimensionless); T in N, w in rad/s, rho in kg/m^3, r in m."""
+    w = np.asarray(omega_rad_s, float)
+    return np.asarray(thrust_N, float) / (rho * math.pi * r ** 4 * w ** 2)
+
+
+def power_coefficient(power_W, omega_rad_s, rho: float, r: float):
+    """C_P = P / (rho pi r^5 w^3) (dimensionless); P in W (electrical V*I in the thesis)."""
+    w = np.asarray(omega_rad_s, float)
+    return np.asarray(power_W, float) / (rho * math.pi * r ** 5 * w ** 3)
+
+
+def derived(c: dict, rho: float, r: float) -> dict:
+    """Add K_T = rho pi r^4 C_T, K_Q = rho pi r^5 C_P and R_e = r C_P / C_T (with stderr) to ``c``."""
+    ct, cp = c["C_T"], c["C_P"]
+    ft, fq = rho * math.pi * r ** 4, rho * math.pi * r ** 5
+    c["K_T"] = {"value": ft * ct["value"], "stderr": _mul(ft, ct.get("stderr")), "sd": _mul(ft, ct.get("sd"))}
+    if ct.get("ci95") is not None:
+        c["K_T"]["ci95"] = [ft * x for x in ct["ci95"]]
+    c["K_Q"] = {"value": fq * cp["value"], "stderr": _mul(fq, cp.get("stderr")), "sd": _mul(fq, cp.get("sd"))}
+    if cp.get("ci95") is not None:
+        c["K_Q"]["ci95"] = [fq * x for x in cp["ci95"]]
+    re_ = r * cp["value"] / ct["value"]
+    rel = [x for x in (_rel(cp), _rel(ct)) if x is not None]
+    c["R_e"] = {"value": re_, "stderr": re_ * math.sqrt(sum(x * x for x in rel)) if rel else None}
+    return c
+
+
+def _mul(f, v):
+    return None if v is None or not np.isfinite(v) else f * v
+
+
+def _rel(q):
+    s = q.get("stderr")
+    return None if s is None or not np.isfinite(s) else s / q["value"]
+

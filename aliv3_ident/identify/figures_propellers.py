@@ -1,0 +1,109 @@
+"""Figures of the propellers stage (thesis 3.2.8, Figures 3.16-3.17), stand coefficients, catalogues."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aliv3_ident.core.figures import new_figure
+from aliv3_ident.core.units import RPM
+from aliv3_ident.identify.coefficients import power_coefficient, thrust_coefficient
+
+
+def fig_coefficient(coef, col, means, region, combined):
+    """Thesis Figures 3.16-3.17: C_T or C_P per motor and PWM, used and excluded points, Table A.5 as printed."""
+    fig, ax = new_figure(figsize=(7, 4.5))
+    ax.axvspan(region[0], region[1], color="0.92", label="operating region")
+    tab = "c_t_tabulated" if col == "C_T" else "c_p_tabulated"
+    flag = "c_t_flag" if col == "C_T" else "c_p_flag"
+    for i, mk in enumerate(sorted(means)):
+        d = coef[coef["motor"] == mk]
+        c = f"C{i}"
+        used = d[f"used_{col}"].to_numpy(bool)
+        x = d["pwm_us"].to_numpy(float)
+        y = d[col].to_numpy(float)
+        ax.plot(x, y, "-", color=c, lw=0.8)
+        ax.plot(x[used], y[used], "o", color=c, ms=5, label=f"motor {mk}: mean {means[mk][col]['mean']:.4f}")
+        ax.plot(x[~used], y[~used], "o", mfc="none", color=c, ms=5)
+        ax.plot(x, d[tab].to_numpy(float), "+", color=c, ms=7)
+        fl = d[flag].to_numpy(bool)
+        if fl.any():
+            ax.plot(x[fl], d[tab].to_numpy(float)[fl], "s", mfc="none", color="r", ms=10)
+    ax.axhline(combined[col]["value"], color="k", ls="--", lw=0.8, label=f"mean of motors {combined[col]['value']:.4f}")
+    ax.set_xlabel("PWM [µs]")
+    ax.set_ylabel(f"{col} [-]")
+    fign = "3.16" if col == "C_T" else "3.17"
+    ax.set_title(f"{col} per motor (thesis Figure {fign}): filled = used, open = excluded, + = Table A.5 as printed,\n"
+                 f"red square = tabulated value that disagrees with the raw columns", fontsize=8)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def fig_stand_coefficients(steps, stand, rho, r, cats):
+    """Thrust-stand steps: T vs w^2 with the K_T fit, and C_T, C_P per step (with catalogues)."""
+    fig, axs = new_figure(1, 2, figsize=(9, 4))
+    for i, (mk, m) in enumerate(sorted(stand.items())):
+        d = steps[steps["motor"] == mk]
+        w = d["speed_rad_s"].to_numpy(float)
+        T = d["thrust_N"].to_numpy(float)
+        ok = np.isfinite(w) & (w > 0)
+        axs[0].plot(w[ok] ** 2, T[ok], "o", color=f"C{i}", ms=4, label=f"motor {mk} steps")
+        q = np.linspace(0, np.nanmax(w[ok]) ** 2, 50)
+        f = m["K_T_fit"]
+        axs[0].plot(q, f["slope"] * q, "-", color=f"C{i}",
+                    label=f"K_T = {f['slope']:.4g} [{f['slope_ci95'][0]:.4g}, {f['slope_ci95'][1]:.4g}]")
+        rho, r = m["air_density_kg_m3"], m["radius_m"]
+        ct = thrust_coefficient(T[ok], w[ok], rho, r)
+        axs[1].plot(w[ok] / RPM, ct, "o", color=f"C{i}", ms=4, label=f"C_T motor {mk}")
+        if {"voltage_V", "current_A"} <= set(d.columns):
+            cp = power_coefficient((d["voltage_V"] * d["current_A"]).to_numpy(float)[ok], w[ok], rho, r)
+            axs[1].plot(w[ok] / RPM, cp, "s", color=f"C{i}", ms=4, mfc="none", label=f"C_P (electrical) motor {mk}")
+    for nm, c in sorted((cats or {}).items()):
+        axs[1].plot(c["speed_rad_s"] / RPM, c["c_t_1"], "-", label=f"{nm} C_T")
+        axs[1].plot(c["speed_rad_s"] / RPM, c["c_p_1"], "--", label=f"{nm} C_P (shaft)")
+    axs[0].set_xlabel("ω² [rad²/s²]")
+    axs[0].set_ylabel("thrust [N]")
+    axs[0].set_title("T = K_T ω² (fit through the origin)", fontsize=9)
+    axs[1].set_xlabel("rotor speed [rpm]")
+    axs[1].set_ylabel("coefficient [-] (thesis convention)")
+    axs[1].set_title("C_T, C_P per step", fontsize=9)
+    for a in axs:
+        a.legend(fontsize=6)
+        a.grid(alpha=0.3)
+    return fig
+
+
+def fig_catalogue(cats, coef, steps, rho, r, combined, stand=None):
+    """The measured C_T, C_P vs catalogue propellers (UIUC converted to the thesis convention)."""
+    fig, axs = new_figure(1, 2, figsize=(9, 4))
+    for nm, c in sorted(cats.items()):
+        axs[0].plot(c["speed_rad_s"] / RPM, c["c_t_1"], "-", lw=1.5, label=f"catalogue {nm}")
+        axs[1].plot(c["speed_rad_s"] / RPM, c["c_p_1"], "-", lw=1.5, label=f"catalogue {nm} (shaft power)")
+    if coef is not None:
+        axs[0].plot(coef["omega_rad_s"] / RPM, coef["C_T"], "o", ms=3, color="k", label="Table A.5 (recomputed)")
+        axs[1].plot(coef["omega_rad_s"] / RPM, coef["C_P"], "o", ms=3, color="k", label="Table A.5 (electrical power)")
+    elif steps is not None and "speed_rad_s" in steps:
+        for i, (mk, d) in enumerate(steps.groupby("motor")):
+            m = (stand or {}).get(mk) or {}
+            rr, rh = m.get("radius_m", r), m.get("air_density_kg_m3", rho)
+            w = d["speed_rad_s"].to_numpy(float)
+            ok = w > 0.05 * np.nanmax(w)
+            c = f"C{i + 1}"
+            axs[0].plot(w[ok] / RPM, thrust_coefficient(d["thrust_N"].to_numpy(float)[ok], w[ok], rh, rr), "o", ms=3,
+                        color=c, label=f"motor {mk} stand steps (r = {rr:g} m)")
+            if {"voltage_V", "current_A"} <= set(d.columns):
+                P = (d["voltage_V"] * d["current_A"]).to_numpy(float)[ok]
+                axs[1].plot(w[ok] / RPM, power_coefficient(P, w[ok], rh, rr), "o", ms=3, color=c,
+                            label=f"motor {mk} stand steps (electrical)")
+    if combined is not None:
+        axs[0].axhline(combined["C_T"]["value"], color="k", ls="--", lw=0.8, label="identified")
+        if np.isfinite(combined["C_P"]["value"]):
+            axs[1].axhline(combined["C_P"]["value"], color="k", ls="--", lw=0.8, label="identified")
+    axs[0].set_ylabel("C_T [-] = T/(ρπr⁴ω²)")
+    axs[1].set_ylabel("C_P [-] = P/(ρπr⁵ω³)")
+    for a in axs:
+        a.set_xlabel("rotor speed [rpm]")
+        a.legend(fontsize=6)
+        a.grid(alpha=0.3)
+    fig.suptitle("Measured propeller vs catalogue (UIUC converted: C_T×4/π³, C_P×4/π⁴)", fontsize=9)
+    return fig

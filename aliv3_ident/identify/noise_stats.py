@@ -1,0 +1,222 @@
+"""Noise statistics of sensor logs (thesis 3.3.2, eq. 3.12): time base, moments, Welch PSD, Allan deviation.
+
+The thesis's spectral power ``Pow = sigma**2 / f`` (eq. 3.12) is the two-sided white-noise density;
+the noise density is ``N = sqrt(Pow)`` (units/sqrt(Hz)) and equals the Allan deviation at tau = 1 s;
+a one-sided Welch PSD of white noise reads ``2 sigma**2 / f_s``.  Also the barometric altitude
+(eq. 2.105) and the heading of a level magnetometer.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from aliv3_ident.core.errors import InputError
+
+
+def white_power(sigma, rate: float):
+    """Thesis eq. 3.12: ``Pow = sigma**2 / f`` (two-sided white-noise density, units^2/Hz)."""
+    return np.asarray(sigma, dtype=float) ** 2 / float(rate)
+
+
+def altitude_from_pressure(p, p0: float = 101325.0, exponent: float = 1 / 5.255, scale: float = 44330.0):
+    """Altitude above the ``p0`` level in m (up) from pressure in Pa; eq. 2.105 gives ``Z = -altitude``."""
+    return scale * (1.0 - (np.asarray(p, dtype=float) / p0) ** exponent)
+
+
+def altitude_sensitivity(p: float, p0: float = 101325.0, exponent: float = 1 / 5.255, scale: float = 44330.0):
+    """|d altitude / d p| in m/Pa at pressure ``p`` (eq. 2.105)."""
+    return scale * exponent * (p / p0) ** exponent / p
+
+
+def heading_from_mag(mx, my):
+    """Heading in rad of a level magnetometer: ``atan2(-my, mx)`` (APM_Compass ``Calculate(0, 0)``)."""
+    return np.arctan2(-np.asarray(my, float), np.asarray(mx, float))
+
+
+# ------------------------------------------------------------------------------------ time base
+
+def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None) -> dict:
+    """Sample rate, jitter and gaps of a time column (s).
+
+    A step longer than ``gap_factor`` times the median step is a gap; the record is split there into
+    contiguous segments (never interpolated).  Returns ``rate_hz`` (1 / mean step inside segments),
+    ``median_dt_s``, ``jitter_s`` (std of the steps inside segments), ``max_dev_s``, ``gaps`` (list of
+    ``{after_s, duration_s, missing}``), ``segments`` (list of ``(start, stop)`` index pairs),
+    and ``rate_error`` (relative, against ``nominal_rate`` when given).
+    """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or len(t) < 2:
+        raise InputError("a time series needs at least 2 samples")
+    dt = np.diff(t)
+    if np.any(~np.isfinite(dt)) or np.any(dt <= 0):
+        i = int(np.flatnonzero(~(dt > 0))[0]) + 1
+        raise InputError(f"time must increase (sample {i + 1}: {t[i]:g} s after {t[i - 1]:g} s)")
+    med = float(np.median(dt))
+    is_gap = dt > gap_factor * med
+    inside = dt[~is_gap]
+    cuts = np.flatnonzero(is_gap) + 1
+    bounds = np.concatenate([[0], cuts, [len(t)]])
+    segments = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+    gaps = [{"after_s": float(t[i]), "duration_s": float(dt[i]), "missing": int(round(dt[i] / med)) - 1}
+            for i in np.flatnonzero(is_gap)]
+    mean_dt = float(np.mean(inside)) if len(inside) else med
+    out = {"rate_hz": 1.0 / mean_dt, "median_dt_s": med, "jitter_s": float(np.std(inside)) if len(inside) else 0.0,
+           "max_dev_s": float(np.max(np.abs(inside - med))) if len(inside) else 0.0,
+           "gaps": gaps, "segments": segments, "n": int(len(t)), "duration_s": float(t[-1] - t[0]),
+           "covered_s": float(sum(t[b - 1] - t[a] + mean_dt for a, b in segments))}
+    if nominal_rate:
+        out["nominal_rate_hz"] = float(nominal_rate)
+        out["rate_error"] = out["rate_hz"] / float(nominal_rate) - 1.0
+    return out
+
+
+# ------------------------------------------------------------------------------------ statistics
+
+def pooled_moments(segments) -> dict:
+    """Mean, pooled variance (each segment's own mean removed), kurtosis and sample count."""
+    segs = [np.asarray(s, float) for s in segments if len(s) >= 2]
+    if not segs:
+        raise ValueError("no segment with 2 or more samples")
+    n = sum(len(s) for s in segs)
+    dof = sum(len(s) - 1 for s in segs)
+    dev = np.concatenate([s - s.mean() for s in segs])
+    var = float(np.sum(dev ** 2) / dof)
+    m4 = float(np.mean(dev ** 4))
+    kurt = m4 / var ** 2 if var > 0 else float("nan")
+    return {"n": int(n), "mean": float(np.concatenate(segs).mean()), "var": var, "sigma": math.sqrt(var),
+            "kurtosis": kurt}
+
+
+def variance_rel_stderr(n: int, kurtosis: float = 3.0) -> float:
+    """Relative standard error of a sample variance: ``sqrt((kurtosis - 1) / n)`` (sqrt(2/n) if Gaussian)."""
+    return math.sqrt(max(kurtosis - 1.0, 0.0) / n)
+
+
+def quantization_step(x, *, max_unique_fraction: float = 0.5):
+    """The step of a quantized signal (smallest spacing of its distinct values), or None if not quantized."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    u = np.unique(x)
+    if len(u) < 2 or len(u) > max_unique_fraction * len(x):
+        return None
+    step = float(np.min(np.diff(u)))
+    if step <= 0:
+        return None
+    k = (u - u[0]) / step
+    if np.max(np.abs(k - np.round(k))) > 0.02:
+        return None
+    return step
+
+
+def welch_psd(segments, rate: float, *, segment_s: float = 10.0):
+    """One-sided Welch PSD (scipy, Hann, 50 % overlap) averaged over segments weighted by length.
+
+    Returns ``(f, psd, nperseg)`` or ``None`` when no segment is long enough (>= 16 samples).
+    """
+    from scipy.signal import welch
+
+    longest = max(len(s) for s in segments)
+    nper = int(2 ** math.floor(math.log2(max(16, min(segment_s * rate, longest)))))
+    if nper > longest:
+        nper //= 2
+    use = [np.asarray(s, float) for s in segments if len(s) >= nper]
+    if nper < 16 or not use:
+        return None
+    acc, wsum = None, 0
+    for s in use:
+        f, p = welch(s, fs=rate, nperseg=nper, detrend="constant", scaling="density")
+        acc = p * len(s) if acc is None else acc + p * len(s)
+        wsum += len(s)
+    return f, acc / wsum, nper
+
+
+def white_level(f, psd, rate: float, band=(0.05, 0.9), skip_bins: int = 1) -> float:
+    """Mean one-sided PSD over ``band`` (fractions of Nyquist), skipping the first ``skip_bins`` bins
+    (DC): the white-noise level (an unbiased average of the Welch estimates)."""
+    nyq = rate / 2
+    sel = (f >= band[0] * nyq) & (f <= band[1] * nyq)
+    sel[:skip_bins] = False
+    if not np.any(sel):
+        sel = f > 0
+    return float(np.mean(psd[sel]))
+
+
+def allan_parameters(x, rate: float, *, tau_max_fraction: float = 0.1) -> dict:
+    """Overlapping Allan deviation (allantools) and the white noise N, bias instability B, rate random walk K.
+
+    * N: the deviation read at tau = 1 s (log-log interpolation; extrapolated along the white -1/2 line
+      from the shortest tau when 1 s is outside the computed range, and flagged).
+    * B: the flat minimum / 0.664, identified only when the minimum is interior and the curve there has
+      left the white-noise line by more than 3 times its relative error.
+    * K: from a non-negative fit ``AVAR = N^2/tau + b + K^2 tau/3`` when at least two points after the
+      minimum rise with slope >= 0.3 and lie significantly above the white line.
+
+    Taus are octave-spaced up to ``tau_max_fraction`` of the record.  B and K come with a reason when
+    not identified (``"record too short ..."``), never NaN.
+    """
+    import allantools
+
+    x = np.asarray(x, float)
+    n = len(x)
+    T = n / rate
+    m_max = max(1, int(tau_max_fraction * n))
+    ms = 2 ** np.arange(0, int(math.floor(math.log2(m_max))) + 1)
+    taus_req = ms / rate
+    taus, adev, _err, ns = allantools.oadev(x, rate=rate, data_type="freq", taus=taus_req)
+    taus, adev = np.asarray(taus, float), np.asarray(adev, float)
+    ok = np.isfinite(adev) & (adev > 0)
+    taus, adev = taus[ok], adev[ok]
+    out = {"taus_s": taus.tolist(), "adev": adev.tolist(), "record_s": T, "tau_max_s": float(taus[-1]) if len(taus) else 0.0}
+    if len(taus) < 2:
+        out.update(N=None, N_note="too few samples for an Allan deviation",
+                   B=None, B_reason=f"record too short for B/K ({T:.3g} s)", K=None,
+                   K_reason=f"record too short for B/K ({T:.3g} s)")
+        return out
+    m = np.round(taus * rate).astype(int)
+    edf = np.array([allantools.edf_simple(n, int(mm), 0) for mm in m], float)
+    rel = 1.0 / np.sqrt(2.0 * np.maximum(edf, 1.0))
+    lt, la = np.log(taus), np.log(adev)
+    out["N_rel_err"] = float(np.exp(np.interp(0.0, lt, np.log(rel))))
+    if taus[0] <= 1.0 <= taus[-1]:
+        N = float(np.exp(np.interp(0.0, lt, la)))
+        out["N_note"] = "Allan deviation at tau = 1 s"
+    else:
+        i = 0 if taus[0] > 1.0 else len(taus) - 1
+        N = float(adev[i] * math.sqrt(taus[i]))
+        out["N_note"] = f"extrapolated along tau^-1/2 from tau = {taus[i]:.3g} s (1 s outside the computed range)"
+    out["N"] = N
+    white0 = adev[0] * math.sqrt(taus[0])          # white line through the shortest tau
+    ratio = adev / (white0 / np.sqrt(taus))
+    excess = ratio > 1.0 + 3.0 * rel
+    slope = np.diff(la) / np.diff(lt)
+    imin = int(np.argmin(adev))
+    short = f"record too short for B/K ({T:.3g} s: the Allan deviation follows the white-noise " \
+            f"tau^-1/2 line up to tau = {taus[-1]:.3g} s)"
+    if imin < len(taus) - 1 and excess[imin]:
+        out["B"] = float(adev[imin] / 0.664)
+        out["B_tau_s"] = float(taus[imin])
+    elif imin == len(taus) - 1 and not excess[imin]:
+        out["B"], out["B_reason"] = None, short
+    else:
+        out["B"] = None
+        out["B_reason"] = (f"record too short for B: no significant flat minimum "
+                           f"(minimum at tau = {taus[imin]:.3g} s of {taus[-1]:.3g} s)")
+    rising = [j for j in range(imin + 1, len(taus)) if slope[j - 1] >= 0.3 and excess[j]]
+    if len(rising) >= 2:
+        from scipy.optimize import nnls
+
+        A = np.column_stack([1.0 / taus, np.ones_like(taus), taus / 3.0])
+        w = 1.0 / (adev ** 2 * rel)
+        coef, _ = nnls(A * w[:, None], adev ** 2 * w)
+        out["K"] = float(math.sqrt(coef[2])) if coef[2] > 0 else None
+        out["fit"] = {"N": float(math.sqrt(coef[0])), "flat_adev": float(math.sqrt(coef[1])),
+                      "K": float(math.sqrt(coef[2]))}
+        if out["K"] is None:
+            out["K_reason"] = "rate random walk term fitted as zero"
+    else:
+        out["K"] = None
+        out["K_reason"] = short if out["B"] is None else (
+            f"record too short for K: no +1/2 slope after the minimum (tau up to {taus[-1]:.3g} s)")
+    return out

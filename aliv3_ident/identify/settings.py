@@ -1,0 +1,93 @@
+"""Bench-settings helpers of the identification stages (thesis 3.2-3.3): motor ids, ranges, numbers, signs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from aliv3_ident.core.errors import InputError
+
+__all__ = ["motor_key", "per_motor", "setting_range", "setting_float", "sign_setting", "column_header",
+           "round_sig"]
+
+
+def motor_key(m) -> str:
+    """Motor id as the params.yaml key ("1".."n")."""
+    try:
+        return str(int(m))
+    except (TypeError, ValueError):
+        return str(m)
+
+
+def per_motor(setting, default=None) -> dict:
+    """A per-motor setting ``{1: x, "2": y}`` -> ``{"1": x, "2": y}`` (a non-mapping applies to all)."""
+    if setting is None:
+        return {}
+    if isinstance(setting, dict):
+        return {motor_key(k): v for k, v in setting.items()}
+    return {"*": setting}
+
+
+def setting_range(v, key: str, default=None):
+    """A ``[lo, hi]`` setting as two floats (InputError naming the bench.yaml key)."""
+    if v is None:
+        return default
+    if not isinstance(v, (list, tuple)) or len(v) != 2:
+        raise InputError("expected [low, high]", file="bench.yaml", column=key)
+    try:
+        lo, hi = float(v[0]), float(v[1])
+    except (TypeError, ValueError):
+        raise InputError("expected two numbers [low, high]", file="bench.yaml", column=key) from None
+    if lo > hi:
+        raise InputError("low is above high", file="bench.yaml", column=key)
+    return lo, hi
+
+
+def setting_float(v, key: str, default=None) -> float:
+    """A numeric setting as a float (``default`` when absent; InputError naming the bench.yaml key)."""
+    if v is None:
+        return default
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        raise InputError(f"'{v}' is not a number", file="bench.yaml", column=key) from None
+
+
+def sign_setting(setting, values, key):
+    """A sign setting 1, -1 or ``auto`` as ``(sign, flipped)``.
+
+    ``auto`` (or no setting) makes the values at high magnitude (top 20 %) positive; ``flipped`` is
+    True when that needed a -1.
+    """
+    if setting in (None, "auto"):
+        v = values[np.isfinite(values)]
+        if len(v) == 0:
+            return 1.0, False
+        top = v[np.abs(v) >= np.quantile(np.abs(v), 0.8)]
+        s = -1.0 if np.median(top) < 0 else 1.0
+        return s, s < 0
+    try:
+        s = float(setting)
+    except (TypeError, ValueError):
+        raise InputError("must be 1, -1 or auto", file="bench.yaml", column=key) from None
+    if s not in (1.0, -1.0):
+        raise InputError("must be 1, -1 or auto", file="bench.yaml", column=key)
+    return s, False
+
+
+def column_header(df, col):
+    """The log's own header of SI column ``col`` (for error messages), else ``col``."""
+    return (df.attrs.get("headers") or {}).get(col, col)
+
+
+def round_sig(v, n: int = 6):
+    """``v`` rounded to ``n`` significant digits (lists elementwise); None stays None."""
+    if v is None:
+        return None
+    if isinstance(v, (list, tuple)):
+        return [round_sig(x, n) for x in v]
+    v = float(v)
+    if v == 0 or not math.isfinite(v):
+        return v
+    return float(f"{v:.{n}g}")
