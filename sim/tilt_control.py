@@ -1,0 +1,341 @@
+"""Control and estimation of the tilt-rotor ALIV3: 12-state LQR over 8 inputs, linear Kalman filter, scenarios.
+
+With the swivel arms as inputs the 12-state model is controllable (:mod:`sim.tilt`), so a plain
+LQR exists (no controllable-subspace work-around as in :func:`sim.control.lqr_controllable`). The
+gain is the discrete ``lqrd`` of the continuous cost at 50 Hz (the APM loop rate). The weights
+make attitude expensive and tilt cheap, so the LQR translates and yaws with the rotors' tilt and
+keeps the body level (the ALIV concept, thesis 1.2, 2.3.2).
+
+Estimator: a linear discrete Kalman filter on the linearised 12-state model at 50 Hz fusing the
+accelerometer, gyroscope, compass, barometer (every sample, noise from params.yaml) and the GPS
+(position and velocity at 5 Hz, :mod:`sim.gps`).
+
+Plant: the nonlinear tilt model (:class:`sim.tilt.TiltModel`) with the motor chain of
+:func:`sim.model.motor_command` and its first-order lag (``Vehicle.tau``, assumed), and the tilt
+servos of :mod:`sim.servo` (range, quantiser, lag, rate limit), integrated by RK4.
+
+Position and velocity errors are fed back in the heading frame (rotated by psi), so the gains of
+the hover linearisation hold at any heading.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import scipy.linalg as sla
+
+from sim.control import c2d_zoh
+from sim.gps import NEO6, GPSModel, GPSReceiver
+from sim.model import MotorOptions, motor_command, stack_vehicles
+from sim.params import Vehicle
+from sim.sensors import BARO_EXP, BARO_H0, SensorOptions, SensorSuite
+from sim.servo import FUTABA_S3003, ServoModel, servo_command
+from sim.tilt import TiltGeometry, TiltModel, linearize_tilt
+
+__all__ = ["TiltLoopSettings", "TiltDesign", "design_tilt", "TiltKF", "SCENARIOS", "run_tilt_scenario",
+           "Q_TILT", "R_TILT", "lqrd_scipy"]
+
+#: state weights [U, V, W, P, Q, R, X, Y, Z, phi, theta, psi]
+Q_TILT = (20.0, 20.0, 10.0, 5.0, 5.0, 5.0, 4.0, 4.0, 30.0, 5000.0, 5000.0, 300.0)
+#: input weights [PWM1..4 (1/us^2), theta2, phi2, theta4, phi4 (1/rad^2)]
+R_TILT = (0.01, 0.01, 0.01, 0.01, 20.0, 20.0, 20.0, 20.0)
+
+#: measurement rows of the linear model used by the filter (all but the W pseudo-output)
+KF_ROWS = tuple(range(10)) + tuple(range(11, 17))
+
+
+@dataclass
+class TiltLoopSettings:
+    """Settings of the tilt closed loop.
+
+    Attributes
+    ----------
+    Ts : float
+        Controller and estimator period [s] (50 Hz, the APM loop).
+    dt : float
+        Plant RK4 step [s]; must divide ``Ts``.
+    Q, R : tuple
+        LQR weights (:data:`Q_TILT`, :data:`R_TILT`).
+    kf_process : tuple of 4 floats
+        Continuous process-noise densities of the filter for velocities [(m/s^2)^2 s], rates
+        [(rad/s^2)^2 s], positions [m^2/s] and angles [rad^2/s].
+    noise : str
+        Noise set of params.yaml for the IMU, compass and barometer.
+    """
+
+    Ts: float = 0.02
+    dt: float = 0.02
+    Q: tuple = Q_TILT
+    R: tuple = R_TILT
+    kf_process: tuple = (0.05, 0.05, 1e-6, 1e-6)
+    noise: str = "motors_on"
+    motor: MotorOptions = field(default_factory=MotorOptions)
+
+
+@dataclass
+class TiltDesign:
+    """Linear model, gain and servo/GPS models of one design (see :func:`design_tilt`)."""
+
+    vehicle: Vehicle
+    geom: TiltGeometry
+    servo: ServoModel
+    gps: GPSModel
+    settings: TiltLoopSettings
+    lin: object
+    K: np.ndarray
+    poles: np.ndarray
+    model: TiltModel
+
+
+def design_tilt(vehicle: Vehicle, geom: TiltGeometry | None = None, servo: ServoModel = FUTABA_S3003,
+                gps: GPSModel = NEO6, settings: TiltLoopSettings | None = None,
+                model: TiltModel | None = None) -> TiltDesign:
+    """Linearise with 8 inputs and compute the discrete 12-state LQR gain (u = u0 - K e)."""
+    geom = geom or TiltGeometry()
+    s = settings or TiltLoopSettings()
+    model = model or TiltModel(vehicle, geom)
+    lin = linearize_tilt(vehicle, geom, model=model)
+    K, poles = lqrd_scipy(lin.A, lin.B, np.diag(s.Q), np.diag(s.R), s.Ts)
+    return TiltDesign(vehicle=vehicle, geom=geom, servo=servo, gps=gps, settings=s, lin=lin, K=K,
+                      poles=poles, model=model)
+
+
+def lqrd_scipy(A, B, Q, R, Ts: float):
+    """MATLAB ``lqrd`` (as :func:`sim.control.lqrd`: Van Loan cost discretisation, ZOH plant) on scipy.
+
+    Returns the gain K (u = -K x) and the discrete closed-loop poles. Needs (A, B) stabilisable
+    (true with the tilt inputs); scipy's DARE solver is used directly, without python-control.
+    """
+    A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
+    n, m = B.shape
+    F = np.zeros((n + m, n + m))
+    F[:n, :n], F[:n, n:] = A, B
+    W = np.zeros((n + m, n + m))
+    W[:n, :n], W[n:, n:] = Q, R
+    E = sla.expm(np.block([[-F.T, W], [np.zeros_like(F), F]]) * Ts)
+    Phi = E[n + m:, n + m:]
+    Wd = Phi.T @ E[:n + m, n + m:]
+    Wd = 0.5 * (Wd + Wd.T)
+    Ad, Bd = Phi[:n, :n], Phi[:n, n:]
+    Qd, Nd, Rd = Wd[:n, :n], Wd[:n, n:], Wd[n:, n:]
+    S = sla.solve_discrete_are(Ad, Bd, Qd, Rd, s=Nd)
+    K = np.linalg.solve(Rd + Bd.T @ S @ Bd, Bd.T @ S @ Ad + Nd.T)
+    poles = np.linalg.eigvals(Ad - Bd @ K)
+    if np.any(np.abs(poles) >= 1.0):
+        raise RuntimeError("lqrd: closed loop not stable")
+    return K, poles
+
+
+class TiltKF:
+    """Linear discrete Kalman filter on the hover linearisation (deviation coordinates).
+
+    Parameters
+    ----------
+    design : TiltDesign
+    """
+
+    def __init__(self, design: TiltDesign):
+        lin, s, v = design.lin, design.settings, design.vehicle
+        self.Ad, self.Bd = c2d_zoh(lin.A, lin.B, s.Ts)
+        rows = list(KF_ROWS)
+        self.C, self.D = lin.C[rows], lin.D[rows]
+        self.x0, self.u0 = lin.x0, lin.u0
+        self.y0 = np.array([0, 0, v.gravity, 0, 0, 0, 1, 0, 0, lin.x0[8], *lin.x0[6:9], 0, 0, 0], float)
+        psd = v.noise_psd[s.noise]
+        fs = 1.0 / s.Ts
+        dzdp = BARO_H0 / (BARO_EXP * v.sea_level_pressure)          # m/Pa at sea level
+        r = np.concatenate([np.asarray(psd["accel"]) * fs, np.asarray(psd["gyro"]) * fs,
+                            np.full(3, psd["mag"] * fs), [psd["baro"] * fs * dzdp ** 2],
+                            design.gps.sigmas ** 2])
+        self.Rd = np.diag(r)
+        qv, qw, qp, qa = s.kf_process
+        self.Qd = np.diag([qv] * 3 + [qw] * 3 + [qp] * 3 + [qa] * 3) * s.Ts
+        self.x = np.zeros(12)
+        self.P = np.diag([0.1] * 6 + [4.0, 4.0, 1.0] + [0.01] * 3)
+
+    def step(self, u, y, gps_valid: bool) -> np.ndarray:
+        """Predict with the input applied over the last period, update with ``y``; returns x_hat (12,).
+
+        Parameters
+        ----------
+        u : (8,) input applied over the last period [us, rad]
+        y : (16,) [accel, gyro, mag, baro Z, GPS X Y Z VN VE VD] (GPS entries ignored if not valid)
+        gps_valid : bool
+        """
+        du = np.asarray(u) - self.u0
+        self.x = self.Ad @ self.x + self.Bd @ du
+        self.P = self.Ad @ self.P @ self.Ad.T + self.Qd
+        idx = np.arange(16) if gps_valid else np.arange(10)
+        C, D, R = self.C[idx], self.D[idx], self.Rd[np.ix_(idx, idx)]
+        innov = (np.asarray(y)[idx] - self.y0[idx]) - C @ self.x - D @ du
+        S = C @ self.P @ C.T + R
+        Kk = np.linalg.solve(S, C @ self.P).T
+        self.x = self.x + Kk @ innov
+        self.P = (np.eye(12) - Kk @ C) @ self.P
+        self.P = 0.5 * (self.P + self.P.T)
+        return self.x0 + self.x
+
+
+# --------------------------------------------------------------------------- scenarios
+def _smooth(t, t0, T):
+    """0 -> 1 smoothstep (C1) between t0 and t0 + T, and its time integral."""
+    s = np.clip((t - t0) / T, 0.0, 1.0)
+    val = s * s * (3 - 2 * s)
+    integ = np.where(t <= t0, 0.0, np.where(t >= t0 + T, T / 2 + (t - t0 - T), T * (s ** 3 - s ** 4 / 2)))
+    return val, integ
+
+
+def _ref_yaw(t, x0, p):
+    r = np.tile(x0, (t.size, 1))
+    r[:, 11] = np.where(t >= p["t_step"], math.radians(p["yaw_deg"]), 0.0)
+    return r
+
+
+def _ref_forward(t, x0, p):
+    r = np.tile(x0, (t.size, 1))
+    val, integ = _smooth(t, p["t_start"], p["ramp"])
+    r[:, 0] = p["speed"] * val
+    r[:, 6] = p["speed"] * integ
+    return r
+
+
+def _ref_hold(t, x0, p):
+    return np.tile(x0, (t.size, 1))
+
+
+#: name -> (reference, duration [s], uses estimator + noise, parameters, initial offset of the true state)
+SCENARIOS = {
+    "yaw_step": (_ref_yaw, 8.0, False, {"t_step": 1.0, "yaw_deg": 30.0}, {}),
+    "forward": (_ref_forward, 12.0, False, {"t_start": 1.0, "ramp": 2.0, "speed": 1.0}, {}),
+    "position_hold": (_ref_hold, 20.0, True, {}, {6: 0.5, 7: -0.5}),
+}
+
+
+def _error(x, r):
+    e = x - r
+    c, s = math.cos(x[11]), math.sin(x[11])
+    dX, dY = e[6], e[7]
+    e[6], e[7] = c * dX + s * dY, -s * dX + c * dY             # heading frame
+    e[11] = (e[11] + math.pi) % (2 * math.pi) - math.pi
+    return e
+
+
+def run_tilt_scenario(design: TiltDesign, name: str, seed: int = 0, duration: float | None = None) -> dict:
+    """Simulate one scenario of :data:`SCENARIOS` on the nonlinear plant with motor and servo dynamics.
+
+    Parameters
+    ----------
+    design : TiltDesign
+    name : {'yaw_step', 'forward', 'position_hold'}
+    seed : int
+        Seed of the sensor and GPS noise (position_hold).
+    duration : float, optional
+        Overrides the scenario's duration [s].
+
+    Returns
+    -------
+    dict
+        ``t`` (k,) [s], ``x`` (k, 12), ``x_ref`` (k, 12), ``x_hat`` (k, 12) (or None), ``u`` (k, 8)
+        commands [us, rad], ``tilt`` (k, 4) servo outputs [rad], ``omega`` (k, 4) [rad/s].
+    """
+    ref_fn, dur, noisy, par, offset = SCENARIOS[name]
+    dur = dur if duration is None else duration
+    v, s, model, servo = design.vehicle, design.settings, design.model, design.servo
+    sub = int(round(s.Ts / s.dt))
+    h = s.Ts / sub
+    n = int(round(dur / s.Ts)) + 1
+    t = np.arange(n) * s.Ts
+    x0 = design.lin.x0
+    xr = ref_fn(t, x0, par)
+    stack = stack_vehicles(v)
+    lo, hi = design.geom.lower(), design.geom.upper()
+    tau = v.tau if s.motor.lag else 0.0
+    x = x0.copy()
+    for k_, d_ in offset.items():
+        x[k_] += d_
+    w = design.lin.omega0.copy()
+    a = np.zeros(4)
+    kf = TiltKF(design) if noisy else None
+    suite = SensorSuite(stack, SensorOptions(noise=s.noise), [np.random.SeedSequence(seed)], n, 1.0 / s.Ts) \
+        if noisy else None
+    gps = GPSReceiver(design.gps, np.random.SeedSequence([seed, 1])) if noisy else None
+    gps_every = max(1, int(round(1.0 / (design.gps.rate * s.Ts))))
+    X, XH, Uc, A_, W_ = (np.empty((n, 12)), np.empty((n, 12)), np.empty((n, 8)), np.empty((n, 4)),
+                         np.empty((n, 4)))
+    u_prev = design.lin.u0.copy()
+    xhat = x.copy() if not noisy else x0.copy()
+    y = np.zeros(16)
+    rate, tau_s = servo.rate_limit, (servo.tau if servo.tau > 0 else 1e-3)
+    for k in range(n):
+        if noisy:
+            xdot = model.f_scalar(x.tolist(), w.tolist(), a.tolist())
+            y[:10] = _imu_sample(suite, k, x, xdot, v)
+            valid = k % gps_every == 0
+            if valid:
+                y[10:] = gps.sample(x)
+            xhat = kf.step(u_prev, y, valid)
+        else:
+            xhat = x
+        u = design.lin.u0 - design.K @ _error(xhat, xr[k])
+        wcmd = motor_command(u[:4], stack, s.motor)
+        acmd = servo_command(u[4:], servo, lo, hi)
+        X[k], XH[k], Uc[k], A_[k], W_[k] = x, xhat, u, a, w
+        u_prev = np.concatenate([u[:4], acmd])
+        if k == n - 1:
+            break
+        wl, al = wcmd.tolist(), acmd.tolist()
+        for _ in range(sub):
+            x, w, a = _rk4(model, x, w, a, wl, al, h, tau, tau_s, rate)
+    return {"t": t, "x": X, "x_ref": xr, "x_hat": XH if noisy else None, "u": Uc, "tilt": A_, "omega": W_,
+            "name": name, "params": dict(par)}
+
+
+def _imu_sample(suite: SensorSuite, k: int, x, xdot, v: Vehicle) -> np.ndarray:
+    """[accel, gyro, mag, baro Z] of sample k: :func:`sim.sensors.measure` (thesis accelerometer)
+    for one vehicle in plain floats, plus the noise the suite drew at construction."""
+    P, Q, R = float(x[3]), float(x[4]), float(x[5])
+    dP, dQ, dR = xdot[3], xdot[4], xdot[5]
+    ph, th, ps = float(x[9]), float(x[10]), float(x[11])
+    sf, cf, st, ct, sp, cp = math.sin(ph), math.cos(ph), math.sin(th), math.cos(th), math.sin(ps), math.cos(ps)
+    rx, ry, rz = (float(c) for c in v.accel_position)
+    cx, cy, cz = Q * rz - R * ry, R * rx - P * rz, P * ry - Q * rx
+    g = v.gravity
+    out = np.array([
+        -g * st - (dQ * rz - dR * ry + Q * cz - R * cy),
+        g * ct * sf - (dR * rx - dP * rz + R * cx - P * cz),
+        g * ct * cf - (dP * ry - dQ * rx + P * cy - Q * cx),
+        P, Q, R, ct * cp, cp * sf * st - cf * sp, cp * cf * st + sf * sp, 0.0])
+    p0 = v.sea_level_pressure
+    p = p0 * (1.0 + float(x[8]) / BARO_H0) ** BARO_EXP
+    nz = suite.noise
+    if nz is not None:
+        out[0:3] += nz["accel"][k, 0]
+        out[3:6] += nz["gyro"][k, 0] + nz["gyro_bias"][k, 0]
+        out[6:9] += nz["mag"][k, 0] + suite.mag_bias
+        p += nz["baro"][k, 0]
+    out[9] = -BARO_H0 * (1.0 - (p / p0) ** (1.0 / BARO_EXP))
+    return out
+
+
+def _rk4(model, x, w, a, wcmd, acmd, h, tau, tau_s, rate):
+    """One RK4 step of [x, omega, tilt] (motor lag ``tau``, servo lag ``tau_s`` with rate limit)."""
+    def f(x_, w_, a_):
+        dx = model.f_scalar(x_, w_, a_)
+        dw = [(c - wi) / tau for c, wi in zip(wcmd, w_)] if tau > 0 else [0.0] * 4
+        da = [max(-rate, min(rate, (c - ai) / tau_s)) for c, ai in zip(acmd, a_)]
+        return dx, dw, da
+
+    if tau <= 0:
+        w = np.asarray(wcmd, float)
+    x0, w0, a0 = x.tolist(), w.tolist(), a.tolist()
+    k1 = f(x0, w0, a0)
+    k2 = f(*[[p + 0.5 * h * q for p, q in zip(P, K)] for P, K in zip((x0, w0, a0), k1)])
+    k3 = f(*[[p + 0.5 * h * q for p, q in zip(P, K)] for P, K in zip((x0, w0, a0), k2)])
+    k4 = f(*[[p + h * q for p, q in zip(P, K)] for P, K in zip((x0, w0, a0), k3)])
+    out = []
+    for j, P in enumerate((x0, w0, a0)):
+        out.append(np.array([p + h / 6 * (q1 + 2 * q2 + 2 * q3 + q4)
+                             for p, q1, q2, q3, q4 in zip(P, k1[j], k2[j], k3[j], k4[j])]))
+    return out[0], out[1], out[2]

@@ -1,0 +1,218 @@
+"""Stage: the tilt-rotor ALIV3 the thesis left as future work (5.2): tilt + GPS model, trims, ranks, LQR + KF.
+
+``tilt_stage(vehicle, settings)`` returns the plain-dict stage result of the other sim stages:
+``{"results": {"tilt": {...}}, "checks": [...], "figures": {...}, "tables": {...}, "warnings": [...]}``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+
+from sim.gps import GPSModel
+from sim.linearize import linearize, rank_info
+from sim.params import Vehicle
+from sim.servo import ServoModel
+from sim.tilt import TILT_OUTPUT_NAMES, TiltGeometry, levelled_trims
+from sim.tilt_control import SCENARIOS, TiltLoopSettings, design_tilt, run_tilt_scenario
+from sim.util import check, new_figure
+
+__all__ = ["tilt_stage", "ctrb", "obsv", "kalman_dims", "LIMITS", "scenario_metrics"]
+
+#: scenario limits: final yaw error [deg], max |roll|, |pitch| [deg]; final speed error [m/s], max
+#: |pitch| [deg]; final position error [m]
+LIMITS = {"yaw_step": {"final_yaw_error_deg": 2.0, "max_attitude_deg": 3.0},
+          "forward": {"final_speed_error_m_s": 0.05, "max_pitch_deg": 1.0},
+          "position_hold": {"final_position_error_m": 1.0}}
+
+#: thesis 4.1.2 (rotor speeds only)
+THESIS_CTRB_RANK, THESIS_OBSV_RANK = 10, 8
+
+
+def ctrb(A, B) -> np.ndarray:
+    """[B, AB, ..., A^(n-1) B] (eq. 4.10)."""
+    blocks, M = [], np.asarray(B, float)
+    for _ in range(A.shape[0]):
+        blocks.append(M)
+        M = A @ M
+    return np.hstack(blocks)
+
+
+def obsv(A, C) -> np.ndarray:
+    """[C; CA; ...; C A^(n-1)] (eq. 4.11)."""
+    return ctrb(A.T, C.T).T
+
+
+def kalman_dims(A, B, C) -> dict:
+    """Dimensions of the Kalman decomposition: ``co``, ``c_no``, ``nc_o``, ``nc_no`` (ranks from SVDs)."""
+    n = A.shape[0]
+    Cm, Om = ctrb(A, B), obsv(A, C)
+    rc, ro = rank_info(Cm).rank, rank_info(Om).rank
+    Vc = np.linalg.svd(Cm)[0][:, :rc]
+    No = np.linalg.svd(Om)[2][ro:].T
+    c_no = 0
+    if rc and No.shape[1]:
+        c_no = sla.null_space(np.hstack([Vc, -No]), rcond=1e-9).shape[1]
+    nc_no = No.shape[1] - c_no
+    return {"co": rc - c_no, "c_no": c_no, "nc_o": n - rc - nc_no, "nc_no": nc_no}
+
+
+def scenario_metrics(run: dict) -> dict:
+    """The scenario's numbers (degrees, m, m/s) and its pass flag against :data:`LIMITS`."""
+    name, x, xr, t = run["name"], run["x"], run["x_ref"], run["t"]
+    deg = np.degrees
+    lim = LIMITS[name]
+    if name == "yaw_step":
+        err = (x[-1, 11] - xr[-1, 11] + math.pi) % (2 * math.pi) - math.pi
+        out = {"final_yaw_error_deg": float(abs(deg(err))),
+               "max_attitude_deg": float(deg(np.abs(x[:, 9:11]).max())),
+               "final_yaw_deg": float(deg(x[-1, 11])), "command_deg": float(deg(xr[-1, 11]))}
+    elif name == "forward":
+        last = t >= t[-1] - 1.0
+        out = {"final_speed_error_m_s": float(np.abs(x[last, 0] - xr[last, 0]).max()),
+               "max_pitch_deg": float(deg(np.abs(x[:, 10]).max())),
+               "max_roll_deg": float(deg(np.abs(x[:, 9]).max())),
+               "max_tilt_deg": float(deg(np.abs(run["tilt"]).max()))}
+    else:
+        last = t >= t[-1] - 5.0
+        e = np.linalg.norm(x[last, 6:9] - xr[last, 6:9], axis=1)
+        out = {"final_position_error_m": float(e.mean()), "max_position_error_last_5s_m": float(e.max()),
+               "estimation_error_rms_m": float(np.sqrt(np.mean(np.sum(
+                   (run["x_hat"][last, 6:9] - x[last, 6:9]) ** 2, axis=1))))}
+    out["pass"] = bool(all(out[k] < v for k, v in lim.items()))
+    out["limits"] = dict(lim)
+    return out
+
+
+def _figure(run: dict):
+    t, x, xr, a = run["t"], run["x"], run["x_ref"], np.degrees(run["tilt"])
+    fig, ax = new_figure(2, 1, figsize=(6.4, 5.0), sharex=True)
+    deg = np.degrees
+    name = run["name"]
+    if name == "yaw_step":
+        ax[0].plot(t, deg(x[:, 11]), label="psi")
+        ax[0].plot(t, deg(xr[:, 11]), "k--", label="psi command")
+        ax[0].plot(t, deg(x[:, 9]), label="phi")
+        ax[0].plot(t, deg(x[:, 10]), label="theta")
+        ax[0].set_ylabel("angle [deg]")
+    elif name == "forward":
+        ax[0].plot(t, x[:, 0], label="U [m/s]")
+        ax[0].plot(t, xr[:, 0], "k--", label="U reference [m/s]")
+        ax[0].plot(t, deg(x[:, 10]), label="theta [deg]")
+        ax[0].set_ylabel("U [m/s], theta [deg]")
+    else:
+        for i, lab in zip((6, 7, 8), "XYZ"):
+            ax[0].plot(t, x[:, i] - xr[:, i], label=f"{lab} error")
+            ax[0].plot(t, run["x_hat"][:, i] - x[:, i], ":", label=f"{lab} estimate - true")
+        ax[0].set_ylabel("position [m]")
+    ax[0].legend(ncol=2)
+    ax[0].set_title(f"tilt scenario {name} (nonlinear plant, motor lag, servo model)")
+    for j, lab in enumerate(("theta2", "phi2", "theta4", "phi4")):
+        ax[1].plot(t, a[:, j], label=lab)
+    ax[1].set_ylabel("tilt (servo output) [deg]")
+    ax[1].set_xlabel("t [s]")
+    ax[1].legend(ncol=4)
+    return fig
+
+
+def tilt_stage(vehicle: Vehicle, settings: dict | None = None) -> dict:
+    """Tilt-rotor model with GPS: trims vs thesis 2.3.2, ranks (4.1.2), LQR + Kalman filter scenarios.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    settings : dict, optional
+        ``geometry`` (TiltGeometry), ``servo`` (ServoModel), ``gps`` (GPSModel), ``loop``
+        (TiltLoopSettings), ``trim`` (overrides of :data:`sim.tilt.TRIM_DEFAULTS`), ``seed`` (int),
+        ``scenarios`` (names to run, default all).
+
+    Returns
+    -------
+    dict
+        ``results["tilt"]``: ranks (with singular values), Kalman decomposition dims before and
+        after, ``scenarios`` metrics, ``trim`` rows; ``checks``; ``figures`` (one per scenario);
+        ``tables`` (``tilt_trim``); ``warnings`` (assumed numbers).
+    """
+    s = dict(settings or {})
+    geom = s.get("geometry") or TiltGeometry()
+    servo = s.get("servo") or ServoModel.futaba_s3003()
+    gps = s.get("gps") or GPSModel()
+    loop = s.get("loop") or TiltLoopSettings()
+    checks, warnings, figures = [], [], {}
+
+    # ranks: rotor speeds only (thesis) and with tilt + GPS
+    lin4 = linearize(vehicle, method="complex-step")
+    design = design_tilt(vehicle, geom, servo, gps, loop)
+    lin8 = design.lin
+    gps_rows = [TILT_OUTPUT_NAMES.index(n) for n in ("X_gps", "Y_gps", "Z_gps", "VN_gps", "VE_gps", "VD_gps")]
+    mag_rows = [TILT_OUTPUT_NAMES.index(n) for n in ("Nx", "Ny", "Nz")]
+    rc4, ro4 = rank_info(ctrb(lin4.A, lin4.B)), rank_info(obsv(lin4.A, lin4.C))
+    rc8, ro8 = rank_info(ctrb(lin8.A, lin8.B)), rank_info(obsv(lin8.A, lin8.C))
+    ro_tilt_nogps = rank_info(obsv(lin8.A, lin8.C[:11]))
+    ro_gps_mag = rank_info(obsv(lin8.A, lin8.C[gps_rows + mag_rows]))
+    ro_gps_only = rank_info(obsv(lin8.A, lin8.C[gps_rows]))
+    kd4 = kalman_dims(lin4.A, lin4.B, lin4.C)
+    kd8 = kalman_dims(lin8.A, lin8.B, lin8.C)
+    checks.append(check("controllability rank, rotor speeds only", rc4.rank, THESIS_CTRB_RANK, "1",
+                        "matches" if rc4.rank == THESIS_CTRB_RANK else "differs",
+                        f"smallest singular values {rc4.singular_values[-3:].tolist()}, tol {rc4.tol:.3g}"))
+    checks.append(check("observability rank, thesis outputs", ro4.rank, THESIS_OBSV_RANK, "1",
+                        "matches" if ro4.rank == THESIS_OBSV_RANK else "differs",
+                        f"smallest singular values {ro4.singular_values[-5:].tolist()}, tol {ro4.tol:.3g}"))
+    checks.append(check("controllability rank with the 4 tilt angles", rc8.rank, None, "1",
+                        "info" if rc8.rank == 12 else "warning",
+                        f"8 inputs; smallest singular values {rc8.singular_values[-3:].tolist()}, tol {rc8.tol:.3g}"))
+    checks.append(check("observability rank with GPS", ro8.rank, None, "1",
+                        "info" if ro8.rank == 12 else "warning",
+                        f"thesis outputs + GPS; without GPS {ro_tilt_nogps.rank}; GPS + compass only "
+                        f"{ro_gps_mag.rank}; GPS alone {ro_gps_only.rank}"))
+
+    # trims of the levelled motions vs the thesis's closed forms
+    rows = levelled_trims(vehicle, geom, s.get("trim"), model=design.model)
+    for r in rows:
+        checks.append(check(f"trim {r['motion']}: {r['quantity']} (eq. {r['equation']})", r["ours"],
+                            r["thesis"], r["unit"], r["status"], r["note"]))
+
+    # scenarios
+    seed = int(s.get("seed", 0))
+    scen, runs = {}, {}
+    for name in s.get("scenarios", tuple(SCENARIOS)):
+        run = run_tilt_scenario(design, name, seed=seed)
+        runs[name] = run
+        met = scenario_metrics(run)
+        scen[name] = met
+        figures[f"tilt_{name}"] = _figure(run)
+        lim = ", ".join(f"{k} < {v:g}" for k, v in LIMITS[name].items())
+        got = ", ".join(f"{k} = {met[k]:.4g}" for k in LIMITS[name])
+        checks.append(check(f"tilt scenario {name}", met["pass"], None, "", "info" if met["pass"] else "warning",
+                            f"limits {lim}; {got}"))
+
+    for src in (servo.sources, gps.sources, geom.sources):
+        warnings += [f"{k}: {v}" for k, v in src.items() if v.startswith("assumed")]
+    if vehicle.tau_assumed:
+        warnings.append(f"motor time constant {vehicle.tau:g} s is assumed (params.yaml)")
+    warnings.append("GPS noise is white (no correlated position error) unless GPSModel.correlation_time > 0")
+
+    import pandas as pd
+
+    results = {
+        "controllability_rank": rc8.rank, "observability_rank": ro8.rank,
+        "rotor_only_controllability_rank": rc4.rank, "rotor_only_observability_rank": ro4.rank,
+        "observability_rank_tilt_without_gps": ro_tilt_nogps.rank,
+        "observability_rank_gps_and_compass_only": ro_gps_mag.rank,
+        "controllability": rc8.as_dict(), "observability": ro8.as_dict(),
+        "rotor_only_controllability": rc4.as_dict(), "rotor_only_observability": ro4.as_dict(),
+        "kalman_decomposition_rotor_only": kd4, "kalman_decomposition_tilt_gps": kd8,
+        "scenarios": scen, "trim": rows,
+        "lqr_poles_discrete": [complex(p) for p in design.poles],
+        "geometry": geom.as_dict(), "servo": servo.as_dict(), "gps": gps.as_dict(),
+        "loop": {"Ts_s": loop.Ts, "plant_step_s": loop.dt, "Q": list(loop.Q), "R": list(loop.R),
+                 "kf_process": list(loop.kf_process), "noise": loop.noise,
+                 "feedback": {n: ("Kalman filter (IMU, compass, barometer, GPS), sensor noise on"
+                                  if SCENARIOS[n][2] else "true state (noise-free)") for n in SCENARIOS}},
+    }
+    from sim.util import jsonable
+
+    return {"results": {"tilt": jsonable(results)}, "checks": checks, "figures": figures,
+            "tables": {"tilt_trim": pd.DataFrame(rows)}, "warnings": warnings}

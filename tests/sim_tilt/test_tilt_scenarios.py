@@ -1,0 +1,48 @@
+"""Tilt-rotor closed loop (LQR over rotor speeds and tilt, Kalman filter with GPS) and the stage result."""
+import dataclasses
+
+import pytest
+from matplotlib.figure import Figure
+
+from sim.tilt import TiltModel
+from sim.tilt_control import design_tilt, run_tilt_scenario
+from sim.tilt_stage import LIMITS, scenario_metrics, tilt_stage
+
+
+@pytest.fixture(scope="module")
+def stage(veh):
+    return tilt_stage(veh)
+
+
+def test_stage_shape(stage):
+    assert set(stage) == {"results", "checks", "figures", "tables", "warnings"}
+    r = stage["results"]["tilt"]
+    assert (r["controllability_rank"], r["observability_rank"]) == (12, 12)
+    assert (r["rotor_only_controllability_rank"], r["rotor_only_observability_rank"]) == (10, 8)
+    assert set(r["scenarios"]) == {"yaw_step", "forward", "position_hold"}
+    assert len(stage["figures"]) == 3 and all(isinstance(f, Figure) for f in stage["figures"].values())
+    for c in stage["checks"]:
+        assert c["status"] in ("matches", "differs", "warning", "info")
+        assert c["thesis"] is None or isinstance(c["thesis"], (int, float))
+    assert any("assumed" in w for w in stage["warnings"])
+
+
+@pytest.mark.parametrize("name", ["yaw_step", "forward", "position_hold"])
+def test_scenario_meets_its_limit(stage, name):
+    m = stage["results"]["tilt"]["scenarios"][name]
+    for k, lim in LIMITS[name].items():
+        assert m[k] < lim, (k, m[k])
+    assert m["pass"]
+
+
+def test_yaw_is_done_by_tilting(stage):
+    m = stage["results"]["tilt"]["scenarios"]["yaw_step"]
+    assert abs(m["final_yaw_deg"] - 30.0) < 2.0
+
+
+def test_plant_with_flipped_tilt_fails_the_forward_limit(veh):
+    """A controller designed on the right model, flown on a plant whose tilt sign is flipped, fails."""
+    d = design_tilt(veh)
+    wrong = dataclasses.replace(d, model=TiltModel(veh, sign=-1.0))
+    m = scenario_metrics(run_tilt_scenario(wrong, "forward", duration=6.0))
+    assert not m["pass"]
