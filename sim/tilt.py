@@ -469,7 +469,8 @@ def levelled_trims(vehicle: Vehicle, geom: TiltGeometry | None = None, settings:
     c2 = math.cos(math.atan(tan2_p))
     rows.append(_row("yaw", f"T2 at d2psi/dt2 = {dd:g} rad/s^2", "N", tr.thrust[1], T2_p, "2.45",
                      f"2.45 as printed is T2 cos(theta2): T2 = {T2_p / c2:.6f} N once divided by "
-                     f"cos(theta2) = {c2:.6f} (the Mz balance 2.41 has T2 cos(theta2) in the reaction term)"))
+                     f"cos(theta2) = {c2:.6f} (writing 2.41 in tan(theta2) divides it by cos(theta2); "
+                     "2.45 drops that factor)"))
     s2, s4 = math.sin(math.atan(tan2_p)), math.sin(t4)
     T4_p = T2_p * s2 / s4
     rows.append(_row("yaw", "T4", "N", tr.thrust[3], T4_p, "2.46",
