@@ -6,6 +6,7 @@ known log kinds and formats, and every path must resolve inside the campaign fol
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,7 +14,18 @@ from pathlib import Path
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import LogSpec
 
+
+@dataclass(frozen=True)
+class CampaignLog(LogSpec):
+    """A :class:`LogSpec` that also carries the campaign's limits (rotor ids, ESC PWM range), so
+    :func:`aliv3_ident.ingest.tables.validate` can refuse unknown motors and out-of-range PWM."""
+
+    limits: dict = field(default_factory=dict)
+
 BENCH_FILE = "bench.yaml"
+#: Mass units of bench.yaml quantities: ``g`` is the gram here (``gf`` is gram-force, a force).
+_MASS = {"kg": 1.0, "g": 1e-3, "gram": 1e-3, "grams": 1e-3, "mg": 1e-6, "t": 1e3, "lb": 0.45359237}
+_NUMBER_TEXT = re.compile(r"^\s*[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)[eE][+-]?[0-9]+\s*$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
@@ -25,23 +37,140 @@ class Campaign:
     name: str
     bench: dict
     logs: dict = field(default_factory=dict)   # name -> LogSpec
+    limits: dict = field(default_factory=dict)  # rotor ids and PWM range the tables are checked against
 
     def settings(self, stage: str) -> dict:
         """``settings.<stage>`` of bench.yaml ({} when absent)."""
         return dict((self.bench.get("settings") or {}).get(stage) or {})
 
 
+#: Largest bench.yaml accepted (bytes).
+MAX_BENCH_BYTES = 1_000_000
+#: Deepest nesting of YAML collections accepted in bench.yaml.
+MAX_YAML_DEPTH = 50
+#: Most YAML nodes bench.yaml may expand to once every alias is replaced by its anchor's content
+#: (the default campaign expands to about 1 000; a "billion laughs" bomb to billions).
+MAX_YAML_NODES = 100_000
+#: Largest magnitude of any number in bench.yaml (beyond it the value is certainly a typo).
+MAX_BENCH_NUMBER = 1e12
+
+
+def _strict_loader():
+    """A SafeLoader subclass that refuses duplicate keys, deep nesting and alias bombs."""
+    import yaml
+    from yaml.nodes import MappingNode, SequenceNode
+
+    class StrictLoader(yaml.SafeLoader):
+        def __init__(self, stream):
+            super().__init__(stream)
+            self._depth = 0
+
+        def compose_node(self, parent, index):
+            self._depth += 1
+            try:
+                if self._depth > MAX_YAML_DEPTH:
+                    mark = self.peek_event().start_mark
+                    raise _Refused(f"nested deeper than {MAX_YAML_DEPTH} levels", mark)
+                return super().compose_node(parent, index)
+            finally:
+                self._depth -= 1
+
+        def compose_document(self):
+            node = super().compose_document()
+            _check_expansion(node)
+            return node
+
+        def construct_mapping(self, node, deep=False):
+            if isinstance(node, MappingNode):
+                seen = {}
+                for key_node, _ in node.value:
+                    if key_node.tag == "tag:yaml.org,2002:merge":
+                        continue
+                    try:
+                        key = self.construct_object(key_node, deep=True)
+                        hash(key)
+                    except TypeError:
+                        raise _Refused("a mapping key must be a plain value", key_node.start_mark) from None
+                    if key in seen:
+                        raise _Refused(f"duplicate key '{key}' (first at line {seen[key] + 1}); "
+                                       "YAML would silently keep the last one", key_node.start_mark)
+                    seen[key] = key_node.start_mark.line
+            return super().construct_mapping(node, deep=deep)
+
+    def _check_expansion(root):
+        """Refuse recursive aliases and documents whose alias expansion exceeds MAX_YAML_NODES."""
+        if root is None:
+            return
+        sizes: dict[int, int] = {}
+        stack = [(root, False)]
+        active: set[int] = set()
+        while stack:
+            node, done = stack.pop()
+            nid = id(node)
+            if done:
+                active.discard(nid)
+                if isinstance(node, SequenceNode):
+                    kids = node.value
+                else:
+                    kids = [x for kv in node.value for x in kv]
+                total = 1 + sum(sizes.get(id(k), 1) for k in kids)
+                if total > MAX_YAML_NODES:
+                    raise _Refused(f"aliases expand to more than {MAX_YAML_NODES} values "
+                                   "(an alias bomb?); write the values out", node.start_mark)
+                sizes[nid] = total
+                continue
+            if nid in sizes or not isinstance(node, (SequenceNode, MappingNode)):
+                continue
+            if nid in active:
+                raise _Refused("recursive alias (an anchor used inside itself)", node.start_mark)
+            active.add(nid)
+            stack.append((node, True))
+            kids = node.value if isinstance(node, SequenceNode) else [x for kv in node.value for x in kv]
+            for k in kids:
+                if isinstance(k, (SequenceNode, MappingNode)) and id(k) not in sizes:
+                    if id(k) in active:
+                        raise _Refused("recursive alias (an anchor used inside itself)", k.start_mark)
+                    stack.append((k, False))
+
+    return StrictLoader
+
+
+class _Refused(Exception):
+    def __init__(self, problem, mark):
+        super().__init__(problem)
+        self.problem, self.mark = problem, mark
+
+
 def _yaml_load(path: Path):
     import yaml
 
+    if path.is_dir():
+        raise InputError("is a folder, expected the file bench.yaml", file=path)
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise InputError("file not found", file=path) from None
+    except OSError as e:
+        raise InputError(f"cannot be read ({e.strerror})", file=path) from None
+    if size > MAX_BENCH_BYTES:
+        raise InputError(f"file is {size} bytes; bench.yaml may be at most {MAX_BENCH_BYTES} bytes", file=path)
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise InputError("file not found", file=path) from None
     except UnicodeDecodeError as e:
         raise InputError(f"not UTF-8 text ({e.reason} at byte {e.start})", file=path) from None
+    except OSError as e:
+        raise InputError(f"cannot be read ({e.strerror})", file=path) from None
+    if "\x00" in text:
+        raise InputError("contains a NUL byte; bench.yaml must be text", file=path,
+                         row=text[: text.index("\x00")].count("\n") + 1)
+    _check_flow_depth(text, path)
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_strict_loader())  # noqa: S506 - a SafeLoader subclass
+    except _Refused as e:
+        raise InputError(f"invalid YAML: {e.problem}", file=path,
+                         row=None if e.mark is None else e.mark.line + 1) from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         row = mark.line + 1 if mark is not None else None
@@ -49,6 +178,46 @@ def _yaml_load(path: Path):
         if "tag" in str(e):
             problem = f"YAML tags are not allowed ({problem}); write plain values"
         raise InputError(f"invalid YAML: {problem}", file=path, row=row) from None
+    except RecursionError:
+        raise InputError(f"invalid YAML: nested too deeply (at most {MAX_YAML_DEPTH} levels)", file=path) from None
+    except (ValueError, TypeError, OverflowError) as e:   # e.g. an impossible date 2013-13-45
+        raise InputError(f"invalid YAML value: {e}", file=path) from None
+
+
+def _check_flow_depth(text: str, path: Path) -> None:
+    """Refuse ``[[[[...`` / ``{{{...`` nested deeper than MAX_YAML_DEPTH before the YAML scanner sees
+    them (its work grows with the square of the depth).  Quoted strings and comments are skipped."""
+    depth, quote, row, prev = 0, None, 1, "\n"
+    i, n = 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch == "\n":
+            row += 1
+        if quote == "'":
+            if ch == "'":
+                if i + 1 < n and text[i + 1] == "'":
+                    i += 1
+                else:
+                    quote = None
+        elif quote == '"':
+            if ch == "\\":
+                i += 1
+            elif ch == '"':
+                quote = None
+        elif ch == "#" and prev in " \t\n":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        elif ch in "'\"" and prev in " \t\n[{,:-":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+            if depth > MAX_YAML_DEPTH:
+                raise InputError(f"invalid YAML: nested deeper than {MAX_YAML_DEPTH} levels", file=path, row=row)
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+        prev = ch
+        i += 1
 
 
 def resolve_inside(root: Path, rel: str, *, file: Path, key: str) -> Path:
@@ -89,6 +258,7 @@ def load_campaign(root: str | Path) -> Campaign:
     if not _NAME.match(name):
         raise InputError(f"campaign name '{name}' may only use letters, digits, '_', '-', '.'",
                          file=bench_path, column="campaign")
+    limits = check_bench(bench, bench_path)
     logs_raw = bench.get("logs")
     if logs_raw is None:
         logs_raw = []
@@ -116,12 +286,14 @@ def load_campaign(root: str | Path) -> Campaign:
             raise InputError(f"unknown format '{fmt}' (known: {', '.join(sorted(FORMATS))})",
                              file=bench_path, column=f"{key}.format")
         path = resolve_inside(root, entry["path"], file=bench_path, key=f"{key}.path")
+        _check_log_file(path)
         meta = {k: v for k, v in entry.items() if k not in ("name", "kind", "format", "path")}
         for mk, mv in list(meta.items()):
             if mk.endswith("_path") or mk == "generator":
                 resolve_inside(root, str(mv), file=bench_path, key=f"{key}.{mk}")
-        logs[lname] = LogSpec(lname, kind, fmt, path, meta)
-    return Campaign(root=root, name=name, bench=bench, logs=logs)
+        _check_log_meta(meta, limits, bench_path, key)
+        logs[lname] = CampaignLog(lname, kind, fmt, path, meta, limits=limits)
+    return Campaign(root=root, name=name, bench=bench, logs=logs, limits=limits)
 
 
 def bench_value(bench: dict, dotted: str, unit: str | None = None, default=None, *, required: bool = False,
@@ -145,15 +317,35 @@ def bench_value(bench: dict, dotted: str, unit: str | None = None, default=None,
             raise InputError("expected a number or {value, unit}", file=file, column=dotted)
         given_unit, node = node.get("unit"), node["value"]
     if isinstance(node, list):
-        return [float(x) for x in node]
+        vals = []
+        for i, x in enumerate(node):
+            try:
+                if isinstance(x, bool):
+                    raise TypeError
+                vals.append(float(x))
+            except (TypeError, ValueError):
+                raise InputError(f"'{x}' is not a number", file=file, column=f"{dotted}[{i}]") from None
+        if unit is not None and given_unit is not None and given_unit != unit:
+            return [bench_value({"q": {"value": x, "unit": given_unit}}, "q", unit, file=file) for x in vals]
+        return vals
     if isinstance(node, str):
         return node
     try:
+        if isinstance(node, bool):
+            raise TypeError
         val = float(node)
     except (TypeError, ValueError):
         raise InputError(f"'{node}' is not a number", file=file, column=dotted) from None
+    if not math.isfinite(val):
+        raise InputError(f"{val} is not a finite number", file=file, column=dotted)
     if unit is None or given_unit is None or given_unit == unit:
         return val
+    if not isinstance(given_unit, str):
+        raise InputError(f"unit must be text, got {given_unit!r}", file=file, column=dotted)
+    if unit in _MASS and given_unit.strip().lower() in _MASS:
+        return val * _MASS[given_unit.strip().lower()] / _MASS[unit]
+    if unit in _MASS and given_unit.strip().lower() in ("gf", "kgf", "gr", "n", "lbf"):
+        raise InputError(f"'{given_unit}' is a force; a mass is written in g or kg", file=file, column=dotted)
     try:
         tok_g, fac_g, off_g = to_si(given_unit)
         tok_w, fac_w, off_w = to_si(unit)
@@ -162,3 +354,210 @@ def bench_value(bench: dict, dotted: str, unit: str | None = None, default=None,
     if tok_g != tok_w:
         raise InputError(f"unit '{given_unit}' cannot be converted to '{unit}'", file=file, column=dotted)
     return ((val * fac_g + off_g) - off_w) / fac_w
+
+
+# --------------------------------------------------------------------------------------------
+# Physical bounds of the bench.yaml quantities (inclusive; in the unit given).  A value outside is
+# refused at load, naming the key: it is a typo (1e308, a negative radius), not a measurement.
+BENCH_BOUNDS: dict[str, tuple] = {
+    # key: (unit or None for a plain number, low, high, integer?)
+    "vehicle.mass": ("kg", 0.001, 1000.0, False),
+    "vehicle.cg_height": ("m", -10.0, 10.0, False),
+    "vehicle.arm_length": ("m", 0.001, 10.0, False),
+    "propeller.radius": ("m", 0.001, 5.0, False),
+    "propeller.blades": (None, 1, 20, True),
+    "conditions.temperature": ("K", 150.0, 400.0, False),
+    "conditions.pressure": ("Pa", 1e3, 2e5, False),
+    "conditions.air_density": ("kg/m^3", 0.01, 10.0, False),
+    "conditions.gravity": ("m/s^2", 0.1, 30.0, False),
+    "conditions.sea_level_pressure": ("Pa", 5e4, 1.2e5, False),
+    "battery.cells": (None, 1, 24, True),
+    "battery.capacity": ("C", 36.0, 3.6e6, False),           # 10 mAh .. 1000 Ah
+    "battery.c_rating": (None, 0.1, 1000.0, False),
+    "battery.nominal_voltage": ("V", 0.1, 60.0, False),
+    "actuator.pwm_min": ("us", 500.0, 2500.0, False),
+    "actuator.pwm_max": ("us", 500.0, 2500.0, False),
+    "actuator.dead_zone": ("us", 500.0, 2500.0, False),
+    "actuator.quantization": ("us", 0.001, 100.0, False),
+    "assumptions.motor_time_constant": ("s", 1e-4, 10.0, False),
+    "sensors.sample_rate": ("Hz", 0.01, 1e5, False),
+    "settings.inertia.prism_inertia_kg_m2": (None, 1e-9, 1e3, False),
+    "settings.inertia.amplitude_resolution_deg": (None, 0.0, 90.0, False),
+    "settings.inertia.period_resolution_s": (None, 0.0, 100.0, False),
+}
+#: Sections of bench.yaml that must be mappings when present.
+SECTIONS = ("vehicle", "propeller", "conditions", "battery", "actuator", "assumptions", "sensors", "settings")
+#: Largest distance of a rotor or of the IMU from the CG (m).
+MAX_POSITION_M = 10.0
+#: Most rotors a vehicle may list.
+MAX_ROTORS = 16
+#: ESC range when bench.yaml has no actuator.pwm_min / pwm_max (the thesis's Arduino code).
+DEFAULT_PWM_US = (900.0, 2100.0)
+
+
+def _walk_numbers(node, key, path):
+    """Refuse non-finite or absurdly large numbers anywhere in bench.yaml (naming the dotted key)."""
+    import math
+
+    stack = [(node, key)]
+    while stack:
+        n, k = stack.pop()
+        if isinstance(n, dict):
+            stack.extend((v, f"{k}.{kk}" if k else str(kk)) for kk, v in n.items())
+        elif isinstance(n, list):
+            stack.extend((v, f"{k}[{i}]") for i, v in enumerate(n))
+        elif isinstance(n, (int, float, str)) and not isinstance(n, bool):
+            if isinstance(n, str):      # YAML 1.1 reads 1e308 (no '.') as text: check it as a number
+                if not _NUMBER_TEXT.match(n):
+                    continue
+                n = float(n)
+            if isinstance(n, float) and not math.isfinite(n):
+                raise InputError(f"{n} is not a finite number", file=path, column=k)
+            if abs(n) > MAX_BENCH_NUMBER:
+                raise InputError(f"{n:g} is beyond any physical value (|x| <= {MAX_BENCH_NUMBER:g} here)",
+                                 file=path, column=k)
+
+
+def _motor_id(v) -> str | None:
+    """'3' for 3 or "3"; None when ``v`` is not a positive integer."""
+    if isinstance(v, bool):
+        return None
+    if isinstance(v, float) and v.is_integer():
+        v = int(v)
+    s = str(v).strip()
+    return s if s.isdigit() and int(s) > 0 and not s.startswith("0") else None
+
+
+def _check_position(v, path, key):
+    node = v["value"] if isinstance(v, dict) and "value" in v else v
+    if not isinstance(node, list) or len(node) != 3:
+        raise InputError(f"position must be [x, y, z] (three numbers, m); got {node!r}", file=path, column=key)
+    unit = v.get("unit", "m") if isinstance(v, dict) else "m"
+    vals = bench_value({"p": {"value": node, "unit": unit}}, "p", "m", file=str(path))
+    for i, x in enumerate(vals):
+        if abs(x) > MAX_POSITION_M:
+            raise InputError(f"{x:g} m is farther than {MAX_POSITION_M:g} m from the CG", file=path, column=f"{key}[{i}]")
+
+
+def check_bench(bench: dict, path) -> dict:
+    """Check the known quantities of bench.yaml (types, bounds, consistency); return the limits the
+    log tables are checked against: ``{"rotors": ("1", ...) or None, "pwm_us": (lo, hi)}``."""
+    _walk_numbers(bench, "", path)
+    for sec in SECTIONS:
+        if bench.get(sec) is not None and not isinstance(bench[sec], dict):
+            raise InputError("must be a mapping (key: value)", file=path, column=sec)
+    for stage, st in (bench.get("settings") or {}).items():
+        if st is not None and not isinstance(st, dict):
+            raise InputError("stage settings must be a mapping (key: value)", file=path, column=f"settings.{stage}")
+    for key, (unit, lo, hi, integer) in BENCH_BOUNDS.items():
+        v = bench_value(bench, key, unit, file=str(path), required=key == "vehicle.mass" and "vehicle" in bench)
+        if v is None:
+            continue
+        if isinstance(v, (str, list)):
+            raise InputError(f"expected one number{f' in {unit}' if unit else ''}, got {v!r}", file=path, column=key)
+        if integer and not float(v).is_integer():
+            raise InputError(f"{v:g} is not a whole number", file=path, column=key)
+        if not lo <= v <= hi:
+            raise InputError(f"{v:g}{f' {unit}' if unit else ''} is outside the physical range {lo:g}..{hi:g}"
+                             f"{f' {unit}' if unit else ''}", file=path, column=key)
+    pmin = bench_value(bench, "actuator.pwm_min", "us", DEFAULT_PWM_US[0], file=str(path))
+    pmax = bench_value(bench, "actuator.pwm_max", "us", DEFAULT_PWM_US[1], file=str(path))
+    if pmin >= pmax:
+        raise InputError(f"pwm_min {pmin:g} us is not below pwm_max {pmax:g} us", file=path, column="actuator.pwm_min")
+    dz = bench_value(bench, "actuator.dead_zone", "us", None, file=str(path))
+    if dz is not None and not pmin <= dz <= pmax:
+        raise InputError(f"dead_zone {dz:g} us is outside pwm_min..pwm_max ({pmin:g}..{pmax:g} us)",
+                         file=path, column="actuator.dead_zone")
+    if (bench.get("sensors") or {}).get("position") is not None:
+        _check_position(bench["sensors"]["position"], path, "sensors.position")
+    rotors = (bench.get("vehicle") or {}).get("rotors")
+    ids = None
+    if rotors is not None:
+        if not isinstance(rotors, dict) or not rotors:
+            raise InputError('must map rotor ids to {position: [x, y, z], spin: cw|ccw}', file=path,
+                             column="vehicle.rotors")
+        if len(rotors) > MAX_ROTORS:
+            raise InputError(f"{len(rotors)} rotors; at most {MAX_ROTORS}", file=path, column="vehicle.rotors")
+        ids = []
+        for rid, r in rotors.items():
+            key = f"vehicle.rotors.{rid}"
+            mid = _motor_id(rid)
+            if mid is None or mid in ids:
+                raise InputError(f"rotor id '{rid}' must be a positive whole number, used once", file=path, column=key)
+            ids.append(mid)
+            if not isinstance(r, dict) or "position" not in r:
+                raise InputError("each rotor needs position [x, y, z] (m) and spin cw|ccw", file=path, column=key)
+            _check_position(r["position"], path, f"{key}.position")
+            if r.get("spin") not in ("cw", "ccw"):
+                raise InputError(f"spin must be cw or ccw, got {r.get('spin')!r}", file=path, column=f"{key}.spin")
+        ids = tuple(ids)
+    for stage in ("motors", "propellers", "hover"):
+        _check_per_motor(((bench.get("settings") or {}).get(stage) or {}), ids, (pmin, pmax), path, f"settings.{stage}")
+    return {"rotors": ids, "pwm_us": (pmin, pmax)}
+
+
+def _check_per_motor(node, ids, pwm, path, key):
+    """Per-motor settings (``{"1": ...}`` under a key ending in ``_us``) name known rotors; PWM
+    ranges ``[lo, hi]`` (keys ending in ``range_us`` / ``region_us``) are ordered and within the ESC range."""
+    if not isinstance(node, dict):
+        return
+    for k, v in node.items():
+        sub = f"{key}.{k}"
+        ks = str(k)
+        if ks.endswith(("range_us", "region_us")) and isinstance(v, list):
+            _check_range(v, pwm, path, sub)
+        if ks.endswith("_us") and isinstance(v, dict):
+            for m, mv in v.items():
+                mid = _motor_id(m)
+                if mid is None or (ids is not None and mid not in ids):
+                    raise InputError(f"unknown motor '{m}' (vehicle.rotors has {', '.join(ids or ())})",
+                                     file=path, column=f"{sub}.{m}")
+                if ks.endswith(("range_us", "region_us")) and isinstance(mv, list):
+                    _check_range(mv, pwm, path, f"{sub}.{m}")
+        elif isinstance(v, dict):
+            _check_per_motor(v, ids, pwm, path, sub)
+
+
+def _check_range(v, pwm, path, key):
+    if len(v) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+        raise InputError(f"expected [low, high] in us, got {v!r}", file=path, column=key)
+    if not v[0] < v[1]:
+        raise InputError(f"low {v[0]:g} is not below high {v[1]:g}", file=path, column=key)
+    if v[0] < pwm[0] or v[1] > pwm[1]:
+        raise InputError(f"[{v[0]:g}, {v[1]:g}] us is outside the ESC range {pwm[0]:g}..{pwm[1]:g} us "
+                         "(actuator.pwm_min..pwm_max)", file=path, column=key)
+
+
+def _check_log_file(path: Path) -> None:
+    """A listed log that exists must be a regular file no larger than the readers' limit (checked
+    before anything hashes or reads it; a missing file is reported by the stage that needs it)."""
+    from aliv3_ident.ingest.readers import MAX_LOG_BYTES
+
+    if path.is_dir():
+        raise InputError("is a folder, expected a log file", file=path)
+    if path.exists():
+        if not path.is_file():
+            raise InputError("is not a regular file", file=path)
+        size = path.stat().st_size
+        if size > MAX_LOG_BYTES:
+            raise InputError(f"file is {size} bytes; a log may be at most {MAX_LOG_BYTES} bytes", file=path)
+
+
+def _check_log_meta(meta: dict, limits: dict, path, key: str) -> None:
+    """Stage metadata of one log entry: a known ``motor``, a ``pwm_us`` within the ESC range,
+    a mapping for ``datasheet``."""
+    if "motor" in meta:
+        mid = _motor_id(meta["motor"])
+        ids = limits.get("rotors")
+        if mid is None or (ids is not None and mid not in ids):
+            raise InputError(f"unknown motor '{meta['motor']}'"
+                             + (f" (vehicle.rotors has {', '.join(ids)})" if ids else ""), file=path,
+                             column=f"{key}.motor")
+    if "pwm_us" in meta:
+        v = meta["pwm_us"]
+        lo, hi = limits["pwm_us"]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+            raise InputError(f"pwm_us {v!r} is not a PWM within the ESC range {lo:g}..{hi:g} us "
+                             "(actuator.pwm_min..pwm_max)", file=path, column=f"{key}.pwm_us")
+    if "datasheet" in meta and not isinstance(meta["datasheet"], dict):
+        raise InputError("datasheet must be a mapping (usually the alias *apm1)", file=path, column=f"{key}.datasheet")

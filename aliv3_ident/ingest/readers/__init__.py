@@ -2,11 +2,16 @@
 
 Readers convert units (see :mod:`aliv3_ident.core.units`), index rows by their 1-based source line
 (index name ``line``) and raise :class:`~aliv3_ident.core.errors.InputError` naming file, row, column.
+A log larger than :data:`MAX_LOG_BYTES` is refused before it is read, a log shorter than its kind
+needs (:func:`aliv3_ident.ingest.tables.check_length`) after.
 """
 
 from __future__ import annotations
 
 import importlib
+
+#: Largest log file accepted (bytes): 200 MB, far above any bench or sensor log of this project.
+MAX_LOG_BYTES = 200_000_000
 
 # format name -> "module:function"; modules are imported only when a log of that format is read.
 FORMATS = {
@@ -29,11 +34,40 @@ def get_reader(fmt: str):
 
 
 def read_log(spec):
-    """Read one log (a :class:`~aliv3_ident.core.results.LogSpec`) with the reader of its format."""
+    """Read one log (a :class:`~aliv3_ident.core.results.LogSpec`) with the reader of its format.
+
+    The table carries the campaign's limits (``df.attrs["limits"]``: rotor ids, ESC PWM range) for
+    :func:`aliv3_ident.ingest.tables.validate`.  A reader's unexpected exception on malformed
+    content becomes an :class:`InputError` naming the file.
+    """
+    import csv
+
     from aliv3_ident.core.errors import InputError
 
-    if not spec.path.exists():
-        raise InputError("file not found", file=spec.path)
-    if spec.path.is_dir():
-        raise InputError("is a folder, expected a file", file=spec.path)
-    return get_reader(spec.format)(spec.path, spec)
+    path = spec.path
+    if not path.exists():
+        raise InputError("file not found", file=path)
+    if path.is_dir():
+        raise InputError("is a folder, expected a file", file=path)
+    if not path.is_file():
+        raise InputError("is not a regular file", file=path)
+    size = path.stat().st_size
+    if size > MAX_LOG_BYTES:
+        raise InputError(f"file is {size} bytes; a log may be at most {MAX_LOG_BYTES} bytes", file=path)
+    try:
+        df = get_reader(spec.format)(path, spec)
+    except InputError:
+        raise
+    except (ValueError, TypeError, ArithmeticError, IndexError, KeyError, csv.Error, UnicodeError,
+            RecursionError) as e:
+        raise InputError(f"cannot be read as format '{spec.format}' ({type(e).__name__}: {e})", file=path) from None
+    except OSError as e:
+        raise InputError(f"cannot be read ({e.strerror or e})", file=path) from None
+    limits = getattr(spec, "limits", None)
+    if limits:
+        df.attrs["limits"] = dict(limits)
+    from aliv3_ident.ingest.tables import KINDS, check_length
+
+    if spec.kind in KINDS:
+        check_length(df, spec.kind)
+    return df

@@ -3,6 +3,11 @@
 Accepts UTF-8 with or without BOM, ``,`` ``;`` or tab separators (sniffed from the header),
 decimal commas in ``;``/tab files ("0,5272"), and ``-`` or an empty cell as missing.
 Headers without a unit are text (identifier) columns.  Values are converted to SI.
+
+Refused (InputError naming file, row, column): a row with more or fewer cells than the header
+(e.g. a row typed with ``,`` in a ``;`` file), a number that is not plain decimal notation, a ``.``
+in a number of a decimal-comma file ("4.821" is a thousands separator or a typo there), more than
+one decimal comma, infinities, and a cell longer than the csv module's field limit.
 """
 
 from __future__ import annotations
@@ -10,12 +15,14 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 from pathlib import Path
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.units import column_name, split_header, to_si
 
 MISSING = {"", "-", "–", "—", "nan", "NaN", "NA"}
+_PLAIN = re.compile(r"^[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?$")
 
 
 def sniff_delimiter(header_line: str) -> str:
@@ -28,15 +35,21 @@ def sniff_delimiter(header_line: str) -> str:
 
 
 def parse_number(cell: str, *, decimal_comma: bool) -> float:
-    """Parse one cell; raises ValueError for anything but a plain number."""
+    """Parse one cell; raises ValueError (its message says why, may be empty) for anything but a plain number."""
     s = cell.strip()
     if decimal_comma:
-        if s.count(",") > 1 or ("," in s and "." in s):
-            raise ValueError(cell)
+        if "." in s:
+            raise ValueError("a '.' in a decimal-comma file: write 4821 or 0,5272, no thousands separator")
+        if s.count(",") > 1:
+            raise ValueError("more than one decimal comma")
         s = s.replace(",", ".")
+    elif "," in s:
+        raise ValueError("a ',' in a ','-separated file")
+    if not _PLAIN.match(s):
+        raise ValueError("")
     v = float(s)
     if math.isinf(v):
-        raise ValueError(cell)
+        raise ValueError("beyond the range of a floating-point number")
     return v
 
 
@@ -65,7 +78,16 @@ def read_rows(path: Path):
     reader = csv.reader(io.StringIO(text), delimiter=delim)
     rows = []
     headers = None
-    for cells in reader:
+    while True:
+        try:
+            cells = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as e:
+            msg = str(e)
+            if "field larger than field limit" in msg:
+                msg = f"a cell longer than {csv.field_size_limit()} characters (an unclosed quote?)"
+            raise InputError(f"malformed CSV: {msg}", file=path, row=max(reader.line_num, 1)) from None
         lineno = reader.line_num
         if headers is None:
             headers = [c.strip() for c in cells]
@@ -106,7 +128,7 @@ def read(path: Path, spec=None):
 
 
 def frame_from_rows(path: Path, headers: list, cols: list, conv: list, rows: list, delim: str, *,
-                    pad_short_rows: bool = True, first: str | None = None):
+                    pad_short_rows: bool = False, first: str | None = None):
     """DataFrame from parsed rows: ``cols[i]`` is the SI name of ``headers[i]``, ``conv[i]`` its
     ``(factor, offset)`` or ``None`` for a text column.  Checks duplicate columns, missing data rows,
     row lengths and numbers (InputError naming file, row, column).  ``first`` puts that column first.
@@ -127,7 +149,13 @@ def frame_from_rows(path: Path, headers: list, cols: list, conv: list, rows: lis
         while len(cells) > len(headers) and cells[-1].strip() == "":
             cells = cells[:-1]
         if len(cells) > len(headers) or (not pad_short_rows and len(cells) < len(headers)):
-            raise InputError(f"{len(cells)} cells but the header has {len(headers)} columns", file=path, row=lineno)
+            hint = ""
+            other = "," if delim != "," else ";"
+            if any(other in c for c in cells):
+                hint = f" (is the row separated by '{other}' instead of '{delim}'?)"
+            col = headers[len(cells)] if len(cells) < len(headers) else f"#{len(headers) + 1}"
+            raise InputError(f"{len(cells)} cells but the header has {len(headers)} columns{hint}", file=path,
+                             row=lineno, column=col)
         cells = list(cells) + [""] * (len(headers) - len(cells))
         for h, c, cv, cell in zip(headers, cols, conv, cells):
             cell = cell.strip()
@@ -139,8 +167,9 @@ def frame_from_rows(path: Path, headers: list, cols: list, conv: list, rows: lis
                 continue
             try:
                 v = parse_number(cell, decimal_comma=decimal_comma)
-            except ValueError:
-                raise InputError(f"'{cell}' is not a number", file=path, row=lineno, column=h) from None
+            except ValueError as e:
+                why = f" ({e})" if str(e) else ""
+                raise InputError(f"'{cell}' is not a number{why}", file=path, row=lineno, column=h) from None
             data[c].append(v * cv[0] + cv[1])
         index.append(lineno)
     order = ([first] if first in data else []) + [c for c in cols if c != first]

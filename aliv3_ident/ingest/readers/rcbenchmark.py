@@ -111,7 +111,13 @@ def read(path: Path, spec=None):
     reader = csv.reader(io.StringIO(text), delimiter=delim)
     headers = None
     rows = []
-    for cells in reader:
+    while True:
+        try:
+            cells = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as e:
+            raise InputError(f"malformed CSV: {e}", file=path, row=max(reader.line_num, 1)) from None
         if headers is None:
             headers = [_norm_header(c) for c in cells]
             continue
@@ -182,6 +188,8 @@ def read(path: Path, spec=None):
                 v = float(cell)
             except ValueError:
                 raise InputError(f"'{cell}' is not a number", file=path, row=lineno, column=h) from None
+            if not math.isfinite(v):
+                raise InputError(f"'{cell}' is not a finite number", file=path, row=lineno, column=h)
             data[c].append(v * cv[0] + cv[1])
         index.append(lineno)
     df = pd.DataFrame(data, index=pd.Index(index, name="line"))
