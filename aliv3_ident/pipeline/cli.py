@@ -99,12 +99,32 @@ def main(argv=None) -> int:
         return 1
 
 
+def check_out_dir(out: Path, campaign_root: Path) -> None:
+    """Refuse an output folder that is, is inside or contains the campaign folder (which is never
+    written), or that is a file or lies under one (InputError naming ``--out``)."""
+    from aliv3_ident.core.errors import InputError
+
+    o, c = Path(out).resolve(), Path(campaign_root).resolve()
+    if o == c or o.is_relative_to(c):
+        raise InputError("the output folder must not be the campaign folder or inside it "
+                         f"({c} is never written)", file=out, column="--out")
+    if c.is_relative_to(o):
+        raise InputError(f"the output folder must not contain the campaign folder {c}", file=out, column="--out")
+    for p in (o, *o.parents):
+        if p.exists():
+            if not p.is_dir():
+                what = "is a file" if p == o else f"lies under the file {p}"
+                raise InputError(f"the output folder {what}; give a folder", file=out, column="--out")
+            break
+
+
 def _dispatch(args) -> int:
     from aliv3_ident.ingest.campaign import load_campaign
 
     camp_dir = _paths(args)
     campaign = load_campaign(camp_dir)
     out = Path(args.out) if args.out else project_root() / "data" / "processed" / campaign.name
+    check_out_dir(out, campaign.root)
     if (out / "RUNNING").exists() and args.command in ("show", "list"):
         print(f"warning: {out} is incomplete: the last run did not finish, so its outputs may not belong "
               "together (run again)", file=sys.stderr)
