@@ -77,7 +77,7 @@ def test_rpm_per_volt_lines_reproduce_the_thesis(motors, m):
 
 
 def test_fit_range_is_a_setting(motors):
-    """Motor 3 reproduces only with 1150-1900 us (DESIGN.md known problem 1)."""
+    """Motor 3 reproduces only with 1150-1900 us; thesis erratum E1 (docs/thesis_errata.md)."""
     inp = stage_input("motors")
     a5 = inp.of_kind("pwm_rpm_per_volt")["pwm_rpm_per_volt"]
     reg = rpm_per_volt_regressions(a5, {"fit_range_us": {"3": [1150, 1750]}})
@@ -162,7 +162,8 @@ def test_two_regime_fit_recovers_synthetic_truth():
 # --------------------------------------------------------------------- RPM/V over time, BEC (A.6)
 def test_rpm_per_volt_over_time(motors):
     rv = motors.results["rpm_per_volt_time"]
-    # issue 3: the printed Table A.6 gives about 1.72 %, 0.92 %, 0.48 % (thesis 1.74 %, 1.0 %, 0.47 %)
+    # thesis erratum E11 (docs/thesis_errata.md): the printed Table A.6 gives about 1.72 %, 0.92 %, 0.48 %
+    # (thesis 1.74 %, 1.0 %, 0.47 %)
     assert round(rv["spread_pct"], 2) == 1.72
     assert round(rv["rpm_est_max_error_pct"], 2) == 0.92
     assert round(rv["rpm_est_mean_error_pct"], 2) == 0.48
@@ -199,7 +200,8 @@ def test_endurance(motors):
 def test_hover_pwm(hover):
     r = hover.results
     # with the thesis's rounded C_T = 0.0140 the hover speed is 577.0 rad/s and the printed lines give
-    # 1632.4, 1655.1, 1617.0, 1632.9 us (DESIGN.md); the identified C_T (0.01396) is within 0.3 %
+    # 1632.4, 1655.1, 1617.0, 1632.9 us, thesis erratum E13 (docs/thesis_errata.md); the identified C_T (0.01396)
+    # is within 0.3 %
     checks = {c.name: c for c in hover.checks}
     assert checks["hover rotor speed (thesis C_T = 0.0140)"].status == "matches"
     for m in "1234":

@@ -68,7 +68,7 @@ def test_only_motor3_at_1650_disagrees_beyond_rounding(inp):
     flagged = coef[coef["c_t_flag"] | coef["c_p_flag"]]
     assert [(m, p) for m, p in zip(flagged["motor"], flagged["pwm_us"])] == [("3", 1650.0)]
     row = flagged.iloc[0]
-    # DESIGN.md known problem 2: tabulated 0.0148, recomputed from the raw columns 0.0139
+    # thesis erratum E2 (docs/thesis_errata.md): tabulated 0.0148, recomputed from the raw columns 0.0139
     assert row.c_t_tabulated == 0.0148 and round(row.c_t_recomputed, 4) == 0.0139
 
 

@@ -21,7 +21,8 @@ from aliv3_ident.ingest.campaign import bench_value
 
 HOVER_STAGE = "hover"
 
-# hover PWM derived from the thesis's numbers (C_T = 0.0140, the printed lines THESIS_LINES, 11.1 V)
+# hover PWM derived from the thesis's numbers (C_T = 0.0140, the printed lines THESIS_LINES, 11.1 V):
+# thesis erratum E13 (docs/thesis_errata.md)
 THESIS_HOVER_PWM = {"1": 1632.4, "2": 1655.1, "3": 1617.0, "4": 1632.9}
 THESIS_HOVER_OMEGA = 577.0          # rad/s (5510 rpm)
 THESIS_C_T = 0.0140

@@ -41,7 +41,8 @@ THESIS = {
     "assumed_current_A": 18.805, "cap_min_mAh": 3134.0, "endurance_min": 15.95,
     "validation_near_op_pct": 1.0, "validation_max_pct": 4.5,   # 3.2.5 Figure 3.13
 }
-# what the printed tables give (issue 3: the thesis computed from unrounded data)
+# what the printed tables give (the thesis computed from unrounded data):
+# thesis erratum E11 (docs/thesis_errata.md)
 TABLE_VALUES = {"rpmv_spread_pct": 1.72, "rpm_est_max_pct": 0.92, "rpm_est_mean_pct": 0.48,
                 "bec_max_pct": 1.22, "bec_mean_pct": 0.79}
 
@@ -515,8 +516,8 @@ def identify_motors(inp: StageInput) -> StageResult:
                              "rpm_est_mean_pct": "mean relative error of RPM = mean(RPM/V) * V"}[k]
                     res.checks.append(compare(f"3.2.4 ii {label}", ours, THESIS[k], "%", digits=nd,
                                               reason_if_differs=why.format(ours)))
-                    res.checks.append(compare(f"3.2.4 ii {label} (from the printed table, issue 3)", ours,
-                                              TABLE_VALUES[k], "%", digits=2,
+                    res.checks.append(compare(f"3.2.4 ii {label} (from the printed table, thesis erratum E11)",
+                                              ours, TABLE_VALUES[k], "%", digits=2,
                                               reason_if_differs="not reproduced from the printed Table A.6"))
         else:
             skipped.append("rpm_per_volt over time (bec log has no RPM/V with BEC column)")
@@ -534,7 +535,8 @@ def identify_motors(inp: StageInput) -> StageResult:
                                               reason_if_differs=f"the thesis computed from unrounded RPM/V; the "
                                                                 f"printed Table A.6 gives {ours:.2f} %"))
                     res.checks.append(compare(f"3.2.6 {label} relative difference of RPM/V with/without BEC "
-                                              f"(from the printed table, issue 3)", ours, TABLE_VALUES[k], "%", digits=2,
+                                              f"(from the printed table, thesis erratum E11)", ours, TABLE_VALUES[k],
+                                              "%", digits=2,
                                               reason_if_differs="not reproduced from the printed Table A.6"))
         else:
             skipped.append("bec (the bec log lacks the RPM/V with and without BEC columns)")
@@ -562,8 +564,8 @@ def identify_motors(inp: StageInput) -> StageResult:
                     continue
                 ts, ti, tr2 = THESIS_LINES[mk]
                 rng = f"{fit['fit_range_us'][0]:g}-{fit['fit_range_us'][1]:g} us"
-                why = (f"fit range {rng}; motor 3 reproduces only with 1150-1900 us, motors 1, 2, 4 with 1150-1750 us "
-                       f"(DESIGN.md known problem 1)")
+                why = (f"fit range {rng}; motor 3 reproduces only with 1150-1900 us, motors 1, 2, 4 with 1150-1750 us; "
+                       f"thesis erratum E1 (docs/thesis_errata.md)")
                 res.checks.append(compare(f"3.2.5 motor {mk} slope", fit["slope"] / RPM, ts, "rpm/(V*us)", digits=4,
                                           reason_if_differs=why))
                 res.checks.append(compare(f"3.2.5 motor {mk} intercept", fit["intercept"] / RPM, ti, "rpm/V", digits=2,
@@ -589,8 +591,8 @@ def identify_motors(inp: StageInput) -> StageResult:
                 res.checks.append(Check("3.2.5 validation: relative error of the lines never above 4.5 %",
                                         ours=lin["max_single_pct"], thesis=THESIS["validation_max_pct"], unit="%",
                                         status="matches" if lin["max_single_pct"] <= 4.5 else "differs",
-                                        reason="largest: motor 3 at 1650 us, whose RPM/V (533.6) is an outlier "
-                                               "(DESIGN.md known problem 2)"))
+                                        reason="largest: motor 3 at 1650 us, whose RPM/V (533.6) is an outlier; "
+                                               "thesis erratum E2 (docs/thesis_errata.md)"))
     else:
         skipped.append("rpm_per_volt regressions (no pwm_rpm_per_volt log)")
 

@@ -489,7 +489,8 @@ def _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, sr
     res.checks.append(compare("3.2.8 K_Q with the thesis's C_P = 0.0033", kq_thesis_cp, THESIS_MEANS["K_Q"],
                               "N*m*s^2/rad^2", rel=0.05 / 4.2))
     res.checks.append(Check("3.2.8 unit of K_T and K_Q", ours="N*s^2/rad^2, N*m*s^2/rad^2", thesis="gr*s^2, gr*m*s^2",
-                            status="differs", reason="the printed numbers are in N, not grams (DESIGN.md known problem 3)"))
+                            status="differs",
+                            reason="the printed numbers are in N, not grams; thesis erratum E3 (docs/thesis_errata.md)"))
     res.checks.append(compare("3.2.8 R_e = r C_P / C_T (thesis values)", 0.127 * 0.0033 / 0.0140, 0.029936, "m", digits=6))
     # the tabulated-vs-recomputed flags
     m3 = coef[(coef["motor"] == "3") & (coef["pwm_us"] == 1650)]
@@ -505,7 +506,7 @@ def _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, sr
                                        f"relative-error column 0.98 %); the tabulated C_T implies a rotor speed of "
                                        f"{w_impl / RPM:.0f} rpm ({w_impl / RPM / volt:.1f} rpm/V) instead of RPM/V x V = "
                                        f"{k_printed / RPM:.0f} rpm: the "
-                                       f"thesis used the measured RPM (DESIGN.md known problem 2)"))
+                                       f"thesis used the measured RPM; thesis erratum E2 (docs/thesis_errata.md)"))
     others = coef[(coef["c_t_flag"] | coef["c_p_flag"]) & ~((coef["motor"] == "3") & (coef["pwm_us"] == 1650))]
     res.checks.append(Check("Table A.5 other coefficients agree with the raw columns within rounding",
                             ours=int(len(others)), thesis=0, unit="points flagged",
@@ -516,8 +517,8 @@ def _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, sr
 def _why_35(mk, c, ours, alt) -> str:
     """Why a Table 3.5 entry is not reproduced."""
     if mk == "1" and c == "C_P":
-        return (f"Table A.5 averaged over 1350-1650 us gives {ours:.5f}; Table 3.5's 0.0033 is not reproduced "
-                f"(DESIGN.md known problem 2)")
+        return (f"Table A.5 averaged over 1350-1650 us gives {ours:.5f}; Table 3.5's 0.0033 is not reproduced; "
+                f"thesis erratum E2 (docs/thesis_errata.md)")
     if mk == "3" and c == "C_T":
         return (f"with the thesis's exclusions the tabulated values average to "
                 f"{alt['tabulated/list']['per_motor'][mk][c]:.6f} and the recomputed ones to "
