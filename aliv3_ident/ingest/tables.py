@@ -88,7 +88,7 @@ KINDS: dict[str, KindSpec] = {
     "inertia_trace": KindSpec(("time_s", "angle_rad"), time_increasing=True,
                               description="angle vs time of one free oscillation"),
     "pwm_rpm": KindSpec(("pwm_us",), one_of=(r"^speed_motor_\d+_rad_s$",), key=("pwm_us",),
-                        no_missing=("pwm_us",), whole_pwm=True, min_rows=2,
+                        no_missing=("pwm_us",), whole_pwm=True,
                         description="rotor speed per motor vs PWM (Table A.2)"),
     "time_rpm": KindSpec(("time_s",), one_of=(r"^speed_\d+us\w*_rad_s$",), time_increasing=True,
                          description="rotor speed over time at fixed PWMs (Table A.3)"),
