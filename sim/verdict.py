@@ -1,29 +1,26 @@
 """Validation verdict: PASS/FAIL per criterion and overall (``python pipeline.py validate``).
 
-:func:`validate_stage` reads the merged ``results`` of the stages linearize, control, realistic and
-montecarlo (their top-level keys ``lqr6``, ``lqr6_discrete``, ``realistic``, ``montecarlo``) and the
-criteria of ``settings.validate`` in bench.yaml (defaults :data:`DEFAULT_CRITERIA`).
+:func:`validate_stage` judges the merged ``results`` of the upstream stages against the criteria of
+``settings.validate`` in bench.yaml (defaults :data:`DEFAULT_CRITERIA`).  Criteria come in groups;
+every one reports ``value``, ``limit``, ``pass``, ``group`` and ``why`` (what it tests):
 
-Criteria (value vs limit):
+- ``feasibility`` (from the ``holdout`` stage, measured actuators): ``thrust_to_weight`` — the
+  highest measured thrusts over the weight; ``hover_pwm_in_measured_range`` — every motor hovers
+  inside its measured PWM range with a control margin.  Limits: ``settings.holdout``.
+- ``prediction`` (``holdout``): each identified sub-model predicts bench points it was not fitted on
+  (RPM/V leave-one-out, other logs' speeds, K_T ω² vs thrust, K_Q ω³ vs electrical power).
+- ``robustness`` (``montecarlo``): the controller named by ``robust_controller`` (default the LQR
+  with integral action, ``lqi``), designed on the nominal model and flown on vehicles drawn from
+  the identified uncertainty; PASS when the lower end of the Wilson 95 % interval of its success
+  rate is at least ``montecarlo_success_min``.  The sensitivity ranking names the parameters that
+  drive the failures.
+- ``nominal`` (``realistic``): the thesis's realistic loop (4.3.2) on the nominal model: attitude
+  std and max error (test 1), Z settling and offset (test 2).
+- ``information`` (never counted): the closed-loop poles.  An LQR's closed loop is stable by
+  construction, so these cannot fail for a correct implementation and are no evidence.
 
-- ``closed_loop_continuous``: max Re of the continuous 6-state closed-loop poles (control stage
-  ``lqr6`` and the realistic loop's design) < ``continuous_poles_max_real`` [rad/s]. The 12-state loop
-  is left out: its uncontrollable pair sits at 0 by construction (thesis Table 4.1).
-- ``closed_loop_discrete``: max |z| of the discrete closed-loop poles (``lqr6_discrete`` lqrd and
-  dlqr, the realistic design) < ``discrete_poles_max_abs``.
-- ``attitude_std``: max(phi, theta) std of the realistic loop (test 1) < ``attitude_std_max_deg``.
-- ``attitude_max_error``: max(phi, theta) max |error| (test 1) < ``attitude_max_err_max_deg``.
-- ``z_settled``: Z settling time of test 2 (2 % band) <= ``z_settle_max_s`` (not settled = FAIL).
-- ``montecarlo_success``: Monte Carlo success rate (always reported); counted in the verdict only
-  when ``montecarlo_success_min`` is set (the validation criteria judge the nominal model; the Monte
-  Carlo gives the probability of meeting them).
-- ``z_offset``: steady height error |Z_final - (-1 m)| of test 2 <= ``z_offset_max_m`` (None: off).
-  Settling is measured to the final value (thesis 4.3.1); the proportional LQR has no integral
-  action, so a thrust or mass error settles at an offset, which only this criterion catches.
-
-A criterion whose input is missing (stage skipped) is reported with ``pass: null`` and left out of
-the verdict (with a warning); an informative one (no limit set) has ``pass: null`` and ``limit: null``.
-With nothing evaluated the verdict is FAIL.
+A criterion whose input is missing (stage skipped) has ``pass: null`` and is listed as not
+evaluated; the verdict is PASS only when something was evaluated and nothing failed.
 """
 from __future__ import annotations
 
@@ -35,13 +32,26 @@ from sim.util import get_path
 __all__ = ["DEFAULT_CRITERIA", "validate_stage", "merge_criteria", "evaluate_vehicle"]
 
 DEFAULT_CRITERIA = {
-    "continuous_poles_max_real": 0.0,   # [rad/s]
-    "discrete_poles_max_abs": 1.0,      # [-]
+    "continuous_poles_max_real": 0.0,   # [rad/s] information only
+    "discrete_poles_max_abs": 1.0,      # [-] information only
     "attitude_std_max_deg": 2.0,        # [deg]
     "attitude_max_err_max_deg": 5.0,    # [deg]
     "z_settle_max_s": 10.0,             # [s]
-    "montecarlo_success_min": None,     # [-] optional: reported, counted only when set
+    "montecarlo_success_min": 0.90,     # [-] lower end of the Wilson 95 % interval of the success rate
     "z_offset_max_m": 0.25,             # [m] |final Z - (-1 m)| of test 2 (None: off)
+}
+
+#: settings.validate keys that are not numeric limits
+TEXT_SETTINGS = {"robust_controller": "lqi"}
+
+#: what each group of criteria tests (shown in the report)
+GROUPS = {
+    "feasibility": "can the measured actuators lift and control this vehicle?",
+    "prediction": "does each identified sub-model predict bench measurements it was not fitted on?",
+    "robustness": "do the controller and EKF, designed on the nominal model, fly the vehicles the "
+                  "identified uncertainty allows?",
+    "nominal": "does the thesis's realistic loop (4.3.2) meet its limits on the nominal model?",
+    "information": "reported, never counted",
 }
 
 
@@ -49,6 +59,8 @@ def merge_criteria(criteria: Mapping | None) -> dict:
     """DEFAULT_CRITERIA updated with ``criteria``; unknown keys raise ValueError naming them."""
     c = dict(DEFAULT_CRITERIA)
     for k, v in dict(criteria or {}).items():
+        if k in TEXT_SETTINGS:
+            continue
         if k not in DEFAULT_CRITERIA:
             raise ValueError(f"validate: unknown criterion '{k}' (known: {', '.join(DEFAULT_CRITERIA)})")
         if v is None:
@@ -110,8 +122,20 @@ def evaluate_vehicle(metrics: Mapping, criteria: Mapping) -> dict:
     return r
 
 
-def _criterion(value, limit, ok, why):
-    return {"value": value, "limit": limit, "pass": None if ok is None else bool(ok), "why": why}
+def _criterion(value, limit, ok, why, group="nominal", **extra):
+    return {"value": value, "limit": limit, "pass": None if ok is None else bool(ok), "why": why,
+            "group": group, **extra}
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k/n (default 95 %); (nan, nan) for n = 0."""
+    if n <= 0:
+        return (math.nan, math.nan)
+    ph = k / n
+    den = 1.0 + z * z / n
+    mid = (ph + z * z / (2 * n)) / den
+    half = z * math.sqrt(ph * (1 - ph) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
 
 
 def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
@@ -148,12 +172,14 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
         worst = {k: max(z.real for z in v) for k, v in sources.items()}
         val = max(worst.values())
         crit["closed_loop_continuous"] = _criterion(
-            val, lim, val < lim, "max Re(pole) of the continuous 6-state closed loops: "
+            val, lim, None, "information, not evidence (an LQR closed loop is stable by construction): "
+            "max Re(pole) of the continuous 6-state closed loops: "
             + ", ".join(f"{k}: {v:.4g}" for k, v in worst.items())
-            + " (12-state loop left out: its uncontrollable pair is at 0 by construction)")
+            + " (12-state loop left out: its uncontrollable pair is at 0 by construction)",
+            group="information", within_limit=bool(val < lim))
     else:
         crit["closed_loop_continuous"] = _criterion(None, lim, None, "not evaluated: no continuous poles "
-                                                    "(control and realistic stages missing)")
+                                                    "(control and realistic stages missing)", group="information")
     # ---- discrete poles
     sources = {}
     for key in ("lqrd", "dlqr"):
@@ -168,10 +194,13 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
         worst = {k: max(abs(z) for z in v) for k, v in sources.items()}
         val = max(worst.values())
         crit["closed_loop_discrete"] = _criterion(
-            val, lim, val < lim, "max |z| of the discrete (Ts = 0.02 s) closed loops: "
-            + ", ".join(f"{k}: {v:.5f}" for k, v in worst.items()))
+            val, lim, None, "information, not evidence (a discrete LQR closed loop is stable by construction): "
+            "max |z| of the discrete (Ts = 0.02 s) closed loops: "
+            + ", ".join(f"{k}: {v:.5f}" for k, v in worst.items()), group="information",
+            within_limit=bool(val < lim))
     else:
-        crit["closed_loop_discrete"] = _criterion(None, lim, None, "not evaluated: no discrete poles")
+        crit["closed_loop_discrete"] = _criterion(None, lim, None, "not evaluated: no discrete poles",
+                                                  group="information")
     # ---- realistic loop
     rl = results.get("realistic") if isinstance(results.get("realistic"), Mapping) else None
     div = bool(rl.get("diverged")) if rl else False
@@ -215,28 +244,13 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
         else:
             crit["z_offset"] = _criterion(abs(zf + 1.0), lim, abs(zf + 1.0) <= lim,
                                           f"test 2 final Z {zf:.4f} m (mean of the last 2 s) vs -1 m")
-    # ---- Monte Carlo
-    mc = results.get("montecarlo") if isinstance(results.get("montecarlo"), Mapping) else None
-    lim = c["montecarlo_success_min"]
-    sr = _num(mc.get("success_rate")) if mc else None
-    info = []
-    if mc is None or sr is None:
-        crit["montecarlo_success"] = _criterion(None, lim, None, "not evaluated: Monte Carlo stage missing")
-        if lim is None:
-            info.append("montecarlo_success")
-    else:
-        per = mc.get("per_criterion") or {}
-        why = (f"{mc.get('n')} vehicles drawn from the identified uncertainty, flown with the nominal controller; "
-               "success = every per-vehicle criterion met (" + ", ".join(
-                   f"{k} {_num(v.get('p')):.3f}" for k, v in per.items() if isinstance(v, Mapping)
-                   and _num(v.get("p")) is not None) + ")")
-        if lim is None:
-            crit["montecarlo_success"] = _criterion(sr, None, None, "informative (montecarlo_success_min not "
-                                                    "set): " + why)
-            info.append("montecarlo_success")
-        else:
-            crit["montecarlo_success"] = _criterion(sr, lim, sr >= lim, why)
-    evaluated = {k: v for k, v in crit.items() if v["pass"] is not None}
+    # ---- Monte Carlo: robustness over the identified uncertainty
+    _robustness(crit, results.get("montecarlo"), c, str(dict(criteria or {}).get(
+        "robust_controller", TEXT_SETTINGS["robust_controller"])))
+    # ---- holdout: feasibility and held-out prediction from the measured actuators
+    _holdout(crit, get_path(results, "holdout.criteria", None))
+    info = [k for k, v in crit.items() if v.get("group") == "information" or v.get("info_only")]
+    evaluated = {k: v for k, v in crit.items() if v["pass"] is not None and k not in info}
     failed = [k for k, v in evaluated.items() if not v["pass"]]
     skipped = [k for k, v in crit.items() if v["pass"] is None and k not in info]
     verdict = "PASS" if evaluated and not failed else "FAIL"
@@ -253,5 +267,57 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
     checks = [{"name": "validation verdict", "ours": verdict, "thesis": None, "unit": "", "status": "info",
                "reason": summary}]
     return {"results": {"verdict": verdict, "criteria": crit, "verdict_summary": summary,
-                        "validation_limits": c},
+                        "validation_limits": c, "groups": GROUPS, "failed": failed, "not_evaluated": skipped},
             "tables": {}, "figures": {}, "checks": checks, "warnings": warnings}
+
+
+def _robustness(crit: dict, mc, c: Mapping, controller: str) -> None:
+    """``montecarlo_success``: Wilson 95 % lower bound of the chosen controller's success rate >= limit."""
+    lim = c["montecarlo_success_min"]
+    if not isinstance(mc, Mapping) or _num(mc.get("success_rate")) is None:
+        crit["montecarlo_success"] = _criterion(None, lim, None, "not evaluated: Monte Carlo stage missing",
+                                                group="robustness")
+        return
+    ctrls = mc.get("controllers") if isinstance(mc.get("controllers"), Mapping) else {}
+    entry = ctrls.get(controller)
+    if entry is None:          # a Monte Carlo of the thesis controller only
+        controller = "thesis_lqr"
+        n = int(mc.get("n") or 0)
+        entry = {"n": n, "success_rate": _num(mc.get("success_rate")), "per_criterion": mc.get("per_criterion")}
+        entry["n_success"] = round((entry["success_rate"] or 0.0) * n)
+    n = int(entry.get("n") or 0)
+    k = int(entry.get("n_success") if entry.get("n_success") is not None else round(entry["success_rate"] * n))
+    lo, hi = entry.get("ci95") or wilson_interval(k, n)
+    sr = k / n if n else None
+    per = entry.get("per_criterion") or {}
+    sens = get_path(mc, f"sensitivity.{controller}", None) or []
+    top = ", ".join(f"{s_.get('parameter')} ({s_.get('bench_test', '')})" for s_ in sens[:3]
+                    if isinstance(s_, Mapping))
+    others = {name: e.get("success_rate") for name, e in ctrls.items() if name != controller and isinstance(e, Mapping)}
+    why = (f"controller '{controller}' designed on the nominal model, flown on {n} vehicles drawn from the identified "
+           f"uncertainty: {k}/{n} meet every per-vehicle criterion, Wilson 95 % interval [{lo:.3f}, {hi:.3f}]; "
+           f"PASS when its lower end >= the limit" + (
+               "; per criterion " + ", ".join(f"{kk} {_num(v.get('p')):.3f}" for kk, v in per.items()
+                                              if isinstance(v, Mapping) and _num(v.get("p")) is not None)
+               if per else "") + (f"; failures driven most by: {top}" if top else "") + (
+               "; other controllers: " + ", ".join(f"{kk} {v:.3f}" for kk, v in others.items() if v is not None)
+               if others else ""))
+    crit["montecarlo_success"] = _criterion(sr, lim, None if lim is None else lo >= lim, why, group="robustness",
+                                            ci95=[lo, hi], controller=controller, n=n,
+                                            info_only=lim is None)
+
+
+def _holdout(crit: dict, hc) -> None:
+    """Copy the holdout stage's feasibility and prediction criteria into the verdict."""
+    feas = ("thrust_to_weight", "hover_pwm_in_measured_range")
+    if not isinstance(hc, Mapping):
+        for name in feas:
+            crit[name] = _criterion(None, None, None, "not evaluated: holdout stage missing", group="feasibility")
+        return
+    for name, h in hc.items():
+        if not isinstance(h, Mapping):
+            continue
+        group = "feasibility" if name in feas else "prediction"
+        extra = {k: v for k, v in h.items() if k in ("fit_error", "resolution_limit", "unit", "n_points")}
+        crit[name] = _criterion(_num(h.get("value")), _num(h.get("limit")), h.get("pass"), str(h.get("why", "")),
+                                group=group, info_only=(name == "endurance"), **extra)

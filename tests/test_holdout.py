@@ -85,6 +85,31 @@ def test_default_campaign_is_feasible(default_run):
     assert c["endurance"]["pass"] is None and c["endurance"]["value"] is not None
     assert c["torque_K_Q"]["pass"] is None
     assert "prediction_vs_fit" in res.figures
+    # default basis 'fit': each sub-model predicts its held-out points within 3 x its own fit scatter,
+    # while the resolution-only limit (kept for comparison) is far tighter than any real bench repeats
+    for name in ("rpm_per_volt_loo", "speed_other_logs", "thrust_K_T", "electrical_power_K_Q"):
+        assert c[name]["pass"] is True, (name, c[name]["value"], c[name]["limit"])
+        assert c[name]["resolution_limit"] < c[name]["value"] <= c[name]["limit"], name
+
+
+def test_fit_basis_fails_a_coefficient_used_outside_its_regime(default_run):
+    """The thrusts the propellers stage did not average, raised 30 % (a second regime): FAIL.
+
+    With the measured thrusts the held-out RMS is within 3 x the fit scatter; scaling only the
+    held-out points' thrusts makes the constant C_T predict them far worse than it fits the others.
+    """
+    inp, up, res = default_run
+    rows = res.results["holdout"]["thrust_K_T_points"]
+    held = {(r["motor"], r["pwm_us"]) for r in rows if r["held_out"]}
+    assert held and not any(r["flagged"] and r["held_out"] for r in rows)
+    name = next(n for n, sp in inp.logs.items() if sp.kind == "pwm_rpm_per_volt")
+    df = inp.tables[name].copy()
+    mask = [(str(int(m)), float(p)) in held for m, p in zip(df["motor"], df["pwm_us"])]
+    df.loc[mask, "thrust_N"] *= 1.3
+    bad_inp = StageInput(tables={**inp.tables, name: df}, logs=inp.logs, settings=inp.settings, bench=inp.bench,
+                         upstream=inp.upstream)
+    bad = crit(identify_holdout(bad_inp))["thrust_K_T"]
+    assert bad["pass"] is False and bad["value"] > bad["limit"]
 
 
 def _copy(tmp_path):
@@ -138,7 +163,7 @@ def _synthetic_input(noise_rad_s_V, step_rpm_V, seed=3):
     mot = StageResult(results={"rpm_per_volt": {"lines": lines}})
     bench = {"vehicle": {"mass": 1.0}}
     st = {"rpm_per_volt_step_rpm_V": step_rpm_V, "speed_resolution_rpm": 0.0, "speed_accuracy_rel": 0.0,
-          "voltage_resolution_V": 0.0, "pwm_resolution_us": 0.0}
+          "voltage_resolution_V": 0.0, "pwm_resolution_us": 0.0, "basis": "resolution"}
     return StageInput(tables={"a5": df}, logs={"a5": LogSpec("a5", "pwm_rpm_per_volt", "csv", THESIS_CAMPAIGN)},
                       settings=st, bench=bench, upstream={"motors": mot}), pwm
 

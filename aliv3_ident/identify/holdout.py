@@ -1,5 +1,4 @@
-"""Stage ``holdout``: the identified actuator model judged on bench data it was not fitted on,
-and its physical feasibility.
+"""Stage ``holdout``: the actuator model judged on bench data it was not fitted on; feasibility.
 
 Every criterion compares a measurement with a prediction; no printed thesis number is an input.
 ``results["holdout"]["criteria"][name]`` is ``{value, limit, pass, unit, why}`` (``pass`` is None,
@@ -10,7 +9,7 @@ Criteria
 --------
 thrust_to_weight
     Sum over the rotors of each motor's thrust measured at its highest measured PWM (Table A.5 or
-    thrust-stand steps) over m g; must be >= ``thrust_to_weight_min``.
+    thrust-stand steps) over m g; >= ``thrust_to_weight_min``.
 hover_pwm_in_measured_range
     Each motor's hover PWM (hover stage) inside the PWM range its RPM/V line was fitted on, and the
     thrust measured at the top of that motor's measured range exceeds the hover thrust m g / n by at
@@ -29,8 +28,7 @@ electrical_power_K_Q / torque_K_Q
     K_Q w^3 against V I (the thesis's electrical convention) at the PWMs not averaged into C_P; and
     K_Q_shaft w^2 against a torque column when a thrust stand has one.
 endurance
-    Battery capacity / current at the endurance log's PWM against the knee of its voltage; reported
-    as information (pass None): the usable capacity is the label's, not a measurement.
+    Capacity / current at the endurance log's PWM vs its voltage knee; information (pass None).
 
 Limits (``settings.holdout``; defaults and their basis)
 -------------------------------------------------------
@@ -53,13 +51,20 @@ rpm_per_volt_step_rpm_V : inferred
     The print step of the RPM/V columns (0.1 rpm/V in A.5, 1 rpm/V in A.6), inferred from the values.
 pwm_resolution_us : bench.yaml actuator.quantization (1 us)
     The command is an integer number of microseconds.
-basis : resolution
-    ``repeatability`` adds, in quadrature, the relative scatter of RPM/V measured at one fixed PWM
+basis : fit
+    ``fit`` (default): the limit of a held-out error is the larger of the resolution limit and
+    ``k_sigma`` x the RMS error of the same sub-model on the points it was fitted on: a sub-model
+    passes when it predicts unseen bench points about as well as its own residual scatter says
+    (bench repeatability and model error included), and fails when held-out points are predicted
+    much worse than the fit suggests (a wrong regime, an overfitted line, a mislabelled log).  The
+    resolution-only limit is kept in ``resolution_limit`` for comparison: every real bench scatters
+    more than its resolution, so it judges the instrument, not the model.
+    ``resolution``: the resolution limit alone.  ``repeatability`` adds, in quadrature, the relative scatter of RPM/V measured at one fixed PWM
     (the ``bec`` log, Table A.6: sd / mean of each RPM/V column; times 2 for thrust, 3 for power):
     the limit then says whether the model predicts to within what the bench itself repeats.
 
-A resolution step q counts as a uniform error, standard uncertainty q / sqrt(12); an accuracy
-+-a as a / sqrt(3).  Thrust-stand steps use their own scatter, std / sqrt(n), instead.
+A resolution step q counts as a uniform error (q / sqrt(12)), an accuracy +-a as a / sqrt(3);
+thrust-stand steps use their own scatter, std / sqrt(n).
 """
 
 from __future__ import annotations
@@ -71,6 +76,7 @@ import numpy as np
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import StageInput, StageResult
+from aliv3_ident.identify.figures_holdout import fig_prediction_vs_fit
 from aliv3_ident.ingest.campaign import bench_value
 
 STAGE = "holdout"
@@ -88,7 +94,7 @@ DEFAULTS = {
     "thrust_resolution_N": GRAM_N,
     "rpm_per_volt_step_rpm_V": None,     # None: inferred from the printed values
     "pwm_resolution_us": None,           # None: bench.yaml actuator.quantization, else 1 us
-    "basis": "resolution",               # or "repeatability": add the bench's own RPM/V scatter at fixed PWM
+    "basis": "fit",                      # or "resolution", "repeatability" (see the module docstring)
 }
 _SQ12 = math.sqrt(12.0)
 
@@ -105,7 +111,7 @@ def _settings(inp: StageInput) -> dict:
         if v is None:
             continue
         if k == "basis":
-            if v not in ("resolution", "repeatability"):
+            if v not in ("fit", "resolution", "repeatability"):
                 raise InputError(f"'{v}' is not resolution or repeatability", file="bench.yaml",
                                  column="settings.holdout.basis")
             out[k] = v
@@ -551,6 +557,10 @@ def identify_holdout(inp: StageInput) -> StageResult:
     for mk, mm_ in ((prop_res.get("a5") or {}).get("motor_means") or {}).items():
         used_ct[mk] = set(float(p) for p in (mm_.get("C_T") or {}).get("pwm_us", []))
         used_cp[mk] = set(float(p) for p in (mm_.get("C_P") or {}).get("pwm_us", []))
+    # points the propellers stage excluded as outliers (settings.propellers.exclude_us) are neither fitted nor predicted: they are reported apart, with their errors
+    flagged = {}
+    for mk, pw in ((prop_res.get("a5") or {}).get("exclude_us") or {}).items():
+        flagged.setdefault(str(mk), set()).update(float(x) for x in pw)
     kt = (prop_res.get("K_T") or {}).get("value")
     kq = (prop_res.get("K_Q") or {}).get("value")
 
@@ -571,12 +581,15 @@ def identify_holdout(inp: StageInput) -> StageResult:
         for i in np.flatnonzero(ok):
             mk, p = pts["motor"].iloc[i], float(pts["pwm_us"].iloc[i])
             held = not used or p not in used.get(mk, set())
+            is_flagged = p in flagged.get(mk, set())
             u_rel = math.hypot(power * u_w_rel[i], float(unit_pred(pts, i)) / meas[i])
             rows.append({"motor": mk, "pwm_us": p, "measured": float(meas[i]), "predicted": float(pred[i]),
-                         "held_out": bool(held), "u_rel": u_rel, "line": int(pts["line"].iloc[i])})
-            (u2h if held else u2f).append(u_rel ** 2)
+                         "held_out": bool(held and not is_flagged), "flagged": bool(is_flagged), "u_rel": u_rel,
+                         "line": int(pts["line"].iloc[i])})
+            if not is_flagged:
+                (u2h if held else u2f).append(u_rel ** 2)
         held = [r for r in rows if r["held_out"]]
-        fitr = [r for r in rows if not r["held_out"]]
+        fitr = [r for r in rows if not r["held_out"] and not r["flagged"]]
         e_f = rel_rms([r["predicted"] for r in fitr], [r["measured"] for r in fitr]) if fitr else None
         if not used:
             crit[name] = _crit(None, None, None, "1", why + ". Not evaluated: the propellers stage does not say which "
@@ -651,6 +664,8 @@ def identify_holdout(inp: StageInput) -> StageResult:
             hover_endurance_s=(hov.results.get("hover_endurance_s") if _ok(hov) else None),
             hover_note="the hover endurance (hover current) is not comparable: the log ran at its own PWM, not at hover")
 
+    if s["basis"] == "fit":
+        _fit_basis(crit, k)
     out.update(det)
     res.results["holdout"] = out
     if missing:
@@ -659,47 +674,27 @@ def identify_holdout(inp: StageInput) -> StageResult:
     failed = [n for n, c in crit.items() if c["pass"] is False]
     if failed:
         res.warnings.append("holdout criteria failed: " + ", ".join(failed))
-    res.figures["prediction_vs_fit"] = _figure(crit, loo_rows)
+    res.figures["prediction_vs_fit"] = fig_prediction_vs_fit(crit, loo_rows)
     return res
 
 
-# ----------------------------------------------------------------------------------- figure
-def _figure(crit: dict, loo_rows: list):
-    """Bars of prediction vs fit error (and the limit) per criterion; leave-one-out residuals vs PWM."""
-    from aliv3_ident.core.figures import new_figure
+def _fit_basis(crit: dict, k: float) -> None:
+    """Raise each prediction criterion's limit to ``k`` x its sub-model's in-sample RMS error.
 
-    fig, (a1, a2) = new_figure(1, 2, figsize=(10.0, 4.0))
-    names = [n for n in ("rpm_per_volt_loo", "speed_other_logs", "thrust_K_T", "electrical_power_K_Q", "torque_K_Q")
-             if n in crit]
-    xs = np.arange(len(names))
-    pv = [100 * (crit[n]["value"] or 0.0) if crit[n]["value"] is not None else 0.0 for n in names]
-    fv = [100 * (crit[n].get("fit_error") or 0.0) for n in names]
-    a1.bar(xs - 0.2, fv, 0.4, label="fit error (in-sample RMS)", color="tab:blue")
-    a1.bar(xs + 0.2, pv, 0.4, label="prediction error (held out)", color="tab:orange")
-    for x, n in zip(xs, names):
-        lim = crit[n]["limit"]
-        if lim is not None:
-            a1.plot([x - 0.4, x + 0.4], [100 * lim] * 2, "k--", lw=1)
-        if crit[n]["pass"] is None:
-            a1.text(x, 0, "n/a", ha="center", va="bottom", fontsize=7)
-    a1.plot([], [], "k--", lw=1, label="limit")
-    a1.set_xticks(xs)
-    a1.set_xticklabels([n.replace("_", "\n", 1) for n in names], fontsize=7)
-    a1.set_ylabel("relative RMS error [%]")
-    a1.set_title("held-out prediction vs fit")
-    a1.legend()
-    if loo_rows:
-        for mk in sorted({r["motor"] for r in loo_rows}):
-            rr = [r for r in loo_rows if r["motor"] == mk]
-            p = np.array([r["pwm_us"] for r in rr])
-            y = np.array([r["measured"] for r in rr])
-            a2.plot(p, 100 * (np.array([r["loo"] for r in rr]) - y) / y, "o-", ms=4, label=f"motor {mk}")
-            a2.plot(p, 100 * (np.array([r["fit"] for r in rr]) - y) / y, "x:", ms=4, color=a2.lines[-1].get_color())
-        a2.axhline(0, color="k", lw=0.8)
-        a2.set_xlabel("PWM [us]")
-        a2.set_ylabel("(line - measured) / measured RPM/V [%]")
-        a2.set_title("RPM/V lines: leave-one-out (o) and in-sample (x)")
-        a2.legend(fontsize=7)
-    else:
-        a2.text(0.5, 0.5, "no RPM/V lines", ha="center", va="center", transform=a2.transAxes)
-    return fig
+    The cross-log speed comparison is judged against the RPM/V lines' own fit error (the line is the
+    model it tests).  Feasibility criteria and information-only ones are left as they are.
+    """
+    line_fit = (crit.get("rpm_per_volt_loo") or {}).get("fit_error")
+    for name, c in crit.items():
+        if name in ("thrust_to_weight", "hover_pwm_in_measured_range", "endurance") or c.get("value") is None:
+            continue
+        fit = c.get("fit_error")
+        if fit is None and name == "speed_other_logs":
+            fit = line_fit
+        if fit is None or c.get("limit") is None:
+            continue
+        c["resolution_limit"] = c["limit"]
+        c["limit"] = max(float(c["limit"]), k * float(fit))
+        c["pass"] = bool(c["value"] <= c["limit"])
+        c["why"] += (f"; basis 'fit': limit = max(resolution limit {c['resolution_limit']:.3g}, {k:g} x the "
+                     f"sub-model's in-sample RMS error {float(fit):.3g})")

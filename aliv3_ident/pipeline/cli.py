@@ -168,12 +168,12 @@ def _dispatch(args) -> int:
     return 0
 
 
-def _validation(out: Path) -> dict:
-    """Merged ``results`` of the model stages (what ``show validation.*`` reads)."""
+def _validation(out: Path, stages=None) -> dict:
+    """Merged ``results`` of the model stages (what ``show validation.*`` reads), or of ``stages``."""
     from aliv3_ident.pipeline.graph import MODEL_STAGES
 
     merged = {}
-    for name in MODEL_STAGES:
+    for name in stages or MODEL_STAGES:
         p = out / "stages" / name / "result.json"
         if p.exists():
             r = json.loads(p.read_text()).get("results") or {}
@@ -201,6 +201,14 @@ def _show(out: Path, key: str) -> int:
         if not key:
             print(path.read_text(), end="")
             return 0
+        head = key.split(".")[0]
+        if head not in data:
+            # not a params.yaml key: a stage result (tilt.*, montecarlo.controllers, holdout.criteria, ...)
+            from aliv3_ident.pipeline.graph import STAGES
+
+            results = _validation(out, [s_.name for s_ in STAGES])
+            if head in results:
+                data = results
     try:
         node = lookup(data, key)
     except KeyError as e:

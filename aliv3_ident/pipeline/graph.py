@@ -6,6 +6,7 @@ Each entry names the stage function itself; ``needs`` lists the optional package
 from __future__ import annotations
 
 from aliv3_ident.export import export_stage
+from aliv3_ident.identify.holdout import identify_holdout
 from aliv3_ident.identify.hover import identify_hover
 from aliv3_ident.identify.inertia import identify_inertia
 from aliv3_ident.identify.motors import identify_motors
@@ -30,12 +31,16 @@ STAGES = [
              help="3.2.8 C_T, C_P, K_T, K_Q, R_e"),
     StageDef("hover", identify_hover, kinds=("pwm_rpm_per_volt", "endurance", "thrust_stand"),
              after=("motors", "propellers"), help="hover PWM per motor, thrust/weight, hover current"),
+    StageDef("holdout", identify_holdout,
+             kinds=("pwm_rpm", "time_rpm", "battery_vs_supply", "bec", "endurance", "pwm_rpm_per_volt", "thrust_stand"),
+             after=("motors", "propellers", "hover"),
+             help="feasibility (thrust/weight, hover margin) and held-out prediction errors of the actuators"),
     StageDef("sensors", identify_datasheet, help="3.3.1 sensor resolutions and theoretical noise powers"),
     StageDef("noise", identify_noise, kinds=("imu_noise", "compass_noise", "baro_noise"),
              after=("sensors",), help="3.3.2 noise powers, Welch PSD, Allan deviation"),
     StageDef("params", params_stage, after=IDENTIFY, role="params",
              help="assemble and validate params.yaml"),
-    StageDef("export", export_stage, after=("params",), role="model",
+    StageDef("export", export_stage, after=("params",), role="model", defaults=(("format", "all"),),
              help="parameter files for MATLAB, RotorPy, Gazebo, URDF"),
     StageDef("linearize", simulator.linearize, after=("params",), role="model",
              help="A, B, C, D at hover; controllability/observability"),
@@ -46,13 +51,15 @@ STAGES = [
     StageDef("realistic", simulator.realistic, after=("control",), role="model",
              help="4.3.2 closed loop with EKF and noisy sensors"),
     StageDef("montecarlo", simulator.montecarlo, after=("realistic",), role="model",
-             help="robustness over the identified uncertainty"),
+             defaults=(("n", 200), ("seed", 0)), help="robustness over the identified uncertainty"),
+    StageDef("tilt", simulator.tilt, after=("params",), role="model",
+             help="tilt-rotor model, servos, GPS: trims, ranks 12/12, tilt scenarios (thesis future work)"),
     StageDef("validate", simulator.validate,
-             after=("linearize", "control", "realistic", "montecarlo"), role="model",
+             after=("holdout", "linearize", "control", "realistic", "montecarlo"), role="model",
              help="PASS/FAIL verdict against the criteria"),
     StageDef("report", report_stage,
-             after=IDENTIFY + ("params", "export", "linearize", "control", "scenarios", "realistic",
-                               "montecarlo", "validate"), role="model",
+             after=IDENTIFY + ("holdout", "params", "export", "linearize", "control", "scenarios", "realistic",
+                               "montecarlo", "tilt", "validate"), role="model",
              help="self-contained report.html"),
 ]
 

@@ -93,6 +93,14 @@ def montecarlo(inp: StageInput):
                             settings=settings)
 
 
+@_needs_full_model
+def tilt(inp: StageInput):
+    """Tilt-rotor model with servos and GPS: trims, ranks, tilt scenarios (the thesis's future work)."""
+    from sim.tilt_stage import tilt_stage
+
+    return tilt_stage(_vehicle(inp), settings=inp.settings)
+
+
 def validate(inp: StageInput):
     """PASS/FAIL per criterion and the overall verdict (criteria from settings.validate)."""
     from sim.verdict import validate_stage
