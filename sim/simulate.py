@@ -115,12 +115,160 @@ def _ratio(a: float, b: float, what: str) -> int:
     return k
 
 
+def _motor_list(motors, N: int) -> list:
+    """One :class:`MotorOptions` per vehicle from a single one or a sequence of N."""
+    if isinstance(motors, MotorOptions):
+        return [motors] * N
+    out = list(motors)
+    if len(out) != N or not all(isinstance(m, MotorOptions) for m in out):
+        raise ValueError(f"motors must be a MotorOptions or a sequence of {N} of them")
+    return out
+
+
+class _RowPlant:
+    """One vehicle of a batch on Python floats: motor chain and RK4 step.
+
+    The arithmetic is that of :func:`sim.model._deriv` and :func:`sim.model.motor_command`
+    operation by operation (same order, same rounding), only with the rotor forces computed once
+    per control update when there is no lag (the input is held over the step) and without the
+    position states in the stage evaluations (they do not enter the right-hand side).
+
+    Parameters
+    ----------
+    stack : VehicleStack
+        Parameters of the batch (numpy arrays, N rows).
+    i : int
+        Row of this vehicle.
+    motors : MotorOptions
+        Its motor chain.
+    lag : bool
+        Whether its rotor speeds are states (first-order lag).
+    h : float
+        Plant step [s].
+    """
+
+    def __init__(self, stack, i: int, motors: MotorOptions, lag: bool, h: float):
+        self.motors = motors
+        self.lag = lag
+        f = lambda a: float(a[i])  # noqa: E731
+        self.KT, self.inv_m, self.g = f(stack.KT), f(stack.inv_m), f(stack.g)
+        self.Ix, self.Iy, self.Iz = f(stack.Ix), f(stack.Iy), f(stack.Iz)
+        self.rx = [float(c[i]) for c in stack.rx]
+        self.ry = [float(c[i]) for c in stack.ry]
+        self.kq = [float(c[i]) for c in stack.kq]
+        self.inv_tau = f(stack.inv_tau)
+        self.lo, self.hi = float(stack.pwm_min[i, 0]), float(stack.pwm_max[i, 0])
+        self.dz, self.q = float(stack.dead[i, 0]), float(stack.quant[i, 0])
+        self.volt = float(stack.volt[i, 0])
+        self.slope = [float(v) for v in stack.slope[i]]
+        self.icpt = [float(v) for v in stack.icpt[i]]
+        drag = (f(stack.dx), f(stack.dy), f(stack.dz)) if stack.has_drag else None
+        self.step = (_rk4_lag if lag else _rk4_hold)(self, drag, h)
+
+    def command(self, u4) -> list:
+        """Commanded rotor speeds [rad/s] for PWM ``u4`` (4 floats) [us] (as ``motor_command``)."""
+        m = self.motors
+        lo, hi, dz, q, volt = self.lo, self.hi, self.dz, self.q, self.volt
+        out = []
+        for k in range(4):
+            u = u4[k]
+            if m.saturation:
+                u = min(max(u, lo), hi)
+            running = u >= dz if m.dead_zone else True
+            if m.quantizer and q > 0:
+                r = u / q + 0.5
+                u = (math.floor(r) if math.isfinite(r) else r) * q  # round half up, like Simulink
+            w = volt * (self.slope[k] * u + self.icpt[k])
+            out.append(max(w, 0.0) if running else 0.0)
+        return out
+
+    def forces(self, w) -> tuple:
+        """(-thrust / m [m/s^2], Mx, My, Mz [N m]) for rotor speeds ``w`` [rad/s]."""
+        q0, q1, q2, q3 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
+        KT, rx, ry, kq = self.KT, self.rx, self.ry, self.kq
+        thrust = KT * (q0 + q1 + q2 + q3)
+        Mx = -KT * (ry[0] * q0 + ry[1] * q1 + ry[2] * q2 + ry[3] * q3)
+        My = KT * (rx[0] * q0 + rx[1] * q1 + rx[2] * q2 + rx[3] * q3)
+        Mz = kq[0] * q0 + kq[1] * q1 + kq[2] * q2 + kq[3] * q3
+        return -thrust * self.inv_m, Mx, My, Mz
+
+
+def _rhs(c, drag):
+    """Rigid-body right-hand side on floats for given forces (``sim.model._deriv`` without them)."""
+    g, ng = c.g, -c.g
+    Ix, Iy, Iz = c.Ix, c.Iy, c.Iz
+    cP, cQ, cR = Iz - Iy, Ix - Iz, Iy - Ix
+    sin, cos = math.sin, math.cos
+    ddx, ddy, ddz = drag or (0.0, 0.0, 0.0)
+
+    def f(U, V, W, P, Q, R, ph, th, ps, aW, Mx, My, Mz):
+        sf, cf, st, ct, sp, cp = sin(ph), cos(ph), sin(th), cos(th), sin(ps), cos(ps)
+        gct = g * ct
+        dU = ng * st + R * V - Q * W
+        dV = gct * sf + P * W - R * U
+        dW = aW + gct * cf + Q * U - P * V
+        if drag is not None:
+            dU = dU - ddx * U
+            dV = dV - ddy * V
+            dW = dW - ddz * W
+        sfst, cfst = sf * st, cf * st
+        qs = Q * sf + R * cf
+        return (dU, dV, dW,
+                (Mx - cP * Q * R) / Ix, (My - cQ * P * R) / Iy, (Mz - cR * P * Q) / Iz,
+                ct * cp * U + (-cf * sp + sfst * cp) * V + (sf * sp + cfst * cp) * W,
+                ct * sp * U + (cf * cp + sfst * sp) * V + (-sf * cp + cfst * sp) * W,
+                -st * U + sf * ct * V + cf * ct * W,
+                P + st / ct * qs, Q * cf - R * sf, qs / ct)
+    return f
+
+
+def _rk4_hold(c, drag, h):
+    """RK4 step ``step(s, F) -> s`` (12 floats) with forces F = ``c.forces(wcmd)`` held over the step."""
+    f = _rhs(c, drag)
+    h2, h6 = 0.5 * h, h / 6.0
+
+    def step(s, F):
+        aW, Mx, My, Mz = F
+        U, V, W, P, Q, R, _X, _Y, _Z, ph, th, ps = s
+        a = f(U, V, W, P, Q, R, ph, th, ps, aW, Mx, My, Mz)
+        b = f(U + h2 * a[0], V + h2 * a[1], W + h2 * a[2], P + h2 * a[3], Q + h2 * a[4], R + h2 * a[5],
+              ph + h2 * a[9], th + h2 * a[10], ps + h2 * a[11], aW, Mx, My, Mz)
+        k = f(U + h2 * b[0], V + h2 * b[1], W + h2 * b[2], P + h2 * b[3], Q + h2 * b[4], R + h2 * b[5],
+              ph + h2 * b[9], th + h2 * b[10], ps + h2 * b[11], aW, Mx, My, Mz)
+        d = f(U + h * k[0], V + h * k[1], W + h * k[2], P + h * k[3], Q + h * k[4], R + h * k[5],
+              ph + h * k[9], th + h * k[10], ps + h * k[11], aW, Mx, My, Mz)
+        return [x + h6 * (p + 2.0 * q + 2.0 * r + u) for x, p, q, r, u in zip(s, a, b, k, d)]
+    return step
+
+
+def _rk4_lag(c, drag, h):
+    """RK4 step ``step(s, wcmd) -> s`` (16 floats: 12 states and the 4 lagged rotor speeds)."""
+    f = _rhs(c, drag)
+    forces, it = c.forces, c.inv_tau
+    h2, h6 = 0.5 * h, h / 6.0
+
+    def fl(s, wc):
+        o0, o1, o2, o3 = s[12], s[13], s[14], s[15]
+        aW, Mx, My, Mz = forces((o0, o1, o2, o3))
+        return f(s[0], s[1], s[2], s[3], s[4], s[5], s[9], s[10], s[11], aW, Mx, My, Mz) + (
+            (wc[0] - o0) * it, (wc[1] - o1) * it, (wc[2] - o2) * it, (wc[3] - o3) * it)
+
+    def step(s, wc):
+        a = fl(s, wc)
+        b = fl([x + h2 * y for x, y in zip(s, a)], wc)
+        k = fl([x + h2 * y for x, y in zip(s, b)], wc)
+        d = fl([x + h * y for x, y in zip(s, k)], wc)
+        return [x + h6 * (p + 2.0 * q + 2.0 * r + u) for x, p, q, r, u in zip(s, a, b, k, d)]
+    return step
+
+
 def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
                    controller: Callable | None = None, *, pwm=None, plant_rate: float = 500.0,
                    control_rate: float = 50.0, sensor_rate: float | None = None,
-                   motors: MotorOptions = MotorOptions(), sensors: SensorOptions = SensorOptions(),
+                   motors: MotorOptions | Sequence[MotorOptions] = MotorOptions(),
+                   sensors: SensorOptions = SensorOptions(),
                    seed=0, record_rate: float | None = None, omega0=None,
-                   impulses: Sequence = (), fast_scalar: bool = True) -> SimResult:
+                   impulses: Sequence = (), fast_scalar: bool = True, engine: str = "auto") -> SimResult:
     """Simulate N vehicles in closed loop (vectorised over N).
 
     Parameters
@@ -139,8 +287,9 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
     plant_rate, control_rate, sensor_rate : float
         [Hz]. ``plant_rate`` >= 500 is the intended use; the other two must divide it.
         ``sensor_rate`` defaults to the params' sample rate.
-    motors : MotorOptions
-        Motor chain switches (lag time constant from the params, an assumption).
+    motors : MotorOptions or sequence of N MotorOptions
+        Motor chain switches (lag time constant from the params, an assumption); one per vehicle
+        is allowed (with the 'numpy' engine the lag switch must then be the same for all).
     sensors : SensorOptions
     seed : int, SeedSequence or sequence of N of them
         An int or SeedSequence is spawned into one child per vehicle; a sequence gives each
@@ -152,9 +301,16 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
         Rotor speeds at t = 0 [rad/s] (initial motor states with the lag; the speeds used for the
         first sensor sample without it). Default: each vehicle's hover-trim speeds.
     impulses : sequence of (t, dx)
-        State jumps: ``dx`` (12,) or (N, 12) is added at the first plant step with time >= t.
+        State jumps: ``dx`` (12,) or (N, 12) is added at the first plant step with time >= t
+        (rows of ``dx`` that are all zero leave their vehicle untouched).
     fast_scalar : bool
-        Use the Python-float path for N = 1 (same results to rounding, faster).
+        With ``engine='auto'``: use the Python-float engine for N = 1.
+    engine : {'auto', 'rows', 'numpy'}
+        'rows' integrates each vehicle on Python floats (per-step cost proportional to N, no
+        numpy call per plant step; the controller is still called once for all rows): fastest
+        for a few vehicles. 'numpy' integrates all rows at once on (N,) arrays: fastest for large
+        N. 'auto' is 'rows' for N = 1 (when ``fast_scalar``), else 'numpy'. Both give the same
+        trajectories to rounding (identical where numpy's sin/cos equal the C library's).
 
     Returns
     -------
@@ -171,6 +327,8 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
         x0 = np.repeat(x0, N, axis=0)
     if x0.shape[0] != N:
         raise ValueError(f"x0 has {x0.shape[0]} rows for {N} vehicles")
+    if engine not in ("auto", "rows", "numpy"):
+        raise ValueError("engine must be 'auto', 'rows' or 'numpy'")
     stack = stack_vehicles(vehicles)
     if controller is None:
         if pwm is None:
@@ -188,9 +346,8 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
     n_steps = int(round(duration * plant_rate))
     if n_steps < 1:
         raise ValueError("duration shorter than one plant step")
-    lag = bool(motors.lag)
-    if lag and np.any(~np.isfinite(stack.inv_tau)):
-        lag = False  # tau = 0: no lag
+    mlist = _motor_list(motors, N)
+    lags = [bool(m.lag) and bool(np.isfinite(stack.inv_tau[i])) for i, m in enumerate(mlist)]
     # seeds
     if isinstance(seed, (int, np.integer, np.random.SeedSequence)) or seed is None:
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
@@ -205,25 +362,116 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
         controller.reset(N)
     imp = sorted(((float(t), np.broadcast_to(np.asarray(d, float), (N, 12))) for t, d in impulses),
                  key=lambda e: e[0])
-
-    scalar = fast_scalar and N == 1
-    p = stack.scalar() if scalar else stack
-    sin, cos = (math.sin, math.cos) if scalar else (np.sin, np.cos)
-    n_rec = n_steps // every_rec + 1
-    rec_x = np.empty((n_rec, 16, N))
-    rec_pwm = np.empty((n_rec, 4, N))
-    meas_rec: dict[str, list] = {}
-    t_meas = []
-
-    if scalar:
-        s = [float(c) for c in x0[0]]
-    else:
-        s = [x0[:, i].copy() for i in range(12)]
     if omega0 is None:
         o = np.array([hover_trim(v).omega for v in vehicles])
     else:
         o = np.broadcast_to(np.asarray(omega0, float), (N, 4))
-    w_init = list(o[0]) if scalar else [o[:, i].copy() for i in range(4)]
+    rows = engine == "rows" or (engine == "auto" and fast_scalar and N == 1)
+    run = _run_rows if rows else _run_numpy
+    t_rec, rec_x, rec_pwm, t_meas, meas_rec = run(
+        stack, x0, o, controller, suite, mlist, lags, imp, n_steps, dt, every_ctrl, every_sens, every_rec)
+    meas_out = {k: np.stack(v, axis=1) for k, v in meas_rec.items()}  # (N, M, ...)
+    info = dict(plant_rate=plant_rate, control_rate=control_rate, sensor_rate=sensor_rate,
+                motors=motors, sensors=sensors, lag=lags[0] if len(set(lags)) == 1 else lags,
+                n_vehicles=N, engine="rows" if rows else "numpy",
+                seeds=[getattr(sd, "entropy", sd) for sd in seeds])
+    return SimResult(t=t_rec, x=rec_x[:, :, :12], omega=rec_x[:, :, 12:], pwm=rec_pwm,
+                     t_meas=np.array(t_meas), meas=meas_out, info=info)
+
+
+def _sample(suite, stack, k, xa, w_rows, t, meas_rec, t_meas):
+    """Sensor sample ``k`` of states ``xa`` (N, 12) with rotor speeds ``w_rows`` (N, 4) [rad/s]."""
+    w = np.asarray(w_rows, dtype=float)
+    xd = _deriv([xa[:, i] for i in range(12)], [w[:, i] for i in range(4)], stack, np.sin, np.cos)
+    xdot = np.stack(np.broadcast_arrays(*xd), axis=-1)
+    meas = suite.sample(k, xa, xdot)
+    meas["t"] = t
+    t_meas.append(t)
+    for key, v in meas.items():
+        if key != "t":
+            meas_rec.setdefault(key, []).append(v)
+    return meas
+
+
+def _run_rows(stack, x0, o, controller, suite, mlist, lags, imp, n_steps, dt, every_ctrl, every_sens,
+              every_rec):
+    """'rows' engine: each vehicle on Python floats; controller, sensors once per tick for all."""
+    N = stack.n
+    plants = [_RowPlant(stack, i, mlist[i], lags[i], dt) for i in range(N)]
+    S = [[float(c) for c in x0[i]] + ([float(c) for c in o[i]] if lags[i] else []) for i in range(N)]
+    w_init = [[float(c) for c in o[i]] for i in range(N)]
+    wcmd = [None] * N
+    F = [None] * N
+    pwm_rows = None
+    rec = [[] for _ in range(N)]
+    meas_rec: dict[str, list] = {}
+    t_meas: list = []
+    meas = None
+    for j in range(n_steps + 1):
+        t = j * dt
+        while imp and imp[0][0] <= t + 1e-12:
+            _, d = imp.pop(0)
+            for i in range(N):
+                if np.any(d[i] != 0):
+                    S[i][:12] = [a + float(b) for a, b in zip(S[i][:12], d[i])]
+        xa = None
+        if j % every_sens == 0:
+            xa = np.array([s[:12] for s in S], dtype=float)
+            w_now = [S[i][12:16] if lags[i] else (wcmd[i] if wcmd[i] is not None else w_init[i])
+                     for i in range(N)]
+            meas = _sample(suite, stack, j // every_sens, xa, w_now, t, meas_rec, t_meas)
+        if j % every_ctrl == 0:
+            if xa is None:
+                xa = np.array([s[:12] for s in S], dtype=float)
+            pwm_rows = np.asarray(controller(t, meas, xa), float).reshape(N, 4).tolist()
+            for i, pl in enumerate(plants):
+                wcmd[i] = pl.command(pwm_rows[i])
+                if not lags[i]:
+                    F[i] = pl.forces(wcmd[i])
+        if j % every_rec == 0:
+            for i in range(N):
+                s = S[i]
+                rec[i].append(s[:12] + (s[12:16] if lags[i] else wcmd[i]) + pwm_rows[i])
+        if j == n_steps:
+            break
+        for i, pl in enumerate(plants):
+            S[i] = pl.step(S[i], wcmd[i] if lags[i] else F[i])
+    r = np.array(rec, dtype=float)  # (N, K, 20)
+    return np.arange(r.shape[1]) * every_rec * dt, r[:, :, :16], r[:, :, 16:], t_meas, meas_rec
+
+
+def _run_numpy(stack, x0, o, controller, suite, mlist, lags, imp, n_steps, dt, every_ctrl, every_sens,
+               every_rec):
+    """'numpy' engine: all rows at once on (N,) arrays."""
+    N = stack.n
+    if len(set(lags)) != 1:
+        raise ValueError("engine='numpy' needs the same motor lag switch for all vehicles")
+    lag = lags[0]
+    groups = {}
+    for i, m in enumerate(mlist):
+        groups.setdefault(m, []).append(i)
+    if len(groups) > 1:
+        sub = {m: (np.array(ix), stack_vehicles([stack.vehicles[i] for i in ix])) for m, ix in groups.items()}
+
+        def command(u):
+            out = np.empty((N, 4))
+            for m, (ix, st) in sub.items():
+                out[ix] = motor_command(u[ix], st, m)
+            return out
+    else:
+        m0 = mlist[0]
+
+        def command(u):
+            return motor_command(u, stack, m0)
+    p = stack
+    sin, cos = np.sin, np.cos
+    n_rec = n_steps // every_rec + 1
+    rec_x = np.empty((n_rec, 16, N))
+    rec_pwm = np.empty((n_rec, 4, N))
+    meas_rec: dict[str, list] = {}
+    t_meas: list = []
+    s = [x0[:, i].copy() for i in range(12)]
+    w_init = [o[:, i].copy() for i in range(4)]
     if lag:
         s = s + list(w_init)
     wcmd = None
@@ -241,33 +489,21 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
         t = j * dt
         while imp and imp[0][0] <= t + 1e-12:
             _, d = imp.pop(0)
-            if scalar:
-                s[:12] = [a + float(b) for a, b in zip(s[:12], d[0])]
-            else:
-                s[:12] = [a + d[:, i] for i, a in enumerate(s[:12])]
+            s[:12] = [a + d[:, i] for i, a in enumerate(s[:12])]
         xa = None
         if j % every_sens == 0:
             xa = state_array()
             w_now = s[12:16] if lag else (wcmd if wcmd is not None else w_init)
-            xd = _deriv([xa[:, i] for i in range(12)], [np.asarray(w, float) for w in w_now],
-                        stack, np.sin, np.cos)
-            xdot = np.stack(np.broadcast_arrays(*xd), axis=-1)
-            meas = suite.sample(j // every_sens, xa, xdot)
-            meas["t"] = t
-            t_meas.append(t)
-            for k, v in meas.items():
-                if k != "t":
-                    meas_rec.setdefault(k, []).append(v)
+            meas = _sample(suite, stack, j // every_sens, xa, np.stack(w_now, axis=-1), t, meas_rec, t_meas)
         if j % every_ctrl == 0:
             if xa is None:
                 xa = state_array()
             pwm_cmd = np.asarray(controller(t, meas, xa), float).reshape(N, 4)
-            wc = motor_command(pwm_cmd, stack, motors)
-            wcmd = list(wc[0]) if scalar else [wc[:, i] for i in range(4)]
+            wc = command(pwm_cmd)
+            wcmd = [wc[:, i] for i in range(4)]
         if j % every_rec == 0:
-            rec_x[r, :12] = np.reshape(s[:12], (12, N)) if not scalar else np.array(s[:12])[:, None]
-            w_rec = s[12:16] if lag else wcmd
-            rec_x[r, 12:] = np.reshape(w_rec, (4, N)) if not scalar else np.array(w_rec)[:, None]
+            rec_x[r, :12] = np.reshape(s[:12], (12, N))
+            rec_x[r, 12:] = np.reshape(s[12:16] if lag else wcmd, (4, N))
             rec_pwm[r] = pwm_cmd.T
             r += 1
         if j == n_steps:
@@ -290,17 +526,9 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
             s4 = [a + h * b for a, b in zip(s, k3)]
             k4 = _deriv(s4, wcmd, p, sin, cos)
         s = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
-
-    rec_x = rec_x[:r]
     t_rec = np.arange(r) * every_rec * dt
-    meas_out = {k: np.stack(v, axis=1) for k, v in meas_rec.items()}  # (N, M, ...)
-    info = dict(plant_rate=plant_rate, control_rate=control_rate, sensor_rate=sensor_rate,
-                motors=motors, sensors=sensors, lag=lag, n_vehicles=N,
-                seeds=[getattr(sd, "entropy", sd) for sd in seeds])
-    return SimResult(t=t_rec, x=np.transpose(rec_x[:, :12], (2, 0, 1)),
-                     omega=np.transpose(rec_x[:, 12:], (2, 0, 1)),
-                     pwm=np.transpose(rec_pwm[:r], (2, 0, 1)), t_meas=np.array(t_meas),
-                     meas=meas_out, info=info)
+    return (t_rec, np.transpose(rec_x[:r], (2, 0, 1)), np.transpose(rec_pwm[:r], (2, 0, 1)),
+            t_meas, meas_rec)
 
 
 def simulate(vehicle: Vehicle, x0, duration: float, controller: Callable | None = None, *,
