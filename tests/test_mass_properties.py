@@ -18,10 +18,19 @@ def test_table_3_1_from_the_raw_table(thesis_campaign, tmp_path, cli):
     assert code == 0, err
     r = __import__("json").loads((out / "stages" / "inertia" / "result.json").read_text())
     veh = r["results"]["vehicle_kg_m2"]
-    # Table 3.1 prints 4 decimals: +-0.00005
-    assert veh["x"] == pytest.approx(0.0367, abs=5e-5)
-    assert veh["y"] == pytest.approx(0.0262, abs=5e-5)
-    assert veh["z"] == pytest.approx(0.0504, abs=5e-5)
+    # computed from Table A.1's A0, A1, T (not its printed I row): docs/thesis_errata.md E4
+    assert r["results"]["total_from"] == "recomputed"
+    assert veh["x"] == pytest.approx(0.03651, abs=5e-6)
+    assert veh["y"] == pytest.approx(0.02634, abs=5e-6)
+    assert veh["z"] == pytest.approx(0.05063, abs=5e-6)
+    # the printed totals and Table 3.1 are comparisons, matched within the propagated stderr
+    by = {c["name"]: c for c in r["checks"]}
+    for ax, printed in (("x", 0.0367), ("y", 0.0262), ("z", 0.0504)):
+        c = by[f"Table 3.1 I{ax}{ax} computed from A0, A1, T"]
+        assert c["thesis"] == printed and c["status"] == "matches" and "standard error" in c["reason"]
+    for setup, printed in (("structure", 0.0841), ("x", 0.1208), ("y", 0.1103), ("z", 0.1345)):
+        c = by[f"A.1 I total ({setup}) from its own A0, A1, T"]
+        assert c["thesis"] == printed and c["status"] == "matches" and "standard error" in c["reason"]
     # the rig inconsistency of Table A.1 is reported, not silent
     assert any("dT1 + dT2" in w and "3.86" in w for w in r["warnings"])
     # the recomputed inertias differ from Table 3.1 by less than their propagated standard error
@@ -34,13 +43,27 @@ def test_table_3_1_from_the_raw_table(thesis_campaign, tmp_path, cli):
 def test_show_inertia_keys(thesis_campaign, tmp_path, cli):
     out = tmp_path / "out"
     assert cli("params", "--campaign", thesis_campaign, "--out", out)[0] == 0
-    for key, printed in (("Ixx", "0.0367"), ("Iyy", "0.0262"), ("Izz", "0.0504")):
+    for key, computed in (("Ixx", 0.03651), ("Iyy", 0.02634), ("Izz", 0.05063)):
         code, s, _ = cli("show", f"vehicle.inertia.{key}", "--campaign", thesis_campaign, "--out", out)
-        assert code == 0 and s.strip() == printed
+        assert code == 0 and float(s) == pytest.approx(computed, abs=5e-6)
     p = yaml.safe_load((out / "params.yaml").read_text())
     assert p["vehicle"]["mass"]["value"] == 1.903
     assert p["vehicle"]["mass"]["stderr"] == pytest.approx(0.0003)   # passed through from bench.yaml
     assert p["vehicle"]["inertia"]["Ixx"]["stage"] == "inertia" and p["vehicle"]["inertia"]["Ixx"]["stderr"] > 0
+    assert not p["vehicle"]["inertia"]["Ixx"].get("derived")
+
+
+def test_printed_totals_option_is_flagged_derived(thesis_campaign, tmp_path, cli):
+    bench = thesis_campaign / "bench.yaml"
+    text = bench.read_text()
+    assert "    prism_inertia_kg_m2: 0.0051\n" in text
+    bench.write_text(text.replace("    prism_inertia_kg_m2: 0.0051\n",
+                                  "    prism_inertia_kg_m2: 0.0051\n    total_from: printed\n"))
+    out = tmp_path / "out"
+    assert cli("params", "--campaign", thesis_campaign, "--out", out)[0] == 0
+    ixx = yaml.safe_load((out / "params.yaml").read_text())["vehicle"]["inertia"]["Ixx"]
+    assert ixx["value"] == pytest.approx(0.0367, abs=1e-9)
+    assert ixx["derived"] is True and "0.0367" in ixx["note"]
 
 
 def _synthetic_measurements(k, inertias, zeta=0.02):

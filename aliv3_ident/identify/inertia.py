@@ -6,6 +6,8 @@ inertia; each free oscillation gives its period T and decay rate gamma = ln(A0/A
     I = k / (omega_d**2 + gamma**2),   omega_d = 2*pi/T.
 
 The vehicle's inertia about an axis is the measured total (vehicle on the rig) minus the rig alone.
+By default every total is computed from its A0, A1, T; Table A.1's printed I row is a comparison
+(``settings.inertia.total_from: printed`` uses it instead, and params.yaml flags the result derived).
 """
 
 from __future__ import annotations
@@ -50,23 +52,42 @@ def vehicle_inertias(meas: dict, i_prism: float) -> dict:
     return {"k": k, "total": total, "vehicle": veh}
 
 
-def propagate(meas: dict, i_prism: float, sd: dict) -> dict:
+def propagate(meas: dict, i_prism: float, sd: dict, *, totals: bool = False) -> dict:
     """Standard error of each vehicle inertia by linear propagation of independent reading errors.
 
     ``sd`` holds the standard deviation of each amplitude (``'A'``, rad) and period (``'T'``, s).
+    With ``totals`` the result is ``{'vehicle': {axis: se}, 'total': {setup: se}}`` (the totals'
+    errors include the calibration prism's through k).
     """
-    base = vehicle_inertias(meas, i_prism)["vehicle"]
-    var = {ax: 0.0 for ax in base}
+    ref = vehicle_inertias(meas, i_prism)
+    base = {("vehicle", ax): v for ax, v in ref["vehicle"].items()}
+    base.update({("total", s): v for s, v in ref["total"].items()})
+    var = {key: 0.0 for key in base}
     for setup, vals in meas.items():
         for j, s in enumerate((sd["A"], sd["A"], sd["T"])):
             h = max(abs(vals[j]) * 1e-6, 1e-9)
             up = dict(meas); up[setup] = tuple(v + (h if i == j else 0.0) for i, v in enumerate(vals))
             dn = dict(meas); dn[setup] = tuple(v - (h if i == j else 0.0) for i, v in enumerate(vals))
-            vu = vehicle_inertias(up, i_prism)["vehicle"]
-            vd = vehicle_inertias(dn, i_prism)["vehicle"]
-            for ax in base:
-                var[ax] += ((vu[ax] - vd[ax]) / (2 * h) * s) ** 2
-    return {ax: math.sqrt(v) for ax, v in var.items()}
+            vu = vehicle_inertias(up, i_prism)
+            vd = vehicle_inertias(dn, i_prism)
+            for key in base:
+                var[key] += ((vu[key[0]][key[1]] - vd[key[0]][key[1]]) / (2 * h) * s) ** 2
+    se = {"vehicle": {}, "total": {}}
+    for (kind, name), v in var.items():
+        se[kind][name] = math.sqrt(v)
+    return se if totals else se["vehicle"]
+
+
+def within_stderr(name: str, ours: float, printed: float, se: float, unit: str, what: str) -> Check:
+    """A printed number compared with ours: matches when they differ by at most one propagated
+    standard error ``se`` (the reading resolution of Table A.1); the basis is in the reason."""
+    d = float(ours) - float(printed)
+    ok = abs(d) <= se
+    basis = (f"difference {d:+.2e} vs the standard error {se:.2e} {unit} propagated from the reading "
+             f"resolution of Table A.1 (matches when |difference| <= 1 standard error)")
+    return Check(name=name, ours=float(ours), thesis=float(printed), unit=unit,
+                 status="matches" if ok else "differs",
+                 reason=(basis if ok else f"{what}; {basis}"))
 
 
 def fit_damped_oscillation(t: np.ndarray, angle: np.ndarray) -> dict:
@@ -173,47 +194,57 @@ def identify_inertia(inp: StageInput) -> StageResult:
             res.checks.append(compare(f"A.1 gamma ({names[role]})", decay_rate(*meas[role]), p["gamma"], "1/s",
                                       digits=4, reason_if_differs="printed gamma rounded from other amplitudes"))
 
+    # default: totals computed from each row's A0, A1, T; 'printed' takes Table A.1's I row instead
+    # (the vehicle inertias are then the printed numbers minus the printed rig: flagged derived)
     use = st.get("total_from", "recomputed")
-    have_printed = all(printed.get(r, {}).get("I") is not None and np.isfinite(printed[r]["I"])
-                       for r in ("rig",) + tuple(a for a in AXES if a in meas))
-    if use == "printed" and not have_printed:
-        res.warnings.append("settings.inertia.total_from = printed but the table has no I column; recomputed")
-        use = "recomputed"
     if use not in ("printed", "recomputed"):
         raise InputError("must be 'printed' or 'recomputed'", file="bench.yaml", column="settings.inertia.total_from")
+    have_printed = {r: printed.get(r, {}).get("I") is not None and np.isfinite(printed[r]["I"]) for r in meas}
+    need = ("rig",) + tuple(a for a in AXES if a in meas)
+    if use == "printed" and not all(have_printed.get(r) for r in need):
+        res.warnings.append("settings.inertia.total_from = printed but the table has no I column; recomputed")
+        use = "recomputed"
+    se_tot = propagate(meas, i_prism, sd, totals=True)["total"]
+    # the printed totals are a comparison: each row's I against the same row's A0, A1, T
+    for role in ("rig",) + AXES:
+        if role in meas and have_printed.get(role):
+            res.checks.append(within_stderr(f"A.1 I total ({names[role]}) from its own A0, A1, T",
+                                            out["total"][role], printed[role]["I"], se_tot[role], "kg*m^2",
+                                            "the printed total is not reproduced by its own row "
+                                            "(docs/thesis_errata.md E4)"))
     veh = {}
     for ax in AXES:
         if ax not in meas:
             continue
-        rec_total = out["total"][ax]
-        if have_printed:
-            pr_total = printed[ax]["I"]
-            res.checks.append(compare(f"A.1 I total about {ax} from its own T, A0, A1", rec_total, pr_total,
-                                      "kg*m^2", digits=4,
-                                      reason_if_differs=f"the printed total is not reproduced by its own row "
-                                                        f"({rec_total:.5f}); the difference is within the "
-                                                        f"reading-resolution stderr {se[ax]:.5f}"))
-            printed_veh = pr_total - printed["rig"]["I"]
-        veh[ax] = printed_veh if use == "printed" else out["vehicle"][ax]
+        veh[ax] = printed[ax]["I"] - printed["rig"]["I"] if use == "printed" else out["vehicle"][ax]
         if ax in THESIS_TABLE_3_1:
-            res.checks.append(compare(f"Table 3.1 I{ax}{ax} ({use} totals)", veh[ax], THESIS_TABLE_3_1[ax],
-                                      "kg*m^2", digits=4))
-            res.checks.append(compare(f"Table 3.1 I{ax}{ax} recomputed from A0, A1, T", out["vehicle"][ax],
-                                      THESIS_TABLE_3_1[ax], "kg*m^2", digits=4,
-                                      reason_if_differs="Table A.1's printed I for the rig/y/z rows is not "
-                                                        "reproduced by their own T and gamma (within stderr)"))
-    if have_printed:
-        res.checks.append(compare("A.1 rig I from its T = 3.86 s", out["total"]["rig"], printed["rig"]["I"],
-                                  "kg*m^2", digits=4, reason_if_differs="printed rig inertia not reproduced "
-                                                                        "by its own row (within stderr)"))
+            if use == "printed":
+                res.checks.append(Check(f"Table 3.1 I{ax}{ax} (printed totals minus printed rig)", ours=veh[ax],
+                                        thesis=THESIS_TABLE_3_1[ax], unit="kg*m^2", status="info",
+                                        reason="settings.inertia.total_from = printed: the value is Table A.1's "
+                                               "printed I row, not a result; flagged derived in params.yaml"))
+            res.checks.append(within_stderr(f"Table 3.1 I{ax}{ax} computed from A0, A1, T", out["vehicle"][ax],
+                                            THESIS_TABLE_3_1[ax], se[ax], "kg*m^2",
+                                            "the printed Table 3.1 value is not reproduced"))
     res.results["vehicle_kg_m2"] = veh
     res.results["total_from"] = use
+    res.results["total_stderr_kg_m2"] = se_tot
     inertia_params = {}
     for ax in veh:
         key = "I" + ax * 2
-        inertia_params[key] = quantity(round(veh[ax], 6), "kg*m^2", stage=STAGE, stderr=round(se[ax], 6),
-                                       note=f"totals {use}; stderr from reading resolution "
-                                            f"(A {math.degrees(res_a):g} deg, T {res_t:g} s, uniform)")
+        if use == "printed":
+            q = quantity(round(veh[ax], 6), "kg*m^2", stage=STAGE, stderr=round(se[ax], 6),
+                         note=f"derived: Table A.1's printed I of setup {names[ax]} minus the printed rig "
+                              f"(reproduces Table 3.1's {THESIS_TABLE_3_1.get(ax)}); not computed from the "
+                              f"measurements, which give {out['vehicle'][ax]:.5f} (settings.inertia.total_from: "
+                              f"printed)")
+            q["derived"] = True
+        else:
+            q = quantity(round(veh[ax], 6), "kg*m^2", stage=STAGE, stderr=round(se[ax], 6),
+                         note=f"I = k/(omega_d^2 + gamma^2) from A0, A1, T of Table A.1 (setup {names[ax]} minus "
+                              f"{names['rig']}, k from the {names['prism']}); stderr from reading resolution "
+                              f"(A {math.degrees(res_a):g} deg, T {res_t:g} s, uniform)")
+        inertia_params[key] = q
     res.params = {"vehicle": {"inertia": inertia_params}}
     res.figures["inertia"] = _bar_figure(veh, se, out["vehicle"])
     import pandas as pd
@@ -228,8 +259,8 @@ def _bar_figure(veh, se, rec):
     fig, ax = new_figure(figsize=(6, 3.5))
     axes = list(veh)
     x = np.arange(len(axes))
-    ax.bar(x - 0.2, [veh[a] for a in axes], 0.2, yerr=[se[a] for a in axes], label="identified", capsize=3)
-    ax.bar(x, [rec[a] for a in axes], 0.2, label="recomputed from A0, A1, T")
+    ax.bar(x - 0.2, [veh[a] for a in axes], 0.2, yerr=[se[a] for a in axes], label="in params.yaml", capsize=3)
+    ax.bar(x, [rec[a] for a in axes], 0.2, label="computed from A0, A1, T")
     ax.bar(x + 0.2, [THESIS_TABLE_3_1.get(a, np.nan) for a in axes], 0.2, label="thesis Table 3.1")
     ax.set_xticks(x, [f"I{a}{a}" for a in axes])
     ax.set_ylabel("moment of inertia [kg m$^2$]")

@@ -96,7 +96,8 @@ settings:
     prism_inertia_kg_m2: 0.0051
     amplitude_resolution_deg: 1.0     # amplitudes were read by eye
     period_resolution_s: 0.01         # tachometer, printed to 0.01 s
-    total_from: printed               # Table A.1 prints I per setup; see docs/thesis_errata.md E4
+    # total_from: recomputed (default) computes every total from its A0, A1, T; 'printed' would take
+    # Table A.1's I row instead (flagged derived in params.yaml).  docs/thesis_errata.md E4
   # >>> motors settings
   motors:                           # thesis 3.2.3-3.2.7, see docs/actuators.md
     compare_with_thesis: true
