@@ -317,18 +317,42 @@ class Runner:
         incomplete (``show`` and ``list`` say so).  Leftovers of a killed run are cleaned first.
         """
         names = self.order(targets)
-        self.check_owner()
-        self.clean_leftovers()
-        outcomes = []
-        self.ingest([n for n in names])
-        for n in names:
-            outcomes.append(self.run_stage(n))
-        if self._running:
-            self.manifest["generation"] = int(self.manifest.get("generation", 0)) + 1
-            self._save_manifest()
-            (self.out / RUNNING).unlink(missing_ok=True)
-            self._running = False
+        with self._lock():
+            self.manifest = self._load_manifest()      # another run may have finished while we waited
+            self._keys.clear()
+            self.check_owner()
+            self.clean_leftovers()
+            outcomes = []
+            self.ingest([n for n in names])
+            for n in names:
+                outcomes.append(self.run_stage(n))
+            if self._running:
+                self.manifest["generation"] = int(self.manifest.get("generation", 0)) + 1
+                self._save_manifest()
+                (self.out / RUNNING).unlink(missing_ok=True)
+                self._running = False
         return outcomes
+
+    def _lock(self):
+        """An exclusive lock on the output folder: a second run waits until the first has finished."""
+        import contextlib
+        import fcntl
+
+        @contextlib.contextmanager
+        def held():
+            self.out.mkdir(parents=True, exist_ok=True)
+            with open(self.out / ".lock", "a+") as fh:
+                try:
+                    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    self.echo(f"waiting for another run writing {self.out} ...")
+                    fcntl.flock(fh, fcntl.LOCK_EX)
+                try:
+                    yield
+                finally:
+                    fcntl.flock(fh, fcntl.LOCK_UN)
+
+        return held()
 
     _running = False
 

@@ -1,0 +1,97 @@
+"""What a kill leaves and what two runs at once leave: outputs whole, or visibly marked incomplete.
+
+Each test runs the pipeline in subprocesses on a copy of the default campaign, limited to the
+identification stages and params (the simulator stages are not needed to test the runner).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from campaign_helpers import ROOT, THESIS_CAMPAIGN
+
+TARGET = "params"
+
+
+def _cmd(camp: Path, out: Path, *extra: str) -> list[str]:
+    return [sys.executable, str(ROOT / "pipeline.py"), TARGET, "--campaign", str(camp), "--out", str(out), "-q",
+            *extra]
+
+
+def _tree_hash(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _whole(out: Path) -> bool:
+    """The outputs belong together: manifest and params.yaml parse, every listed output exists."""
+    m = json.loads((out / "manifest.json").read_text())
+    params = yaml.safe_load((out / "params.yaml").read_text())
+    assert isinstance(params, dict) and "vehicle" in params
+    return all((out / o).exists() for st in m["stages"].values() for o in st.get("outputs", []))
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    camp = tmp_path_factory.mktemp("kill") / "aliv3_2013"
+    shutil.copytree(THESIS_CAMPAIGN, camp)
+    return camp
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay_s", [0.3, 1.5, 3.0, 6.0])
+def test_a_killed_run_is_whole_or_marked_incomplete(campaign, tmp_path, delay_s):
+    raw_before = _tree_hash(campaign)
+    out = tmp_path / "out"
+    subprocess.run(_cmd(campaign, out), check=True, cwd=ROOT)      # a complete run first
+    assert not (out / "RUNNING").exists() and _whole(out)
+    proc = subprocess.Popen(_cmd(campaign, out, "--force"), cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    time.sleep(delay_s)
+    finished = proc.poll() is not None
+    if not finished:
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    # no marker: the outputs are whole (the previous run's, if the kill came before the first write);
+    # marker: the folder says it is incomplete.  params.yaml is never torn either way
+    assert (out / "RUNNING").exists() or _whole(out)
+    if finished:
+        assert proc.returncode == 0 and not (out / "RUNNING").exists()
+    assert yaml.safe_load((out / "params.yaml").read_text())["vehicle"]
+    lst = subprocess.run([sys.executable, str(ROOT / "pipeline.py"), "list", "--campaign", str(campaign),
+                          "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert ("incomplete" in lst.stderr) == (out / "RUNNING").exists()
+    # a recovery run cleans the leftovers and ends whole, without the marker
+    subprocess.run(_cmd(campaign, out), check=True, cwd=ROOT)
+    assert not (out / "RUNNING").exists() and _whole(out)
+    assert not list((out / "stages").glob(".*")) and not list(out.rglob(".*.tmp"))
+    assert _tree_hash(campaign) == raw_before
+
+
+@pytest.mark.slow
+def test_two_runs_at_once_do_not_corrupt_the_outputs(campaign, tmp_path):
+    out = tmp_path / "out"
+    procs = [subprocess.Popen(_cmd(campaign, out, "--force"), cwd=ROOT, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert not (out / "RUNNING").exists() and _whole(out)
+    # the second run waited for the first (the lock), so the manifest counts two complete runs
+    assert json.loads((out / "manifest.json").read_text())["generation"] == 2
+    # and a third, sequential run finds everything up to date and changes nothing
+    before = _tree_hash(out)
+    subprocess.run(_cmd(campaign, out), check=True, cwd=ROOT)
+    after = _tree_hash(out)
+    assert {k: v for k, v in after.items() if k != "manifest.json"} == \
+        {k: v for k, v in before.items() if k != "manifest.json"}
