@@ -17,8 +17,28 @@ DEFAULT_CAMPAIGN = Path("data") / "raw" / "aliv3_2013"
 
 
 def project_root() -> Path:
-    """Where ``data/`` lives: $ALIV3_ROOT, else the current folder."""
-    return Path(os.environ.get("ALIV3_ROOT") or Path.cwd())
+    """Where ``data/`` lives: $ALIV3_ROOT; else the current folder when it holds the default
+    campaign; else the checkout this package runs from (so the commands work from any folder)."""
+    if os.environ.get("ALIV3_ROOT"):
+        return Path(os.environ["ALIV3_ROOT"])
+    cwd = Path.cwd()
+    if (cwd / DEFAULT_CAMPAIGN / "bench.yaml").exists():
+        return cwd
+    checkout = Path(__file__).resolve().parents[2]
+    if (checkout / DEFAULT_CAMPAIGN / "bench.yaml").exists():
+        return checkout
+    return cwd
+
+
+def scenario_names() -> dict:
+    """Every scenario ``simulate`` knows: name -> one line (the Chapter 4 ones and the tilt ones)."""
+    from sim.scenarios import SCENARIOS
+    from sim.tilt_control import SCENARIOS as TILT
+
+    names = {n: (getattr(v, "description", "") or getattr(v, "title", "") or "Chapter 4 scenario")
+             for n, v in SCENARIOS.items()}
+    names.update({f"tilt_{n}": f"tilt-rotor scenario ({n.replace('_', ' ')}, GPS and servos)" for n in TILT})
+    return names
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -49,7 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("key", nargs="?", default="", help="e.g. vehicle.inertia.Ixx, motors.1.hover_pwm, validation.verdict")
     p = sub.add_parser("simulate", help="simulate one scenario from params.yaml")
     _common(p)
-    p.add_argument("--scenario", required=True, help="scenario name (see --list-scenarios)")
+    p.add_argument("--scenario", help="scenario name (see --list-scenarios)")
+    p.add_argument("--list-scenarios", action="store_true", help="list the scenario names and exit")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="seconds")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--params", metavar="PATH", help="params.yaml to use (default the campaign's)")
@@ -163,9 +184,23 @@ def _dispatch(args) -> int:
         if v != "PASS":
             print(f"validation verdict: {v} (--strict)", file=sys.stderr)
             return 3
-    if args.command == "run":
-        print(f"outputs in {out}")
+    if args.command == "linearize":
+        _print_linearization(out)
+    print(f"outputs in {out}")
     return 0
+
+
+def _print_linearization(out: Path) -> None:
+    """Ranks (with the smallest singular values) and where the matrices were written."""
+    r = _validation(out, ["linearize"])
+    for key, val in sorted(r.items()):
+        if isinstance(val, dict):
+            for k2, v2 in val.items():
+                if "rank" in k2 and not isinstance(v2, (dict, list)):
+                    print(f"{key}.{k2}: {v2}")
+    files = sorted((out / "linearization").glob("*.csv"))
+    if files:
+        print("matrices (CSV): " + ", ".join(str(f) for f in files))
 
 
 def _validation(out: Path, stages=None) -> dict:
@@ -218,18 +253,49 @@ def _show(out: Path, key: str) -> int:
     return 0
 
 
+def _simulate_tilt(vehicle, name: str, duration, seed: int) -> dict:
+    """One tilt-rotor scenario as a stage-shaped dict (results, tables, figures)."""
+    import pandas as pd
+
+    from sim.tilt_control import design_tilt, run_tilt_scenario
+    from sim.tilt_stage import _figure, scenario_metrics
+
+    run = run_tilt_scenario(design_tilt(vehicle), name, seed=seed, duration=duration)
+    cols = ["u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s", "x_m", "y_m", "z_m",
+            "phi_rad", "theta_rad", "psi_rad"]
+    df = pd.DataFrame(run["x"], columns=cols)
+    df.insert(0, "time_s", run["t"])
+    return {"results": {name: scenario_metrics(run)}, "tables": {"trajectory": df}, "figures": {name: _figure(run)}}
+
+
 def _simulate(runner, args) -> int:
     import io
 
     from aliv3_ident.pipeline.runner import atomic_write_bytes
 
+    from aliv3_ident.core.errors import InputError
     from sim.chapter4 import simulate_scenario
-    from sim.params import load_params
+    from sim.params import ParamsError, load_params
 
+    names = scenario_names()
+    if args.list_scenarios:
+        for n, what in names.items():
+            print(f"{n:<22} {what}")
+        return 0
+    if not args.scenario or args.scenario not in names:
+        raise InputError(("unknown scenario '%s'" % args.scenario if args.scenario else "no --scenario given")
+                         + "; valid: " + ", ".join(names), column="--scenario")
     params = Path(args.params) if args.params else runner.out / "params.yaml"
     if not args.params:
         runner.run(["params"])
-    res = simulate_scenario(load_params(params), args.scenario, duration=args.duration, seed=args.seed)
+    try:
+        vehicle = load_params(params)
+    except ParamsError as e:
+        raise InputError(str(e), file=params) from None
+    if args.scenario.startswith("tilt_"):
+        res = _simulate_tilt(vehicle, args.scenario[len("tilt_"):], args.duration, args.seed)
+    else:
+        res = simulate_scenario(vehicle, args.scenario, duration=args.duration, seed=args.seed)
     d = runner.out / "simulations" / f"{args.scenario}_seed{args.seed}"
     for name, df in res.get("tables", {}).items():
         buf = io.BytesIO()
