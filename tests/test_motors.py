@@ -171,13 +171,23 @@ def test_rpm_per_volt_over_time(motors):
     # battery voltage = RPM / (RPM/V): first row 5085 rpm / 412 rpm/V
     assert rv["voltage_range_V"][1] == pytest.approx(5085 / 412, rel=1e-12)
     checks = {c.name: c for c in motors.checks}
-    assert checks["3.2.4 ii max relative difference of RPM/V over time"].status == "differs"
-    assert checks["3.2.4 ii max relative difference of RPM/V over time"].reason
+    for name, printed, table in (("max relative difference of RPM/V over time", 1.74, "1.72"),
+                                 ("max relative error of RPM = mean(RPM/V) * V", 1.0, "0.92"),
+                                 ("mean relative error of RPM = mean(RPM/V) * V", 0.47, "0.48")):
+        c = checks[f"3.2.4 ii {name}"]
+        assert c.thesis == printed and c.status == "differs"
+        assert "cannot be reproduced" in c.reason and table in c.reason and "E11" in c.reason
+    # no check shows what the code computed as if the thesis printed it
+    assert not any(c.thesis in (1.72, 0.92, 0.48, 1.22, 0.79) for c in motors.checks)
 
 
 def test_bec(motors):
     b = motors.results["bec"]["rpm_per_volt"]
     assert round(b["max_rel_diff_pct"], 2) == 1.22 and round(b["mean_rel_diff_pct"], 2) == 0.79
+    checks = {c.name: c for c in motors.checks}
+    for label, printed, table in (("max", 1.19, "1.22"), ("mean", 0.82, "0.79")):
+        c = checks[f"3.2.6 {label} relative difference of RPM/V with/without BEC"]
+        assert c.thesis == printed and c.status == "differs" and table in c.reason and "E11" in c.reason
     assert "fig3_14_bec" in motors.figures
 
 
@@ -199,13 +209,15 @@ def test_endurance(motors):
 # ------------------------------------------------------------------------------------------ hover
 def test_hover_pwm(hover):
     r = hover.results
-    # with the thesis's rounded C_T = 0.0140 the hover speed is 577.0 rad/s and the printed lines give
-    # 1632.4, 1655.1, 1617.0, 1632.9 us, thesis erratum E13 (docs/thesis_errata.md); the identified C_T (0.01396)
-    # is within 0.3 %
+    # the thesis prints no hover PWM or speed: with its rounded C_T = 0.0140 the hover speed is 577.0 rad/s
+    # and the printed lines give 1632.4, 1655.1, 1617.0, 1632.9 us (thesis erratum E13, docs/thesis_errata.md);
+    # the checks show them in the reason only, never as a thesis value
     checks = {c.name: c for c in hover.checks}
-    assert checks["hover rotor speed (thesis C_T = 0.0140)"].status == "matches"
-    for m in "1234":
-        assert checks[f"hover PWM motor {m} (thesis C_T = 0.0140, printed line)"].status == "matches"
+    c = checks["hover rotor speed: identified K_T vs the thesis's printed C_T"]
+    assert c.status == "info" and c.thesis is None and "577.04" in c.reason
+    for m, pwm in {"1": 1632.4, "2": 1655.1, "3": 1617.0, "4": 1632.9}.items():
+        c = checks[f"hover PWM motor {m}: identified model vs the thesis's printed model"]
+        assert c.status == "info" and c.thesis is None and f"{pwm:.1f} us" in c.reason
     for m, pwm in {"1": 1632.4, "2": 1655.1, "3": 1617.0, "4": 1632.9}.items():
         p = hover.params["motors"][m]["hover_pwm"]
         assert p["unit"] == "us" and abs(p["value"] - pwm) < 3.0 and p["stderr"] > 0

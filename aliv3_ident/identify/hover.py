@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from aliv3_ident.core.lookup import get_path
-from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
+from aliv3_ident.core.results import Check, StageInput, StageResult, quantity
 from aliv3_ident.core.units import RPM
 from aliv3_ident.identify import figures_motors as figs
 from aliv3_ident.identify.motors import THESIS, THESIS_LINES, current_at_pwm
@@ -21,11 +21,10 @@ from aliv3_ident.ingest.campaign import bench_value
 
 HOVER_STAGE = "hover"
 
-# hover PWM derived from the thesis's numbers (C_T = 0.0140, the printed lines THESIS_LINES, 11.1 V):
-# thesis erratum E13 (docs/thesis_errata.md)
-THESIS_HOVER_PWM = {"1": 1632.4, "2": 1655.1, "3": 1617.0, "4": 1632.9}
-THESIS_HOVER_OMEGA = 577.0          # rad/s (5510 rpm)
-THESIS_C_T = 0.0140
+# The thesis prints no hover PWM and no hover speed: the checks below compute them from its printed
+# C_T = 0.0140 and lines (THESIS_LINES) at 11.1 V (1632.4, 1655.1, 1617.0, 1632.9 us; 577.0 rad/s,
+# thesis erratum E13, docs/thesis_errata.md) and show them in the reason, never as a thesis value.
+THESIS_C_T = 0.0140                 # thesis 3.2.8 (printed)
 
 
 def _rho_r(bench):
@@ -87,24 +86,18 @@ def identify_hover(inp: StageInput) -> StageResult:
                                                            f"and the RPM/V line")}
         if not d["inside_fit_range"]:
             res.warnings.append(f"motor {mk}: hover PWM {pwm:.1f} us is outside its fit range {fit['fit_range_us']}")
-        if thesis and mk in THESIS_HOVER_PWM and fit.get("source") == "pwm_rpm_per_volt":
-            c = compare(f"hover PWM motor {mk} (identified K_T, within 0.1 %)", pwm, THESIS_HOVER_PWM[mk], "us", rel=0.001)
-            c.reason = (f"identified C_T = {K / (_rho_r(inp.bench)[2] or 1):.5f} vs the thesis's rounded 0.0140 moves "
-                        f"omega0 by {(w0 / THESIS_HOVER_OMEGA - 1) * 100:+.2f} % and the PWM by "
-                        f"{pwm - THESIS_HOVER_PWM[mk]:+.1f} us")
-            res.checks.append(c)
+        if thesis and mk in THESIS_LINES and fit.get("source") == "pwm_rpm_per_volt":
             rho, r, f4 = _rho_r(inp.bench)
             if f4:
-                Kt = f4 * THESIS_C_T
-                k_t = math.sqrt(m * g / (n * Kt)) / volt
+                k_t = math.sqrt(m * g / (n * f4 * THESIS_C_T)) / volt
                 ts, ti, _ = THESIS_LINES[mk]
                 pt = (k_t / RPM - ti) / ts
-                res.checks.append(compare(f"hover PWM motor {mk} (thesis C_T = 0.0140, printed line)", pt,
-                                          THESIS_HOVER_PWM[mk], "us", digits=1))
-                pt2 = (k_t - b) / a
-                res.checks.append(compare(f"hover PWM motor {mk} (thesis C_T = 0.0140, identified line, +-0.5 us)",
-                                          pt2, THESIS_HOVER_PWM[mk], "us", rel=0.5 / THESIS_HOVER_PWM[mk],
-                                          reason_if_differs="the identified line differs from the printed one"))
+                res.checks.append(Check(f"hover PWM motor {mk}: identified model vs the thesis's printed model",
+                                        ours=pwm, thesis=None, unit="us", status="info",
+                                        reason=f"the thesis prints no hover PWM; its printed C_T = 0.0140 and "
+                                               f"motor {mk} line give {pt:.1f} us at {volt:g} V (computed here, "
+                                               f"thesis erratum E13); identified C_T = {K / f4:.5f} moves the PWM by "
+                                               f"{pwm - pt:+.1f} us"))
     # thrust to weight: the model at the highest PWM inside every motor's fit range, and the measurement
     top = min(fit["fit_range_us"][1] for fit in lines.values())
     tm = {mk: K * ((fit["slope"] * top + fit["intercept"]) * volt) ** 2 for mk, fit in lines.items()}
@@ -173,9 +166,11 @@ def identify_hover(inp: StageInput) -> StageResult:
             params["hover"]["endurance"] = quantity(round_sig(cap / total), "s", stage=HOVER_STAGE,
                                                     note="battery capacity / hover current (whole capacity usable)")
         if thesis and a5 is not None:
+            # 18.805 A is a sizing estimate with no stated uncertainty: a difference is reported, a near
+            # value is information (no basis for a tolerance that would make it a match)
             res.checks.append(Check("hover current predicted from the identified model vs Fernandes' 18.805 A",
                                     ours=round(total, 3), thesis=THESIS["assumed_current_A"], unit="A",
-                                    status="differs" if abs(total - 18.805) > 0.05 * 18.805 else "matches",
+                                    status="differs" if abs(total - 18.805) > 0.05 * 18.805 else "info",
                                     reason=(f"I(PWM) of Table A.5 at each motor's hover PWM sums to {total:.1f} A; "
                                             f"by thrust (I at T = m g/4) {sum(out['hover_current_by_thrust_A'].values()):.1f} A. "
                                             f"The 18.805 A was a sizing estimate, not a measurement; with {total:.1f} A "
@@ -185,10 +180,11 @@ def identify_hover(inp: StageInput) -> StageResult:
         rho, r, f4 = _rho_r(inp.bench)
         if f4:
             w_t = math.sqrt(m * g / (n * f4 * THESIS_C_T))
-            res.checks.append(compare("hover rotor speed (thesis C_T = 0.0140)", w_t, THESIS_HOVER_OMEGA, "rad/s",
-                                      digits=1))
-        res.checks.append(compare("hover rotor speed (identified K_T)", w0, THESIS_HOVER_OMEGA, "rad/s", rel=0.002,
-                                  reason_if_differs="identified K_T differs from the thesis's"))
+            res.checks.append(Check("hover rotor speed: identified K_T vs the thesis's printed C_T", ours=w0,
+                                    thesis=None, unit="rad/s", status="info",
+                                    reason=f"the thesis prints no hover speed; its C_T = 0.0140 gives {w_t:.2f} rad/s "
+                                           f"(computed here), the identified K_T {w0:.2f} rad/s "
+                                           f"({(w0 / w_t - 1) * 100:+.2f} %)"))
     res.results = out
     res.params = params
     res.figures["hover_point"] = figs.fig_hover(out, lines)

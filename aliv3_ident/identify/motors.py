@@ -41,10 +41,9 @@ THESIS = {
     "assumed_current_A": 18.805, "cap_min_mAh": 3134.0, "endurance_min": 15.95,
     "validation_near_op_pct": 1.0, "validation_max_pct": 4.5,   # 3.2.5 Figure 3.13
 }
-# what the printed tables give (the thesis computed from unrounded data):
-# thesis erratum E11 (docs/thesis_errata.md)
-TABLE_VALUES = {"rpmv_spread_pct": 1.72, "rpm_est_max_pct": 0.92, "rpm_est_mean_pct": 0.48,
-                "bec_max_pct": 1.22, "bec_mean_pct": 0.79}
+# the printed Table A.6 does not reproduce the five percentages of 3.2.4 ii and 3.2.6 (it gives
+# 1.72, 0.92, 0.48, 1.22, 0.79): thesis erratum E11 (docs/thesis_errata.md).  The checks compare
+# with the printed numbers only; what the table gives is the computed value ("ours").
 
 
 # -------------------------------------------------------------------------- PWM-RPM (3.2.3, A.2)
@@ -473,10 +472,11 @@ def identify_motors(inp: StageInput) -> StageResult:
                                     f"{', '.join(map(str, f['outlier_lines']))}) are outliers of the two-regime "
                                     f"fit and were left out")
             if thesis and "breakpoint_s" in f:
-                res.checks.append(compare(f"3.2.4 end of the steep first regime, {label} (+-50 %)",
-                                          f["breakpoint_s"], 200.0, "s", rel=0.5,
-                                          reason_if_differs="the breakpoint of the piecewise-linear fit is far "
-                                                            "from the ~200 s the thesis reads off Figure 3.8"))
+                res.checks.append(Check(f"3.2.4 end of the steep first regime, {label}",
+                                        ours=f["breakpoint_s"], thesis=200.0, unit="s", status="info",
+                                        reason="the thesis reads 'the first 200 seconds' off Figure 3.8 with no "
+                                               "stated precision, so no tolerance has a basis; the breakpoint of "
+                                               "the piecewise-linear fit is shown for information"))
     else:
         skipped.append("time_rpm (no time_rpm log)")
     name, df = first("battery_vs_supply")
@@ -488,9 +488,9 @@ def identify_motors(inp: StageInput) -> StageResult:
         if thesis:
             ps, bt = bs["power_supply"], bs["battery"]
             res.checks.append(Check("3.2.4 i on the 11.1 V supply the speed stays in a narrow range",
-                                    ours=round(ps["range_pct"], 3), thesis="constrained range", unit="%",
-                                    status="matches" if ps["range_pct"] < 0.25 * bt["range_pct"] else "differs",
-                                    reason=f"battery range {bt['range_pct']:.2f} %, slope "
+                                    ours=round(ps["range_pct"], 3), thesis=None, unit="%", status="info",
+                                    reason=f"the thesis prints no number (it says the speed is 'constrained'); "
+                                           f"battery range {bt['range_pct']:.2f} %, slope "
                                            f"{bt['slope_rad_s2'] / RPM * 60:.2f} rpm/min vs supply "
                                            f"{ps['slope_rad_s2'] / RPM * 60:.2f} rpm/min"))
     else:
@@ -506,8 +506,8 @@ def identify_motors(inp: StageInput) -> StageResult:
             res.figures["fig3_11_rpm_per_volt_time"] = figs.fig_rpm_per_volt_time(df, rv)
             done.append("rpm_per_volt over time (3.2.4 ii)")
             if thesis:
-                why = ("the thesis computed from unrounded RPM/V; the printed Table A.6 (RPM/V to 1 rpm/V) "
-                       "gives {:.2f} %")
+                why = ("the thesis's arithmetic cannot be reproduced: the printed Table A.6 (RPM/V to 1 rpm/V) "
+                       "gives {:.2f} % (thesis erratum E11, docs/thesis_errata.md; presumably unrounded data)")
                 for k, ours in (("rpmv_spread_pct", rv["spread_pct"]), ("rpm_est_max_pct", rv["rpm_est_max_error_pct"]),
                                 ("rpm_est_mean_pct", rv["rpm_est_mean_error_pct"])):
                     nd = 1 if k == "rpm_est_max_pct" else 2
@@ -516,9 +516,6 @@ def identify_motors(inp: StageInput) -> StageResult:
                              "rpm_est_mean_pct": "mean relative error of RPM = mean(RPM/V) * V"}[k]
                     res.checks.append(compare(f"3.2.4 ii {label}", ours, THESIS[k], "%", digits=nd,
                                               reason_if_differs=why.format(ours)))
-                    res.checks.append(compare(f"3.2.4 ii {label} (from the printed table, thesis erratum E11)",
-                                              ours, TABLE_VALUES[k], "%", digits=2,
-                                              reason_if_differs="not reproduced from the printed Table A.6"))
         else:
             skipped.append("rpm_per_volt over time (bec log has no RPM/V with BEC column)")
         if have_k:
@@ -532,12 +529,9 @@ def identify_motors(inp: StageInput) -> StageResult:
                     label = "max" if "max" in k else "mean"
                     res.checks.append(compare(f"3.2.6 {label} relative difference of RPM/V with/without BEC",
                                               ours, THESIS[k], "%", digits=2,
-                                              reason_if_differs=f"the thesis computed from unrounded RPM/V; the "
-                                                                f"printed Table A.6 gives {ours:.2f} %"))
-                    res.checks.append(compare(f"3.2.6 {label} relative difference of RPM/V with/without BEC "
-                                              f"(from the printed table, thesis erratum E11)", ours, TABLE_VALUES[k],
-                                              "%", digits=2,
-                                              reason_if_differs="not reproduced from the printed Table A.6"))
+                                              reason_if_differs=f"the thesis's arithmetic cannot be reproduced: the "
+                                                                f"printed Table A.6 gives {ours:.2f} % (thesis "
+                                                                f"erratum E11, docs/thesis_errata.md)"))
         else:
             skipped.append("bec (the bec log lacks the RPM/V with and without BEC columns)")
     else:
@@ -578,10 +572,12 @@ def identify_motors(inp: StageInput) -> StageResult:
                                         "(tabulated column)", ours=tab["max_near_op_pct"],
                                         thesis=THESIS["validation_near_op_pct"], unit="%",
                                         status="matches" if tab["max_near_op_pct"] < 1.0 else "differs",
-                                        reason=f"per-PWM mean over motors at {vreg[0]:g}-{vreg[1]:g} us"))
+                                        reason=f"per-PWM mean over motors at {vreg[0]:g}-{vreg[1]:g} us; the limit is "
+                                               f"the thesis's own statement (3.2.5: 'under 1%')"))
                 res.checks.append(Check("3.2.5 validation: relative error never above 4.5 % (tabulated column)",
                                         ours=tab["max_single_pct"], thesis=THESIS["validation_max_pct"], unit="%",
-                                        status="matches" if tab["max_single_pct"] <= 4.5 else "differs"))
+                                        status="matches" if tab["max_single_pct"] <= 4.5 else "differs",
+                                        reason="the limit is the thesis's own statement (3.2.5: 'never up to 4,5%')"))
             if lin:
                 res.checks.append(Check("3.2.5 validation: relative error of the lines near the operating point < 1 %",
                                         ours=lin["max_near_op_pct"], thesis=THESIS["validation_near_op_pct"], unit="%",
@@ -673,9 +669,11 @@ def identify_motors(inp: StageInput) -> StageResult:
                                                f"fitted lines is at {e['knee_s'] / 60:.2f} min"))
             if "predicted_endurance_s" in e and e.get("knee_s"):
                 res.checks.append(Check(f"endurance at {e['pwm_us']:g} us predicted from Table A.5's currents vs the knee",
-                                        ours=round(e["predicted_endurance_s"] / 60, 3), thesis=round(e["knee_s"] / 60, 3),
+                                        ours=round(e["predicted_endurance_s"] / 60, 3), thesis=None,
                                         unit="min", status="info",
-                                        reason=f"{e['predicted_current_A']['total']:.2f} A in total at {e['pwm_us']:g} us "
+                                        reason=f"the knee of Table A.7 (computed, not printed) is at "
+                                               f"{e['knee_s'] / 60:.2f} min; "
+                                               f"{e['predicted_current_A']['total']:.2f} A in total at {e['pwm_us']:g} us "
                                                f"(4 motors, linear interpolation of A.5) drains "
                                                f"{e['capacity_mAh']:.0f} mAh in {e['predicted_endurance_s'] / 60:.1f} min"))
     else:
