@@ -37,13 +37,38 @@ def _q(bench, key, unit, out_unit=None, **kw):
     note = node.get("note") if isinstance(node, dict) else None
     if isinstance(node, dict) and node.get("assumed"):
         kw["assumed"] = True
+    derived = isinstance(node, dict) and (node.get("derived") or str(src or "").lower().startswith("derived"))
     if isinstance(node, dict) and "stderr" in node and isinstance(v, float):
         # same unit conversion as the value (bench_value of a shifted copy gives the factor)
         scale = bench_value({"q": {"value": 1.0, "unit": node.get("unit", unit)}}, "q", unit) - \
             bench_value({"q": {"value": 0.0, "unit": node.get("unit", unit)}}, "q", unit)
         kw["stderr"] = abs(float(node["stderr"]) * scale)
-    return quantity(v, out_unit or unit, source=kw.pop("source", src or f"bench.yaml {key}"),
-                    note=kw.pop("note", note), **kw)
+    q = quantity(v, out_unit or unit, source=kw.pop("source", src or f"bench.yaml {key}"),
+                 note=kw.pop("note", note), **kw)
+    if derived:
+        # chosen so that a printed number comes out, not measured
+        q["derived"] = True
+    return q
+
+
+def _accelerometer_sensitivity(bench: dict) -> dict | None:
+    """The accelerometer sensitivity eq. 3.9 implies: the datasheet's V/g at its specified supply,
+    scaled ratiometrically to the board's supply (0.300 V/g at 3 V -> 0.33 V/g at 3.3 V), in V/(m/s^2)."""
+    acc = (((bench.get("sensors") or {}).get("datasheet") or {}).get("accelerometer")) or {}
+
+    def val(k):
+        v = acc.get(k)
+        v = v.get("value") if isinstance(v, dict) else v
+        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+    s, vs, vb, g = val("sensitivity"), val("sensitivity_supply"), val("supply"), val("g") or 9.81
+    if s is None or vs is None or vb is None:
+        return None
+    s_v_g = s * vb / vs
+    return quantity(float(f"{s_v_g / g:.8g}"), "V*s^2/m", source="bench.yaml sensors.datasheet.accelerometer",
+                    note=f"derived: {s:g} V/g at {vs:g} V scaled to the {vb:g} V supply = {s_v_g:.3g} V/g, the "
+                         f"sensitivity that reproduces eq. 3.9's printed resolution 0.02395 m/s^2 (the printed "
+                         f"0.3 V would give 0.02635); not measured")
 
 
 def base_params(bench: dict, campaign: str) -> dict:
@@ -51,6 +76,9 @@ def base_params(bench: dict, campaign: str) -> dict:
     p: dict = {"schema_version": SCHEMA_VERSION, "campaign": campaign, "package_version": __version__}
     veh = {"mass": _q(bench, "vehicle.mass", "kg"), "arm_length": _q(bench, "vehicle.arm_length", "m"),
            "cg_height": _q(bench, "vehicle.cg_height", "m")}
+    if veh["arm_length"] is not None and veh["arm_length"].get("derived"):
+        veh["arm_length"]["note"] = ("derived: the arm length that reproduces Appendix C's input matrix B is "
+                                     "0.2998 m, rounded to 0.30 m; not measured (docs/numerics.md 'Arm length')")
     for k in ("mass", "arm_length"):
         if veh[k] is None:
             raise InputError("missing required value", file="bench.yaml", column=f"vehicle.{k}")
@@ -61,12 +89,15 @@ def base_params(bench: dict, campaign: str) -> dict:
            "pressure": _q(bench, "conditions.pressure", "Pa"),
            "sea_level_pressure": _q(bench, "conditions.sea_level_pressure", "Pa")}
     if env["gravity"] is None:
-        env["gravity"] = quantity(9.81, "m/s^2", source="default (thesis 2.3.4)")
+        env["gravity"] = quantity(9.81, "m/s^2", source="default (thesis 2.3.4)", assumed=True,
+                                  note="not in bench.yaml: the program's default 9.81 m/s^2")
     if env["sea_level_pressure"] is None:
-        env["sea_level_pressure"] = quantity(101325.0, "Pa", source="default (thesis eq. 2.105)")
+        env["sea_level_pressure"] = quantity(101325.0, "Pa", source="default (thesis eq. 2.105)", assumed=True,
+                                             note="not in bench.yaml: the program's default 101325 Pa")
     if env["air_density"] is None and env["temperature"] and env["pressure"]:
         rho = env["pressure"]["value"] / (287.05 * env["temperature"]["value"])
-        env["air_density"] = quantity(round(rho, 5), "kg/m^3", source="ideal gas from bench conditions")
+        env["air_density"] = quantity(round(rho, 5), "kg/m^3", source="ideal gas from bench conditions",
+                                      assumed=True, note="ideal gas, dry air R = 287.05 J/(kg K)")
     p["environment"] = {k: v for k, v in env.items() if v is not None}
     bat = {"nominal_voltage": _q(bench, "battery.nominal_voltage", "V"),
            "capacity": _q(bench, "battery.capacity", "C")}
@@ -103,6 +134,18 @@ def base_params(bench: dict, campaign: str) -> dict:
             pos = _q(bench, "sensors.position", "m")
             s["accelerometer"] = {"position": pos}
             s["gyroscope"] = {"position": copy.deepcopy(pos)}
+        sens_acc = _accelerometer_sensitivity(bench)
+        if sens_acc is not None:
+            sens_acc["derived"] = True
+            s.setdefault("accelerometer", {})["sensitivity"] = sens_acc
+        # the gyro bias random walk: the noise stage replaces this leaf when the logs identify it
+        rw = _q(bench, "assumptions.gyro_bias_random_walk", "rad/s/sqrt(s)", assumed=True) \
+            if "gyro_bias_random_walk" in (bench.get("assumptions") or {}) else None
+        if rw is None:
+            rw = quantity(1.0e-4, "rad/s/sqrt(s)", source="default (sim/params.py)", assumed=True,
+                          note="gyro bias random-walk density: not identified (the thesis gives none; the noise "
+                               "logs' Allan K is not resolved) — the program's default 1e-4 rad/s/sqrt(s)")
+        s.setdefault("gyroscope", {})["bias_random_walk"] = rw
         if s:
             p["sensors"] = s
     return p
@@ -196,7 +239,8 @@ def validate_params(p: dict) -> None:
 
 
 HEADER = """# params.yaml — the identified model of campaign {campaign} (aliv3-ident {version}).
-# Every leaf is {{value, unit, stderr?, ci95?, stage|source, assumed?, synthetic?, note?}}.
+# Every leaf is {{value, unit, stderr?, ci95?, stage|source, assumed?, derived?, synthetic?, note?}}
+# (derived: chosen so that a printed thesis number comes out, not measured).
 # SI units (kg, m, s, rad, N, N*m, V, Pa) except PWM (us); the motor lines motors.<i>.rpm_per_volt are
 # in rad/s/V and rad/s/(V*us) (omega = (slope*PWM + intercept)*V).
 # Frames: inertial NED; body x -> rotor 1, y -> rotor 4, z down.  Noise powers are Pow = sigma^2/f_s
