@@ -23,8 +23,6 @@ class CampaignLog(LogSpec):
     limits: dict = field(default_factory=dict)
 
 BENCH_FILE = "bench.yaml"
-#: Mass units of bench.yaml quantities: ``g`` is the gram here (``gf`` is gram-force, a force).
-_MASS = {"kg": 1.0, "g": 1e-3, "gram": 1e-3, "grams": 1e-3, "mg": 1e-6, "t": 1e3, "lb": 0.45359237}
 _NUMBER_TEXT = re.compile(r"^\s*[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)[eE][+-]?[0-9]+\s*$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
@@ -220,6 +218,60 @@ def _check_flow_depth(text: str, path: Path) -> None:
         i += 1
 
 
+def load_bench_schema() -> dict:
+    """The JSON Schema of bench.yaml shipped with the package (``aliv3_ident/ingest/bench_schema.json``)."""
+    import json
+    from importlib import resources
+
+    return json.loads(resources.files("aliv3_ident.ingest").joinpath("bench_schema.json").read_text(encoding="utf-8"))
+
+
+def _dotted(path) -> str:
+    out = ""
+    for p in path:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out
+
+
+def _schema_messages(err) -> list[tuple[str, str]]:
+    """(dotted key, message) pairs of one jsonschema error; an unknown key names the closest valid one."""
+    import difflib
+
+    key = _dotted(err.absolute_path)
+    if err.validator == "additionalProperties" and isinstance(err.instance, dict):
+        allowed = sorted((err.schema.get("properties") or {}).keys())
+        out = []
+        for x in sorted(set(err.instance) - set(allowed), key=str):
+            close = difflib.get_close_matches(str(x), allowed, n=1, cutoff=0.6)
+            hint = f"; did you mean '{close[0]}'?" if close else f" (known: {', '.join(allowed)})"
+            out.append((f"{key}.{x}" if key else str(x), f"unknown key{hint}"))
+        return out
+    if err.validator == "type":
+        want = err.validator_value if isinstance(err.validator_value, str) else " or ".join(err.validator_value)
+        return [(key, f"expected {want}, got {err.instance!r}")]
+    if err.validator == "enum":
+        return [(key, f"{err.instance!r} is not one of {', '.join(map(str, err.validator_value))}")]
+    return [(key, err.message)]
+
+
+def check_schema(bench: dict, path) -> None:
+    """Check bench.yaml against its JSON Schema (:func:`load_bench_schema`): block types, the known
+    keys and types of each stage's ``settings``.  Every error is reported at once: one error as the
+    usual one-line message naming the key; several as ``N errors in bench.yaml`` then one line each."""
+    import jsonschema
+
+    validator = jsonschema.Draft202012Validator(load_bench_schema())
+    found = [m for err in sorted(validator.iter_errors(bench), key=lambda e: [str(p) for p in e.absolute_path])
+             for m in _schema_messages(err)]
+    if not found:
+        return
+    if len(found) == 1:
+        raise InputError(found[0][1], file=path, column=found[0][0] or None)
+    lines = "\n".join(f"  {k or '<top>'}: {m}" for k, m in found)
+    raise InputError(f"{len(found)} errors in bench.yaml (checked against aliv3_ident/ingest/bench_schema.json):\n"
+                     f"{lines}", file=path)
+
+
 def resolve_inside(root: Path, rel: str, *, file: Path, key: str) -> Path:
     """Resolve ``rel`` against ``root``; refuse absolute paths and anything outside ``root``."""
     if not isinstance(rel, str) or not rel.strip():
@@ -258,6 +310,8 @@ def load_campaign(root: str | Path) -> Campaign:
     if not _NAME.match(name):
         raise InputError(f"campaign name '{name}' may only use letters, digits, '_', '-', '.'",
                          file=bench_path, column="campaign")
+    _walk_numbers(bench, "", bench_path)
+    check_schema(bench, bench_path)
     limits = check_bench(bench, bench_path)
     logs_raw = bench.get("logs")
     if logs_raw is None:
@@ -342,18 +396,74 @@ def bench_value(bench: dict, dotted: str, unit: str | None = None, default=None,
         return val
     if not isinstance(given_unit, str):
         raise InputError(f"unit must be text, got {given_unit!r}", file=file, column=dotted)
-    if unit in _MASS and given_unit.strip().lower() in _MASS:
-        return val * _MASS[given_unit.strip().lower()] / _MASS[unit]
-    if unit in _MASS and given_unit.strip().lower() in ("gf", "kgf", "gr", "n", "lbf"):
-        raise InputError(f"'{given_unit}' is a force; a mass is written in g or kg", file=file, column=dotted)
     try:
-        tok_g, fac_g, off_g = to_si(given_unit)
         tok_w, fac_w, off_w = to_si(unit)
+        # where a mass is expected, ``g`` is the gram (``gf`` is gram-force, a force)
+        tok_g, fac_g, off_g = to_si(given_unit, want=tok_w)
     except KeyError as e:
         raise InputError(f"unknown unit '{e.args[0]}'", file=file, column=dotted) from None
+    if tok_w == "kg" and tok_g == "N":
+        raise InputError(f"'{given_unit}' is a force; a mass is written in g or kg", file=file, column=dotted)
     if tok_g != tok_w:
         raise InputError(f"unit '{given_unit}' cannot be converted to '{unit}'", file=file, column=dotted)
     return ((val * fac_g + off_g) - off_w) / fac_w
+
+
+#: ISA sea-level air density (kg/m^3), used (flagged ``assumed``) when bench.yaml gives neither
+#: conditions.air_density nor conditions.temperature and pressure.
+ISA_AIR_DENSITY = 1.225
+#: Specific gas constant of dry air (J/(kg K)) for rho = p / (R T).
+R_AIR = 287.05
+_PROP_SIZE = re.compile(r"^\s*(?P<d>[0-9]+(?:\.[0-9]+)?)\s*[xX×*]\s*(?P<p>[0-9]+(?:\.[0-9]+)?)\s*(?:in|\")?\s*$")
+
+
+def parse_prop_size(text) -> tuple[float, float] | None:
+    """``"10x4.7"`` (diameter x pitch, inches, as propellers are sold) -> (diameter m, pitch m)."""
+    m = _PROP_SIZE.match(str(text))
+    if not m:
+        return None
+    return float(m.group("d")) * 0.0254, float(m.group("p")) * 0.0254
+
+
+def propeller_radius(bench: dict, file: str = BENCH_FILE) -> tuple[float | None, str | None]:
+    """(radius m, where it came from) from ``propeller.radius``, ``propeller.diameter`` (radius =
+    diameter / 2) or ``propeller.size`` ("10x4.7": diameter x pitch in inches); (None, None) if none."""
+    prop = bench.get("propeller") or {}
+    if not isinstance(prop, dict):
+        return None, None
+    r = bench_value(bench, "propeller.radius", "m", file=file)
+    d = bench_value(bench, "propeller.diameter", "m", file=file)
+    size = prop.get("size")
+    ds = None
+    if size is not None:
+        got = parse_prop_size(size)
+        if got is None:
+            raise InputError(f"'{size}' is not a propeller size 'DxP' (diameter x pitch in inches, e.g. 10x4.7)",
+                             file=file, column="propeller.size")
+        ds = got[0]
+    cands = [(v, k) for v, k in ((r, "propeller.radius"), (None if d is None else d / 2, "propeller.diameter / 2"),
+                                 (None if ds is None else ds / 2, f"propeller.size {size} (inches) / 2"))
+             if v is not None]
+    if not cands:
+        return None, None
+    for v, k in cands[1:]:
+        if abs(v - cands[0][0]) > 0.01 * cands[0][0]:
+            raise InputError(f"{k} = {v:.4g} m disagrees with {cands[0][1]} = {cands[0][0]:.4g} m; give one",
+                             file=file, column="propeller")
+    return float(cands[0][0]), cands[0][1]
+
+
+def air_density(bench: dict, file: str = BENCH_FILE) -> tuple[float, str, bool]:
+    """(rho kg/m^3, source, assumed): conditions.air_density, else p / (R T) from conditions.pressure
+    and temperature, else the ISA sea-level 1.225 kg/m^3 (``assumed`` True)."""
+    rho = bench_value(bench, "conditions.air_density", "kg/m^3", file=file)
+    if rho is not None:
+        return float(rho), "bench.yaml conditions.air_density", False
+    p = bench_value(bench, "conditions.pressure", "Pa", file=file)
+    t = bench_value(bench, "conditions.temperature", "K", file=file)
+    if p and t:
+        return p / (R_AIR * t), "ideal gas from conditions.pressure and temperature", False
+    return ISA_AIR_DENSITY, "assumed ISA sea level (no conditions.air_density, temperature or pressure)", True
 
 
 # --------------------------------------------------------------------------------------------
@@ -365,6 +475,8 @@ BENCH_BOUNDS: dict[str, tuple] = {
     "vehicle.cg_height": ("m", -10.0, 10.0, False),
     "vehicle.arm_length": ("m", 0.001, 10.0, False),
     "propeller.radius": ("m", 0.001, 5.0, False),
+    "propeller.diameter": ("m", 0.002, 10.0, False),
+    "propeller.pitch": ("m", 0.0, 10.0, False),
     "propeller.blades": (None, 1, 20, True),
     "conditions.temperature": ("K", 150.0, 400.0, False),
     "conditions.pressure": ("Pa", 1e3, 2e5, False),
@@ -468,6 +580,7 @@ def check_bench(bench: dict, path) -> dict:
     if dz is not None and not pmin <= dz <= pmax:
         raise InputError(f"dead_zone {dz:g} us is outside pwm_min..pwm_max ({pmin:g}..{pmax:g} us)",
                          file=path, column="actuator.dead_zone")
+    propeller_radius(bench, file=str(path))
     if (bench.get("sensors") or {}).get("position") is not None:
         _check_position(bench["sensors"]["position"], path, "sensors.position")
     rotors = (bench.get("vehicle") or {}).get("rotors")
