@@ -1,7 +1,10 @@
 """Campaign report: one self-contained HTML page (figures embedded as PNG data, no external links).
 
-Sections follow the thesis (3.1, 3.2, 3.3, 4.1, 4.2-4.3, validation, Monte Carlo).  Each shows its
-figures, then every thesis-vs-ours check with the difference and a status.  The report only
+Sections follow the thesis (3.1, 3.2, 3.3, held-out prediction, 4.1, 4.2-4.3, validation, Monte Carlo).  Each shows its
+figures, then every thesis-vs-ours check with the difference and a status; the validation section
+lists each criterion of the verdict by group (value, limit, pass/fail, why), the Monte Carlo section
+the per-controller success rates (Wilson 95 % intervals) and the sensitivity ranking when present,
+the held-out section the prediction error beside the fit error.  The report only
 assembles what the stages produced; `build_report` is pure, `report_stage` gathers the files.
 """
 
@@ -19,6 +22,7 @@ SECTIONS = [
     ("3.1", "Mass properties", ["inertia"]),
     ("3.2", "Actuators: motors, battery, BEC, endurance, propellers", ["motors", "propellers", "hover"]),
     ("3.3", "Sensors", ["sensors", "noise"]),
+    ("H", "Held-out prediction (identification validated on data it did not fit)", ["holdout"]),
     ("4.1", "Control: linearisation, controllability, LQR", ["linearize", "control"]),
     ("4.2-4.3", "Estimation and simulation results", ["scenarios", "realistic"]),
     ("V", "Validation verdict", ["validate"]),
@@ -158,12 +162,98 @@ def params_table(params: dict) -> str:
     rows = ["<tr><th>key</th><th>value</th><th>unit</th><th>stderr / ci95</th><th>from</th><th>flags</th></tr>"]
     for key, q in _flat_quantities(params):
         unc = _fmt(q.get("stderr")) if "stderr" in q else (_fmt(q.get("ci95")) if "ci95" in q else "")
-        flags = " ".join(f for f in ("assumed", "synthetic") if q.get(f))
+        flags = " ".join(f for f in ("assumed", "derived", "synthetic") if q.get(f))
         src = q.get("stage") and f"stage {q['stage']}" or q.get("source", "")
         rows.append(f"<tr><td>{html.escape(key)}</td><td class=num>{html.escape(_fmt(q['value']))}</td>"
                     f"<td>{html.escape(q.get('unit', ''))}</td><td class=num>{html.escape(unc)}</td>"
                     f"<td>{html.escape(str(src))}</td><td class=warning>{html.escape(flags)}</td></tr>")
     return "<table>" + "".join(rows) + "</table>"
+
+
+def _passcell(ok) -> str:
+    if ok is None:
+        return "<td class=info>not evaluated</td>"
+    return "<td class=matches>pass</td>" if ok else "<td class=warning>FAIL</td>"
+
+
+def validation_html(res: dict) -> str:
+    """The verdict's criteria grouped: value, limit, pass/fail and the one-sentence why of each."""
+    crit = res.get("criteria") or {}
+    if not crit:
+        return ""
+    groups = res.get("groups") or {}
+    order = list(groups) + sorted({str(c.get("group") or "other") for c in crit.values()} - set(groups))
+    parts = ["<h3>Criteria of the verdict</h3>"]
+    failed, not_eval = res.get("failed") or [], res.get("not_evaluated") or []
+    if failed:
+        parts.append("<p class=warning>Failed: " + html.escape(", ".join(map(str, failed))) + "</p>")
+    if not_eval:
+        parts.append("<p class=info>Not evaluated: " + html.escape(", ".join(map(str, not_eval))) + "</p>")
+    for g in order:
+        rows = [(n, c) for n, c in crit.items() if str(c.get("group") or "other") == g]
+        if not rows:
+            continue
+        parts.append(f"<h3 class=vgroup>{html.escape(g)}</h3>")
+        if groups.get(g):
+            parts.append(f"<p class=small>{html.escape(str(groups[g]))}</p>")
+        parts.append("<table class=criteria><tr><th>criterion</th><th>group</th><th>value</th><th>limit</th>"
+                     "<th>result</th><th>why</th></tr>" + "".join(
+                         f"<tr><td>{html.escape(str(n))}</td><td>{html.escape(g)}</td>"
+                         f"<td class=num>{html.escape(_fmt(c.get('value')))}</td>"
+                         f"<td class=num>{html.escape(_fmt(c.get('limit')))}</td>{_passcell(c.get('pass'))}"
+                         f"<td>{html.escape(str(c.get('why', '')))}</td></tr>" for n, c in rows) + "</table>")
+    return "".join(parts)
+
+
+def montecarlo_html(res: dict) -> str:
+    """Per-controller success rates with their Wilson 95 % intervals and the sensitivity ranking,
+    when the Monte Carlo stage produced them."""
+    mc = res.get("montecarlo") or {}
+    parts = []
+    ctl = mc.get("controllers")
+    if isinstance(ctl, dict) and ctl:
+        parts.append("<h3>Success rate per controller</h3><table class=mc_controllers><tr><th>controller</th>"
+                     "<th>vehicles</th><th>successes</th><th>success rate</th><th>Wilson 95 % interval</th></tr>")
+        for name, c in ctl.items():
+            c = c or {}
+            parts.append(f"<tr><td>{html.escape(str(name))}</td><td class=num>{html.escape(_fmt(c.get('n')))}</td>"
+                         f"<td class=num>{html.escape(_fmt(c.get('n_success')))}</td>"
+                         f"<td class=num>{html.escape(_fmt(c.get('success_rate')))}</td>"
+                         f"<td class=num>{html.escape(_fmt(c.get('ci95')))}</td></tr>")
+        parts.append("</table>")
+    sens = mc.get("sensitivity")
+    if isinstance(sens, dict) and sens:
+        parts.append("<h3>Sensitivity ranking</h3>")
+        for name, rank in sens.items():
+            if not isinstance(rank, list) or not rank:
+                continue
+            parts.append(f"<p class=small>{html.escape(str(name))}</p><table class=mc_sensitivity><tr><th>rank</th>"
+                         "<th>parameter</th><th>score</th><th>direction</th><th>bench test</th></tr>" + "".join(
+                             f"<tr><td class=num>{i}</td><td>{html.escape(str(e.get('parameter', '')))}</td>"
+                             f"<td class=num>{html.escape(_fmt(e.get('score')))}</td>"
+                             f"<td>{html.escape(_fmt(e.get('direction')))}</td>"
+                             f"<td>{html.escape(_fmt(e.get('bench_test')))}</td></tr>"
+                             for i, e in enumerate(rank, 1) if isinstance(e, dict)) + "</table>")
+    return "".join(parts)
+
+
+def holdout_html(res: dict) -> str:
+    """Prediction error on held-out data next to the fit error, per criterion."""
+    crit = (res.get("holdout") or {}).get("criteria") or {}
+    if not crit:
+        return ""
+    return ("<h3>Prediction error vs fit error</h3><table class=holdout><tr><th>criterion</th>"
+            "<th>prediction error (held out)</th><th>fit error</th><th>limit</th><th>resolution limit</th>"
+            "<th>unit</th><th>result</th><th>why</th></tr>" + "".join(
+                f"<tr><td>{html.escape(str(n))}</td><td class=num>{html.escape(_fmt(c.get('value')))}</td>"
+                f"<td class=num>{html.escape(_fmt(c.get('fit_error')))}</td>"
+                f"<td class=num>{html.escape(_fmt(c.get('limit')))}</td>"
+                f"<td class=num>{html.escape(_fmt(c.get('resolution_limit')))}</td>"
+                f"<td>{html.escape(str(c.get('unit', '')))}</td>{_passcell(c.get('pass'))}"
+                f"<td>{html.escape(str(c.get('why', '')))}</td></tr>" for n, c in crit.items()) + "</table>")
+
+
+_EXTRA = {"validate": validation_html, "montecarlo": montecarlo_html, "holdout": holdout_html}
 
 
 def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, params: dict | None,
@@ -183,6 +273,7 @@ def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, par
              f"{html.escape(str(manifest.get('campaign_dir', '')))}</div></header><main>"]
     # assumptions and warnings first: what a reader must know before trusting the numbers
     assumed = [(k, q) for k, q in _flat_quantities(params or {}) if q.get("assumed") or q.get("synthetic")]
+    derived = [(k, q) for k, q in _flat_quantities(params or {}) if q.get("derived")]
     warn = [(n, w) for n, r in stages.items() for w in (r.get("warnings") or [])]
     skipped = [(n, r.get("skipped")) for n, r in stages.items() if r.get("skipped")]
     parts.append("<section id=assumptions><h2>Assumptions, synthetic inputs and warnings</h2>")
@@ -192,6 +283,10 @@ def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, par
         parts.append("<ul>" + "".join(
             f"<li><b>{html.escape(k)}</b> = {html.escape(_fmt(q['value']))} {html.escape(q.get('unit', ''))}: "
             f"ASSUMED — {html.escape(q.get('note', '') or q.get('source', ''))}</li>" for k, q in only_assumed) + "</ul>")
+    if derived:
+        parts.append("<p>Chosen so that a printed thesis number comes out (not measured):</p><ul>" + "".join(
+            f"<li><b>{html.escape(k)}</b> = {html.escape(_fmt(q['value']))} {html.escape(q.get('unit', ''))}: "
+            f"DERIVED — {html.escape(q.get('note', '') or q.get('source', ''))}</li>" for k, q in derived) + "</ul>")
     if synthetic:
         groups: dict = {}
         for k in synthetic:
@@ -223,6 +318,8 @@ def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, par
                     f"<figure style='flex-basis:{_display_width(png)}px'>{_img(png, fname)}"
                     f"<figcaption>{html.escape(_caption(fname))}</figcaption></figure>"
                     for fname, png in figs) + "</div>")
+            if n in _EXTRA:
+                parts.append(_EXTRA[n](r.get("results") or {}))
             if r.get("checks"):
                 parts.append(f"<h3>{html.escape(n)}: ours vs the thesis</h3>" + checks_table(r["checks"]))
         parts.append("</section>")
