@@ -361,11 +361,11 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
         ``results`` {name: metrics (attitude in deg, positions in m, times in s), "_meta": ...},
         ``tables`` {"table4_4"}, ``figures``, ``checks``.
     """
-    from sim.scenarios import STANDARD, run_scenario
+    from sim.scenarios import STANDARD, run_scenarios
 
     veh = vehicle
     names = list(STANDARD if names is None else names)
-    runs = {n: run_scenario(n, veh, seed=seed) for n in names}
+    runs = run_scenarios(names, veh, seed=seed)
     results = {n: r.metrics for n, r in runs.items()}
     results["_meta"] = {n: r.meta for n, r in runs.items()}
     figures = {f"{n}": fig_states(r, f"{n} (thesis Figure {r.meta.get('figure', '-')}): "

@@ -34,9 +34,9 @@ from sim.linearize import linearize, reduce_to_6
 from sim.model import MotorOptions, hover_trim
 from sim.params import Vehicle
 from sim.sensors import SensorOptions
-from sim.simulate import OpenLoop, SimResult, simulate
+from sim.simulate import OpenLoop, SimResult, simulate, simulate_batch
 
-__all__ = ["ScenarioResult", "SCENARIOS", "STANDARD", "run_scenario", "attitude_stats", "design"]
+__all__ = ["ScenarioResult", "SCENARIOS", "STANDARD", "run_scenario", "run_scenarios", "attitude_stats", "design"]
 
 PLANT_RATE = 500.0
 CTRL_RATE_DISCRETE = 50.0
@@ -101,12 +101,47 @@ def _x0(Z=-1.0, phi=0.0, theta=0.0):
     return x
 
 
-def _run6(vehicle, d, x0, duration, seed, *, discrete: bool, motors: MotorOptions, impulses=()):
-    K = d["K6d"] if discrete else d["K6"]
-    ctrl = LQRController(K, d["trim"].pwm, states=STATES6_INDEX)
-    rate = CTRL_RATE_DISCRETE if discrete else PLANT_RATE
-    return simulate(vehicle, x0, duration, ctrl, seed=seed, plant_rate=PLANT_RATE, control_rate=rate,
-                    motors=motors, sensors=SensorOptions(), impulses=impulses)
+@dataclass
+class _Spec:
+    """One scenario as a plant run (initial state, controller, motor chain) and its metrics.
+
+    ``K`` None means open loop at ``pwm0``; otherwise ``u = pwm0 - K (x[states] - ref)`` at
+    ``control_rate`` [Hz]. ``post(t, x)`` turns the trajectory (t [s], x (K, 12) SI) into the
+    metrics.
+    """
+
+    x0: np.ndarray
+    duration: float
+    motors: MotorOptions
+    pwm0: np.ndarray
+    K: np.ndarray | None
+    states: tuple | None
+    ref: object
+    control_rate: float
+    impulses: tuple
+    post: Callable
+    meta: dict
+
+    def controller(self):
+        """The scenario's controller for a single run."""
+        if self.K is None:
+            return OpenLoop(self.pwm0)
+        return LQRController(self.K, self.pwm0, states=self.states, x_ref=self.ref)
+
+
+class _Scenario:
+    """A named scenario: ``build(vehicle, duration, seed, d)`` gives its :class:`_Spec` (``d`` the
+    :func:`design`, computed when None); calling it flies it alone and returns (sim, metrics, meta)."""
+
+    def __init__(self, build: Callable):
+        self.build = build
+
+    def __call__(self, vehicle, duration=None, seed=0):
+        sp = self.build(vehicle, duration, seed, None)
+        sim = simulate(vehicle, sp.x0, sp.duration, sp.controller(), seed=seed, plant_rate=PLANT_RATE,
+                       control_rate=sp.control_rate, motors=sp.motors, sensors=SensorOptions(),
+                       impulses=sp.impulses)
+        return sim, sp.post(sim.t, sim.x[0]), sp.meta
 
 
 #: Table 4.4 statistics are taken after this initial transient [s]
@@ -115,96 +150,167 @@ STATS_FROM_S = 5.0
 PERTURB_T_S = 2.0
 PERTURB_RAD = 0.2
 
+_DEFAULT_REF = _x0()
+
 
 def _hover_family(x0, default_duration, discrete, motors, figure, description, stats: bool,
                   impulses=()):
-    def run(vehicle, duration=None, seed=0):
+    def build(vehicle, duration, seed, d):
         duration = default_duration if duration is None else duration
-        d = design(vehicle)
-        sim = _run6(vehicle, d, x0, duration, seed, discrete=discrete, motors=motors, impulses=impulses)
-        t, x = sim.t, sim.x[0]
-        metrics = {"final": _drift(t, x)}
-        if stats:
-            metrics["attitude"] = attitude_stats(t, x, STATS_FROM_S)
-            metrics["attitude_stats_from_s"] = STATS_FROM_S
-        else:
-            t_step = impulses[0][0] if impulses else 0.0
-            sel = t >= t_step
-            xs = x[sel]
-            metrics["step"] = _steps(t[sel] - t_step, xs)
+        d = design(vehicle) if d is None else d
+
+        def post(t, x):
+            metrics = {"final": _drift(t, x)}
+            if stats:
+                metrics["attitude"] = attitude_stats(t, x, STATS_FROM_S)
+                metrics["attitude_stats_from_s"] = STATS_FROM_S
+            else:
+                t_step = impulses[0][0] if impulses else 0.0
+                sel = t >= t_step
+                metrics["step"] = _steps(t[sel] - t_step, x[sel])
+            return metrics
+
         meta = {"figure": figure, "description": description, "x0": list(map(float, x0)),
                 "impulses": [{"t_s": float(ti), "dx": list(map(float, dx))} for ti, dx in impulses],
                 "controller": "6-state lqrd @ 50 Hz (ZOH)" if discrete else "6-state continuous LQR @ 500 Hz",
                 "motors": vars(motors).copy(), "duration_s": duration, "seed": seed}
-        return sim, metrics, meta
-    return run
+        return _Spec(x0=x0, duration=duration, motors=motors, pwm0=d["trim"].pwm,
+                     K=d["K6d"] if discrete else d["K6"], states=tuple(STATES6_INDEX), ref=None,
+                     control_rate=CTRL_RATE_DISCRETE if discrete else PLANT_RATE,
+                     impulses=tuple(impulses), post=post, meta=meta)
+    return _Scenario(build)
 
 
-def _open_loop(vehicle, duration=None, seed=0):
+def _open_loop_build(vehicle, duration, seed, d):
     duration = 5.0 if duration is None else duration
-    trim = hover_trim(vehicle)
+    trim = hover_trim(vehicle) if d is None else d["trim"]
     motors = MotorOptions.thesis()
-    sim = simulate(vehicle, trim.x, duration, OpenLoop(trim.pwm), seed=seed, plant_rate=PLANT_RATE,
-                   control_rate=CTRL_RATE_DISCRETE, motors=motors)
-    t, x = sim.t, sim.x[0]
-    dev = np.sqrt(np.sum((x[:, 6:9] - trim.x[6:9]) ** 2, axis=1))
-    att = np.degrees(np.max(np.abs(x[:, 9:11]), axis=1))
-    first = lambda m: float(t[np.argmax(m)]) if np.any(m) else None  # noqa: E731
-    metrics = {"final": _drift(t, x), "max_attitude_deg": float(att.max()),
-               "position_error_final_m": float(dev[-1]),
-               "t_attitude_gt_10deg_s": first(att > 10.0), "t_position_gt_1m_s": first(dev > 1.0),
-               "diverges": bool(dev[-1] > 0.5 or att.max() > 10.0)}
+
+    def post(t, x):
+        dev = np.sqrt(np.sum((x[:, 6:9] - trim.x[6:9]) ** 2, axis=1))
+        att = np.degrees(np.max(np.abs(x[:, 9:11]), axis=1))
+        first = lambda m: float(t[np.argmax(m)]) if np.any(m) else None  # noqa: E731
+        return {"final": _drift(t, x), "max_attitude_deg": float(att.max()),
+                "position_error_final_m": float(dev[-1]),
+                "t_attitude_gt_10deg_s": first(att > 10.0), "t_position_gt_1m_s": first(dev > 1.0),
+                "diverges": bool(dev[-1] > 0.5 or att.max() > 10.0)}
+
     meta = {"figure": "4.1", "description": "open loop from hover, trim PWM through the quantiser",
             "motors": vars(motors).copy(), "duration_s": duration, "seed": seed}
-    return sim, metrics, meta
+    return _Spec(x0=trim.x, duration=duration, motors=motors, pwm0=trim.pwm, K=None, states=None, ref=None,
+                 control_rate=CTRL_RATE_DISCRETE, impulses=(), post=post, meta=meta)
 
 
 LQR12_STEPS = ((1.0, "X", 1.0), (6.0, "Y", 1.0), (11.0, "Z", -2.0), (16.0, "psi", np.radians(10.0)))
+_LQR12_IDX = {"X": 6, "Y": 7, "Z": 8, "psi": 11}
 
 
-def _lqr12(vehicle, duration=None, seed=0):
+def _lqr12_ref(t):
+    """Reference of ``lqr12_steps`` at time t [s]: the steps of ``LQR12_STEPS`` taken so far."""
+    r = _x0()
+    for ts, n, val in LQR12_STEPS:
+        if t >= ts - 1e-12:
+            r[_LQR12_IDX[n]] = val
+    return r
+
+
+def _lqr12_build(vehicle, duration, seed, d):
     duration = 25.0 if duration is None else duration
-    d = design(vehicle)
-    idx = {"X": 6, "Y": 7, "Z": 8, "psi": 11}
-
-    def ref(t):
-        r = _x0()
-        for ts, n, val in LQR12_STEPS:
-            if t >= ts - 1e-12:
-                r[idx[n]] = val
-        return r
-
-    ctrl = LQRController(d["K12"], d["trim"].pwm, x_ref=ref)
+    d = design(vehicle) if d is None else d
+    idx = _LQR12_IDX
     motors = MotorOptions.thesis()
-    sim = simulate(vehicle, _x0(), duration, ctrl, seed=seed, plant_rate=PLANT_RATE,
-                   control_rate=PLANT_RATE, motors=motors)
-    t, x = sim.t, sim.x[0]
-    final_ref = ref(duration)
-    metrics = {"final_error": {n: float(x[-1, i] - final_ref[i]) for n, i in idx.items()},
-               "follows": {}, "step": {}}
-    for k, (ts, n, val) in enumerate(LQR12_STEPS):
-        sel = t >= ts
-        i = idx[n]
-        y = x[sel, i]
-        y0 = float(np.interp(ts, t, x[:, i]))
-        te = LQR12_STEPS[k + 1][0] if k + 1 < len(LQR12_STEPS) else duration
-        seg = t[sel] <= te
-        err = abs(float(x[t <= te][-1, i]) - val)
-        metrics["follows"][n] = bool(err < 0.1 * abs(val - y0))
-        if metrics["follows"][n]:
-            metrics["step"][n] = step_metrics(t[sel][seg], y[seg], y0=y0, y_final=val)
+
+    def post(t, x):
+        final_ref = _lqr12_ref(duration)
+        metrics = {"final_error": {n: float(x[-1, i] - final_ref[i]) for n, i in idx.items()},
+                   "follows": {}, "step": {}}
+        for k, (ts, n, val) in enumerate(LQR12_STEPS):
+            sel = t >= ts
+            i = idx[n]
+            y = x[sel, i]
+            y0 = float(np.interp(ts, t, x[:, i]))
+            te = LQR12_STEPS[k + 1][0] if k + 1 < len(LQR12_STEPS) else duration
+            seg = t[sel] <= te
+            err = abs(float(x[t <= te][-1, i]) - val)
+            metrics["follows"][n] = bool(err < 0.1 * abs(val - y0))
+            if metrics["follows"][n]:
+                metrics["step"][n] = step_metrics(t[sel][seg], y[seg], y0=y0, y_final=val)
+        return metrics
+
     meta = {"figure": "4.4", "description": "12-state ideal LQR following steps in X, Y, Z, psi "
             "(Figure 4.2's reference set is a picture only; steps chosen of similar size)",
             "steps": [{"t_s": ts, "state": n, "value": float(v)} for ts, n, v in LQR12_STEPS],
             "controller": "12-state LQR on the controllable subspace @ 500 Hz",
             "motors": vars(motors).copy(), "duration_s": duration, "seed": seed}
-    return sim, metrics, meta
+    return _Spec(x0=_x0(), duration=duration, motors=motors, pwm0=d["trim"].pwm, K=d["K12"], states=None,
+                 ref=_lqr12_ref, control_rate=PLANT_RATE, impulses=(), post=post, meta=meta)
+
+
+class _RowControllers:
+    """The controllers of several scenarios as one batch controller (row i = scenario i).
+
+    Called at the plant rate; each group of rows with the same law and rate recomputes only on its
+    own clock and holds its output in between (zero-order hold), so row i receives exactly what
+    ``specs[i].controller()`` would give at ``specs[i].control_rate``. The state-feedback product is
+    a stacked matmul ((n, 1, m) @ (n, m, 4)), which evaluates each row as the single-row product
+    ``e @ K.T`` of :class:`sim.control.LQRController` does.
+
+    Parameters
+    ----------
+    specs : sequence of _Spec
+    plant_rate : float
+        Rate of the calls [Hz].
+    """
+
+    def __init__(self, specs, plant_rate: float):
+        self.plant_rate = float(plant_rate)
+        self.out = np.zeros((len(specs), 4))
+        groups: dict = {}
+        for i, sp in enumerate(specs):
+            every = int(round(plant_rate / sp.control_rate))
+            key = ("open", every) if sp.K is None else ("lqr", sp.states, every)
+            groups.setdefault(key, []).append(i)
+        self.groups = []
+        for key, rows in groups.items():
+            sps = [specs[i] for i in rows]
+            g = {"rows": np.array(rows), "every": key[-1], "open": key[0] == "open",
+                 "u0": np.array([np.asarray(sp.pwm0, float) for sp in sps])}
+            if not g["open"]:
+                idx = np.arange(12) if key[1] is None else np.asarray(key[1], int)
+                g["idx"] = idx
+                g["ix"] = np.ix_(g["rows"], idx)
+                g["psi"] = np.flatnonzero(idx == 11)
+                g["KT"] = np.stack([np.asarray(sp.K, float) for sp in sps]).transpose(0, 2, 1)
+                g["refs"] = [_DEFAULT_REF if sp.ref is None else sp.ref for sp in sps]
+                g["timed"] = any(callable(r) for r in g["refs"])
+                if not g["timed"]:  # fixed references: their controlled entries once
+                    g["ref_idx"] = np.array([np.asarray(r, float) for r in g["refs"]])[:, idx]
+            self.groups.append(g)
+
+    def __call__(self, t, meas, x):
+        j = int(round(t * self.plant_rate))
+        for g in self.groups:
+            if j % g["every"]:
+                continue
+            rows = g["rows"]
+            if g["open"]:
+                self.out[rows] = g["u0"]
+                continue
+            if g["timed"]:
+                ref = np.array([np.asarray(r(t) if callable(r) else r, float) for r in g["refs"]])[:, g["idx"]]
+            else:
+                ref = g["ref_idx"]
+            e = x[g["ix"]] - ref
+            if g["psi"].size:
+                e[:, g["psi"]] = (e[:, g["psi"]] + np.pi) % (2 * np.pi) - np.pi
+            self.out[rows] = g["u0"] - (e[:, None, :] @ g["KT"])[:, 0]
+        return self.out.copy()
 
 
 THESIS = MotorOptions.thesis()
 SCENARIOS: dict[str, Callable] = {
-    "open_loop": _open_loop,
-    "lqr12_steps": _lqr12,
+    "open_loop": _Scenario(_open_loop_build),
+    "lqr12_steps": _Scenario(_lqr12_build),
     "hover6": _hover_family(_x0(), 20.0, False, THESIS, "4.7",
                             "6-state continuous LQR, hover at -1 m from rest", stats=True),
     "hover6_perturbed": _hover_family(_x0(), 12.0, False, THESIS, "4.9",
@@ -249,3 +355,58 @@ def run_scenario(name: str, vehicle: Vehicle, duration: float | None = None, see
     meta = {"name": name, **meta}
     return ScenarioResult(name=name, sim=sim, trajectory=sim.frame(0), measurements=sim.meas_frame(0),
                           metrics=metrics, meta=meta)
+
+
+def run_scenarios(names, vehicle: Vehicle, seed: int = 0, duration: float | None = None) -> dict:
+    """Run several scenarios at once: one batch (one row per scenario), the same results as
+    :func:`run_scenario` one by one.
+
+    The gains are designed once; the rows are integrated together, each for its own duration,
+    with the 'rows' engine of :func:`sim.simulate.simulate_batch`, each with its own motor chain
+    and controller (one stacked feedback product per controller group and tick).
+
+    Parameters
+    ----------
+    names : sequence of str
+        Scenario names (see ``SCENARIOS``).
+    vehicle : Vehicle
+    seed : int
+        Sensor-noise seed (the same for every scenario, as in :func:`run_scenario`).
+    duration : float, optional
+        Override of every scenario's duration [s].
+
+    Returns
+    -------
+    dict
+        ``{name: ScenarioResult}`` in the order of ``names``.
+
+    Raises
+    ------
+    KeyError
+        Unknown scenario.
+    """
+    names = list(names)
+    for name in names:
+        if name not in SCENARIOS:
+            raise KeyError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
+    if not names:
+        return {}
+    d = design(vehicle)
+    specs = [SCENARIOS[n].build(vehicle, duration, seed, d) for n in names]
+    N = len(specs)
+    impulses = []
+    for i, sp in enumerate(specs):
+        for ti, dx in sp.impulses:
+            D = np.zeros((N, 12))
+            D[i] = dx
+            impulses.append((ti, D))
+    sim = simulate_batch([vehicle] * N, np.array([sp.x0 for sp in specs]), [sp.duration for sp in specs],
+                         _RowControllers(specs, PLANT_RATE), seed=[seed] * N, plant_rate=PLANT_RATE,
+                         control_rate=PLANT_RATE, motors=[sp.motors for sp in specs],
+                         sensors=SensorOptions(), impulses=impulses, engine="rows")
+    out = {}
+    for i, (name, sp) in enumerate(zip(names, specs)):
+        r = sim.select(i, sp.duration)
+        out[name] = ScenarioResult(name=name, sim=r, trajectory=r.frame(0), measurements=r.meas_frame(0),
+                                   metrics=sp.post(r.t, r.x[0]), meta={"name": name, **sp.meta})
+    return out

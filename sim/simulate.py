@@ -78,6 +78,26 @@ class SimResult:
     def n(self) -> int:
         return self.x.shape[0]
 
+    def select(self, i: int, t_end: float | None = None) -> "SimResult":
+        """Vehicle ``i`` alone, recorded up to ``t_end`` [s] (default all) as a 1-vehicle result.
+
+        Since the loop is causal, this equals a run of that vehicle for ``t_end`` seconds (same
+        seed; its sensor noise is the same stream, drawn for the longer run).
+        """
+        k = self.t.size if t_end is None else int(np.searchsorted(self.t, t_end + 1e-9, side="right"))
+        m = self.t_meas.size if t_end is None else int(np.searchsorted(self.t_meas, t_end + 1e-9,
+                                                                       side="right"))
+        info = dict(self.info, n_vehicles=1)
+        if "seeds" in info:
+            info["seeds"] = [info["seeds"][i]]
+        if isinstance(info.get("motors"), (list, tuple)):
+            info["motors"] = info["motors"][i]
+        if isinstance(info.get("lag"), list):
+            info["lag"] = info["lag"][i]
+        return SimResult(t=self.t[:k], x=self.x[i:i + 1, :k], omega=self.omega[i:i + 1, :k],
+                         pwm=self.pwm[i:i + 1, :k], t_meas=self.t_meas[:m],
+                         meas={key: v[i:i + 1, :m] for key, v in self.meas.items()}, info=info)
+
     def frame(self, i: int = 0):
         """Trajectory of vehicle ``i`` as a DataFrame (``t_s``, states, ``omega1_rad_s``.., ``pwm1_us``..)."""
         import pandas as pd
@@ -167,18 +187,18 @@ class _RowPlant:
 
     def command(self, u4) -> list:
         """Commanded rotor speeds [rad/s] for PWM ``u4`` (4 floats) [us] (as ``motor_command``)."""
-        m = self.motors
         lo, hi, dz, q, volt = self.lo, self.hi, self.dz, self.q, self.volt
+        sat, dead, quant = self.motors.saturation, self.motors.dead_zone, self.motors.quantizer and q > 0
+        floor, finite = math.floor, math.isfinite
         out = []
-        for k in range(4):
-            u = u4[k]
-            if m.saturation:
+        for u, a, b in zip(u4, self.slope, self.icpt):
+            if sat:
                 u = min(max(u, lo), hi)
-            running = u >= dz if m.dead_zone else True
-            if m.quantizer and q > 0:
+            running = u >= dz if dead else True
+            if quant:
                 r = u / q + 0.5
-                u = (math.floor(r) if math.isfinite(r) else r) * q  # round half up, like Simulink
-            w = volt * (self.slope[k] * u + self.icpt[k])
+                u = (floor(r) if finite(r) else r) * q  # round half up, like Simulink
+            w = volt * (a * u + b)
             out.append(max(w, 0.0) if running else 0.0)
         return out
 
@@ -262,7 +282,7 @@ def _rk4_lag(c, drag, h):
     return step
 
 
-def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
+def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float | Sequence[float],
                    controller: Callable | None = None, *, pwm=None, plant_rate: float = 500.0,
                    control_rate: float = 50.0, sensor_rate: float | None = None,
                    motors: MotorOptions | Sequence[MotorOptions] = MotorOptions(),
@@ -277,8 +297,10 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
         One parameter set per vehicle (a single one is shared by all rows of ``x0``).
     x0 : array_like (12,) or (N, 12)
         Initial states (SI).
-    duration : float
-        Simulated time [s].
+    duration : float or sequence of N float
+        Simulated time [s]. Per-vehicle durations: the batch runs for the longest; with the
+        'rows' engine a vehicle is no longer integrated after its own end (its state is then held),
+        with 'numpy' it is integrated on. ``SimResult.select(i, duration[i])`` cuts row i.
     controller : callable, optional
         ``controller(t, meas, x) -> pwm (N, 4)``; called at ``control_rate``. If None, ``pwm`` is
         applied open loop (:class:`OpenLoop`).
@@ -343,8 +365,10 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
     every_sens = _ratio(plant_rate, sensor_rate, "sensor_rate")
     every_rec = _ratio(plant_rate, record_rate or plant_rate, "record_rate")
     dt = 1.0 / plant_rate
-    n_steps = int(round(duration * plant_rate))
-    if n_steps < 1:
+    durs = np.broadcast_to(np.asarray(duration, float), (N,))
+    n_row = [int(round(float(d) * plant_rate)) for d in durs]
+    n_steps = max(n_row)
+    if min(n_row) < 1:
         raise ValueError("duration shorter than one plant step")
     mlist = _motor_list(motors, N)
     lags = [bool(m.lag) and bool(np.isfinite(stack.inv_tau[i])) for i, m in enumerate(mlist)]
@@ -369,7 +393,7 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float,
     rows = engine == "rows" or (engine == "auto" and fast_scalar and N == 1)
     run = _run_rows if rows else _run_numpy
     t_rec, rec_x, rec_pwm, t_meas, meas_rec = run(
-        stack, x0, o, controller, suite, mlist, lags, imp, n_steps, dt, every_ctrl, every_sens, every_rec)
+        stack, x0, o, controller, suite, mlist, lags, imp, n_row, dt, every_ctrl, every_sens, every_rec)
     meas_out = {k: np.stack(v, axis=1) for k, v in meas_rec.items()}  # (N, M, ...)
     info = dict(plant_rate=plant_rate, control_rate=control_rate, sensor_rate=sensor_rate,
                 motors=motors, sensors=sensors, lag=lags[0] if len(set(lags)) == 1 else lags,
@@ -393,10 +417,11 @@ def _sample(suite, stack, k, xa, w_rows, t, meas_rec, t_meas):
     return meas
 
 
-def _run_rows(stack, x0, o, controller, suite, mlist, lags, imp, n_steps, dt, every_ctrl, every_sens,
+def _run_rows(stack, x0, o, controller, suite, mlist, lags, imp, n_row, dt, every_ctrl, every_sens,
               every_rec):
     """'rows' engine: each vehicle on Python floats; controller, sensors once per tick for all."""
     N = stack.n
+    n_steps = max(n_row)
     plants = [_RowPlant(stack, i, mlist[i], lags[i], dt) for i in range(N)]
     S = [[float(c) for c in x0[i]] + ([float(c) for c in o[i]] if lags[i] else []) for i in range(N)]
     w_init = [[float(c) for c in o[i]] for i in range(N)]
@@ -423,11 +448,13 @@ def _run_rows(stack, x0, o, controller, suite, mlist, lags, imp, n_steps, dt, ev
         if j % every_ctrl == 0:
             if xa is None:
                 xa = np.array([s[:12] for s in S], dtype=float)
-            pwm_rows = np.asarray(controller(t, meas, xa), float).reshape(N, 4).tolist()
+            new = np.asarray(controller(t, meas, xa), float).reshape(N, 4).tolist()
             for i, pl in enumerate(plants):
-                wcmd[i] = pl.command(pwm_rows[i])
-                if not lags[i]:
-                    F[i] = pl.forces(wcmd[i])
+                if pwm_rows is None or new[i] != pwm_rows[i]:  # held command: same speeds, forces
+                    wcmd[i] = pl.command(new[i])
+                    if not lags[i]:
+                        F[i] = pl.forces(wcmd[i])
+            pwm_rows = new
         if j % every_rec == 0:
             for i in range(N):
                 s = S[i]
@@ -435,15 +462,17 @@ def _run_rows(stack, x0, o, controller, suite, mlist, lags, imp, n_steps, dt, ev
         if j == n_steps:
             break
         for i, pl in enumerate(plants):
-            S[i] = pl.step(S[i], wcmd[i] if lags[i] else F[i])
+            if j < n_row[i]:
+                S[i] = pl.step(S[i], wcmd[i] if lags[i] else F[i])
     r = np.array(rec, dtype=float)  # (N, K, 20)
     return np.arange(r.shape[1]) * every_rec * dt, r[:, :, :16], r[:, :, 16:], t_meas, meas_rec
 
 
-def _run_numpy(stack, x0, o, controller, suite, mlist, lags, imp, n_steps, dt, every_ctrl, every_sens,
+def _run_numpy(stack, x0, o, controller, suite, mlist, lags, imp, n_row, dt, every_ctrl, every_sens,
                every_rec):
     """'numpy' engine: all rows at once on (N,) arrays."""
     N = stack.n
+    n_steps = max(n_row)
     if len(set(lags)) != 1:
         raise ValueError("engine='numpy' needs the same motor lag switch for all vehicles")
     lag = lags[0]

@@ -115,3 +115,45 @@ def test_frames_have_units(veh, K6d):
     assert {"phi_rad", "pwm1_us", "omega4_rad_s", "Z_m"} <= set(df.columns)
     mf = r.meas_frame()
     assert {"gyro_x_rad_s", "accel_z_m_s2", "baro_Pa", "baro_Z_m", "mag_x_1"} <= set(mf.columns)
+
+
+def test_rows_engine_equals_numpy_engine(veh, K6d):
+    """Per-vehicle motor chains, per-vehicle durations and a one-row impulse on the 'rows' engine."""
+    vs = [veh, veh.replace(mass=2.0)]
+    u0 = np.array([hover_trim(v).pwm for v in vs])
+    X0 = np.array([_x0(0.1), _x0(-0.1, Z=-1.5)])
+    dx = np.zeros((2, 12))
+    dx[1, 10] = 0.05
+    kw = dict(seed=[3, 4], impulses=[(0.5, dx)])
+    mot = [MotorOptions.thesis(), MotorOptions.thesis(quantizer=False)]
+    a = simulate_batch(vs, X0, [1.0, 2.0], LQRController(K6d, u0, STATES6_INDEX), motors=mot, engine="rows", **kw)
+    b = simulate_batch(vs, X0, 2.0, LQRController(K6d, u0, STATES6_INDEX), motors=mot, engine="numpy", **kw)
+    assert a.info["engine"] == "rows" and b.info["engine"] == "numpy"
+    r0, s0 = a.select(0, 1.0), b.select(0, 1.0)
+    assert r0.x.shape == (1, 501, 12) and r0.t_meas[-1] == pytest.approx(1.0)
+    np.testing.assert_allclose(r0.x, s0.x, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(a.select(1).x, b.select(1).x, rtol=1e-12, atol=1e-12)
+    # a single run of row 1 gives the same (mixed lag needs the rows engine)
+    s1 = simulate(vs[1], X0[1], 2.0, LQRController(K6d, u0[1], STATES6_INDEX), seed=4, motors=mot[1],
+                  impulses=[(0.5, dx[1])])
+    np.testing.assert_allclose(s1.x, a.select(1).x, rtol=1e-12, atol=1e-12)
+    for k in s1.meas:
+        np.testing.assert_allclose(s1.meas[k], a.select(1).meas[k], rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="same motor lag"):
+        simulate_batch(vs, X0, 1.0, LQRController(K6d, u0, STATES6_INDEX), engine="numpy",
+                       motors=[MotorOptions(), MotorOptions.thesis()])
+
+
+def test_batched_scenarios_equal_single_runs(veh):
+    """``run_scenarios`` (one batch) gives each scenario exactly as ``run_scenario`` alone."""
+    from sim.scenarios import run_scenario, run_scenarios
+
+    names = ["open_loop", "lqr12_steps", "hover6_perturbed", "hover6_discrete_ic", "hover6_ic_lag"]
+    batch = run_scenarios(names, veh, seed=2, duration=3.0)
+    for n in names:
+        one = run_scenario(n, veh, duration=3.0, seed=2)
+        assert one.trajectory.equals(batch[n].trajectory), n
+        assert one.measurements.equals(batch[n].measurements), n
+        assert repr(one.metrics) == repr(batch[n].metrics) and one.meta == batch[n].meta, n  # NaN-safe
+    with pytest.raises(KeyError, match="unknown scenario"):
+        run_scenarios(["nope"], veh)
