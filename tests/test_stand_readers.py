@@ -158,10 +158,13 @@ def test_bad_headers(tmp_path):
     with pytest.raises(InputError, match="no 'ESC signal") as e:
         rcbenchmark.read(p, spec(p))
     assert e.value.row == 1
-    p = _write(tmp_path, "Time (s),ESC signal (\u00b5s),Thrust (oz),\n0.1,1200,3,\n")
-    with pytest.raises(InputError, match="unknown unit 'oz'") as e:
+    p = _write(tmp_path, "Time (s),ESC signal (\u00b5s),Thrust (furlong),\n0.1,1200,3,\n")
+    with pytest.raises(InputError, match="unknown unit 'furlong'") as e:
         rcbenchmark.read(p, spec(p))
-    assert e.value.column == "Thrust (oz)"
+    assert e.value.column == "Thrust (furlong)"
+    p = _write(tmp_path, "Time (s),ESC signal (\u00b5s),Thrust (oz),\n0.1,1200,3,\n")
+    with pytest.raises(InputError, match="'oz' is not a unit of thrust"):   # oz is a mass, ozf the force
+        rcbenchmark.read(p, spec(p))
     p = _write(tmp_path, "Time (s),ESC signal (\u00b5s),Thrust (V),\n0.1,1200,3,\n")
     with pytest.raises(InputError, match="not a unit of thrust"):
         rcbenchmark.read(p, spec(p))

@@ -39,34 +39,41 @@ def fig_coefficient(coef, col, means, region, combined):
     return fig
 
 
-def fig_stand_coefficients(steps, stand, rho, r, cats):
-    """Thrust-stand steps: T vs w^2 with the K_T fit, and C_T, C_P per step (with catalogues)."""
+def fig_stand_coefficients(steps, stand, rho, r, cats, table=None, combined=None):
+    """Thrust-stand steps: T vs w^2 with K_T, and C_T, C_P (electrical), C_P_shaft per step against the
+    rotor speed; operating steps filled, the others (idle holds, excluded, slow) hollow; the identified
+    values as lines (with catalogues, converted to the thesis convention)."""
     fig, axs = new_figure(1, 2, figsize=(9, 4))
     for i, (mk, m) in enumerate(sorted(stand.items())):
-        d = steps[steps["motor"] == mk]
-        w = d["speed_rad_s"].to_numpy(float)
-        T = d["thrust_N"].to_numpy(float)
+        d = table[table["motor"] == mk] if table is not None else None
+        if d is None:
+            continue
+        w, T = d["speed_rad_s"].to_numpy(float), d["thrust_N"].to_numpy(float)
+        op = d["operating"].to_numpy(bool)
         ok = np.isfinite(w) & (w > 0)
-        axs[0].plot(w[ok] ** 2, T[ok], "o", color=f"C{i}", ms=4, label=f"motor {mk} steps")
+        c = f"C{i}"
+        axs[0].plot(w[ok & op] ** 2, T[ok & op], "o", color=c, ms=4, label=f"motor {mk} operating steps")
+        axs[0].plot(w[ok & ~op] ** 2, T[ok & ~op], "o", color=c, ms=4, mfc="none", label=f"motor {mk} other steps")
         q = np.linspace(0, np.nanmax(w[ok]) ** 2, 50)
-        f = m["K_T_fit"]
-        axs[0].plot(q, f["slope"] * q, "-", color=f"C{i}",
-                    label=f"K_T = {f['slope']:.4g} [{f['slope_ci95'][0]:.4g}, {f['slope_ci95'][1]:.4g}]")
-        rho, r = m["air_density_kg_m3"], m["radius_m"]
-        ct = thrust_coefficient(T[ok], w[ok], rho, r)
-        axs[1].plot(w[ok] / RPM, ct, "o", color=f"C{i}", ms=4, label=f"C_T motor {mk}")
-        if {"voltage_V", "current_A"} <= set(d.columns):
-            cp = power_coefficient((d["voltage_V"] * d["current_A"]).to_numpy(float)[ok], w[ok], rho, r)
-            axs[1].plot(w[ok] / RPM, cp, "s", color=f"C{i}", ms=4, mfc="none", label=f"C_P (electrical) motor {mk}")
-    for nm, c in sorted((cats or {}).items()):
-        axs[1].plot(c["speed_rad_s"] / RPM, c["c_t_1"], "-", label=f"{nm} C_T")
-        axs[1].plot(c["speed_rad_s"] / RPM, c["c_p_1"], "--", label=f"{nm} C_P (shaft)")
+        axs[0].plot(q, m["K_T"]["value"] * q, "-", color=c, lw=1,
+                    label=f"K_T = {m['K_T']['value']:.4g} ({m['estimator']})")
+        for col, mark, lab in (("C_T", "o", "C_T"), ("C_P", "s", "C_P electrical"), ("C_P_shaft", "^", "C_P shaft")):
+            if col not in d:
+                continue
+            y = d[col].to_numpy(float)
+            axs[1].plot(w[ok & op] / RPM, y[ok & op], mark, color=c, ms=4, label=f"{lab} motor {mk}")
+            axs[1].plot(w[ok & ~op] / RPM, y[ok & ~op], mark, color=c, ms=4, mfc="none")
+            if col in m:
+                axs[1].axhline(m[col]["value"], color=c, lw=0.8, ls="--")
+    for nm, cat in sorted((cats or {}).items()):
+        axs[1].plot(cat["speed_rad_s"] / RPM, cat["c_t_1"], "-", label=f"{nm} C_T")
+        axs[1].plot(cat["speed_rad_s"] / RPM, cat["c_p_1"], "--", label=f"{nm} C_P (shaft)")
     axs[0].set_xlabel("ω² [rad²/s²]")
-    axs[0].set_ylabel("thrust [N]")
-    axs[0].set_title("T = K_T ω² (fit through the origin)", fontsize=9)
+    axs[0].set_ylabel("thrust [N] (tare subtracted)")
+    axs[0].set_title("T against ω²; hollow: not used (idle holds, excluded, slow)", fontsize=8)
     axs[1].set_xlabel("rotor speed [rpm]")
     axs[1].set_ylabel("coefficient [-] (thesis convention)")
-    axs[1].set_title("C_T, C_P per step", fontsize=9)
+    axs[1].set_title("C_T, C_P per step; dashed: identified", fontsize=9)
     for a in axs:
         a.legend(fontsize=6)
         a.grid(alpha=0.3)

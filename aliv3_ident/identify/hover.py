@@ -48,6 +48,10 @@ def identify_hover(inp: StageInput) -> StageResult:
     prop = inp.upstream.get("propellers")
     lines = (get_path(mot.results, "rpm_per_volt.lines", None) if mot is not None and not mot.skipped else None) or {}
     kt = (prop.results if prop is not None and not prop.skipped else {}).get("K_T")
+    if bench_value(inp.bench, "vehicle.mass", "kg") is None:
+        res.skipped = ("no vehicle.mass in bench.yaml (a stand-only campaign): no hover point; the stand's "
+                       "coefficients are in the propellers and motors stages")
+        return res
     if not lines or not kt:
         res.skipped = ("needs the motors' RPM/V lines and K_T from the propellers stage "
                        f"(motors: {'ok' if lines else 'none'}, K_T: {'ok' if kt else 'none'})")

@@ -23,7 +23,7 @@ from aliv3_ident.identify.coefficients import derived, power_coefficient, thrust
 from aliv3_ident.identify.fitting import ols_fit, origin_fit, robust_sigma
 from aliv3_ident.identify.settings import motor_key, per_motor, round_sig, setting_float, setting_range
 from aliv3_ident.identify.stand import stand_tables
-from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.ingest.campaign import air_density, propeller_radius
 
 STAGE = "propellers"
 # Table 3.5 (printed)
@@ -167,13 +167,44 @@ def _se(d, col, sel):
     return s if np.all(np.isfinite(s)) and np.all(s > 0) else None
 
 
-def stand_coefficients(steps, rho: float, r: float, *, min_speed_fraction: float = 0.05) -> dict:
-    """K_T, K_Q (and K_Q from the torque cell) per motor from thrust-stand steps.
+#: Plausible ranges (defaults of settings.propellers ct_range / efficiency_range): outside is a warning.
+CT_RANGE = (0.002, 0.03)          # thesis convention (UIUC CT 0.016 .. 0.23)
+EFFICIENCY_RANGE = (0.3, 0.95)    # motor + ESC: shaft power Q w over electrical power V I
 
-    Fits through the origin (:func:`origin_fit`): ``T = K_T w^2`` and ``V I = K_Q w^3`` (thesis
-    convention, electrical power), ``Q = K_Q,shaft w^2`` when a torque column exists.  Only steps with
-    the rotor turning (``w > min_speed_fraction * max w``) and a positive thrust are used.  SI units.
+
+def _summary(x, estimator: str, fit=None) -> dict:
+    """Value, stderr, ci95, sd of per-step coefficients ``x`` (median: stderr = 1.2533 sd / sqrt(n))."""
+    x = np.asarray(x, float)
+    sd = float(np.std(x, ddof=1)) if len(x) > 1 else math.nan
+    if estimator == "fit" and fit is not None:
+        return {"value": fit["slope"], "stderr": fit["slope_stderr"], "ci95": list(fit["slope_ci95"]), "sd": sd}
+    v = float(np.median(x))
+    se = 1.2533 * sd / math.sqrt(len(x)) if len(x) > 1 else math.nan
+    return {"value": v, "stderr": se, "ci95": [v - 1.96 * se, v + 1.96 * se] if np.isfinite(se) else None, "sd": sd}
+
+
+def _scaled(c: dict, f: float) -> dict:
+    out = {k: (v / f if isinstance(v, float) else v) for k, v in c.items() if k != "ci95"}
+    if c.get("ci95") is not None:
+        out["ci95"] = [x / f for x in c["ci95"]]
+    return out
+
+
+def stand_coefficients(steps, rho: float | None, r: float | None, *, min_speed_fraction: float = 0.05,
+                       operating_fraction: float = 0.5, estimator: str = "median") -> dict:
+    """K_T, K_Q (electrical), K_Q_shaft (torque cell) per motor from thrust-stand steps, and C_T, C_P.
+
+    Per step: ``K_T = T / w^2``, ``K_Q = V I / w^3`` (thesis convention, ELECTRICAL power),
+    ``K_Q_shaft = Q / w^2`` (SHAFT torque) and the motor+ESC efficiency ``Q w / (V I)``.  The steps
+    used are the operating steps: rotor turning, positive thrust, ``used`` (not left out by
+    fit_range_us / exclude_us / the idle-hold rule) and ``w >= operating_fraction * max w``.
+    ``estimator='median'`` (default) takes the median of the per-step values (stderr 1.2533 sd/sqrt(n)),
+    so the idle holds and the low-speed steps do not decide; ``'fit'`` fits T on w^2 and V I on w^3
+    through the origin with one weight per step.  K_T and K_Q do not depend on rho or r; C_T, C_P,
+    C_P_shaft need both (``None``: not computed).  ``table`` holds one row per step.  SI units.
     """
+    import pandas as pd
+
     out = {}
     rho0, r0 = rho, r
     for mk, d in steps.groupby("motor"):
@@ -190,39 +221,96 @@ def stand_coefficients(steps, rho: float, r: float, *, min_speed_fraction: float
                     rho = float(vals[0])
         w = d["speed_rad_s"].to_numpy(float)
         T = d["thrust_N"].to_numpy(float)
-        ok = np.isfinite(w) & np.isfinite(T) & (w > min_speed_fraction * np.nanmax(w)) & (T > 0)
+        wmax = np.nanmax(w) if np.isfinite(w).any() else math.nan
+        used = d["used"].to_numpy(bool) if "used" in d else np.ones(len(d), bool)
+        turning = np.isfinite(w) & np.isfinite(T) & (w > min_speed_fraction * wmax) & (T > 0)
+        ok = turning & used & (w >= operating_fraction * wmax)
+        tab = pd.DataFrame({"motor": mk, "log": d["log"].to_numpy() if "log" in d else "", "pwm_us": d["pwm_us"].to_numpy(float),
+                            "speed_rad_s": w, "thrust_N": T})
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tab["K_T"] = np.where(w > 0, T / w ** 2, np.nan)
+            P = (d["voltage_V"] * d["current_A"]).to_numpy(float) if {"voltage_V", "current_A"} <= set(d.columns) else None
+            Q = d["torque_N_m"].to_numpy(float) if "torque_N_m" in d.columns else None
+            if P is not None:
+                tab["electrical_power_W"] = P
+                tab["K_Q"] = np.where(w > 0, P / w ** 3, np.nan)
+            if Q is not None:
+                tab["torque_N_m"] = Q
+                tab["shaft_power_W"] = Q * w
+                tab["K_Q_shaft"] = np.where(w > 0, Q / w ** 2, np.nan)
+            if P is not None and Q is not None:
+                tab["efficiency"] = np.where(P > 0, Q * w / P, np.nan)
+            if rho and r:
+                ft, fq = rho * math.pi * r ** 4, rho * math.pi * r ** 5
+                tab["C_T"] = tab["K_T"] / ft
+                if P is not None:
+                    tab["C_P"] = tab["K_Q"] / fq
+                if Q is not None:
+                    tab["C_P_shaft"] = tab["K_Q_shaft"] / fq
+        tab["operating"] = ok
+        tab["why_not"] = ["" if o else ("excluded: " + str(e) if not u and e else "rotor stopped or thrust <= 0" if not t
+                                        else f"below {operating_fraction:g} x top speed")
+                          for o, u, t, e in zip(ok, used, turning, d["excluded"] if "excluded" in d else [""] * len(d))]
         if ok.sum() < 3:
-            continue
+            ok = turning & used
+            tab["operating"] = ok
+            if ok.sum() < 3:
+                continue
         sw, sT = _se(d, "speed_rad_s", ok), _se(d, "thrust_N", ok)
-        f = origin_fit(w[ok] ** 2, T[ok], None if sw is None else 2 * w[ok] * sw, sT)
+        f = origin_fit(w[ok] ** 2, T[ok])
+        f["estimator"] = estimator
         m = {"n": int(ok.sum()), "K_T_fit": f, "omega_range_rad_s": [float(w[ok].min()), float(w[ok].max())],
-             "radius_m": r, "air_density_kg_m3": rho}
-        ct = thrust_coefficient(T[ok], w[ok], rho, r)
-        m["C_T_steps"] = ct.tolist()
-        ft = rho * math.pi * r ** 4
-        m["C_T"] = {"value": f["slope"] / ft, "stderr": f["slope_stderr"] / ft, "ci95": [x / ft for x in f["slope_ci95"]],
-                    "sd": float(np.std(ct, ddof=1))}
-        if {"voltage_V", "current_A"} <= set(d.columns):
-            P = (d["voltage_V"] * d["current_A"]).to_numpy(float)
+             "pwm_range_us": [float(tab["pwm_us"][ok].min()), float(tab["pwm_us"][ok].max())],
+             "radius_m": r, "air_density_kg_m3": rho, "estimator": estimator, "table": tab}
+        m["K_T"] = _summary(tab["K_T"].to_numpy(float)[ok], estimator, f)
+        if rho and r:
+            m["C_T"] = _scaled(m["K_T"], rho * math.pi * r ** 4)
+            m["C_T_steps"] = tab["C_T"].to_numpy(float)[ok].tolist()
+        if P is not None:
             okp = ok & np.isfinite(P)
             if okp.sum() >= 3:
-                sw, sV, sI = _se(d, "speed_rad_s", okp), _se(d, "voltage_V", okp), _se(d, "current_A", okp)
-                sP = None if sV is None or sI is None else np.hypot(d["current_A"].to_numpy(float)[okp] * sV,
-                                                                    d["voltage_V"].to_numpy(float)[okp] * sI)
-                fp = origin_fit(w[okp] ** 3, P[okp], None if sw is None else 3 * w[okp] ** 2 * sw, sP)
-                fq = rho * math.pi * r ** 5
-                cp = power_coefficient(P[okp], w[okp], rho, r)
+                fp = origin_fit(w[okp] ** 3, P[okp])
                 m["K_Q_fit"] = fp
-                m["C_P_steps"] = cp.tolist()
-                m["C_P"] = {"value": fp["slope"] / fq, "stderr": fp["slope_stderr"] / fq,
-                            "ci95": [x / fq for x in fp["slope_ci95"]], "sd": float(np.std(cp, ddof=1))}
-        if "torque_N_m" in d.columns:
-            Q = d["torque_N_m"].to_numpy(float)
+                m["K_Q"] = _summary(tab["K_Q"].to_numpy(float)[okp], estimator, fp)
+                if rho and r:
+                    m["C_P"] = _scaled(m["K_Q"], rho * math.pi * r ** 5)
+                    m["C_P_steps"] = tab["C_P"].to_numpy(float)[okp].tolist()
+        if Q is not None:
             okq = ok & np.isfinite(Q)
             if okq.sum() >= 3:
-                sw, sQ = _se(d, "speed_rad_s", okq), _se(d, "torque_N_m", okq)
-                m["K_Q_shaft_fit"] = origin_fit(w[okq] ** 2, Q[okq], None if sw is None else 2 * w[okq] * sw, sQ)
+                fs = origin_fit(w[okq] ** 2, Q[okq])
+                m["K_Q_shaft"] = _summary(tab["K_Q_shaft"].to_numpy(float)[okq], estimator, fs)
+                m["K_Q_shaft_fit"] = dict(fs, slope=m["K_Q_shaft"]["value"], slope_stderr=m["K_Q_shaft"]["stderr"],
+                                          slope_ci95=m["K_Q_shaft"]["ci95"] or fs["slope_ci95"])
+                if rho and r:
+                    m["C_P_shaft"] = _scaled(m["K_Q_shaft"], rho * math.pi * r ** 5)
+                if "efficiency" in tab:
+                    m["efficiency"] = float(np.nanmedian(tab["efficiency"].to_numpy(float)[okq]))
         out[mk] = m
+    return out
+
+
+def plausibility(stand: dict, st: dict) -> list[str]:
+    """Warnings for physically implausible stand coefficients: C_T outside ``ct_range``, motor+ESC
+    efficiency (shaft over electrical power) outside ``efficiency_range``, a negative shaft torque."""
+    ct_lo, ct_hi = setting_range(st.get("ct_range"), "settings.propellers.ct_range", CT_RANGE)
+    e_lo, e_hi = setting_range(st.get("efficiency_range"), "settings.propellers.efficiency_range", EFFICIENCY_RANGE)
+    out = []
+    for mk, m in stand.items():
+        tab = m["table"]
+        op = tab["operating"].to_numpy(bool)
+        if "C_T" in m and not ct_lo <= m["C_T"]["value"] <= ct_hi:
+            out.append(f"motor {mk}: C_T = {m['C_T']['value']:.4g} is outside the plausible {ct_lo:g}..{ct_hi:g} "
+                       f"(check propeller.radius / diameter and the log's rotor speed: pole count, optical probe)")
+        if "efficiency" in tab:
+            e = tab["efficiency"].to_numpy(float)[op]
+            bad = e[np.isfinite(e) & ((e < e_lo) | (e > e_hi))]
+            if len(bad):
+                out.append(f"motor {mk}: motor+ESC efficiency Q w / (V I) is {np.nanmin(e):.2f}..{np.nanmax(e):.2f} on the "
+                           f"operating steps, outside the physical {e_lo:g}..{e_hi:g} (torque cell, rotor speed or "
+                           f"current reading wrong?)")
+        if "K_Q_shaft" in m and m["K_Q_shaft"]["value"] <= 0:
+            out.append(f"motor {mk}: the shaft torque is negative on the operating steps (set torque_sign: -1?)")
     return out
 
 
@@ -238,14 +326,86 @@ def catalogue_summary(cat, w_range=None) -> dict:
             "over_measured_range": bool(w_range is not None and sel.sum() < len(w))}
 
 
-def _q(c: dict, unit: str, note: str, n: int = 6) -> dict:
+def _q(c: dict, unit: str, note: str, n: int = 6, *, assumed: bool = False) -> dict:
     se = c.get("stderr")
-    q = quantity(round_sig(c["value"], n), unit, stage=STAGE,
+    q = quantity(round_sig(c["value"], n), unit, stage=STAGE, assumed=assumed,
                  stderr=round_sig(se, 3) if se is not None and np.isfinite(se) else None,
                  ci95=round_sig(c["ci95"], n) if c.get("ci95") is not None else None, note=note)
     if c.get("sd") is not None and np.isfinite(c["sd"]):
         q["sd"] = round_sig(c["sd"], 3)
     return q
+
+
+def combine_stand(stand: dict, r: float | None) -> dict:
+    """One set of coefficients from the stand motors: the motor's own with one motor; else the mean
+    over the motors (stderr = between-motor sd / sqrt(n), sd kept for Monte Carlo)."""
+    out = {}
+    for k in ("K_T", "K_Q", "K_Q_shaft", "C_T", "C_P", "C_P_shaft"):
+        have = [m[k] for m in stand.values() if k in m]
+        if not have:
+            continue
+        if len(have) == 1:
+            out[k] = dict(have[0], n_motors=1)
+        else:
+            v = np.array([h["value"] for h in have], float)
+            sd = float(np.std(v, ddof=1))
+            out[k] = {"value": float(np.mean(v)), "stderr": sd / math.sqrt(len(v)), "sd": sd, "n_motors": len(v)}
+    if "C_T" in out and "C_P" in out and r:
+        re_ = r * out["C_P"]["value"] / out["C_T"]["value"]
+        out["R_e"] = {"value": re_}
+    return out
+
+
+def _radius_from_catalogue_name(inp: StageInput, cats: dict):
+    """UIUC file names carry the size: ``apcsf_10x4.7_static_kt0835.txt`` -> r = 10 in / 2."""
+    import re
+
+    for nm in sorted(cats):
+        spec = inp.logs.get(nm)
+        fname = getattr(spec, "path", None)
+        m = re.search(r"_(\d+(?:\.\d+)?)x(\d+(?:\.\d+)?)", str(getattr(fname, "name", fname) or nm))
+        if m:
+            return float(m.group(1)) * 0.0254 / 2, f"{m.group(1)}x{m.group(2)} in"
+    return None, None
+
+
+def _stand_or_catalogue_params(c: dict, src: str, rho_assumed: bool, stand, cat) -> dict:
+    """params.yaml ``propeller`` from thrust-stand or catalogue coefficients; shaft and electrical
+    power kept apart (``power: shaft|electrical`` on every K_Q / C_P)."""
+    if src == "thrust_stand":
+        m0 = next(iter(stand.values()))
+        how = (f"thrust stand, {m0['estimator']} of the per-step values over the operating steps "
+               f"({m0['pwm_range_us'][0]:g}-{m0['pwm_range_us'][1]:g} us)")
+    else:
+        how = (f"catalogue {cat['file']} (UIUC, mean over {cat['rows']} speeds "
+               f"{cat['speed_range_rad_s'][0] / RPM:.0f}-{cat['speed_range_rad_s'][1] / RPM:.0f} rpm)")
+    isa = "; uses an assumed ISA density"
+    spec = {
+        "C_T": ("1", "T = rho pi r^4 C_T w^2", src == "thrust_stand", None),
+        "K_T": ("N*s^2/rad^2", "T = K_T w^2", src == "catalogue", None),
+        "C_P": ("1", "C_P = V I / (rho pi r^5 w^3), electrical power", src == "thrust_stand", "electrical"),
+        "K_Q": (("N*m*s^2/rad^2", "Q = K_Q w^2 from electrical power V I (includes motor/ESC losses)", False,
+                 "electrical") if src == "thrust_stand" else
+                ("N*m*s^2/rad^2", "Q = K_Q w^2 from the catalogue's SHAFT power (a K_Q from electrical power V I "
+                 "would be larger by 1/(motor x ESC efficiency))", True, "shaft")),
+        "C_P_shaft": ("1", "C_P_shaft = Q w / (rho pi r^5 w^3), SHAFT power (catalogue or torque cell)",
+                      src == "thrust_stand", "shaft"),
+        "K_Q_shaft": ("N*m*s^2/rad^2", "Q = K_Q_shaft w^2, SHAFT torque (catalogue or torque cell)",
+                      False, "shaft"),
+        "R_e": ("m", "R_e = r C_P / C_T" if src == "thrust_stand" else "R_e = r C_P_shaft / C_T (shaft power)",
+                False, None),
+    }
+    p = {}
+    for k, (unit, note, dep_rho, power) in spec.items():
+        if k not in c or not np.isfinite(c[k]["value"]):
+            continue
+        assumed = rho_assumed and dep_rho
+        q = _q(c[k], unit, f"{note}; {how}" + (isa if assumed else ""), assumed=assumed)
+        q["provenance"] = "catalogue" if src == "catalogue" else "thrust_stand"
+        if power:
+            q["power"] = power
+        p[k] = q
+    return p
 
 
 def identify_propellers(inp: StageInput) -> StageResult:
@@ -268,19 +428,26 @@ def identify_propellers(inp: StageInput) -> StageResult:
     if not a5s and steps is None and not cats:
         res.skipped = "no pwm_rpm_per_volt, thrust_stand or propeller_catalogue log in the campaign"
         return res
-    rho = bench_value(inp.bench, "conditions.air_density", "kg/m^3")
-    r = bench_value(inp.bench, "propeller.radius", "m")
-    if rho is None or r is None:
-        if rho is None and bench_value(inp.bench, "conditions.pressure", "Pa") and \
-                bench_value(inp.bench, "conditions.temperature", "K"):
-            rho = bench_value(inp.bench, "conditions.pressure", "Pa") / (287.05 * bench_value(inp.bench, "conditions.temperature", "K"))
-            res.warnings.append(f"air density from the ideal gas law: {rho:.4f} kg/m^3")
-        if r is None:
-            raise InputError("missing required value (the coefficients need the propeller radius)",
-                             file="bench.yaml", column="propeller.radius")
-        if rho is None:
-            raise InputError("missing required value (or conditions.pressure and temperature)",
-                             file="bench.yaml", column="conditions.air_density")
+    r, r_src = propeller_radius(inp.bench)
+    if r is None and cats:
+        r, r_src = _radius_from_catalogue_name(inp, cats)
+        if r is not None:
+            res.warnings.append(f"propeller radius {r:g} m from the catalogue file name ({r_src}); "
+                                f"give propeller.diameter or size in bench.yaml to be sure")
+    if r is None and a5s:
+        raise InputError("missing required value (the coefficients need the propeller radius, diameter or size)",
+                         file="bench.yaml", column="propeller.radius")
+    rho, rho_src, rho_assumed = air_density(inp.bench)
+    if rho_src.startswith("ideal gas"):
+        res.warnings.append(f"air density from the ideal gas law: {rho:.4f} kg/m^3")
+    if rho_assumed:
+        res.warnings.append(f"no conditions.air_density (or temperature and pressure): C_T and C_P use an assumed "
+                            f"ISA density {rho:g} kg/m^3 (flagged assumed); K_T and K_Q of a stand do not depend on it")
+    if r is None:
+        res.warnings.append("no propeller.radius / diameter / size: only K_T and K_Q (C_T, C_P need the radius)")
+    res.results["air_density_source"] = rho_src
+    res.results["air_density_assumed"] = rho_assumed
+    res.results["radius_source"] = r_src
     thesis = bool(st.get("compare_with_thesis", True))
     res.results["air_density_kg_m3"] = rho
     res.results["radius_m"] = r
@@ -355,28 +522,25 @@ def identify_propellers(inp: StageInput) -> StageResult:
     stand = None
     if steps is not None and "speed_rad_s" in steps:
         frac = setting_float(st.get("min_speed_fraction"), "settings.propellers.min_speed_fraction", 0.05)
-        stand = stand_coefficients(steps, rho, r, min_speed_fraction=frac)
+        opf = setting_float(st.get("operating_speed_fraction"), "settings.propellers.operating_speed_fraction", 0.5)
+        est = str(st.get("stand_estimator", "median"))
+        if est not in ("median", "fit"):
+            raise InputError("must be 'median' or 'fit'", file="bench.yaml", column="settings.propellers.stand_estimator")
+        stand = stand_coefficients(steps, rho, r, min_speed_fraction=frac, operating_fraction=opf, estimator=est)
         if stand:
-            res.results["stand"] = stand
-            means_s = {mk: {"C_T": {"mean": m["C_T"]["value"], "stderr": m["C_T"]["stderr"], "std": m["C_T"]["sd"]},
-                            "C_P": {"mean": m.get("C_P", {}).get("value", math.nan),
-                                    "stderr": m.get("C_P", {}).get("stderr", math.nan),
-                                    "std": m.get("C_P", {}).get("sd", math.nan)}} for mk, m in stand.items()}
-            if len(stand) == 1:
-                m0 = next(iter(stand.values()))
-                cs = {"C_T": dict(m0["C_T"], n_motors=1),
-                      "C_P": dict(m0.get("C_P") or {"value": math.nan, "stderr": None}, n_motors=1)}
-                cs = derived(cs, m0["air_density_kg_m3"], m0["radius_m"])
-            else:
-                if len({(m["radius_m"], m["air_density_kg_m3"]) for m in stand.values()}) > 1:
-                    res.warnings.append("thrust-stand motors with different propeller radius or air density are "
-                                        "averaged as C_T, C_P; K_T, K_Q use bench.yaml's radius and density")
-                cs = combine(means_s, rho, r)
+            import pandas as pd
+
+            res.tables["stand_coefficients"] = pd.concat([m.pop("table") for m in stand.values()], ignore_index=True)
             for mk, m in stand.items():
-                if "K_Q_shaft_fit" in m and "K_Q_fit" in m:
-                    m["efficiency_shaft_over_electrical"] = m["K_Q_shaft_fit"]["slope"] / m["K_Q_fit"]["slope"]
+                m["table"] = res.tables["stand_coefficients"][res.tables["stand_coefficients"]["motor"] == mk]
+            res.warnings.extend(plausibility(stand, st))
+            for m in stand.values():
+                m.pop("table")
+            res.results["stand"] = stand
+            cs = combine_stand(stand, r)
             res.results["stand_combined"] = cs
-            res.figures["stand_ct_cp"] = figs.fig_stand_coefficients(steps, stand, rho, r, cats)
+            res.figures["stand_ct_cp"] = figs.fig_stand_coefficients(steps, stand, rho, r, cats,
+                                                                     res.tables["stand_coefficients"], cs)
             if combined is None:
                 combined = cs
                 res.results["params_from"] = "thrust_stand"
@@ -402,17 +566,50 @@ def identify_propellers(inp: StageInput) -> StageResult:
             w_range = [float(np.nanmin(w)), float(np.nanmax(w))]
         res.results["catalogue"] = {nm: catalogue_summary(c, w_range) for nm, c in sorted(cats.items())}
         res.figures["catalogue_comparison"] = figs.fig_catalogue(cats, res.tables.get("coefficients"), steps, rho, r,
-                                                             combined, stand)
-        if combined is not None:
-            for nm, s in res.results["catalogue"].items():
+                                                             combined if combined is not None and "C_T" in combined
+                                                             else None, stand)
+        if combined is not None and "C_T" in combined:
+            for nm, s_ in res.results["catalogue"].items():
                 res.checks.append(Check(f"C_T measured vs catalogue {nm}", ours=round_sig(combined["C_T"]["value"], 4),
-                                        thesis=round_sig(s["C_T_mean"], 4), status="info",
+                                        thesis=round_sig(s_["C_T_mean"], 4), status="info",
                                         reason="catalogue in the thesis convention (UIUC CT x 4/pi^3); "
                                                "its C_P is shaft power, ours electrical (larger by 1/efficiency)"))
+        if combined is None and r is not None:
+            nm = sorted(cats)[0]
+            if len(cats) > 1:
+                res.warnings.append(f"{len(cats)} catalogue files: params.yaml takes {nm}")
+            c0 = cats[nm]
+            ct, cp = c0["c_t_1"].to_numpy(float), c0["c_p_1"].to_numpy(float)
+            combined = {"C_T": {"value": float(np.mean(ct)), "sd": float(np.std(ct, ddof=1)) if len(ct) > 1 else None},
+                        "C_P_shaft": {"value": float(np.mean(cp)), "sd": float(np.std(cp, ddof=1)) if len(cp) > 1 else None}}
+            fa, fq = rho * math.pi * r ** 4, rho * math.pi * r ** 5
+            combined["K_T"] = {"value": fa * combined["C_T"]["value"]}
+            combined["K_Q"] = {"value": fq * combined["C_P_shaft"]["value"]}
+            combined["R_e"] = {"value": r * combined["C_P_shaft"]["value"] / combined["C_T"]["value"]}
+            res.results["params_from"] = "catalogue"
+            res.results["catalogue_params"] = {"file": nm, "rows": int(len(c0)),
+                                               "speed_range_rad_s": [float(c0["speed_rad_s"].min()),
+                                                                     float(c0["speed_rad_s"].max())]}
         done.append("catalogue comparison")
     else:
         skipped.append("catalogue comparison (no propeller_catalogue log)")
 
+    if combined is not None and res.results.get("params_from") in ("thrust_stand", "catalogue"):
+        res.results.update({k: combined[k] for k in ("C_T", "C_P", "K_T", "K_Q", "R_e", "C_P_shaft", "K_Q_shaft")
+                            if k in combined})
+        res.params["propeller"] = _stand_or_catalogue_params(combined, res.results["params_from"], rho_assumed,
+                                                             stand, res.results.get("catalogue_params"))
+        if stand:
+            per = {}
+            for mk, m in stand.items():
+                how = f"{m['estimator']} over {m['n']} steps at {m['pwm_range_us'][0]:g}-{m['pwm_range_us'][1]:g} us"
+                per[mk] = {k: _q(m[k], unit, f"{note}; {how}", assumed=rho_assumed and k.startswith("C_"))
+                           for k, unit, note in (("C_T", "1", "T = rho pi r^4 C_T w^2"),
+                                                 ("C_P", "1", "electrical power V I = rho pi r^5 C_P w^3"),
+                                                 ("K_T", "N*s^2/rad^2", "T = K_T w^2"))
+                           if k in m}
+            res.params["motors"] = {mk: {"propeller": v} for mk, v in per.items()}
+        combined = None
     if combined is not None:
         res.results.update({k: combined[k] for k in ("C_T", "C_P", "K_T", "K_Q", "R_e")})
         how = res.results.get("params_from") or (

@@ -16,6 +16,8 @@ from aliv3_ident.identify.fitting import ols_fit
 from aliv3_ident.identify.settings import column_header, motor_key, per_motor, setting_float, setting_range, sign_setting
 from aliv3_ident.ingest.campaign import bench_value
 
+#: A motor-off thrust smaller than this (N, half a gram-force: below a stand's resolution) is not subtracted.
+TARE_MIN_N = 0.5e-3 * 9.80665
 STAND_QUANTITIES = ("speed_rad_s", "thrust_N", "torque_N_m", "voltage_V", "current_A")
 
 
@@ -88,6 +90,9 @@ def stand_steps(df, meta: dict | None = None, st: dict | None = None, name: str 
         tsgn, tfl = sign_setting(meta.get("torque_sign", st.get("torque_sign")), d["torque_N_m"].to_numpy(float),
                           f"{key}.torque_sign")
         info["torque_sign"] = tsgn
+        if tfl:
+            info["warnings"].append(f"{name}: torque is negative at high throttle; its sign was flipped "
+                                    f"(set torque_sign: 1 to keep it)")
     tol = setting_float(st.get("plateau_pwm_tol_us"), "settings.motors.stand.plateau_pwm_tol_us", 0.5)
     nmin = int(setting_float(st.get("plateau_min_samples"), "settings.motors.stand.plateau_min_samples", 3))
     settle = setting_float(st.get("plateau_settle_s"), "settings.motors.stand.plateau_settle_s", 0.5)
@@ -96,11 +101,15 @@ def stand_steps(df, meta: dict | None = None, st: dict | None = None, name: str 
     if t is not None:
         back = np.flatnonzero(np.diff(t) < 0)
         info["time_backwards_at_lines"] = [int(d.index[i + 1]) for i in back[:10]]
+        if len(back):
+            info["warnings"].append(f"{name}: time goes backwards {len(back)} time(s) (first at line "
+                                    f"{int(d.index[back[0] + 1])}); rows are kept in file order")
     same_next = np.abs(np.diff(pwm)) <= tol
     averaged = len(pwm) < 2 or not same_next.any()
     quantities = [q for q in STAND_QUANTITIES if q in d.columns]
     vals = {q: d[q].to_numpy(float) * (sgn if q == "thrust_N" else tsgn if q == "torque_N_m" else 1.0)
             for q in quantities}
+    _tare(d, vals, st, meta, info, name)
     rows = []
     if averaged:
         info["mode"] = "averaged steps (one row per step)"
@@ -128,10 +137,95 @@ def stand_steps(df, meta: dict | None = None, st: dict | None = None, name: str 
             r[f"{q}_std"] = float(np.std(x, ddof=1)) if len(x) > 1 else math.nan
         rows.append(r)
     steps = pd.DataFrame(rows)
+    _mark_used(steps, st, info, name)
     info["n_steps"] = int(len(steps))
     if "speed_rad_s" not in steps:
         info["warnings"].append(f"{name}: no rotor-speed column; speed-based fits skipped")
     return steps, info
+
+
+def _tare(d, vals: dict, st: dict, meta: dict, info: dict, name: str) -> None:
+    """Subtract the load cells' zero (thrust, torque) read with the motor stopped (``tare``: auto |
+    none | a thrust in N).  Motor-off rows: the rotor-speed column reads 0 while it reads more elsewhere."""
+    mode = meta.get("tare", st.get("tare", "auto"))
+    info["tare"] = {"mode": str(mode)}
+    if mode in (None, "none", False):
+        return
+    if not isinstance(mode, str):
+        tare_t = setting_float(mode, "settings.motors.stand.tare", 0.0)
+        vals["thrust_N"] = vals["thrust_N"] - tare_t
+        info["tare"].update({"thrust_N": tare_t, "rows": 0, "source": "bench.yaml"})
+        return
+    if mode != "auto":
+        raise InputError(f"'{mode}' is not auto, none or a thrust in N", file="bench.yaml",
+                         column="settings.motors.stand.tare")
+    if "speed_rad_s" not in vals:
+        info["tare"]["note"] = "no rotor-speed column: no motor-off rows known, no tare"
+        return
+    w = vals["speed_rad_s"]
+    off = np.isfinite(w) & (np.abs(w) < 1e-9)
+    if off.sum() < 1 or not (np.nan_to_num(w) > 0).any():
+        info["tare"]["note"] = "no motor-off row (rotor speed 0): no tare"
+        return
+    out = {"rows": int(off.sum()), "lines": [int(d.index[i]) for i in np.flatnonzero(off)[:3]]}
+    for q in ("thrust_N", "torque_N_m"):
+        if q in vals:
+            x = vals[q][off]
+            x = x[np.isfinite(x)]
+            if len(x):
+                out[q] = float(np.mean(x))
+    info["tare"].update(out)
+    if abs(out.get("thrust_N", 0.0)) < TARE_MIN_N:
+        info["tare"]["note"] = (f"motor-off thrust {out.get('thrust_N', 0.0):+.2g} N is below {TARE_MIN_N:g} N "
+                                f"(half a gram-force): not subtracted")
+        info["tare"].pop("thrust_N", None)
+        info["tare"].pop("torque_N_m", None)
+        return
+    for q in ("thrust_N", "torque_N_m"):
+        if q in out:
+            vals[q] = vals[q] - out[q]
+    info["warnings"].append(f"{name}: tare from {out['rows']} motor-off row(s) subtracted: thrust "
+                            f"{out.get('thrust_N', 0.0):+.4g} N" + (f", torque {out['torque_N_m']:+.3g} N*m"
+                                                                   if "torque_N_m" in out else ""))
+
+
+def _mark_used(steps, st: dict, info: dict, name: str) -> None:
+    """Columns ``idle_hold``, ``used`` and ``excluded`` of the steps: ``fit_range_us`` / ``exclude_us``
+    (settings.motors.stand) and the repeated idle holds leave steps out of every stand fit."""
+    n = len(steps)
+    steps["idle_hold"] = False
+    steps["used"] = True
+    steps["excluded"] = ""
+    if n == 0:
+        return
+    pwm = steps["pwm_us"].to_numpy(float)
+    rng = setting_range(st.get("fit_range_us"), "settings.motors.stand.fit_range_us", (-math.inf, math.inf))
+    excl = st.get("exclude_us") or []
+    if not isinstance(excl, list):
+        excl = [excl]
+    excl = [setting_float(x, "settings.motors.stand.exclude_us", None) for x in excl]
+    why = [""] * n
+    if bool(st.get("exclude_idle_holds", True)) and "speed_rad_s" in steps:
+        w = steps["speed_rad_s"].to_numpy(float)
+        turning = np.isfinite(w) & (w > 0)
+        if turning.sum() >= 3:
+            levels = np.round(pwm[turning])
+            lo = levels.min()
+            idx = np.flatnonzero(turning & (np.abs(np.round(pwm) - lo) <= 0.5))
+            if len(idx) >= 3:
+                for i in idx[1:]:
+                    steps.loc[steps.index[i], "idle_hold"] = True
+                    why[i] = "repeated idle hold"
+                info["idle_holds_excluded"] = int(len(idx) - 1)
+                info["warnings"].append(f"{name}: {len(idx) - 1} repeated holds at {lo:g} us (the returns to idle "
+                                        f"between steps) left out of the fits; the first is kept")
+    for i in range(n):
+        if not rng[0] <= pwm[i] <= rng[1]:
+            why[i] = why[i] or "outside fit_range_us"
+        if any(x is not None and abs(pwm[i] - x) <= 0.5 for x in excl):
+            why[i] = why[i] or "in exclude_us"
+    steps["excluded"] = why
+    steps["used"] = [w == "" for w in why]
 
 
 def stand_tables(inp: StageInput, st: dict) -> tuple:
@@ -163,6 +257,8 @@ def stand_lines(steps, st: dict) -> dict:
     out = {}
     if steps is None or "speed_rad_s" not in steps or "voltage_V" not in steps:
         return out
+    if "used" in steps:
+        steps = steps[steps["used"].astype(bool)]
     for mk, d in steps.groupby("motor"):
         rng = setting_range(ranges.get(mk, ranges.get("*")), f"settings.motors.rpm_per_volt.fit_range_us.{mk}", dflt)
         w, v, x = d["speed_rad_s"].to_numpy(float), d["voltage_V"].to_numpy(float), d["pwm_us"].to_numpy(float)

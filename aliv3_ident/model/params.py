@@ -71,6 +71,49 @@ def _accelerometer_sensitivity(bench: dict) -> dict | None:
                          f"0.3 V would give 0.02635); not measured")
 
 
+def _tilt_block(bench: dict) -> dict | None:
+    """params.yaml ``vehicle.tilt`` (SI) from bench.yaml ``vehicle.tilt``: swivel-arm geometry and the
+    tilt servo (docs/conventions.md "Tilt geometry"). Every number keeps its bench flags (``assumed``);
+    the servo's datasheet speed (s per 60 deg) becomes ``rate_limit`` [rad/s]. None without a block."""
+    import math
+
+    t = (bench.get("vehicle") or {}).get("tilt")
+    if not isinstance(t, dict):
+        return None
+    out: dict = {}
+    if "tilted_rotors" in t:
+        ids = t["tilted_rotors"]
+        if not isinstance(ids, list) or len(ids) != 2 or not all(str(i).isdigit() for i in ids):
+            raise InputError("must list the two tilting rotors, e.g. [2, 4]", file="bench.yaml",
+                             column="vehicle.tilt.tilted_rotors")
+        out["tilted_rotors"] = quantity([int(i) for i in ids], "1", source="bench.yaml vehicle.tilt.tilted_rotors")
+    for k, unit in (("hub_offset", "m"), ("theta_range", "rad"), ("phi_range", "rad")):
+        if k in t:
+            out[k] = _q(bench, f"vehicle.tilt.{k}", unit)
+    sv = t.get("servo")
+    if isinstance(sv, dict):
+        s: dict = {}
+        if sv.get("model") is not None:
+            s["model"] = quantity(str(sv["model"]), "", source="bench.yaml vehicle.tilt.servo.model")
+        if "time_per_60deg" in sv:
+            t60 = _q(bench, "vehicle.tilt.servo.time_per_60deg", "s")
+            if not t60["value"] > 0:
+                raise InputError("must be positive", file="bench.yaml", column="vehicle.tilt.servo.time_per_60deg")
+            rate = quantity(math.radians(60.0) / t60["value"], "rad/s", source=t60.get("source") or
+                            "bench.yaml vehicle.tilt.servo.time_per_60deg",
+                            note=f"60 deg / {t60['value']:g} s (servo speed, no load)")
+            if t60.get("assumed"):
+                rate["assumed"] = True
+            s["rate_limit"] = rate
+        for k, unit in (("rate_limit", "rad/s"), ("time_constant", "s"), ("travel", "rad"), ("quantum", "rad"),
+                        ("supply_voltage", "V"), ("stall_torque", "N*m")):
+            if k in sv and k not in s:
+                s[k] = _q(bench, f"vehicle.tilt.servo.{k}", unit)
+        if s:
+            out["servo"] = s
+    return out or None
+
+
 def base_params(bench: dict, campaign: str) -> dict:
     """The part of params.yaml that comes straight from bench.yaml (converted to SI)."""
     p: dict = {"schema_version": SCHEMA_VERSION, "campaign": campaign, "package_version": __version__}
@@ -79,10 +122,12 @@ def base_params(bench: dict, campaign: str) -> dict:
     if veh["arm_length"] is not None and veh["arm_length"].get("derived"):
         veh["arm_length"]["note"] = ("derived: the arm length that reproduces Appendix C's input matrix B is "
                                      "0.2998 m, rounded to 0.30 m; not measured (docs/numerics.md 'Arm length')")
-    for k in ("mass", "arm_length"):
-        if veh[k] is None:
-            raise InputError("missing required value", file="bench.yaml", column=f"vehicle.{k}")
-    p["vehicle"] = {k: v for k, v in veh.items() if v is not None}
+    if bench.get("vehicle") is not None:
+        for k in ("mass", "arm_length"):
+            if veh[k] is None:
+                raise InputError("missing required value", file="bench.yaml", column=f"vehicle.{k}")
+        p["vehicle"] = {k: v for k, v in veh.items() if v is not None}
+    # no vehicle block: a stand-only campaign; params.yaml has no vehicle and the simulator stages skip
     env = {"gravity": _q(bench, "conditions.gravity", "m/s^2"),
            "air_density": _q(bench, "conditions.air_density", "kg/m^3"),
            "temperature": _q(bench, "conditions.temperature", "K"),
@@ -103,6 +148,12 @@ def base_params(bench: dict, campaign: str) -> dict:
            "capacity": _q(bench, "battery.capacity", "C")}
     p["battery"] = {k: v for k, v in bat.items() if v is not None}
     prop = {"radius": _q(bench, "propeller.radius", "m")}
+    if prop["radius"] is None:
+        from aliv3_ident.ingest.campaign import propeller_radius
+
+        r, how = propeller_radius(bench)
+        if r is not None:
+            prop["radius"] = quantity(r, "m", source=f"bench.yaml {how}")
     if bench.get("propeller", {}).get("blades") is not None:
         prop["blades"] = quantity(int(bench["propeller"]["blades"]), "1", source="bench.yaml propeller.blades")
     p["propeller"] = {k: v for k, v in prop.items() if v is not None}
@@ -124,7 +175,12 @@ def base_params(bench: dict, campaign: str) -> dict:
             p["motors"][rid] = {"position": quantity([float(x) for x in r["position"]], "m",
                                                      source="bench.yaml", note="body frame x fwd, y right, z down"),
                                 "spin": quantity(r["spin"], "", source="bench.yaml",
-                                                 note="seen from above; ccw rotors give yaw moment -Q")}
+                                                 note="sense of rotation seen from above (docs/conventions.md "
+                                                      "'Rotor spin'): a ccw rotor's reaction torque is +K_Q w^2 "
+                                                      "about body z down")}
+    tilt = _tilt_block(bench)
+    if tilt and "vehicle" in p:
+        p["vehicle"]["tilt"] = tilt
     sens = bench.get("sensors") or {}
     if sens:
         s = {}
