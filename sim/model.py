@@ -20,6 +20,10 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
+
+class TrimError(ValueError):
+    """The vehicle has no hover trim (no positive rotor thrusts balance weight and moments)."""
+
 from sim.params import Vehicle
 
 __all__ = [
@@ -297,7 +301,8 @@ def hover_trim(vehicle: Vehicle, z: float = -1.0) -> Trim:
     rhs = np.array([v.mass * v.gravity, 0.0, 0.0, 0.0])
     T = np.linalg.pinv(M) @ rhs
     if np.abs(M @ T - rhs).max() > 1e-9 * rhs[0] or np.any(T <= 0):
-        raise ValueError("no hover trim with positive thrusts for this rotor layout")
+        raise TrimError("no hover trim with positive thrusts for this rotor layout (the rotors cannot "
+                        "balance the weight without a moment)")
     omega = np.sqrt(T / v.K_T)
     pwm = (omega / v.battery_voltage - v.rpmv_intercept) / v.rpmv_slope
     x = np.zeros(12)

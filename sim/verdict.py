@@ -249,6 +249,11 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
         "robust_controller", TEXT_SETTINGS["robust_controller"])))
     # ---- holdout: feasibility and held-out prediction from the measured actuators
     _holdout(crit, get_path(results, "holdout.criteria", None))
+    ht = results.get("hover_trim")
+    if isinstance(ht, Mapping):
+        crit["hover_trim"] = _criterion(None, None, bool(ht.get("exists")), "the simulator found a hover trim "
+                                        "(positive thrusts balancing weight and moments): " + str(ht.get("why", "")),
+                                        group="feasibility")
     info = [k for k, v in crit.items() if v.get("group") == "information" or v.get("info_only")]
     evaluated = {k: v for k, v in crit.items() if v["pass"] is not None and k not in info}
     failed = [k for k, v in evaluated.items() if not v["pass"]]

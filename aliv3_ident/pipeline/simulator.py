@@ -12,6 +12,9 @@ import functools
 from aliv3_ident.core.results import StageInput
 
 
+NO_TRIM = "no hover trim"
+
+
 def _vehicle(inp: StageInput):
     from sim.params import Vehicle
 
@@ -27,12 +30,15 @@ def _needs_full_model(func):
 
     @functools.wraps(func)
     def wrapper(inp: StageInput):
+        from sim.model import TrimError
         from sim.params import ParamsError
 
         try:
             return func(inp)
         except ParamsError as e:
             return {"skipped": f"params.yaml is incomplete for the simulator: {e}"}
+        except TrimError as e:
+            return {"skipped": f"{NO_TRIM}: {e}"}
 
     return wrapper
 
@@ -109,6 +115,9 @@ def validate(inp: StageInput):
     for name, r in inp.upstream.items():
         if not r.skipped:
             results.update(r.results)
+    no_trim = {n: r.skipped for n, r in inp.upstream.items() if r.skipped and r.skipped.startswith(NO_TRIM)}
+    if no_trim:
+        results["hover_trim"] = {"exists": False, "why": "; ".join(f"{n}: {m}" for n, m in no_trim.items())}
     if not results:
         return {"skipped": "no simulator results to judge (" + "; ".join(
             f"{n}: {r.skipped}" for n, r in inp.upstream.items() if r.skipped) + ")"}

@@ -1,0 +1,139 @@
+"""The verdict can fail for a wrong model, and no perturbed model crashes the simulator stages.
+
+End to end (slow): copies of the default campaign with the vehicle mass doubled, or with every
+thrust reading halved, give FAIL under ``validate --strict`` (exit 3) naming thrust_to_weight.
+Property test: random perturbations of the identified parameters (mass, K_T, K_Q, inertias
++-30 %, motor lines, spins, rotor positions) always end in a verdict or a bad-input error.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from campaign_helpers import ROOT, THESIS_CAMPAIGN
+
+FAST = """
+  montecarlo:
+    n: 16
+    duration_s: 12.0
+  realistic:
+    n_seeds: 2
+    compare_variants: false
+    compare_height: false
+"""
+
+
+def _fast_copy(tmp_path, name="camp"):
+    camp = tmp_path / name
+    shutil.copytree(THESIS_CAMPAIGN, camp)
+    text = (camp / "bench.yaml").read_text(encoding="utf-8")
+    assert "\nsettings:\n" in text
+    (camp / "bench.yaml").write_text(text.replace("\nsettings:\n", "\nsettings:" + FAST, 1), encoding="utf-8")
+    return camp
+
+
+def _validate(camp, out):
+    p = subprocess.run([sys.executable, str(ROOT / "pipeline.py"), "validate", "--strict", "--campaign", str(camp),
+                        "--out", str(out), "-q"], capture_output=True, text=True, cwd=ROOT)
+    res = json.loads((out / "stages" / "validate" / "result.json").read_text())["results"] if p.returncode in (0, 3) \
+        else None
+    return p, res
+
+
+@pytest.mark.slow
+def test_doubled_mass_fails_naming_thrust_to_weight(tmp_path):
+    camp = _fast_copy(tmp_path)
+    text = (camp / "bench.yaml").read_text(encoding="utf-8")
+    assert "mass: {value: 1.903, unit: kg" in text
+    (camp / "bench.yaml").write_text(text.replace("mass: {value: 1.903, unit: kg", "mass: {value: 3.806, unit: kg"),
+                                     encoding="utf-8")
+    p, res = _validate(camp, tmp_path / "out")
+    assert p.returncode == 3, p.stderr
+    assert res["verdict"] == "FAIL" and "thrust_to_weight" in res["failed"]
+    assert res["criteria"]["thrust_to_weight"]["value"] == pytest.approx(0.734, abs=0.005)
+
+
+@pytest.mark.slow
+def test_halved_thrust_readings_fail_naming_thrust_to_weight(tmp_path):
+    camp = _fast_copy(tmp_path)
+    path = camp / "pwm_rpm_per_volt.csv"
+    rows = list(csv.reader(path.read_text(encoding="utf-8").splitlines(), delimiter=";"))
+    col = next(i for i, h in enumerate(rows[0]) if h.lower().startswith("thrust"))
+    for r in rows[1:]:
+        if r[col].strip() not in ("", "-"):
+            r[col] = f"{float(r[col].replace(',', '.')) / 2:.4f}".replace(".", ",")
+    path.write_text("\n".join(";".join(r) for r in rows) + "\n", encoding="utf-8")
+    p, res = _validate(camp, tmp_path / "out")
+    assert p.returncode == 3, p.stderr
+    assert res["verdict"] == "FAIL" and "thrust_to_weight" in res["failed"]
+
+
+# ------------------------------------------------------------------------- property test
+@pytest.fixture(scope="module")
+def nominal_tree(tmp_path_factory):
+    out = tmp_path_factory.mktemp("prop") / "out"
+    subprocess.run([sys.executable, str(ROOT / "pipeline.py"), "params", "--campaign", str(THESIS_CAMPAIGN),
+                    "--out", str(out), "-q"], check=True, cwd=ROOT)
+    return yaml.safe_load((out / "params.yaml").read_text())
+
+
+def _scale(tree, dotted, f):
+    node = tree
+    for part in dotted.split(".")[:-1]:
+        node = node[part]
+    leaf = node[dotted.split(".")[-1]]
+    if isinstance(leaf, dict) and isinstance(leaf.get("value"), (int, float)):
+        leaf["value"] = float(leaf["value"]) * f
+
+
+def _perturb(tree, rng):
+    t = copy.deepcopy(tree)
+    for key in ("vehicle.mass", "vehicle.inertia.Ixx", "vehicle.inertia.Iyy", "vehicle.inertia.Izz",
+                "propeller.C_T", "propeller.C_P", "propeller.K_T", "propeller.K_Q"):
+        try:
+            _scale(t, key, float(rng.uniform(0.7, 1.3)))
+        except (KeyError, TypeError):
+            pass
+    for m, mot in (t.get("motors") or {}).items():
+        line = mot.get("rpm_per_volt") or {}
+        for k in ("slope", "intercept"):
+            if isinstance(line.get(k), dict):
+                line[k]["value"] = float(line[k]["value"]) * float(rng.uniform(0.9, 1.1))
+        sp = mot.get("spin")
+        if isinstance(sp, dict) and rng.random() < 0.3:
+            sp["value"] = {"cw": "ccw", "ccw": "cw"}.get(sp.get("value"), sp.get("value"))
+        pos = mot.get("position")
+        if isinstance(pos, dict) and isinstance(pos.get("value"), list):
+            pos["value"] = [float(v) * float(rng.uniform(0.7, 1.3)) for v in pos["value"]]
+    return t
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(6))
+def test_perturbed_parameters_end_in_a_verdict_or_a_bad_input_error(nominal_tree, seed):
+    from aliv3_ident.core.errors import InputError
+    from aliv3_ident.core.results import StageInput, StageResult
+    from aliv3_ident.pipeline import simulator
+
+    tree = _perturb(nominal_tree, np.random.default_rng(seed))
+    fast = {"realistic": {"n_seeds": 1, "compare_variants": False, "compare_height": False, "duration_s": 8.0,
+                          "ic_duration_s": 12.0},
+            "montecarlo": {"n": 6, "duration_s": 12.0, "progress": False}}
+    up = {}
+    try:
+        for name in ("linearize", "control", "realistic", "montecarlo"):
+            inp = StageInput(params=tree, settings=dict(fast.get(name, {})), upstream=dict(up))
+            up[name] = StageResult.coerce(getattr(simulator, name)(inp))
+        res = StageResult.coerce(simulator.validate(StageInput(upstream=up)))
+    except InputError:
+        return                                    # a clear bad-input error is an allowed ending
+    assert res.skipped or res.results["verdict"] in ("PASS", "FAIL")
