@@ -403,7 +403,11 @@ def test_campaign_marks_synthetic_and_reports_quantization(campaign_noise):
     assert {"quantization gyroscope x motors off", "quantization gyroscope y motors off",
             "quantization gyroscope z motors off"} <= flagged
     assert not any(c.name.startswith("quantization") and "motors on" in c.name for c in r.checks)
-    assert all(c.status == "matches" for c in r.checks if c.name.startswith("Table 3.1"))
+    # the 18 table checks are a round trip of the generator, never reported as a measurement that "matches"
+    table = [c for c in r.checks if c.name.startswith("Table 3.1")]
+    assert len(table) == 18
+    assert all(c.status == "info" and c.name.endswith("(round trip)") and "not a measurement" in c.reason
+               and "make_noise_logs.py" in c.reason for c in table)
     # the echo of the typed PWM command is skipped and its 500 ms passes split the motors-on logs
     info = r.results["logs"]["noise_imu_motors_on"]
     assert info["skipped_lines"] == 9 + 2 and info["gaps"] == 5 and info["time_synthesized"]

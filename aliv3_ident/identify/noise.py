@@ -22,9 +22,9 @@ from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
 from aliv3_ident.core.units import DEG
 from aliv3_ident.identify.figures_noise import noise_figures
-from aliv3_ident.identify.noise_stats import (allan_parameters, altitude_from_pressure, heading_from_mag,
-                                              pooled_moments, quantization_step, time_base, variance_rel_stderr,
-                                              welch_psd, white_level)
+from aliv3_ident.identify.noise_stats import (allan_parameters, altitude_from_pressure, duplicate_rows,
+                                              heading_from_mag, held_samples, pooled_moments, quantization_step,
+                                              time_base, variance_rel_stderr, welch_psd, white_level)
 from aliv3_ident.identify.settings import setting_float
 from aliv3_ident.identify.sensors import AXES, THESIS
 from aliv3_ident.ingest.campaign import bench_value
@@ -49,6 +49,12 @@ _EXTRA = [  # reported in results only
     ("magnetometer_field", "z", "compass_noise", "mag_z_T", "T", "uT", 1e6),
     ("barometer_logger_altitude", "altitude", "baro_noise", "altitude_m", "m", "m", 1.0),
 ]
+# sensor group (one physical sensor: one clock, one held-sample pattern) -> its axis columns
+_GROUPS = {"accelerometer": r"^acc_[xyz]_m_s2$", "gyroscope": r"^gyro_[xyz]_rad_s$",
+           "magnetometer": r"^mag_[xyz]_(T|counts)$", "barometer": r"^pressure_Pa$"}
+_GROUP_OF = {"accelerometer": "accelerometer", "gyroscope": "gyroscope", "magnetometer": "magnetometer",
+             "magnetometer_field": "magnetometer", "barometer": "barometer", "barometer_altitude": "barometer",
+             "barometer_logger_altitude": "barometer"}
 _PSD_UNIT = {"m/s^2": "(m/s^2)^2/Hz", "rad/s": "(rad/s)^2/Hz", "rad": "rad^2/Hz", "Pa": "Pa^2/Hz", "m": "m^2/Hz",
              "T": "T^2/Hz"}
 
@@ -69,6 +75,17 @@ def _derived(df, kind: str, p0: float):
     return out
 
 
+def _source_column(col: str, df) -> str:
+    """The logged column a (possibly derived) channel comes from, for error messages."""
+    if col in df.columns:
+        return col
+    if col == "heading_rad":
+        return next((c for c in df.columns if re.match(r"^mag_x_", c)), col)
+    if col == "altitude_eq2105_m":
+        return "pressure_Pa" if "pressure_Pa" in df.columns else "altitude_m"
+    return col
+
+
 def _setting(st: dict, key: str, default: float) -> float:
     """``settings.noise.<key>`` as a float (an explicit null is an error, not the default)."""
     v = st.get(key, default)
@@ -86,7 +103,8 @@ def identify_noise(inp: StageInput) -> StageResult:
     ``synthetic: true`` with ``generator`` and ``seed``, and ``rate_hz`` (the declared nominal rate,
     checked against the timestamps).  Settings (``settings.noise``): ``rate`` (measured | thesis | Hz),
     ``gap_factor`` (1.5), ``min_segment_s`` (5), ``welch_segment_s`` (10), ``allan_tau_max_fraction``
-    (0.1), ``tolerance`` (0.10, against the thesis's Tables 3.11-3.15), ``compare_thesis`` (true),
+    (0.1), ``tolerance`` (0.10, against the thesis's Tables 3.11-3.15), ``compare_thesis`` (false: only the
+    ALIV3 campaign compares with Tables 3.11-3.15; foreign data is never checked against them),
     ``quantization_sigma_lsb`` (0.58: below it the analog noise is not identifiable from the counts).
     """
     res = StageResult()
@@ -121,7 +139,9 @@ def identify_noise(inp: StageInput) -> StageResult:
     q_lsb = _setting(st, "quantization_sigma_lsb", 0.58)
     rate_tol = _setting(st, "rate_tolerance", 0.02)
     jit_tol = _setting(st, "jitter_tolerance", 0.10)
-    compare_thesis = bool(st.get("compare_thesis", True))
+    compare_thesis = st.get("compare_thesis", False)
+    if not isinstance(compare_thesis, bool):
+        raise InputError("must be true or false", file="bench.yaml", column="settings.noise.compare_thesis")
     p0 = float(bench_value(inp.bench, "conditions.sea_level_pressure", "Pa", default=101325.0))
 
     theory = {}
@@ -129,11 +149,14 @@ def identify_noise(inp: StageInput) -> StageResult:
     if up is not None and not up.skipped:
         theory = up.results.get("theoretical_si", {}) or {}
 
-    # ---- per log: time base, segments
+    # ---- per log and sensor: true samples (held rows removed), duplicates, time base, segments
     groups: dict = {}   # (sensor, axis, condition) -> list of dicts {x, rate, log}
     logs_info = {}
     synthetic_logs, unmeasured = [], []
-    for name, df in sorted(tables.items()):
+    records = []        # one per (log, sensor group): the rows holding that sensor's true samples
+    order = [n for n in inp.logs if n in tables] + sorted(n for n in tables if n not in inp.logs)
+    for name in order:
+        df = tables[name]
         spec = inp.logs[name]
         cond = spec.meta.get("condition")
         if cond is None:
@@ -146,63 +169,144 @@ def identify_noise(inp: StageInput) -> StageResult:
         t = df["time_s"].to_numpy(float)
         if len(t) < 2:
             raise InputError("a noise log needs at least 2 samples", file=df.attrs.get("source"))
+        headers = df.attrs.get("headers") or {}
+        source = df.attrs.get("source") or str(spec.path)
+        derived = _derived(df, spec.kind, p0)
+        skipped_lines = int(df["skipped_lines"].sum()) if "skipped_lines" in df.columns else None
+        info = {"condition": cond, "kind": spec.kind, "format": spec.format, "rows": int(len(df)),
+                "time": headers.get("time_s", "time_s"),
+                "time_synthesized": "synthesized" in str(headers.get("time_s", "")),
+                "synthetic": bool(spec.meta.get("synthetic", False)), "sensors": {}}
+        if skipped_lines is not None:
+            info["skipped_lines"] = skipped_lines
+        if info["synthetic"]:
+            synthetic_logs.append(name)
+            info["generator"] = spec.meta.get("generator")
+            info["seed"] = spec.meta.get("seed")
+        logs_info[name] = info
+        for group in _GROUPS:
+            chans = []
+            for ch in _CHANNELS + _EXTRA:
+                sensor, axis, kind, col = ch[:4]
+                if kind != spec.kind or _GROUP_OF[sensor] != group:
+                    continue
+                if col in derived:
+                    x = np.asarray(derived[col], float)
+                elif col in df.columns and col != "altitude_eq2105_m":
+                    x = df[col].to_numpy(float)
+                else:
+                    continue
+                chans.append((ch, x))
+            if not chans:
+                continue
+            det = [c for c in df.columns if re.match(_GROUPS[group], c)] or [chans[0][0][3]]
+            V = np.column_stack([df[c].to_numpy(float) if c in df.columns else dict((ch[3], x) for ch, x in chans)[c]
+                                 for c in det])
+            kept = []
+            for ch, x in chans:          # a constant channel is a sensor that was not logged: say so
+                fin = x[np.isfinite(x)]
+                if len(fin) >= 2 and np.all(fin == fin[0]):
+                    src_col = _source_column(ch[3], df)
+                    msg = (f"column '{headers.get(src_col, src_col)}' is constant ({fin[0]:g} on all {len(fin)} "
+                           f"rows): the {group} was not logged; no noise can be identified from it (remove the "
+                           f"log entry, or pick another instance or topic)")
+                    if ch in _EXTRA and any(c2 not in _EXTRA for c2, _ in chans if c2 is not ch):
+                        res.warnings.append(f"log {name}: {msg}; channel {ch[3]} skipped")
+                        continue
+                    raise InputError(msg, file=source, column=headers.get(src_col, src_col))
+                kept.append((ch, x))
+            hs = held_samples(V)
+            rows = np.flatnonzero(hs["new"])
+            records.append({"log": name, "group": group, "cond": cond, "rows": rows, "V": V[rows], "t": t[rows],
+                            "chans": kept, "held": hs, "det": det, "source": source, "spec": spec,
+                            "synthesized": info["time_synthesized"]})
+
+    # the same physical record given twice (a .BIN and its CSV extract, or one file listed twice): the
+    # samples of the later entry that repeat the earlier one are removed before anything is pooled
+    for j, rb in enumerate(records):
+        for ra in records[:j]:
+            if ra["group"] != rb["group"] or ra["log"] == rb["log"] or not len(rb["rows"]):
+                continue
+            dup = duplicate_rows(ra["V"], rb["V"])
+            if dup is None:
+                continue
+            nd = int(dup.sum())
+            if ra["cond"] != rb["cond"]:
+                raise InputError(f"the {rb['group']} samples of log {rb['log']} repeat {nd} samples of log "
+                                 f"{ra['log']}: the same record is given as {ra['cond']} and {rb['cond']}",
+                                 file="bench.yaml", column=f"logs.{rb['log']}")
+            res.warnings.append(f"log {rb['log']}: {nd} of its {len(rb['rows'])} {rb['group']} samples repeat "
+                                f"log {ra['log']} (the same record given twice, e.g. as .BIN and as its CSV "
+                                f"extract): counted once, from {ra['log']}")
+            logs_info[rb["log"]].setdefault("duplicates", {})[rb["group"]] = {"of": ra["log"], "samples": nd}
+            keep = ~dup
+            rb["rows"], rb["V"], rb["t"] = rb["rows"][keep], rb["V"][keep], rb["t"][keep]
+
+    timing_warnings: dict = {}      # (log, text) -> sensor groups: one warning for sensors sharing a clock
+    for rec in records:
+        name, group, cond, spec = rec["log"], rec["group"], rec["cond"], rec["spec"]
+        info = logs_info[name]
+        if len(rec["rows"]) < 2:
+            info["sensors"][group] = {"samples": int(len(rec["rows"])), "used": False}
+            continue
         declared = spec.meta.get("rate_hz")
         try:
             gf = float(spec.meta.get("gap_factor", gap_factor))
         except (TypeError, ValueError):
             raise InputError("gap_factor must be a number", file="bench.yaml", column=f"logs.{name}.gap_factor") from None
         try:
-            tb = time_base(t, gap_factor=gf, nominal_rate=float(declared) if declared else None)
+            tb = time_base(rec["t"], gap_factor=gf, nominal_rate=float(declared) if declared else None)
         except InputError as e:
-            raise InputError(e.message, file=df.attrs.get("source"), column="time_s") from None
-        headers = df.attrs.get("headers") or {}
-        synthesized = "synthesized" in str(headers.get("time_s", ""))
+            raise InputError(e.message, file=rec["source"], column="time_s") from None
+        synthesized = rec["synthesized"]
         segs = [(a, b) for a, b in tb["segments"] if (b - a) >= max(2, min_seg * tb["rate_hz"])]
         dropped = [(a, b) for a, b in tb["segments"] if (a, b) not in segs]
-        skipped_lines = int(df["skipped_lines"].sum()) if "skipped_lines" in df.columns else None
-        info = {"condition": cond, "kind": spec.kind, "format": spec.format, "rows": int(len(df)),
-                "rate_hz": tb["rate_hz"], "median_dt_s": tb["median_dt_s"], "jitter_s": tb["jitter_s"],
-                "max_dev_s": tb["max_dev_s"], "duration_s": tb["duration_s"], "gaps": len(tb["gaps"]),
-                "gap_list": tb["gaps"][:20], "segments_used": len(segs), "segments_dropped": len(dropped),
-                "samples_dropped": int(sum(b - a for a, b in dropped)),
-                "longest_segment_s": float(max((b - a) for a, b in tb["segments"]) / tb["rate_hz"]),
-                "time": headers.get("time_s", "time_s"), "time_synthesized": synthesized,
-                "synthetic": bool(spec.meta.get("synthetic", False))}
-        if skipped_lines is not None:
-            info["skipped_lines"] = skipped_lines
+        hs = rec["held"]
+        si = {"samples": int(len(rec["rows"])), "rate_hz": tb["rate_hz"], "median_dt_s": tb["median_dt_s"],
+              "jitter_s": tb["jitter_s"], "jitter_robust_s": tb["jitter_robust_s"],
+              "gap_threshold_s": tb["gap_threshold_s"], "max_dev_s": tb["max_dev_s"],
+              "duration_s": tb["duration_s"], "gaps": len(tb["gaps"]), "gap_list": tb["gaps"][:20],
+              "segments_used": len(segs), "segments_dropped": len(dropped),
+              "samples_dropped": int(sum(b - a for a, b in dropped)),
+              "longest_segment_s": float(max((b - a) for a, b in tb["segments"]) / tb["rate_hz"]),
+              "held_rows": int(info["rows"] - hs["new"].sum()) if hs["held"] else 0,
+              "columns": rec["det"], "used": bool(segs)}
         if "rate_error" in tb:
-            info["declared_rate_hz"] = tb["nominal_rate_hz"]
-            info["rate_error"] = tb["rate_error"]
-            if abs(tb["rate_error"]) > rate_tol and not synthesized:
-                res.warnings.append(f"log {name}: measured rate {tb['rate_hz']:.4g} Hz differs from the declared "
-                                    f"{tb['nominal_rate_hz']:.4g} Hz by {100 * tb['rate_error']:+.1f} %")
+            si["declared_rate_hz"] = tb["nominal_rate_hz"]
+            si["rate_error"] = tb["rate_error"]
+        info["sensors"][group] = si
+        if "rate_hz" not in info:           # the log's headline numbers: its first sensor's
+            info.update({k: si[k] for k in ("rate_hz", "median_dt_s", "jitter_s", "max_dev_s", "duration_s",
+                                            "gaps", "gap_list", "segments_used", "segments_dropped",
+                                            "samples_dropped", "longest_segment_s")})
+            if "rate_error" in si:
+                info["declared_rate_hz"], info["rate_error"] = si["declared_rate_hz"], si["rate_error"]
+        what = f"log {name} ({group})"
+        if hs["held"]:
+            res.warnings.append(
+                f"{what}: {si['held_rows']} of {info['rows']} rows repeat the previous {group} sample on every "
+                f"axis ({', '.join(rec['det'])}): the {group} is slower than the file's rows and its value is "
+                f"held ({hs['mean_run']:.2f} rows per sample); the {si['samples']} true samples and their "
+                f"rate {tb['rate_hz']:.4g} Hz are used")
+        if "rate_error" in tb and abs(tb["rate_error"]) > rate_tol and not synthesized:
+            res.warnings.append(f"{what}: measured rate {tb['rate_hz']:.4g} Hz differs from the declared "
+                                f"{tb['nominal_rate_hz']:.4g} Hz by {100 * tb['rate_error']:+.1f} %")
         if synthesized:
-            unmeasured.append(f"{name} ({1e3 * tb['median_dt_s']:.3g} ms)")
+            if f"{name} " not in " ".join(unmeasured) + " ":
+                unmeasured.append(f"{name} ({1e3 * tb['median_dt_s']:.3g} ms)")
         elif tb["jitter_s"] > jit_tol * tb["median_dt_s"]:
-            res.warnings.append(f"log {name}: timing jitter {1e3 * tb['jitter_s']:.3g} ms is "
-                                f"{100 * tb['jitter_s'] / tb['median_dt_s']:.0f} % of the {1e3 * tb['median_dt_s']:.3g} ms step")
+            timing_warnings.setdefault((name, f"timing jitter {1e3 * tb['jitter_s']:.3g} ms is "
+                                f"{100 * tb['jitter_s'] / tb['median_dt_s']:.0f} % of the {1e3 * tb['median_dt_s']:.3g} ms "
+                                f"step (tolerated: a step is a gap above {1e3 * tb['gap_threshold_s']:.3g} ms)"), []).append(group)
         if tb["gaps"]:
-            res.warnings.append(f"log {name}: {len(tb['gaps'])} gap(s) (longest {max(g['duration_s'] for g in tb['gaps']):.3g} s); "
+            timing_warnings.setdefault((name, f"{len(tb['gaps'])} gap(s) (longest {max(g['duration_s'] for g in tb['gaps']):.3g} s); "
                                 f"split into {len(tb['segments'])} contiguous segment(s), {len(dropped)} shorter than "
-                                f"{min_seg:g} s dropped ({info['samples_dropped']} samples); nothing interpolated")
+                                f"{min_seg:g} s dropped ({si['samples_dropped']} samples); nothing interpolated"), []).append(group)
         if not segs:
-            res.warnings.append(f"log {name}: no contiguous segment of {min_seg:g} s or more; not used")
-        if info["synthetic"]:
-            synthetic_logs.append(name)
-            info["generator"] = spec.meta.get("generator")
-            info["seed"] = spec.meta.get("seed")
-        logs_info[name] = info
-        derived = _derived(df, spec.kind, p0)
-        for ch in _CHANNELS + _EXTRA:
-            sensor, axis, kind, col = ch[:4]
-            if kind != spec.kind:
-                continue
-            if col in derived:
-                x = derived[col]
-            elif col in df.columns and col != "altitude_eq2105_m":
-                x = df[col].to_numpy(float)
-            else:
-                continue
+            res.warnings.append(f"{what}: no contiguous segment of {min_seg:g} s or more; not used")
+        for ch, x in rec["chans"]:
+            sensor, axis = ch[0], ch[1]
+            x = x[rec["rows"]]
             if sensor == "magnetometer":
                 pieces = [np.unwrap(x[a:b]) for a, b in segs]
             else:
@@ -212,6 +316,11 @@ def identify_noise(inp: StageInput) -> StageResult:
                 groups.setdefault((sensor, axis, cond), []).append(
                     {"x": s, "rate": tb["rate_hz"], "log": name, "synthesized": synthesized,
                      "synthetic": info["synthetic"], "step": quantization_step(s)})
+    for (name, text), grps in timing_warnings.items():
+        res.warnings.append(f"log {name} ({', '.join(grps)}): {text}")
+    for info in logs_info.values():
+        if "rate_hz" not in info:
+            info.update(rate_hz=None, gaps=0, segments_used=0, segments_dropped=0)
     res.results["logs"] = logs_info
     if unmeasured:
         res.warnings.append("rate not measured (no time column; time synthesized from the logger's nominal "
@@ -318,6 +427,18 @@ def _noise_params(stats: dict, logs_info: dict, q_lsb: float = 0.58) -> dict:
                 if e.get("sigma_lsb") is not None and e["sigma_lsb"] < q_lsb:
                     extra = (f"sigma = {e['sigma_lsb']:.2f} LSB: variance of the quantized counts; the analog "
                              f"noise is not identifiable")
+                al = e.get("allan") or {}
+                if e.get("white") is False:
+                    w = e.get("whiteness") or {}
+                    ra = e.get("allan_ratio_to_variance")
+                    extra = "; ".join(x for x in (extra, (
+                        "NOT WHITE (" + (f"Allan N^2 = {ra:.2g} x sigma^2/f_s, " if ra else "")
+                        + f"Welch below 0.2 Nyquist = {w.get('welch_low', float('nan')):.2g} x): sigma^2/f_s "
+                        "reproduces the per-sample sigma at f_s but is not the low-frequency density"
+                        + ("; that is allan...white_power" if al.get("N") is not None else ""))) if x)
+                if al and al.get("N") is None:
+                    extra = "; ".join(x for x in (extra, "Allan N " + (al.get("N_reason") or "not identifiable")) if x)
+                extra = "; ".join(x for x in (extra, "the simulator and the exports use this value") if x)
                 note = _leaf_note(e, logs_info, extra)
                 leaves = {
                     f"{pre}spectral_power": quantity(float(f"{e['pow']:.8g}"), pu, stage="noise", synthetic=syn,
@@ -331,7 +452,12 @@ def _noise_params(stats: dict, logs_info: dict, q_lsb: float = 0.58) -> dict:
                 al = e.get("allan")
                 if al and al.get("N") is not None:
                     a_node = {"N": quantity(float(f"{al['N']:.8g}"), f"{unit}/sqrt(Hz)", stage="noise", synthetic=syn,
-                                            note=f"{al['N_note']} (log rate {e['rate_measured_hz']:.4g} Hz)")}
+                                            note=f"{al['N_note']} (log rate {e['rate_measured_hz']:.4g} Hz)"),
+                              "white_power": quantity(float(f"{al['N'] ** 2:.8g}"), pu, stage="noise", synthetic=syn,
+                                                      note="N^2: the white-noise density read from the Allan "
+                                                           "deviation at tau = 1 s (equals spectral_power for white "
+                                                           "noise); not used by the simulator or the exports "
+                                                           "(docs/sensors.md)")}
                     if al.get("B") is not None:
                         a_node["B"] = quantity(float(f"{al['B']:.8g}"), unit, stage="noise", synthetic=syn,
                                                note=f"bias instability: flat minimum/0.664 at tau = {al['B_tau_s']:.3g} s")
@@ -385,6 +511,15 @@ def _noise_checks(res: StageResult, stats: dict, compare_thesis: bool, tol: floa
                         if c.status == "matches":
                             c.reason = (f"within {100 * tol:.0f} % ({100 * (ours / tv[0] - 1):+.1f} %; sampling "
                                         f"stderr {100 * rs:.1f} %)")
+                        if e["synthetic"]:
+                            # the logs were drawn from these very tables: agreement tests the stage, not the sensor
+                            gens = sorted({str(logs_info[lg].get("generator") or "a generator") for lg in e["logs"]
+                                           if logs_info[lg]["synthetic"]})
+                            c.name += " (round trip)"
+                            c.reason = (f"round trip of {', '.join(gens)}, not a measurement: the log was drawn from "
+                                        f"this table; " + c.reason)
+                            if c.status == "matches":
+                                c.status = "info"
                         res.checks.append(c)
                 sl = e.get("sigma_lsb")
                 if sl is not None and sl < q_lsb:
@@ -404,6 +539,8 @@ def _noise_checks(res: StageResult, stats: dict, compare_thesis: bool, tol: floa
                     if ra is not None and abs(math.log(ra)) <= 3 * 2 * al.get("N_rel_err", 0.0):
                         ra = None          # not significant for this record length
                     bad = [x for x in (r, rl, ra) if x is not None and not 0.7 <= x <= 1.4]
+                    e["white"] = not bad
+                    e["whiteness"] = {"welch_band": r, "welch_low": rl, "allan": ra}
                     if bad:
                         msg = (f"{lbl}: not white: Welch level / (2 sigma^2/f_s) = {r:.2f} (band), {rl:.2f} "
                                f"(below 0.2 Nyquist)" + (f", Allan N^2 / (sigma^2/f_s) = {ra:.2f}" if ra else "") +

@@ -37,13 +37,17 @@ def heading_from_mag(mx, my):
 
 # ------------------------------------------------------------------------------------ time base
 
-def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None) -> dict:
-    """Sample rate, jitter and gaps of a time column (s).
+def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None, jitter_k: float = 6.0) -> dict:
+    """Sample rate, jitter and gaps of one sensor's time column (s).
 
-    A step longer than ``gap_factor`` times the median step is a gap; the record is split there into
-    contiguous segments (never interpolated).  Returns ``rate_hz`` (1 / mean step inside segments),
-    ``median_dt_s``, ``jitter_s`` (std of the steps inside segments), ``max_dev_s``, ``gaps`` (list of
-    ``{after_s, duration_s, missing}``), ``segments`` (list of ``(start, stop)`` index pairs),
+    The nominal period is the median step; the jitter is estimated robustly (1.4826 x the median absolute
+    deviation of the steps, so dropouts and outliers do not inflate it).  A step is a gap only when it is
+    longer than both ``gap_factor`` x the median step and the median step + ``jitter_k`` robust jitters:
+    a jittery sensor (a ULog magnetometer's steps vary by +-15 %) is not cut at every late sample, while a
+    regular one is cut as before.  The record is split at gaps into contiguous segments (never
+    interpolated).  Returns ``rate_hz`` (1 / mean step inside segments), ``median_dt_s``, ``jitter_s``
+    (std of the steps inside segments), ``jitter_robust_s``, ``gap_threshold_s``, ``max_dev_s``, ``gaps``
+    (list of ``{after_s, duration_s, missing}``), ``segments`` (list of ``(start, stop)`` index pairs),
     and ``rate_error`` (relative, against ``nominal_rate`` when given).
     """
     t = np.asarray(t, dtype=float)
@@ -54,7 +58,9 @@ def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None) 
         i = int(np.flatnonzero(~(dt > 0))[0]) + 1
         raise InputError(f"time must increase (sample {i + 1}: {t[i]:g} s after {t[i - 1]:g} s)")
     med = float(np.median(dt))
-    is_gap = dt > gap_factor * med
+    jit_r = float(1.4826 * np.median(np.abs(dt - med)))
+    thr = max(gap_factor * med, med + jitter_k * jit_r)
+    is_gap = dt > thr
     inside = dt[~is_gap]
     cuts = np.flatnonzero(is_gap) + 1
     bounds = np.concatenate([[0], cuts, [len(t)]])
@@ -63,6 +69,7 @@ def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None) 
             for i in np.flatnonzero(is_gap)]
     mean_dt = float(np.mean(inside)) if len(inside) else med
     out = {"rate_hz": 1.0 / mean_dt, "median_dt_s": med, "jitter_s": float(np.std(inside)) if len(inside) else 0.0,
+           "jitter_robust_s": jit_r, "gap_threshold_s": thr,
            "max_dev_s": float(np.max(np.abs(inside - med))) if len(inside) else 0.0,
            "gaps": gaps, "segments": segments, "n": int(len(t)), "duration_s": float(t[-1] - t[0]),
            "covered_s": float(sum(t[b - 1] - t[a] + mean_dt for a, b in segments))}
@@ -70,6 +77,91 @@ def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None) 
         out["nominal_rate_hz"] = float(nominal_rate)
         out["rate_error"] = out["rate_hz"] / float(nominal_rate) - 1.0
     return out
+
+
+def held_samples(values, *, min_fraction: float = 0.01, z: float = 5.0) -> dict:
+    """Rows that only repeat the previous row of a slower sensor (a CSV extract or a ULog topic that
+    copies the last magnetometer or barometer reading onto every row of a faster clock).
+
+    ``values`` is ``(n, k)``: the k axes of ONE sensor.  A row is a repeat when every axis equals the
+    previous row exactly.  Repeats are called *held* only when they cannot be chance coincidences of a
+    quantized signal:
+
+    * k >= 2: the all-axes repeat rate exceeds the product of the per-axis repeat rates (what independent
+      axes give by chance) by more than ``z`` binomial standard errors;
+    * k == 1: the values are not on a quantization grid (exact repeats of a continuous reading are not
+      chance), or the repeats come in runs (runs of length 1 are much rarer than the geometric law of
+      chance repeats predicts).
+
+    and at least ``min_fraction`` of the rows repeat.  Returns ``{"held": bool, "new": mask of the true
+    samples (first row of each run), "fraction": repeat rate, "mean_run": rows per true sample}``.
+    """
+    v = np.asarray(values, float)
+    if v.ndim == 1:
+        v = v[:, None]
+    n, k = v.shape
+    new = np.ones(n, bool)
+    if n < 3:
+        return {"held": False, "new": new, "fraction": 0.0, "mean_run": 1.0}
+    same = np.all(v[1:] == v[:-1], axis=1)
+    r_all = float(same.mean())
+    out = {"held": False, "new": new, "fraction": r_all, "mean_run": 1.0}
+    if r_all < min_fraction:
+        return out
+    if k >= 2:
+        p0 = float(np.prod([(v[1:, j] == v[:-1, j]).mean() for j in range(k)]))
+        m = len(same)
+        held = (r_all - p0) * m > z * math.sqrt(max(m * p0 * (1 - p0), 1.0))
+    else:
+        x = v[:, 0]
+        if quantization_step(x[np.r_[True, ~same]]) is None:
+            held = True
+        else:
+            starts = np.flatnonzero(np.r_[True, ~same])
+            runs = np.diff(np.r_[starts, n])
+            held = r_all >= 0.1 and float(np.mean(runs == 1)) < 0.25 * (1 - r_all)
+    if held:
+        new[1:] = ~same
+        out.update(held=True, new=new, mean_run=float(n / new.sum()))
+    return out
+
+
+def duplicate_rows(a, b, *, probe: int = 32, rtol: float = 1e-5):
+    """Rows of ``b`` that repeat a stretch of ``a`` (the same physical record read twice, e.g. from a
+    DataFlash .BIN and from its CSV extract, whose clocks and row counts may differ).
+
+    ``a`` and ``b`` are ``(n, k)`` arrays of the same sensor's axes (held rows already removed).  Probes
+    of ``probe`` consecutive rows of ``b`` (start, middle, end) are searched in ``a`` (equal within
+    ``rtol`` relative plus 1e-4 of the axis's spread, i.e. what a CSV's 7 printed digits keep); once one
+    matches, ``b`` is aligned on ``a`` there and every aligned row that matches is a duplicate.
+    Returns a boolean mask over ``b``, or None when no stretch of ``b`` is in ``a``.
+    """
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    if a.ndim == 1:
+        a = a[:, None]
+    if b.ndim == 1:
+        b = b[:, None]
+    if a.shape[1] != b.shape[1] or len(a) < 2 or len(b) < 2:
+        return None
+    L = min(probe, len(a), len(b))
+    spread = np.nanstd(a, axis=0)
+    atol = 1e-4 * np.where(spread > 0, spread, 1.0)
+
+    def close(x, y):
+        return np.all(np.abs(x - y) <= atol + rtol * np.abs(y), axis=-1)
+
+    for jb in sorted({0, (len(b) - L) // 2, len(b) - L}):
+        cand = np.flatnonzero(close(a[: len(a) - L + 1], b[jb]))
+        for ia in cand[:1000]:
+            if np.all(close(a[ia:ia + L], b[jb:jb + L])):
+                off = ia - jb                        # b row j sits on a row j + off
+                j = np.arange(len(b))
+                inside = (j + off >= 0) & (j + off < len(a))
+                mask = np.zeros(len(b), bool)
+                mask[inside] = close(a[j[inside] + off], b[inside])
+                return mask
+    return None
 
 
 # ------------------------------------------------------------------------------------ statistics
@@ -143,50 +235,81 @@ def white_level(f, psd, rate: float, band=(0.05, 0.9), skip_bins: int = 1) -> fl
     return float(np.mean(psd[sel]))
 
 
-def allan_parameters(x, rate: float, *, tau_max_fraction: float = 0.1) -> dict:
-    """Overlapping Allan deviation (allantools) and the white noise N, bias instability B, rate random walk K.
+def oadev(x, rate: float, ms) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Overlapping Allan deviation of rate-type samples ``x`` (units) at averaging factors ``ms``
+    (NIST SP 1065 eq. 11; the same estimator as ``allantools.oadev(x, rate, data_type="freq")``).
 
-    * N: the deviation read at tau = 1 s (log-log interpolation; extrapolated along the white -1/2 line
-      from the shortest tau when 1 s is outside the computed range, and flagged).
-    * B: the flat minimum / 0.664, identified only when the minimum is interior and the curve there has
-      left the white-noise line by more than 3 times its relative error.
+    Returns ``(taus_s, adev, n_terms)`` for the factors with at least 2 second differences.  Hand-written
+    (numpy cumsum) rather than imported from allantools because that package pulls pytest and numpydoc
+    into the runtime install; allantools stays a test dependency and the tests check this against it.
+    """
+    x = np.asarray(x, float)
+    phase = np.concatenate([[0.0], np.cumsum(x - np.mean(x)) / rate])     # integral of x, one extra sample
+    taus, devs, ns = [], [], []
+    for m in np.unique(np.asarray(ms, dtype=np.int64)):
+        if m < 1 or m >= len(phase):
+            continue
+        d = phase[2 * m:] - 2.0 * phase[m:-m] + phase[:-2 * m]
+        if len(d) <= 1:
+            continue
+        taus.append(m / rate)
+        devs.append(math.sqrt(float(np.sum(d * d)) / (2.0 * len(d))) / m * rate)
+        ns.append(len(d))
+    return np.asarray(taus, float), np.asarray(devs, float), np.asarray(ns, int)
+
+
+def edf_white(n: int, m: int) -> float:
+    """Equivalent degrees of freedom of the overlapping Allan variance of white (rate) noise, n samples,
+    averaging factor m (NIST SP 1065 Table 5, alpha = 0; allantools.edf_simple)."""
+    n, m = float(n), float(m)
+    return ((3 * (n - 1) / (2 * m)) - (2 * (n - 2) / n)) * ((4 * m ** 2) / ((4 * m ** 2) + 5))
+
+
+def allan_parameters(x, rate: float, *, tau_max_fraction: float = 0.1) -> dict:
+    """Overlapping Allan deviation (:func:`oadev`) and the white noise N, bias instability B, rate random walk K.
+
+    * N: the deviation read at tau = 1 s (log-log interpolation between octaves), only when 1 s lies
+      inside the computed taus, i.e. the record holds at least 1 / ``tau_max_fraction`` clusters of 1 s
+      and the rate is above 1 Hz.  Otherwise ``N`` is None with ``N_reason`` "not identifiable from this
+      record": a value extrapolated along tau^-1/2 would only restate sigma^2/f_s.
+    * B: the flat minimum / 0.664, identified only when a real minimum is bracketed: it is interior, has
+      left the white-noise line by more than 3 times its relative error, and a later tau rises above it
+      by more than 2 times their combined relative error.
     * K: from a non-negative fit ``AVAR = N^2/tau + b + K^2 tau/3`` when at least two points after the
       minimum rise with slope >= 0.3 and lie significantly above the white line.
 
     Taus are octave-spaced up to ``tau_max_fraction`` of the record.  B and K come with a reason when
     not identified (``"record too short ..."``), never NaN.
     """
-    import allantools
-
     x = np.asarray(x, float)
     n = len(x)
     T = n / rate
     m_max = max(1, int(tau_max_fraction * n))
     ms = 2 ** np.arange(0, int(math.floor(math.log2(m_max))) + 1)
-    taus_req = ms / rate
-    taus, adev, _err, ns = allantools.oadev(x, rate=rate, data_type="freq", taus=taus_req)
-    taus, adev = np.asarray(taus, float), np.asarray(adev, float)
+    taus, adev, _ns = oadev(x, rate, ms)
     ok = np.isfinite(adev) & (adev > 0)
     taus, adev = taus[ok], adev[ok]
     out = {"taus_s": taus.tolist(), "adev": adev.tolist(), "record_s": T, "tau_max_s": float(taus[-1]) if len(taus) else 0.0}
     if len(taus) < 2:
         out.update(N=None, N_note="too few samples for an Allan deviation",
+                   N_reason=f"not identifiable from this record ({n} samples, {T:.3g} s)",
                    B=None, B_reason=f"record too short for B/K ({T:.3g} s)", K=None,
                    K_reason=f"record too short for B/K ({T:.3g} s)")
         return out
     m = np.round(taus * rate).astype(int)
-    edf = np.array([allantools.edf_simple(n, int(mm), 0) for mm in m], float)
+    edf = np.array([edf_white(n, int(mm)) for mm in m], float)
     rel = 1.0 / np.sqrt(2.0 * np.maximum(edf, 1.0))
     lt, la = np.log(taus), np.log(adev)
     out["N_rel_err"] = float(np.exp(np.interp(0.0, lt, np.log(rel))))
     if taus[0] <= 1.0 <= taus[-1]:
-        N = float(np.exp(np.interp(0.0, lt, la)))
+        out["N"] = float(np.exp(np.interp(0.0, lt, la)))
         out["N_note"] = "Allan deviation at tau = 1 s"
     else:
-        i = 0 if taus[0] > 1.0 else len(taus) - 1
-        N = float(adev[i] * math.sqrt(taus[i]))
-        out["N_note"] = f"extrapolated along tau^-1/2 from tau = {taus[i]:.3g} s (1 s outside the computed range)"
-    out["N"] = N
+        out["N"] = None
+        out["N_note"] = out["N_reason"] = (
+            f"not identifiable from this record: tau = 1 s is outside the computed taus "
+            f"{taus[0]:.3g}-{taus[-1]:.3g} s ({T:.3g} s record; 1 s needs at least {1 / tau_max_fraction:.3g} s "
+            f"and a rate above 1 Hz)")
     white0 = adev[0] * math.sqrt(taus[0])          # white line through the shortest tau
     ratio = adev / (white0 / np.sqrt(taus))
     excess = ratio > 1.0 + 3.0 * rel
@@ -194,14 +317,15 @@ def allan_parameters(x, rate: float, *, tau_max_fraction: float = 0.1) -> dict:
     imin = int(np.argmin(adev))
     short = f"record too short for B/K ({T:.3g} s: the Allan deviation follows the white-noise " \
             f"tau^-1/2 line up to tau = {taus[-1]:.3g} s)"
-    if imin < len(taus) - 1 and excess[imin]:
+    rises = bool(np.any(adev[imin + 1:] > adev[imin] * (1.0 + 2.0 * (rel[imin + 1:] + rel[imin]))))
+    if 0 < imin < len(taus) - 1 and excess[imin] and rises:
         out["B"] = float(adev[imin] / 0.664)
         out["B_tau_s"] = float(taus[imin])
     elif imin == len(taus) - 1 and not excess[imin]:
         out["B"], out["B_reason"] = None, short
     else:
         out["B"] = None
-        out["B_reason"] = (f"record too short for B: no significant flat minimum "
+        out["B_reason"] = (f"record too short for B: no significant bracketed minimum "
                            f"(minimum at tau = {taus[imin]:.3g} s of {taus[-1]:.3g} s)")
     rising = [j for j in range(imin + 1, len(taus)) if slope[j - 1] >= 0.3 and excess[j]]
     if len(rising) >= 2:
