@@ -12,10 +12,27 @@ vehicle:
   cg_height: {value: 0.161, unit: m, source: thesis 3.1.1 (from the base)}
   arm_length: {value: 0.30, unit: m, source: "derived: the l that reproduces Appendix C's B is 0.2998 m"}  # not measured: docs/numerics.md "Arm length"
   rotors:            # body frame x to rotor 1 (fixed arm), y to rotor 4 (swivel arm), z down
-    "1": {position: [0.30, 0.0, 0.0], spin: ccw}
-    "2": {position: [0.0, -0.30, 0.0], spin: cw}
-    "3": {position: [-0.30, 0.0, 0.0], spin: cw}
-    "4": {position: [0.0, 0.30, 0.0], spin: ccw}
+    # spin: the propeller's sense of rotation SEEN FROM ABOVE (docs/conventions.md "Rotor spin"); a ccw
+    # rotor pushes the airframe clockwise seen from above (+Q about z down). These spins give the thesis's
+    # Mz = -Q1 + Q2 + Q3 - Q4 (eq. 2.8); its text labels 1, 4 "counter-clockwise": docs/thesis_errata.md E23
+    "1": {position: [0.30, 0.0, 0.0], spin: cw}
+    "2": {position: [0.0, -0.30, 0.0], spin: ccw}
+    "3": {position: [-0.30, 0.0, 0.0], spin: ccw}
+    "4": {position: [0.0, 0.30, 0.0], spin: cw}
+  tilt:              # swivel arms of rotors 2 and 4 (thesis 2.2.1): neither dimensioned nor identified in the thesis
+    tilted_rotors: [2, 4]
+    hub_offset: {value: [0.0, 0.0, 0.0], unit: m, assumed: true,
+                 source: "assumed 0: the thesis gives no U-arm dimensions (hub from the intersection of the two tilt axes, rotor frame)"}
+    theta_range: {value: [-30, 30], unit: deg, assumed: true, source: "assumed +-30 deg: not given in the thesis (theta_i about body y)"}
+    phi_range: {value: [-30, 30], unit: deg, assumed: true, source: "assumed +-30 deg: not given in the thesis (phi_i about the arm)"}
+    servo:           # the four tilt servos (thesis 2.2.1, 2.2.3: Futaba S3003); never identified (sim/servo.py)
+      model: Futaba S3003
+      supply_voltage: {value: 4.8, unit: V, assumed: true, source: "assumed: 4.8 V datasheet figure (servo rail: the ESCs' 5 V BEC)"}
+      time_per_60deg: {value: 0.23, unit: s, assumed: true, source: "Futaba S3003 datasheet: 0.23 s/60 deg at 4.8 V, no load (not measured on the vehicle)"}
+      time_constant: {value: 0.04, unit: s, assumed: true, source: "assumed: small-signal lag of a hobby-servo position loop (not in the datasheet)"}
+      travel: {value: 180, unit: deg, assumed: true, source: "assumed: about 180 deg of mechanical travel of a standard servo"}
+      quantum: {value: 0.09, unit: deg, assumed: true, source: "assumed: 1 us of a 1000-2000 us pulse mapped to about 90 deg"}
+      stall_torque: {value: 0.3138, unit: N*m, assumed: true, source: "Futaba S3003 datasheet: 3.2 kg*cm at 4.8 V (not measured on the vehicle)"}
 
 propeller:
   radius: {value: 0.127, unit: m, source: thesis 3.2.8}
@@ -137,6 +154,7 @@ settings:
   noise:
     rate: thesis            # f of Pow = sigma^2/f: thesis (sensors.sample_rate = 50 Hz for every sensor, as the
                             # thesis did; the compass logs at ~10 Hz, the barometer at ~20 Hz), measured, or Hz
+    compare_thesis: true    # check against Tables 3.11-3.15 (a round trip here: the logs were drawn from them)
     tolerance: 0.10         # recovered vs Tables 3.11-3.15 (synthetic logs: see make_noise_logs.py)
     gap_factor: 1.5         # a step > 1.5 x the median step is a gap: the log is split there
     min_segment_s: 5        # shorter contiguous segments are dropped (and reported)
