@@ -188,3 +188,64 @@ def test_skipped_and_bad_input():
         identify_propellers(StageInput(tables=inp.tables, logs=inp.logs, settings={"coefficients_from": "printed"},
                                        bench=inp.bench))
     assert e.value.column == "settings.propellers.coefficients_from"
+
+
+# ---- real-data quirks: idle holds with a tare, negative thrust in N, inches, catalogue alone, ISA --------
+def _run(camp_dir, tmp_path, stages=("params",)):
+    import yaml
+    from aliv3_ident.pipeline.runner import Runner
+
+    out = tmp_path / "out"
+    msgs = []
+    res = {o.name: o for o in Runner(load_campaign(camp_dir), out, STAGES, echo=msgs.append).run(list(stages))}
+    p = yaml.safe_load((out / "params.yaml").read_text())
+    return res, p, out
+
+
+IDLE = Path(__file__).resolve().parent / "fixtures" / "stand_idle"
+
+
+def test_idle_holds_tare_negative_thrust_inches(tmp_path):
+    spec = importlib.util.spec_from_file_location("make_idle", IDLE / "make_idle_log.py")
+    mk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mk)
+    res, p, out = _run(IDLE, tmp_path)
+    assert res["hover"].status == "ran" and "no vehicle.mass" in res["hover"].message   # skipped with a reason
+    assert "vehicle" not in p
+    assert p["propeller"]["radius"]["value"] == pytest.approx(0.127)                   # 10 in / 2
+    mot = res["motors"].result
+    info = mot.results["stand"]["idle"]
+    assert info["tare"]["thrust_N"] == pytest.approx(mk.TARE, abs=0.005)                # reported ...
+    assert info["idle_holds_excluded"] == 10
+    w = " ".join(mot.warnings)
+    assert "tare" in w and "thrust is negative" in w and "torque is negative" in w and "time goes backwards" in w
+    kt = p["propeller"]["K_T"]["value"]
+    assert kt == pytest.approx(mk.KT, rel=0.02)                                           # ... and subtracted
+    assert p["propeller"]["K_Q"]["value"] == pytest.approx(mk.KQ, rel=0.03)
+    assert p["propeller"]["K_Q"]["power"] == "electrical" and p["propeller"]["K_Q_shaft"]["power"] == "shaft"
+    assert p["propeller"]["K_Q_shaft"]["value"] == pytest.approx(mk.KQS, rel=0.03)
+    assert not p["propeller"]["C_T"].get("assumed")                                      # rho from degF, inHg
+    tab = pd.read_parquet(out / "stages" / "propellers" / "stand_coefficients.parquet")
+    assert {"K_T", "C_T", "C_P", "C_P_shaft", "efficiency", "operating"} <= set(tab.columns)
+    op = tab[tab["operating"]]
+    assert op["pwm_us"].min() >= 1300 and (op["K_T"] > 0).all()
+    assert "stand_ct_cp" in res["propellers"].result.figures or (out / "figures").exists()
+
+
+def test_catalogue_alone_writes_coefficients_with_isa_flag(tmp_path):
+    from aliv3_ident.ingest.readers.uiuc import CP_FACTOR, CT_FACTOR
+
+    camp = Path(__file__).resolve().parent / "fixtures" / "catalogue_campaign"
+    res, p, _ = _run(camp, tmp_path)
+    cat = np.loadtxt(camp / "apc_10x4.7_static_lf.txt", skiprows=1)
+    pr = p["propeller"]
+    assert pr["C_T"]["value"] == pytest.approx(cat[:, 1].mean() * CT_FACTOR, rel=1e-5)
+    assert pr["C_P_shaft"]["value"] == pytest.approx(cat[:, 2].mean() * CP_FACTOR, rel=1e-5)
+    assert "C_P" not in pr                                   # the catalogue's power is shaft power, not V*I
+    assert pr["K_Q"]["power"] == "shaft" and pr["C_P_shaft"]["power"] == "shaft"
+    assert all(pr[k]["provenance"] == "catalogue" for k in ("C_T", "K_T", "K_Q", "C_P_shaft"))
+    rho, r = 1.225, 0.127
+    assert pr["K_T"]["value"] == pytest.approx(rho * math.pi * r ** 4 * pr["C_T"]["value"], rel=1e-5)
+    assert pr["K_T"]["assumed"] and "assumed ISA density" in pr["K_T"]["note"]
+    assert not pr["C_T"].get("assumed")                      # a catalogue's C_T does not depend on rho
+    assert any("ISA" in w for w in res["propellers"].result.warnings)

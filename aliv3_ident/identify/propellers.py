@@ -441,8 +441,9 @@ def identify_propellers(inp: StageInput) -> StageResult:
     if rho_src.startswith("ideal gas"):
         res.warnings.append(f"air density from the ideal gas law: {rho:.4f} kg/m^3")
     if rho_assumed:
-        res.warnings.append(f"no conditions.air_density (or temperature and pressure): C_T and C_P use an assumed "
-                            f"ISA density {rho:g} kg/m^3 (flagged assumed); K_T and K_Q of a stand do not depend on it")
+        res.warnings.append(f"no conditions.air_density (or temperature and pressure): what needs the density uses an "
+                            f"assumed ISA density {rho:g} kg/m^3, flagged assumed (a stand's C_T, C_P; a catalogue's "
+                            f"K_T, K_Q); a stand's K_T, K_Q and a catalogue's C_T, C_P do not depend on it")
     if r is None:
         res.warnings.append("no propeller.radius / diameter / size: only K_T and K_Q (C_T, C_P need the radius)")
     res.results["air_density_source"] = rho_src
