@@ -38,18 +38,19 @@ from typing import Sequence
 
 import numpy as np
 
-from sim.control import lqr, lqrd
+from sim.control import lqi_design, lqr, lqrd
 from sim.estimation import VARIANTS, AttitudeEKF, HeightKF, HighPassVelocity, attitude_tuning
 from sim.linearize import linearize, reduce_to_6
 from sim.model import MotorOptions, hover_trim
 from sim.params import Vehicle
-from sim.sensors import SensorOptions, barometric_pressure
+from sim.sensors import ACCEL_MODELS, ROTOR_DRAG_NS_M, SensorOptions, barometric_pressure, with_rotor_drag
 from sim.simulate import simulate_batch
 
 __all__ = ["DEFAULTS", "Q_REALISTIC", "R_REALISTIC", "X0_TEST1", "X0_TEST2", "X_REF6", "IDX6", "CTRL_RATE",
-           "PLANT_RATE", "merge_settings", "design_realistic", "TrueStateChannel", "VerticalAccelChannel",
-           "RealisticEstimator", "StateFeedbackLQR", "ClosedLoop", "EstimatedStateController",
-           "perturb_vehicle", "x0_12", "noise_sigmas", "run_loops"]
+           "PLANT_RATE", "QI_LQI", "LQI_CLAMP_US", "LQI_ROWS", "CONTROLLERS", "merge_settings",
+           "design_realistic", "design_lqi", "TrueStateChannel", "VerticalAccelChannel", "RealisticEstimator",
+           "StateFeedbackLQR", "IntegralLQR", "RowSplitController", "make_controller", "ClosedLoop",
+           "EstimatedStateController", "perturb_vehicle", "x0_12", "noise_sigmas", "run_loops"]
 
 #: eq. 4.24-4.25
 Q_REALISTIC = (1.0, 100.0, 100.0, 400.0, 250.0, 250.0)
@@ -63,6 +64,14 @@ IDX6 = (2, 3, 4, 8, 9, 10)
 #: controller / sensor rate and plant (RK4) rate [Hz]
 CTRL_RATE = 50.0
 PLANT_RATE = 500.0
+#: integrated states of the LQI: Z, phi, theta (indices in [W, P, Q, Z, phi, theta])
+LQI_ROWS = (3, 4, 5)
+#: LQI weights of the integrals of the Z, phi, theta errors [1/(m^2 s^2), 1/(rad^2 s^2)] (beside Q eq. 4.24)
+QI_LQI = (100.0, 250.0, 250.0)
+#: anti-windup: each integral is clamped so that its PWM contribution stays within this [us]
+LQI_CLAMP_US = 100.0
+#: controllers the stages can fly
+CONTROLLERS = ("thesis_lqr", "lqi")
 
 DEFAULTS = {
     "duration_s": 20.0,          # test 1 length [s]
@@ -90,6 +99,11 @@ DEFAULTS = {
     "settle_hold_s": 1.0,        # a response counts as settled only with this much run left
     "perturb": {},               # scale factors of the FLOWN vehicle: mass, inertia, K_T, K_Q, tau
     "accel_bias_rw": 1e-3,       # HeightKF accelerometer-bias random walk [m/s^2/sqrt(s)] (assumed)
+    "controller": "thesis_lqr",  # headline controller: thesis_lqr (eqs. 4.24-4.25) | lqi (integral action)
+    "Qi_lqi": list(QI_LQI),      # LQI weights of the Z, phi, theta error integrals (see QI_LQI)
+    "lqi_clamp_us": LQI_CLAMP_US,  # LQI anti-windup clamp [us]
+    "accelerometer": "thesis",   # thesis (eq. 2.100, reads gravity) | specific_force (+ rotor drag)
+    "rotor_drag_Ns_m": ROTOR_DRAG_NS_M,  # ASSUMED rotor drag of the specific_force model [N s/m]
 }
 
 
@@ -109,6 +123,12 @@ def merge_settings(settings) -> dict:
         raise ValueError("realistic: w_input must be ideal_z, baro, ideal or estimator")
     if s["height"] not in ("ideal", "estimator"):
         raise ValueError("realistic: height must be ideal or estimator")
+    if s["controller"] not in CONTROLLERS:
+        raise ValueError(f"realistic: controller must be one of {CONTROLLERS}")
+    if s["accelerometer"] not in ACCEL_MODELS:
+        raise ValueError(f"realistic: accelerometer must be one of {ACCEL_MODELS}")
+    if len(s["Qi_lqi"]) != 3 or min(float(q) for q in s["Qi_lqi"]) <= 0:
+        raise ValueError("realistic: Qi_lqi must be three positive weights (Z, phi, theta integrals)")
     return s
 
 
@@ -143,6 +163,46 @@ def design_realistic(vehicle: Vehicle, Q=Q_REALISTIC, R=R_REALISTIC, Ts: float =
     return {"K": d.K, "u0": trim.pwm, "poles_discrete": d.poles, "poles_continuous": c.poles,
             "K_continuous": c.K, "Q": np.diag(Qm).tolist(), "R": np.diag(Rm).tolist(), "Ts": Ts,
             "A6": lin6.A, "B6": lin6.B}
+
+
+def design_lqi(vehicle: Vehicle, Q=Q_REALISTIC, R=R_REALISTIC, Qi=QI_LQI, Ts: float = 1.0 / CTRL_RATE,
+               clamp_us: float = LQI_CLAMP_US) -> dict:
+    """LQR with integral action on Z, phi, theta beside the thesis's 6-state design.
+
+    The 6-state model [W, P, Q, Z, phi, theta] is augmented with xi = int [Z - Z_ref, phi, theta] dt and
+    designed with the thesis's Q, R (eq. 4.24) plus ``Qi`` on the integrals, discretised exactly like
+    the proportional design (``lqrd``, Van Loan, at ``Ts``; :func:`sim.control.lqi_design`).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Design (nominal) vehicle.
+    Q : sequence of 6 float, R : float or sequence of 4
+        As in :func:`design_realistic`.
+    Qi : sequence of 3 float
+        Weights of the Z, phi, theta integrals [1/(m^2 s^2), 1/(rad^2 s^2)].
+    Ts : float
+        Controller period [s].
+    clamp_us : float
+        Anti-windup: |Ki[:, j] xi_j| <= ``clamp_us`` for every motor [us].
+
+    Returns
+    -------
+    dict
+        ``Kx`` (4, 6) [us per state unit], ``Ki`` (4, 3) [us per state unit and s], ``u0`` (4,) [us],
+        ``xi_max`` (3,) clamp of the integrals [m s, rad s, rad s], ``poles_discrete`` (design model),
+        ``poles_implemented`` (rectangle-rule integrator) [-], ``Q``, ``Qi``, ``R``, ``Ts`` [s],
+        ``clamp_us``.
+    """
+    trim = hover_trim(vehicle)
+    lin6 = reduce_to_6(linearize(vehicle))
+    Qm = np.diag(np.asarray(Q, float))
+    Rm = np.eye(4) * float(R) if np.ndim(R) == 0 else np.diag(np.asarray(R, float))
+    d = lqi_design(lin6.A, lin6.B, Qm, Rm, [float(q) for q in Qi], Ts, LQI_ROWS)
+    xi_max = float(clamp_us) / np.max(np.abs(d.Ki), axis=0)
+    return {"Kx": d.Kx, "Ki": d.Ki, "u0": trim.pwm, "xi_max": xi_max, "poles_discrete": d.poles,
+            "poles_implemented": d.poles_implemented, "Q": np.diag(Qm).tolist(), "Qi": [float(q) for q in Qi],
+            "R": np.diag(Rm).tolist(), "Ts": Ts, "clamp_us": float(clamp_us)}
 
 
 # =========================================================================== sensors (sim.protocols.Sensor)
@@ -346,6 +406,95 @@ class StateFeedbackLQR:
         return self.u0 - e @ self.K.T
 
 
+class IntegralLQR:
+    """LQR with integral action (LQI) on Z, phi, theta; implements :class:`sim.protocols.Controller`.
+
+    u_k = u0 - Kx e_k - Ki xi_k, then xi_(k+1) = clip(xi_k + Ts e_k[Z, phi, theta], -xi_max, xi_max)
+    with e = X_hat - X_ref (non-finite entries taken as 0, so they are not integrated). The clamp is
+    the anti-windup: no integral can command more than ``clamp_us`` on any motor.
+
+    Parameters
+    ----------
+    Kx : (4, 6)
+        State gain [us per state unit].
+    Ki : (4, 3)
+        Integral gain [us per (state unit s)].
+    u0 : (4,) or (N, 4)
+        Trim PWM [us] (of the design vehicle).
+    Ts : float
+        Controller period [s].
+    xi_max : (3,)
+        Clamp of the integrals [m s, rad s, rad s].
+    """
+
+    def __init__(self, Kx, Ki, u0, Ts: float, xi_max):
+        self.Kx, self.Ki = np.asarray(Kx, float), np.asarray(Ki, float)
+        self.u0 = np.asarray(u0, float)
+        self.Ts = float(Ts)
+        self.xi_max = np.asarray(xi_max, float)
+        self.xi = None
+
+    @classmethod
+    def from_design(cls, d: dict) -> "IntegralLQR":
+        """From :func:`design_lqi`'s dict."""
+        return cls(d["Kx"], d["Ki"], d["u0"], d["Ts"], d["xi_max"])
+
+    def reset(self, n: int) -> None:
+        """Integrals back to zero for ``n`` vehicles."""
+        self.xi = np.zeros((int(n), len(LQI_ROWS)))
+
+    def update(self, t: float, x_est, reference) -> np.ndarray:
+        """PWM (N, 4) [us] for ``x_est`` (N, 6) and ``reference`` (6,) (same units); advances xi."""
+        e = x_est - reference
+        e = np.where(np.isfinite(e), e, 0.0)
+        if self.xi is None or self.xi.shape[0] != e.shape[0]:
+            self.reset(e.shape[0])
+        u = self.u0 - e @ self.Kx.T - self.xi @ self.Ki.T
+        self.xi = np.clip(self.xi + self.Ts * e[:, list(LQI_ROWS)], -self.xi_max, self.xi_max)
+        return u
+
+
+class RowSplitController:
+    """Several controllers in one batch: rows ``parts[k][0]`` are flown by ``parts[k][1]``.
+
+    Implements :class:`sim.protocols.Controller`; each part sees only its rows (so a row's command does
+    not depend on the other rows), which lets one vectorised run compare controllers on the same
+    vehicles and noise.
+
+    Parameters
+    ----------
+    parts : sequence of (index array or slice, Controller)
+        Disjoint row sets covering all N rows.
+    """
+
+    def __init__(self, parts):
+        self.parts = [(p if isinstance(p, slice) else np.asarray(p, int), c) for p, c in parts]
+
+    def reset(self, n: int) -> None:
+        """Reset every part for its own number of rows."""
+        for rows, c in self.parts:
+            c.reset(len(range(n)[rows]) if isinstance(rows, slice) else len(rows))
+
+    def update(self, t: float, x_est, reference) -> np.ndarray:
+        """PWM (N, 4) [us]; ``reference`` (6,) or (N, 6)."""
+        out = np.empty((x_est.shape[0], 4))
+        ref = np.asarray(reference, float)
+        for rows, c in self.parts:
+            out[rows] = c.update(t, x_est[rows], ref[rows] if ref.ndim == 2 else ref)
+        return out
+
+
+def make_controller(name: str, design: dict, design_lqi_: dict | None = None):
+    """The controller ``name`` ('thesis_lqr' or 'lqi') from :func:`design_realistic` / :func:`design_lqi`."""
+    if name == "thesis_lqr":
+        return StateFeedbackLQR(design["K"], design["u0"])
+    if name == "lqi":
+        if design_lqi_ is None:
+            raise ValueError("the LQI needs design_lqi(...)")
+        return IntegralLQR.from_design(design_lqi_)
+    raise ValueError(f"unknown controller {name!r} (known: {CONTROLLERS})")
+
+
 # =========================================================================== composition
 class ClosedLoop:
     """Sensors -> estimator -> controller: the callable ``controller(t, meas, x)`` of the simulator.
@@ -536,8 +685,10 @@ def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, 
     seeds : sequence of N SeedSequence
         Sensor seeds (vehicle i equals a single run with seeds[i]).
     rows : sequence of N dict
-        Per row: ``variant`` (EKF reading), ``w`` (W source), ``z`` (Z source); used by the default
-        estimator.
+        Per row: ``variant`` (EKF reading), ``w`` (W source), ``z`` (Z source), used by the default
+        estimator; optional ``accel`` ('thesis' or 'specific_force', default ``settings.accelerometer``):
+        a 'specific_force' row is flown with the rotor drag ``settings.rotor_drag_Ns_m`` in body x/y
+        (:func:`sim.sensors.with_rotor_drag`) and its accelerometer reads the specific force.
     settings : dict
         Merged settings (:func:`merge_settings`).
     design_vehicle : Vehicle, optional
@@ -560,6 +711,12 @@ def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, 
     """
     N = len(vehicles)
     dv = design_vehicle or vehicles[0]
+    accel = [r.get("accel", settings.get("accelerometer", "thesis")) for r in rows] if rows else \
+        [settings.get("accelerometer", "thesis")] * N
+    if len(accel) != N:
+        raise ValueError(f"need one row per vehicle ({N}), got {len(accel)}")
+    k_d = float(settings.get("rotor_drag_Ns_m", ROTOR_DRAG_NS_M))
+    vehicles = [with_rotor_drag(v, k_d) if a == "specific_force" else v for v, a in zip(vehicles, accel)]
     dt = 1.0 / CTRL_RATE
     sz, sa = noise_sigmas(dv, settings["noise"])
     ss = [s if isinstance(s, np.random.SeedSequence) else np.random.SeedSequence(s) for s in seeds]
@@ -584,7 +741,8 @@ def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, 
     loop = ClosedLoop(estimator, controller, sensors)
     motors = MotorOptions(saturation=True, dead_zone=True, quantizer=bool(settings["quantizer"]),
                           lag=bool(settings["motor_lag"]))
-    sens = SensorOptions(noise=settings["noise"], gyro_bias=bool(settings["gyro_bias"]))
+    am = accel[0] if len(set(accel)) == 1 else tuple(accel)
+    sens = SensorOptions(noise=settings["noise"], gyro_bias=bool(settings["gyro_bias"]), accel_model=am)
     x0 = np.atleast_2d(np.asarray(x0_6, float))
     X0 = np.array([x0_12(r) for r in x0])
     with np.errstate(all="ignore"):

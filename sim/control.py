@@ -25,7 +25,7 @@ from sim.model import STATE_NAMES
 
 __all__ = ["Q12", "R12", "Q6", "R6", "LQRResult", "LQRError", "lqr", "lqr_controllable",
            "c2d_zoh", "lqrd", "dlqr_zoh", "step_metrics", "initial_response", "LQRController",
-           "is_stabilizable", "STATES6_INDEX"]
+           "is_stabilizable", "STATES6_INDEX", "augment_integral", "lqi_design", "LQIResult"]
 
 #: eq. 4.12-4.13 (12 states, ideal LQR)
 Q12 = np.diag([5.0, 5, 10, 100, 100, 50, 4, 4, 30, 150, 150, 150])
@@ -178,6 +178,101 @@ def dlqr_zoh(A, B, Q, R, Ts: float) -> LQRResult:
     K = np.asarray(K)
     return LQRResult(K=K, S=np.asarray(S), poles=_sort(np.linalg.eigvals(Ad - Bd @ K)),
                      info={"method": "dlqr on ZOH plant", "Ts": Ts, "Ad": Ad, "Bd": Bd})
+
+
+def augment_integral(A, B, rows):
+    """Continuous plant augmented with the integrals of the states ``rows``: xi' = x[rows].
+
+    Parameters
+    ----------
+    A : (n, n), B : (n, m)
+        Continuous plant.
+    rows : sequence of int
+        Indices of the integrated states (their errors to the reference).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        A_a (n + r, n + r) = [[A, 0], [E, 0]], B_a (n + r, m) = [[B], [0]], E selecting ``rows``.
+    """
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    n, m = B.shape
+    r = len(rows)
+    E = np.zeros((r, n))
+    E[range(r), list(rows)] = 1.0
+    Aa = np.zeros((n + r, n + r))
+    Aa[:n, :n], Aa[n:, :n] = A, E
+    Ba = np.vstack([B, np.zeros((r, m))])
+    return Aa, Ba
+
+
+@dataclass
+class LQIResult:
+    """Discrete LQR with integral action: u = u0 - Kx e - Ki xi, xi_(k+1) = xi_k + Ts e[rows].
+
+    Attributes
+    ----------
+    Kx : (m, n)
+        State gain [input per state unit].
+    Ki : (m, r)
+        Integral gain [input per (state unit * s)].
+    poles : complex (n + r,)
+        Discrete closed-loop poles of the design model (ZOH of the augmented plant) [-].
+    poles_implemented : complex (n + r,)
+        Discrete closed-loop poles with the integrator implemented as a rectangle-rule sum
+        (xi_(k+1) = xi_k + Ts e_k, what :class:`sim.closedloop.IntegralLQR` runs) [-].
+    info : dict
+        ``rows``, ``Q``, ``Qi``, ``R``, ``Ts`` and the :func:`lqrd` diagnostics.
+    """
+
+    Kx: np.ndarray
+    Ki: np.ndarray
+    poles: np.ndarray
+    poles_implemented: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+def lqi_design(A, B, Q, R, Qi, Ts: float, rows: Sequence[int]) -> LQIResult:
+    """LQR with integral action, discretised like the thesis's design (MATLAB ``lqrd``, Van Loan).
+
+    The continuous plant is augmented with xi' = x[rows] (:func:`augment_integral`) and the continuous
+    cost  int x' Q x + xi' Qi xi + u' R u dt  is sampled with a held input by :func:`lqrd` at ``Ts``
+    (the same discretisation as the proportional design, so with ``Qi`` -> 0 the state gain tends to
+    the proportional one).
+
+    Parameters
+    ----------
+    A : (n, n), B : (n, m)
+        Continuous plant (e.g. the 6-state [W, P, Q, Z, phi, theta] model, PWM in us).
+    Q : (n, n), R : (m, m)
+        State and input weights (those of the proportional design).
+    Qi : sequence of r float
+        Weights of the integrals [1/(state unit^2 s^2)].
+    Ts : float
+        Controller period [s].
+    rows : sequence of r int
+        Integrated states.
+
+    Returns
+    -------
+    LQIResult
+    """
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    n, m = B.shape
+    r = len(rows)
+    Aa, Ba = augment_integral(A, B, rows)
+    Qa = np.zeros((n + r, n + r))
+    Qa[:n, :n] = np.asarray(Q, float)
+    Qa[n:, n:] = np.diag(np.asarray(Qi, float))
+    d = lqrd(Aa, Ba, Qa, np.asarray(R, float), Ts)
+    Kx, Ki = d.K[:, :n], d.K[:, n:]
+    Ad, Bd = c2d_zoh(A, B, Ts)
+    E = np.zeros((r, n))
+    E[range(r), list(rows)] = 1.0
+    Acl = np.block([[Ad - Bd @ Kx, -Bd @ Ki], [Ts * E, np.eye(r)]])
+    info = {"rows": list(rows), "Q": np.diag(Qa[:n, :n]).tolist(), "Qi": list(map(float, Qi)),
+            "R": np.diag(np.asarray(R, float)).tolist(), "Ts": Ts, "lqrd": d.info}
+    return LQIResult(Kx=Kx, Ki=Ki, poles=d.poles, poles_implemented=_sort(np.linalg.eigvals(Acl)), info=info)
 
 
 def _sort(p):

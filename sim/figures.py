@@ -11,7 +11,7 @@ import numpy as np
 
 from sim.util import new_figure
 
-__all__ = ["fig_singular_values", "fig_poles12", "fig_discrete_poles", "fig_step6", "fig_states", "fig_quantiser", "fig_attitude_estimation", "fig_initial_condition", "fig_ekf_variants", "fig_montecarlo_distributions"]
+__all__ = ["fig_singular_values", "fig_poles12", "fig_discrete_poles", "fig_step6", "fig_states", "fig_quantiser", "fig_attitude_estimation", "fig_initial_condition", "fig_ekf_variants", "fig_montecarlo_distributions", "fig_sensitivity", "fig_accelerometer_models"]
 
 
 def fig_singular_values(rc, ro, rc_fd):
@@ -200,4 +200,58 @@ def fig_montecarlo_distributions(df, crit):
         n_ns = int(df["z_settle_s"].isna().sum())
         axs[1, 0].set_title(f"not settled: {n_ns}", fontsize=9)
     fig.suptitle(f"Monte Carlo over the identified uncertainty: {len(df)} vehicles")
+    return fig
+
+
+def fig_sensitivity(sens, counts, top: int = 10):
+    """Sensitivity ranking per controller: score [-] of the ``top`` parameters, with their bench tests.
+
+    ``sens`` {controller: :func:`sim.metrics.sensitivity_ranking` list}; ``counts`` {controller:
+    (n_success, n)}.
+    """
+    names = list(sens)
+    fig, axs = new_figure(1, max(1, len(names)), figsize=(6.0 * max(1, len(names)), 4.8))
+    axs = np.atleast_1d(axs)
+    for ax, c in zip(axs, names):
+        e = sens[c][:top]
+        k, n = counts.get(c, (None, None))
+        if not e:
+            ax.text(0.5, 0.5, "no failures (or no successes):\nnothing to separate", ha="center", va="center",
+                    transform=ax.transAxes)
+        else:
+            y = np.arange(len(e))[::-1]
+            ax.barh(y, [q["score"] for q in e], color="C0")
+            ax.set_yticks(y)
+            ax.set_yticklabels([f"{q['parameter']} ({q['direction']})" for q in e], fontsize=7)
+            for yi, q in zip(y, e):
+                ax.text(0.01, yi, textwrap.shorten(q["bench_test"], 48), va="center", fontsize=6, color="w")
+            ax.set_xlim(0, 1)
+        ax.set_xlabel("separation score 2|AUC - 0.5| [-]")
+        ax.set_title(f"{c}: {k}/{n} succeed" if k is not None else c)
+    fig.suptitle("Which identified parameters drive the Monte Carlo failures (repeat that bench test)")
+    return fig
+
+
+def fig_accelerometer_models(t, x_th, est_th, x_sf, est_sf, stats, stats_from, k_d):
+    """Test 1 with the thesis accelerometer (gravity) and the specific-force one (with rotor drag).
+
+    ``x_*`` (K, 12) true states, ``est_*`` {phi, theta} (K,) [rad] over ``t`` [s] of one noise
+    realisation; ``stats`` {model: {phi_std_deg, ...}} [deg] (means over the realisations).
+    """
+    fig, axs = new_figure(2, 2, figsize=(11, 6), sharex=True)
+    for col, (lab, x, est) in enumerate((("thesis_gravity", x_th, est_th), ("specific_force", x_sf, est_sf))):
+        for row, (name, j) in enumerate((("phi", 9), ("theta", 10))):
+            ax = axs[row, col]
+            ax.plot(t, np.degrees(x[:, j]), lw=0.9, label=f"{name} true")
+            ax.plot(t, np.degrees(est[name]), lw=0.7, alpha=0.8, label=f"{name} EKF estimate")
+            ax.axvline(stats_from, color="k", ls=":", lw=0.7)
+            st = stats.get(lab) or {}
+            ax.set_title(f"{lab}: std {st.get(name + '_std_deg') or float('nan'):.2f} deg, "
+                         f"max |err| {st.get(name + '_max_err_deg') or float('nan'):.2f} deg", fontsize=9)
+            ax.set_ylabel(f"{name} [deg]")
+            ax.legend(fontsize=7, loc="upper right")
+    for ax in axs[1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle("Realistic loop, test 1: accelerometer reading gravity (thesis eq. 2.100) vs the specific "
+                 f"force with rotor drag k_d = {k_d:g} N s/m (ASSUMED)")
     return fig

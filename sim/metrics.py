@@ -12,7 +12,8 @@ import numpy as np
 from sim.closedloop import X0_TEST2, X_REF6
 
 __all__ = ["DIVERGED_DEG", "noisy_step_metrics", "diverged", "hover_metrics", "ic_metrics", "spread_stats",
-           "finite_or_none"]
+           "finite_or_none", "wilson_interval", "auc", "bench_test", "BENCH_TESTS", "SENSITIVITY_METHOD",
+           "sensitivity_ranking", "offset_decomposition"]
 
 #: divergence: |phi| or |theta| above this [deg], or a non-finite state
 DIVERGED_DEG = 60.0
@@ -189,3 +190,183 @@ def spread_stats(values) -> dict:
         return {"mean": None, "sd": None, "min": None, "max": None, "n": 0}
     return {"mean": float(v.mean()), "sd": float(v.std(ddof=1)) if v.size > 1 else 0.0,
             "min": float(v.min()), "max": float(v.max()), "n": int(v.size)}
+
+
+# =========================================================================== Monte Carlo statistics
+def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k/n (default 95 %).
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials.
+    z : float
+        Standard-normal quantile (1.959964 for 95 %).
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bounds [-]; (nan, nan) for n = 0.
+    """
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = k / n
+    z2 = z * z
+    den = 1.0 + z2 / n
+    mid = (p + z2 / (2 * n)) / den
+    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def auc(pos, neg) -> float:
+    """Area under the ROC curve: P(a value of ``pos`` > a value of ``neg``), ties counted 1/2 [-]."""
+    from scipy.stats import rankdata
+
+    pos, neg = np.asarray(pos, float), np.asarray(neg, float)
+    if pos.size == 0 or neg.size == 0:
+        return math.nan
+    r = rankdata(np.concatenate([pos, neg]))
+    return float((r[: pos.size].sum() - pos.size * (pos.size + 1) / 2.0) / (pos.size * neg.size))
+
+
+#: bench test to repeat for each drawn parameter (``{m}``: motor number, ``{ax}``: axis)
+BENCH_TESTS = {
+    "mass": "weighing of the vehicle (mass)",
+    "Ixx": "inertia oscillation test, x setup", "Iyy": "inertia oscillation test, y setup",
+    "Izz": "inertia oscillation test, z setup",
+    "K_T": "thrust/RPM-per-volt test (thrust stand: thrust vs speed)",
+    "K_Q": "power/RPM-per-volt test (thrust stand: V*I vs speed)",
+    "slope": "PWM-RPM / RPM-per-volt test of motor {m}",
+    "intercept": "PWM-RPM / RPM-per-volt test of motor {m}",
+    "noise_gyro": "static IMU noise record with motors on (gyroscope {ax})",
+    "noise_accel": "static IMU noise record with motors on (accelerometer {ax})",
+    "noise_baro": "static barometer noise record with motors on",
+    "tau": "motor step-response test (lag time constant)",
+}
+
+#: how :func:`sensitivity_ranking` scores a parameter
+SENSITIVITY_METHOD = (
+    "per drawn parameter: AUC of |relative deviation| (failures vs successes) and AUC of the signed deviation "
+    "(Mann-Whitney); score = 2 max(|AUC_abs - 0.5|, |AUC_signed - 0.5|) in [0, 1] (0: no separation, 1: the "
+    "failures are exactly the vehicles with the largest (or highest/lowest) deviations); direction from the "
+    "AUC that separates better; point-biserial correlations of both reported")
+
+
+def bench_test(parameter: str) -> str:
+    """The bench test that identifies ``parameter`` (a key of the Monte Carlo's ``params_rel_dev``)."""
+    if parameter in BENCH_TESTS:
+        return BENCH_TESTS[parameter]
+    head, _, tail = parameter.partition("_")
+    if head in ("slope", "intercept") and tail.isdigit():
+        return BENCH_TESTS[head].format(m=tail)
+    for key in ("noise_gyro", "noise_accel"):
+        if parameter.startswith(key):
+            return BENCH_TESTS[key].format(ax=parameter[len(key) + 1:] or "all axes")
+    if parameter.startswith("noise_baro"):
+        return BENCH_TESTS["noise_baro"]
+    return "the bench test that identifies " + parameter
+
+
+def _pbis(x, y) -> float | None:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.std() == 0 or y.std() == 0:
+        return None
+    return float(np.corrcoef(x, y)[0, 1])
+
+
+def sensitivity_ranking(deviations, passed, bench_tests=BENCH_TESTS) -> list[dict]:
+    """Rank the drawn parameters by how strongly their deviations separate failures from successes.
+
+    Parameters
+    ----------
+    deviations : sequence of dict
+        Per vehicle ``{parameter: relative deviation (value / nominal - 1)}`` [-].
+    passed : sequence of bool
+        Per vehicle: met every criterion.
+    bench_tests : mapping
+        Hints (see :data:`BENCH_TESTS`, :func:`bench_test`).
+
+    Returns
+    -------
+    list of dict
+        Sorted by ``score`` (descending; see :data:`SENSITIVITY_METHOD`): ``parameter``, ``score`` [-],
+        ``direction`` ('higher', 'lower' or 'either sign'), ``bench_test``, ``auc_abs``, ``auc_signed``,
+        ``r_pb_abs``, ``r_pb_signed`` [-], ``n_fail``, ``n_pass``. Empty when there are no failures or no
+        successes (nothing to separate).
+    """
+    fail = ~np.asarray(passed, bool)
+    if fail.all() or not fail.any():
+        return []
+    names = sorted({k for d in deviations for k in d})
+    out = []
+    for p in names:
+        have = np.array([p in d for d in deviations])
+        if not have[fail].any() or not have[~fail].any():
+            continue
+        v = np.array([d.get(p, np.nan) for d in deviations], float)[have]
+        f = fail[have]
+        a_abs, a_sig = auc(np.abs(v[f]), np.abs(v[~f])), auc(v[f], v[~f])
+        if abs(a_sig - 0.5) > abs(a_abs - 0.5):
+            direction = "higher" if a_sig > 0.5 else "lower"
+        else:
+            direction = "either sign" if a_abs >= 0.5 else "either sign (smaller |deviation| in failures)"
+        out.append({"parameter": p, "score": 2.0 * max(abs(a_abs - 0.5), abs(a_sig - 0.5)),
+                    "direction": direction, "bench_test": bench_test(p),
+                    "auc_abs": a_abs, "auc_signed": a_sig, "r_pb_abs": _pbis(np.abs(v), f),
+                    "r_pb_signed": _pbis(v, f), "n_fail": int(f.sum()), "n_pass": int((~f).sum())})
+    out.sort(key=lambda e: (-e["score"], e["parameter"]))
+    return out
+
+
+def offset_decomposition(deviations, metrics, targets) -> list[dict]:
+    """Which bench tests' uncertainties make the signed offsets that fail the proportional loop.
+
+    Each signed metric (e.g. ``theta_mean_deg``, the steady attitude offset a trim moment leaves) is
+    fitted by least squares as linear in the relative deviations of all drawn parameters over the
+    vehicles; the contribution of a bench test is the spread (sd over the vehicles) of the fitted
+    terms of its parameters together (slope and intercept of a motor line are drawn correlated and come
+    from one test, so they are only separable together).
+
+    Parameters
+    ----------
+    deviations : sequence of dict
+        Per vehicle ``{parameter: relative deviation}`` [-].
+    metrics : sequence of dict
+        Per vehicle metrics holding the ``targets`` keys.
+    targets : mapping
+        ``{metric: scale}``: the metrics to explain and the limit they are compared with (same unit).
+
+    Returns
+    -------
+    list of dict
+        Per bench test, sorted by ``score`` = max over the metrics of sd_explained / scale [-]:
+        ``bench_test``, ``parameters``, ``sd_explained`` {metric: sd [metric unit]}, ``score``; the fit's
+        R^2 per metric is in each entry's ``r2``.
+    """
+    names = sorted({k for d in deviations for k in d})
+    if not names:
+        return []
+    X = np.array([[d.get(k, 0.0) for k in names] for d in deviations], float)
+    groups: dict[str, list[int]] = {}
+    for j, k in enumerate(names):
+        groups.setdefault(bench_test(k), []).append(j)
+    out = {g: {"bench_test": g, "parameters": [names[j] for j in js], "sd_explained": {}, "score": 0.0}
+           for g, js in groups.items()}
+    r2 = {}
+    for key, scale in targets.items():
+        y = np.array([np.nan if m.get(key) is None else float(m[key]) for m in metrics], float)
+        ok = np.isfinite(y)
+        if ok.sum() <= len(names) + 1:
+            continue
+        A = np.column_stack([np.ones(ok.sum()), X[ok]])
+        beta, *_ = np.linalg.lstsq(A, y[ok], rcond=None)
+        res = y[ok] - A @ beta
+        r2[key] = float(1.0 - res.var() / y[ok].var()) if y[ok].var() > 0 else None
+        for g, js in groups.items():
+            sd = float(np.std(X[ok][:, js] @ beta[1:][js]))
+            out[g]["sd_explained"][key] = sd
+            out[g]["score"] = max(out[g]["score"], sd / float(scale))
+    res = sorted(out.values(), key=lambda e: (-e["score"], e["bench_test"]))
+    for e in res:
+        e["r2"] = r2
+    return res

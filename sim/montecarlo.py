@@ -18,25 +18,34 @@ Draws (seeded, :func:`draw_vehicles`; vehicle i depends only on (seed, i), not o
   spread of a power estimated from ~200 independent spectral averages);
 - the motor lag tau (assumed): not drawn unless ``tau_rel_sd`` > 0 (and ``motor_lag`` true).
 
-Execution: the batch is split into fixed chunks of ``chunk_size`` vehicles (the chunking, not the
-worker count, fixes the computation, so results are identical for any ``workers`` and for Dask);
-chunks run in-process, in a ``ProcessPoolExecutor`` (``workers`` > 1) or on a Dask cluster
-(``dask`` = scheduler address or a ``distributed.Client``). A tqdm progress bar on stderr shows the
-vehicles done (only on a terminal; ``progress: false`` switches it off).
+Controllers: the thesis's proportional LQR (``thesis_lqr``, eqs. 4.24-4.25) and the LQR with integral
+action on Z, phi, theta (``lqi``, :func:`sim.closedloop.design_lqi`) fly the same vehicles with the same
+sensor noise; each gets its success rate with the Wilson 95 % interval, and a sensitivity ranking of
+the drawn parameters by how well |deviation| separates its failures from its successes
+(:func:`sim.metrics.sensitivity_ranking`), with the bench test to repeat for each parameter.
+
+Execution: all controllers, tests and vehicles of a chunk fly in ONE vectorised batch
+(:func:`sim.closedloop.run_loops`); by default the chunk is the whole batch (serial) or n / ``workers``
+vehicles. Every row of a batch is computed independently of the others, so the results are identical
+for any chunking, any ``workers`` and for Dask. Chunks run in-process, in a ``ProcessPoolExecutor``
+(``workers`` > 1) or on a Dask cluster (``dask`` = scheduler address or a ``distributed.Client``).
+A tqdm progress bar on stderr shows the vehicles done (only on a terminal; ``progress: false``
+switches it off).
 """
 from __future__ import annotations
 
 import math
 import sys
-import time
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from sim.closedloop import DEFAULTS as REALISTIC_DEFAULTS
-from sim.closedloop import X0_TEST1, X0_TEST2, design_realistic, merge_settings, run_loops
-from sim.figures import fig_montecarlo_distributions
-from sim.metrics import hover_metrics, ic_metrics
+from sim.closedloop import CONTROLLERS, X0_TEST1, X0_TEST2, RowSplitController, design_lqi, design_realistic
+from sim.closedloop import make_controller, merge_settings, run_loops
+from sim.figures import fig_montecarlo_distributions, fig_sensitivity
+from sim.metrics import (BENCH_TESTS, SENSITIVITY_METHOD, hover_metrics, ic_metrics, offset_decomposition,
+                         sensitivity_ranking, wilson_interval)
 from sim.params import Vehicle
 from sim.util import jsonable
 from sim.verdict import evaluate_vehicle, merge_criteria
@@ -45,7 +54,9 @@ __all__ = ["MC_DEFAULTS", "draw_vehicles", "run_chunk", "montecarlo_stage", "unc
 
 MC_DEFAULTS = {
     "duration_s": 15.0,       # both tests [s]; test 2 must leave time to settle (<= 10 s + hold)
-    "chunk_size": 50,         # vehicles per batch (fixes the computation; keep for reproducibility)
+    "chunk_size": None,       # vehicles per vectorised batch (None: all in one, or n / workers; results
+                              # do not depend on it: every row of a batch is computed independently)
+    "controllers": list(CONTROLLERS),  # flown on the same vehicles and noise: thesis_lqr, lqi
     "progress": True,
     "worst": 5,               # worst cases reported
     "rpmv_corr": -0.99,
@@ -55,7 +66,7 @@ MC_DEFAULTS = {
     "tests": ["hover", "ic"],
 }
 #: realistic-loop settings that make no sense per Monte Carlo vehicle
-_NOT_MC = {"n_seeds", "compare_variants", "compare_height", "duration_s", "ic_duration_s", "seed"}
+_NOT_MC = {"n_seeds", "compare_variants", "compare_height", "duration_s", "ic_duration_s", "seed", "controller"}
 
 
 def _split_settings(settings) -> tuple[dict, dict]:
@@ -75,6 +86,10 @@ def _split_settings(settings) -> tuple[dict, dict]:
     if not tests or any(t not in ("hover", "ic") for t in tests):
         raise ValueError("montecarlo: tests must be a non-empty subset of ['hover', 'ic']")
     mc["tests"] = tests
+    ctrls = list(mc["controllers"])
+    if not ctrls or any(c not in CONTROLLERS for c in ctrls) or len(set(ctrls)) != len(ctrls):
+        raise ValueError(f"montecarlo: controllers must be distinct names from {list(CONTROLLERS)}")
+    mc["controllers"] = ctrls
     return mc, merge_settings(loop)
 
 
@@ -164,51 +179,72 @@ def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpm
 
 
 # =========================================================================== chunks
-def run_chunk(payload: Mapping) -> list[dict]:
-    """Fly one chunk of vehicles (both tests); top-level so that workers can import it.
+def _test_metrics(test: str, t, x, est, loop) -> list[dict]:
+    """Per-vehicle metrics of one test (``hover`` or ``ic``) of one controller's rows."""
+    out = []
+    if test == "hover":
+        for m in hover_metrics(t, x, est, float(loop["stats_from_s"])):
+            d = {q: m[q] for q in ("phi_std_deg", "theta_std_deg", "phi_max_err_deg", "theta_max_err_deg",
+                                   "phi_mean_deg", "theta_mean_deg", "z_mean_m")}
+            d["diverged"] = m["diverged"]
+            out.append(d)
+    else:
+        for m in ic_metrics(t, x, float(loop["settle_band"]), float(loop["settle_hold_s"])):
+            z = m.get("Z") or {}
+            out.append({"z_settle_s": z.get("settle_s"), "z_rise_s": z.get("rise_s"),
+                        "phi_rise_s": (m.get("phi") or {}).get("rise_s"),
+                        "theta_rise_s": (m.get("theta") or {}).get("rise_s"),
+                        "z_final_m": m["z_final_m"], "diverged": m["diverged"]})
+    return out
 
-    ``payload``: ``vehicles``, ``seeds`` (sensor SeedSequences), ``design`` (K, u0), ``nominal``
-    (design Vehicle), ``loop`` (realistic settings), ``mc`` (MC settings), ``index`` (first vehicle).
-    Returns one metrics dict per vehicle.
+
+def run_chunk(payload: Mapping) -> list[dict]:
+    """Fly one chunk of vehicles (every controller, every test) in ONE vectorised batch.
+
+    Top-level so that workers can import it. ``payload``: ``vehicles``, ``seeds`` (sensor
+    SeedSequences), ``design`` (thesis LQR: K, u0), ``design_lqi`` (:func:`sim.closedloop.design_lqi`),
+    ``controllers`` (names, default ['thesis_lqr']), ``nominal`` (design Vehicle), ``loop`` (realistic
+    settings), ``mc`` (MC settings), ``index`` (first vehicle). Every controller flies the same vehicles
+    with the same sensor noise (rows controller-major, then test, then vehicle).
+
+    Returns
+    -------
+    list of dict
+        One per vehicle: ``index`` and, per controller name, its metrics dict (attitude in deg,
+        heights in m, times in s, ``diverged``).
     """
     vs, seeds = list(payload["vehicles"]), list(payload["seeds"])
     loop, mc = payload["loop"], payload["mc"]
+    ctrls = list(payload.get("controllers") or ["thesis_lqr"])
     tests = mc["tests"]
     n = len(vs)
-    rows, X0, V, S = [], [], [], []
-    for test in tests:
-        for i in range(n):
-            rows.append({"variant": loop["ekf_variant"],
-                         "w": "estimator" if loop["height"] == "estimator" and loop["w_input"] == "ideal_z"
-                         else loop["w_input"], "z": loop["height"]})
-            X0.append(X0_TEST1 if test == "hover" else X0_TEST2)
-            V.append(vs[i])
-            q = seeds[i]
-            S.append(np.random.SeedSequence(q.entropy, spawn_key=q.spawn_key))
+    row = {"variant": loop["ekf_variant"],
+           "w": "estimator" if loop["height"] == "estimator" and loop["w_input"] == "ideal_z" else loop["w_input"],
+           "z": loop["height"]}
+    rows, X0, V, S, parts = [], [], [], [], []
+    for c in ctrls:
+        parts.append((slice(len(rows), len(rows) + n * len(tests)),
+                      make_controller(c, payload["design"], payload.get("design_lqi"))))
+        for test in tests:
+            for i in range(n):
+                rows.append(dict(row))
+                X0.append(X0_TEST1 if test == "hover" else X0_TEST2)
+                V.append(vs[i])
+                q = seeds[i]
+                S.append(np.random.SeedSequence(q.entropy, spawn_key=q.spawn_key))
+    ctrl = parts[0][1] if len(parts) == 1 else RowSplitController(parts)
     sim, est = run_loops(V, payload["design"], X0, float(mc["duration_s"]), S, rows, loop,
-                         design_vehicle=payload["nominal"])
-    out = [dict(index=payload["index"] + i) for i in range(n)]
-    for k, test in enumerate(tests):
-        sl = slice(k * n, (k + 1) * n)
-        x = sim.x[sl]
-        if test == "hover":
+                         design_vehicle=payload["nominal"], controller=ctrl)
+    out = [{"index": payload["index"] + i, **{c: {} for c in ctrls}} for i in range(n)]
+    for a, c in enumerate(ctrls):
+        for k, test in enumerate(tests):
+            sl = slice((a * len(tests) + k) * n, (a * len(tests) + k + 1) * n)
             e = {q: est[q][sl] for q in ("phi", "theta")}
-            hm = hover_metrics(sim.t, x, e, float(loop["stats_from_s"]))
-            for i, m in enumerate(hm):
-                out[i].update({q: m[q] for q in ("phi_std_deg", "theta_std_deg", "phi_max_err_deg",
-                                                 "theta_max_err_deg", "phi_mean_deg", "theta_mean_deg",
-                                                 "z_mean_m")})
-                out[i]["diverged"] = out[i].get("diverged", False) or m["diverged"]
-        else:
-            im = ic_metrics(sim.t, x, float(loop["settle_band"]), float(loop["settle_hold_s"]))
-            for i, m in enumerate(im):
-                z = m.get("Z") or {}
-                out[i]["z_settle_s"] = z.get("settle_s")
-                out[i]["z_rise_s"] = z.get("rise_s")
-                out[i]["phi_rise_s"] = (m.get("phi") or {}).get("rise_s")
-                out[i]["theta_rise_s"] = (m.get("theta") or {}).get("rise_s")
-                out[i]["z_final_m"] = m["z_final_m"]
-                out[i]["diverged"] = out[i].get("diverged", False) or m["diverged"]
+            for i, m in enumerate(_test_metrics(test, sim.t, sim.x[sl], e, loop)):
+                d = out[i][c]
+                div = d.get("diverged", False) or m.pop("diverged")
+                d.update(m)
+                d["diverged"] = div
     return out
 
 
@@ -288,21 +324,94 @@ def _inf(v):
     return math.inf if v is None else float(v)
 
 
+def _criteria_list(mc, crit) -> list[str]:
+    crits = ["stable"]
+    if "hover" in mc["tests"]:
+        crits += ["attitude_std", "attitude_max_error"]
+    if "ic" in mc["tests"]:
+        crits += ["z_settled"] + (["z_offset"] if crit.get("z_offset_max_m") is not None else [])
+    return crits
+
+
+def _score(m, mc, crit) -> float:
+    """Worst ratio metric / limit over the criteria (> 1: fails); inf when diverged."""
+    if m.get("diverged"):
+        return math.inf
+    parts = []
+    if "hover" in mc["tests"]:
+        parts.append(max(_inf(m.get("phi_std_deg")), _inf(m.get("theta_std_deg"))) / crit["attitude_std_max_deg"])
+        parts.append(max(_inf(m.get("phi_max_err_deg")), _inf(m.get("theta_max_err_deg")))
+                     / crit["attitude_max_err_max_deg"])
+    if "ic" in mc["tests"]:
+        zs = m.get("z_settle_s")
+        parts.append(math.inf if zs is None else zs / crit["z_settle_max_s"])
+        zf = m.get("z_final_m")
+        if crit.get("z_offset_max_m") and zf is not None:
+            parts.append(abs(zf + 1.0) / crit["z_offset_max_m"])
+    return max(parts)
+
+
+def _summarise(metrics, devs, derived, mc, crit, crits) -> dict:
+    """Verdicts, success, Wilson interval, worst cases and the vehicle table of one controller."""
+    import pandas as pd
+
+    n = len(metrics)
+    ev = []
+    for m in metrics:
+        e = evaluate_vehicle(m, crit)
+        e["all"] = all(e[c] for c in crits)
+        ev.append(e)
+    limits = {"stable": "no divergence (finite, |phi|, |theta| < 60 deg)",
+              "attitude_std": crit["attitude_std_max_deg"], "attitude_max_error": crit["attitude_max_err_max_deg"],
+              "z_settled": crit["z_settle_max_s"], "z_offset": crit.get("z_offset_max_m")}
+    per = {}
+    for c in crits:
+        k = sum(e[c] for e in ev)
+        per[c] = {"p": k / n, "n_pass": int(k), "limit": limits[c]}
+    k_all = int(sum(e["all"] for e in ev))
+    scores = [_score(m, mc, crit) for m in metrics]
+    order = sorted(range(n), key=lambda i: (-scores[i] if math.isfinite(scores[i]) else -1e300, i))
+    worst = []
+    for i in order[: max(0, int(mc["worst"]))]:
+        worst.append({"index": i, "score": scores[i] if math.isfinite(scores[i]) else None,
+                      "passed": bool(ev[i]["all"]), "failed": [c for c in crits if not ev[i][c]],
+                      "metrics": dict(metrics[i]), "at_nominal_trim": derived[i],
+                      "params_rel_dev": {k: float(v) for k, v in devs[i].items()}})
+    rows = []
+    for i, (m, e, d) in enumerate(zip(metrics, ev, devs)):
+        rows.append({"vehicle": i, **m, **{f"pass_{c}": e[c] for c in crits}, "pass_all": e["all"],
+                     "score": scores[i], **derived[i], **{f"dev_{k}": v for k, v in d.items()}})
+    df = pd.DataFrame(rows)
+    dist = {}
+    for col in ("phi_std_deg", "theta_std_deg", "phi_max_err_deg", "theta_max_err_deg", "z_settle_s",
+                "z_rise_s", "phi_rise_s", "theta_rise_s", "phi_mean_deg", "theta_mean_deg", "z_final_m"):
+        if col in df:
+            v = df[col].to_numpy(dtype=float)
+            f = v[np.isfinite(v)]
+            dist[col] = ({"p5": float(np.percentile(f, 5)), "p50": float(np.percentile(f, 50)),
+                          "p95": float(np.percentile(f, 95)), "max": float(f.max()), "mean": float(f.mean()),
+                          "n_finite": int(f.size)} if f.size else {"n_finite": 0})
+    lo, hi = wilson_interval(k_all, n)
+    return {"n": n, "n_success": k_all, "success_rate": k_all / n, "ci95": [lo, hi], "per_criterion": per,
+            "worst": worst, "distributions": dist, "passed": [bool(e["all"]) for e in ev], "table": df}
+
+
 def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None, dask=None, seed: int = 0,
                      settings=None) -> dict:
-    """Stage: N realistic closed loops over the identified uncertainty.
+    """Stage: N realistic closed loops over the identified uncertainty, per controller.
 
     Parameters
     ----------
     vehicle : Vehicle
-        The nominal vehicle (the controller and the EKF are designed on it once).
+        The nominal vehicle (the controllers and the EKF are designed on it once).
     tree : mapping
         The parsed params.yaml the vehicle was read from; only its uncertainties (``stderr``, ``ci95``)
         are used (:func:`uncertainty_sources`).
     n : int
         Number of vehicles (default 200).
     workers : int, optional
-        Local worker processes (None/1: in-process).
+        Local worker processes (None/1: in-process); the vehicles are split into ``workers`` vectorised
+        chunks (same results as serial).
     dask : str or distributed.Client, optional
         Dask scheduler address (e.g. 'tcp://host:8786') or a client; takes precedence over ``workers``.
     seed : int
@@ -315,109 +424,97 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
     -------
     dict
         ``results`` {"montecarlo": {n, success_rate [-], per_criterion, worst, distributions (attitude
-        in deg, heights in m, times in s), elapsed_s [s], ...}},
-        ``tables`` {"vehicles"}, ``figures`` {"distributions"}, ``checks``, ``warnings``.
+        in deg, heights in m, times in s) of the thesis LQR, ``controllers`` {name: {n, n_success,
+        success_rate, ci95 (Wilson 95 %), per_criterion, worst, distributions}}, ``sensitivity``
+        {name: [{parameter, score, direction, bench_test, ...}]}, ...}} (no wall-clock times),
+        ``tables`` {"vehicles", "vehicles_lqi", "sensitivity"}, ``figures`` {"distributions",
+        "sensitivity"}, ``checks``, ``warnings``.
     """
     import pandas as pd
 
-    t0 = time.perf_counter()
     n = int(n)
     if n < 1:
         raise ValueError("montecarlo: n must be >= 1")
     mc, loop = _split_settings(settings)
     crit = merge_criteria(mc["criteria"])
+    ctrls = list(mc["controllers"])
     nominal = vehicle
     design = design_realistic(nominal, loop["Q_lqr"], loop["R_lqr"])
     design_p = {"K": design["K"], "u0": design["u0"]}
+    dl = design_lqi(nominal, loop["Q_lqr"], loop["R_lqr"], loop["Qi_lqi"], clamp_us=float(loop["lqi_clamp_us"]))
     if float(mc["tau_rel_sd"]) > 0 and not loop["motor_lag"]:
         raise ValueError("montecarlo: tau_rel_sd > 0 needs motor_lag: true")
     vehicles, devs, seeds, src = draw_vehicles(
         nominal, tree, n, seed, rpmv_corr=float(mc["rpmv_corr"]), noise=loop["noise"],
         noise_rel_sd=float(mc["noise_rel_sd"]), tau_rel_sd=float(mc["tau_rel_sd"]))
     derived = _trim_imbalance(vehicles, design["u0"], bool(loop["quantizer"]))
-    cs = max(1, int(mc["chunk_size"]))
-    payloads = [{"vehicles": vehicles[i:i + cs], "seeds": seeds[i:i + cs], "design": design_p, "nominal": nominal,
-                 "loop": loop, "mc": mc, "index": i} for i in range(0, n, cs)]
+    if mc["chunk_size"]:
+        cs = max(1, int(mc["chunk_size"]))
+    elif dask:
+        cs = 50
+    else:
+        cs = -(-n // max(1, int(workers or 1)))
+    payloads = [{"vehicles": vehicles[i:i + cs], "seeds": seeds[i:i + cs], "design": design_p, "design_lqi": dl,
+                 "controllers": ctrls, "nominal": nominal, "loop": loop, "mc": mc, "index": i}
+                for i in range(0, n, cs)]
     metrics, backend = _execute(payloads, workers, dask, bool(mc["progress"]))
     metrics.sort(key=lambda m: m["index"])
-    crits = ["stable"]
+    crits = _criteria_list(mc, crit)
+    summ = {c: _summarise([m[c] for m in metrics], devs, derived, mc, crit, crits) for c in ctrls}
+    sens = {c: sensitivity_ranking(devs, summ[c]["passed"], BENCH_TESTS) for c in ctrls}
+    targets = {}
     if "hover" in mc["tests"]:
-        crits += ["attitude_std", "attitude_max_error"]
-    if "ic" in mc["tests"]:
-        crits += ["z_settled"] + (["z_offset"] if crit.get("z_offset_max_m") is not None else [])
-    ev = []
-    for m in metrics:
-        e = evaluate_vehicle(m, crit)
-        e["all"] = all(e[c] for c in crits)
-        ev.append(e)
-    per = {}
-    limits = {"stable": "no divergence (finite, |phi|, |theta| < 60 deg)",
-              "attitude_std": crit["attitude_std_max_deg"], "attitude_max_error": crit["attitude_max_err_max_deg"],
-              "z_settled": crit["z_settle_max_s"], "z_offset": crit.get("z_offset_max_m")}
-    for c in crits:
-        k = sum(e[c] for e in ev)
-        per[c] = {"p": k / n, "n_pass": int(k), "limit": limits[c]}
-    success = sum(e["all"] for e in ev) / n
-
-    def score(m, e):
-        if m.get("diverged"):
-            return math.inf
-        parts = []
-        if "hover" in mc["tests"]:
-            parts.append(max(_inf(m.get("phi_std_deg")), _inf(m.get("theta_std_deg")))
-                         / crit["attitude_std_max_deg"])
-            parts.append(max(_inf(m.get("phi_max_err_deg")), _inf(m.get("theta_max_err_deg")))
-                         / crit["attitude_max_err_max_deg"])
-        if "ic" in mc["tests"]:
-            zs = m.get("z_settle_s")
-            parts.append(math.inf if zs is None else zs / crit["z_settle_max_s"])
-            zf = m.get("z_final_m")
-            if crit.get("z_offset_max_m") and zf is not None:
-                parts.append(abs(zf + 1.0) / crit["z_offset_max_m"])
-        return max(parts)
-
-    scores = [score(m, e) for m, e in zip(metrics, ev)]
-    order = sorted(range(n), key=lambda i: (-scores[i] if math.isfinite(scores[i]) else -1e300, i))
-    worst = []
-    for i in order[: max(0, int(mc["worst"]))]:
-        worst.append({"index": i, "score": scores[i] if math.isfinite(scores[i]) else None,
-                      "passed": bool(ev[i]["all"]), "failed": [c for c in crits if not ev[i][c]],
-                      "metrics": {k: v for k, v in metrics[i].items() if k != "index"},
-                      "at_nominal_trim": derived[i],
-                      "params_rel_dev": {k: float(v) for k, v in devs[i].items()}})
-    rows = []
-    for i, (m, e, d) in enumerate(zip(metrics, ev, devs)):
-        rows.append({"vehicle": i, **{k: v for k, v in m.items() if k != "index"},
-                     **{f"pass_{c}": e[c] for c in crits}, "pass_all": e["all"], "score": scores[i],
-                     **derived[i],
-                     **{f"dev_{k}": v for k, v in d.items()}})
-    df = pd.DataFrame(rows)
-    dist = {}
-    for col in ("phi_std_deg", "theta_std_deg", "phi_max_err_deg", "theta_max_err_deg", "z_settle_s",
-                "z_rise_s", "phi_rise_s", "theta_rise_s", "phi_mean_deg", "theta_mean_deg", "z_final_m"):
-        if col in df:
-            v = df[col].to_numpy(dtype=float)
-            f = v[np.isfinite(v)]
-            dist[col] = ({"p5": float(np.percentile(f, 5)), "p50": float(np.percentile(f, 50)),
-                          "p95": float(np.percentile(f, 95)), "max": float(f.max()), "mean": float(f.mean()),
-                          "n_finite": int(f.size)} if f.size else {"n_finite": 0})
-    elapsed = time.perf_counter() - t0
-    R = {"n": n, "success_rate": success, "per_criterion": per, "worst": worst, "distributions": dist,
-         "seed": int(seed), "chunk_size": cs, "backend": backend, "elapsed_s": elapsed,
+        targets.update(phi_mean_deg=crit["attitude_max_err_max_deg"], theta_mean_deg=crit["attitude_max_err_max_deg"])
+    if "ic" in mc["tests"] and crit.get("z_offset_max_m"):
+        targets["z_final_m"] = crit["z_offset_max_m"]
+    offsets = {c: offset_decomposition(devs, [m[c] for m in metrics], targets)[:8] for c in ctrls}
+    head = "thesis_lqr" if "thesis_lqr" in summ else ctrls[0]
+    H = summ[head]
+    R = {"n": n, "success_rate": H["success_rate"], "per_criterion": H["per_criterion"], "worst": H["worst"],
+         "distributions": H["distributions"], "headline_controller": head,
+         "seed": int(seed), "chunk_size": cs, "backend": backend,
          "duration_s": float(mc["duration_s"]), "tests": mc["tests"], "criteria": crit,
          "uncertainty_rel_sd": src, "rpmv_corr": float(mc["rpmv_corr"]),
-         "design": "controller and EKF designed once on the nominal params.yaml",
+         "design": "controllers and EKF designed once on the nominal params.yaml",
          "loop": {k: loop[k] for k in ("ekf_variant", "ekf_model", "w_input", "height", "motor_lag", "quantizer",
-                                       "noise")}}
-    checks = [{"name": "Monte Carlo success rate", "ours": success, "thesis": None, "unit": "1", "status": "info",
-               "reason": f"{n} vehicles, seed {seed}; per criterion "
-                         + ", ".join(f"{c} {per[c]['p']:.3f}" for c in crits)}]
+                                       "noise", "accelerometer")},
+         "controllers": {c: {k: v for k, v in summ[c].items() if k not in ("passed", "table")} for c in ctrls},
+         "sensitivity": sens,
+         "sensitivity_method": SENSITIVITY_METHOD,
+         "sensitivity_offsets": offsets,
+         "sensitivity_offsets_method": (
+             "signed offsets (phi/theta mean of test 1 [deg], final Z of test 2 [m]) fitted linearly on all relative "
+             "deviations; per bench test the sd of its fitted terms, score = sd / criterion limit (a marginal "
+             "ranking cannot see a failure set by a difference of two motor lines; this decomposition can)")}
+    if "lqi" in ctrls:
+        R["controllers"]["lqi"]["design"] = {
+            "Q": dl["Q"], "Qi": dl["Qi"], "R": dl["R"], "Ts_s": dl["Ts"], "clamp_us": dl["clamp_us"],
+            "xi_max": dl["xi_max"].tolist(), "Kx": dl["Kx"].tolist(), "Ki": dl["Ki"].tolist(),
+            "max_abs_pole_implemented": float(np.abs(dl["poles_implemented"]).max()),
+            "integrals": "Z - Z_ref [m s], phi [rad s], theta [rad s]"}
+    checks = []
+    for c in ctrls:
+        sc = summ[c]
+        checks.append({"name": f"Monte Carlo success rate ({c})", "ours": sc["success_rate"], "thesis": None,
+                       "unit": "1", "status": "info",
+                       "reason": f"{n} vehicles, seed {seed}: {sc['n_success']}/{n}, Wilson 95 % "
+                                 f"[{sc['ci95'][0]:.3f}, {sc['ci95'][1]:.3f}]; per criterion "
+                                 + ", ".join(f"{k} {sc['per_criterion'][k]['p']:.3f}" for k in crits)
+                                 + ("; most separating parameters: " + ", ".join(
+                                     f"{e['parameter']} ({e['score']:.2f})" for e in sens[c][:3]) if sens[c] else "")})
     warnings = []
     missing = [k for k in ("Ixx", "K_T", "slope_1") if k not in src]
     if missing:
         warnings.append(f"no uncertainty in params.yaml for {missing}: not drawn")
     if "mass" not in src:
         warnings.append("vehicle.mass has no stderr in params.yaml: the mass is not drawn")
-    return {"results": {"montecarlo": jsonable(R)}, "tables": {"vehicles": df},
-            "figures": {"distributions": fig_montecarlo_distributions(df, crit)}, "checks": checks,
+    tables = {"vehicles": summ[head]["table"]}
+    for c in ctrls:
+        if c != head:
+            tables[f"vehicles_{c}"] = summ[c]["table"]
+    tables["sensitivity"] = pd.DataFrame([{"controller": c, "rank": k + 1, **e} for c in ctrls
+                                          for k, e in enumerate(sens[c])])
+    figs = {"distributions": fig_montecarlo_distributions(summ[head]["table"], crit),
+            "sensitivity": fig_sensitivity(sens, {c: (summ[c]["n_success"], n) for c in ctrls})}
+    return {"results": {"montecarlo": jsonable(R)}, "tables": tables, "figures": figs, "checks": checks,
             "warnings": warnings}

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.closedloop import (X0_TEST1, X0_TEST2, design_realistic, merge_settings, perturb_vehicle,
-                            run_loops)
+from sim.closedloop import (X0_TEST1, X0_TEST2, RowSplitController, design_lqi, design_realistic,
+                            make_controller, merge_settings, perturb_vehicle, run_loops)
 from sim.estimation import VARIANTS, attitude_tuning
-from sim.figures import fig_attitude_estimation, fig_ekf_variants, fig_initial_condition
+from sim.figures import fig_accelerometer_models, fig_attitude_estimation, fig_ekf_variants, fig_initial_condition
 from sim.metrics import finite_or_none, hover_metrics, ic_metrics, spread_stats
 from sim.params import Vehicle
 from sim.util import check, jsonable
@@ -116,20 +116,38 @@ def realistic_stage(vehicle: Vehicle, settings=None) -> dict:
             extra.append({"label": "Z, W from HeightKF", "variant": main, "w": "estimator", "z": "estimator",
                           "seed": seeds[0]})
     all_rows = rows + extra
-    vehicles = [flown] * len(all_rows)
-    seeds_rows = [r["seed"] for r in all_rows]
 
     def fresh(seq):  # the same seed for both tests, unspent
         return [np.random.SeedSequence(q.entropy, spawn_key=q.spawn_key) for q in seq]
 
-    # both tests in one batch (rows 0..M-1 test 1, M..2M-1 test 2, the same seeds)
+    # the other controller (seed 0, both tests) and the other accelerometer model (test 1, every seed)
+    ctrl_main = s["controller"]
+    ctrl_other = "lqi" if ctrl_main == "thesis_lqr" else "thesis_lqr"
+    acc_main = s["accelerometer"]
+    acc_other = "specific_force" if acc_main == "thesis" else "thesis"
+    if "specific_force" in (acc_main, acc_other) and not np.any(np.asarray(nominal.drag) != 0):
+        warnings.append(f"specific-force accelerometer flown with an ASSUMED rotor drag k_d = "
+                        f"{float(s['rotor_drag_Ns_m']):g} N s/m in body x/y (not identified)")
+    dlqi = design_lqi(nominal, s["Q_lqr"], s["R_lqr"], s["Qi_lqi"], clamp_us=float(s["lqi_clamp_us"]))
+    c_row = {"label": f"controller {ctrl_other}", "variant": main, "w": w_main, "z": s["height"], "seed": seeds[0]}
+    a_rows = [{"label": f"accelerometer {acc_other} seed{k}", "variant": main, "w": w_main, "z": s["height"],
+               "accel": acc_other, "seed": seeds[k]} for k in range(n_seeds)]
+    # one batch: rows 0..M test 1 (+ other controller), M+1..2M+1 test 2 (+ other controller),
+    # then test 1 with the other accelerometer; the same seeds
     M = len(all_rows)
-    x0s = [X0_TEST1] * M + [X0_TEST2] * M
+    M2 = M + 1
+    rows_b = all_rows + [c_row] + all_rows + [c_row] + a_rows
+    x0s = [X0_TEST1] * M2 + [X0_TEST2] * M2 + [X0_TEST1] * n_seeds
+    names = [ctrl_main] * M + [ctrl_other] + [ctrl_main] * M + [ctrl_other] + [ctrl_main] * n_seeds
+    parts = [(np.flatnonzero(np.array(names) == c), make_controller(c, design, dlqi)) for c in (ctrl_main, ctrl_other)]
     dur = max(float(s["duration_s"]), float(s["ic_duration_s"]))
-    sim, est = run_loops(vehicles + vehicles, design, x0s, dur, fresh(seeds_rows) + fresh(seeds_rows),
-                         all_rows + all_rows, s, design_vehicle=nominal, full_rows=True)
+    sim, est = run_loops([flown] * len(rows_b), design, x0s, dur, fresh([r["seed"] for r in rows_b]), rows_b, s,
+                         design_vehicle=nominal, full_rows=True, controller=RowSplitController(parts))
     sim1 = _Part(sim, est, slice(0, M), s["duration_s"])
-    sim2 = _Part(sim, est, slice(M, 2 * M), s["ic_duration_s"])
+    sim2 = _Part(sim, est, slice(M2, M2 + M), s["ic_duration_s"])
+    simc1 = _Part(sim, est, slice(M, M + 1), s["duration_s"])
+    simc2 = _Part(sim, est, slice(M2 + M, M2 + M + 1), s["ic_duration_s"])
+    sima = _Part(sim, est, slice(2 * M2, 2 * M2 + n_seeds), s["duration_s"])
     est1, est2 = sim1.est, sim2.est
     hm = hover_metrics(sim1.t, sim1.x, est1, s["stats_from_s"])
     im = ic_metrics(sim2.t, sim2.x, s["settle_band"], s["settle_hold_s"])
@@ -156,6 +174,42 @@ def realistic_stage(vehicle: Vehicle, settings=None) -> dict:
     ic["x0"] = list(X0_TEST2)
     ic["settle_band"] = s["settle_band"]
     R["ic_test"] = ic
+    R["controller"] = ctrl_main
+    # the other controller on seed 0 (same noise as row 0)
+    hc = hover_metrics(simc1.t, simc1.x, simc1.est, s["stats_from_s"])[0]
+    ic_c = ic_metrics(simc2.t, simc2.x, s["settle_band"], s["settle_hold_s"])[0]
+    R["other_controller"] = {
+        "controller": ctrl_other, "seed": 0,
+        **{k: hc[k] for k in keys}, "diverged": bool(hc["diverged"] or ic_c["diverged"]),
+        "ic_test": {n: ic_c.get(n) for n in ("Z", "phi", "theta")}, "z_final_m": ic_c["z_final_m"],
+        "same_noise_as": "seed0 " + main}
+    R["lqi_design"] = {"Q": dlqi["Q"], "Qi": dlqi["Qi"], "R": dlqi["R"], "Ts_s": dlqi["Ts"],
+                       "clamp_us": dlqi["clamp_us"], "xi_max": dlqi["xi_max"].tolist(), "Kx": dlqi["Kx"].tolist(),
+                       "Ki": dlqi["Ki"].tolist(),
+                       "poles_discrete": [[float(z.real), float(z.imag)] for z in dlqi["poles_discrete"]],
+                       "poles_implemented": [[float(z.real), float(z.imag)] for z in dlqi["poles_implemented"]],
+                       "max_abs_pole_implemented": float(np.abs(dlqi["poles_implemented"]).max()),
+                       "integrals": "Z - Z_ref [m s], phi [rad s], theta [rad s]"}
+    # accelerometer models on test 1: every seed with each model
+    ha = hover_metrics(sima.t, sima.x, sima.est, s["stats_from_s"])
+    acc_keys = ("phi_std_deg", "theta_std_deg", "phi_max_err_deg", "theta_max_err_deg", "phi_est_err_std_deg",
+                "theta_est_err_std_deg")
+
+    def acc_stats(ms):
+        out = {k: spread_stats([m[k] for m in ms])["mean"] for k in acc_keys}
+        out["spread"] = {k: spread_stats([m[k] for m in ms]) for k in acc_keys}
+        out["diverged"] = bool(any(m["diverged"] for m in ms))
+        out["n_seeds"] = len(ms)
+        return out
+
+    label = {"thesis": "thesis_gravity", "specific_force": "specific_force"}
+    am = {label[acc_main]: acc_stats([hm[i] for i in head]), label[acc_other]: acc_stats(ha)}
+    am["rotor_drag_Ns_m"] = float(s["rotor_drag_Ns_m"])
+    am["rotor_drag_assumed"] = not bool(np.any(np.asarray(nominal.drag) != 0))
+    am["note"] = ("thesis_gravity: eq. 2.100, the accelerometer reads gravity (no CG acceleration), no drag; "
+                  "specific_force: it reads minus the specific force at r_s, the plant has the rotor drag -k_d (U, V) "
+                  "in body x/y (without it the x/y channels carry no tilt information at all); same seeds")
+    R["accelerometer_models"] = am
     # variants and the other loops (same noise realisation as seed 0)
     comp = {}
     for j, r in enumerate(all_rows):
@@ -282,6 +336,10 @@ def realistic_stage(vehicle: Vehicle, settings=None) -> dict:
         "fig4_16_initial_condition": fig_initial_condition(
         t2, sim2.x[0], {k: est2[k][0] for k in ("phi", "theta", "Z")},
         "Estimation feedback from X0 = [0, 0, 0, -2, 0.2, 0.2] (test 2, Figure 4.16)", s["height"])}
+    sims_acc = {acc_main: (sim1.x[0], {k: est1[k][0] for k in ("phi", "theta")}),
+                acc_other: (sima.x[0], {k: sima.est[k][0] for k in ("phi", "theta")})}
+    figs["accelerometer_models"] = fig_accelerometer_models(
+        t1, *sims_acc["thesis"], *sims_acc["specific_force"], am, s["stats_from_s"], float(s["rotor_drag_Ns_m"]))
     vj = [0] + [j for j, r in enumerate(all_rows) if r["label"] in VARIANTS]
     if len(vj) > 1:
         figs["ekf_variants"] = fig_ekf_variants(t1, sim1.x[vj], {k: est1[k][vj] for k in ("phi", "theta")},

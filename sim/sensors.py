@@ -1,10 +1,18 @@
 """Sensor models of the ALIV3 IMU shield (thesis 2.4, 2.6.2).
 
 - gyroscope (eq. 2.98): Omega + white noise + slowly varying bias (random walk);
-- accelerometer (eq. 2.100 with the sign that reproduces Appendix C's D, thesis erratum E9):
-  a = S g^I - (dOmega/dt x r_s + Omega x (Omega x r_s)) + noise. ``accel_model='specific_force'``
-  also subtracts the CG acceleration (dV/dt + Omega x V), i.e. the accelerometer reads minus the
-  specific force (0 in free fall), which the thesis neglects;
+- accelerometer, two models (``accel_model``):
+
+  * ``'thesis'`` (eq. 2.100 with the sign that reproduces Appendix C's D, thesis erratum E9):
+    a = S g^I - (dOmega/dt x r_s + Omega x (Omega x r_s)) + noise: it sees gravity, not the vehicle's
+    acceleration;
+  * ``'specific_force'`` (physical): a = -f_s + noise with f_s = S (a_s^I - g^I) the specific force at
+    the sensor position r_s, i.e. the thesis model minus the CG acceleration dV/dt + Omega x V
+    (sign kept as the thesis's: +g along body z at rest, so both models agree at rest; a real IMU
+    reports f_s, the opposite sign). With untilted rotors the only horizontal body force is the
+    rotor drag, so without it the x/y channels would carry no tilt information at all; this model
+    is flown with the rotor drag -k_d (U, V) in body x/y added to the plant (:func:`with_rotor_drag`),
+    which the accelerometer then measures. k_d is ASSUMED (:data:`ROTOR_DRAG_NS_M`);
 - compass (eq. 2.103): S [1, 0, 0]^T + noise + bias;
 - barometer (eqs. 2.105-2.106): p = p0 (1 + Z/44330)^5.255 (NED Z, -Z = altitude), p + noise, and
   the altitude it implies.
@@ -25,9 +33,15 @@ from sim.model import VehicleStack
 from sim.params import NOISE_SETS
 
 __all__ = ["SensorOptions", "SensorSuite", "measure", "sensor_streams", "barometric_pressure",
-           "barometric_altitude", "STREAMS"]
+           "barometric_altitude", "with_rotor_drag", "STREAMS", "ACCEL_MODELS", "ROTOR_DRAG_NS_M"]
 
 STREAMS = ("gyro", "gyro_bias", "accel", "mag", "baro")
+ACCEL_MODELS = ("thesis", "specific_force")
+#: ASSUMED linear rotor drag of the whole vehicle in body x/y [N s/m] (not identified; no bench test of
+#: the thesis measures it). Order of magnitude from the rotor-drag model F = -k_d,rotor omega v_perp per
+#: rotor with RotorPy's AscTec Hummingbird value k_d,rotor = 1.19e-4 kg/rad: 4 x 1.19e-4 x 577 rad/s
+#: (the ALIV3's hover speed) = 0.27 N s/m, rounded to 0.3.
+ROTOR_DRAG_NS_M = 0.3
 BARO_H0 = 44330.0
 BARO_EXP = 5.255
 
@@ -42,7 +56,7 @@ class SensorOptions:
         No noise and no bias (models only).
     noise : {'motors_on', 'motors_off', 'theoretical'}
         Which spectral powers of params.yaml to use (thesis flag of 2.6.2).
-    accel_model : {'thesis', 'specific_force'}
+    accel_model : {'thesis', 'specific_force'} or tuple of them (one per vehicle)
         'thesis' neglects the CG acceleration (eq. 2.100); 'specific_force' includes it.
     gyro_bias : bool
         Add the random-walk gyro bias (density ``Vehicle.gyro_bias_rw``, assumed).
@@ -62,8 +76,19 @@ class SensorOptions:
     def __post_init__(self):
         if self.noise not in NOISE_SETS:
             raise ValueError(f"noise must be one of {NOISE_SETS}, got {self.noise!r}")
-        if self.accel_model not in ("thesis", "specific_force"):
-            raise ValueError("accel_model must be 'thesis' or 'specific_force'")
+        am = (self.accel_model,) if isinstance(self.accel_model, str) else tuple(self.accel_model)
+        if not am or any(a not in ACCEL_MODELS for a in am):
+            raise ValueError("accel_model must be 'thesis' or 'specific_force' (or a tuple of them per vehicle)")
+
+
+def with_rotor_drag(vehicle, k_d: float = ROTOR_DRAG_NS_M):
+    """Copy of ``vehicle`` with the linear rotor drag -k_d (U, V) in body x/y [N s/m].
+
+    A vehicle whose params already carry a non-zero drag (``vehicle.drag_coefficients``) keeps it.
+    """
+    if np.any(np.asarray(vehicle.drag) != 0) or k_d == 0:
+        return vehicle
+    return vehicle.replace(drag=np.array([float(k_d), float(k_d), 0.0]))
 
 
 def barometric_pressure(Z, p0=101325.0):
@@ -89,7 +114,8 @@ def measure(x, xdot, r_s, g, p0=101325.0, accel_model: str = "thesis") -> dict:
         Gravity [m/s^2].
     p0 : float
         Sea-level pressure [Pa].
-    accel_model : {'thesis', 'specific_force'}
+    accel_model : {'thesis', 'specific_force'} or bool array_like (...)
+        A boolean array selects 'specific_force' per vehicle.
 
     Returns
     -------
@@ -113,11 +139,12 @@ def measure(x, xdot, r_s, g, p0=101325.0, accel_model: str = "thesis") -> dict:
     ax = -g * st - lx
     ay = g * ct * sf - ly
     az = g * ct * cf - lz
-    if accel_model == "specific_force":
+    sf_rows = accel_model if not isinstance(accel_model, str) else accel_model == "specific_force"
+    if np.any(sf_rows):
         U, V, W = x[..., 0], x[..., 1], x[..., 2]
-        ax = ax - (xdot[..., 0] + Q * W - R * V)
-        ay = ay - (xdot[..., 1] + R * U - P * W)
-        az = az - (xdot[..., 2] + P * V - Q * U)
+        ax = np.where(sf_rows, ax - (xdot[..., 0] + Q * W - R * V), ax)
+        ay = np.where(sf_rows, ay - (xdot[..., 1] + R * U - P * W), ay)
+        az = np.where(sf_rows, az - (xdot[..., 2] + P * V - Q * U), az)
     mag = [ct * cp, cp * sf * st - cf * sp, cp * cf * st + sf * sp]
     bp = barometric_pressure(x[..., 8], p0)
     return {
@@ -197,6 +224,13 @@ class SensorSuite:
             out["gyro_bias"] = bias
             self.noise = out
         self.mag_bias = np.asarray(options.mag_bias, float)
+        am = options.accel_model
+        if isinstance(am, str):
+            self.accel_rows = am
+        else:
+            if len(am) != self.n:
+                raise ValueError(f"accel_model has {len(am)} entries for {self.n} vehicles")
+            self.accel_rows = np.array([a == "specific_force" for a in am])
 
     def sample(self, k: int, x: np.ndarray, xdot: np.ndarray) -> dict:
         """Measurements of sample ``k`` for states ``x`` (N, 12) with derivatives ``xdot`` (N, 12).
@@ -204,7 +238,7 @@ class SensorSuite:
         Returns ``gyro``, ``accel``, ``mag`` (N, 3), ``baro_p``, ``baro_z`` (N,) and, when not
         ideal, ``gyro_bias`` (N, 3) (the true bias, for estimator diagnostics).
         """
-        m = measure(x, xdot, self.r_s, self.g, self.p0, self.options.accel_model)
+        m = measure(x, xdot, self.r_s, self.g, self.p0, self.accel_rows)
         if self.noise is not None:
             nz = self.noise
             m["gyro"] = m["gyro"] + nz["gyro"][k] + nz["gyro_bias"][k]
