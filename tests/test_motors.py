@@ -2,7 +2,7 @@
 synthetic data of known truth, the stand-only campaign, bad input.
 
 Expected values are the thesis's printed numbers (tolerance = their printed digits), values the
-issue derives from the printed tables, or the truth of synthetic data — never numbers produced by
+the printed tables give by arithmetic, or the truth of synthetic data — never numbers produced by
 the code under test.
 """
 
@@ -358,7 +358,9 @@ def test_stand_campaign_runs_end_to_end(tmp_path):
         assert status[n].status == "ran" and not status[n].message, n
     p = yaml.safe_load((tmp_path / "out" / "params.yaml").read_text())
     line = p["motors"]["1"]["rpm_per_volt"]
-    for key, truth in (("slope", s.TRUTH["slope_rpm"]), ("intercept", s.TRUTH["intercept_rpm"])):
+    rpm = 2 * math.pi / 60           # params.yaml is SI: the truth's rpm/V lines in rad/s/V
+    assert line["slope"]["unit"] == "rad/s/(V*us)" and line["intercept"]["unit"] == "rad/s/V"
+    for key, truth in (("slope", s.TRUTH["slope_rpm"] * rpm), ("intercept", s.TRUTH["intercept_rpm"] * rpm)):
         assert abs(line[key]["value"] - truth) < 4 * line[key]["stderr"], key
     kt = p["propeller"]["K_T"]
     assert kt["unit"] == "N*s^2/rad^2" and abs(kt["value"] - s.TRUTH["K_T"]) < 4 * kt["stderr"]

@@ -116,6 +116,11 @@ def validate(inp: StageInput):
         if not r.skipped:
             results.update(r.results)
     no_trim = {n: r.skipped for n, r in inp.upstream.items() if r.skipped and r.skipped.startswith(NO_TRIM)}
+    flown = [n for n in ("realistic", "montecarlo") if n in inp.upstream and not inp.upstream[n].skipped]
+    if not flown and not no_trim:
+        # a stand-only or IMU-only campaign: no vehicle to judge (the holdout stage reports its criteria)
+        return {"skipped": "no vehicle model to validate (" + "; ".join(
+            f"{n}: {r.skipped}" for n, r in inp.upstream.items() if r.skipped) + ")"}
     if no_trim:
         results["hover_trim"] = {"exists": False, "why": "; ".join(f"{n}: {m}" for n, m in no_trim.items())}
     if not results:
