@@ -27,10 +27,40 @@ from typing import Any, Mapping
 import numpy as np
 
 __all__ = ["Vehicle", "ParamsError", "Quantities", "load_params", "read_quantities", "uncertainty_sources",
-           "si_unit", "SI_UNITS", "NOISE_SETS"]
+           "si_unit", "SI_UNITS", "NOISE_SETS", "SPINS", "spin_yaw_sign"]
 
 MOTOR_KEYS = ("1", "2", "3", "4")
 NOISE_SETS = ("theoretical", "motors_off", "motors_on")
+
+#: Rotor spin labels: the propeller's sense of rotation SEEN FROM ABOVE the vehicle, as a person
+#: standing over it sees it (docs/conventions.md, "Rotor spin").
+SPINS = ("ccw", "cw")
+
+
+def spin_yaw_sign(spin: str) -> float:
+    """Sign of a rotor's reaction torque on the airframe about body z (DOWN, FRD), from its spin.
+
+    The one place the spin label becomes a torque sign (docs/conventions.md, "Rotor spin"). Seen
+    from above, body +z points away from the viewer, so by the right-hand rule a counter-clockwise
+    propeller spins about -z; the motor drives it with a torque about -z and the airframe receives
+    the reaction, +K_Q w^2 about +z (it is pushed clockwise seen from above, i.e. towards +psi):
+
+        'ccw' -> +1,   'cw' -> -1,   Mz = sum_i spin_yaw_sign(spin_i) K_Q w_i^2
+
+    Raises
+    ------
+    ParamsError
+        ``spin`` is not 'ccw' or 'cw'.
+    """
+    s = str(spin).strip().lower()
+    if s not in SPINS:
+        raise ParamsError(f"motor spin must be 'ccw' or 'cw' (seen from above), got {spin!r}")
+    return 1.0 if s == "ccw" else -1.0
+
+
+#: Note the params writer put on ``motors.<i>.spin`` before the spin became physical (labels read so
+#: that 'ccw' gave -Q about z down). A file carrying it is refused rather than read with the yaw reversed.
+_OLD_SPIN_NOTE = "ccw rotors give yaw moment -Q"
 
 #: SI unit of every quantity leaf of params.yaml (``*`` = a motor id, a noise set or an axis).
 SI_UNITS: dict[str, str] = {
@@ -43,6 +73,10 @@ SI_UNITS: dict[str, str] = {
     "propeller.K_T": "N*s^2/rad^2", "propeller.K_Q": "N*m*s^2/rad^2", "propeller.R_e": "m",
     "actuator.time_constant": "s", "actuator.pwm_min": "us", "actuator.pwm_max": "us",
     "actuator.dead_zone": "us", "actuator.quantization": "us",
+    "vehicle.tilt.tilted_rotors": "1", "vehicle.tilt.hub_offset": "m", "vehicle.tilt.theta_range": "rad",
+    "vehicle.tilt.phi_range": "rad", "vehicle.tilt.servo.model": "", "vehicle.tilt.servo.rate_limit": "rad/s",
+    "vehicle.tilt.servo.time_constant": "s", "vehicle.tilt.servo.travel": "rad", "vehicle.tilt.servo.quantum": "rad",
+    "vehicle.tilt.servo.supply_voltage": "V", "vehicle.tilt.servo.stall_torque": "N*m",
     "motors.*.position": "m", "motors.*.spin": "", "motors.*.hover_pwm": "us",
     "motors.*.rpm_per_volt.slope": "rad/s/(V*us)", "motors.*.rpm_per_volt.intercept": "rad/s/V",
     "motors.*.rpm_per_volt.residual_std": "rad/s/V", "motors.*.rpm_per_volt.r2": "1",
@@ -134,11 +168,14 @@ class Quantities:
         ``{key: how}`` of the values computed here rather than read (K_T, K_Q from C_T, C_P).
     assumed : frozenset
         Keys whose leaf says ``assumed: true``.
+    notes : dict
+        ``{key: note}`` of the leaves that carry a ``note``.
     """
 
     values: dict
     derived: dict
     assumed: frozenset = frozenset()
+    notes: dict = field(default_factory=dict)
 
     def __contains__(self, key: str) -> bool:
         return key in self.values
@@ -184,6 +221,7 @@ def read_quantities(tree: Mapping) -> Quantities:
         raise ParamsError("params.yaml: top level must be a mapping")
     values: dict = {}
     assumed: set = set()
+    leaf_notes: dict = {}
 
     def walk(node, path):
         if not isinstance(node, Mapping):
@@ -197,6 +235,8 @@ def read_quantities(tree: Mapping) -> Quantities:
                 values[path] = _value(node, path, unit)
                 if node.get("assumed") is True:
                     assumed.add(path)
+                if node.get("note") is not None:
+                    leaf_notes[path] = str(node["note"])
             return
         for k, v in node.items():
             walk(v, f"{path}.{k}" if path else str(k))
@@ -211,7 +251,7 @@ def read_quantities(tree: Mapping) -> Quantities:
         if key not in values and coef in values and rho is not None and r is not None:
             values[key] = rho * math.pi * r ** power * values[coef]
             derived[key] = f"rho*pi*r^{power}*{coef.split('.')[1]} (eq. {eq}) from {coef}"
-    return Quantities(values, derived, frozenset(assumed))
+    return Quantities(values, derived, frozenset(assumed), leaf_notes)
 
 
 def _ro(a) -> np.ndarray:
@@ -246,8 +286,10 @@ class Vehicle:
     rotor_positions : ndarray (4, 3)
         Rotor hubs in body FRD [m].
     spin : tuple of str
-        'ccw' or 'cw' seen from above; ``yaw_sign`` is -1 for ccw, +1 for cw (Mz = sum yaw_sign*Q_i,
-        i.e. Mz = -Q1 + Q2 + Q3 - Q4 for the ALIV3, thesis eq. 2.8; docs/conventions.md).
+        'ccw' or 'cw' SEEN FROM ABOVE (the physical sense of rotation); ``yaw_sign`` is the sign of the
+        reaction torque about body z down, +1 for ccw, -1 for cw (:func:`spin_yaw_sign`;
+        Mz = sum yaw_sign*Q_i). The ALIV3's rotors 1, 4 turn cw and 2, 3 ccw, which gives the thesis's
+        Mz = -Q1 + Q2 + Q3 - Q4 (eq. 2.8; its labels are the other way, docs/thesis_errata.md E23).
     rpmv_slope, rpmv_intercept : ndarray (4,)
         Motor lines w/V = slope*PWM + intercept in rad/s/(V us) and rad/s/V (params.yaml's
         ``motors.<i>.rpm_per_volt``, stored in these units).
@@ -273,6 +315,13 @@ class Vehicle:
         Assumptions and fallbacks taken while reading the file.
     source : str
         Path of the file, or '<dict>'.
+    tilt : sim.tilt.TiltGeometry or None
+        Swivel-arm geometry from params.yaml ``vehicle.tilt`` (None: the file has none, and
+        :mod:`sim.tilt` uses its defaults).
+    servo : sim.servo.ServoModel or None
+        Tilt servo from ``vehicle.tilt.servo`` (None: :data:`sim.servo.FUTABA_S3003` is used).
+    tilt_assumed : tuple of str
+        ``vehicle.tilt`` keys the file marks ``assumed: true``.
     """
 
     mass: float
@@ -303,6 +352,9 @@ class Vehicle:
     drag: np.ndarray = field(default_factory=lambda: _ro(np.zeros(3)))
     notes: tuple = ()
     source: str = "<dict>"
+    tilt: Any = None
+    servo: Any = None
+    tilt_assumed: tuple = ()
 
     def __post_init__(self):
         for name in ("inertia", "rotor_positions", "rpmv_slope", "rpmv_intercept",
@@ -313,8 +365,7 @@ class Vehicle:
         if self.rotor_positions.shape != (4, 3):
             raise ParamsError("rotor_positions must be (4, 3)")
         for s in self.spin:
-            if s not in ("ccw", "cw"):
-                raise ParamsError(f"motor spin must be 'ccw' or 'cw', got {s!r}")
+            spin_yaw_sign(s)                                   # raises on anything but ccw / cw
         if self.mass <= 0 or np.any(self.inertia <= 0) or self.K_T <= 0 or self.K_Q <= 0:
             raise ParamsError("mass, inertia, K_T and K_Q must be positive")
         if not self.pwm_min < self.pwm_max:
@@ -325,8 +376,9 @@ class Vehicle:
     # ------------------------------------------------------------------ helpers
     @property
     def yaw_sign(self) -> np.ndarray:
-        """+1 for cw, -1 for ccw: Mz = sum(yaw_sign * K_Q * w^2)."""
-        return np.array([-1.0 if s == "ccw" else 1.0 for s in self.spin])
+        """Reaction-torque sign about body z down per rotor (:func:`spin_yaw_sign`: +1 ccw, -1 cw seen
+        from above): Mz = sum(yaw_sign * K_Q * w^2)."""
+        return np.array([spin_yaw_sign(s) for s in self.spin])
 
     @property
     def omega_per_pwm(self) -> np.ndarray:
@@ -390,8 +442,13 @@ class Vehicle:
             base = f"motors.{k}"
             pos.append(q.need(f"{base}.position", shape=(3,)))
             s = str(q.need(f"{base}.spin")).strip().lower()
-            if s not in ("ccw", "cw"):
-                raise ParamsError(f"params.yaml: key '{base}.spin' must be 'ccw' or 'cw', got {s!r}", f"{base}.spin")
+            if s not in SPINS:
+                raise ParamsError(f"params.yaml: key '{base}.spin' must be 'ccw' or 'cw' (seen from above), "
+                                  f"got {s!r}", f"{base}.spin")
+            if _OLD_SPIN_NOTE in str(q.notes.get(f"{base}.spin", "")):
+                raise ParamsError(f"params.yaml: key '{base}.spin' was written with the old spin labels (ccw gave "
+                                  "-Q about z down); the labels are now the physical sense seen from above: "
+                                  "regenerate params.yaml (python pipeline.py params)", f"{base}.spin")
             spin.append(s)
             slope.append(q.need(f"{base}.rpm_per_volt.slope"))
             icpt.append(q.need(f"{base}.rpm_per_volt.intercept"))
@@ -415,6 +472,7 @@ class Vehicle:
                 if psd[ns][sensor] is None:
                     psd[ns][sensor] = psd[have[0]][sensor]
                     notes.append(f"no '{ns}' noise power for {key}: '{have[0]}' value used")
+        tilt, servo, tilt_assumed = _tilt_from(q, notes)
         bias_rw = q.get("sensors.gyroscope.bias_random_walk")
         if bias_rw is None:
             bias_rw = 1.0e-4
@@ -426,7 +484,73 @@ class Vehicle:
                    pwm_min=pwm_min, pwm_max=pwm_max, dead_zone=dead, quantization=quant,
                    hover_pwm=hover_arr, sample_rate=fs, accel_position=r_acc, gyro_position=r_gyr,
                    noise_psd=psd, gyro_bias_rw=float(bias_rw), drag=drag, notes=tuple(notes),
-                   source=source)
+                   source=source, tilt=tilt, servo=servo, tilt_assumed=tilt_assumed)
+
+
+TILT_KEYS = ("tilted_rotors", "hub_offset", "theta_range", "phi_range")
+SERVO_KEYS = ("model", "rate_limit", "time_constant", "travel", "quantum", "supply_voltage", "stall_torque")
+
+
+def _tilt_from(q: Quantities, notes: list):
+    """``(TiltGeometry | None, ServoModel | None, assumed keys)`` from ``vehicle.tilt`` (SI).
+
+    Keys the block lacks keep :class:`sim.tilt.TiltGeometry`'s and :data:`sim.servo.FUTABA_S3003`'s
+    values (named in ``notes``). No ``vehicle.tilt`` at all: ``(None, None, ())``.
+    """
+    have = [k for k in q.values if k.startswith("vehicle.tilt.")]
+    if not have:
+        return None, None, ()
+    from sim.servo import FUTABA_S3003, ServoModel      # lazy: sim.tilt imports this module
+    from sim.tilt import TiltGeometry
+
+    assumed = tuple(sorted(k for k in have if k in q.assumed))
+    base = TiltGeometry()
+    kw: dict = {"sources": dict(base.sources)}
+    for k in TILT_KEYS:
+        key = f"vehicle.tilt.{k}"
+        if key not in q:
+            notes.append(f"no '{key}': the default {getattr(base, 'tilted' if k == 'tilted_rotors' else k)} used")
+            continue
+        want = (2,) if k != "hub_offset" else (3,)
+        v = q.need(key, shape=None if k == "tilted_rotors" else want)
+        if k == "tilted_rotors":
+            ids = [int(round(float(x))) for x in np.atleast_1d(v)]
+            if len(ids) != 2 or any(i not in (1, 2, 3, 4) for i in ids):
+                raise ParamsError(f"params.yaml: key '{key}' must list two rotor ids of 1..4, got {ids}", key)
+            kw["tilted"] = tuple(i - 1 for i in ids)
+        elif k == "hub_offset":
+            kw[k] = tuple(float(x) for x in v)
+        else:
+            lo, hi = (float(x) for x in v)
+            if not lo < hi:
+                raise ParamsError(f"params.yaml: key '{key}' must be [lower, upper] with lower < upper", key)
+            kw[k] = (lo, hi)
+        name = "tilted" if k == "tilted_rotors" else k
+        kw["sources"][name] = ("assumed: " if key in q.assumed else "") + f"params.yaml {key}"
+    geom = TiltGeometry(**kw)
+    sv = {}
+    srcs = dict(FUTABA_S3003.sources)
+    fields = {"rate_limit": "rate_limit", "time_constant": "tau", "travel": "travel", "quantum": "quantum",
+              "supply_voltage": "supply_voltage"}
+    for k, f in fields.items():
+        key = f"vehicle.tilt.servo.{k}"
+        if key in q:
+            v = float(q.need(key))
+            if v < 0 or (k in ("rate_limit", "travel") and v <= 0):
+                raise ParamsError(f"params.yaml: key '{key}' must be positive", key)
+            sv[f] = v
+            srcs[f] = ("assumed: " if key in q.assumed else "") + f"params.yaml {key}"
+    servo = None
+    if sv or "vehicle.tilt.servo.model" in q:
+        name = str(q.get("vehicle.tilt.servo.model", FUTABA_S3003.name))
+        servo = ServoModel(name=name, sources=srcs,
+                           **{f: sv.get(f, getattr(FUTABA_S3003, f)) for f in fields.values()})
+        missing = [k for k, f in fields.items() if f not in sv]
+        if missing:
+            notes.append(f"tilt servo: {', '.join(missing)} not in params.yaml, the S3003 defaults used")
+    if assumed:
+        notes.append("tilt geometry/servo values ASSUMED (not in the thesis): " + ", ".join(assumed))
+    return geom, servo, assumed
 
 
 def noise_power(q: Quantities, sensor: str, noise_set: str):

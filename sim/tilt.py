@@ -12,7 +12,8 @@ turned arm's x axis (as the body roll phi). The rotor frame is R_i = R_y(theta_i
     thrust axis  d_i = R_i [0, 0, -1] = [-sin(theta_i) cos(phi_i), sin(phi_i), -cos(theta_i) cos(phi_i)]
     force        F_i = T_i d_i,                          T_i = K_T w_i^2
     hub          r_i = p_i + R_i h                      (p_i: rotor position of params.yaml, h: hub offset)
-    moment       M_i = r_i x F_i - s_i Q_i d_i,          Q_i = K_Q w_i^2, s_i = yaw sign (+1 cw, -1 ccw)
+    moment       M_i = r_i x F_i - s_i Q_i d_i,          Q_i = K_Q w_i^2, s_i = yaw sign (+1 ccw, -1 cw
+                                                         seen from above, sim.params.spin_yaw_sign)
 
 so the reaction torque tilts with the rotor (the thesis's "Q_i sin(theta_i)" terms, 2.21, 2.39).
 Rotors 1 and 3 have d = [0, 0, -1]. At zero tilt F = [0, 0, -sum T], Mx = -sum y_i T_i,
@@ -41,7 +42,8 @@ from sim.model import INPUT_NAMES, STATE_NAMES, dynamics as _rotor_free_base, ho
 from sim.params import Vehicle
 from sim.sensors import measure
 
-__all__ = ["TiltGeometry", "TILT_NAMES", "TILT_INPUT_NAMES", "TILT_OUTPUT_NAMES", "TiltModel",
+__all__ = ["TiltGeometry", "geometry_of", "servo_of", "TILT_NAMES", "TILT_INPUT_NAMES", "TILT_OUTPUT_NAMES",
+           "TiltModel",
            "tilt_dynamics", "rotor_wrench", "TiltTrim", "solve_trim", "linearize_tilt", "levelled_trims",
            "TRIM_DEFAULTS"]
 
@@ -96,6 +98,18 @@ class TiltGeometry:
                 "sources": dict(self.sources)}
 
 
+def geometry_of(vehicle: Vehicle, geom: "TiltGeometry | None" = None) -> "TiltGeometry":
+    """``geom`` if given, else the vehicle's own (params.yaml ``vehicle.tilt``), else the defaults."""
+    return geom or getattr(vehicle, "tilt", None) or TiltGeometry()
+
+
+def servo_of(vehicle: Vehicle, servo=None):
+    """``servo`` if given, else the vehicle's (params.yaml ``vehicle.tilt.servo``), else Futaba S3003 at 4.8 V."""
+    from sim.servo import FUTABA_S3003
+
+    return servo or getattr(vehicle, "servo", None) or FUTABA_S3003
+
+
 def rotor_wrench(omega, tilt, vehicle: Vehicle, geom: TiltGeometry | None = None,
                  tilt_reaction: bool = True, sign: float = 1.0):
     """Body force [N] and moment [N m] of the four rotors, tilt included (complex-safe, batched).
@@ -108,6 +122,7 @@ def rotor_wrench(omega, tilt, vehicle: Vehicle, geom: TiltGeometry | None = None
         [theta2, phi2, theta4, phi4] [rad].
     vehicle : Vehicle
     geom : TiltGeometry, optional
+        Default: the vehicle's (:func:`geometry_of`).
     tilt_reaction, sign
         Only for demonstrating wrong models in the tests: ``tilt_reaction=False`` keeps the
         reaction torque along body z, ``sign=-1`` flips the tilt angles.
@@ -116,7 +131,7 @@ def rotor_wrench(omega, tilt, vehicle: Vehicle, geom: TiltGeometry | None = None
     -------
     F, M : ndarray (..., 3)
     """
-    geom = geom or TiltGeometry()
+    geom = geometry_of(vehicle, geom)
     omega = np.asarray(omega)
     tilt = sign * np.asarray(tilt)
     T = vehicle.K_T * omega ** 2
@@ -159,6 +174,7 @@ class TiltModel:
     ----------
     vehicle : Vehicle
     geom : TiltGeometry, optional
+        Default: the vehicle's (params.yaml ``vehicle.tilt``), else :class:`TiltGeometry`'s defaults.
     tilt_reaction, sign
         Passed to :func:`rotor_wrench` (deliberately wrong variants for tests only).
     """
@@ -166,7 +182,7 @@ class TiltModel:
     def __init__(self, vehicle: Vehicle, geom: TiltGeometry | None = None, *,
                  tilt_reaction: bool = True, sign: float = 1.0):
         self.vehicle = vehicle
-        self.geom = geom or TiltGeometry()
+        self.geom = geometry_of(vehicle, geom)
         self.tilt_reaction = tilt_reaction
         self.sign = sign
         self._stack = stack_vehicles(vehicle).scalar()

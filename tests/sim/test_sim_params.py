@@ -21,8 +21,8 @@ def test_values_in_si(veh):
     # the thesis's 0.5272 rpm/(V us), stored in rad/s/(V us)
     assert veh.rpmv_slope[0] == pytest.approx(0.5272 * 2 * math.pi / 60)
     assert veh.rpmv_intercept[2] == pytest.approx(-341.19 * 2 * math.pi / 60)
-    assert veh.spin == ("ccw", "cw", "cw", "ccw")
-    np.testing.assert_allclose(veh.yaw_sign, [-1, 1, 1, -1])  # Mz = -Q1 + Q2 + Q3 - Q4
+    assert veh.spin == ("cw", "ccw", "ccw", "cw")              # seen from above
+    np.testing.assert_array_equal(veh.yaw_sign, [-1, 1, 1, -1])  # Mz = -Q1 + Q2 + Q3 - Q4 (eq. 2.8)
     np.testing.assert_allclose(veh.accel_position, [0, 0, -0.032])
     assert veh.tau == 0.05 and veh.tau_assumed
     assert any("ASSUMED" in n for n in veh.notes)
@@ -109,3 +109,56 @@ def test_replace_for_monte_carlo(veh):
 def test_missing_file():
     with pytest.raises(FileNotFoundError):
         load_params("/nonexistent/params.yaml")
+
+
+def test_tilt_block_read_into_the_vehicle(veh):
+    """params.yaml vehicle.tilt -> TiltGeometry and ServoModel (the fixture's values = sim's defaults)."""
+    from sim.servo import FUTABA_S3003
+    from sim.tilt import TiltGeometry
+
+    d = TiltGeometry()
+    assert isinstance(veh.tilt, TiltGeometry)
+    assert (veh.tilt.tilted, veh.tilt.hub_offset) == (d.tilted, d.hub_offset)
+    assert veh.tilt.theta_range == d.theta_range and veh.tilt.phi_range == d.phi_range
+    assert veh.tilt.sources["hub_offset"].startswith("assumed")
+    s = veh.servo
+    assert s.name == "Futaba S3003" and s.rate_limit == FUTABA_S3003.rate_limit and s.tau == FUTABA_S3003.tau
+    assert s.travel == FUTABA_S3003.travel and s.quantum == pytest.approx(FUTABA_S3003.quantum, rel=1e-15)
+    assert "tau" in s.as_dict()["assumed"]
+    assert "vehicle.tilt.theta_range" in veh.tilt_assumed
+    assert any("tilt geometry/servo values ASSUMED" in n for n in veh.notes)
+
+
+def test_no_tilt_block_keeps_the_defaults(tree):
+    from sim.tilt import TiltModel, TiltGeometry, geometry_of, servo_of
+    from sim.servo import FUTABA_S3003
+
+    t2 = copy.deepcopy(tree)
+    del t2["vehicle"]["tilt"]
+    v = Vehicle.from_dict(t2)
+    assert v.tilt is None and v.servo is None
+    assert geometry_of(v) == TiltGeometry() and servo_of(v) is FUTABA_S3003
+    assert TiltModel(v).geom == TiltGeometry()
+
+
+def test_tilt_values_from_the_file_are_used(tree):
+    from sim.tilt import TiltModel, rotor_wrench
+
+    t2 = copy.deepcopy(tree)
+    t2["vehicle"]["tilt"]["hub_offset"]["value"] = [0.01, -0.02, -0.04]
+    t2["vehicle"]["tilt"]["theta_range"]["value"] = [-0.2, 0.4]
+    t2["vehicle"]["tilt"]["servo"]["rate_limit"]["value"] = 3.0
+    v = Vehicle.from_dict(t2)
+    assert v.tilt.hub_offset == (0.01, -0.02, -0.04) and v.tilt.theta_range == (-0.2, 0.4)
+    assert v.servo.rate_limit == 3.0
+    assert TiltModel(v).geom is v.tilt
+    w, a = np.full(4, 600.0), np.array([0.1, 0.05, -0.1, 0.02])
+    F1, M1 = rotor_wrench(w, a, v)
+    F2, M2 = rotor_wrench(w, a, v, v.tilt)
+    assert np.array_equal(M1, M2)
+    t2["vehicle"]["tilt"]["theta_range"]["value"] = [0.3, -0.3]
+    with pytest.raises(ParamsError, match=r"vehicle\.tilt\.theta_range"):
+        Vehicle.from_dict(t2)
+    t2["vehicle"]["tilt"]["theta_range"] = {"value": [-30, 30], "unit": "deg"}
+    with pytest.raises(ParamsError, match=r"'vehicle\.tilt\.theta_range' has unit 'deg', expected 'rad'"):
+        Vehicle.from_dict(t2)
