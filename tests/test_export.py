@@ -166,14 +166,26 @@ def test_gazebo_plugins_parse_back_value_by_value(params, files, kind):
     joints = {j.get("name"): j for j in model.findall("joint")}
     for pl in plugins:
         assert pl.find("linkName").text in links and pl.find("jointName").text in joints
-    for j in joints.values():
-        assert j.get("type") == "revolute" and j.find("parent").text == "base_link"
-        assert j.find("axis/xyz").text == "0 0 1"
+    for name, j in joints.items():
+        assert j.get("type") == "revolute"
+        if name.startswith("rotor_"):
+            i = name.split("_")[1]
+            assert j.find("parent").text == ("motor_tube_" + i if i in "24" else "base_link")
+            assert j.find("axis/xyz").text == "0 0 1"
+    # the tilt joints: theta_i about body FRD +y (FLU -y), phi_i about the arm's x, with the servo limits
+    lim = math.radians(30.0)
+    for i in (2, 4):
+        for jn, parent, child, axis in ((f"tilt_theta_{i}", "base_link", f"swivel_arm_{i}", "0 -1 0"),
+                                        (f"tilt_phi_{i}", f"swivel_arm_{i}", f"motor_tube_{i}", "1 0 0")):
+            j = joints[jn]
+            assert (j.find("parent").text, j.find("child").text, j.find("axis/xyz").text) == (parent, child, axis)
+            assert [_floats(j, f"axis/limit/{t}") for t in ("lower", "upper", "effort", "velocity")] == \
+                [-lim, lim, 0.3138, math.radians(60.0) / 0.23]
 
 
 @pytest.mark.parametrize("kind", ["gazebo", "gz"])
 def test_gazebo_assembly_has_the_vehicle_mass_and_inertia(files, kind):
-    """Base link + 4 rotor links (parallel axis theorem) = params.yaml's 1.903 kg and Table 3.1 (FLU)."""
+    """Base link + 4 rotor links + 4 tilt links (parallel axis theorem) = params.yaml's 1.903 kg and Table 3.1 (FLU)."""
     model = ET.fromstring(files[f"{kind}/aliv3/model.sdf"]).find("model")
     M, I = 0.0, np.zeros((3, 3))
     want_pos = {"rotor_1": [0.3, 0, 0], "rotor_2": [0, 0.3, 0], "rotor_3": [-0.3, 0, 0], "rotor_4": [0, -0.3, 0]}
@@ -188,6 +200,8 @@ def test_gazebo_assembly_has_the_vehicle_mass_and_inertia(files, kind):
         if name in want_pos:
             assert list(link_pose) == want_pos[name]
             assert mass == 0.01
+        elif name != "base_link":
+            assert name in {f"{n}_{i}" for n in ("swivel_arm", "motor_tube") for i in (2, 4)} and mass == 0.005
         M += mass
         I += Ic + mass * (com @ com * np.eye(3) - np.outer(com, com))
     assert M == pytest.approx(1.903, rel=1e-14)
@@ -234,7 +248,18 @@ def test_urdf_element_order_and_properties(params, files):
     assert float(base[2][1][0].get("length")) > 0 and float(base[2][1][0].get("radius")) > 0.3
     links = root.findall("link")
     assert [l.get("name") for l in links] == ["base_link", "prop0_link", "prop1_link", "prop2_link", "prop3_link",
-                                             "center_of_mass_link"]
+                                             "center_of_mass_link", "swivel_arm_2", "motor_tube_2", "rotor_2_hub",
+                                             "swivel_arm_4", "motor_tube_4", "rotor_4_hub"]
+    joints = {j.get("name"): j for j in root.findall("joint")}
+    lim = math.radians(30.0)
+    for i, y in ((2, 0.3), (4, -0.3)):
+        th, ph = joints[f"tilt_theta_{i}"], joints[f"tilt_phi_{i}"]
+        assert th.get("type") == ph.get("type") == "revolute"
+        assert th.find("axis").get("xyz") == "0 -1 0" and ph.find("axis").get("xyz") == "1 0 0"
+        assert th.find("origin").get("xyz") == f"0 {y!r} 0"
+        for j in (th, ph):
+            assert [float(j.find("limit").get(k)) for k in ("lower", "upper", "effort", "velocity")] == \
+                [-lim, lim, 0.3138, math.radians(60.0) / 0.23]
     xyz = [[float(x) for x in l.find("inertial/origin").get("xyz").split()] for l in links[1:5]]
     assert xyz == [[0.3, 0, 0], [0, 0.3, 0], [-0.3, 0, 0], [0, -0.3, 0]]   # rotor i -> prop(i-1), cf2p '+' layout
 

@@ -9,6 +9,7 @@ printed with 17 digits).  Gazebo itself (physics, the plugins' .so) is not run h
 from __future__ import annotations
 
 import glob
+import math
 import shutil
 import subprocess
 from pathlib import Path
@@ -33,6 +34,7 @@ CHECKER = r"""
 #include <sdf/Model.hh>
 #include <sdf/Link.hh>
 #include <sdf/Joint.hh>
+#include <sdf/JointAxis.hh>
 int main(int argc, char **argv) {
   sdf::Root root;
   sdf::Errors errors = root.Load(argv[1]);
@@ -51,7 +53,15 @@ int main(int argc, char **argv) {
   }
   for (uint64_t i = 0; i < m->JointCount(); ++i) {
     const sdf::Joint *j = m->JointByIndex(i);
-    std::cout << "joint " << j->Name() << " " << j->ParentLinkName() << " " << j->ChildLinkName() << "\n";
+    std::cout << "joint " << j->Name() << " " << j->ParentLinkName() << " " << j->ChildLinkName();
+    const sdf::JointAxis *a = j->Axis(0);
+    if (a) {
+      auto xyz = a->Xyz();
+      std::cout << " " << (j->Type() == sdf::JointType::REVOLUTE ? "revolute" : "other") << " " << xyz.X() << " "
+                << xyz.Y() << " " << xyz.Z() << " " << a->Lower() << " " << a->Upper() << " " << a->Effort() << " "
+                << a->MaxVelocity();
+    }
+    std::cout << "\n";
   }
   for (auto p = m->Element()->GetElement("plugin"); p; p = p->GetNextElement("plugin"))
     std::cout << "plugin " << p->Get<std::string>("filename") << " " << p->GetElement("motorConstant")->Get<double>()
@@ -93,18 +103,32 @@ def test_libsdformat_loads_the_model(checker, models, kind):
     assert r.returncode == 0, r.stdout + r.stderr
     lines = [l.split() for l in r.stdout.splitlines()]
     links = {l[1]: [float(x) for x in l[2:]] for l in lines if l[0] == "link"}
-    joints = {l[1]: l[2:] for l in lines if l[0] == "joint"}
+    joints = {l[1]: l[2:4] for l in lines if l[0] == "joint"}
+    axes = {l[1]: [l[4]] + [float(x) for x in l[5:]] for l in lines if l[0] == "joint"}
     plugins = [l[1:] for l in lines if l[0] == "plugin"]
-    assert set(links) == {"base_link", "rotor_1", "rotor_2", "rotor_3", "rotor_4"}
+    tilt_links = {f"{n}_{i}" for n in ("swivel_arm", "motor_tube") for i in (2, 4)}
+    assert set(links) == {"base_link", "rotor_1", "rotor_2", "rotor_3", "rotor_4"} | tilt_links
     total = sum(v[0] for v in links.values())
     assert total == pytest.approx(1.903, rel=1e-15)
-    # assembled inertia about the CG (rotors on the axes, base CoM at the origin): Table 3.1, FLU
+    # assembled inertia about the CG (links on the axes, base CoM at the origin to rounding): Table 3.1, FLU
     I = np.array(links["base_link"][1:4])
-    for name in ("rotor_1", "rotor_2", "rotor_3", "rotor_4"):
-        m, ixx, iyy, izz, _, x, y, z = links[name]
-        I += [ixx + m * (y * y + z * z), iyy + m * (x * x + z * z), izz + m * (x * x + y * y)]
+    for name in links:
+        if name != "base_link":
+            m, ixx, iyy, izz, _, x, y, z = links[name]
+            I += [ixx + m * (y * y + z * z), iyy + m * (x * x + z * z), izz + m * (x * x + y * y)]
     assert np.allclose(I, [0.0367, 0.0262, 0.0504], rtol=1e-14, atol=0)
     assert [links[f"rotor_{i}"][5:8] for i in (1, 2, 3, 4)] == [[0.3, 0, 0], [0, 0.3, 0], [-0.3, 0, 0], [0, -0.3, 0]]
-    assert joints == {f"rotor_{i}_joint": ["base_link", f"rotor_{i}"] for i in (1, 2, 3, 4)}
+    parents = {"1": "base_link", "2": "motor_tube_2", "3": "base_link", "4": "motor_tube_4"}
+    want = {f"rotor_{i}_joint": [parents[i], f"rotor_{i}"] for i in "1234"}
+    for i in (2, 4):
+        want[f"tilt_theta_{i}"] = ["base_link", f"swivel_arm_{i}"]
+        want[f"tilt_phi_{i}"] = [f"swivel_arm_{i}", f"motor_tube_{i}"]
+    assert joints == want
+    # the tilt joints with the servo limits (fixture: +-30 deg assumed, S3003 60 deg / 0.23 s, 0.3138 N*m)
+    lim = math.radians(30.0)
+    for i in (2, 4):
+        assert axes[f"tilt_theta_{i}"] == ["revolute", 0, -1, 0, -lim, lim, 0.3138, math.radians(60.0) / 0.23]
+        assert axes[f"tilt_phi_{i}"] == ["revolute", 1, 0, 0, -lim, lim, 0.3138, math.radians(60.0) / 0.23]
     assert len(plugins) == 4 and all(float(pl[1]) == 1.4016e-05 for pl in plugins)
+    # Gazebo's turningDirection is the physical spin seen from above: params.yaml's own labels
     assert [pl[2] for pl in plugins] == ["cw", "ccw", "ccw", "cw"]

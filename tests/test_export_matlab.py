@@ -24,7 +24,10 @@ FIELDS = ["mass", "g", "rho", "inertia", "arm_length", "K_T", "K_Q", "tau", "bat
           "dead_zone", "quantization", "rotor_position", "yaw_sign", "rpmv_slope", "rpmv_intercept", "omega_max",
           "hover_pwm", "drag", "sensors.sample_rate", "sensors.accel.position", "sensors.gyro.position",
           "sensors.accel.noise_power.motors_on", "sensors.gyro.noise_power.motors_off",
-          "sensors.gyro.sigma.motors_on", "sensors.mag.noise_power.motors_on", "sensors.baro.noise_power.theoretical"]
+          "sensors.gyro.sigma.motors_on", "sensors.mag.noise_power.motors_on", "sensors.baro.noise_power.theoretical",
+          "tilt.rotors", "tilt.hub_offset", "tilt.theta_range", "tilt.phi_range", "tilt.theta_limits",
+          "tilt.servo.rate_limit", "tilt.servo.time_constant", "tilt.servo.travel", "tilt.servo.quantum",
+          "tilt.servo.supply_voltage", "tilt.servo.stall_torque"]
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +40,8 @@ def octave_values(tmp_path_factory):
     prints = ";".join(f"v = aliv3.{f}; printf('{f}|%s|'); printf('%.17g ', size(v)); printf('|'); "
                       f"printf('%.17g ', v); printf('\\n')" for f in FIELDS)
     prints += ";printf('STATUS|%s|%s|%s\\n', aliv3.status.tau, aliv3.status.drag, aliv3.status.K_T)"
+    prints += (";printf('SPIN|%s|%s|%s|%s|%s|%s\\n', aliv3.spin{:}, aliv3.tilt.servo.model, "
+               "aliv3.status.tilt_servo_stall_torque)")
     r = subprocess.run([OCTAVE, "--no-gui", "--norc", "--quiet", "--eval", f"run('aliv3_params.m'); {prints}"],
                        cwd=d, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
@@ -45,6 +50,8 @@ def octave_values(tmp_path_factory):
         parts = line.split("|")
         if parts[0] == "STATUS":
             out["STATUS"] = parts[1:4]
+        elif parts[0] == "SPIN":
+            out["SPIN"] = parts[1:7]
         elif parts[0] in FIELDS:
             shape = [int(float(x)) for x in parts[1].split()]
             vals = np.array([float(x) for x in parts[2].split()])
@@ -89,3 +96,18 @@ def test_octave_reads_back_the_sensors(octave_values):
 
 def test_octave_sees_the_status_flags(octave_values):
     assert octave_values["STATUS"] == ["assumed", "defaulted", "identified"]
+
+
+def test_octave_reads_back_the_spins_and_the_tilt(octave_values):
+    v = octave_values
+    # spins seen from above; their reaction torques about z down: cw -1, ccw +1 (Mz = -Q1 + Q2 + Q3 - Q4)
+    assert v["SPIN"][:4] == ["cw", "ccw", "ccw", "cw"]
+    assert v["SPIN"][4:] == ["Futaba S3003", "assumed"]
+    lim = math.radians(30.0)
+    assert np.array_equal(v["tilt.rotors"], [[2, 4]]) and np.array_equal(v["tilt.hub_offset"], [[0, 0, 0]])
+    assert np.array_equal(v["tilt.theta_range"], [[-lim, lim]]) and np.array_equal(v["tilt.phi_range"], [[-lim, lim]])
+    assert np.array_equal(v["tilt.theta_limits"], [[-lim, lim]])
+    assert v["tilt.servo.rate_limit"].item() == math.radians(60.0) / 0.23
+    assert v["tilt.servo.time_constant"].item() == 0.04 and v["tilt.servo.travel"].item() == math.pi
+    assert v["tilt.servo.quantum"].item() == 0.0015707963267948964
+    assert v["tilt.servo.supply_voltage"].item() == 4.8 and v["tilt.servo.stall_torque"].item() == 0.3138

@@ -130,7 +130,7 @@ def test_rotorpy_flies_the_same_trajectory_as_our_model(mod, ours):
 
 
 def test_a_wrong_spin_mapping_is_detected(mod, ours):
-    """The comparison can fail: RotorPy with rotor_directions = +yaw_sign (label read as physical spin)."""
+    """The comparison can fail: RotorPy with rotor_directions = +yaw_sign (spin direction taken for torque direction)."""
     v = mod.make_multirotor()
     v.rotor_dir = -v.rotor_dir
     _, ea, _ = _errors(_rotorpy_run(v, mod.HOVER_ROTOR_SPEED), ours)
@@ -141,7 +141,9 @@ def test_exported_dict_values(mod):
     q = mod.quad_params
     assert q["mass"] == 1.903 and (q["Ixx"], q["Iyy"], q["Izz"]) == (0.0367, 0.0262, 0.0504)
     assert q["k_eta"] == 1.4016e-05 and q["k_m"] == 4.1958e-07 and q["tau_m"] == 0.05
-    assert list(q["rotor_directions"]) == [1, -1, -1, 1]
+    assert list(q["rotor_directions"]) == [1, -1, -1, 1]   # torque about z up: cw (rotors 1, 4) +1, ccw -1
+    assert q["tilt"] is False and mod.TILT_MODELLED is False   # RotorPy flies the untilted model, and says so
+    assert "NO TILT" in mod.__doc__
     assert [list(v) for v in q["rotor_pos"].values()] == [[0.3, 0, 0], [0, 0.3, 0], [-0.3, 0, 0], [0, -0.3, 0]]
     for k in ("c_Dx", "c_Dy", "c_Dz", "k_d", "k_z", "k_flap"):
         assert q[k] == 0.0

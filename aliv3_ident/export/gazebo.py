@@ -7,13 +7,19 @@ Both plugins (read in PX4-SITL_gazebo-classic ``src/gazebo_motor_model.cpp`` and
     torque  = -turningDirection * momentConstant * thrust   about the rotor z, on the parent link
     w       : first-order filter of the command (timeConstantUp/Down), command capped at maxRotVelocity
 
-with turningDirection ccw = +1, cw = -1.  So motorConstant = K_T (N/(rad/s)^2), momentConstant =
-K_Q/K_T (m), and the direction is chosen from the MODEL's torque sign: a rotor whose torque about body
-z-up is +Q (params.yaml's 'ccw', yaw_sign -1 about z down) is written 'cw'.
+with turningDirection ccw = +1, cw = -1: the plugins' torque on the airframe is -dir*Q about z up, the
+reaction of a propeller turning ccw seen from above.  Gazebo's label is the physical spin, as
+params.yaml's (docs/conventions.md "Rotor spin"), so turningDirection is written from the model's torque
+sign (dir = -(sign of the torque about z up) = sim.params.spin_yaw_sign), which makes it params.yaml's
+label; motorConstant = K_T (N/(rad/s)^2), momentConstant = K_Q/K_T (m).
 
-Each model has a base link (the vehicle minus the rotors' share of mass and inertia, so that the
-assembled model has params.yaml's total mass and inertia about the CG) and one revolute rotor link
-per rotor.  World z up, body FLU: positions and inertia are converted with C = diag(1, -1, -1).
+Each model has a base link (the vehicle minus the rotors' and tilt links' share of mass and inertia, so
+that the assembled model has params.yaml's total mass and inertia about the CG) and one revolute rotor
+link per rotor.  The tilting rotors (2 and 4) hang on a swivel-arm chain: base_link -> tilt_theta_<i>
+(revolute about body y, theta_i) -> swivel_arm_<i> -> tilt_phi_<i> (revolute about the arm's x, phi_i)
+-> motor_tube_<i> -> rotor_<i>_joint -> rotor_<i>, with the servo's limits on the two tilt joints.
+World z up, body FLU: positions and inertia are converted with C = diag(1, -1, -1); theta_i about FRD
++y is a rotation about FLU -y, so its joint axis is (0, -1, 0) and the joint angle IS theta_i.
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ FRAME = ("Gazebo: world z up (ENU), model/body FLU: x -> rotor 1, y -> rotor 2 (
          "converted from our FRD with C = diag(1, -1, -1).")
 DEFAULT_ROTOR_MASS = 0.010      # kg per rotor (propeller + spinning bell), not identified
 DEFAULT_SLOWDOWN = 10.0         # PX4/gz default rotorVelocitySlowdownSim (visual joint speed only)
+DEFAULT_TILT_LINK_MASS = 0.005  # kg per swivel-arm / motor-tube link, not identified (a share of the base)
+TILT_LINK_RADIUS = 0.02         # m, sphere the tilt links' placeholder inertia is computed for
 
 KINDS = {
     "gazebo": {"fmt": "Gazebo Classic", "dir": "gazebo", "sdf": "1.6", "filename": "libgazebo_motor_model.so",
@@ -60,32 +68,59 @@ def rotor_inertia(mass: float, radius: float) -> np.ndarray:
     return np.diag([mass * radius ** 2 / 6, mass * radius ** 2 / 6, mass * radius ** 2 / 3])
 
 
-def split_mass(m: Model, rotor_mass: float, radius: float):
-    """Base link = vehicle minus rotors (FLU).
+def tilt_link_inertia(mass: float) -> np.ndarray:
+    """Placeholder inertia of a swivel-arm or motor-tube link: a solid sphere of TILT_LINK_RADIUS."""
+    return np.eye(3) * 0.4 * mass * TILT_LINK_RADIUS ** 2
+
+
+def rotor_hub_flu(m: Model, r) -> np.ndarray:
+    """Hub of rotor ``r`` at zero tilt, FLU: its position, plus the tilt hub offset for a tilting rotor."""
+    p = np.asarray(r.position_flu, float)
+    if m.tilt is not None and r.id in m.tilt.rotors:
+        p = p + m.tilt.hub_offset_flu
+    return p
+
+
+def parts(m: Model, rotor_mass: float, radius: float, tilt_mass: float = DEFAULT_TILT_LINK_MASS) -> list:
+    """``[(link name, mass, CoM FLU, inertia about its CoM)]`` of every link except the base."""
+    Ir = rotor_inertia(rotor_mass, radius)
+    out = []
+    for r in m.rotors:
+        if m.tilt is not None and r.id in m.tilt.rotors:
+            for name in (f"swivel_arm_{r.id}", f"motor_tube_{r.id}"):
+                out.append((name, tilt_mass, np.asarray(r.position_flu, float), tilt_link_inertia(tilt_mass)))
+        out.append((f"rotor_{r.id}", rotor_mass, rotor_hub_flu(m, r), Ir))
+    return out
+
+
+def split_mass(m: Model, rotor_mass: float, radius: float, tilt_mass: float = DEFAULT_TILT_LINK_MASS):
+    """Base link = vehicle minus rotors and tilt links (FLU).
 
     Returns ``(base_mass, base_com, base_inertia_about_com, rotor_inertia)``; the base inertia plus the
-    rotors' (own + parallel-axis terms) equals params.yaml's inertia about the CG (the origin).
+    other links' (own + parallel-axis terms) equals params.yaml's inertia about the CG (the origin).
     """
     M = m.v("mass")
-    n = len(m.rotors)
-    mb = M - n * rotor_mass
+    ps = parts(m, rotor_mass, radius, tilt_mass)
+    mb = M - sum(p[1] for p in ps)
     if mb <= 0:
-        raise ValueError(f"rotor mass {rotor_mass} kg x {n} is not below the vehicle mass {M} kg")
-    P = np.array([r.position_flu for r in m.rotors])
-    com = -rotor_mass * P.sum(axis=0) / mb            # total CG at the origin
-    Ir = rotor_inertia(rotor_mass, radius)
+        raise ValueError(f"rotor and tilt-link masses ({sum(p[1] for p in ps):g} kg) are not below the vehicle "
+                         f"mass {M} kg")
+    com = -sum(mass * c for _, mass, c, _ in ps) / mb            # total CG at the origin
     I = m.inertia_flu.copy()
-    for p in P:
-        I -= Ir + rotor_mass * (p @ p * np.eye(3) - np.outer(p, p))
+    for _, mass, c, Ii in ps:
+        I -= Ii + mass * (c @ c * np.eye(3) - np.outer(c, c))
     I -= mb * (com @ com * np.eye(3) - np.outer(com, com))   # about the base's own CG
     if np.any(np.linalg.eigvalsh(I) <= 0):
         raise ValueError("the rotors' share leaves a base-link inertia that is not positive definite; "
                          "lower settings.export.rotor_mass_kg")
-    return mb, com, I, Ir
+    return mb, com, I, rotor_inertia(rotor_mass, radius)
 
 
 def turning_direction(r) -> str:
-    """'ccw' (Gazebo +1) when the model's rotor torque about z up is -Q, else 'cw'."""
+    """Gazebo's turningDirection: 'ccw' (+1) when the model's rotor torque about z up is -Q, else 'cw'.
+
+    The plugins' torque is -dir*Q about z up, so dir = -yaw_sign_flu = yaw_sign (sim.params.spin_yaw_sign):
+    the physical spin seen from above, i.e. params.yaml's label (no relabelling)."""
     return "ccw" if r.yaw_sign_flu < 0 else "cw"
 
 
@@ -128,14 +163,68 @@ def _extra(m: Model, rotor_mass: float, slowdown: float) -> list[str]:
         "[s] (ASSUMED); maxRotVelocity [rad/s] = the rotor's RPM/V line at PWM max and nominal voltage (DERIVED).",
         "motorNumber = rotor id - 1 (index into the motor-speed command, rad/s).",
         "turningDirection from the model's torque sign (Gazebo: torque = -dir*momentConstant*thrust about z up, "
-        "ccw = +1): " + ", ".join(f"rotor {r.id} ({r.spin} in params.yaml) -> {turning_direction(r)}" for r in m.rotors),
+        "ccw = +1, the physical spin seen from above like params.yaml's): "
+        + ", ".join(f"rotor {r.id} ({r.spin} in params.yaml) -> {turning_direction(r)}" for r in m.rotors),
         "rotorDragCoefficient, rollingMomentCoefficient = 0: not identified (DEFAULTED); thesis model has no drag.",
         f"rotorVelocitySlowdownSim = {slowdown:g} (DEFAULTED; only slows the visual joint, forces use the real speed).",
         f"Rotor links: {rotor_mass:g} kg each (DEFAULTED), inertia of a 2r rod averaged over its angle; the base link "
         "carries the rest, so the assembly has params.yaml's mass and inertia about the CG.",
         "Collision/visual geometry: placeholder boxes and discs (no CAD).",
+    ] + _tilt_extra(m) + [
         "PX4's stock multicopter mixers cannot fly this vehicle (no yaw authority without tilting).",
     ]
+
+
+def _tilt_extra(m: Model) -> list[str]:
+    t = m.tilt
+    if t is None:
+        return ["TILT: none (params.yaml's motors lack the tilting rotors)."]
+    lt, lp = t.limits("theta"), t.limits("phi")
+    return [
+        f"TILT JOINTS (rotors {', '.join(t.rotors)}): tilt_theta_<i> base_link -> swivel_arm_<i>, axis 0 -1 0 (body FRD +y), "
+        f"limits [{lt[0]!r}, {lt[1]!r}] rad; tilt_phi_<i> swivel_arm_<i> -> motor_tube_<i>, axis 1 0 0 (the arm's x), "
+        f"limits [{lp[0]!r}, {lp[1]!r}] rad ({t.theta_range.status}, {t.phi_range.status}: mechanical range within "
+        f"the servo travel); velocity {t.velocity!r} rad/s = servo no-load speed ({t.servo['rate_limit'].status}); "
+        f"effort {t.effort!r} N*m = servo stall torque ({t.servo['stall_torque'].status}).",
+        f"Tilt links: {DEFAULT_TILT_LINK_MASS:g} kg each (DEFAULTED), sphere inertia r = {TILT_LINK_RADIUS:g} m; hub "
+        f"offset {[float(x) for x in t.hub_offset.value]} m rotor frame ({t.hub_offset.status}). No servo controller is attached: "
+        f"add a joint position controller (gz-sim JointPositionController) with the servo's lag tau = "
+        f"{float(t.servo['time_constant'].value):g} s ({t.servo['time_constant'].status}).",
+    ]
+
+
+def _tilt_chain(kind: str, model, m: Model, r) -> str:
+    """swivel_arm_<i>, motor_tube_<i> and the two tilt joints of rotor ``r``; returns the rotor's parent link."""
+    t = m.tilt
+    p = np.asarray(r.position_flu, float)
+    mt = DEFAULT_TILT_LINK_MASS
+    parent = "base_link"
+    for link_name, jname, axis, which in ((f"swivel_arm_{r.id}", f"tilt_theta_{r.id}", "0 -1 0", "theta"),
+                                          (f"motor_tube_{r.id}", f"tilt_phi_{r.id}", "1 0 0", "phi")):
+        link = _sub(model, "link", name=link_name)
+        _sub(link, "pose", _vec(list(p) + [0, 0, 0]))
+        inert = _sub(link, "inertial")
+        _sub(inert, "mass", mt)
+        ie = _sub(inert, "inertia")
+        Il = tilt_link_inertia(mt)
+        for tag, (i, j) in (("ixx", (0, 0)), ("ixy", (0, 1)), ("ixz", (0, 2)), ("iyy", (1, 1)), ("iyz", (1, 2)),
+                            ("izz", (2, 2))):
+            _sub(ie, tag, Il[i, j])
+        j = _sub(model, "joint", name=jname, type="revolute")
+        _sub(j, "child", link_name)
+        _sub(j, "parent", parent)
+        ax = _sub(j, "axis")
+        _sub(ax, "xyz", axis)
+        lo, hi = t.limits(which)
+        lim = _sub(ax, "limit")
+        _sub(lim, "lower", lo)
+        _sub(lim, "upper", hi)
+        _sub(lim, "effort", t.effort)
+        _sub(lim, "velocity", t.velocity)
+        if kind == "gazebo":
+            _sub(ax, "use_parent_model_frame", "1")
+        parent = link_name
+    return parent
 
 
 def model_sdf(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
@@ -159,8 +248,9 @@ def model_sdf(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
         e = _sub(base, tag, name=f"base_link_{tag}")
         _sub(_sub(_sub(e, "geometry"), "box"), "size", _vec([0.2, 0.2, h]))
     for idx, r in enumerate(m.rotors):
+        parent = _tilt_chain(kind, model, m, r) if m.tilt is not None and r.id in m.tilt.rotors else "base_link"
         link = _sub(model, "link", name=f"rotor_{r.id}")
-        _sub(link, "pose", _vec(list(r.position_flu) + [0, 0, 0]))
+        _sub(link, "pose", _vec(list(rotor_hub_flu(m, r)) + [0, 0, 0]))
         ri = _sub(link, "inertial")
         _sub(ri, "mass", rotor_mass)
         rie = _sub(ri, "inertia")
@@ -173,7 +263,7 @@ def model_sdf(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
         _sub(cyl, "length", 0.005)
         j = _sub(model, "joint", name=f"rotor_{r.id}_joint", type="revolute")
         _sub(j, "child", f"rotor_{r.id}")
-        _sub(j, "parent", "base_link")
+        _sub(j, "parent", parent)
         ax = _sub(j, "axis")
         _sub(ax, "xyz", "0 0 1")
         lim = _sub(ax, "limit")

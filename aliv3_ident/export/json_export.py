@@ -1,7 +1,9 @@
 """JSON export: params.yaml as JSON, valid against ``aliv3_ident/schema/params.schema.json``.
 
-JSON has no comments, so the header (frame, units, noise convention, status of each value) goes
-into ``provenance.export``, the one free-form object the schema allows.
+JSON has no comments, so the header (frame, units, noise convention, status of each value), the spin
+convention with each rotor's yaw sign, and the tilt geometry and servo as the exporters use them
+(``vehicle.tilt`` of params.yaml, else the simulator's defaults, each value with its status) go into
+``provenance.export``, the one free-form object the schema allows.
 """
 
 from __future__ import annotations
@@ -27,6 +29,10 @@ def export_json(params: dict, m: Model) -> dict[str, str]:
         "params_sha256": m.params_sha256,
         "header": header_lines(m, "JSON", FRAME),
         "status": m.status_table(),
+        "spin": {"convention": "sense of rotation seen from above; reaction torque about body z (down) = "
+                               "yaw_sign*K_Q*w^2, yaw_sign +1 for ccw, -1 for cw (sim.params.spin_yaw_sign)",
+                 "yaw_sign": {r.id: r.yaw_sign for r in m.rotors}},
+        "tilt": None if m.tilt is None else m.tilt.summary(),
     }
     return {FILE: json.dumps(d, indent=2, ensure_ascii=False, default=_default) + "\n"}
 

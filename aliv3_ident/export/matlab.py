@@ -53,7 +53,7 @@ class _Script:
         self.lines.append(("% " + text) if text else "%")
 
     def set(self, field: str, value, unit: str, what: str, status: str | None = None, tag: str = "") -> None:
-        rhs = value if isinstance(value, str) and value.startswith(("'", "[", "NaN", "struct")) else _mat(value)
+        rhs = value if isinstance(value, str) and value.startswith(("'", "[", "{", "NaN", "struct")) else _mat(value)
         c = f"[{unit}] {what}" if unit else what
         if status:
             c += f" ({tag or status})"
@@ -118,9 +118,11 @@ def export_matlab(m: Model) -> dict[str, str]:
         pos = np.column_stack([np.asarray(r.position.value, float) for r in m.rotors])
         st = _common([r.position for r in m.rotors])
         s.set("rotor_position", pos, "m", "3 x n, column i = hub of rotor i, body FRD", st, f"{st}: motors.<i>.position")
+        s.set("spin", "{" + ", ".join(_str(r.spin) for r in m.rotors) + "}", "",
+              "sense of rotation seen from above, rotor 1..n", "given", "given: motors.<i>.spin")
         s.set("yaw_sign", np.array([r.yaw_sign for r in m.rotors], float), "1",
-              "Mz = sum(yaw_sign .* K_Q .* w.^2), body z down; spins " + "/".join(r.spin for r in m.rotors),
-              "given", "given: motors.<i>.spin")
+              "Mz = sum(yaw_sign .* K_Q .* w.^2), body z down: +1 ccw, -1 cw seen from above (sim.params."
+              "spin_yaw_sign)", "given", "given: motors.<i>.spin")
         for field, attr, unit, what, scale in (
                 ("rpmv_slope", "rpmv_slope", "rpm/(V*us)", "motor line w/V = slope*PWM + intercept",
                  RAD_S_TO_RPM),
@@ -146,6 +148,31 @@ def export_matlab(m: Model) -> dict[str, str]:
     s.val("pwm_max", m.get("pwm_max"), "us", "PWM saturation, upper")
     s.val("dead_zone", m.get("dead_zone"), "us", "below this PWM the rotor does not turn")
     s.val("quantization", m.get("quantization"), "us", "PWM quantiser step")
+    if m.tilt is not None:
+        t = m.tilt
+        s.comment("--- tilt: rotors on the swivel arms; theta_i about body y, then phi_i about the turned arm's x;")
+        s.comment("    rotor frame R_y(theta_i)*R_x(phi_i) (sim/tilt.py); servo chain: limit -> quantiser -> lag/rate")
+        s.lines.append(f"{var}.tilt = struct();")
+        s.set("tilt.rotors", np.array([float(i) for i in t.rotors]), "1", "ids of the tilting rotors", "given",
+              "given: vehicle.tilt.tilted_rotors")
+        s.val("tilt.hub_offset", t.hub_offset, "m", "hub from the tilt axes' intersection, rotor frame FRD")
+        s.val("tilt.theta_range", t.theta_range, "rad", "mechanical range of theta_i [lower upper]")
+        s.val("tilt.phi_range", t.phi_range, "rad", "mechanical range of phi_i [lower upper]")
+        lt, lp = t.limits("theta"), t.limits("phi")
+        s.set("tilt.theta_limits", np.array(lt), "rad", "joint range of theta_i within the servo travel", "derived")
+        s.set("tilt.phi_limits", np.array(lp), "rad", "joint range of phi_i within the servo travel", "derived")
+        s.lines.append(f"{var}.tilt.servo = struct();")
+        sv = t.servo
+        s.set("tilt.servo.model", _str(sv["model"].value), "", "tilt servo", sv["model"].status, sv["model"].tag())
+        for k, unit, what in (("rate_limit", "rad/s", "slew-rate limit (no-load speed)"),
+                              ("time_constant", "s", "first-order lag of the position loop"),
+                              ("travel", "rad", "total travel (+-travel/2 about neutral)"),
+                              ("quantum", "rad", "command resolution"),
+                              ("supply_voltage", "V", "servo supply the speed applies to"),
+                              ("stall_torque", "N*m", "stall torque (joint effort limit)")):
+            s.val(f"tilt.servo.{k}", sv[k], unit, what)
+    else:
+        s.comment("--- tilt: none (params.yaml's motors lack the tilting rotors)")
     s.comment("--- sensors (noise powers: two-sided Pow = sigma^2/f_s)")
     s.lines.append(f"{var}.sensors = struct();")
     s.val("sensors.sample_rate", m.get("sample_rate"), "Hz", "sensor sample rate")

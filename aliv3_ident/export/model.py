@@ -27,7 +27,8 @@ import numpy as np
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.units import RPM  # rad/s per rpm (for the exporters' rpm edges)
-from sim.params import ParamsError, Quantities, Vehicle, noise_power, read_quantities, si_unit, uncertainty_sources
+from sim.params import ParamsError, Quantities, Vehicle, noise_power, read_quantities, si_unit, spin_yaw_sign, \
+    uncertainty_sources
 
 C_FLU = np.diag([1.0, -1.0, -1.0])    # FRD -> FLU (and NED -> north-west-up)
 NOISE_SETS = ("theoretical", "motors_off", "motors_on")
@@ -52,8 +53,9 @@ class Val:
 
 @dataclass
 class Rotor:
-    """One rotor, body FRD.  ``yaw_sign`` is the sign of its torque about body z (down):
-    Mz = sum(yaw_sign_i K_Q w_i^2); params.yaml's 'ccw' gives -1 (thesis eq. 2.8, docs/conventions.md).
+    """One rotor, body FRD.  ``spin`` is its sense of rotation seen from above (params.yaml); ``yaw_sign``
+    the sign of its reaction torque about body z (down), from :func:`sim.params.spin_yaw_sign` (the one
+    definition: 'ccw' +1, 'cw' -1), Mz = sum(yaw_sign_i K_Q w_i^2) (docs/conventions.md "Rotor spin").
 
     Values: ``position`` [m], ``rpmv_slope`` [rad/s/(V*us)], ``rpmv_intercept`` [rad/s/V],
     ``omega_max`` and ``omega_dead_zone`` [rad/s], ``hover_pwm`` [us].
@@ -78,6 +80,76 @@ class Rotor:
         """Sign of the rotor's torque about body z UP (FLU): -yaw_sign."""
         return -self.yaw_sign
 
+    @property
+    def spin_axis_flu(self) -> int:
+        """Sign of the propeller's angular velocity along body z UP (FLU) = -yaw_sign_flu = yaw_sign:
+        +1 for a rotor turning ccw seen from above (its reaction torque on the airframe is opposite)."""
+        return self.yaw_sign
+
+
+#: servo keys of params.yaml vehicle.tilt.servo, SI units
+SERVO_KEYS = {"model": "", "rate_limit": "rad/s", "time_constant": "s", "travel": "rad", "quantum": "rad",
+              "supply_voltage": "V", "stall_torque": "N*m"}
+#: joint effort placeholder when params.yaml has no stall torque: Futaba S3003 datasheet 3.2 kg*cm at 4.8 V
+DEFAULT_STALL_TORQUE = 3.2 * 9.80665e-2
+
+
+@dataclass
+class Tilt:
+    """The swivel arms (params.yaml ``vehicle.tilt``, else sim.tilt's defaults, status 'defaulted').
+
+    ``rotors``: ids of the tilting rotors; ``hub_offset`` (3,) [m] in the rotor frame, FRD, from the
+    intersection of the two tilt axes (at the rotor position); ``theta_range``, ``phi_range`` (2,) [rad];
+    ``servo``: {key of SERVO_KEYS: Val}.  theta_i turns arm i about body y (FRD; -y in FLU), phi_i the
+    motor tube about the turned arm's x; rotor frame R_y(theta_i) R_x(phi_i) (sim/tilt.py).
+    """
+
+    rotors: list
+    hub_offset: Val
+    theta_range: Val
+    phi_range: Val
+    servo: dict
+
+    def limits(self, which: str) -> tuple[float, float]:
+        """Joint range [rad] of 'theta' or 'phi': the mechanical range within the servo travel +-travel/2."""
+        lo, hi = (float(x) for x in (self.theta_range if which == "theta" else self.phi_range).value)
+        half = 0.5 * float(self.servo["travel"].value)
+        return max(lo, -half), min(hi, half)
+
+    @property
+    def velocity(self) -> float:
+        """Joint speed limit [rad/s]: the servo's no-load slew rate."""
+        return float(self.servo["rate_limit"].value)
+
+    @property
+    def effort(self) -> float:
+        """Joint torque limit [N*m]: the servo's stall torque (a placeholder when 'defaulted')."""
+        return float(self.servo["stall_torque"].value)
+
+    @property
+    def hub_offset_flu(self) -> np.ndarray:
+        return C_FLU @ np.asarray(self.hub_offset.value, float)
+
+    def status(self) -> dict:
+        out = {f"vehicle.tilt.{k}": getattr(self, k).status for k in ("hub_offset", "theta_range", "phi_range")}
+        out.update({f"vehicle.tilt.servo.{k}": v.status for k, v in self.servo.items()})
+        return out
+
+    def summary(self) -> dict:
+        """Plain-JSON description (SI) with the status of every value."""
+        def one(v):
+            x = v.value
+            return {"value": x.tolist() if isinstance(x, np.ndarray) else x, "unit": v.unit, "status": v.status,
+                    "source": v.source}
+        lo_t, hi_t = self.limits("theta")
+        lo_p, hi_p = self.limits("phi")
+        return {"tilted_rotors": [int(r) for r in self.rotors], "hub_offset": one(self.hub_offset),
+                "theta_range": one(self.theta_range), "phi_range": one(self.phi_range),
+                "servo": {k: one(v) for k, v in self.servo.items()},
+                "joints": {"theta": {"axis_frd": [0, 1, 0], "lower": lo_t, "upper": hi_t},
+                           "phi": {"axis": "arm x after theta", "lower": lo_p, "upper": hi_p},
+                           "velocity": self.velocity, "effort": self.effort, "unit": "rad, rad/s, N*m"}}
+
 
 @dataclass
 class Model:
@@ -100,6 +172,7 @@ class Model:
     noise_set: str = "motors_on"                     # set given to single-IMU consumers
     vehicle: Vehicle | None = None
     uncertainty: dict = field(default_factory=dict)
+    tilt: Tilt | None = None                         # swivel arms (None: the tilting rotors are not in motors)
 
     def get(self, key: str) -> Val | None:
         return self.vals.get(key)
@@ -131,6 +204,8 @@ class Model:
         for s, sets in self.noise.items():
             for ns, x in sets.items():
                 out[f"sensors.{s}.noise_power.{ns}"] = x.status
+        if self.tilt is not None:
+            out.update(self.tilt.status())
         return out
 
     def flagged(self) -> list[str]:
@@ -303,7 +378,7 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
         if pos is None or np.shape(pos.value) != (3,) or spin not in ("cw", "ccw"):
             raise InputError("each motor needs position [x, y, z] (m) and spin cw|ccw",
                              file="params.yaml", column=base)
-        r = Rotor(id=str(rid), position=pos, spin=spin, yaw_sign=-1 if spin == "ccw" else 1)
+        r = Rotor(id=str(rid), position=pos, spin=spin, yaw_sign=int(spin_yaw_sign(spin)))
         r.rpmv_slope = _val(q, p, f"{base}.rpm_per_volt.slope")
         r.rpmv_intercept = _val(q, p, f"{base}.rpm_per_volt.intercept")
         if r.rpmv_slope is not None and r.rpmv_intercept is not None:
@@ -357,7 +432,42 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
             if y is not None:
                 m.noise.setdefault("barometer_altitude", {})[ns] = y
     m.noise_set = noise_set
+    m.tilt = _tilt(q, p, m)
     return m
+
+
+def _tilt(q: Quantities, p: dict, m: Model) -> Tilt | None:
+    """The swivel arms from ``vehicle.tilt`` (sim.params' values), defaults of sim.tilt / sim.servo for the
+    keys it lacks (status 'defaulted'); None when the model lacks the tilting rotors."""
+    from sim.servo import FUTABA_S3003
+    from sim.tilt import TiltGeometry
+
+    g = (m.vehicle.tilt if m.vehicle is not None else None) or TiltGeometry()
+    ids = [str(i + 1) for i in g.tilted]
+    if "vehicle.tilt.tilted_rotors" in q:
+        ids = [str(int(round(float(x)))) for x in np.atleast_1d(q.get("vehicle.tilt.tilted_rotors"))]
+    if not ids or not all(i in {r.id for r in m.rotors} for i in ids):
+        return None
+
+    def val(key, default, unit, what):
+        x = _val(q, p, key)
+        if x is not None:
+            return x
+        return Val(default, unit, "defaulted", f"{what} (not in params.yaml)")
+
+    geo = {k: val(f"vehicle.tilt.{k}", np.asarray(getattr(g, k), float), unit,
+                  f"sim.tilt.TiltGeometry default: {g.sources.get(k, '')}")
+           for k, unit in (("hub_offset", "m"), ("theta_range", "rad"), ("phi_range", "rad"))}
+    sv = m.vehicle.servo if m.vehicle is not None and m.vehicle.servo is not None else FUTABA_S3003
+    defaults = {"model": sv.name, "rate_limit": sv.rate_limit, "time_constant": sv.tau, "travel": sv.travel,
+                "quantum": sv.quantum, "supply_voltage": sv.supply_voltage, "stall_torque": DEFAULT_STALL_TORQUE}
+    srcs = {"time_constant": sv.sources.get("tau", "")}
+    servo = {k: val(f"vehicle.tilt.servo.{k}", defaults[k], unit,
+                    "placeholder: Futaba S3003 datasheet stall torque 3.2 kg*cm at 4.8 V" if k == "stall_torque"
+                    else f"sim.servo default: {srcs.get(k, sv.sources.get(k, sv.name))}")
+             for k, unit in SERVO_KEYS.items()}
+    return Tilt(rotors=ids, hub_offset=geo["hub_offset"], theta_range=geo["theta_range"],
+                phi_range=geo["phi_range"], servo=servo)
 
 
 # --------------------------------------------------------------------------- common derived values
@@ -407,8 +517,21 @@ def header_lines(m: Model, fmt: str, frame: str, extra: list[str] | None = None)
     if "tau" in m.vals:
         lines.append(f"MOTOR TIME CONSTANT tau = {m.v('tau'):g} s is {m.vals['tau'].status.upper()} "
                      "(the thesis does not identify it).")
-    lines.append("YAW: params.yaml's rotor torque about body z (down) is yaw_sign*K_Q*w^2 with yaw_sign = -1 for "
-                 "'ccw' (Mz = -Q1 + Q2 + Q3 - Q4, thesis eq. 2.8); this export keeps those torque signs.")
+    lines.append("SPIN: params.yaml's spin is the propeller's sense of rotation SEEN FROM ABOVE; its reaction torque "
+                 "on the airframe about body z (down) is yaw_sign*K_Q*w^2, yaw_sign = +1 for 'ccw', -1 for 'cw' "
+                 "(sim.params.spin_yaw_sign; docs/conventions.md). Here: "
+                 + ", ".join(f"rotor {r.id} {r.spin} ({r.yaw_sign:+d})" for r in m.rotors)
+                 + ("; Mz = " + " ".join(f"{'+' if r.yaw_sign > 0 else '-'}Q{r.id}" for r in m.rotors)
+                    if m.rotors else "") + ". This export keeps those torque signs.")
+    if m.tilt is not None:
+        t = m.tilt
+        lt, lp = t.limits("theta"), t.limits("phi")
+        lines.append(f"TILT: rotors {', '.join(t.rotors)} on swivel arms, theta_i about body y in "
+                     f"[{lt[0]:.6g}, {lt[1]:.6g}] rad, phi_i about the arm in [{lp[0]:.6g}, {lp[1]:.6g}] rad "
+                     f"({t.theta_range.status}/{t.phi_range.status}); servo {t.servo['model'].value}: "
+                     f"{t.velocity:.6g} rad/s ({t.servo['rate_limit'].status}), stall torque {t.effort:.6g} N*m "
+                     f"({t.servo['stall_torque'].status}), tau {float(t.servo['time_constant'].value):g} s "
+                     f"({t.servo['time_constant'].status}).")
     return lines + list(extra or [])
 
 

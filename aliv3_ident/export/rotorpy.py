@@ -3,8 +3,12 @@
 RotorPy's conventions, read in its source (``rotorpy/vehicles/multirotor.py``, ``sensors/imu.py``):
 
 * world z up, body x forward, y left, z up (FLU); thrust ``k_eta*w^2`` along body +z;
-* rotor i's yaw torque about body +z is ``rotor_directions[i] * k_m * w_i^2``  -> we write
-  ``rotor_directions = -yaw_sign`` (our yaw_sign is about FRD z, down), which keeps the model's torques;
+* rotor i's yaw torque about body +z is ``rotor_directions[i] * k_m * w_i^2`` (RotorPy: "the direction
+  of the torque", not of the spin)  -> we write ``rotor_directions = -yaw_sign`` (our yaw_sign, from the
+  spin seen from above by sim.params.spin_yaw_sign, is about FRD z, down): a ccw rotor gets -1, a cw
+  rotor +1, which keeps the model's torques;
+* no tilting rotors: RotorPy's rotors are fixed to the body, so the export is the untilted model
+  (theta_i = phi_i = 0) and says so (``quad_params['tilt'] = False``, ``TILT_MODELLED``);
 * motors: first-order lag ``dw/dt = (w_cmd - w)/tau_m``, speeds clipped to
   [rotor_speed_min, rotor_speed_max];
 * parasitic drag ``-|v| diag(c_D) v`` (quadratic), rotor drag ``-w k_d v`` per rotor;
@@ -96,6 +100,9 @@ def quad_params_dict(m: Model) -> tuple[dict, dict, list[str]]:
     put("rotor_speed_max", float(min(w_max)),
         "rad/s: slowest motor's top speed (DERIVED: RPM/V line at pwm_max and nominal voltage; per rotor below)")
     put("motor_noise_std", 0.0, "rad/s: no motor-speed noise in our model")
+    put("tilt", False, "NO TILT: RotorPy's rotors are fixed; rotors "
+        + (", ".join(m.tilt.rotors) if m.tilt is not None else "2, 4")
+        + " fly untilted (theta = phi = 0); tilt geometry and servo: MATLAB/JSON/SDF/URDF exports")
     if abs(m.v("gravity") - 9.81) > 1e-9:
         warn.append(f"RotorPy's Multirotor hard-codes g = 9.81 m/s^2; params.yaml has {m.v('gravity')}")
     return q, c, warn
@@ -181,12 +188,15 @@ def export_rotorpy(m: Model) -> tuple[dict[str, str], list[str]]:
     q, c, warn = quad_params_dict(m)
     imu, dens = imu_dict(m, m.noise_set)
     extra = [
-        "ROTORS: key r<i> is our rotor i; rotor_directions = -yaw_sign (torque about body z up): "
+        "ROTORS: key r<i> is our rotor i; rotor_directions = sign of the torque about body z up = -yaw_sign "
+        "(spin seen from above: ccw -> -1, cw -> +1): "
         + ", ".join(f"r{r.id} {r.spin} -> {int(r.yaw_sign_flu):+d}" for r in m.rotors) + ".",
         "MAX SPEED: per rotor from its RPM/V line at PWM max and nominal voltage (extrapolated beyond the "
         "fit range); rotor_speed_max is the slowest motor's; MIN: 0 (rotor stops below the dead zone).",
         "IMU noise_density = sqrt(2*Pow) (RotorPy draws sigma = density*sqrt(f_s/2) per sample); "
         f"imu_params use the '{imu.get('_set', m.noise_set)}' set.",
+        "NO TILT: RotorPy has no tilting rotors; this is the untilted model (swivel arms at theta = phi = 0), "
+        "quad_params['tilt'] = False. The tilt joints and servo are in the SDF/URDF/MATLAB/JSON exports.",
         "RotorPy's Multirotor(quad_params) inverts a singular mixer (no yaw authority without tilting): it "
         "raises LinAlgError or gets ~1e17 gains; use make_multirotor(). RotorPy's SE3Control cannot fly "
         "this vehicle (same singular mixer).",
@@ -200,6 +210,8 @@ def export_rotorpy(m: Model) -> tuple[dict[str, str], list[str]]:
             for kk, vv in v.items():
                 L.append(f"        {kk!r}: {_py(vv)},")
             L.append("    },")
+        elif isinstance(v, bool):
+            L.append(f"    {k!r}: {v!r},  # {c[k]}")
         elif isinstance(v, int):
             L.append(f"    {k!r}: {v},")
         else:
@@ -210,6 +222,7 @@ def export_rotorpy(m: Model) -> tuple[dict[str, str], list[str]]:
              + "  # rad/s, rotor 1..n (DERIVED from the RPM/V lines)")
     L.append(f"HOVER_ROTOR_SPEED = {_py(hover_speed(m))}  # rad/s, sqrt(m g / (n k_eta)) (DERIVED)")
     L.append("GRAVITY = " + _py(m.v("gravity")) + "  # m/s^2 of params.yaml (RotorPy uses 9.81)")
+    L.append("TILT_MODELLED = False  # RotorPy cannot tilt rotors: the swivel arms stay at theta = phi = 0")
     L.append("")
     if imu:
         L.append(f"IMU_NOISE_SET = {imu['_set']!r}")

@@ -13,7 +13,17 @@ at link 4 (center_of_mass_link).  Its '+' model (cf2p) has prop0 +x, prop1 +y, p
 Our rotors map onto it geometrically: rotor i -> prop(i-1) (FLU: rotor 1 +x, 2 +y, 3 -x, 4 -y), which
 makes thrust, roll and pitch exact.  The hard-coded yaw torque gives opposite pairs the same sign; the
 ALIV3 has ADJACENT pairs (1,4 and 2,3), so no mapping reproduces its yaw torque: gym-pybullet-drones
-applies -Q1 + Q2 - Q3 + Q4 where the model has +Q1 - Q2 - Q3 + Q4 (FLU).
+applies -Q1 + Q2 - Q3 + Q4 where the model has +Q1 - Q2 - Q3 + Q4 (FLU).  The torque signs come from
+params.yaml's spins (seen from above) through sim.params.spin_yaw_sign; URDF itself has no spin field.
+
+The tilt mechanism follows gym-pybullet-drones' links (so links 0-4 keep their indices; PyBullet numbers
+links depth-first in joint order): for each tilting rotor i, ``tilt_theta_<i>`` (revolute, base_link ->
+swivel_arm_<i>, axis 0 -1 0 = body FRD +y, joint angle theta_i), ``tilt_phi_<i>`` (revolute, swivel_arm_<i>
+-> motor_tube_<i>, axis 1 0 0 = the turned arm's x, angle phi_i) and ``rotor_<i>_hub`` (fixed, at the
+hub offset): the hub link's +z is the tilted thrust axis.  Limits: the mechanical range within the
+servo travel, velocity = servo speed, effort = servo stall torque.  The tilt links are massless (the
+base carries the whole vehicle, as gym-pybullet-drones' parser expects); gym-pybullet-drones' own
+physics keeps pushing at prop1/prop3, i.e. untilted.
 """
 
 from __future__ import annotations
@@ -70,6 +80,52 @@ def yaw_mismatch(m: Model) -> list[str]:
     return [r.id for r, s in zip(m.rotors, GPD_YAW_SIGNS) if int(r.yaw_sign_flu) != s]
 
 
+def _massless(link):
+    li = _sub(link, "inertial")
+    _sub(li, "origin", rpy="0 0 0", xyz="0 0 0")
+    _sub(li, "mass", value=0.0)
+    _sub(li, "inertia", ixx=0.0, ixy=0.0, ixz=0.0, iyy=0.0, iyz=0.0, izz=0.0)
+
+
+def _tilt_chain(robot, m: Model) -> None:
+    """swivel_arm_<i> / motor_tube_<i> / rotor_<i>_hub links and the two revolute tilt joints per tilting rotor."""
+    t = m.tilt
+    for r in m.rotors:
+        if r.id not in t.rotors:
+            continue
+        parent, origin = "base_link", " ".join(_f(x) for x in r.position_flu)
+        for link_name, jname, axis, which in ((f"swivel_arm_{r.id}", f"tilt_theta_{r.id}", "0 -1 0", "theta"),
+                                              (f"motor_tube_{r.id}", f"tilt_phi_{r.id}", "1 0 0", "phi")):
+            _massless(_sub(robot, "link", name=link_name))
+            j = _sub(robot, "joint", name=jname, type="revolute")
+            _sub(j, "parent", link=parent)
+            _sub(j, "child", link=link_name)
+            _sub(j, "origin", rpy="0 0 0", xyz=origin)
+            _sub(j, "axis", xyz=axis)
+            lo, hi = t.limits(which)
+            _sub(j, "limit", lower=lo, upper=hi, effort=t.effort, velocity=t.velocity)
+            parent, origin = link_name, "0 0 0"
+        _massless(_sub(robot, "link", name=f"rotor_{r.id}_hub"))
+        j = _sub(robot, "joint", name=f"rotor_{r.id}_hub_joint", type="fixed")
+        _sub(j, "parent", link=parent)
+        _sub(j, "child", link=f"rotor_{r.id}_hub")
+        _sub(j, "origin", rpy="0 0 0", xyz=" ".join(_f(x) for x in t.hub_offset_flu))
+
+
+def _tilt_lines(m: Model) -> list[str]:
+    t = m.tilt
+    if t is None:
+        return ["TILT: none (params.yaml's motors lack the tilting rotors)."]
+    lt, lp = t.limits("theta"), t.limits("phi")
+    return [f"TILT JOINTS (rotors {', '.join(t.rotors)}): tilt_theta_<i> base_link -> swivel_arm_<i> axis 0 -1 0 "
+            f"(body FRD +y) [{lt[0]!r}, {lt[1]!r}] rad; tilt_phi_<i> swivel_arm_<i> -> motor_tube_<i> axis 1 0 0 "
+            f"[{lp[0]!r}, {lp[1]!r}] rad; rotor_<i>_hub fixed at the hub offset; velocity {t.velocity!r} rad/s "
+            f"(servo speed, {t.servo['rate_limit'].status}), effort {t.effort!r} N*m (servo stall torque, "
+            f"{t.servo['stall_torque'].status}). Links 5.. (after center_of_mass_link); massless. "
+            "gym-pybullet-drones applies thrust at prop links (untilted): to fly tilted, apply rotor i's thrust "
+            "along +z of rotor_<i>_hub."]
+
+
 def export_urdf(m: Model) -> tuple[dict[str, str], list[str]]:
     """``({'urdf/aliv3.urdf': text}, warnings)``."""
     need = require(m, "urdf")
@@ -122,6 +178,8 @@ def export_urdf(m: Model) -> tuple[dict[str, str], list[str]]:
     j = _sub(robot, "joint", name="center_of_mass_joint", type="fixed")
     _sub(j, "parent", link="base_link")
     _sub(j, "child", link="center_of_mass_link")
+    if m.tilt is not None:
+        _tilt_chain(robot, m)
     ET.indent(robot, "  ")
     rpm_max = min(r.omega_max.value for r in m.rotors) / RPM
     extra = [
@@ -140,7 +198,8 @@ def export_urdf(m: Model) -> tuple[dict[str, str], list[str]]:
         + (f": the sign is WRONG for rotor(s) {', '.join(bad)} in gym-pybullet-drones (not representable)." if bad
            else ": representable."),
         "Collision cylinder: radius = arm + prop radius, length = 2*cg_height (placeholder geometry).",
-    ]
+        "SPINS (seen from above, params.yaml): " + ", ".join(f"rotor {r.id} {r.spin}" for r in m.rotors) + ".",
+    ] + _tilt_lines(m)
     if bad:
         warn.append(f"urdf: gym-pybullet-drones' hard-coded yaw torque has the wrong sign for rotor(s) {', '.join(bad)}")
     head = "\n".join("  " + s.replace("--", "- -") for s in header_lines(m, "URDF (gym-pybullet-drones)", FRAME, extra))
