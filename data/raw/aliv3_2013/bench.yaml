@@ -12,13 +12,13 @@ vehicle:
   cg_height: {value: 0.161, unit: m, source: thesis 3.1.1 (from the base)}
   arm_length: {value: 0.30, unit: m, source: "derived: the l that reproduces Appendix C's B is 0.2998 m"}  # not measured: docs/numerics.md "Arm length"
   rotors:            # body frame x to rotor 1 (fixed arm), y to rotor 4 (swivel arm), z down
-    # spin: the propeller's sense of rotation SEEN FROM ABOVE (docs/conventions.md "Rotor spin"); a ccw
-    # rotor pushes the airframe clockwise seen from above (+Q about z down). These spins give the thesis's
-    # Mz = -Q1 + Q2 + Q3 - Q4 (eq. 2.8); its text labels 1, 4 "counter-clockwise": docs/thesis_errata.md E23
     "1": {position: [0.30, 0.0, 0.0], spin: cw}
     "2": {position: [0.0, -0.30, 0.0], spin: ccw}
     "3": {position: [-0.30, 0.0, 0.0], spin: ccw}
     "4": {position: [0.0, 0.30, 0.0], spin: cw}
+    # spin: the propeller's sense of rotation SEEN FROM ABOVE (docs/conventions.md "Rotor spin"); a ccw
+    # rotor pushes the airframe clockwise seen from above (+Q about z down). These spins give the thesis's
+    # Mz = -Q1 + Q2 + Q3 - Q4 (eq. 2.8); its text labels 1, 4 "counter-clockwise": docs/thesis_errata.md E23
   tilt:              # swivel arms of rotors 2 and 4 (thesis 2.2.1): neither dimensioned nor identified in the thesis
     tilted_rotors: [2, 4]
     hub_offset: {value: [0.0, 0.0, 0.0], unit: m, assumed: true,
