@@ -3,8 +3,12 @@
 for 1000 vehicles x 10 s in ONE vectorised batch must take <= 10 s on this 2-core machine; printed
 next to the same vehicles flown one at a time (``--single`` of them, timed and scaled to 1000).
 
+Then the pipeline's path: ``montecarlo_stage`` with both controllers (thesis LQR and LQI), both tests,
+``--stage-n`` vehicles, serial and with ``--stage-workers`` processes in the same run (speed-up printed,
+results checked identical).
+
 Usage: python benchmarks/bench_montecarlo.py [--params PATH] [-n 1000] [--duration 10] [--single 20]
-       [--workers 2]
+       [--workers 2] [--stage-n 200] [--stage-workers 2] [--skip-batch]
 """
 
 from __future__ import annotations
@@ -26,7 +30,12 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--single", type=int, default=20, help="single-vehicle runs timed (scaled to n)")
     ap.add_argument("--workers", type=int, default=0, help="also time the batch split over N processes")
+    ap.add_argument("--stage-n", type=int, default=200, help="vehicles of the pipeline's Monte Carlo (0: skip)")
+    ap.add_argument("--stage-workers", type=int, default=2, help="worker processes of the parallel stage run")
+    ap.add_argument("--skip-batch", action="store_true", help="only the pipeline's stage (serial vs workers)")
     a = ap.parse_args()
+    if a.skip_batch:
+        return stage_bench(a)
 
     from sim.montecarlo import _split_settings, draw_vehicles, run_chunk
     from sim.params import load_params
@@ -72,7 +81,37 @@ def main() -> int:
         _execute(pls, a.workers, None, False)
         t_w = time.perf_counter() - t0
         print(f"batch split over {a.workers} processes (incl. start-up): {t_w:7.2f} s")
-    return 0 if t_batch <= TARGET_S else 1
+    rc = stage_bench(a)
+    return rc or (0 if t_batch <= TARGET_S else 1)
+
+
+def stage_bench(a) -> int:
+    """The pipeline's ``montecarlo_stage`` (both controllers and tests), serial vs ``--stage-workers``."""
+    if a.stage_n <= 0:
+        return 0
+    import yaml
+
+    from sim.montecarlo import montecarlo_stage
+    from sim.params import load_params
+
+    tree = yaml.safe_load(open(a.params, encoding="utf-8"))
+    nominal = load_params(a.params)
+    times, res = {}, {}
+    for w in (None, a.stage_workers):
+        t0 = time.perf_counter()
+        r = montecarlo_stage(nominal, tree, n=a.stage_n, workers=w, settings={"progress": False})
+        times[w] = time.perf_counter() - t0
+        res[w] = r
+    R = res[None]["results"]["montecarlo"]
+    same = all(res[None]["tables"][k].equals(res[a.stage_workers]["tables"][k]) for k in res[None]["tables"]
+               if k != "sensitivity") and R["controllers"] == res[a.stage_workers]["results"]["montecarlo"]["controllers"]
+    ctrl = ", ".join(f"{c} {e['n_success']}/{e['n']}" for c, e in R["controllers"].items())
+    print(f"stage montecarlo n={a.stage_n} ({len(R['controllers'])} controllers x {len(R['tests'])} tests), serial: "
+          f"{times[None]:7.2f} s ({times[None] / a.stage_n * 1e3:.1f} ms/vehicle)   [{ctrl}]")
+    print(f"stage montecarlo n={a.stage_n}, workers={a.stage_workers} (incl. start-up): "
+          f"{times[a.stage_workers]:7.2f} s   speed-up {times[None] / times[a.stage_workers]:4.2f}x   "
+          f"results identical: {same}")
+    return 0 if same else 1
 
 
 if __name__ == "__main__":
