@@ -37,18 +37,19 @@ def heading_from_mag(mx, my):
 
 # ------------------------------------------------------------------------------------ time base
 
-def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None, jitter_k: float = 6.0) -> dict:
+def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None, max_normal: float = 5.0) -> dict:
     """Sample rate, jitter and gaps of one sensor's time column (s).
 
-    The nominal period is the median step; the jitter is estimated robustly (1.4826 x the median absolute
-    deviation of the steps, so dropouts and outliers do not inflate it).  A step is a gap only when it is
-    longer than both ``gap_factor`` x the median step and the median step + ``jitter_k`` robust jitters:
-    a jittery sensor (a ULog magnetometer's steps vary by +-15 %) is not cut at every late sample, while a
-    regular one is cut as before.  The record is split at gaps into contiguous segments (never
-    interpolated).  Returns ``rate_hz`` (1 / mean step inside segments), ``median_dt_s``, ``jitter_s``
-    (std of the steps inside segments), ``jitter_robust_s``, ``gap_threshold_s``, ``max_dev_s``, ``gaps``
-    (list of ``{after_s, duration_s, missing}``), ``segments`` (list of ``(start, stop)`` index pairs),
-    and ``rate_error`` (relative, against ``nominal_rate`` when given).
+    The nominal period is the median step.  A step is a gap only when it is longer than ``gap_factor``
+    times the longest *normal* step (the 99th percentile of the steps up to ``max_normal`` median steps):
+    a jittery sensor (a ULog magnetometer's steps spread over 1-2 periods, because it skips readings) is
+    not cut at every late sample, while on a regular clock the rule is ``gap_factor`` x the median step
+    as before.  Whatever the jitter, a step longer than ``max_normal`` median steps is always a gap.  The
+    record is split at gaps into contiguous segments (never interpolated).  Returns ``rate_hz`` (1 / mean
+    step inside segments), ``median_dt_s``, ``jitter_s`` (std of the steps inside segments),
+    ``jitter_robust_s`` (1.4826 x median absolute deviation), ``gap_threshold_s``, ``max_dev_s``, ``gaps``
+    (list of ``{after_s, duration_s, missing}``), ``segments`` (list of ``(start, stop)`` index pairs), and
+    ``rate_error`` (relative, against ``nominal_rate`` when given).
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or len(t) < 2:
@@ -59,7 +60,10 @@ def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None, 
         raise InputError(f"time must increase (sample {i + 1}: {t[i]:g} s after {t[i - 1]:g} s)")
     med = float(np.median(dt))
     jit_r = float(1.4826 * np.median(np.abs(dt - med)))
-    thr = max(gap_factor * med, med + jitter_k * jit_r)
+    cap = max(max_normal, gap_factor) * med
+    normal = dt[dt <= cap]
+    q99 = float(np.quantile(normal, 0.99)) if len(normal) else med
+    thr = min(gap_factor * max(q99, med), cap)
     is_gap = dt > thr
     inside = dt[~is_gap]
     cuts = np.flatnonzero(is_gap) + 1
