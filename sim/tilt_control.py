@@ -31,8 +31,8 @@ from sim.gps import NEO6, GPSModel, GPSReceiver
 from sim.model import MotorOptions, motor_command, stack_vehicles
 from sim.params import Vehicle
 from sim.sensors import BARO_EXP, BARO_H0, SensorOptions, SensorSuite
-from sim.servo import FUTABA_S3003, ServoModel, servo_command
-from sim.tilt import TiltGeometry, TiltModel, linearize_tilt
+from sim.servo import ServoModel, servo_command
+from sim.tilt import TiltGeometry, TiltModel, geometry_of, linearize_tilt, servo_of
 
 __all__ = ["TiltLoopSettings", "TiltDesign", "design_tilt", "TiltKF", "SCENARIOS", "run_tilt_scenario",
            "Q_TILT", "R_TILT", "lqrd_scipy"]
@@ -89,11 +89,12 @@ class TiltDesign:
     model: TiltModel
 
 
-def design_tilt(vehicle: Vehicle, geom: TiltGeometry | None = None, servo: ServoModel = FUTABA_S3003,
+def design_tilt(vehicle: Vehicle, geom: TiltGeometry | None = None, servo: ServoModel | None = None,
                 gps: GPSModel = NEO6, settings: TiltLoopSettings | None = None,
                 model: TiltModel | None = None) -> TiltDesign:
     """Linearise with 8 inputs and compute the discrete 12-state LQR gain (u = u0 - K e)."""
-    geom = geom or TiltGeometry()
+    geom = geometry_of(vehicle, geom)
+    servo = servo_of(vehicle, servo)
     s = settings or TiltLoopSettings()
     model = model or TiltModel(vehicle, geom)
     lin = linearize_tilt(vehicle, geom, model=model)

@@ -13,8 +13,8 @@ import scipy.linalg as sla
 from sim.gps import GPSModel
 from sim.linearize import linearize, rank_info
 from sim.params import Vehicle
-from sim.servo import ServoModel
-from sim.tilt import TILT_OUTPUT_NAMES, TiltGeometry, levelled_trims
+
+from sim.tilt import TILT_OUTPUT_NAMES, geometry_of, levelled_trims, servo_of
 from sim.tilt_control import SCENARIOS, TiltLoopSettings, design_tilt, run_tilt_scenario
 from sim.util import check, new_figure
 
@@ -135,8 +135,8 @@ def tilt_stage(vehicle: Vehicle, settings: dict | None = None) -> dict:
         ``tables`` (``tilt_trim``); ``warnings`` (assumed numbers).
     """
     s = dict(settings or {})
-    geom = s.get("geometry") or TiltGeometry()
-    servo = s.get("servo") or ServoModel.futaba_s3003()
+    geom = s.get("geometry") or geometry_of(vehicle)        # params.yaml vehicle.tilt, else the defaults
+    servo = s.get("servo") or servo_of(vehicle)
     gps = s.get("gps") or GPSModel()
     loop = s.get("loop") or TiltLoopSettings()
     checks, warnings, figures = [], [], {}

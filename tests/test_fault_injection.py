@@ -127,7 +127,7 @@ E = "bec_on_off.csv"
 N = "endurance.csv"
 IMU, MAG, BARO = "noise_imu_motors_off.log", "noise_compass_motors_off.log", "noise_baro_motors_off.log"
 MASS = "mass: {value: 1.903, unit: kg"
-R1 = '"1": {position: [0.30, 0.0, 0.0], spin: ccw}'
+R1 = '"1": {position: [0.30, 0.0, 0.0], spin: cw}'
 
 # id, stage, mutation, file named in the message, other fragments the message must contain
 CASES = [

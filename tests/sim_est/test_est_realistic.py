@@ -69,7 +69,10 @@ def test_validation_pass_and_flips_when_tightened(stage):
     v = validate_stage(stage["results"], {})
     assert v["results"]["verdict"] == "PASS", v["results"]["verdict_summary"]
     crit = v["results"]["criteria"]
-    assert crit["attitude_std"]["pass"] and crit["closed_loop_discrete"]["pass"]
+    assert crit["attitude_std"]["pass"]
+    # the pole checks are information (an LQR is stable by construction): shown, never counted
+    assert crit["closed_loop_discrete"]["pass"] is None and crit["closed_loop_discrete"]["group"] == "information"
+    assert crit["closed_loop_discrete"]["within_limit"] and crit["closed_loop_continuous"]["within_limit"]
     assert crit["closed_loop_discrete"]["value"] < 1 and crit["closed_loop_continuous"]["value"] < 0
     t = validate_stage(stage["results"], {"attitude_std_max_deg": 0.05})
     assert t["results"]["verdict"] == "FAIL" and not t["results"]["criteria"]["attitude_std"]["pass"]
@@ -130,14 +133,19 @@ def test_validation_reads_json_shaped_poles():
     good = {"lqr6": {"poles": [[-15.8, 0.0], [-0.8, 0.6], [-0.8, -0.6]]},
             "lqr6_discrete": {"lqrd": {"poles": [[0.98, 0.01], [0.5, 0.0]]}}}
     v = validate_stage(good, {})["results"]["criteria"]
-    assert v["closed_loop_continuous"]["pass"] and v["closed_loop_discrete"]["pass"]
+    assert v["closed_loop_continuous"]["within_limit"] and v["closed_loop_discrete"]["within_limit"]
     bad = {"lqr6": {"poles": [[0.1, 0.0]]}, "lqr6_discrete": {"lqrd": {"poles": [[1.01, 0.0]]}}}
     v = validate_stage(bad, {})
+    # poles alone are no evidence: nothing counted was evaluated, so the verdict is FAIL
     assert v["results"]["verdict"] == "FAIL"
-    assert not v["results"]["criteria"]["closed_loop_continuous"]["pass"]
-    assert not v["results"]["criteria"]["closed_loop_discrete"]["pass"]
-    mc = validate_stage({**good, "montecarlo": {"n": 10, "success_rate": 0.5}}, {"montecarlo_success_min": 0.9})
-    assert mc["results"]["criteria"]["montecarlo_success"]["pass"] is False
+    assert v["results"]["criteria"]["closed_loop_continuous"]["within_limit"] is False
+    assert v["results"]["criteria"]["closed_loop_discrete"]["within_limit"] is False
+    # robustness judged on the Wilson lower bound: 9/10 has a lower bound of 0.60 < 0.9 -> FAIL
+    mc = validate_stage({**good, "montecarlo": {"n": 10, "success_rate": 0.9}}, {"montecarlo_success_min": 0.9})
+    c = mc["results"]["criteria"]["montecarlo_success"]
+    assert c["pass"] is False and c["ci95"][0] == pytest.approx(0.5958, abs=1e-3)
+    mc = validate_stage({**good, "montecarlo": {"n": 200, "success_rate": 1.0}}, {"montecarlo_success_min": 0.9})
+    assert mc["results"]["criteria"]["montecarlo_success"]["pass"] is True
 
 
 def test_noisy_step_metrics_on_a_known_response():
