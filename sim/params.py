@@ -315,7 +315,7 @@ class Vehicle:
         Assumptions and fallbacks taken while reading the file.
     source : str
         Path of the file, or '<dict>'.
-    tilt : sim.tilt.TiltGeometry or None
+    tilt : sim.swivel.TiltGeometry or None
         Swivel-arm geometry from params.yaml ``vehicle.tilt`` (None: the file has none, and
         :mod:`sim.tilt` uses its defaults).
     servo : sim.servo.ServoModel or None
@@ -494,14 +494,14 @@ SERVO_KEYS = ("model", "rate_limit", "time_constant", "travel", "quantum", "supp
 def _tilt_from(q: Quantities, notes: list):
     """``(TiltGeometry | None, ServoModel | None, assumed keys)`` from ``vehicle.tilt`` (SI).
 
-    Keys the block lacks keep :class:`sim.tilt.TiltGeometry`'s and :data:`sim.servo.FUTABA_S3003`'s
+    Keys the block lacks keep :class:`sim.swivel.TiltGeometry`'s and :data:`sim.servo.FUTABA_S3003`'s
     values (named in ``notes``). No ``vehicle.tilt`` at all: ``(None, None, ())``.
     """
     have = [k for k in q.values if k.startswith("vehicle.tilt.")]
     if not have:
         return None, None, ()
-    from sim.servo import FUTABA_S3003, ServoModel      # lazy: sim.tilt imports this module
-    from sim.tilt import TiltGeometry
+    from sim.servo import FUTABA_S3003, ServoModel
+    from sim.swivel import TiltGeometry
 
     assumed = tuple(sorted(k for k in have if k in q.assumed))
     base = TiltGeometry()

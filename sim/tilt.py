@@ -30,7 +30,6 @@ params.yaml), as is the inertia change of the swivel arms.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -41,6 +40,7 @@ from sim.model import INPUT_NAMES, STATE_NAMES, dynamics as _rotor_free_base, ho
     stack_vehicles
 from sim.params import Vehicle
 from sim.sensors import measure
+from sim.swivel import TiltGeometry
 
 __all__ = ["TiltGeometry", "geometry_of", "servo_of", "TILT_NAMES", "TILT_INPUT_NAMES", "TILT_OUTPUT_NAMES",
            "TiltModel",
@@ -54,48 +54,6 @@ TILT_OUTPUT_NAMES = OUTPUT_NAMES + GPS_NAMES
 TILT_OUTPUT_UNITS = OUTPUT_UNITS + ("m",) * 3 + ("m/s",) * 3
 
 
-@dataclass(frozen=True)
-class TiltGeometry:
-    """Geometry of the two swivel arms.
-
-    Attributes
-    ----------
-    tilted : tuple of int
-        Zero-based indices of the tilting rotors (rotors 2 and 4, thesis 2.2.1).
-    hub_offset : tuple of 3 floats
-        Hub position from the intersection of the two tilt axes, in the rotor frame [m]. Default 0:
-        the thesis gives no dimension of the U-arm (assumed); an offset along the motor axis
-        (0, 0, h) moves the hub along the thrust line and changes no moment.
-    theta_range, phi_range : tuple of 2 floats
-        Mechanical range of theta_i and phi_i [rad]; +-30 deg assumed (not in the thesis; the
-        servos themselves travel about +-90 deg, :mod:`sim.servo`).
-    sources : dict
-    """
-
-    tilted: tuple = (1, 3)
-    hub_offset: tuple = (0.0, 0.0, 0.0)
-    theta_range: tuple = (-math.radians(30.0), math.radians(30.0))
-    phi_range: tuple = (-math.radians(30.0), math.radians(30.0))
-    sources: dict = field(default_factory=lambda: {
-        "tilted": "thesis 2.2.1: rotors 2 and 4 on the swivel arms",
-        "hub_offset": "assumed 0: the thesis gives no U-arm dimensions",
-        "theta_range": "assumed +-30 deg: not given in the thesis",
-        "phi_range": "assumed +-30 deg: not given in the thesis",
-    })
-
-    def lower(self) -> np.ndarray:
-        """Lower limits of [theta2, phi2, theta4, phi4] [rad]."""
-        return np.array([self.theta_range[0], self.phi_range[0]] * 2)
-
-    def upper(self) -> np.ndarray:
-        """Upper limits of [theta2, phi2, theta4, phi4] [rad]."""
-        return np.array([self.theta_range[1], self.phi_range[1]] * 2)
-
-    def as_dict(self) -> dict:
-        """Plain dict (angles in rad) with the sources."""
-        return {"tilted_rotors": [i + 1 for i in self.tilted], "hub_offset_m": list(self.hub_offset),
-                "theta_range_rad": list(self.theta_range), "phi_range_rad": list(self.phi_range),
-                "sources": dict(self.sources)}
 
 
 def geometry_of(vehicle: Vehicle, geom: "TiltGeometry | None" = None) -> "TiltGeometry":

@@ -66,7 +66,7 @@ def _cycle(graph) -> list[str] | None:
 
 def test_no_import_cycles():
     grimp = pytest.importorskip("grimp")
-    graph = grimp.build_graph(*PACKAGES)
+    graph = grimp.build_graph(*PACKAGES, cache_dir=None)
     # a package importing its own submodules (``__init__`` re-exports) is not a cycle of subjects
     for m in list(graph.modules):
         for n in list(graph.find_modules_directly_imported_by(m)):
