@@ -14,6 +14,15 @@ def get_path(tree: Mapping, dotted: str, default: Any = MISSING) -> Any:
 
     Returns ``default`` when a part is missing; without a default raises ``KeyError`` naming the
     first missing part (``motors.5``).
+
+    Parameters
+    ----------
+    tree : Mapping
+        The nested mappings and lists to walk.
+    dotted : str
+        Dot-separated keys; a digit part indexes a list; ``""`` is ``tree`` itself.
+    default : Any, optional
+        Returned when a part is missing (omitted: raise ``KeyError``).
     """
     node: Any = tree
     parts = dotted.split(".") if dotted else []

@@ -12,7 +12,21 @@ from typing import Any
 
 @dataclass(frozen=True)
 class LogSpec:
-    """One log of a campaign, as listed in bench.yaml (``path`` resolved inside the campaign)."""
+    """One log of a campaign, as listed in bench.yaml (``path`` resolved inside the campaign).
+
+    Attributes
+    ----------
+    name : str
+        The log's name in bench.yaml.
+    kind : str
+        What the log measured (a table kind, e.g. ``stand``).
+    format : str
+        The reader that parses it.
+    path : Path
+        The file, resolved inside the campaign folder.
+    meta : dict
+        The log's other bench.yaml keys.
+    """
 
     name: str
     kind: str
@@ -25,7 +39,18 @@ class LogSpec:
 class Check:
     """One comparison of a computed number with the thesis's printed one.
 
-    ``status`` is 'matches', 'differs', 'warning' or 'info'; ``reason`` explains a difference.
+    Attributes
+    ----------
+    name : str
+        What is compared.
+    ours, thesis : Any
+        The computed and the printed value (in ``unit``).
+    unit : str
+        Unit of both values.
+    status : str
+        'matches', 'differs', 'warning' or 'info'.
+    reason : str
+        Why the values differ.
     """
 
     name: str
@@ -46,6 +71,31 @@ class StageInput:
     ``params`` (the parsed params.yaml) and ``params_sha256`` are set for the stages that run
     after ``params``; ``figures`` (output-relative path -> PNG bytes of the upstream stages'
     figures) and ``manifest`` only for the report.
+
+    Attributes
+    ----------
+    tables : dict
+        Log name -> DataFrame (SI columns).
+    logs : dict
+        Log name -> :class:`LogSpec`.
+    settings : dict
+        bench.yaml ``settings.<stage>``.
+    bench : dict
+        The whole bench.yaml mapping.
+    upstream : dict
+        Stage name -> :class:`StageResult` of the stages run before.
+    params : dict or None
+        The parsed params.yaml (model stages).
+    params_sha256 : str
+        sha256 of params.yaml's bytes.
+    options : dict
+        Command-line options of this stage.
+    campaign : str
+        Campaign name.
+    figures : dict
+        Upstream figure path -> PNG bytes (report).
+    manifest : dict
+        The run manifest (report).
     """
 
     tables: dict = field(default_factory=dict)      # log name -> DataFrame (SI columns)
@@ -67,7 +117,27 @@ class StageInput:
 
 @dataclass
 class StageResult:
-    """What a stage returns.  ``params`` is a partial params.yaml tree with quantity leaves."""
+    """What a stage returns.
+
+    Attributes
+    ----------
+    params : dict
+        A partial params.yaml tree with :func:`quantity` leaves.
+    results : dict
+        Stage results (JSON-able), written to ``results/<stage>.json``.
+    tables : dict
+        Name -> DataFrame written as tables.
+    figures : dict
+        Name -> matplotlib Figure.
+    checks : list of Check
+        Comparisons with the thesis.
+    warnings : list of str
+        Warnings to report.
+    skipped : str or None
+        Reason, when the stage had no input.
+    files : dict
+        Path relative to the output folder -> str or bytes.
+    """
 
     params: dict = field(default_factory=dict)
     results: dict = field(default_factory=dict)
@@ -93,7 +163,29 @@ class StageResult:
 def quantity(value, unit: str, *, stage: str | None = None, stderr=None, ci95=None,
              source: str | None = None, assumed: bool = False, note: str | None = None,
              synthetic: bool = False) -> dict:
-    """A params.yaml leaf ``{value, unit, ...}`` with plain-Python numbers."""
+    """A params.yaml leaf ``{value, unit, ...}`` with plain-Python numbers.
+
+    Parameters
+    ----------
+    value : float or array-like
+        The value, in ``unit``.
+    unit : str
+        Its unit (SI token).
+    stage : str, optional
+        The stage that computed it.
+    stderr : float, optional
+        Standard error, in ``unit``.
+    ci95 : (float, float), optional
+        95 % confidence interval, in ``unit``.
+    source : str, optional
+        Where the value comes from (a datasheet, bench.yaml key, ...).
+    assumed : bool
+        Mark the value as assumed rather than measured.
+    note : str, optional
+        Free-text note.
+    synthetic : bool
+        Mark the value as coming from synthetic data.
+    """
     q = {"value": _jsonable(value), "unit": unit}
     if stderr is not None:
         q["stderr"] = _jsonable(stderr)
@@ -117,7 +209,22 @@ def compare(name: str, ours: float, thesis: float, unit: str = "", *, digits: in
     """Check ``ours`` against a printed thesis value.
 
     With ``digits`` the numbers match when ``ours`` rounds to the printed value at that many decimals;
-    with ``rel`` when the relative difference is at most ``rel``.
+    with ``rel`` when the relative difference is at most ``rel``; with neither when equal.
+
+    Parameters
+    ----------
+    name : str
+        What is compared.
+    ours, thesis : float
+        The computed and the printed value (in ``unit``).
+    unit : str
+        Unit of both values.
+    digits : int, optional
+        Decimals printed in the thesis.
+    rel : float, optional
+        Relative tolerance [1].
+    reason_if_differs : str
+        The :attr:`Check.reason` when they differ.
     """
     if digits is not None:
         ok = abs(round(float(ours), digits) - float(thesis)) <= 0.5 * 10.0 ** (-digits) + 1e-12

@@ -87,7 +87,13 @@ _HEADER = re.compile(r"^\s*(?P<name>.*?)\s*(?:\[(?P<u1>[^\]]*)\]|\((?P<u2>[^)]*)
 
 
 def split_header(header: str) -> tuple[str, str | None]:
-    """Split ``'speed motor 1 [rpm]'`` into ``('speed motor 1', 'rpm')``; no unit gives ``None``."""
+    """Split ``'speed motor 1 [rpm]'`` into ``('speed motor 1', 'rpm')``; no unit gives ``None``.
+
+    Parameters
+    ----------
+    header : str
+        A column header as written in the file.
+    """
     m = _HEADER.match(header)
     if not m:
         return header.strip(), None
@@ -96,7 +102,13 @@ def split_header(header: str) -> tuple[str, str | None]:
 
 
 def slug(name: str) -> str:
-    """Lower-case identifier made of ``[a-z0-9_]`` from a free-text column name."""
+    """Lower-case identifier made of ``[a-z0-9_]`` from a free-text column name.
+
+    Parameters
+    ----------
+    name : str
+        The column name (without unit).
+    """
     name = unicodedata.normalize("NFKD", name)
     name = name.replace("/", " per ").replace("µ", "u").replace("μ", "u")
     s = re.sub(r"[^0-9a-zA-Z]+", "_", name).strip("_").lower()
@@ -112,6 +124,17 @@ def to_si(unit: str, name: str = "", *, gravity: float | None = None, want: str 
     gravity), as in the gravity-relative units ``V/g``, ``ug/sqrt(Hz)``; and where a mass is
     expected (``want="kg"``) it is the gram (``t`` the tonne).  A spelling the table does not hold
     is parsed by pint (:func:`_pint_si`).  Raises ``KeyError`` for an unknown unit.
+
+    Parameters
+    ----------
+    unit : str
+        The unit as written (``rpm``, ``gf``, ``°C``, ...).
+    name : str
+        The column name (``acc...`` / ``vib...`` makes ``g`` an acceleration).
+    gravity : float, optional
+        Gravity for gravity-relative units [m/s^2].
+    want : str, optional
+        The expected SI token (``"kg"``: ``g`` is the gram).
     """
     key = unit.strip().lower().replace("²", "^2").replace("³", "^3").replace("√", "sqrt").replace("μ", "µ")
     g = G0 if gravity is None else gravity
@@ -197,7 +220,15 @@ def _pint_si(unit: str) -> tuple[str, float, float] | None:
 
 
 def column_name(name: str, si_token: str | None) -> str:
-    """SI column name: ``slug(name) + '_' + token`` (just the slug for text columns)."""
+    """SI column name: ``slug(name) + '_' + token`` (just the slug for text columns).
+
+    Parameters
+    ----------
+    name : str
+        The column name (without unit).
+    si_token : str or None
+        The SI token from :func:`to_si` (None for text columns).
+    """
     s = slug(name)
     return s if si_token is None else f"{s}_{si_token}"
 
@@ -211,7 +242,13 @@ SI_SPELLING = {"s": "s", "us": "us", "rad_s": "rad/s", "rad_s_V": "rad/s/V", "ra
 
 
 def known_units(si_token: str | None = None) -> list[str]:
-    """The unit spellings :func:`to_si` understands (only those converting to ``si_token`` if given)."""
+    """The unit spellings :func:`to_si` understands (only those converting to ``si_token`` if given).
+
+    Parameters
+    ----------
+    si_token : str, optional
+        Keep only the spellings converting to this SI token.
+    """
     if si_token is None:
         return sorted(_UNITS)
     return sorted({k for k, v in _UNITS.items() if v[0] == si_token} | ({"g"} if si_token == "m_s2" else set()))
