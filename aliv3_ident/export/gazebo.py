@@ -64,17 +64,39 @@ def _vec(v) -> str:
 def rotor_inertia(mass: float, radius: float) -> np.ndarray:
     """Inertia of one spinning rotor about its hub, rotor axes: a two-blade rod of length 2r averaged
     over its rotation angle (axisymmetric, so the assembled inertia does not change as it spins):
-    Izz = m r^2/3, Ixx = Iyy = m r^2/6."""
+    Izz = m r^2/3, Ixx = Iyy = m r^2/6.
+
+    Parameters
+    ----------
+    mass : float
+        Rotor mass [kg].
+    radius : float
+        Propeller radius [m].
+    """
     return np.diag([mass * radius ** 2 / 6, mass * radius ** 2 / 6, mass * radius ** 2 / 3])
 
 
 def tilt_link_inertia(mass: float) -> np.ndarray:
-    """Placeholder inertia of a swivel-arm or motor-tube link: a solid sphere of TILT_LINK_RADIUS."""
+    """Placeholder inertia of a swivel-arm or motor-tube link: a solid sphere of TILT_LINK_RADIUS.
+
+    Parameters
+    ----------
+    mass : float
+        Link mass [kg].
+    """
     return np.eye(3) * 0.4 * mass * TILT_LINK_RADIUS ** 2
 
 
 def rotor_hub_flu(m: Model, r) -> np.ndarray:
-    """Hub of rotor ``r`` at zero tilt, FLU: its position, plus the tilt hub offset for a tilting rotor."""
+    """Hub of rotor ``r`` at zero tilt, FLU [m]: its position, plus the tilt hub offset for a tilting rotor.
+
+    Parameters
+    ----------
+    m : Model
+        The exported model (SI).
+    r : Rotor
+        One of ``m.rotors``.
+    """
     p = np.asarray(r.position_flu, float)
     if m.tilt is not None and r.id in m.tilt.rotors:
         p = p + m.tilt.hub_offset_flu
@@ -82,7 +104,19 @@ def rotor_hub_flu(m: Model, r) -> np.ndarray:
 
 
 def parts(m: Model, rotor_mass: float, radius: float, tilt_mass: float = DEFAULT_TILT_LINK_MASS) -> list:
-    """``[(link name, mass, CoM FLU, inertia about its CoM)]`` of every link except the base."""
+    """``[(link name, mass, CoM FLU, inertia about its CoM)]`` of every link except the base (SI).
+
+    Parameters
+    ----------
+    m : Model
+        The exported model (SI).
+    rotor_mass : float
+        Mass of one rotor link [kg].
+    radius : float
+        Propeller radius [m].
+    tilt_mass : float
+        Mass of each swivel-arm and motor-tube link [kg].
+    """
     Ir = rotor_inertia(rotor_mass, radius)
     out = []
     for r in m.rotors:
@@ -98,6 +132,18 @@ def split_mass(m: Model, rotor_mass: float, radius: float, tilt_mass: float = DE
 
     Returns ``(base_mass, base_com, base_inertia_about_com, rotor_inertia)``; the base inertia plus the
     other links' (own + parallel-axis terms) equals params.yaml's inertia about the CG (the origin).
+    Raises ``ValueError`` when the base's mass or inertia would not be positive.
+
+    Parameters
+    ----------
+    m : Model
+        The exported model (SI).
+    rotor_mass : float
+        Mass of one rotor link [kg].
+    radius : float
+        Propeller radius [m].
+    tilt_mass : float
+        Mass of each swivel-arm and motor-tube link [kg].
     """
     M = m.v("mass")
     ps = parts(m, rotor_mass, radius, tilt_mass)
@@ -120,12 +166,32 @@ def turning_direction(r) -> str:
     """Gazebo's turningDirection: 'ccw' (+1) when the model's rotor torque about z up is -Q, else 'cw'.
 
     The plugins' torque is -dir*Q about z up, so dir = -yaw_sign_flu = yaw_sign (sim.params.spin_yaw_sign):
-    the physical spin seen from above, i.e. params.yaml's label (no relabelling)."""
+    the physical spin seen from above, i.e. params.yaml's label (no relabelling).
+
+    Parameters
+    ----------
+    r : Rotor
+        The rotor.
+    """
     return "ccw" if r.yaw_sign_flu < 0 else "cw"
 
 
 def motor_plugin(kind: str, m: Model, r, index: int, slowdown: float = DEFAULT_SLOWDOWN) -> ET.Element:
-    """One motor-model ``<plugin>`` element for rotor ``r`` (motor index ``index``, 0-based)."""
+    """One motor-model ``<plugin>`` element for rotor ``r`` (motor index ``index``, 0-based).
+
+    Parameters
+    ----------
+    kind : str
+        'gazebo' (Gazebo Classic) or 'gz' (Gazebo Sim / PX4 gz).
+    m : Model
+        The exported model (SI).
+    r : Rotor
+        The rotor.
+    index : int
+        Its 0-based motor number.
+    slowdown : float
+        ``rotorVelocitySlowdownSim`` (visual joint speed only) [1].
+    """
     k = KINDS[kind]
     p = ET.Element("plugin", {"name": k["plugin_name"].format(i=r.id), "filename": k["filename"]})
     _sub(p, "robotNamespace", m.name if kind == "gz" else "")
@@ -229,7 +295,19 @@ def _tilt_chain(kind: str, model, m: Model, r) -> str:
 
 def model_sdf(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
               slowdown: float = DEFAULT_SLOWDOWN) -> str:
-    """The complete ``model.sdf`` text."""
+    """The complete ``model.sdf`` text.
+
+    Parameters
+    ----------
+    kind : str
+        'gazebo' (Gazebo Classic) or 'gz' (Gazebo Sim / PX4 gz).
+    m : Model
+        The exported model (SI).
+    rotor_mass : float
+        Mass of one rotor link [kg].
+    slowdown : float
+        ``rotorVelocitySlowdownSim`` (visual joint speed only) [1].
+    """
     k = KINDS[kind]
     radius = m.v("prop_radius", 0.1)
     mb, com, Ib, Ir = split_mass(m, rotor_mass, radius)
@@ -283,7 +361,19 @@ def model_sdf(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
 
 def plugins_xml(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
                 slowdown: float = DEFAULT_SLOWDOWN) -> str:
-    """The motor ``<plugin>`` blocks alone, wrapped in ``<plugins>``: paste its children into a model."""
+    """The motor ``<plugin>`` blocks alone, wrapped in ``<plugins>``: paste its children into a model.
+
+    Parameters
+    ----------
+    kind : str
+        'gazebo' (Gazebo Classic) or 'gz' (Gazebo Sim / PX4 gz).
+    m : Model
+        The exported model (SI).
+    rotor_mass : float
+        Mass of one rotor link [kg].
+    slowdown : float
+        ``rotorVelocitySlowdownSim`` (visual joint speed only) [1].
+    """
     k = KINDS[kind]
     root = ET.Element("plugins")
     for idx, r in enumerate(m.rotors):
@@ -296,7 +386,15 @@ def plugins_xml(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
 
 
 def model_config(kind: str, m: Model) -> str:
-    """The ``model.config`` text of ``kind`` ('gazebo' or 'gz'): name, SDF file and version, params sha256."""
+    """The ``model.config`` text of ``kind`` ('gazebo' or 'gz'): name, SDF file and version, params sha256.
+
+    Parameters
+    ----------
+    kind : str
+        'gazebo' (Gazebo Classic) or 'gz' (Gazebo Sim / PX4 gz).
+    m : Model
+        The exported model (SI).
+    """
     k = KINDS[kind]
     root = ET.Element("model")
     _sub(root, "name", m.name)
@@ -311,7 +409,17 @@ def model_config(kind: str, m: Model) -> str:
 
 
 def export_gazebo(kind: str, m: Model, settings: dict | None = None) -> tuple[dict[str, str], list[str]]:
-    """Files of ``kind`` ('gazebo' or 'gz') relative to exports/, and warnings."""
+    """Files of ``kind`` ('gazebo' or 'gz') relative to exports/, and warnings.
+
+    Parameters
+    ----------
+    kind : str
+        'gazebo' (Gazebo Classic) or 'gz' (Gazebo Sim / PX4 gz).
+    m : Model
+        The exported model (SI).
+    settings : dict, optional
+        bench.yaml ``settings.export`` (``rotor_mass_kg`` [kg], ``rotor_velocity_slowdown`` [1]).
+    """
     settings = settings or {}
     need = require(m, kind) + ([] if "tau" in m.vals else ["actuator.time_constant"])
     if need:

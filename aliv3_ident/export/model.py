@@ -37,7 +37,21 @@ STATUSES = ("identified", "given", "assumed", "derived", "defaulted")
 
 @dataclass
 class Val:
-    """One exported number: SI ``value``, its ``unit``, ``status`` and where it came from."""
+    """One exported number: SI ``value``, its ``unit``, ``status`` and where it came from.
+
+    Attributes
+    ----------
+    value : float or array-like
+        The value, in ``unit`` (SI).
+    unit : str
+        Its unit.
+    status : str
+        'identified', 'given', 'assumed', 'derived' or 'defaulted'.
+    source : str
+        The params.yaml key (or rule) it came from.
+    note : str
+        Free-text note.
+    """
 
     value: object
     unit: str
@@ -57,8 +71,26 @@ class Rotor:
     the sign of its reaction torque about body z (down), from :func:`sim.params.spin_yaw_sign` (the one
     definition: 'ccw' +1, 'cw' -1), Mz = sum(yaw_sign_i K_Q w_i^2) (docs/conventions.md "Rotor spin").
 
-    Values: ``position`` [m], ``rpmv_slope`` [rad/s/(V*us)], ``rpmv_intercept`` [rad/s/V],
-    ``omega_max`` and ``omega_dead_zone`` [rad/s], ``hover_pwm`` [us].
+    Attributes
+    ----------
+    id : str
+        Motor id ("1".."n").
+    position : Val
+        Rotor position (3,) [m], body FRD.
+    spin : str
+        'ccw' or 'cw' seen from above, as in params.yaml.
+    yaw_sign : int
+        +1 or -1: sign of the reaction torque about body z (down).
+    rpmv_slope : Val or None
+        Speed per volt per PWM step [rad/s/(V*us)].
+    rpmv_intercept : Val or None
+        Speed per volt at zero PWM [rad/s/V].
+    omega_max : Val or None
+        Top speed [rad/s].
+    omega_dead_zone : Val or None
+        Slowest running speed [rad/s].
+    hover_pwm : Val or None
+        Hover PWM [us].
     """
 
     id: str
@@ -102,6 +134,17 @@ class Tilt:
     intersection of the two tilt axes (at the rotor position); ``theta_range``, ``phi_range`` (2,) [rad];
     ``servo``: {key of SERVO_KEYS: Val}.  theta_i turns arm i about body y (FRD; -y in FLU), phi_i the
     motor tube about the turned arm's x; rotor frame R_y(theta_i) R_x(phi_i) (sim/tilt.py).
+
+    Attributes
+    ----------
+    rotors : list of str
+        Ids of the tilting rotors.
+    hub_offset : Val
+        (3,) [m], rotor frame, FRD.
+    theta_range, phi_range : Val
+        (2,) [rad].
+    servo : dict
+        Key of ``SERVO_KEYS`` -> :class:`Val` (SI).
     """
 
     rotors: list
@@ -158,6 +201,35 @@ class Model:
     ``vehicle`` is the simulator's :class:`sim.params.Vehicle` of the same file (None when the file
     is too incomplete for the simulator); ``uncertainty`` the relative standard deviations [1] of
     :func:`sim.params.uncertainty_sources`.
+
+    Attributes
+    ----------
+    name : str
+        Model (vehicle) name.
+    campaign : str
+        Campaign name.
+    package_version : str
+        aliv3-ident version that wrote the export.
+    params_sha256 : str
+        sha256 of params.yaml's bytes.
+    vals : dict
+        Key -> :class:`Val` (scalars, vectors, matrices; SI).
+    rotors : list of Rotor
+        In motor order "1".."n".
+    noise : dict
+        Sensor -> set -> :class:`Val` (two-sided white-noise power Pow, [unit^2/Hz]).
+    missing : list of str
+        params.yaml keys that were absent.
+    warnings : list of str
+        Warnings for the exports.
+    noise_set : str
+        Noise set given to single-IMU consumers.
+    vehicle : sim.params.Vehicle or None
+        The simulator's vehicle of the same file.
+    uncertainty : dict
+        Relative standard deviations [1].
+    tilt : Tilt or None
+        Swivel arms (None: the tilting rotors are not in motors).
     """
 
     name: str
@@ -249,7 +321,13 @@ def _val(q: Quantities, p: dict, key: str) -> Val | None:
 
 
 def params_sha256(text_or_obj) -> str:
-    """sha256 of the params file's bytes (or of a canonical JSON dump of a mapping)."""
+    """sha256 of the params file's bytes (or of a canonical JSON dump of a mapping).
+
+    Parameters
+    ----------
+    text_or_obj : str, bytes or Mapping
+        The file's text or bytes, or the parsed tree.
+    """
     if isinstance(text_or_obj, (bytes, str)):
         b = text_or_obj.encode() if isinstance(text_or_obj, str) else text_or_obj
     else:
@@ -472,12 +550,28 @@ def _tilt(q: Quantities, p: dict, m: Model) -> Tilt | None:
 
 # --------------------------------------------------------------------------- common derived values
 def hover_speed(m: Model) -> float:
-    """Equal-thrust hover speed sqrt(m g / (n K_T)) [rad/s] (mass [kg], g [m/s^2], K_T [N s^2/rad^2])."""
+    """Equal-thrust hover speed sqrt(m g / (n K_T)) [rad/s] (mass [kg], g [m/s^2], K_T [N s^2/rad^2]).
+
+    Parameters
+    ----------
+    m : Model
+        The model (needs mass, gravity, K_T and rotors).
+    """
     return math.sqrt(m.v("mass") * m.v("gravity") / (len(m.rotors) * m.v("K_T")))
 
 
 def require(m: Model, fmt: str, *, speeds: bool = True) -> list[str]:
-    """Keys a dynamic-simulator export ``fmt`` needs that the model lacks (empty when complete)."""
+    """Keys a dynamic-simulator export ``fmt`` needs that the model lacks (empty when complete).
+
+    Parameters
+    ----------
+    m : Model
+        The model.
+    fmt : str
+        The export format (not used by the check itself).
+    speeds : bool
+        Also require every rotor's top speed.
+    """
     keys = {"mass": "vehicle.mass", "inertia": "vehicle.inertia", "K_T": "propeller.K_T", "K_Q": "propeller.K_Q",
             "gravity": "environment.gravity"}
     need = [v for k, v in keys.items() if k not in m.vals]
@@ -489,18 +583,42 @@ def require(m: Model, fmt: str, *, speeds: bool = True) -> list[str]:
 
 
 def density_from_power(pow_two_sided):
-    """White-noise density N = sqrt(Pow) [unit/sqrt(Hz)] from the two-sided spectral power Pow [unit^2/Hz]."""
+    """White-noise density N = sqrt(Pow) [unit/sqrt(Hz)] from the two-sided spectral power Pow [unit^2/Hz].
+
+    Parameters
+    ----------
+    pow_two_sided : float or array-like
+        Pow [unit^2/Hz].
+    """
     return np.sqrt(np.asarray(pow_two_sided, float))
 
 
 def rotorpy_density(pow_two_sided):
     """RotorPy's IMU ``noise_density``: it draws sigma = density*sqrt(f_s/2) per sample, and our
-    sigma = sqrt(Pow*f_s), so its density is sqrt(2*Pow) (docs/numerics.md)."""
+    sigma = sqrt(Pow*f_s), so its density is sqrt(2*Pow) (docs/numerics.md).
+
+    Parameters
+    ----------
+    pow_two_sided : float or array-like
+        Two-sided spectral power Pow [unit^2/Hz].
+    """
     return np.sqrt(2.0 * np.asarray(pow_two_sided, float))
 
 
 def header_lines(m: Model, fmt: str, frame: str, extra: list[str] | None = None) -> list[str]:
-    """The common header of every export (plain lines, no comment markers)."""
+    """The common header of every export (plain lines, no comment markers).
+
+    Parameters
+    ----------
+    m : Model
+        The model.
+    fmt : str
+        Format name shown in the first line (e.g. 'MATLAB').
+    frame : str
+        The FRAME line's text.
+    extra : list of str, optional
+        Lines appended at the end.
+    """
     lines = [
         f"{m.name} - {fmt} export of campaign '{m.campaign}', written by aliv3-ident {m.package_version}",
         f"from params.yaml sha256 {m.params_sha256 or '(unknown)'}; do not edit: regenerate with "
