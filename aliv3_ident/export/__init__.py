@@ -97,6 +97,11 @@ def export_stage(inp):
     The requested format is ``inp.options['format']`` (default 'all').  Returns the files
     (written atomically by the runner), a listing in ``results`` and checks: the JSON export against
     the package's schema, and every exported core value against params.yaml.
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input (``params``, ``params_sha256``, ``options``, ``settings``).
     """
     import json
 

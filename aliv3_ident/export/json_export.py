@@ -18,7 +18,15 @@ FRAME = "as params.yaml: inertial NED; body FRD, x -> rotor 1, y -> rotor 4, z d
 
 
 def export_json(params: dict, m: Model) -> dict[str, str]:
-    """``{'aliv3.json': text}``: ``params`` unchanged plus ``provenance.export``."""
+    """``{'aliv3.json': text}``: ``params`` unchanged plus ``provenance.export``.
+
+    Parameters
+    ----------
+    params : dict
+        The parsed params.yaml.
+    m : Model
+        The model built from it (header, status table).
+    """
     d = copy.deepcopy(params)
     prov = d.setdefault("provenance", {})
     if not isinstance(prov, dict):

@@ -46,7 +46,13 @@ def _py(x) -> str:
 
 
 def quad_params_dict(m: Model) -> tuple[dict, dict, list[str]]:
-    """RotorPy ``quad_params`` (numpy values), comments per key and warnings."""
+    """RotorPy ``quad_params`` (numpy values), comments per key and warnings.
+
+    Parameters
+    ----------
+    m : Model
+        The exported model (SI).
+    """
     I = m.inertia_flu
     n = len(m.rotors)
     w_max = [r.omega_max.value for r in m.rotors]
@@ -109,7 +115,15 @@ def quad_params_dict(m: Model) -> tuple[dict, dict, list[str]]:
 
 
 def imu_dict(m: Model, noise_set: str) -> tuple[dict, dict]:
-    """RotorPy ``Imu`` keyword arguments for ``noise_set`` and the densities of every set."""
+    """RotorPy ``Imu`` keyword arguments for ``noise_set`` and the densities of every set.
+
+    Parameters
+    ----------
+    m : Model
+        The exported model (SI).
+    noise_set : str
+        The noise set to use (the first available one when absent).
+    """
     fs = m.v("sample_rate")
     dens = {}
     for ns in NOISE_SETS:
@@ -181,7 +195,13 @@ def make_imu(noise_set=None):
 
 
 def export_rotorpy(m: Model) -> tuple[dict[str, str], list[str]]:
-    """``({'rotorpy_aliv3.py': text}, warnings)``; ``({}, [reason])`` when params.yaml lacks essentials."""
+    """``({'rotorpy_aliv3.py': text}, warnings)``; ``({}, [reason])`` when params.yaml lacks essentials.
+
+    Parameters
+    ----------
+    m : Model
+        The exported model (SI).
+    """
     need = require(m, "rotorpy")
     if need:
         return {}, [f"rotorpy export skipped: params.yaml lacks {', '.join(need)}"]

@@ -60,6 +60,11 @@ def properties(m: Model) -> dict:
     SI except the rpm-based ``kf`` = K_T*(2*pi/60)^2 [N/rpm^2] and ``km`` = K_Q*(2*pi/60)^2
     [N*m/rpm^2] (converted here, from the model's rad/s-based K_T, K_Q); ``thrust2weight`` uses the
     slowest rotor's top speed in rpm and gym-pybullet-drones' g = 9.8 m/s^2.
+
+    Parameters
+    ----------
+    m : Model
+        The exported model (SI).
     """
     rpm_max = min(r.omega_max.value for r in m.rotors) / RPM
     kf = m.v("K_T") * RPM ** 2
@@ -76,7 +81,13 @@ def properties(m: Model) -> dict:
 
 
 def yaw_mismatch(m: Model) -> list[str]:
-    """Rotor ids whose yaw-torque sign gym-pybullet-drones gets wrong with the mapping rotor i -> prop(i-1)."""
+    """Rotor ids whose yaw-torque sign gym-pybullet-drones gets wrong with the mapping rotor i -> prop(i-1).
+
+    Parameters
+    ----------
+    m : Model
+        The exported model (SI).
+    """
     return [r.id for r, s in zip(m.rotors, GPD_YAW_SIGNS) if int(r.yaw_sign_flu) != s]
 
 
@@ -127,7 +138,13 @@ def _tilt_lines(m: Model) -> list[str]:
 
 
 def export_urdf(m: Model) -> tuple[dict[str, str], list[str]]:
-    """``({'urdf/aliv3.urdf': text}, warnings)``."""
+    """``({'urdf/aliv3.urdf': text}, warnings)``; ``({}, [reason])`` when params.yaml lacks essentials.
+
+    Parameters
+    ----------
+    m : Model
+        The exported model (SI).
+    """
     need = require(m, "urdf")
     if m.rotors and len(m.rotors) != 4:
         need.append("exactly 4 motors (gym-pybullet-drones is quadrotor-only)")
