@@ -174,3 +174,27 @@ def test_imu_noise_density_reproduces_our_per_sample_sigma(mod):
     assert np.allclose(g.std(axis=0), np.sqrt(pow_gyr * 50), rtol=0.03)
     # and RotorPy's accelerometer reads the specific force (+g up at rest)
     assert a.mean(axis=0)[2] == pytest.approx(9.81, abs=0.01)
+
+
+def test_synthetic_noise_is_marked_in_the_export(tmp_path):
+    """params leaves flagged synthetic -> the module says so (header and IMU_NOISE_SYNTHETIC)."""
+    import yaml
+
+    from aliv3_ident.export.model import build_model
+    from aliv3_ident.export.rotorpy import export_rotorpy
+
+    p = yaml.safe_load(FIXTURE.read_text())
+    files, _ = export_rotorpy(build_model(p))
+    text = next(iter(files.values()))
+    assert "IMU_NOISE_SYNTHETIC = False" in text and "NOISE IS SYNTHETIC" not in text
+
+    def flag(node):
+        if isinstance(node, dict):
+            if "value" in node and "unit" in node:
+                node["synthetic"] = True
+            for v in node.values():
+                flag(v)
+    flag(p["sensors"]["accelerometer"])
+    flag(p["sensors"]["gyroscope"])
+    text = next(iter(export_rotorpy(build_model(p))[0].values()))
+    assert "IMU_NOISE_SYNTHETIC = True" in text and "NOISE IS SYNTHETIC" in text

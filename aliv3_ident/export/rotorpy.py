@@ -207,7 +207,11 @@ def export_rotorpy(m: Model) -> tuple[dict[str, str], list[str]]:
         return {}, [f"rotorpy export skipped: params.yaml lacks {', '.join(need)}"]
     q, c, warn = quad_params_dict(m)
     imu, dens = imu_dict(m, m.noise_set)
-    extra = [
+    synthetic = sorted(f"{s_} {ns}" for s_ in ("accelerometer", "gyroscope")
+                       for ns, v in m.noise.get(s_, {}).items() if v is not None and "synthetic" in (v.note or ""))
+    syn_line = ("NOISE IS SYNTHETIC: params.yaml flags these noise powers synthetic (" + ", ".join(synthetic)
+                + "): a round trip of logs generated from printed tables, not a measurement") if synthetic else ""
+    extra = ([syn_line] if syn_line else []) + [
         "ROTORS: key r<i> is our rotor i; rotor_directions = sign of the torque about body z up = -yaw_sign "
         "(spin seen from above: ccw -> -1, cw -> +1): "
         + ", ".join(f"r{r.id} {r.spin} -> {int(r.yaw_sign_flu):+d}" for r in m.rotors) + ".",
@@ -246,6 +250,8 @@ def export_rotorpy(m: Model) -> tuple[dict[str, str], list[str]]:
     L.append("")
     if imu:
         L.append(f"IMU_NOISE_SET = {imu['_set']!r}")
+        L.append(f"IMU_NOISE_SYNTHETIC = {bool(synthetic)!r}" + ("  # " + syn_line if syn_line else
+                                                               "  # noise powers identified from measured logs"))
         L.append("imu_params = {  # keyword arguments of rotorpy.sensors.imu.Imu; noise_density = sqrt(2*Pow)")
         L.append(f"    'sampling_rate': {_py(imu['sampling_rate'])},  # Hz (must be the rate the IMU is sampled at)")
         L.append(f"    'p_BS': {_py(imu['p_BS'])},  # m, IMU position, body FLU")
