@@ -16,6 +16,13 @@ def ols_fit(x, y, *, through_origin: bool = False) -> dict:
     when ``through_origin``), the residual standard error ``rse``, ``n``, residual degrees of freedom
     and the covariance ``[[var(intercept), cov], [cov, var(slope)]]``.  With no residual degree of
     freedom (two points for a line) the uncertainties are ``None``.
+
+    Parameters
+    ----------
+    x, y : array-like
+        The points (SI; slope in units of y per unit of x).
+    through_origin : bool
+        Fit ``y = slope * x`` (intercept 0).
     """
     import statsmodels.api as sm
 
@@ -49,7 +56,15 @@ def ols_fit(x, y, *, through_origin: bool = False) -> dict:
 
 
 def scale_fit(fit: dict, f: float) -> dict:
-    """A fit's slope/intercept quantities multiplied by ``f`` (unit change at the edge)."""
+    """A fit's slope/intercept quantities multiplied by ``f`` (unit change at the edge).
+
+    Parameters
+    ----------
+    fit : dict
+        A result of :func:`ols_fit` or :func:`origin_fit`.
+    f : float
+        The factor (the covariance is scaled by ``f**2``).
+    """
     out = dict(fit)
     for k in ("slope", "intercept", "slope_stderr", "intercept_stderr", "rse"):
         if out.get(k) is not None:
@@ -63,7 +78,13 @@ def scale_fit(fit: dict, f: float) -> dict:
 
 
 def robust_sigma(r) -> float:
-    """1.4826 * median absolute deviation (a standard deviation robust to outliers)."""
+    """1.4826 * median absolute deviation (a standard deviation robust to outliers).
+
+    Parameters
+    ----------
+    r : array-like
+        Residuals (non-finite ones are dropped); the result is in their unit.
+    """
     r = np.asarray(r, float)
     r = r[np.isfinite(r)]
     if len(r) == 0:
@@ -78,6 +99,13 @@ def origin_fit(x, y, sx=None, sy=None) -> dict:
     is weighted least squares with the effective variance ``sy^2 + K^2 sx^2`` (errors in the rotor
     speed matter as much as in the thrust), iterated on K, and the interval is scaled by the
     residuals (statsmodels WLS); otherwise ordinary least squares.
+
+    Parameters
+    ----------
+    x, y : array-like
+        The points (SI).
+    sx, sy : array-like, optional
+        Standard errors of each ``x`` and ``y`` (their units).
     """
     import statsmodels.api as sm
 

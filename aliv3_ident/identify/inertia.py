@@ -26,17 +26,45 @@ THESIS_TABLE_3_1 = {"x": 0.0367, "y": 0.0262, "z": 0.0504}   # kg m^2, printed w
 
 
 def decay_rate(a0: float, a1: float, period: float) -> float:
-    """gamma = ln(A0/A1)/T in 1/s (amplitudes in any common unit, T in s)."""
+    """gamma = ln(A0/A1)/T in 1/s (amplitudes in any common unit, T in s).
+
+    Parameters
+    ----------
+    a0, a1 : float
+        Amplitudes one period apart (any common unit).
+    period : float
+        Oscillation period T [s].
+    """
     return math.log(a0 / a1) / period
 
 
 def stiffness(i_known: float, period: float, gamma: float) -> float:
-    """Rig stiffness k in N m/rad from a body of known inertia ``i_known`` (kg m^2)."""
+    """Rig stiffness k in N m/rad from a body of known inertia ``i_known`` (kg m^2).
+
+    Parameters
+    ----------
+    i_known : float
+        Inertia of the calibration body [kg m^2].
+    period : float
+        Its oscillation period [s].
+    gamma : float
+        Its decay rate [1/s].
+    """
     return i_known * ((2 * math.pi / period) ** 2 + gamma ** 2)
 
 
 def inertia(k: float, period: float, gamma: float) -> float:
-    """Inertia in kg m^2 of what oscillates on a rig of stiffness ``k`` with period T and decay gamma."""
+    """Inertia in kg m^2 of what oscillates on a rig of stiffness ``k`` with period T and decay gamma.
+
+    Parameters
+    ----------
+    k : float
+        Rig stiffness [N m/rad].
+    period : float
+        Oscillation period T [s].
+    gamma : float
+        Decay rate [1/s].
+    """
     return k / ((2 * math.pi / period) ** 2 + gamma ** 2)
 
 
@@ -44,6 +72,13 @@ def vehicle_inertias(meas: dict, i_prism: float) -> dict:
     """Vehicle inertias from measurements ``{setup: (A0, A1, T)}`` with setups prism, rig, x, y, z.
 
     Returns ``{'k': ..., 'total': {setup: I}, 'vehicle': {axis: I}}`` (SI).
+
+    Parameters
+    ----------
+    meas : dict
+        Setup -> (A0, A1, T): amplitudes one period apart (common unit) and period [s].
+    i_prism : float
+        Inertia of the calibration prism [kg m^2].
     """
     a0, a1, t = meas["prism"]
     k = stiffness(i_prism, t, decay_rate(a0, a1, t))
@@ -58,6 +93,17 @@ def propagate(meas: dict, i_prism: float, sd: dict, *, totals: bool = False) -> 
     ``sd`` holds the standard deviation of each amplitude (``'A'``, rad) and period (``'T'``, s).
     With ``totals`` the result is ``{'vehicle': {axis: se}, 'total': {setup: se}}`` (the totals'
     errors include the calibration prism's through k).
+
+    Parameters
+    ----------
+    meas : dict
+        Setup -> (A0 [rad], A1 [rad], T [s]), as :func:`vehicle_inertias`.
+    i_prism : float
+        Inertia of the calibration prism [kg m^2].
+    sd : dict
+        Reading standard deviations ``{'A': rad, 'T': s}``.
+    totals : bool
+        Also return the totals' standard errors.
     """
     ref = vehicle_inertias(meas, i_prism)
     base = {("vehicle", ax): v for ax, v in ref["vehicle"].items()}
@@ -80,7 +126,21 @@ def propagate(meas: dict, i_prism: float, sd: dict, *, totals: bool = False) -> 
 
 def within_stderr(name: str, ours: float, printed: float, se: float, unit: str, what: str) -> Check:
     """A printed number compared with ours: matches when they differ by at most one propagated
-    standard error ``se`` (the reading resolution of Table A.1); the basis is in the reason."""
+    standard error ``se`` (the reading resolution of Table A.1); the basis is in the reason.
+
+    Parameters
+    ----------
+    name : str
+        Check name.
+    ours, printed : float
+        Our and the thesis's value (in ``unit``).
+    se : float
+        Propagated standard error (in ``unit``).
+    unit : str
+        Unit of the values.
+    what : str
+        Reason text prefixed when they differ.
+    """
     d = float(ours) - float(printed)
     ok = abs(d) <= se
     basis = (f"difference {d:+.2e} vs the standard error {se:.2e} {unit} propagated from the reading "
@@ -94,6 +154,13 @@ def fit_damped_oscillation(t: np.ndarray, angle: np.ndarray) -> dict:
     """Fit ``angle = A exp(-gamma t) cos(omega_d t + phi) + c`` (scipy curve_fit).
 
     Returns period T (s), gamma (1/s), amplitude A (rad), their standard errors and the rms residual.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times [s].
+    angle : numpy.ndarray
+        Angle trace [rad].
     """
     from scipy.optimize import curve_fit
 
@@ -125,7 +192,13 @@ def fit_damped_oscillation(t: np.ndarray, angle: np.ndarray) -> dict:
 
 
 def identify_inertia(inp: StageInput) -> StageResult:
-    """Stage: inertia from ``inertia_oscillations`` tables and/or ``inertia_trace`` logs."""
+    """Stage: inertia from ``inertia_oscillations`` tables and/or ``inertia_trace`` logs.
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input (tables of those kinds, ``settings.inertia``).
+    """
     st = inp.settings
     res = StageResult()
     tables = inp.of_kind("inertia_oscillations")

@@ -13,7 +13,13 @@ __all__ = ["motor_key", "per_motor", "setting_range", "setting_float", "sign_set
 
 
 def motor_key(m) -> str:
-    """Motor id as the params.yaml key ("1".."n")."""
+    """Motor id as the params.yaml key ("1".."n").
+
+    Parameters
+    ----------
+    m : int or str
+        Motor id as written (``1``, ``"01"``, ``"front"``).
+    """
     try:
         return str(int(m))
     except (TypeError, ValueError):
@@ -21,7 +27,17 @@ def motor_key(m) -> str:
 
 
 def per_motor(setting, default=None) -> dict:
-    """A per-motor setting ``{1: x, "2": y}`` -> ``{"1": x, "2": y}`` (a non-mapping applies to all)."""
+    """A per-motor setting ``{1: x, "2": y}`` -> ``{"1": x, "2": y}`` (a non-mapping applies to all).
+
+    A non-mapping value is returned as ``{"*": value}``; None gives ``{}``.
+
+    Parameters
+    ----------
+    setting : Any
+        The bench.yaml value.
+    default : Any, optional
+        Not used.
+    """
     if setting is None:
         return {}
     if isinstance(setting, dict):
@@ -30,7 +46,17 @@ def per_motor(setting, default=None) -> dict:
 
 
 def setting_range(v, key: str, default=None):
-    """A ``[lo, hi]`` setting as two floats (InputError naming the bench.yaml key)."""
+    """A ``[lo, hi]`` setting as two floats (InputError naming the bench.yaml key).
+
+    Parameters
+    ----------
+    v : Any
+        The bench.yaml value (None: ``default``).
+    key : str
+        Its bench.yaml key, for the error.
+    default : Any, optional
+        Returned when ``v`` is None.
+    """
     if v is None:
         return default
     if not isinstance(v, (list, tuple)) or len(v) != 2:
@@ -45,7 +71,17 @@ def setting_range(v, key: str, default=None):
 
 
 def setting_float(v, key: str, default=None) -> float:
-    """A numeric setting as a float (``default`` when absent; InputError naming the bench.yaml key)."""
+    """A numeric setting as a float (``default`` when absent; InputError naming the bench.yaml key).
+
+    Parameters
+    ----------
+    v : Any
+        The bench.yaml value (None: ``default``).
+    key : str
+        Its bench.yaml key, for the error.
+    default : float, optional
+        Returned when ``v`` is None.
+    """
     if v is None:
         return default
     try:
@@ -59,6 +95,15 @@ def sign_setting(setting, values, key):
 
     ``auto`` (or no setting) makes the values at high magnitude (top 20 %) positive; ``flipped`` is
     True when that needed a -1.
+
+    Parameters
+    ----------
+    setting : {1, -1, 'auto', None}
+        The bench.yaml value.
+    values : numpy.ndarray
+        The measured values the ``auto`` rule looks at.
+    key : str
+        Its bench.yaml key, for the error.
     """
     if setting in (None, "auto"):
         v = values[np.isfinite(values)]
@@ -77,12 +122,28 @@ def sign_setting(setting, values, key):
 
 
 def column_header(df, col):
-    """The log's own header of SI column ``col`` (for error messages), else ``col``."""
+    """The log's own header of SI column ``col`` (for error messages), else ``col``.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table read by a reader (``attrs['headers']``).
+    col : str
+        SI column name.
+    """
     return (df.attrs.get("headers") or {}).get(col, col)
 
 
 def round_sig(v, n: int = 6):
-    """``v`` rounded to ``n`` significant digits (lists elementwise); None stays None."""
+    """``v`` rounded to ``n`` significant digits (lists elementwise); None stays None.
+
+    Parameters
+    ----------
+    v : float, list or None
+        The value(s).
+    n : int
+        Significant digits.
+    """
     if v is None:
         return None
     if isinstance(v, (list, tuple)):
