@@ -12,7 +12,17 @@ from aliv3_ident.identify.settings import motor_key
 
 
 def fig_pwm_rpm(df, a, splines):
-    """Thesis Figure 3.7: rotor speed vs PWM per motor, splines and operating-region lines (Table A.2)."""
+    """Thesis Figure 3.7: rotor speed vs PWM per motor, splines and operating-region lines (Table A.2).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The ``pwm_rpm`` table (SI columns).
+    a : dict
+        :func:`~aliv3_ident.identify.motors.pwm_rpm_analysis` result (SI).
+    splines : dict
+        Motor key -> spline PWM [us] -> rotor speed [rad/s].
+    """
     fig, ax = new_figure(figsize=(7, 4.5))
     x = df["pwm_us"].to_numpy(float)
     reg = a["operating_region_us"]
@@ -40,7 +50,15 @@ def fig_pwm_rpm(df, a, splines):
 
 
 def fig_time_rpm(df, tr):
-    """Thesis Figure 3.8: rotor speed over time at constant PWM with the two-regime fits (Table A.3)."""
+    """Thesis Figure 3.8: rotor speed over time at constant PWM with the two-regime fits (Table A.3).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The ``time_rpm`` table (SI columns).
+    tr : dict
+        Speed column label -> :func:`~aliv3_ident.identify.motors.fit_two_regimes` result.
+    """
     fig, ax = new_figure(figsize=(7, 4.5))
     t = df["time_s"].to_numpy(float)
     for i, (label, f) in enumerate(tr.items()):
@@ -74,7 +92,15 @@ def fig_time_rpm(df, tr):
 
 
 def fig_battery_supply(df, bs):
-    """Thesis Figure 3.9: rotor speed on the battery vs on the 11.1 V supply (Table A.4)."""
+    """Thesis Figure 3.9: rotor speed on the battery vs on the 11.1 V supply (Table A.4).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The ``battery_vs_supply`` table (SI columns).
+    bs : dict
+        :func:`~aliv3_ident.identify.motors.battery_vs_supply_analysis` result.
+    """
     fig, ax = new_figure(figsize=(7, 4))
     t = df["time_s"].to_numpy(float)
     for key, c, col in (("battery", "speed_battery_rad_s", "C0"), ("power_supply", "speed_power_supply_rad_s", "C1")):
@@ -91,7 +117,15 @@ def fig_battery_supply(df, bs):
 
 
 def fig_rpm_per_volt_time(df, rv):
-    """Thesis Figure 3.11: RPM/V and the battery voltage over time (Table A.6)."""
+    """Thesis Figure 3.11: RPM/V and the battery voltage over time (Table A.6).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The ``bec`` table (SI columns).
+    rv : dict
+        :func:`~aliv3_ident.identify.motors.rpm_per_volt_time_analysis` result.
+    """
     fig, ax = new_figure(figsize=(7, 4))
     t = np.asarray(rv["time_s"])
     k = df["rpm_per_v_with_bec_rad_s_V"].to_numpy(float)
@@ -116,7 +150,17 @@ def fig_rpm_per_volt_time(df, rv):
 
 
 def fig_rpm_per_volt_lines(a5, steps, lines):
-    """Thesis Figure 3.12: RPM/V vs PWM with each motor's OLS line (Table A.5 or stand steps)."""
+    """Thesis Figure 3.12: RPM/V vs PWM with each motor's OLS line (Table A.5 or stand steps).
+
+    Parameters
+    ----------
+    a5 : pandas.DataFrame or None
+        The ``pwm_rpm_per_volt`` table (Table A.5).
+    steps : pandas.DataFrame or None
+        Thrust-stand steps (:func:`~aliv3_ident.identify.stand.stand_tables`).
+    lines : dict
+        Motor key -> RPM/V line (slope [rad/s/(V us)], intercept [rad/s/V], source, fit range).
+    """
     fig, ax = new_figure(figsize=(7, 4.5))
     for i, (mk, fit) in enumerate(sorted(lines.items())):
         col = f"C{i}"
@@ -139,7 +183,13 @@ def fig_rpm_per_volt_lines(a5, steps, lines):
 
 
 def fig_validation(validation):
-    """Thesis Figure 3.13: relative error of the RPM estimated from the RPM/V lines."""
+    """Thesis Figure 3.13: relative error of the RPM estimated from the RPM/V lines.
+
+    Parameters
+    ----------
+    validation : list of dict
+        Rows with ``motor``, ``pwm_us`` and the relative errors [1] of :func:`~aliv3_ident.identify.motors.rpm_per_volt_regressions`.
+    """
     import pandas as pd
     v = pd.DataFrame(validation)
     fig, ax = new_figure(figsize=(7, 4))
@@ -161,7 +211,15 @@ def fig_validation(validation):
 
 
 def fig_bec(df, b):
-    """Thesis Figure 3.14: RPM/V with and without the BEC powering the board (Table A.6)."""
+    """Thesis Figure 3.14: RPM/V with and without the BEC powering the board (Table A.6).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The ``bec`` table (SI columns).
+    b : dict
+        :func:`~aliv3_ident.identify.motors.bec_analysis` result.
+    """
     fig, ax = new_figure(figsize=(7, 4))
     t = df["time_s"].to_numpy(float)
     ax.plot(t, df["rpm_per_v_without_bec_rad_s_V"] / RPM, "o-", ms=3, lw=0.8, label="BEC disconnected")
@@ -178,7 +236,15 @@ def fig_bec(df, b):
 
 
 def fig_endurance(df, e):
-    """Thesis Figure 3.15: battery voltage over the endurance run, its knee and gaps (Table A.7)."""
+    """Thesis Figure 3.15: battery voltage over the endurance run, its knee and gaps (Table A.7).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The ``endurance`` table (SI columns).
+    e : dict
+        :func:`~aliv3_ident.identify.motors.endurance_analysis` result (times in s).
+    """
     fig, ax = new_figure(figsize=(7, 4))
     t = df["time_s"].to_numpy(float) / 60
     v = df["voltage_V"].to_numpy(float)
@@ -210,7 +276,17 @@ def fig_endurance(df, e):
 
 
 def fig_stand_plateaus(df, steps, name):
-    """A thrust-stand log: ESC command and thrust over time, with the steady steps averaged."""
+    """A thrust-stand log: ESC command and thrust over time, with the steady steps averaged.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The ``thrust_stand`` table (SI columns).
+    steps : pandas.DataFrame
+        Its steps (:func:`~aliv3_ident.identify.stand.stand_steps`).
+    name : str
+        The log's name.
+    """
     fig, axs = new_figure(2, 1, figsize=(7, 5), sharex=True)
     x = df["time_s"].to_numpy(float) if "time_s" in df else np.arange(len(df), dtype=float)
     axs[0].plot(x, df["pwm_us"].to_numpy(float), ".", ms=2, color="0.5", label="all samples")
@@ -233,7 +309,15 @@ def fig_stand_plateaus(df, steps, name):
 
 
 def fig_hover(out, lines):
-    """The hover point: model thrust vs PWM per motor at the nominal voltage and m g / n."""
+    """The hover point: model thrust vs PWM per motor at the nominal voltage and m g / n.
+
+    Parameters
+    ----------
+    out : dict
+        The hover stage's results (SI; PWM in us).
+    lines : dict
+        Motor key -> RPM/V line (slope [rad/s/(V us)], intercept [rad/s/V], fit range [us]).
+    """
     fig, ax = new_figure(figsize=(7, 4))
     V = out["voltage_V"]
     for i, (mk, fit) in enumerate(sorted(lines.items())):

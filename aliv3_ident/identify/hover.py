@@ -41,6 +41,11 @@ def identify_hover(inp: StageInput) -> StageResult:
     (``settings.hover.rotors``, else the number of ``vehicle.rotors``, else 4); each motor's line
     gives ``PWM = (omega0 / V - intercept) / slope`` at ``V`` = battery.nominal_voltage
     (``settings.hover.voltage_V`` overrides).  The stderr combines K_T's and the line's covariance.
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input (motors and propellers upstream results, bench.yaml, ``settings.hover``).
     """
     st = inp.settings or {}
     res = StageResult()

@@ -30,6 +30,19 @@ def detect_plateaus(pwm, t, *, tol_us: float = 0.5, min_samples: int = 3, settle
     accelerating) are dropped; if time is not monotonic inside a run, the number of samples to drop
     is taken from the median sample interval.  Returns a list of index arrays (rows kept), one per
     plateau, and the count of ramp samples rejected.
+
+    Parameters
+    ----------
+    pwm : array-like
+        ESC command per sample [us].
+    t : array-like or None
+        Sample times [s] (None: no settling time is dropped).
+    tol_us : float
+        Command tolerance within a plateau [us].
+    min_samples : int
+        Shortest plateau, in samples.
+    settle_s : float
+        Time dropped at the start of each plateau [s].
     """
     pwm = np.asarray(pwm, float)
     t = np.asarray(t, float) if t is not None else None
@@ -67,6 +80,17 @@ def stand_steps(df, meta: dict | None = None, st: dict | None = None, name: str 
     Thrust (and torque) signs: ``thrust_sign`` / ``torque_sign`` = 1, -1 or auto (log meta or
     settings; auto makes the values at high throttle positive — stands are often mounted upside down).
     Returns ``(steps DataFrame, info dict)``; SI units.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A ``thrust_stand`` table (SI columns, PWM in us).
+    meta : dict, optional
+        The log's bench.yaml keys (``thrust_sign``, ``torque_sign``, ...).
+    st : dict, optional
+        ``settings.motors.stand``.
+    name : str
+        The log's name, for messages.
     """
     import pandas as pd
 
@@ -229,7 +253,15 @@ def _mark_used(steps, st: dict, info: dict, name: str) -> None:
 
 
 def stand_tables(inp: StageInput, st: dict) -> tuple:
-    """Steps of every thrust_stand log of ``inp`` (concatenated, with ``log`` and ``motor``) and infos."""
+    """Steps of every thrust_stand log of ``inp`` (concatenated, with ``log`` and ``motor``) and infos.
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input.
+    st : dict
+        ``settings.motors.stand``.
+    """
     import pandas as pd
 
     frames, infos = [], {}
@@ -249,7 +281,15 @@ def stand_tables(inp: StageInput, st: dict) -> tuple:
 
 
 def stand_lines(steps, st: dict) -> dict:
-    """RPM/V (rad/s/V) vs PWM lines per motor from stand steps (rotor turning, in the fit range)."""
+    """RPM/V (rad/s/V) vs PWM lines per motor from stand steps (rotor turning, in the fit range).
+
+    Parameters
+    ----------
+    steps : pandas.DataFrame or None
+        Stand steps of :func:`stand_tables` (SI; PWM in us).
+    st : dict
+        ``settings.motors.rpm_per_volt`` (``fit_range_us`` [us], ``min_speed_fraction`` [1]).
+    """
     ranges = per_motor(st.get("fit_range_us"))
     dflt = setting_range(st.get("default_fit_range_us"), "settings.motors.rpm_per_volt.default_fit_range_us",
                   (-math.inf, math.inf))
