@@ -18,19 +18,54 @@ import numpy as np
 
 
 def thrust_coefficient(thrust_N, omega_rad_s, rho: float, r: float):
-    """C_T = T / (rho pi r^4 w^2) (dimensionless); T in N, w in rad/s, rho in kg/m^3, r in m."""
+    """C_T = T / (rho pi r^4 w^2) (dimensionless); T in N, w in rad/s, rho in kg/m^3, r in m.
+
+    Parameters
+    ----------
+    thrust_N : float or array-like
+        Thrust T [N].
+    omega_rad_s : float or array-like
+        Rotor speed w [rad/s].
+    rho : float
+        Air density [kg/m^3].
+    r : float
+        Propeller radius [m].
+    """
     w = np.asarray(omega_rad_s, float)
     return np.asarray(thrust_N, float) / (rho * math.pi * r ** 4 * w ** 2)
 
 
 def power_coefficient(power_W, omega_rad_s, rho: float, r: float):
-    """C_P = P / (rho pi r^5 w^3) (dimensionless); P in W (electrical V*I in the thesis)."""
+    """C_P = P / (rho pi r^5 w^3) (dimensionless); P in W (electrical V*I in the thesis).
+
+    Parameters
+    ----------
+    power_W : float or array-like
+        Power P [W].
+    omega_rad_s : float or array-like
+        Rotor speed w [rad/s].
+    rho : float
+        Air density [kg/m^3].
+    r : float
+        Propeller radius [m].
+    """
     w = np.asarray(omega_rad_s, float)
     return np.asarray(power_W, float) / (rho * math.pi * r ** 5 * w ** 3)
 
 
 def derived(c: dict, rho: float, r: float) -> dict:
-    """Add K_T = rho pi r^4 C_T, K_Q = rho pi r^5 C_P and R_e = r C_P / C_T (with stderr) to ``c``."""
+    """Add K_T = rho pi r^4 C_T, K_Q = rho pi r^5 C_P and R_e = r C_P / C_T (with stderr) to ``c``.
+
+    Parameters
+    ----------
+    c : dict
+        ``{'C_T': {...}, 'C_P': {...}}`` quantities (value, stderr, sd, ci95; dimensionless); changed
+        in place and returned.
+    rho : float
+        Air density [kg/m^3].
+    r : float
+        Propeller radius [m].
+    """
     ct, cp = c["C_T"], c["C_P"]
     ft, fq = rho * math.pi * r ** 4, rho * math.pi * r ** 5
     c["K_T"] = {"value": ft * ct["value"], "stderr": _mul(ft, ct.get("stderr")), "sd": _mul(ft, ct.get("sd"))}
