@@ -68,6 +68,13 @@ def parse_datasheet(ds: dict, *, key: str = DATASHEET_KEY) -> dict:
     ``gyroscope`` (sensitivity V/(rad/s), noise_rms V, range rad/s, parts), ``magnetometer``
     (counts_per_T, resolution T, snr dB) and ``barometer`` (noise Pa, noise_altitude m, resolution Pa,
     resolution_altitude m).  Sensors missing from the block are missing from the result.
+
+    Parameters
+    ----------
+    ds : dict
+        The ``sensors.datasheet`` mapping, with units as written in bench.yaml.
+    key : str
+        Its bench.yaml key, for errors.
     """
     if not isinstance(ds, dict):
         raise InputError("sensors.datasheet must be a mapping", file="bench.yaml", column=key)

@@ -67,7 +67,31 @@ SIGNED_KINDS = {"thrust_stand": ("thrust", "current")}
 
 @dataclass(frozen=True)
 class KindSpec:
-    """What a table of one log kind must contain."""
+    """What a table of one log kind must contain.
+
+    Attributes
+    ----------
+    required : tuple of str
+        Exact SI column names.
+    one_of : tuple of str
+        Regexes: at least one column must match each.
+    key : tuple of str
+        Columns whose combination must be unique.
+    time_increasing : bool
+        ``time_s`` [s] must be strictly increasing.
+    integer : tuple of str
+        Text columns that must hold integers.
+    no_missing : tuple of str
+        Columns where an empty or '-' cell is refused.
+    whole_pwm : bool
+        PWM commands must be whole microseconds [us].
+    min_rows : int
+        Fewest data rows.
+    description : str
+        What the kind is.
+    extra : dict
+        Free-form extras of the kind (not checked by :func:`validate`).
+    """
 
     required: tuple = ()                 # exact SI column names
     one_of: tuple = ()                   # regexes: at least one column must match each
@@ -147,7 +171,15 @@ def _check_motors(df, cols, rotors):
 def check_length(df, kind: str) -> None:
     """Refuse a campaign log with fewer data rows than its kind needs (``KindSpec.min_rows``; e.g.
     :data:`MIN_SENSOR_SAMPLES` for a sensor noise record).  Called on every log a campaign lists
-    (:func:`aliv3_ident.ingest.readers.read_log`); :func:`validate` alone accepts short tables."""
+    (:func:`aliv3_ident.ingest.readers.read_log`); :func:`validate` alone accepts short tables.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table from a reader.
+    kind : str
+        Its log kind (a key of ``KINDS``).
+    """
     spec = KINDS[kind]
     if len(df) < spec.min_rows:
         _fail(df, f"{len(df)} data rows; a '{kind}' log needs at least {spec.min_rows}",
@@ -155,7 +187,15 @@ def check_length(df, kind: str) -> None:
 
 
 def validate(df, kind: str):
-    """Check ``df`` (from a reader) against the rules of ``kind``; returns ``df`` (ints coerced)."""
+    """Check ``df`` (from a reader) against the rules of ``kind``; returns ``df`` (ints coerced).
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A table from a reader.
+    kind : str
+        Its log kind (a key of ``KINDS``).
+    """
     import numpy as np
 
     spec = KINDS[kind]

@@ -28,7 +28,13 @@ FORMATS = {
 
 
 def get_reader(fmt: str):
-    """The reader function of format ``fmt``."""
+    """The reader function of format ``fmt``.
+
+    Parameters
+    ----------
+    fmt : str
+        A key of ``FORMATS`` (``csv``, ``rcbenchmark``, ``uiuc``, ...).
+    """
     mod, func = FORMATS[fmt].split(":")
     return getattr(importlib.import_module(mod), func)
 
@@ -39,6 +45,11 @@ def read_log(spec):
     The table carries the campaign's limits (``df.attrs["limits"]``: rotor ids, ESC PWM range) for
     :func:`aliv3_ident.ingest.tables.validate`.  A reader's unexpected exception on malformed
     content becomes an :class:`InputError` naming the file.
+
+    Parameters
+    ----------
+    spec : LogSpec
+        The log (path, format, kind, meta).
     """
     import csv
 

@@ -26,7 +26,13 @@ _PLAIN = re.compile(r"^[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?$")
 
 
 def sniff_delimiter(header_line: str) -> str:
-    """``;`` or tab when the header uses it, else ``,``."""
+    """``;`` or tab when the header uses it, else ``,``.
+
+    Parameters
+    ----------
+    header_line : str
+        The file's first line.
+    """
     if "\t" in header_line:
         return "\t"
     if ";" in header_line:
@@ -35,7 +41,15 @@ def sniff_delimiter(header_line: str) -> str:
 
 
 def parse_number(cell: str, *, decimal_comma: bool) -> float:
-    """Parse one cell; raises ValueError (its message says why, may be empty) for anything but a plain number."""
+    """Parse one cell; raises ValueError (its message says why, may be empty) for anything but a plain number.
+
+    Parameters
+    ----------
+    cell : str
+        The cell text.
+    decimal_comma : bool
+        The file writes decimals with a comma (a delimiter other than ``,``).
+    """
     s = cell.strip()
     if decimal_comma:
         if "." in s:
@@ -57,6 +71,13 @@ def read_text(path: Path, *, fallback=None) -> str:
     """File text as UTF-8 (BOM stripped); InputError for empty or non-UTF-8 files.
 
     ``fallback(raw_bytes) -> encoding | None`` may name another encoding for files that are not UTF-8.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    fallback : callable, optional
+        ``fallback(raw_bytes) -> encoding | None``.
     """
     raw = Path(path).read_bytes()
     if not raw.strip():
@@ -71,7 +92,13 @@ def read_text(path: Path, *, fallback=None) -> str:
 
 
 def read_rows(path: Path):
-    """(headers, rows, delimiter): rows are (line number, cells) for non-blank lines."""
+    """(headers, rows, delimiter): rows are (line number, cells) for non-blank lines.
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file.
+    """
     text = read_text(path)
     lines = text.splitlines()
     delim = sniff_delimiter(lines[0])
@@ -100,7 +127,19 @@ def read_rows(path: Path):
 
 def si_column(path: Path, header: str, name: str, unit: str | None):
     """(SI column name, (factor, offset) or None for a text column) of one header; InputError
-    naming the header for an unknown unit."""
+    naming the header for an unknown unit.
+
+    Parameters
+    ----------
+    path : Path
+        The file, for the error.
+    header : str
+        The header as written.
+    name : str
+        Its name part (:func:`split_header`).
+    unit : str or None
+        Its unit part (None: a text column).
+    """
     if unit is None:
         return column_name(name, None), None
     try:
@@ -111,7 +150,15 @@ def si_column(path: Path, header: str, name: str, unit: str | None):
 
 
 def read(path: Path, spec=None):
-    """Read a tidy CSV log into a DataFrame with SI column names (index ``line``)."""
+    """Read a tidy CSV log into a DataFrame with SI column names (index ``line``).
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file.
+    spec : LogSpec, optional
+        The log's bench.yaml entry (the common reader signature; not used).
+    """
     headers, rows, delim = read_rows(path)
     if not headers or not any(headers):
         raise InputError("no header row", file=path, row=1)
@@ -132,6 +179,25 @@ def frame_from_rows(path: Path, headers: list, cols: list, conv: list, rows: lis
     """DataFrame from parsed rows: ``cols[i]`` is the SI name of ``headers[i]``, ``conv[i]`` its
     ``(factor, offset)`` or ``None`` for a text column.  Checks duplicate columns, missing data rows,
     row lengths and numbers (InputError naming file, row, column).  ``first`` puts that column first.
+
+    Parameters
+    ----------
+    path : Path
+        The file, for errors.
+    headers : list of str
+        Headers as written.
+    cols : list of str
+        SI column names, one per header.
+    conv : list
+        ``(factor, offset)`` per column, or None for a text column.
+    rows : list
+        ``(line number, cells)`` data rows.
+    delim : str
+        The delimiter (any but ``,`` means decimal commas).
+    pad_short_rows : bool
+        Pad rows with fewer cells than headers with empty cells instead of refusing them.
+    first : str, optional
+        Column to put first.
     """
     import pandas as pd
 

@@ -31,6 +31,13 @@ def read(path: Path, spec=None):
     InputError
         Empty or non-text file, a header other than ``RPM CT CP``, a row without three numbers,
         a negative or zero RPM.
+
+    Parameters
+    ----------
+    path : Path
+        The UIUC ``*_static_*.txt`` file.
+    spec : LogSpec, optional
+        The log's bench.yaml entry (the common reader signature; not used).
     """
     import pandas as pd
 
