@@ -115,7 +115,15 @@ def _tilt_block(bench: dict) -> dict | None:
 
 
 def base_params(bench: dict, campaign: str) -> dict:
-    """The part of params.yaml that comes straight from bench.yaml (converted to SI)."""
+    """The part of params.yaml that comes straight from bench.yaml (converted to SI).
+
+    Parameters
+    ----------
+    bench : dict
+        The bench.yaml mapping (units as written).
+    campaign : str
+        Campaign name.
+    """
     p: dict = {"schema_version": SCHEMA_VERSION, "campaign": campaign, "package_version": __version__}
     veh = {"mass": _q(bench, "vehicle.mass", "kg"), "arm_length": _q(bench, "vehicle.arm_length", "m"),
            "cg_height": _q(bench, "vehicle.cg_height", "m")}
@@ -208,7 +216,13 @@ def base_params(bench: dict, campaign: str) -> dict:
 
 
 def prune(d: dict) -> dict:
-    """Drop empty mappings (recursively)."""
+    """Drop empty mappings (recursively); quantity leaves are kept.
+
+    Parameters
+    ----------
+    d : dict
+        A params tree.
+    """
     out = {}
     for k, v in d.items():
         if isinstance(v, dict) and "value" not in v:
@@ -220,7 +234,13 @@ def prune(d: dict) -> dict:
 
 
 def deep_merge(a: dict, b: dict) -> dict:
-    """Merge ``b`` into a copy of ``a``; quantity leaves of ``b`` replace those of ``a``."""
+    """Merge ``b`` into a copy of ``a``; quantity leaves of ``b`` replace those of ``a``.
+
+    Parameters
+    ----------
+    a, b : dict
+        Params trees.
+    """
     out = copy.deepcopy(a)
     for k, v in b.items():
         if isinstance(v, dict) and "value" not in v and isinstance(out.get(k), dict) and "value" not in out[k]:
@@ -250,6 +270,11 @@ def to_si_tree(p: dict, _path: str = "") -> dict:
     ``value`` and ``ci95`` as ``raw*factor + offset`` and ``stderr``/``sd`` as ``raw*factor``, not
     rounded (the conversion is exact to the last bit of the multiplication).  Units the table does
     not know (``N*s^2/rad^2``, ``Pa^2/Hz``, ...) and SI units are left as they are.
+
+    Parameters
+    ----------
+    p : dict
+        A params tree with quantity leaves (``_path``: the key path so far, for errors).
 
     Raises
     ------
@@ -284,7 +309,13 @@ def to_si_tree(p: dict, _path: str = "") -> dict:
 
 
 def validate_params(p: dict) -> None:
-    """Raise ValueError with the failing key path if ``p`` does not satisfy the schema."""
+    """Raise ValueError with the failing key path if ``p`` does not satisfy the schema.
+
+    Parameters
+    ----------
+    p : dict
+        A params tree (parsed params.yaml).
+    """
     import jsonschema
 
     v = jsonschema.Draft202012Validator(load_schema())
@@ -305,7 +336,13 @@ HEADER = """# params.yaml — the identified model of campaign {campaign} (aliv3
 
 
 def dump(p: dict) -> str:
-    """params.yaml text (header comment + YAML)."""
+    """params.yaml text (header comment + YAML).
+
+    Parameters
+    ----------
+    p : dict
+        A params tree (parsed params.yaml).
+    """
     import yaml
 
     return HEADER.format(campaign=p.get("campaign"), version=p.get("package_version")) + \
@@ -313,7 +350,15 @@ def dump(p: dict) -> str:
 
 
 def lookup(d: dict, dotted: str):  # noqa: D103 (kept for show)
-    """The node at a dotted key (``motors.1.hover_pwm``); KeyError naming the first missing part."""
+    """The node at a dotted key (``motors.1.hover_pwm``); KeyError naming the first missing part.
+
+    Parameters
+    ----------
+    d : dict
+        A params tree.
+    dotted : str
+        Dot-separated keys; a digit part indexes a list.
+    """
     node = d
     parts = dotted.split(".") if dotted else []
     for i, part in enumerate(parts):
@@ -327,7 +372,13 @@ def lookup(d: dict, dotted: str):  # noqa: D103 (kept for show)
 
 
 def format_node(node) -> str:
-    """What ``show`` prints: a quantity's value alone, a list or mapping as JSON, else the text."""
+    """What ``show`` prints: a quantity's value alone, a list or mapping as JSON, else the text.
+
+    Parameters
+    ----------
+    node : Any
+        A node of the params tree.
+    """
     if isinstance(node, dict) and "value" in node and "unit" in node:
         node = node["value"]
     if isinstance(node, (dict, list)):
@@ -339,7 +390,13 @@ def format_node(node) -> str:
 
 def params_stage(inp):
     """Stage: merge bench.yaml constants and every identification stage's params, convert to SI
-    (:func:`to_si_tree`), validate against the schema and emit ``params.yaml``."""
+    (:func:`to_si_tree`), validate against the schema and emit ``params.yaml``.
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input (bench.yaml, campaign, upstream identification results).
+    """
     from aliv3_ident.core.results import StageResult
 
     p = base_params(inp.bench, inp.campaign or inp.bench.get("campaign", "campaign"))

@@ -97,7 +97,13 @@ def _paths(args):
 
 
 def main(argv=None) -> int:
-    """Run the command line; returns the exit code (0 ok, 1 internal error, 2 bad input, 3 FAIL under --strict)."""
+    """Run the command line; returns the exit code (0 ok, 1 internal error, 2 bad input, 3 FAIL under --strict).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default ``sys.argv[1:]``); without a command ``run`` is meant.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = build_parser()
     if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
@@ -122,7 +128,15 @@ def main(argv=None) -> int:
 
 def check_out_dir(out: Path, campaign_root: Path) -> None:
     """Refuse an output folder that is, is inside or contains the campaign folder (which is never
-    written), or that is a file or lies under one (InputError naming ``--out``)."""
+    written), or that is a file or lies under one (InputError naming ``--out``).
+
+    Parameters
+    ----------
+    out : Path
+        The ``--out`` folder.
+    campaign_root : Path
+        The campaign folder.
+    """
     from aliv3_ident.core.errors import InputError
 
     o, c = Path(out).resolve(), Path(campaign_root).resolve()

@@ -37,6 +37,25 @@ class StageDef:
     optional packages the stage imports, as ``(module, extra)`` pairs: when one is not installed the
     stage is skipped with "needs MODULE (pip install '.[EXTRA]')".  Any exception raised inside a
     stage is an error with its message, never a skip.
+
+    Attributes
+    ----------
+    name : str
+        Stage name.
+    func : callable
+        ``func(StageInput) -> StageResult`` (or a dict).
+    kinds : tuple of str
+        Log kinds it reads.
+    after : tuple of str
+        Stages it runs after.
+    role : str
+        'identify', 'params' or 'model'.
+    help : str
+        One line for ``--help``.
+    needs : tuple
+        ``(module, extra)`` optional packages.
+    defaults : tuple
+        ``(option, value)`` pairs of the pipeline's own run of this stage.
     """
 
     name: str
@@ -51,6 +70,22 @@ class StageDef:
 
 @dataclass
 class Outcome:
+    """What running (or not running) one stage came to.
+
+    Attributes
+    ----------
+    name : str
+        Stage name.
+    status : str
+        'ran', 'up to date' or 'skipped'.
+    seconds : float
+        Wall time of the run [s].
+    message : str
+        Skip reason or note.
+    result : StageResult or None
+        The stage's result, when it ran.
+    """
+
     name: str
     status: str                 # 'ran' | 'up to date' | 'skipped'
     seconds: float = 0.0
@@ -59,7 +94,13 @@ class Outcome:
 
 
 def sha256_file(path: Path) -> str:
-    """Hex sha256 of a file's bytes (read in 1 MiB chunks)."""
+    """Hex sha256 of a file's bytes (read in 1 MiB chunks).
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    """
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -68,7 +109,13 @@ def sha256_file(path: Path) -> str:
 
 
 def sha256_json(obj) -> str:
-    """Hex sha256 of a canonical JSON dump of ``obj`` (sorted keys)."""
+    """Hex sha256 of a canonical JSON dump of ``obj`` (sorted keys).
+
+    Parameters
+    ----------
+    obj : Any
+        JSON-able object (others via ``str``).
+    """
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -94,7 +141,15 @@ os.umask(_UMASK)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and an atomic rename."""
+    """Write ``data`` to ``path`` via a temporary file in the same folder and an atomic rename.
+
+    Parameters
+    ----------
+    path : Path
+        Destination (parent folders are created).
+    data : bytes
+        The content.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -111,12 +166,26 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write UTF-8 ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`)."""
+    """Write UTF-8 ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`).
+
+    Parameters
+    ----------
+    path : Path
+        Destination.
+    text : str
+        The content.
+    """
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def missing_needs(sd: "StageDef") -> str | None:
-    """The skip reason when an optional package of ``sd`` is not installed, else None."""
+    """The skip reason when an optional package of ``sd`` is not installed, else None.
+
+    Parameters
+    ----------
+    sd : StageDef
+        The stage.
+    """
     for module, extra in sd.needs:
         if importlib.util.find_spec(module) is None:
             return f"needs {module} (pip install '.[{extra}]')"
@@ -129,7 +198,23 @@ RUNNING = "RUNNING"
 
 
 class Runner:
-    """Runs the stages of one campaign into ``out`` (``data/processed/<campaign>/``)."""
+    """Runs the stages of one campaign into ``out`` (``data/processed/<campaign>/``).
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The loaded campaign.
+    out : Path
+        Output folder.
+    stages : iterable of StageDef
+        The stages it may run.
+    force : bool
+        Rerun stages even when up to date.
+    options : dict, optional
+        Stage name -> command-line options of that stage.
+    echo : callable
+        Where progress lines go (default ``print``).
+    """
 
     def __init__(self, campaign: Campaign, out: Path, stages, *, force: bool = False, options: dict | None = None,
                  echo=print):
