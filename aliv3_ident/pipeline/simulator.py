@@ -45,7 +45,13 @@ def _needs_full_model(func):
 
 @_needs_full_model
 def linearize(inp: StageInput):
-    """A, B, C, D at hover, ranks and Kalman decomposition (4.1.2, Appendix C)."""
+    """A, B, C, D at hover, ranks and Kalman decomposition (4.1.2, Appendix C).
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI).
+    """
     from sim.chapter4 import linearize_stage
 
     res = linearize_stage(_vehicle(inp))
@@ -57,7 +63,13 @@ def linearize(inp: StageInput):
 
 @_needs_full_model
 def control(inp: StageInput):
-    """LQR 12- and 6-state, continuous and discrete; step metrics (4.1.3, 4.3.1)."""
+    """LQR 12- and 6-state, continuous and discrete; step metrics (4.1.3, 4.3.1).
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI).
+    """
     from sim.chapter4 import control_stage
 
     return control_stage(_vehicle(inp))
@@ -65,7 +77,13 @@ def control(inp: StageInput):
 
 @_needs_full_model
 def scenarios(inp: StageInput):
-    """Ideal-sensor scenarios (Figures 4.1, 4.4, 4.7-4.12) and Table 4.4-like metrics."""
+    """Ideal-sensor scenarios (Figures 4.1, 4.4, 4.7-4.12) and Table 4.4-like metrics.
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI); ``settings.seed``.
+    """
     from sim.chapter4 import scenarios_stage
 
     return scenarios_stage(_vehicle(inp), seed=int(inp.settings.get("seed", 0)))
@@ -73,7 +91,13 @@ def scenarios(inp: StageInput):
 
 @_needs_full_model
 def realistic(inp: StageInput):
-    """Closed loop with EKF, high-pass vertical velocity and noisy sensors (4.3.2)."""
+    """Closed loop with EKF, high-pass vertical velocity and noisy sensors (4.3.2).
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI); ``settings`` of the stage.
+    """
     from sim.realistic import realistic_stage
 
     return realistic_stage(_vehicle(inp), settings=inp.settings)
@@ -81,7 +105,13 @@ def realistic(inp: StageInput):
 
 @_needs_full_model
 def montecarlo(inp: StageInput):
-    """Monte Carlo over the identified uncertainty (N vehicles, seeded)."""
+    """Monte Carlo over the identified uncertainty (N vehicles, seeded).
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI); ``settings`` and ``options`` of the stage.
+    """
     from sim.montecarlo import montecarlo_stage
 
     opts = dict(inp.options)
@@ -101,14 +131,26 @@ def montecarlo(inp: StageInput):
 
 @_needs_full_model
 def tilt(inp: StageInput):
-    """Tilt-rotor model with servos and GPS: trims, ranks, tilt scenarios (the thesis's future work)."""
+    """Tilt-rotor model with servos and GPS: trims, ranks, tilt scenarios (the thesis's future work).
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI); ``settings`` of the stage.
+    """
     from sim.tilt_stage import tilt_stage
 
     return tilt_stage(_vehicle(inp), settings=inp.settings)
 
 
 def validate(inp: StageInput):
-    """PASS/FAIL per criterion and the overall verdict (criteria from settings.validate)."""
+    """PASS/FAIL per criterion and the overall verdict (criteria from settings.validate).
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input: the upstream simulator stages' results and ``settings.validate``.
+    """
     from sim.verdict import validate_stage
 
     results = {}
