@@ -34,7 +34,7 @@ PACKAGES = ("aliv3_ident", "sim")
 QUANTITY_WORDS = frozenset("""
     mass thrust torque omega speed voltage current pwm rate duration time dt ts tau rho density
     radius length pressure temperature sigma inertia gravity position distance power velocity
-    acceleration force frequency freq period
+    acceleration frequency freq period
 """.split())
 
 UNIT_SUFFIXES = frozenset("""

@@ -8,7 +8,15 @@ from aliv3_ident.core.figures import new_figure
 
 
 def fig_prediction_vs_fit(crit: dict, loo_rows: list):
-    """Bars of prediction vs fit error (and the limit) per criterion; leave-one-out residuals vs PWM."""
+    """Bars of prediction vs fit error (and the limit) per criterion; leave-one-out residuals vs PWM.
+
+    Parameters
+    ----------
+    crit : dict
+        Criterion name -> ``value``, ``fit_error``, ``limit`` (relative RMS errors [1]) and ``pass``.
+    loo_rows : list of dict
+        Leave-one-out rows: ``motor``, ``pwm_us`` [us] and ``measured``, ``fit``, ``loo`` RPM/V [rad/s/V].
+    """
     fig, (a1, a2) = new_figure(1, 2, figsize=(10.0, 4.0))
     names = [n for n in ("rpm_per_volt_loo", "speed_other_logs", "thrust_K_T", "electrical_power_K_Q", "torque_K_Q")
              if n in crit]

@@ -10,7 +10,21 @@ from aliv3_ident.identify.coefficients import power_coefficient, thrust_coeffici
 
 
 def fig_coefficient(coef, col, means, region, combined):
-    """Thesis Figures 3.16-3.17: C_T or C_P per motor and PWM, used and excluded points, Table A.5 as printed."""
+    """Thesis Figures 3.16-3.17: C_T or C_P per motor and PWM, used and excluded points, Table A.5 as printed.
+
+    Parameters
+    ----------
+    coef : pandas.DataFrame
+        Table A.5's points with the recomputed coefficients [1], ``used_<col>`` and flags.
+    col : str
+        'C_T' or 'C_P'.
+    means : dict
+        Motor key -> per-motor means (:func:`~aliv3_ident.identify.propellers.motor_means`).
+    region : (float, float)
+        Operating region [us].
+    combined : dict
+        Means over motors (:func:`~aliv3_ident.identify.propellers.combine`).
+    """
     fig, ax = new_figure(figsize=(7, 4.5))
     ax.axvspan(region[0], region[1], color="0.92", label="operating region")
     tab = "c_t_tabulated" if col == "C_T" else "c_p_tabulated"
@@ -42,7 +56,25 @@ def fig_coefficient(coef, col, means, region, combined):
 def fig_stand_coefficients(steps, stand, rho, r, cats, table=None, combined=None):
     """Thrust-stand steps: T vs w^2 with K_T, and C_T, C_P (electrical), C_P_shaft per step against the
     rotor speed; operating steps filled, the others (idle holds, excluded, slow) hollow; the identified
-    values as lines (with catalogues, converted to the thesis convention)."""
+    values as lines (with catalogues, converted to the thesis convention).
+
+    Parameters
+    ----------
+    steps : pandas.DataFrame
+        Thrust-stand steps (not drawn: ``table`` holds the per-step coefficients).
+    stand : dict
+        Motor key -> stand identification (K_T [N s^2/rad^2], C_T, C_P [1], estimator).
+    rho : float
+        Air density [kg/m^3] (not used: ``table``'s coefficients are already computed).
+    r : float
+        Propeller radius [m] (not used, as ``rho``).
+    cats : dict
+        Catalogue name -> UIUC table (``speed_rad_s`` [rad/s], ``c_t_1``, ``c_p_1`` [1]).
+    table : pandas.DataFrame, optional
+        Per-step coefficients (``speed_rad_s`` [rad/s], ``thrust_N`` [N], C_T, C_P [1], ``operating``).
+    combined : dict, optional
+        Not drawn (kept for the caller's signature).
+    """
     fig, axs = new_figure(1, 2, figsize=(9, 4))
     for i, (mk, m) in enumerate(sorted(stand.items())):
         d = table[table["motor"] == mk] if table is not None else None
@@ -81,7 +113,25 @@ def fig_stand_coefficients(steps, stand, rho, r, cats, table=None, combined=None
 
 
 def fig_catalogue(cats, coef, steps, rho, r, combined, stand=None):
-    """The measured C_T, C_P vs catalogue propellers (UIUC converted to the thesis convention)."""
+    """The measured C_T, C_P vs catalogue propellers (UIUC converted to the thesis convention).
+
+    Parameters
+    ----------
+    cats : dict
+        Catalogue name -> UIUC table (``speed_rad_s`` [rad/s], ``c_t_1``, ``c_p_1`` [1]).
+    coef : pandas.DataFrame or None
+        Table A.5's points with C_T, C_P [1] and ``omega_rad_s`` [rad/s].
+    steps : pandas.DataFrame or None
+        Thrust-stand steps (SI), drawn when there is no ``coef``.
+    rho : float
+        Air density [kg/m^3].
+    r : float
+        Propeller radius [m].
+    combined : dict or None
+        The identified C_T, C_P [1], drawn as lines.
+    stand : dict, optional
+        Motor key -> per-motor ``radius_m`` [m], ``air_density_kg_m3`` [kg/m^3].
+    """
     fig, axs = new_figure(1, 2, figsize=(9, 4))
     for nm, c in sorted(cats.items()):
         axs[0].plot(c["speed_rad_s"] / RPM, c["c_t_1"], "-", lw=1.5, label=f"catalogue {nm}")

@@ -131,7 +131,13 @@ def _display_width(png: bytes) -> int:
 
 
 def checks_table(checks: list) -> str:
-    """HTML table of a stage's checks (name, ours, thesis, unit, status, reason)."""
+    """HTML table of a stage's checks (name, ours, thesis, unit, status, reason).
+
+    Parameters
+    ----------
+    checks : list of dict
+        :meth:`Check.to_dict` records.
+    """
     if not checks:
         return ""
     rows = ["<tr><th>quantity</th><th>ours</th><th>thesis</th><th>unit</th><th>difference</th>"
@@ -158,7 +164,13 @@ def _flat_quantities(p: dict, prefix=""):
 
 
 def params_table(params: dict) -> str:
-    """HTML table of every quantity leaf of params.yaml with unit, uncertainty, provenance and flags."""
+    """HTML table of every quantity leaf of params.yaml with unit, uncertainty, provenance and flags.
+
+    Parameters
+    ----------
+    params : dict
+        The parsed params.yaml.
+    """
     rows = ["<tr><th>key</th><th>value</th><th>unit</th><th>stderr / ci95</th><th>from</th><th>flags</th></tr>"]
     for key, q in _flat_quantities(params):
         unc = _fmt(q.get("stderr")) if "stderr" in q else (_fmt(q.get("ci95")) if "ci95" in q else "")
@@ -177,7 +189,13 @@ def _passcell(ok) -> str:
 
 
 def validation_html(res: dict) -> str:
-    """The verdict's criteria grouped: value, limit, pass/fail and the one-sentence why of each."""
+    """The verdict's criteria grouped: value, limit, pass/fail and the one-sentence why of each.
+
+    Parameters
+    ----------
+    res : dict
+        The validate stage's results (``criteria``, ``groups``, ``failed``, ``not_evaluated``).
+    """
     crit = res.get("criteria") or {}
     if not crit:
         return ""
@@ -207,7 +225,13 @@ def validation_html(res: dict) -> str:
 
 def montecarlo_html(res: dict) -> str:
     """Per-controller success rates with their Wilson 95 % intervals and the sensitivity ranking,
-    when the Monte Carlo stage produced them."""
+    when the Monte Carlo stage produced them.
+
+    Parameters
+    ----------
+    res : dict
+        The montecarlo stage's results (``montecarlo``).
+    """
     mc = res.get("montecarlo") or {}
     parts = []
     ctl = mc.get("controllers")
@@ -238,7 +262,13 @@ def montecarlo_html(res: dict) -> str:
 
 
 def holdout_html(res: dict) -> str:
-    """Prediction error on held-out data next to the fit error, per criterion."""
+    """Prediction error on held-out data next to the fit error, per criterion.
+
+    Parameters
+    ----------
+    res : dict
+        The holdout stage's results (``holdout.criteria``).
+    """
     crit = (res.get("holdout") or {}).get("criteria") or {}
     if not crit:
         return ""
@@ -258,7 +288,23 @@ _EXTRA = {"validate": validation_html, "montecarlo": montecarlo_html, "holdout":
 
 def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, params: dict | None,
                  verdict: str | None) -> str:
-    """The HTML text.  ``stages``: {name: result.json dict}; ``figures``: {name: [(file name, png)]}."""
+    """The HTML text of report.html.
+
+    Parameters
+    ----------
+    campaign : str
+        Campaign name.
+    stages : dict
+        Stage name -> its result.json dict.
+    figures : dict
+        Stage name -> ``[(file name, PNG bytes)]``.
+    manifest : dict
+        The run manifest (inputs and their sha256).
+    params : dict or None
+        The parsed params.yaml.
+    verdict : str or None
+        The validate stage's verdict (None: no verdict).
+    """
     v = verdict or "NONE"
     inputs = manifest.get("ingest", {})
     hashes = "".join(f"<tr><td>{html.escape(n)}</td><td>{html.escape(Path(m.get('raw', '')).name)}</td>"
@@ -335,7 +381,13 @@ def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, par
 
 
 def report_stage(inp):
-    """Stage: every upstream stage's result and figures (handed in by the runner) -> report.html."""
+    """Stage: every upstream stage's result and figures (handed in by the runner) -> report.html.
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input (``upstream``, ``figures``, ``manifest``, ``params``).
+    """
     from aliv3_ident.core.results import StageResult, _jsonable
 
     stages, figures = {}, {}
