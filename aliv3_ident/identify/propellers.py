@@ -40,6 +40,17 @@ def a5_coefficients(df, rho: float, r: float, *, approx_rel_tol: float = 0.02):
     unit (1e-4) plus the effect of the inputs' printed rounding (T to 1 g, I and V to 0.01, RPM/V to
     0.1) plus ``approx_rel_tol`` (relative): w = RPM/V * V only approximates the RPM the thesis
     measured (RPM/V is a 1000 s mean), which alone moves the coefficients by about 1 %.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The ``pwm_rpm_per_volt`` table (Table A.5, SI columns; PWM in us).
+    rho : float
+        Air density [kg/m^3].
+    r : float
+        Propeller radius [m].
+    approx_rel_tol : float
+        Relative tolerance [1] added to the flagging threshold.
     """
     import pandas as pd
 
@@ -87,6 +98,21 @@ def select_points(coef, region, rule: str, *, k: float = 3.0, exclude=None, incl
     - ``rule='none'``: keep every candidate.
 
     Returns ``{column: boolean mask (numpy) over coef rows}``.
+
+    Parameters
+    ----------
+    coef : pandas.DataFrame
+        motor, pwm_us [us], C_T, C_P [1].
+    region : (float, float)
+        Candidate PWM range [us].
+    rule : str
+        'list', 'mad' or 'none'.
+    k : float
+        MAD rule: robust sigmas [1].
+    exclude, include : dict, optional
+        List rule: motor -> PWMs [us].
+    scope : str
+        MAD rule: 'pooled' or 'motor'.
     """
     exclude = exclude or {}
     include = include or {}
@@ -123,7 +149,15 @@ def select_points(coef, region, rule: str, *, k: float = 3.0, exclude=None, incl
 
 
 def motor_means(coef, masks) -> dict:
-    """Per-motor mean, std, n and stderr of C_T and C_P over the selected points."""
+    """Per-motor mean, std, n and stderr of C_T and C_P over the selected points.
+
+    Parameters
+    ----------
+    coef : pandas.DataFrame
+        motor, pwm_us [us], C_T, C_P [1].
+    masks : dict
+        Column -> boolean mask over ``coef`` rows (:func:`select_points`).
+    """
     out = {}
     for mk in sorted(set(coef["motor"]), key=lambda s: int(s) if str(s).isdigit() else 0):
         d = {}
@@ -144,6 +178,15 @@ def combine(means: dict, rho: float, r: float) -> dict:
     With several motors the stderr is the spread between motors / sqrt(n) (the controller uses one
     propeller model for four different propellers); with one motor it is that motor's stderr.
     The between-motor standard deviation is kept as ``sd`` for Monte Carlo.
+
+    Parameters
+    ----------
+    means : dict
+        Motor key -> :func:`motor_means` entry.
+    rho : float
+        Air density [kg/m^3].
+    r : float
+        Propeller radius [m].
     """
     out = {}
     for col in ("C_T", "C_P"):
@@ -230,6 +273,11 @@ def identify_propellers(inp: StageInput) -> StageResult:
     ``operating_region_us`` [1350, 1650], ``outliers`` mad|list|none (default mad), ``mad_k`` (3),
     ``mad_scope`` pooled|motor, ``exclude_us`` / ``include_us`` {motor: [PWM, ...]} (rule 'list'),
     ``approx_rel_tol`` (0.02), ``compare_with_thesis`` (true).
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input (Table A.5, catalogue and stand logs, motors upstream, bench.yaml).
     """
     st = inp.settings or {}
     res = StageResult()

@@ -55,6 +55,21 @@ def stand_coefficients(steps, rho: float | None, r: float | None, *, min_speed_f
     so the idle holds and the low-speed steps do not decide; ``'fit'`` fits T on w^2 and V I on w^3
     through the origin with one weight per step.  K_T and K_Q do not depend on rho or r; C_T, C_P,
     C_P_shaft need both (``None``: not computed).  ``table`` holds one row per step.  SI units.
+
+    Parameters
+    ----------
+    steps : pandas.DataFrame
+        Thrust-stand steps (SI; a step's ``radius_m`` [m], ``air_density_kg_m3`` [kg/m^3] override ``r``, ``rho``).
+    rho : float or None
+        Air density [kg/m^3].
+    r : float or None
+        Propeller radius [m].
+    min_speed_fraction : float
+        A step counts as turning when ``w > min_speed_fraction * max w`` [1].
+    operating_fraction : float
+        Operating steps: ``w >= operating_fraction * max w`` [1].
+    estimator : str
+        'median' or 'fit'.
     """
     import pandas as pd
 
@@ -144,7 +159,15 @@ def stand_coefficients(steps, rho: float | None, r: float | None, *, min_speed_f
 
 def plausibility(stand: dict, st: dict) -> list[str]:
     """Warnings for physically implausible stand coefficients: C_T outside ``ct_range``, motor+ESC
-    efficiency (shaft over electrical power) outside ``efficiency_range``, a negative shaft torque."""
+    efficiency (shaft over electrical power) outside ``efficiency_range``, a negative shaft torque.
+
+    Parameters
+    ----------
+    stand : dict
+        Motor key -> :func:`stand_coefficients` entry (with its ``table``).
+    st : dict
+        ``settings.propellers`` (``ct_range``, ``efficiency_range`` [1]).
+    """
     ct_lo, ct_hi = setting_range(st.get("ct_range"), "settings.propellers.ct_range", CT_RANGE)
     e_lo, e_hi = setting_range(st.get("efficiency_range"), "settings.propellers.efficiency_range", EFFICIENCY_RANGE)
     out = []
@@ -167,7 +190,15 @@ def plausibility(stand: dict, st: dict) -> list[str]:
 
 
 def catalogue_summary(cat, w_range=None) -> dict:
-    """Mean catalogue C_T, C_P (thesis convention) over its speeds, or over ``w_range`` (rad/s)."""
+    """Mean catalogue C_T, C_P (thesis convention) over its speeds, or over ``w_range`` (rad/s).
+
+    Parameters
+    ----------
+    cat : pandas.DataFrame
+        A UIUC table (``speed_rad_s`` [rad/s], ``c_t_1``, ``c_p_1`` [1]).
+    w_range : (float, float), optional
+        Speed range [rad/s] (all speeds when none falls in it).
+    """
     w = cat["speed_rad_s"].to_numpy(float)
     sel = np.ones(len(w), bool) if w_range is None else (w >= w_range[0]) & (w <= w_range[1])
     if sel.sum() == 0:
@@ -180,7 +211,15 @@ def catalogue_summary(cat, w_range=None) -> dict:
 
 def combine_stand(stand: dict, r: float | None) -> dict:
     """One set of coefficients from the stand motors: the motor's own with one motor; else the mean
-    over the motors (stderr = between-motor sd / sqrt(n), sd kept for Monte Carlo)."""
+    over the motors (stderr = between-motor sd / sqrt(n), sd kept for Monte Carlo).
+
+    Parameters
+    ----------
+    stand : dict
+        Motor key -> :func:`stand_coefficients` entry.
+    r : float or None
+        Propeller radius [m] for R_e (None: no R_e).
+    """
     out = {}
     for k in ("K_T", "K_Q", "K_Q_shaft", "C_T", "C_P", "C_P_shaft"):
         have = [m[k] for m in stand.values() if k in m]
