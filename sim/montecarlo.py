@@ -257,6 +257,14 @@ def _progress(total: int, enabled: bool):
                 disable=not (enabled and sys.stderr.isatty()), leave=False)
 
 
+def _merge_payloads(payloads: list) -> dict:
+    """One payload with the vehicles and seeds of consecutive chunks ``payloads`` (same other keys)."""
+    out = dict(payloads[0])
+    out["vehicles"] = [v for p in payloads for v in p["vehicles"]]
+    out["seeds"] = [q for p in payloads for q in p["seeds"]]
+    return out
+
+
 def _execute(payloads: list, workers, dask, progress: bool) -> tuple[list, str]:
     total = sum(len(p["vehicles"]) for p in payloads)
     bar = _progress(total, progress)
@@ -292,8 +300,13 @@ def _execute(payloads: list, workers, dask, progress: bool) -> tuple[list, str]:
                     done(futs[f], f.result())
             backend = f"processes ({int(workers)})"
         else:
+            # in-process: the chunks fly as ONE batch (a row does not depend on the others, so this
+            # is the per-chunk computation with the per-step cost paid once instead of per chunk)
+            merged = run_chunk(_merge_payloads(payloads)) if payloads else []
+            k0 = 0
             for k, p in enumerate(payloads):
-                done(k, run_chunk(p))
+                done(k, merged[k0:k0 + len(p["vehicles"])])
+                k0 += len(p["vehicles"])
             backend = "serial"
     finally:
         if bar is not None:

@@ -468,9 +468,101 @@ def _run_rows(stack, x0, o, controller, suite, mlist, lags, imp, n_row, dt, ever
     return np.arange(r.shape[1]) * every_rec * dt, r[:, :, :16], r[:, :, 16:], t_meas, meas_rec
 
 
+class _BatchRHS:
+    """Right-hand side of :func:`sim.model._deriv` on a (12, N) state array, into preallocated rows.
+
+    Same operations in the same order as ``_deriv`` (so the same rounding, element by element), with
+    the constants (-g, inertia differences) precomputed, the rotor forces computed by :meth:`forces`
+    (once per control update when there is no lag: the input is held over the step) and every
+    intermediate written into a buffer of the instance (no allocation per plant step).
+
+    Parameters
+    ----------
+    p : VehicleStack
+        Parameters of the N rows.
+    """
+
+    def __init__(self, p):
+        N = p.n
+        self.p = p
+        self.ng = -p.g
+        self.cP, self.cQ, self.cR = p.Iz - p.Iy, p.Ix - p.Iz, p.Iy - p.Ix
+        self.nKT = -p.KT
+        self.trig = np.empty((2, 3, N))          # sin, cos of [phi, theta, psi]
+        self.tmp = np.empty((7, N))
+        self.F = np.empty((4, N))                # -thrust/m [m/s^2], Mx, My, Mz [N m]
+        self.q = np.empty((4, N))
+
+    def forces(self, w, out=None) -> np.ndarray:
+        """(4, N): -thrust / m [m/s^2], Mx, My, Mz [N m] for rotor speeds ``w`` (4 rows of N) [rad/s]."""
+        mul, add = np.multiply, np.add
+        p, q = self.p, self.q
+        F = self.F if out is None else out
+        q0, q1, q2, q3 = q
+        for i in range(4):
+            mul(w[i], w[i], out=q[i])
+        a, b = self.tmp[0], self.tmp[1]
+        # thrust = KT (q0 + q1 + q2 + q3); -thrust / m
+        add(q0, q1, out=a); add(a, q2, out=a); add(a, q3, out=a)
+        mul(p.KT, a, out=a); np.negative(a, out=a); mul(a, p.inv_m, out=F[0])
+        for row, coef, lead in ((1, p.ry, self.nKT), (2, p.rx, p.KT), (3, p.kq, None)):
+            mul(coef[0], q0, out=a)
+            for k in (1, 2, 3):
+                mul(coef[k], q[k], out=b); add(a, b, out=a)
+            if lead is None:
+                F[row] = a
+            else:
+                mul(lead, a, out=F[row])
+        return F
+
+    def __call__(self, s, F, out) -> None:
+        """Derivatives of the 12 rigid-body states ``s`` (rows) with forces ``F`` into ``out`` (rows)."""
+        mul, add, sub, div, neg = np.multiply, np.add, np.subtract, np.divide, np.negative
+        p = self.p
+        U, V, W, P, Q, R = s[0], s[1], s[2], s[3], s[4], s[5]
+        np.sin(s[9:12], out=self.trig[0])
+        np.cos(s[9:12], out=self.trig[1])
+        (sf, st, sp), (cf, ct, cp) = self.trig
+        aW, Mx, My, Mz = F
+        a, c, gct, sfst, cfst, qs, _ = self.tmp
+        o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11 = out[:12]
+        # eq. 2.96
+        mul(self.ng, st, out=o0); mul(R, V, out=a); add(o0, a, out=o0); mul(Q, W, out=a); sub(o0, a, out=o0)
+        mul(p.g, ct, out=gct)
+        mul(gct, sf, out=o1); mul(P, W, out=a); add(o1, a, out=o1); mul(R, U, out=a); sub(o1, a, out=o1)
+        mul(gct, cf, out=a); add(aW, a, out=o2); mul(Q, U, out=a); add(o2, a, out=o2)
+        mul(P, V, out=a); sub(o2, a, out=o2)
+        if p.has_drag:
+            mul(p.dx, U, out=a); sub(o0, a, out=o0)
+            mul(p.dy, V, out=a); sub(o1, a, out=o1)
+            mul(p.dz, W, out=a); sub(o2, a, out=o2)
+        # eq. 2.94
+        mul(self.cP, Q, out=a); mul(a, R, out=a); sub(Mx, a, out=a); div(a, p.Ix, out=o3)
+        mul(self.cQ, P, out=a); mul(a, R, out=a); sub(My, a, out=a); div(a, p.Iy, out=o4)
+        mul(self.cR, P, out=a); mul(a, Q, out=a); sub(Mz, a, out=a); div(a, p.Iz, out=o5)
+        # eq. 2.89
+        mul(sf, st, out=sfst); mul(cf, st, out=cfst)
+        mul(ct, cp, out=a); mul(a, U, out=o6)
+        neg(cf, out=a); mul(a, sp, out=a); mul(sfst, cp, out=c); add(a, c, out=a); mul(a, V, out=a)
+        add(o6, a, out=o6)
+        mul(sf, sp, out=a); mul(cfst, cp, out=c); add(a, c, out=a); mul(a, W, out=a); add(o6, a, out=o6)
+        mul(ct, sp, out=a); mul(a, U, out=o7)
+        mul(cf, cp, out=a); mul(sfst, sp, out=c); add(a, c, out=a); mul(a, V, out=a); add(o7, a, out=o7)
+        neg(sf, out=a); mul(a, cp, out=a); mul(cfst, sp, out=c); add(a, c, out=a); mul(a, W, out=a)
+        add(o7, a, out=o7)
+        neg(st, out=a); mul(a, U, out=o8)
+        mul(sf, ct, out=a); mul(a, V, out=a); add(o8, a, out=o8)
+        mul(cf, ct, out=a); mul(a, W, out=a); add(o8, a, out=o8)
+        # eq. 2.92
+        mul(Q, sf, out=qs); mul(R, cf, out=a); add(qs, a, out=qs)
+        div(st, ct, out=a); mul(a, qs, out=a); add(P, a, out=o9)
+        mul(Q, cf, out=o10); mul(R, sf, out=a); sub(o10, a, out=o10)
+        div(qs, ct, out=o11)
+
+
 def _run_numpy(stack, x0, o, controller, suite, mlist, lags, imp, n_row, dt, every_ctrl, every_sens,
                every_rec):
-    """'numpy' engine: all rows at once on (N,) arrays."""
+    """'numpy' engine: all rows at once, the state as one (12 or 16, N) array updated in place."""
     N = stack.n
     n_steps = max(n_row)
     if len(set(lags)) != 1:
@@ -492,69 +584,75 @@ def _run_numpy(stack, x0, o, controller, suite, mlist, lags, imp, n_row, dt, eve
 
         def command(u):
             return motor_command(u, stack, m0)
-    p = stack
-    sin, cos = np.sin, np.cos
+    rhs = _BatchRHS(stack)
     n_rec = n_steps // every_rec + 1
     rec_x = np.empty((n_rec, 16, N))
     rec_pwm = np.empty((n_rec, 4, N))
     meas_rec: dict[str, list] = {}
     t_meas: list = []
-    s = [x0[:, i].copy() for i in range(12)]
-    w_init = [o[:, i].copy() for i in range(4)]
+    ns = 16 if lag else 12
+    S = np.empty((ns, N))
+    S[:12] = x0.T
+    w_init = np.array(o.T, dtype=float)                    # (4, N)
     if lag:
-        s = s + list(w_init)
-    wcmd = None
+        S[12:] = w_init
+    Sx = np.empty((ns, N))                                 # stage state
+    K1, K2, K3, K4, T = (np.empty((ns, N)) for _ in range(5))
+    wcmd = None                                            # (4, N)
+    F = None
     pwm_cmd = None
     meas = None
     r = 0
     h = dt
     h2 = 0.5 * h
     h6 = h / 6.0
+    mul, add, subtract = np.multiply, np.add, np.subtract
+    it = stack.inv_tau
 
-    def state_array():
-        return np.array(s[:12], dtype=float).reshape(12, N).T
+    def deriv(s, out):
+        if lag:
+            rhs(s, rhs.forces(s[12:16]), out)
+            for i in range(4):  # (wcmd - w) / tau
+                subtract(wcmd[i], s[12 + i], out=out[12 + i])
+                mul(out[12 + i], it, out=out[12 + i])
+        else:
+            rhs(s, F, out)
 
     for j in range(n_steps + 1):
         t = j * dt
         while imp and imp[0][0] <= t + 1e-12:
             _, d = imp.pop(0)
-            s[:12] = [a + d[:, i] for i, a in enumerate(s[:12])]
+            add(S[:12], d.T, out=S[:12])
         xa = None
         if j % every_sens == 0:
-            xa = state_array()
-            w_now = s[12:16] if lag else (wcmd if wcmd is not None else w_init)
-            meas = _sample(suite, stack, j // every_sens, xa, np.stack(w_now, axis=-1), t, meas_rec, t_meas)
+            xa = S[:12].copy().T
+            w_now = S[12:16] if lag else (wcmd if wcmd is not None else w_init)
+            meas = _sample(suite, stack, j // every_sens, xa, w_now.T, t, meas_rec, t_meas)
         if j % every_ctrl == 0:
             if xa is None:
-                xa = state_array()
+                xa = S[:12].copy().T
             pwm_cmd = np.asarray(controller(t, meas, xa), float).reshape(N, 4)
-            wc = command(pwm_cmd)
-            wcmd = [wc[:, i] for i in range(4)]
+            wcmd = np.ascontiguousarray(command(pwm_cmd).T)
+            if not lag:
+                F = rhs.forces(wcmd)
         if j % every_rec == 0:
-            rec_x[r, :12] = np.reshape(s[:12], (12, N))
-            rec_x[r, 12:] = np.reshape(s[12:16] if lag else wcmd, (4, N))
+            rec_x[r, :12] = S[:12]
+            rec_x[r, 12:] = S[12:16] if lag else wcmd
             rec_pwm[r] = pwm_cmd.T
             r += 1
         if j == n_steps:
             break
-        # ---- RK4 step
-        if lag:
-            k1 = _deriv(s, s[12:16], p, sin, cos, wcmd)
-            s2 = [a + h2 * b for a, b in zip(s, k1)]
-            k2 = _deriv(s2, s2[12:16], p, sin, cos, wcmd)
-            s3 = [a + h2 * b for a, b in zip(s, k2)]
-            k3 = _deriv(s3, s3[12:16], p, sin, cos, wcmd)
-            s4 = [a + h * b for a, b in zip(s, k3)]
-            k4 = _deriv(s4, s4[12:16], p, sin, cos, wcmd)
-        else:
-            k1 = _deriv(s, wcmd, p, sin, cos)
-            s2 = [a + h2 * b for a, b in zip(s, k1)]
-            k2 = _deriv(s2, wcmd, p, sin, cos)
-            s3 = [a + h2 * b for a, b in zip(s, k2)]
-            k3 = _deriv(s3, wcmd, p, sin, cos)
-            s4 = [a + h * b for a, b in zip(s, k3)]
-            k4 = _deriv(s4, wcmd, p, sin, cos)
-        s = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+        # ---- RK4 step (stage sums as in _deriv's callers: a + h2 * b, a + h6 * (b1 + 2 b2 + 2 b3 + b4))
+        deriv(S, K1)
+        mul(K1, h2, out=T); add(S, T, out=Sx)
+        deriv(Sx, K2)
+        mul(K2, h2, out=T); add(S, T, out=Sx)
+        deriv(Sx, K3)
+        mul(K3, h, out=T); add(S, T, out=Sx)
+        deriv(Sx, K4)
+        mul(K2, 2.0, out=T); add(K1, T, out=T)
+        mul(K3, 2.0, out=K3); add(T, K3, out=T); add(T, K4, out=T)
+        mul(T, h6, out=T); add(S, T, out=S)
     t_rec = np.arange(r) * every_rec * dt
     return (t_rec, np.transpose(rec_x[:r], (2, 0, 1)), np.transpose(rec_pwm[:r], (2, 0, 1)),
             t_meas, meas_rec)
