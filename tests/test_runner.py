@@ -21,7 +21,8 @@ def _camp(tmp_path):
 
 
 def _status(stdout, stage):
-    line = next(l for l in stdout.splitlines() if l.startswith(stage + " "))
+    """The stage's final status line ('ran', 'up to date', 'skipped'), not its 'running ...' start line."""
+    line = next(l for l in stdout.splitlines() if l.startswith(stage + " ") and "running ..." not in l)
     return line.split()[1] + (" " + line.split()[2] if line.split()[1] == "up" else "")
 
 

@@ -21,23 +21,18 @@ import yaml
 
 from campaign_helpers import ROOT, THESIS_CAMPAIGN
 
-FAST = """
-  montecarlo:
-    n: 16
-    duration_s: 12.0
-  realistic:
-    n_seeds: 2
-    compare_variants: false
-    compare_height: false
-"""
+FAST = {"montecarlo": {"n": 16, "duration_s": 12.0},
+        "realistic": {"n_seeds": 2, "compare_variants": False, "compare_height": False}}
 
 
 def _fast_copy(tmp_path, name="camp"):
+    """A copy of the default campaign whose Monte Carlo and realistic loop are small (same checks)."""
     camp = tmp_path / name
     shutil.copytree(THESIS_CAMPAIGN, camp)
-    text = (camp / "bench.yaml").read_text(encoding="utf-8")
-    assert "\nsettings:\n" in text
-    (camp / "bench.yaml").write_text(text.replace("\nsettings:\n", "\nsettings:" + FAST, 1), encoding="utf-8")
+    bench = yaml.safe_load((camp / "bench.yaml").read_text(encoding="utf-8"))
+    for stage, kv in FAST.items():
+        bench.setdefault("settings", {}).setdefault(stage, {}).update(kv)
+    (camp / "bench.yaml").write_text(yaml.safe_dump(bench, sort_keys=False), encoding="utf-8")
     return camp
 
 
@@ -52,10 +47,10 @@ def _validate(camp, out):
 @pytest.mark.slow
 def test_doubled_mass_fails_naming_thrust_to_weight(tmp_path):
     camp = _fast_copy(tmp_path)
-    text = (camp / "bench.yaml").read_text(encoding="utf-8")
-    assert "mass: {value: 1.903, unit: kg" in text
-    (camp / "bench.yaml").write_text(text.replace("mass: {value: 1.903, unit: kg", "mass: {value: 3.806, unit: kg"),
-                                     encoding="utf-8")
+    bench = yaml.safe_load((camp / "bench.yaml").read_text(encoding="utf-8"))
+    assert bench["vehicle"]["mass"]["value"] == 1.903
+    bench["vehicle"]["mass"]["value"] = 3.806
+    (camp / "bench.yaml").write_text(yaml.safe_dump(bench, sort_keys=False), encoding="utf-8")
     p, res = _validate(camp, tmp_path / "out")
     assert p.returncode == 3, p.stderr
     assert res["verdict"] == "FAIL" and "thrust_to_weight" in res["failed"]
