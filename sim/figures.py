@@ -11,7 +11,39 @@ import numpy as np
 
 from sim.util import new_figure
 
-__all__ = ["fig_singular_values", "fig_poles12", "fig_discrete_poles", "fig_step6", "fig_states", "fig_quantiser", "fig_attitude_estimation", "fig_initial_condition", "fig_ekf_variants", "fig_montecarlo_distributions", "fig_sensitivity", "fig_accelerometer_models"]
+#: a long trajectory is drawn as the min/max envelope of this many consecutive buckets (at most twice
+#: as many points per line, several per pixel column of the widest axes: the same picture)
+PLOT_BUCKETS = 1000
+
+
+def thin(t, y, buckets: int = PLOT_BUCKETS):
+    """Points of the line (``t``, ``y``) to draw: each bucket's minimum and maximum, in order.
+
+    Parameters
+    ----------
+    t, y : (K,) array_like
+        Abscissa (e.g. time [s]) and values (any unit).
+    buckets : int
+        Number of consecutive buckets; a line of at most ``2 * buckets`` points is returned whole.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        The kept abscissae and values (the first and last points always kept; a NaN stays a gap).
+    """
+    t, y = np.asarray(t), np.asarray(y)
+    n = y.shape[0]
+    if n <= 2 * buckets:
+        return t, y
+    b = -(-n // buckets)
+    m = n // b * b
+    blk = y[:m].reshape(-1, b)
+    base = np.arange(blk.shape[0]) * b
+    idx = np.unique(np.concatenate([base + blk.argmin(axis=1), base + blk.argmax(axis=1),
+                                    np.arange(m, n), [0, n - 1]]))
+    return t[idx], y[idx]
+
+__all__ = ["PLOT_BUCKETS", "thin", "fig_singular_values", "fig_poles12", "fig_discrete_poles", "fig_step6", "fig_states", "fig_quantiser", "fig_attitude_estimation", "fig_initial_condition", "fig_ekf_variants", "fig_montecarlo_distributions", "fig_sensitivity", "fig_accelerometer_models"]
 
 
 def fig_singular_values(rc, ro, rc_fd):
@@ -85,14 +117,14 @@ def fig_states(res, title):
               ((9, 10, 11), "angle [deg]", ("phi", "theta", "psi"), 180 / np.pi)]
     for ax, (idx, lab, names, k) in zip(axs.flat, groups):
         for i, n in zip(idx, names):
-            ax.plot(t, x[:, i] * k, label=n)
+            ax.plot(*thin(t, x[:, i] * k), label=n)
         ax.set_ylabel(lab)
         ax.set_xlabel("t [s]")
         ax.legend(fontsize=8, loc="best")
         ax.grid(alpha=0.3)
     for j in range(4):
-        axs[2, 0].plot(t, res.sim.pwm[0, :, j], label=f"PWM{j + 1}")
-        axs[2, 1].plot(t, res.sim.omega[0, :, j], label=f"omega{j + 1}")
+        axs[2, 0].plot(*thin(t, res.sim.pwm[0, :, j]), label=f"PWM{j + 1}")
+        axs[2, 1].plot(*thin(t, res.sim.omega[0, :, j]), label=f"omega{j + 1}")
     axs[2, 0].set_ylabel("PWM command [us]")
     axs[2, 1].set_ylabel("rotor speed [rad/s]")
     for ax in axs[2]:
@@ -108,9 +140,9 @@ def fig_quantiser(with_q, without_q):
     fig, axs = new_figure(1, 2, figsize=(10, 4))
     for res, lab in ((with_q, "with quantiser"), (without_q, "without quantiser")):
         t, x = res.sim.t, res.sim.x[0]
-        axs[0].plot(t, np.degrees(x[:, 9]), label=f"phi, {lab}")
-        axs[0].plot(t, np.degrees(x[:, 10]), "--", label=f"theta, {lab}")
-        axs[1].plot(t, np.hypot(x[:, 6], x[:, 7]), label=lab)
+        axs[0].plot(*thin(t, np.degrees(x[:, 9])), label=f"phi, {lab}")
+        axs[0].plot(*thin(t, np.degrees(x[:, 10])), "--", label=f"theta, {lab}")
+        axs[1].plot(*thin(t, np.hypot(x[:, 6], x[:, 7])), label=lab)
     axs[0].set_xlabel("t [s]")
     axs[0].set_ylabel("attitude [deg]")
     axs[1].set_xlabel("t [s]")

@@ -492,6 +492,17 @@ class _BatchRHS:
         self.tmp = np.empty((7, N))
         self.F = np.empty((4, N))                # -thrust/m [m/s^2], Mx, My, Mz [N m]
         self.q = np.empty((4, N))
+        self._trig = tuple(self.trig.reshape(6, N))
+        self._tmp = tuple(self.tmp[:6])
+        self._views = {}
+
+    def _rows(self, s) -> tuple:
+        """(row views, ``s[9:12]``) of the (k, N) buffer ``s``, made once per buffer."""
+        v = self._views.get(id(s))
+        if v is None or v[0] is not s:
+            v = (s, tuple(s), s[9:12] if s.shape[0] >= 12 else None)
+            self._views[id(s)] = v
+        return v[1], v[2]
 
     def forces(self, w, out=None) -> np.ndarray:
         """(4, N): -thrust / m [m/s^2], Mx, My, Mz [N m] for rotor speeds ``w`` (4 rows of N) [rad/s]."""
@@ -519,13 +530,14 @@ class _BatchRHS:
         """Derivatives of the 12 rigid-body states ``s`` (rows) with forces ``F`` into ``out`` (rows)."""
         mul, add, sub, div, neg = np.multiply, np.add, np.subtract, np.divide, np.negative
         p = self.p
-        U, V, W, P, Q, R = s[0], s[1], s[2], s[3], s[4], s[5]
-        np.sin(s[9:12], out=self.trig[0])
-        np.cos(s[9:12], out=self.trig[1])
-        (sf, st, sp), (cf, ct, cp) = self.trig
-        aW, Mx, My, Mz = F
-        a, c, gct, sfst, cfst, qs, _ = self.tmp
-        o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11 = out[:12]
+        rows, ang = self._rows(s)
+        U, V, W, P, Q, R = rows[:6]
+        np.sin(ang, out=self.trig[0])
+        np.cos(ang, out=self.trig[1])
+        sf, st, sp, cf, ct, cp = self._trig
+        aW, Mx, My, Mz = self._rows(F)[0]
+        a, c, gct, sfst, cfst, qs = self._tmp
+        o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, o11 = self._rows(out)[0][:12]
         # eq. 2.96
         mul(self.ng, st, out=o0); mul(R, V, out=a); add(o0, a, out=o0); mul(Q, W, out=a); sub(o0, a, out=o0)
         mul(p.g, ct, out=gct)
