@@ -34,6 +34,24 @@ def cli(tmp_path, capsys):
 
 
 @pytest.fixture(scope="session")
+def default_outputs(tmp_path_factory) -> Path:
+    """The output folder of ONE full run of the default campaign per test session (read-only!).
+
+    Shared by every test (and every xdist worker: the folder is in the session's common temporary
+    root and the runner's folder lock makes the second worker wait, then find everything up to date).
+    """
+    import subprocess
+    import sys
+
+    from campaign_helpers import ROOT
+
+    out = tmp_path_factory.getbasetemp().parent / "default_run"
+    subprocess.run([sys.executable, str(ROOT / "pipeline.py"), "run", "--campaign", str(THESIS_CAMPAIGN),
+                    "--out", str(out), "-q"], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    return out
+
+
+@pytest.fixture(scope="session")
 def params_path():
     """The hand-written params.yaml with the thesis's printed values."""
     return PARAMS_THESIS

@@ -60,13 +60,11 @@ def _printed(v) -> bool:
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    from aliv3_ident.pipeline.cli import main
-    from campaign_helpers import THESIS_CAMPAIGN
-
-    out = tmp_path_factory.mktemp("honest") / "out"
-    assert main(["params", "--campaign", str(THESIS_CAMPAIGN), "--out", str(out), "-q"]) == 0
-    stages = {p.parent.name: json.loads(p.read_text()) for p in (out / "stages").glob("*/result.json")}
+def run(default_outputs):
+    out = default_outputs
+    identify = {"inertia", "motors", "propellers", "hover", "holdout", "sensors", "noise", "params"}
+    stages = {p.parent.name: json.loads(p.read_text()) for p in (out / "stages").glob("*/result.json")
+              if p.parent.name in identify}
     return {"stages": stages, "params": yaml.safe_load((out / "params.yaml").read_text())}
 
 

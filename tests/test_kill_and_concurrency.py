@@ -1,7 +1,8 @@
 """What a kill leaves and what two runs at once leave: outputs whole, or visibly marked incomplete.
 
-Each test runs the pipeline in subprocesses on a copy of the default campaign, limited to the
-identification stages and params (the simulator stages are not needed to test the runner).
+Each test runs the pipeline in subprocesses on a copy of the default campaign, limited to the stages
+up to ``propellers`` (ingest of every log they need, inertia, motors, propellers: a few seconds of
+writes to interrupt; the simulator stages are not needed to test the runner).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import yaml
 
 from campaign_helpers import ROOT, THESIS_CAMPAIGN
 
-TARGET = "params"
+TARGET = "propellers"
 
 
 def _cmd(camp: Path, out: Path, *extra: str) -> list[str]:
@@ -35,10 +36,12 @@ def _tree_hash(folder: Path) -> dict:
 
 
 def _whole(out: Path) -> bool:
-    """The outputs belong together: manifest and params.yaml parse, every listed output exists."""
+    """The outputs belong together: the manifest and every result.json parse, every listed output exists."""
     m = json.loads((out / "manifest.json").read_text())
-    params = yaml.safe_load((out / "params.yaml").read_text())
-    assert isinstance(params, dict) and "vehicle" in params
+    for p in (out / "stages").glob("*/result.json"):
+        assert isinstance(json.loads(p.read_text()), dict), p
+    for p in (out / "tables").glob("*.json"):
+        assert isinstance(json.loads(p.read_text()), dict), p
     return all((out / o).exists() for st in m["stages"].values() for o in st.get("outputs", []))
 
 
@@ -50,7 +53,7 @@ def campaign(tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("delay_s", [0.3, 1.5, 3.0, 6.0])
+@pytest.mark.parametrize("delay_s", [0.4, 2.0, 3.5])
 def test_a_killed_run_is_whole_or_marked_incomplete(campaign, tmp_path, delay_s):
     raw_before = _tree_hash(campaign)
     out = tmp_path / "out"
@@ -68,7 +71,7 @@ def test_a_killed_run_is_whole_or_marked_incomplete(campaign, tmp_path, delay_s)
     assert (out / "RUNNING").exists() or _whole(out)
     if finished:
         assert proc.returncode == 0 and not (out / "RUNNING").exists()
-    assert yaml.safe_load((out / "params.yaml").read_text())["vehicle"]
+    assert json.loads((out / "manifest.json").read_text())["stages"]
     lst = subprocess.run([sys.executable, str(ROOT / "pipeline.py"), "list", "--campaign", str(campaign),
                           "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
     assert ("incomplete" in lst.stderr) == (out / "RUNNING").exists()

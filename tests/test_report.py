@@ -14,13 +14,9 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--dis
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    from aliv3_ident.pipeline.cli import main
-    from campaign_helpers import THESIS_CAMPAIGN
-
-    out = tmp_path_factory.mktemp("report") / "out"
-    assert main(["report", "--campaign", str(THESIS_CAMPAIGN), "--out", str(out), "-q"]) == 0
-    return out / "report.html"
+def report(default_outputs):
+    """report.html of the session's one full run of the default campaign."""
+    return default_outputs / "report.html"
 
 
 def test_report_is_self_contained(report):

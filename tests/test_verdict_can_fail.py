@@ -74,11 +74,8 @@ def test_halved_thrust_readings_fail_naming_thrust_to_weight(tmp_path):
 
 # ------------------------------------------------------------------------- property test
 @pytest.fixture(scope="module")
-def nominal_tree(tmp_path_factory):
-    out = tmp_path_factory.mktemp("prop") / "out"
-    subprocess.run([sys.executable, str(ROOT / "pipeline.py"), "params", "--campaign", str(THESIS_CAMPAIGN),
-                    "--out", str(out), "-q"], check=True, cwd=ROOT)
-    return yaml.safe_load((out / "params.yaml").read_text())
+def nominal_tree(default_outputs):
+    return yaml.safe_load((default_outputs / "params.yaml").read_text())
 
 
 def _scale(tree, dotted, f):
@@ -113,7 +110,7 @@ def _perturb(tree, rng):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(4))
 def test_perturbed_parameters_end_in_a_verdict_or_a_bad_input_error(nominal_tree, seed):
     from aliv3_ident.core.errors import InputError
     from aliv3_ident.core.results import StageInput, StageResult

@@ -407,6 +407,9 @@ class Runner:
             self._keys.clear()
             self.check_owner()
             self.clean_leftovers()
+            # we hold the lock, so a marker left in the folder is a killed run's: this run completes
+            # what it needs and then clears it (even when every stage turns out to be up to date)
+            self._running = (self.out / RUNNING).exists()
             outcomes = []
             self.ingest([n for n in names])
             for n in names:
