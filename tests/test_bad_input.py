@@ -146,16 +146,17 @@ def test_inertia_amplitude_order(tmp_path, cli):
 
 
 def test_bad_input_keeps_previous_outputs(thesis_campaign, tmp_path, cli):
+    """The motors stage (it reads pwm_rpm.csv) and its outputs: kept whole when the log turns bad."""
     out = tmp_path / "out"
-    code, _, _ = cli("params", "--campaign", thesis_campaign, "--out", out)
+    code, _, _ = cli("motors", "--campaign", thesis_campaign, "--out", out)
     assert code == 0
-    before = (out / "params.yaml").read_bytes()
+    before = (out / "stages" / "motors" / "result.json").read_bytes()
     tables_before = {p.name: p.read_bytes() for p in (out / "tables").iterdir()}
     raw = thesis_campaign / "pwm_rpm.csv"
     raw_text = raw.read_text()
     raw.write_text(raw_text.replace("1150;2903", "1150;29O3"))
-    code, _, err = cli("params", "--campaign", thesis_campaign, "--out", out)
+    code, _, err = cli("motors", "--campaign", thesis_campaign, "--out", out)
     assert code == 2 and "pwm_rpm.csv" in err and "row 4" in err
-    assert (out / "params.yaml").read_bytes() == before
+    assert (out / "stages" / "motors" / "result.json").read_bytes() == before
     assert {p.name: p.read_bytes() for p in (out / "tables").iterdir()} == tables_before
     assert raw.read_text() == raw_text.replace("1150;2903", "1150;29O3")  # raw data untouched by the program
