@@ -114,6 +114,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("interrupted; previous complete outputs are kept", file=sys.stderr)
         return 130
+    except BrokenPipeError:          # output piped into head/less that closed early: not an error
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 0
     except Exception as e:  # noqa: BLE001 - one clear line for the user, not a traceback
         from aliv3_ident.core.errors import InputError, StageError
 
