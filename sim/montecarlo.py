@@ -27,8 +27,9 @@ the drawn parameters by how well |deviation| separates its failures from its suc
 Execution: all controllers, tests and vehicles of a chunk fly in ONE vectorised batch
 (:func:`sim.closedloop.run_loops`); by default the chunk is the whole batch (serial) or n / ``workers``
 vehicles. Every row of a batch is computed independently of the others, so the results are identical
-for any chunking, any ``workers`` and for Dask. Chunks run in-process, in a ``ProcessPoolExecutor``
-(``workers`` > 1) or on a Dask cluster (``dask`` = scheduler address or a ``distributed.Client``).
+for any chunking, any ``workers`` and for Dask. Chunks run in a ``ProcessPoolExecutor`` (``workers`` > 1)
+or on a Dask cluster (``dask`` = scheduler address or a ``distributed.Client``); in-process, all chunks
+fly together as one batch (the per-step Python cost is then paid once, not once per chunk).
 A tqdm progress bar on stderr shows the vehicles done (only on a terminal; ``progress: false``
 switches it off).
 """

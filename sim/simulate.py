@@ -13,7 +13,8 @@ Loop (all clocks derived from the plant step, so rates must divide the plant rat
 
 The same seeds give the same trajectory; vehicle i of a batch equals a single run with seed
 ``seeds[i]``. The single-vehicle path runs on Python floats (no per-step numpy overhead); the
-batch path on numpy arrays of shape (N,).
+batch path on one (12, N) state array (16 rows with the motor lag) updated in place, with the
+operations of :func:`sim.model._deriv` in its order (the same rounding).
 """
 from __future__ import annotations
 
