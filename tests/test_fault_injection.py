@@ -370,14 +370,15 @@ def test_legitimate_alias_still_works():
 
 
 def test_mass_in_grams_is_read_as_grams():
-    from aliv3_ident.ingest.campaign import bench_value
+    from aliv3_ident.ingest.bench_values import bench_value
 
     assert bench_value({"vehicle": {"mass": {"value": 1903, "unit": "g"}}}, "vehicle.mass", "kg") == pytest.approx(1.903)
     assert bench_value({"vehicle": {"mass": {"value": 1.903, "unit": "kg"}}}, "vehicle.mass", "kg") == pytest.approx(1.903)
 
 
 def test_mass_in_grams_loads(tmp_path):
-    from aliv3_ident.ingest.campaign import bench_value, load_campaign
+    from aliv3_ident.ingest.bench_values import bench_value
+    from aliv3_ident.ingest.campaign import load_campaign
 
     camp = tmp_path / CAMP
     shutil.copytree(THESIS_CAMPAIGN, camp)

@@ -4,7 +4,7 @@ import math
 import pytest
 
 from aliv3_ident.core.units import G0, RPM, to_si
-from aliv3_ident.ingest.campaign import air_density, bench_value, parse_prop_size, propeller_radius
+from aliv3_ident.ingest.bench_values import air_density, bench_value, parse_prop_size, propeller_radius
 from aliv3_ident.core.errors import InputError
 
 

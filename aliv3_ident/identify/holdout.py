@@ -77,7 +77,7 @@ import numpy as np
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import StageInput, StageResult
 from aliv3_ident.identify.figures_holdout import fig_prediction_vs_fit
-from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.ingest.bench_values import bench_value
 
 STAGE = "holdout"
 RPM = 2.0 * math.pi / 60.0          # rad/s per rpm

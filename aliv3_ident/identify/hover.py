@@ -17,7 +17,7 @@ from aliv3_ident.core.units import RPM
 from aliv3_ident.identify import figures_motors as figs
 from aliv3_ident.identify.motors import THESIS, THESIS_LINES, current_at_pwm
 from aliv3_ident.identify.settings import motor_key, round_sig, setting_float
-from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.ingest.bench_values import bench_value
 
 HOVER_STAGE = "hover"
 

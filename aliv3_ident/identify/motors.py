@@ -24,7 +24,7 @@ from aliv3_ident.identify import figures_motors as figs
 from aliv3_ident.identify.fitting import ols_fit, robust_sigma, scale_fit
 from aliv3_ident.identify.settings import column_header, motor_key, per_motor, round_sig, setting_float, setting_range
 from aliv3_ident.identify.stand import stand_lines, stand_tables
-from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.ingest.bench_values import bench_value
 
 STAGE = "motors"
 

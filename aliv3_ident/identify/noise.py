@@ -27,7 +27,7 @@ from aliv3_ident.identify.noise_stats import (allan_parameters, altitude_from_pr
                                               time_base, variance_rel_stderr, welch_psd, white_level)
 from aliv3_ident.identify.settings import setting_float
 from aliv3_ident.identify.sensors import AXES, THESIS
-from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.ingest.bench_values import bench_value
 
 CONDITIONS = ("motors_off", "motors_on")
 

@@ -24,7 +24,7 @@ from aliv3_ident.identify.fitting import ols_fit, robust_sigma
 from aliv3_ident.identify.settings import motor_key, per_motor, round_sig, setting_float, setting_range
 from aliv3_ident.identify.stand import stand_tables
 from aliv3_ident.identify.stand_coefficients import catalogue_summary, combine_stand, plausibility, stand_coefficients
-from aliv3_ident.ingest.campaign import air_density, propeller_radius
+from aliv3_ident.ingest.bench_values import air_density, propeller_radius
 
 STAGE = "propellers"
 # Table 3.5 (printed)

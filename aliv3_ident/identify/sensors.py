@@ -16,7 +16,7 @@ from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import Check, StageInput, StageResult, _jsonable, compare, quantity
 from aliv3_ident.core.units import DEG
 from aliv3_ident.identify.noise_stats import altitude_sensitivity, white_power
-from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.ingest.bench_values import bench_value
 from aliv3_ident.ingest.datasheet import parse_datasheet
 
 AXES = ("x", "y", "z")

@@ -14,7 +14,7 @@ from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import StageInput
 from aliv3_ident.identify.fitting import ols_fit
 from aliv3_ident.identify.settings import column_header, motor_key, per_motor, setting_float, setting_range, sign_setting
-from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.ingest.bench_values import bench_value
 
 #: A motor-off thrust smaller than this (N, half a gram-force: below a stand's resolution) is not subtracted.
 TARE_MIN_N = 0.5e-3 * 9.80665

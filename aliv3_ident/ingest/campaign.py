@@ -6,30 +6,56 @@ known log kinds and formats, and every path must resolve inside the campaign fol
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import LogSpec
+from aliv3_ident.ingest.bench_values import BENCH_FILE, bench_value, propeller_radius
 
 
 @dataclass(frozen=True)
 class CampaignLog(LogSpec):
     """A :class:`LogSpec` that also carries the campaign's limits (rotor ids, ESC PWM range), so
-    :func:`aliv3_ident.ingest.tables.validate` can refuse unknown motors and out-of-range PWM."""
+    :func:`aliv3_ident.ingest.tables.validate` can refuse unknown motors and out-of-range PWM.
+
+    Attributes
+    ----------
+    name, kind, format : str
+        The log's name, table kind and reader, as in bench.yaml.
+    path : Path
+        The log file, resolved inside the campaign folder.
+    meta : dict
+        The log entry's other bench.yaml keys.
+    limits : dict
+        ``{"rotors": tuple of rotor ids or None, "pwm_us": (lo, hi)}``, the ESC range in us
+        (:func:`check_bench`).
+    """
 
     limits: dict = field(default_factory=dict)
 
-BENCH_FILE = "bench.yaml"
 _NUMBER_TEXT = re.compile(r"^\s*[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)[eE][+-]?[0-9]+\s*$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
 @dataclass(frozen=True)
 class Campaign:
-    """A loaded campaign: its folder, name, the bench.yaml mapping and its logs."""
+    """A loaded campaign: its folder, name, the bench.yaml mapping and its logs.
+
+    Attributes
+    ----------
+    root : Path
+        The campaign folder.
+    name : str
+        bench.yaml ``campaign``, else the folder's name.
+    bench : dict
+        The parsed bench.yaml.
+    logs : dict
+        Log name -> :class:`CampaignLog`.
+    limits : dict
+        Rotor ids and ESC PWM range [us] the tables are checked against (:func:`check_bench`).
+    """
 
     root: Path
     name: str
@@ -257,7 +283,20 @@ def _schema_messages(err) -> list[tuple[str, str]]:
 def check_schema(bench: dict, path) -> None:
     """Check bench.yaml against its JSON Schema (:func:`load_bench_schema`): block types, the known
     keys and types of each stage's ``settings``.  Every error is reported at once: one error as the
-    usual one-line message naming the key; several as ``N errors in bench.yaml`` then one line each."""
+    usual one-line message naming the key; several as ``N errors in bench.yaml`` then one line each.
+
+    Parameters
+    ----------
+    bench : dict
+        The parsed bench.yaml.
+    path : str or Path
+        The bench.yaml file, named in the error.
+
+    Raises
+    ------
+    InputError
+        When the mapping does not follow the schema.
+    """
     import jsonschema
 
     validator = jsonschema.Draft202012Validator(load_bench_schema())
@@ -273,7 +312,29 @@ def check_schema(bench: dict, path) -> None:
 
 
 def resolve_inside(root: Path, rel: str, *, file: Path, key: str) -> Path:
-    """Resolve ``rel`` against ``root``; refuse absolute paths and anything outside ``root``."""
+    """Resolve ``rel`` against ``root``; refuse absolute paths and anything outside ``root``.
+
+    Parameters
+    ----------
+    root : Path
+        The campaign folder.
+    rel : str
+        A path from bench.yaml, relative to ``root``.
+    file : Path
+        The bench.yaml file, named in the error.
+    key : str
+        The dotted bench.yaml key that holds ``rel`` (``logs[2].path``), named in the error.
+
+    Returns
+    -------
+    Path
+        The resolved absolute path (it need not exist).
+
+    Raises
+    ------
+    InputError
+        ``rel`` is empty, not a string, absolute, or resolves outside ``root``.
+    """
     if not isinstance(rel, str) or not rel.strip():
         raise InputError("path must be a non-empty string", file=file, column=key)
     p = Path(rel)
@@ -290,6 +351,16 @@ def resolve_inside(root: Path, rel: str, *, file: Path, key: str) -> Path:
 
 def load_campaign(root: str | Path) -> Campaign:
     """Load and check ``<root>/bench.yaml``.
+
+    Parameters
+    ----------
+    root : str or Path
+        The campaign folder.
+
+    Returns
+    -------
+    Campaign
+        The campaign with its checked logs and limits.
 
     Raises
     ------
@@ -348,122 +419,6 @@ def load_campaign(root: str | Path) -> Campaign:
         _check_log_meta(meta, limits, bench_path, key)
         logs[lname] = CampaignLog(lname, kind, fmt, path, meta, limits=limits)
     return Campaign(root=root, name=name, bench=bench, logs=logs, limits=limits)
-
-
-def bench_value(bench: dict, dotted: str, unit: str | None = None, default=None, *, required: bool = False,
-                file: str = BENCH_FILE):
-    """A number from bench.yaml given as ``x`` or ``{value: x, unit: u}``, converted to ``unit``.
-
-    Conversion uses :mod:`aliv3_ident.core.units` when the written unit differs from the expected one.
-    """
-    from aliv3_ident.core.units import to_si
-
-    node = bench
-    for part in dotted.split("."):
-        if not isinstance(node, dict) or part not in node:
-            if required:
-                raise InputError("missing required value", file=file, column=dotted)
-            return default
-        node = node[part]
-    given_unit = None
-    if isinstance(node, dict):
-        if "value" not in node:
-            raise InputError("expected a number or {value, unit}", file=file, column=dotted)
-        given_unit, node = node.get("unit"), node["value"]
-    if isinstance(node, list):
-        vals = []
-        for i, x in enumerate(node):
-            try:
-                if isinstance(x, bool):
-                    raise TypeError
-                vals.append(float(x))
-            except (TypeError, ValueError):
-                raise InputError(f"'{x}' is not a number", file=file, column=f"{dotted}[{i}]") from None
-        if unit is not None and given_unit is not None and given_unit != unit:
-            return [bench_value({"q": {"value": x, "unit": given_unit}}, "q", unit, file=file) for x in vals]
-        return vals
-    if isinstance(node, str):
-        return node
-    try:
-        if isinstance(node, bool):
-            raise TypeError
-        val = float(node)
-    except (TypeError, ValueError):
-        raise InputError(f"'{node}' is not a number", file=file, column=dotted) from None
-    if not math.isfinite(val):
-        raise InputError(f"{val} is not a finite number", file=file, column=dotted)
-    if unit is None or given_unit is None or given_unit == unit:
-        return val
-    if not isinstance(given_unit, str):
-        raise InputError(f"unit must be text, got {given_unit!r}", file=file, column=dotted)
-    try:
-        tok_w, fac_w, off_w = to_si(unit)
-        # where a mass is expected, ``g`` is the gram (``gf`` is gram-force, a force)
-        tok_g, fac_g, off_g = to_si(given_unit, want=tok_w)
-    except KeyError as e:
-        raise InputError(f"unknown unit '{e.args[0]}'", file=file, column=dotted) from None
-    if tok_w == "kg" and tok_g == "N":
-        raise InputError(f"'{given_unit}' is a force; a mass is written in g or kg", file=file, column=dotted)
-    if tok_g != tok_w:
-        raise InputError(f"unit '{given_unit}' cannot be converted to '{unit}'", file=file, column=dotted)
-    return ((val * fac_g + off_g) - off_w) / fac_w
-
-
-#: ISA sea-level air density (kg/m^3), used (flagged ``assumed``) when bench.yaml gives neither
-#: conditions.air_density nor conditions.temperature and pressure.
-ISA_AIR_DENSITY = 1.225
-#: Specific gas constant of dry air (J/(kg K)) for rho = p / (R T).
-R_AIR = 287.05
-_PROP_SIZE = re.compile(r"^\s*(?P<d>[0-9]+(?:\.[0-9]+)?)\s*[xX×*]\s*(?P<p>[0-9]+(?:\.[0-9]+)?)\s*(?:in|\")?\s*$")
-
-
-def parse_prop_size(text) -> tuple[float, float] | None:
-    """``"10x4.7"`` (diameter x pitch, inches, as propellers are sold) -> (diameter m, pitch m)."""
-    m = _PROP_SIZE.match(str(text))
-    if not m:
-        return None
-    return float(m.group("d")) * 0.0254, float(m.group("p")) * 0.0254
-
-
-def propeller_radius(bench: dict, file: str = BENCH_FILE) -> tuple[float | None, str | None]:
-    """(radius m, where it came from) from ``propeller.radius``, ``propeller.diameter`` (radius =
-    diameter / 2) or ``propeller.size`` ("10x4.7": diameter x pitch in inches); (None, None) if none."""
-    prop = bench.get("propeller") or {}
-    if not isinstance(prop, dict):
-        return None, None
-    r = bench_value(bench, "propeller.radius", "m", file=file)
-    d = bench_value(bench, "propeller.diameter", "m", file=file)
-    size = prop.get("size")
-    ds = None
-    if size is not None:
-        got = parse_prop_size(size)
-        if got is None:
-            raise InputError(f"'{size}' is not a propeller size 'DxP' (diameter x pitch in inches, e.g. 10x4.7)",
-                             file=file, column="propeller.size")
-        ds = got[0]
-    cands = [(v, k) for v, k in ((r, "propeller.radius"), (None if d is None else d / 2, "propeller.diameter / 2"),
-                                 (None if ds is None else ds / 2, f"propeller.size {size} (inches) / 2"))
-             if v is not None]
-    if not cands:
-        return None, None
-    for v, k in cands[1:]:
-        if abs(v - cands[0][0]) > 0.01 * cands[0][0]:
-            raise InputError(f"{k} = {v:.4g} m disagrees with {cands[0][1]} = {cands[0][0]:.4g} m; give one",
-                             file=file, column="propeller")
-    return float(cands[0][0]), cands[0][1]
-
-
-def air_density(bench: dict, file: str = BENCH_FILE) -> tuple[float, str, bool]:
-    """(rho kg/m^3, source, assumed): conditions.air_density, else p / (R T) from conditions.pressure
-    and temperature, else the ISA sea-level 1.225 kg/m^3 (``assumed`` True)."""
-    rho = bench_value(bench, "conditions.air_density", "kg/m^3", file=file)
-    if rho is not None:
-        return float(rho), "bench.yaml conditions.air_density", False
-    p = bench_value(bench, "conditions.pressure", "Pa", file=file)
-    t = bench_value(bench, "conditions.temperature", "K", file=file)
-    if p and t:
-        return p / (R_AIR * t), "ideal gas from conditions.pressure and temperature", False
-    return ISA_AIR_DENSITY, "assumed ISA sea level (no conditions.air_density, temperature or pressure)", True
 
 
 # --------------------------------------------------------------------------------------------
@@ -553,7 +508,25 @@ def _check_position(v, path, key):
 
 def check_bench(bench: dict, path) -> dict:
     """Check the known quantities of bench.yaml (types, bounds, consistency); return the limits the
-    log tables are checked against: ``{"rotors": ("1", ...) or None, "pwm_us": (lo, hi)}``."""
+    log tables are checked against.
+
+    Parameters
+    ----------
+    bench : dict
+        The parsed bench.yaml.
+    path : str or Path
+        The bench.yaml file, named in the errors.
+
+    Returns
+    -------
+    dict
+        ``{"rotors": ("1", ...) or None, "pwm_us": (lo, hi)}``, the ESC range in us.
+
+    Raises
+    ------
+    InputError
+        A quantity of the wrong type, outside its physical range (``BENCH_BOUNDS``) or inconsistent.
+    """
     _walk_numbers(bench, "", path)
     for sec in SECTIONS:
         if bench.get(sec) is not None and not isinstance(bench[sec], dict):

@@ -13,7 +13,7 @@ import json
 from importlib import resources
 
 from aliv3_ident import __version__
-from aliv3_ident.ingest.campaign import bench_value
+from aliv3_ident.ingest.bench_values import bench_value
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import quantity
 from aliv3_ident.core.units import SI_SPELLING, to_si
@@ -157,7 +157,7 @@ def base_params(bench: dict, campaign: str) -> dict:
     p["battery"] = {k: v for k, v in bat.items() if v is not None}
     prop = {"radius": _q(bench, "propeller.radius", "m")}
     if prop["radius"] is None:
-        from aliv3_ident.ingest.campaign import propeller_radius
+        from aliv3_ident.ingest.bench_values import propeller_radius
 
         r, how = propeller_radius(bench)
         if r is not None:

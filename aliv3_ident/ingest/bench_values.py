@@ -1,0 +1,205 @@
+"""Quantities read from bench.yaml: a number with its unit, the propeller radius, the air density.
+
+A value is written ``x`` (already in the expected unit) or ``{value: x, unit: u}`` and converted
+with :mod:`aliv3_ident.core.units`.  Every error is an :class:`InputError` naming the dotted key.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+from aliv3_ident.core.errors import InputError
+
+#: The campaign's description file, named in errors when no other file is given.
+BENCH_FILE = "bench.yaml"
+
+
+def bench_value(bench: dict, dotted: str, unit: str | None = None, default=None, *, required: bool = False,
+                file: str = BENCH_FILE):
+    """A number from bench.yaml given as ``x`` or ``{value: x, unit: u}``, converted to ``unit``.
+
+    Conversion uses :mod:`aliv3_ident.core.units` when the written unit differs from the expected one.
+
+    Parameters
+    ----------
+    bench : dict
+        The parsed bench.yaml (or any mapping of the same shape).
+    dotted : str
+        The key, parts joined by dots (``vehicle.mass``).
+    unit : str, optional
+        The unit wanted (``"kg"``, ``"us"``, ``"kg/m^3"``); None returns the number as written.
+    default : optional
+        Returned when the key is absent.
+    required : bool
+        Raise instead of returning ``default`` when the key is absent.
+    file : str
+        The file named in the errors.
+
+    Returns
+    -------
+    float, list of float, str or the default
+        The value in ``unit``; a list stays a list (each item converted); text is returned as is.
+
+    Raises
+    ------
+    InputError
+        Missing required value, not a number, not finite, unknown or inconvertible unit (a force
+        where a mass is expected).
+    """
+    from aliv3_ident.core.units import to_si
+
+    node = bench
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            if required:
+                raise InputError("missing required value", file=file, column=dotted)
+            return default
+        node = node[part]
+    given_unit = None
+    if isinstance(node, dict):
+        if "value" not in node:
+            raise InputError("expected a number or {value, unit}", file=file, column=dotted)
+        given_unit, node = node.get("unit"), node["value"]
+    if isinstance(node, list):
+        vals = []
+        for i, x in enumerate(node):
+            try:
+                if isinstance(x, bool):
+                    raise TypeError
+                vals.append(float(x))
+            except (TypeError, ValueError):
+                raise InputError(f"'{x}' is not a number", file=file, column=f"{dotted}[{i}]") from None
+        if unit is not None and given_unit is not None and given_unit != unit:
+            return [bench_value({"q": {"value": x, "unit": given_unit}}, "q", unit, file=file) for x in vals]
+        return vals
+    if isinstance(node, str):
+        return node
+    try:
+        if isinstance(node, bool):
+            raise TypeError
+        val = float(node)
+    except (TypeError, ValueError):
+        raise InputError(f"'{node}' is not a number", file=file, column=dotted) from None
+    if not math.isfinite(val):
+        raise InputError(f"{val} is not a finite number", file=file, column=dotted)
+    if unit is None or given_unit is None or given_unit == unit:
+        return val
+    if not isinstance(given_unit, str):
+        raise InputError(f"unit must be text, got {given_unit!r}", file=file, column=dotted)
+    try:
+        tok_w, fac_w, off_w = to_si(unit)
+        # where a mass is expected, ``g`` is the gram (``gf`` is gram-force, a force)
+        tok_g, fac_g, off_g = to_si(given_unit, want=tok_w)
+    except KeyError as e:
+        raise InputError(f"unknown unit '{e.args[0]}'", file=file, column=dotted) from None
+    if tok_w == "kg" and tok_g == "N":
+        raise InputError(f"'{given_unit}' is a force; a mass is written in g or kg", file=file, column=dotted)
+    if tok_g != tok_w:
+        raise InputError(f"unit '{given_unit}' cannot be converted to '{unit}'", file=file, column=dotted)
+    return ((val * fac_g + off_g) - off_w) / fac_w
+
+
+#: ISA sea-level air density (kg/m^3), used (flagged ``assumed``) when bench.yaml gives neither
+#: conditions.air_density nor conditions.temperature and pressure.
+ISA_AIR_DENSITY = 1.225
+#: Specific gas constant of dry air (J/(kg K)) for rho = p / (R T).
+R_AIR = 287.05
+_PROP_SIZE = re.compile(r"^\s*(?P<d>[0-9]+(?:\.[0-9]+)?)\s*[xX×*]\s*(?P<p>[0-9]+(?:\.[0-9]+)?)\s*(?:in|\")?\s*$")
+
+
+def parse_prop_size(text) -> tuple[float, float] | None:
+    """``"10x4.7"`` (diameter x pitch, inches, as propellers are sold) -> (diameter m, pitch m).
+
+    Parameters
+    ----------
+    text : str
+        The size as sold, ``DxP`` in inches (``x``, ``X``, ``×`` or ``*``; an ``in`` or ``"`` suffix allowed).
+
+    Returns
+    -------
+    tuple of float or None
+        (diameter, pitch) in m, or None when ``text`` is not a size.
+    """
+    m = _PROP_SIZE.match(str(text))
+    if not m:
+        return None
+    return float(m.group("d")) * 0.0254, float(m.group("p")) * 0.0254
+
+
+def propeller_radius(bench: dict, file: str = BENCH_FILE) -> tuple[float | None, str | None]:
+    """(radius m, where it came from) from ``propeller.radius``, ``propeller.diameter`` (radius =
+    diameter / 2) or ``propeller.size`` ("10x4.7": diameter x pitch in inches); (None, None) if none.
+
+    Parameters
+    ----------
+    bench : dict
+        The parsed bench.yaml.
+    file : str
+        The file named in the errors.
+
+    Returns
+    -------
+    radius : float or None
+        The propeller radius [m].
+    source : str or None
+        The key it came from.
+
+    Raises
+    ------
+    InputError
+        An unreadable ``propeller.size``, or two of the keys disagreeing by more than 1 %.
+    """
+    prop = bench.get("propeller") or {}
+    if not isinstance(prop, dict):
+        return None, None
+    r = bench_value(bench, "propeller.radius", "m", file=file)
+    d = bench_value(bench, "propeller.diameter", "m", file=file)
+    size = prop.get("size")
+    ds = None
+    if size is not None:
+        got = parse_prop_size(size)
+        if got is None:
+            raise InputError(f"'{size}' is not a propeller size 'DxP' (diameter x pitch in inches, e.g. 10x4.7)",
+                             file=file, column="propeller.size")
+        ds = got[0]
+    cands = [(v, k) for v, k in ((r, "propeller.radius"), (None if d is None else d / 2, "propeller.diameter / 2"),
+                                 (None if ds is None else ds / 2, f"propeller.size {size} (inches) / 2"))
+             if v is not None]
+    if not cands:
+        return None, None
+    for v, k in cands[1:]:
+        if abs(v - cands[0][0]) > 0.01 * cands[0][0]:
+            raise InputError(f"{k} = {v:.4g} m disagrees with {cands[0][1]} = {cands[0][0]:.4g} m; give one",
+                             file=file, column="propeller")
+    return float(cands[0][0]), cands[0][1]
+
+
+def air_density(bench: dict, file: str = BENCH_FILE) -> tuple[float, str, bool]:
+    """(rho kg/m^3, source, assumed): conditions.air_density, else p / (R T) from conditions.pressure
+    and temperature, else the ISA sea-level 1.225 kg/m^3 (``assumed`` True).
+
+    Parameters
+    ----------
+    bench : dict
+        The parsed bench.yaml.
+    file : str
+        The file named in the errors.
+
+    Returns
+    -------
+    rho : float
+        Air density [kg/m^3].
+    source : str
+        Where it came from.
+    assumed : bool
+        True when no condition was given and the ISA value is used.
+    """
+    rho = bench_value(bench, "conditions.air_density", "kg/m^3", file=file)
+    if rho is not None:
+        return float(rho), "bench.yaml conditions.air_density", False
+    p = bench_value(bench, "conditions.pressure", "Pa", file=file)
+    t = bench_value(bench, "conditions.temperature", "K", file=file)
+    if p and t:
+        return p / (R_AIR * t), "ideal gas from conditions.pressure and temperature", False
+    return ISA_AIR_DENSITY, "assumed ISA sea level (no conditions.air_density, temperature or pressure)", True
