@@ -11,7 +11,8 @@ import pandas as pd
 import pytest
 
 from aliv3_ident.core.results import LogSpec, StageInput, StageResult
-from aliv3_ident.identify.holdout import identify_holdout, loo_line, print_step
+from aliv3_ident.identify.holdout import identify_holdout
+from aliv3_ident.identify.holdout_points import loo_line, print_step
 from aliv3_ident.ingest.campaign import load_campaign
 from campaign_helpers import THESIS_CAMPAIGN
 
