@@ -69,3 +69,18 @@ def test_every_thesis_figure_with_data_is_in_the_report(report):
         assert f"Welch PSD — {sensor}" in text and f"Allan deviation — {sensor}" in text
     assert "Monte Carlo — distributions" in text
     assert "0.5272" in text                    # motor 1's RPM/V slope beside the thesis value
+
+
+def test_report_has_the_tilt_section(report):
+    """Ranks 10 -> 12 and observability 8 -> 12, the trim table against the thesis's closed forms,
+    the three scenarios with their limits and figures."""
+    text = report.read_text(encoding="utf-8")
+    i = text.index("Tilt-rotor: tilting rotors")
+    sec = text[i:text.index("</section>", i)]
+    ranks = sec[sec.index("tilt_ranks"):sec.index("</table>", sec.index("tilt_ranks"))]
+    assert "<td class=num>10</td><td class=num>12</td>" in ranks
+    assert "<td class=num>8</td><td class=num>12</td>" in ranks
+    assert "tilt_trim" in sec and "2.17" in sec and "2.44" in sec
+    for name in ("yaw_step", "forward", "position_hold"):
+        assert f"<td>{name}</td>" in sec
+    assert sec.count("<img") >= 3

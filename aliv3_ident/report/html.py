@@ -27,6 +27,7 @@ SECTIONS = [
     ("4.2-4.3", "Estimation and simulation results", ["scenarios", "realistic"]),
     ("V", "Validation verdict", ["validate"]),
     ("MC", "Monte Carlo robustness", ["montecarlo"]),
+    ("T", "Tilt-rotor: tilting rotors, servos and GPS (the thesis's future work, 5.2)", ["tilt"]),
     ("X", "Simulator exports", ["export"]),
 ]
 
@@ -56,6 +57,9 @@ CAPTIONS = {
     "realistic_fig4_15_attitude_estimation": "Figure 4.15 — attitude stabilisation with estimation feedback",
     "realistic_fig4_16_initial_condition": "Figure 4.16 — estimation feedback with initial conditions",
     "montecarlo_distributions": "Monte Carlo — distributions of the criteria over the drawn vehicles",
+    "tilt_tilt_yaw_step": "Tilt-rotor — 30 deg yaw step achieved by tilting the swivel arms",
+    "tilt_tilt_forward": "Tilt-rotor — 1 m/s forward flight with a level body",
+    "tilt_tilt_position_hold": "Tilt-rotor — position hold with sensor noise (GPS included)",
 }
 
 CSS = """
@@ -283,7 +287,51 @@ def holdout_html(res: dict) -> str:
                 f"<td>{html.escape(str(c.get('why', '')))}</td></tr>" for n, c in crit.items()) + "</table>")
 
 
-_EXTRA = {"validate": validation_html, "montecarlo": montecarlo_html, "holdout": holdout_html}
+def tilt_html(res: dict) -> str:
+    """Rank comparison (rotor speeds only vs tilt + GPS), the levelled trims against the thesis's
+    closed forms, and the tilt scenarios against their limits.
+
+    Parameters
+    ----------
+    res : dict
+        The tilt stage's results (``tilt``).
+    """
+    t = res.get("tilt") or {}
+    if not t:
+        return ""
+    rows = [("controllability rank", t.get("rotor_only_controllability_rank"), t.get("controllability_rank")),
+            ("observability rank", t.get("rotor_only_observability_rank"), t.get("observability_rank"))]
+    parts = ["<h3>Ranks: rotor speeds only (thesis) vs tilting rotors with GPS</h3><table class=tilt_ranks>"
+             "<tr><th></th><th>rotor speeds, no GPS</th><th>tilt + GPS</th></tr>" + "".join(
+                 f"<tr><td>{n}</td><td class=num>{html.escape(_fmt(a))}</td><td class=num>{html.escape(_fmt(b))}"
+                 "</td></tr>" for n, a, b in rows) + "</table>"]
+    trim = t.get("trim") or []
+    if trim:
+        parts.append("<h3>Levelled trims: numerical trim of the full model vs the thesis's closed forms</h3>"
+                     "<table class=tilt_trim><tr><th>motion</th><th>quantity</th><th>ours</th><th>thesis</th>"
+                     "<th>unit</th><th>eq.</th><th>status</th><th>note</th></tr>" + "".join(
+                         f"<tr><td>{html.escape(str(r.get('motion', '')))}</td>"
+                         f"<td>{html.escape(str(r.get('quantity', '')))}</td>"
+                         f"<td class=num>{html.escape(_fmt(r.get('ours')))}</td>"
+                         f"<td class=num>{html.escape(_fmt(r.get('thesis')))}</td>"
+                         f"<td>{html.escape(str(r.get('unit', '')))}</td><td>{html.escape(str(r.get('equation', '')))}"
+                         f"</td><td>{html.escape(str(r.get('status', '')))}</td>"
+                         f"<td class=small>{html.escape(str(r.get('note', '')))}</td></tr>" for r in trim) + "</table>")
+    sc = t.get("scenarios") or {}
+    if sc:
+        parts.append("<h3>Tilt scenarios</h3><table class=tilt_scenarios><tr><th>scenario</th><th>metric</th>"
+                     "<th>value</th><th>limit</th><th>result</th></tr>")
+        for name, m in sc.items():
+            lim = (m or {}).get("limits") or {}
+            for k, v in lim.items():
+                parts.append(f"<tr><td>{html.escape(name)}</td><td>{html.escape(k)}</td>"
+                             f"<td class=num>{html.escape(_fmt(m.get(k)))}</td><td class=num>&lt; {html.escape(_fmt(v))}"
+                             f"</td>{_passcell(m.get('pass'))}</tr>")
+        parts.append("</table>")
+    return "".join(parts)
+
+
+_EXTRA = {"validate": validation_html, "montecarlo": montecarlo_html, "holdout": holdout_html, "tilt": tilt_html}
 
 
 def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, params: dict | None,
