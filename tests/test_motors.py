@@ -17,7 +17,8 @@ from aliv3_ident.ingest.campaign import load_campaign
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.identify.fitting import ols_fit
 from aliv3_ident.identify.hover import identify_hover
-from aliv3_ident.identify.motors import fit_two_regimes, identify_motors, rpm_per_volt_regressions
+from aliv3_ident.identify.motor_analyses import fit_two_regimes
+from aliv3_ident.identify.motors import identify_motors, rpm_per_volt_regressions
 from aliv3_ident.identify.stand import detect_plateaus, stand_lines, stand_steps
 from aliv3_ident.ingest.readers import read_log
 from aliv3_ident.core.results import StageInput
@@ -119,7 +120,7 @@ def test_pwm_rpm_spline_line_and_spread(motors):
 
 def test_exclusion_setting_drops_points():
     inp = stage_input("motors")
-    from aliv3_ident.identify.motors import pwm_rpm_analysis
+    from aliv3_ident.identify.motor_analyses import pwm_rpm_analysis
     a = pwm_rpm_analysis(inp.of_kind("pwm_rpm")["pwm_rpm"], {"exclude_above_us": {"2": 1750}})
     assert a["motors"]["2"]["n_excluded"] == 3 and a["motors"]["2"]["pwm_range_us"][1] == 1750
 

@@ -15,7 +15,7 @@ from aliv3_ident.core.lookup import get_path
 from aliv3_ident.core.results import Check, StageInput, StageResult, quantity
 from aliv3_ident.core.units import RPM
 from aliv3_ident.identify import figures_motors as figs
-from aliv3_ident.identify.motors import THESIS, THESIS_LINES, current_at_pwm
+from aliv3_ident.identify.motor_analyses import THESIS, THESIS_LINES, current_at_pwm
 from aliv3_ident.identify.settings import motor_key, round_sig, setting_float
 from aliv3_ident.ingest.bench_values import bench_value
 
