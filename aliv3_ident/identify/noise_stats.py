@@ -16,22 +16,65 @@ from aliv3_ident.core.errors import InputError
 
 
 def white_power(sigma, rate: float):
-    """Thesis eq. 3.12: ``Pow = sigma**2 / f`` (two-sided white-noise density, units^2/Hz)."""
+    """Thesis eq. 3.12: ``Pow = sigma**2 / f`` (two-sided white-noise density, units^2/Hz).
+
+    Parameters
+    ----------
+    sigma : float or array_like
+        Noise standard deviation, in the sensor's unit (m/s^2, rad/s, Pa, ...).
+    rate : float
+        Sample rate [Hz].
+
+    Returns
+    -------
+    numpy.ndarray or float
+        ``sigma**2 / rate``, in the sensor's unit squared per Hz.
+    """
     return np.asarray(sigma, dtype=float) ** 2 / float(rate)
 
 
 def altitude_from_pressure(p, p0: float = 101325.0, exponent: float = 1 / 5.255, scale: float = 44330.0):
-    """Altitude above the ``p0`` level in m (up) from pressure in Pa; eq. 2.105 gives ``Z = -altitude``."""
+    """Altitude above the ``p0`` level in m (up) from pressure in Pa; eq. 2.105 gives ``Z = -altitude``.
+
+    Parameters
+    ----------
+    p : float or array_like
+        Pressure [Pa].
+    p0 : float
+        Reference (sea-level) pressure [Pa].
+    exponent : float
+        Exponent of the pressure ratio [1] (1 / 5.255, eq. 2.105).
+    scale : float
+        Altitude scale [m] (44330 m, eq. 2.105).
+    """
     return scale * (1.0 - (np.asarray(p, dtype=float) / p0) ** exponent)
 
 
 def altitude_sensitivity(p: float, p0: float = 101325.0, exponent: float = 1 / 5.255, scale: float = 44330.0):
-    """|d altitude / d p| in m/Pa at pressure ``p`` (eq. 2.105)."""
+    """|d altitude / d p| in m/Pa at pressure ``p`` (eq. 2.105).
+
+    Parameters
+    ----------
+    p : float
+        Pressure [Pa].
+    p0 : float
+        Reference (sea-level) pressure [Pa].
+    exponent : float
+        Exponent of the pressure ratio [1] (1 / 5.255, eq. 2.105).
+    scale : float
+        Altitude scale [m] (44330 m, eq. 2.105).
+    """
     return scale * exponent * (p / p0) ** exponent / p
 
 
 def heading_from_mag(mx, my):
-    """Heading in rad of a level magnetometer: ``atan2(-my, mx)`` (APM_Compass ``Calculate(0, 0)``)."""
+    """Heading in rad of a level magnetometer: ``atan2(-my, mx)`` (APM_Compass ``Calculate(0, 0)``).
+
+    Parameters
+    ----------
+    mx, my : float or array_like
+        Magnetometer x and y axis readings, in one unit (any: only their ratio matters).
+    """
     return np.arctan2(-np.asarray(my, float), np.asarray(mx, float))
 
 
@@ -50,6 +93,22 @@ def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None, 
     ``jitter_robust_s`` (1.4826 x median absolute deviation), ``gap_threshold_s``, ``max_dev_s``, ``gaps``
     (list of ``{after_s, duration_s, missing}``), ``segments`` (list of ``(start, stop)`` index pairs), and
     ``rate_error`` (relative, against ``nominal_rate`` when given).
+
+    Parameters
+    ----------
+    t : array_like
+        Sample times [s], strictly increasing.
+    gap_factor : float
+        A step longer than this times the longest normal step is a gap [1].
+    nominal_rate : float, optional
+        The sensor's nominal sample rate [Hz], for ``rate_error``.
+    max_normal : float
+        Steps longer than this many median steps are always gaps [1].
+
+    Raises
+    ------
+    InputError
+        Fewer than 2 samples, or times that do not increase.
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or len(t) < 2:
@@ -99,6 +158,15 @@ def held_samples(values, *, min_fraction: float = 0.01, z: float = 5.0) -> dict:
 
     and at least ``min_fraction`` of the rows repeat.  Returns ``{"held": bool, "new": mask of the true
     samples (first row of each run), "fraction": repeat rate, "mean_run": rows per true sample}``.
+
+    Parameters
+    ----------
+    values : array_like
+        ``(n, k)`` (or ``(n,)``) readings of one sensor's axes, in the sensor's unit.
+    min_fraction : float
+        Fewest repeated rows, as a fraction of the rows, for a held record [1].
+    z : float
+        Binomial standard errors above chance that the repeat rate must reach (k >= 2) [1].
     """
     v = np.asarray(values, float)
     if v.ndim == 1:
@@ -139,6 +207,15 @@ def duplicate_rows(a, b, *, probe: int = 32, rtol: float = 1e-5):
     ``rtol`` relative plus 1e-4 of the axis's spread, i.e. what a CSV's 7 printed digits keep); once one
     matches, ``b`` is aligned on ``a`` there and every aligned row that matches is a duplicate.
     Returns a boolean mask over ``b``, or None when no stretch of ``b`` is in ``a``.
+
+    Parameters
+    ----------
+    a, b : array_like
+        ``(n, k)`` (or ``(n,)``) readings of the same sensor's axes from two logs, in one unit.
+    probe : int
+        Rows per probe.
+    rtol : float
+        Relative tolerance of a match [1].
     """
     a = np.asarray(a, float)
     b = np.asarray(b, float)
@@ -171,7 +248,24 @@ def duplicate_rows(a, b, *, probe: int = 32, rtol: float = 1e-5):
 # ------------------------------------------------------------------------------------ statistics
 
 def pooled_moments(segments) -> dict:
-    """Mean, pooled variance (each segment's own mean removed), kurtosis and sample count."""
+    """Mean, pooled variance (each segment's own mean removed), kurtosis and sample count.
+
+    Parameters
+    ----------
+    segments : iterable of array_like
+        The contiguous segments of one channel (:func:`time_base`), in the sensor's unit; segments
+        shorter than 2 samples are left out.
+
+    Returns
+    -------
+    dict
+        ``n``, ``mean``, ``var``, ``sigma`` (in the sensor's unit and its square) and ``kurtosis`` [1].
+
+    Raises
+    ------
+    ValueError
+        No segment has 2 or more samples.
+    """
     segs = [np.asarray(s, float) for s in segments if len(s) >= 2]
     if not segs:
         raise ValueError("no segment with 2 or more samples")
@@ -186,12 +280,33 @@ def pooled_moments(segments) -> dict:
 
 
 def variance_rel_stderr(n: int, kurtosis: float = 3.0) -> float:
-    """Relative standard error of a sample variance: ``sqrt((kurtosis - 1) / n)`` (sqrt(2/n) if Gaussian)."""
+    """Relative standard error of a sample variance: ``sqrt((kurtosis - 1) / n)`` (sqrt(2/n) if Gaussian).
+
+    Parameters
+    ----------
+    n : int
+        Number of samples.
+    kurtosis : float
+        Kurtosis of the samples [1] (3 for Gaussian noise).
+    """
     return math.sqrt(max(kurtosis - 1.0, 0.0) / n)
 
 
 def quantization_step(x, *, max_unique_fraction: float = 0.5):
-    """The step of a quantized signal (smallest spacing of its distinct values), or None if not quantized."""
+    """The step of a quantized signal (smallest spacing of its distinct values), or None if not quantized.
+
+    Parameters
+    ----------
+    x : array_like
+        The signal, in its unit (NaNs ignored).
+    max_unique_fraction : float
+        A signal with more distinct values than this fraction of its samples is not quantized [1].
+
+    Returns
+    -------
+    float or None
+        The step, in the unit of ``x``.
+    """
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     u = np.unique(x)
@@ -210,6 +325,15 @@ def welch_psd(segments, rate: float, *, segment_s: float = 10.0):
     """One-sided Welch PSD (scipy, Hann, 50 % overlap) averaged over segments weighted by length.
 
     Returns ``(f, psd, nperseg)`` or ``None`` when no segment is long enough (>= 16 samples).
+
+    Parameters
+    ----------
+    segments : iterable of array_like
+        Contiguous segments of one channel, in the sensor's unit.
+    rate : float
+        Sample rate [Hz].
+    segment_s : float
+        Length of a Welch segment [s] (rounded down to a power of 2 samples, at most the longest segment).
     """
     from scipy.signal import welch
 
@@ -230,7 +354,26 @@ def welch_psd(segments, rate: float, *, segment_s: float = 10.0):
 
 def white_level(f, psd, rate: float, band=(0.05, 0.9), skip_bins: int = 1) -> float:
     """Mean one-sided PSD over ``band`` (fractions of Nyquist), skipping the first ``skip_bins`` bins
-    (DC): the white-noise level (an unbiased average of the Welch estimates)."""
+    (DC): the white-noise level (an unbiased average of the Welch estimates).
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies of the PSD [Hz].
+    psd : numpy.ndarray
+        One-sided PSD, in the sensor's unit squared per Hz.
+    rate : float
+        Sample rate [Hz].
+    band : tuple of float
+        (low, high) band as fractions of the Nyquist frequency [1].
+    skip_bins : int
+        Lowest bins left out.
+
+    Returns
+    -------
+    float
+        The mean PSD over the band, in the unit of ``psd``.
+    """
     nyq = rate / 2
     sel = (f >= band[0] * nyq) & (f <= band[1] * nyq)
     sel[:skip_bins] = False
@@ -246,6 +389,15 @@ def oadev(x, rate: float, ms) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Returns ``(taus_s, adev, n_terms)`` for the factors with at least 2 second differences.  Hand-written
     (numpy cumsum) rather than imported from allantools because that package pulls pytest and numpydoc
     into the runtime install; allantools stays a test dependency and the tests check this against it.
+
+    Parameters
+    ----------
+    x : array_like
+        Rate-type samples (a gyroscope's rad/s, an accelerometer's m/s^2, ...).
+    rate : float
+        Sample rate [Hz].
+    ms : array_like of int
+        Averaging factors (tau = m / rate).
     """
     x = np.asarray(x, float)
     phase = np.concatenate([[0.0], np.cumsum(x - np.mean(x)) / rate])     # integral of x, one extra sample
@@ -264,7 +416,15 @@ def oadev(x, rate: float, ms) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def edf_white(n: int, m: int) -> float:
     """Equivalent degrees of freedom of the overlapping Allan variance of white (rate) noise, n samples,
-    averaging factor m (NIST SP 1065 Table 5, alpha = 0; allantools.edf_simple)."""
+    averaging factor m (NIST SP 1065 Table 5, alpha = 0; allantools.edf_simple).
+
+    Parameters
+    ----------
+    n : int
+        Number of samples.
+    m : int
+        Averaging factor.
+    """
     n, m = float(n), float(m)
     return ((3 * (n - 1) / (2 * m)) - (2 * (n - 2) / n)) * ((4 * m ** 2) / ((4 * m ** 2) + 5))
 
@@ -284,6 +444,21 @@ def allan_parameters(x, rate: float, *, tau_max_fraction: float = 0.1) -> dict:
 
     Taus are octave-spaced up to ``tau_max_fraction`` of the record.  B and K come with a reason when
     not identified (``"record too short ..."``), never NaN.
+
+    Parameters
+    ----------
+    x : array_like
+        Rate-type samples, in the sensor's unit.
+    rate : float
+        Sample rate [Hz].
+    tau_max_fraction : float
+        Longest tau as a fraction of the record length [1].
+
+    Returns
+    -------
+    dict
+        ``taus_s`` [s], ``adev`` (unit of ``x``), ``record_s`` [s], ``N``, ``B``, ``K`` (None with a
+        ``*_reason`` when not identified) and their notes.
     """
     x = np.asarray(x, float)
     n = len(x)
