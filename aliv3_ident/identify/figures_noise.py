@@ -31,6 +31,20 @@ def noise_figures(stats: dict, theory: dict, channels) -> dict:
     ``stats`` is the noise stage's sensor -> condition -> axis statistics, ``theory`` the datasheet
     powers (SI) of the ``sensors`` stage, ``channels`` the stage's channel table (sensor, axis, kind,
     column, SI unit, plot unit, factor SI -> plot unit).
+
+    Parameters
+    ----------
+    stats : dict
+        Sensor -> condition -> axis statistics of the noise stage (SI).
+    theory : dict
+        The ``sensors`` stage's theoretical powers (SI); {} when unavailable.
+    channels : iterable of tuple
+        The channel table: (sensor, axis, kind, column, SI unit, plot unit, factor SI -> plot unit).
+
+    Returns
+    -------
+    dict
+        Figure name -> figure.
     """
     figs = {}
     plot_groups = {"accelerometer": ["accelerometer"], "gyroscope": ["gyroscope"], "magnetometer": ["magnetometer"],

@@ -106,6 +106,18 @@ def identify_noise(inp: StageInput) -> StageResult:
     (0.1), ``tolerance`` (0.10, against the thesis's Tables 3.11-3.15), ``compare_thesis`` (false: only the
     ALIV3 campaign compares with Tables 3.11-3.15; foreign data is never checked against them),
     ``quantization_sigma_lsb`` (0.58: below it the analog noise is not identifiable from the counts).
+
+    Parameters
+    ----------
+    inp : StageInput
+        Tables of kinds imu_noise, compass_noise, baro_noise; upstream ``sensors`` (its theoretical
+        powers, SI, for comparison; may be missing or skipped); ``settings`` = bench.yaml
+        ``settings.noise``.
+
+    Returns
+    -------
+    StageResult
+        Per-sensor statistics and identified noise parameters; skipped without a noise log.
     """
     res = StageResult()
     tables = inp.of_kind("imu_noise", "compass_noise", "baro_noise")
@@ -527,8 +539,11 @@ def _noise_checks(res: StageResult, stats: dict, compare_thesis: bool, tol: floa
                            f"variance of the counts depends on where the zero falls between two ADC levels "
                            f"(from ~sigma_analog^2 up to LSB^2/4); the number is the counts' variance and the "
                            f"analog noise density is not identifiable from this log")
-                    res.checks.append(Check(f"quantization {lbl}", ours=sl, thesis=q_lsb, unit="LSB",
-                                            status="warning", reason=msg))
+                    # the limit is the stage's setting, not a number the thesis prints: no "thesis" value
+                    res.checks.append(Check(f"quantization {lbl}", ours=sl, thesis=None, unit="LSB",
+                                            status="warning",
+                                            reason=msg + f" (limit {q_lsb:g} LSB: the stage setting "
+                                                         f"quantization_sigma_lsb, not a thesis value)"))
                     res.warnings.append(msg)
                 wl = e.get("welch")
                 al = e.get("allan") or {}

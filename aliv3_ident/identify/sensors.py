@@ -43,6 +43,20 @@ def adc_resolution(reference_voltage: float, bits: int, sensitivity):
     """Resolution of an analog sensor read by an ADC (eqs. 3.9-3.11): ``Vref / (2**bits * S)``.
 
     ``sensitivity`` in V per SI unit gives the resolution in that SI unit (m/s^2 or rad/s).
+
+    Parameters
+    ----------
+    reference_voltage : float
+        ADC reference voltage Vref [V].
+    bits : int
+        ADC resolution in bits.
+    sensitivity : float or array_like
+        Sensor sensitivity S, in V per SI unit (V/(m/s^2), V/(rad/s)).
+
+    Returns
+    -------
+    numpy.ndarray or float
+        The resolution, in the SI unit of ``sensitivity``.
     """
     return reference_voltage / (2 ** bits * np.asarray(sensitivity, dtype=float))
 
@@ -82,6 +96,18 @@ def identify_datasheet(inp: StageInput) -> StageResult:
     Reads ``bench.yaml`` ``sensors.datasheet``; ``settings.sensors.theoretical_rate`` (default
     ``sensors.sample_rate``, 50 Hz) is the f of ``Pow = sigma^2/f`` for the rms noises
     (gyroscopes, barometer).  The accelerometer's datasheet density is squared directly (thesis).
+
+    Parameters
+    ----------
+    inp : StageInput
+        Reads ``inp.bench`` (``sensors.datasheet``, ``sensors.sample_rate``); ``settings`` = bench.yaml
+        ``settings.sensors``.
+
+    Returns
+    -------
+    StageResult
+        Resolutions and theoretical powers in ``params["sensors"]`` and ``results["theoretical_si"]``
+        (SI), with the thesis checks; skipped without ``sensors.datasheet``.
     """
     res = StageResult()
     sens = inp.bench.get("sensors") or {}
