@@ -77,6 +77,23 @@ def scan(path: Path, logger: str, n_fields: int, spec=None):
     Returns ``(records, info)``: records are ``(line, fields, skipped_before, passes_before)``;
     ``info`` counts the skipped lines by reason (``startup``, ``echo``, ``garbled``), the header line
     and the replacement characters of undecodable bytes.
+
+    Parameters
+    ----------
+    path : Path
+        The capture (text printed by the logger sketch).
+    logger : str
+        Which sketch printed it: ``imu``, ``compass`` or ``baro``.
+    n_fields : int
+        Data fields per record, not counting the optional time column.
+    spec : LogSpec, optional
+        The log's bench.yaml entry; ``meta`` gives ``time_column`` (s | ms | us) and
+        ``max_garbled_fraction`` (default 0.01).
+
+    Raises
+    ------
+    InputError
+        An empty file, no record of the expected shape, or more garbled lines than allowed.
     """
     raw = Path(path).read_bytes()
     if not raw.strip():
@@ -211,6 +228,15 @@ def read_imu(path: Path, spec=None):
     Columns: ``time_s``, ``gyro_{x,y,z}_rad_s``, ``acc_{x,y,z}_m_s2``, ``temperature_counts``,
     ``pitot_counts``, ``skipped_lines``.  ``df.attrs`` also holds ``skipped`` (by reason), ``zero_counts``
     and ``resolution`` (SI per count) for direct use.
+
+    Parameters
+    ----------
+    path : Path
+        The capture.
+    spec : LogSpec, optional
+        The log's bench.yaml entry; ``meta`` must hold the ``datasheet`` (adc, accelerometer,
+        gyroscope) and may give ``channels``, ``zero``, ``signs``, ``time_column`` (s | ms | us,
+        when the capture has one), ``period_ms``, ``echo_delay_ms``.
     """
     import numpy as np
 
@@ -284,6 +310,15 @@ def read_compass(path: Path, spec=None):
     magnetometer gain in the datasheet), ``skipped_lines``.
 
     ``field_order`` (default ``[heading, mag_y, mag_x, mag_z]``, as the sketch prints) names the fields.
+
+    Parameters
+    ----------
+    path : Path
+        The capture.
+    spec : LogSpec, optional
+        The log's bench.yaml entry; ``meta`` may give ``field_order``, ``datasheet`` (magnetometer
+        ``counts_per_T``), ``time_column`` (s | ms | us, when the capture has one), ``period_ms``,
+        ``echo_delay_ms``.
     """
     import numpy as np
 
@@ -322,7 +357,16 @@ def read_compass(path: Path, spec=None):
 
 def read_baro(path: Path, spec=None):
     """Read a barometer capture: ``time_s``, ``pressure_Pa``, ``temperature_K``, ``altitude_m`` (the
-    sketch's own altitude), ``skipped_lines``."""
+    sketch's own altitude), ``skipped_lines``.
+
+    Parameters
+    ----------
+    path : Path
+        The capture.
+    spec : LogSpec, optional
+        The log's bench.yaml entry; ``meta`` may give ``time_column`` (s | ms | us, when the capture
+        has one), ``period_ms``, ``echo_delay_ms``.
+    """
     import numpy as np
 
     meta = _meta(spec)

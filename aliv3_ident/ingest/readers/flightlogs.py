@@ -101,7 +101,17 @@ _DF = {"imu_noise": ("IMU", {"GyrX": ("gyro_x_rad_s", 1.0, 0.0), "GyrY": ("gyro_
 
 
 def read_dataflash(path: Path, spec=None):
-    """Read IMU, MAG or BARO messages (by the log's kind) of an ArduPilot DataFlash ``.bin`` log."""
+    """Read IMU, MAG or BARO messages (by the log's kind) of an ArduPilot DataFlash ``.bin`` log.
+
+    Parameters
+    ----------
+    path : Path
+        The DataFlash ``.bin`` file.
+    spec : LogSpec
+        The log's bench.yaml entry: its ``kind`` (imu_noise, compass_noise or baro_noise) picks the
+        messages; ``meta`` may give ``instance`` (sensor index, default 0) and ``window_s``
+        ([start, end] in s after the first sample).
+    """
     import numpy as np
 
     meta = _meta(spec)
@@ -175,7 +185,17 @@ def _arr(data, *names):
 
 
 def read_ulog(path: Path, spec=None):
-    """Read a PX4 ULog ``.ulg``: IMU, magnetometer or barometer samples (by the log's kind)."""
+    """Read a PX4 ULog ``.ulg``: IMU, magnetometer or barometer samples (by the log's kind).
+
+    Parameters
+    ----------
+    path : Path
+        The ULog ``.ulg`` file.
+    spec : LogSpec
+        The log's bench.yaml entry: its ``kind`` (imu_noise, compass_noise or baro_noise) picks the
+        messages; ``meta`` may give ``instance`` (sensor index, default 0) and ``window_s``
+        ([start, end] in s after the first sample).
+    """
     import numpy as np
 
     meta = _meta(spec)

@@ -60,7 +60,15 @@ def _canonical(name: str) -> str:
 
 
 def read(path: Path, spec=None):
-    """Read a sensor CSV into SI columns (``time_s`` first; index ``line``)."""
+    """Read a sensor CSV into SI columns (``time_s`` first; index ``line``).
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file.
+    spec : LogSpec, optional
+        The log's bench.yaml entry (the common reader signature; not used).
+    """
     headers, rows, delim = read_rows(path)
     while headers and headers[-1] == "":
         headers.pop()
