@@ -13,8 +13,10 @@ estimation  attitude EKF (Algorithm 4.1), high-pass velocity filter, height Kalm
 simulate    ``simulate`` / ``simulate_batch``: RK4 plant, ZOH controller, N vehicles at once
 scenarios   named scenarios of Chapter 4 (``SCENARIOS``, ``run_scenario``)
 protocols   ``Sensor``, ``Estimator``, ``Controller`` interfaces of the closed loop (+ templates)
-closedloop  the realistic loop's library: ``design_realistic``, ``ClosedLoop`` (sensors -> estimator
-            -> controller), ``RealisticEstimator``, ``StateFeedbackLQR``, ``run_loops``, settings
+controllers the realistic loop's controllers and designs: ``design_realistic``, ``design_lqi``,
+            ``StateFeedbackLQR``, ``IntegralLQR``, ``RowSplitController``, ``make_controller``
+closedloop  the realistic loop's library: ``ClosedLoop`` (sensors -> estimator -> controller),
+            ``RealisticEstimator``, sensor channels, ``run_loops``, settings
 metrics     ``noisy_step_metrics``, ``hover_metrics``, ``ic_metrics``, ``diverged``, ``spread_stats``
 figures     the stages' figures (matplotlib ``Figure`` objects, no pyplot)
 util        ``jsonable``, ``check``, ``new_figure``, ``get_path``

@@ -220,7 +220,7 @@ class LQIResult:
         Discrete closed-loop poles of the design model (ZOH of the augmented plant) [-].
     poles_implemented : complex (n + r,)
         Discrete closed-loop poles with the integrator implemented as a rectangle-rule sum
-        (xi_(k+1) = xi_k + Ts e_k, what :class:`sim.closedloop.IntegralLQR` runs) [-].
+        (xi_(k+1) = xi_k + Ts e_k, what :class:`sim.controllers.IntegralLQR` runs) [-].
     info : dict
         ``rows``, ``Q``, ``Qi``, ``R``, ``Ts`` and the :func:`lqrd` diagnostics.
     """

@@ -19,7 +19,7 @@ Draws (seeded, :func:`draw_vehicles`; vehicle i depends only on (seed, i), not o
 - the motor lag tau (assumed): not drawn unless ``tau_rel_sd`` > 0 (and ``motor_lag`` true).
 
 Controllers: the thesis's proportional LQR (``thesis_lqr``, eqs. 4.24-4.25) and the LQR with integral
-action on Z, phi, theta (``lqi``, :func:`sim.closedloop.design_lqi`) fly the same vehicles with the same
+action on Z, phi, theta (``lqi``, :func:`sim.controllers.design_lqi`) fly the same vehicles with the same
 sensor noise; each gets its success rate with the Wilson 95 % interval, and a sensitivity ranking of
 the drawn parameters by how well |deviation| separates its failures from its successes
 (:func:`sim.metrics.sensitivity_ranking`), with the bench test to repeat for each parameter.
@@ -42,8 +42,8 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from sim.closedloop import DEFAULTS as REALISTIC_DEFAULTS
-from sim.closedloop import CONTROLLERS, X0_TEST1, X0_TEST2, RowSplitController, design_lqi, design_realistic
-from sim.closedloop import make_controller, merge_settings, run_loops
+from sim.closedloop import X0_TEST1, X0_TEST2, merge_settings, run_loops
+from sim.controllers import CONTROLLERS, RowSplitController, design_lqi, design_realistic, make_controller
 from sim.figures import fig_montecarlo_distributions, fig_sensitivity
 from sim.metrics import (BENCH_TESTS, SENSITIVITY_METHOD, hover_metrics, ic_metrics, offset_decomposition,
                          sensitivity_ranking, wilson_interval)
@@ -203,7 +203,7 @@ def run_chunk(payload: Mapping) -> list[dict]:
     """Fly one chunk of vehicles (every controller, every test) in ONE vectorised batch.
 
     Top-level so that workers can import it. ``payload``: ``vehicles``, ``seeds`` (sensor
-    SeedSequences), ``design`` (thesis LQR: K, u0), ``design_lqi`` (:func:`sim.closedloop.design_lqi`),
+    SeedSequences), ``design`` (thesis LQR: K, u0), ``design_lqi`` (:func:`sim.controllers.design_lqi`),
     ``controllers`` (names, default ['thesis_lqr']), ``nominal`` (design Vehicle), ``loop`` (realistic
     settings), ``mc`` (MC settings), ``index`` (first vehicle). Every controller flies the same vehicles
     with the same sensor noise (rows controller-major, then test, then vehicle).

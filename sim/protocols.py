@@ -12,7 +12,7 @@ Implementations in sim:
   of :class:`sim.sensors.SensorSuite` are sampled by the simulator itself and arrive in ``measurements``.
 - :class:`Estimator`: :class:`sim.closedloop.RealisticEstimator` (EKF of Algorithm 4.1, gyro rates,
   high-pass W, optional HeightKF); template :class:`GyroPassThrough` below.
-- :class:`Controller`: :class:`sim.closedloop.StateFeedbackLQR` (u = u0 - K (X_hat - X_ref));
+- :class:`Controller`: :class:`sim.controllers.StateFeedbackLQR` (u = u0 - K (X_hat - X_ref));
   template :class:`HoldTrim` below.
 """
 from __future__ import annotations

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import yaml
 
-from sim.closedloop import (X0_TEST1, RowSplitController, design_lqi, design_realistic, make_controller,
-                            merge_settings, run_loops)
+from sim.closedloop import X0_TEST1, merge_settings, run_loops
+from sim.controllers import RowSplitController, design_lqi, design_realistic, make_controller
 from sim.metrics import sensitivity_ranking, wilson_interval
 from sim.montecarlo import draw_vehicles, montecarlo_stage
 from sim.sensors import measure, with_rotor_drag

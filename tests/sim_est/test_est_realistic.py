@@ -6,7 +6,8 @@ import pytest
 import yaml
 
 from sim.closedloop import (X0_TEST1, X0_TEST2, ClosedLoop, EstimatedStateController, RealisticEstimator,
-                            StateFeedbackLQR, TrueStateChannel, design_realistic, merge_settings, run_loops)
+                            TrueStateChannel, merge_settings, run_loops)
+from sim.controllers import StateFeedbackLQR, design_realistic
 from sim.metrics import noisy_step_metrics
 from sim.params import load_params
 from sim.protocols import Controller, Estimator, GyroPassThrough, HoldTrim, Sensor
