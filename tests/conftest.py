@@ -45,7 +45,11 @@ def default_outputs(tmp_path_factory) -> Path:
 
     from campaign_helpers import ROOT
 
-    out = tmp_path_factory.getbasetemp().parent / "default_run"
+    import os
+
+    base = tmp_path_factory.getbasetemp()
+    # with xdist every worker has its own basetemp below the session's; share the session's one
+    out = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "default_run"
     subprocess.run([sys.executable, str(ROOT / "pipeline.py"), "run", "--campaign", str(THESIS_CAMPAIGN),
                     "--out", str(out), "-q"], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
     return out
