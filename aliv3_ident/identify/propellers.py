@@ -548,10 +548,18 @@ def _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, sr
                                                 f"K_Q = {kq_thesis_cp:.4g} matches"))
     res.checks.append(compare("3.2.8 K_Q with the thesis's C_P = 0.0033", kq_thesis_cp, THESIS_MEANS["K_Q"],
                               "N*m*s^2/rad^2", rel=0.05 / 4.2))
-    res.checks.append(Check("3.2.8 unit of K_T and K_Q", ours="N*s^2/rad^2, N*m*s^2/rad^2", thesis="gr*s^2, gr*m*s^2",
-                            status="differs",
-                            reason="the printed numbers are in N, not grams; thesis erratum E3 (docs/thesis_errata.md)"))
-    res.checks.append(compare("3.2.8 R_e = r C_P / C_T (thesis values)", 0.127 * 0.0033 / 0.0140, 0.029936, "m", digits=6))
+    # a unit is not a number: the printed unit goes into the reason, the "thesis" field stays empty
+    res.checks.append(Check("3.2.8 unit of K_T and K_Q", ours="N*s^2/rad^2, N*m*s^2/rad^2", thesis=None,
+                            status="info",
+                            reason="the thesis prints the units 'gr*s^2' and 'gr*m*s^2', but its numbers "
+                                   "(1.40e-5, 4.2e-7) are in N, not grams; thesis erratum E3 (docs/thesis_errata.md)"))
+    # the thesis defines R_e (2.9) but prints no value for it: nothing to compare with
+    re_printed = 0.127 * THESIS_MEANS["C_P"] / THESIS_MEANS["C_T"]
+    res.checks.append(Check("3.2.8 R_e = r C_P / C_T (thesis values)", ours=round_sig(combined["R_e"]["value"], 5)
+                            if "R_e" in combined else None, thesis=None, unit="m", status="info",
+                            reason=f"the thesis defines R_e = r C_P / C_T (eq. 2.9) but prints no value; from its "
+                                   f"printed r = 0.127 m, C_P = 0.0033, C_T = 0.0140 it is {re_printed:.6f} m "
+                                   f"(computed here, not printed)"))
     # the tabulated-vs-recomputed flags
     m3 = coef[(coef["motor"] == "3") & (coef["pwm_us"] == 1650)]
     if len(m3):
@@ -569,9 +577,13 @@ def _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, sr
                                        f"thesis used the measured RPM; thesis erratum E2 (docs/thesis_errata.md)"))
     others = coef[(coef["c_t_flag"] | coef["c_p_flag"]) & ~((coef["motor"] == "3") & (coef["pwm_us"] == 1650))]
     res.checks.append(Check("Table A.5 other coefficients agree with the raw columns within rounding",
-                            ours=int(len(others)), thesis=0, unit="points flagged",
-                            status="matches" if len(others) == 0 else "differs",
-                            reason="; ".join(f"motor {o.motor} {o.pwm_us:g} us" for o in others.itertuples())))
+                            ours=int(len(others)), thesis=None, unit="points flagged",
+                            status="info" if len(others) == 0 else "warning",
+                            reason="a count of the Table A.5 rows whose printed C_T or C_P differs from the one "
+                                   "recomputed from the same row's raw columns by more than the rounding (the "
+                                   "thesis prints no such count): " +
+                                   ("; ".join(f"motor {o.motor} {o.pwm_us:g} us" for o in others.itertuples())
+                                    or "none")))
 
 
 def _why_35(mk, c, ours, alt) -> str:
