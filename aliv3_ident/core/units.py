@@ -11,7 +11,7 @@ with the factor the program has always used (kept bit-identical).  Any other spe
 the `pint <https://pint.readthedocs.io>`_ unit library (``in``, ``ft``, ``ozf``, ``mN``, ``degF``,
 ``inHg``, ``psi``, ``Wh``, ``kWh``, ``mph`` ...) and mapped to the same SI tokens by its dimension.
 ``g`` alone is gram-force in log headers (``thrust [g]``) and gram where a mass is expected
-(``to_si(unit, want="kg")``, as :func:`aliv3_ident.ingest.campaign.bench_value` asks for a mass).
+(``to_si(unit, want="kg")``, as :func:`aliv3_ident.ingest.bench_values.bench_value` asks for a mass).
 """
 
 from __future__ import annotations

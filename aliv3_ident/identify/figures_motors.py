@@ -19,7 +19,7 @@ def fig_pwm_rpm(df, a, splines):
     df : pandas.DataFrame
         The ``pwm_rpm`` table (SI columns).
     a : dict
-        :func:`~aliv3_ident.identify.motors.pwm_rpm_analysis` result (SI).
+        :func:`~aliv3_ident.identify.motor_analyses.pwm_rpm_analysis` result (SI).
     splines : dict
         Motor key -> spline PWM [us] -> rotor speed [rad/s].
     """
@@ -57,7 +57,7 @@ def fig_time_rpm(df, tr):
     df : pandas.DataFrame
         The ``time_rpm`` table (SI columns).
     tr : dict
-        Speed column label -> :func:`~aliv3_ident.identify.motors.fit_two_regimes` result.
+        Speed column label -> :func:`~aliv3_ident.identify.motor_analyses.fit_two_regimes` result.
     """
     fig, ax = new_figure(figsize=(7, 4.5))
     t = df["time_s"].to_numpy(float)
@@ -99,7 +99,7 @@ def fig_battery_supply(df, bs):
     df : pandas.DataFrame
         The ``battery_vs_supply`` table (SI columns).
     bs : dict
-        :func:`~aliv3_ident.identify.motors.battery_vs_supply_analysis` result.
+        :func:`~aliv3_ident.identify.motor_analyses.battery_vs_supply_analysis` result.
     """
     fig, ax = new_figure(figsize=(7, 4))
     t = df["time_s"].to_numpy(float)
@@ -124,7 +124,7 @@ def fig_rpm_per_volt_time(df, rv):
     df : pandas.DataFrame
         The ``bec`` table (SI columns).
     rv : dict
-        :func:`~aliv3_ident.identify.motors.rpm_per_volt_time_analysis` result.
+        :func:`~aliv3_ident.identify.motor_analyses.rpm_per_volt_time_analysis` result.
     """
     fig, ax = new_figure(figsize=(7, 4))
     t = np.asarray(rv["time_s"])
@@ -218,7 +218,7 @@ def fig_bec(df, b):
     df : pandas.DataFrame
         The ``bec`` table (SI columns).
     b : dict
-        :func:`~aliv3_ident.identify.motors.bec_analysis` result.
+        :func:`~aliv3_ident.identify.motor_analyses.bec_analysis` result.
     """
     fig, ax = new_figure(figsize=(7, 4))
     t = df["time_s"].to_numpy(float)
@@ -243,7 +243,7 @@ def fig_endurance(df, e):
     df : pandas.DataFrame
         The ``endurance`` table (SI columns).
     e : dict
-        :func:`~aliv3_ident.identify.motors.endurance_analysis` result (times in s).
+        :func:`~aliv3_ident.identify.motor_analyses.endurance_analysis` result (times in s).
     """
     fig, ax = new_figure(figsize=(7, 4))
     t = df["time_s"].to_numpy(float) / 60
