@@ -97,6 +97,11 @@ DEFAULTS = {
 def merge_settings(settings) -> dict:
     """:data:`DEFAULTS` updated with ``settings`` (units in the comments of DEFAULTS).
 
+    Parameters
+    ----------
+    settings : mapping or None
+        Overrides of :data:`DEFAULTS` (``settings.realistic`` of bench.yaml); None: the defaults.
+
     Raises ValueError naming an unknown key or an invalid ``ekf_variant``, ``w_input`` or ``height``.
     """
     s = dict(DEFAULTS)
@@ -214,7 +219,7 @@ class RealisticEstimator:
     ----------
     dt : float
         Sample period [s].
-    Qd : (N, 2), Rd : (N, 4)
+    Qd, Rd : (N, 2) and (N, 4) arrays
         EKF covariances per row (see :func:`sim.estimation.attitude_tuning`).
     w_source : sequence of N str
         'ideal_z' (high-pass of the true Z), 'baro' (high-pass of the barometric Z),
@@ -382,9 +387,13 @@ class EstimatedStateController(ClosedLoop):
         Trim PWM [us] (of the design vehicle).
     dt : float
         Controller / sensor period [s].
-    Qd, Rd, w_source, z_source, g, ekf_model, estimate_bias, hp_tau, hp_method, height_sigma_z,
-    height_sigma_a, accel_bias_rw, full_rows
-        As in :class:`RealisticEstimator`.
+    Qd, Rd, w_source, z_source, g, ekf_model, estimate_bias, hp_method, accel_bias_rw, full_rows
+        As in :class:`RealisticEstimator` (g [m/s^2], accel_bias_rw [m/s^2/sqrt(s)]).
+    hp_tau : float
+        High-pass time constant [s].
+    height_sigma_z, height_sigma_a : (N,) float
+        HeightKF noise per sample [m, m/s^2]; ``height_sigma_a`` is also the noise of the
+        vertical-accelerometer channel.
     accel_seeds : sequence of N seeds
         Streams of the vertical-accelerometer channel (only used when a row has 'estimator').
     x_ref : (6,)
@@ -445,7 +454,13 @@ def perturb_vehicle(vehicle: Vehicle, perturb) -> Vehicle:
 
 
 def x0_12(x6) -> np.ndarray:
-    """12-state vector (SI) from [W, P, Q, Z, phi, theta] [m/s, rad/s, rad/s, m, rad, rad]; others 0."""
+    """12-state vector (SI) from [W, P, Q, Z, phi, theta] [m/s, rad/s, rad/s, m, rad, rad]; others 0.
+
+    Parameters
+    ----------
+    x6 : (6,) array_like
+        [W, P, Q, Z, phi, theta] [m/s, rad/s, rad/s, m, rad, rad].
+    """
     x = np.zeros(12)
     x[list(IDX6)] = np.asarray(x6, float)
     return x
@@ -453,6 +468,18 @@ def x0_12(x6) -> np.ndarray:
 
 def noise_sigmas(vehicle: Vehicle, noise: str, z: float = -1.0) -> tuple[float, float]:
     """HeightKF sigmas per sample from the params' noise set ``noise`` at height ``z`` [m].
+
+    sigma = sqrt(PSD * sample rate); the barometer's pressure sigma [Pa] is turned into a height
+    sigma with the slope dp/dZ of the standard atmosphere at ``z``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Source of the noise powers, sample rate and sea-level pressure.
+    noise : str
+        Noise set of ``vehicle.noise_psd`` (e.g. 'motors_on').
+    z : float
+        Height Z (NED, negative up) where the slope dp/dZ is taken [m].
 
     Returns
     -------

@@ -43,7 +43,19 @@ class LQRError(RuntimeError):
 
 @dataclass
 class LQRResult:
-    """Gain ``K`` (u = -K x), Riccati solution ``S``, closed-loop ``poles``, diagnostics ``info``."""
+    """Gain ``K`` (u = -K x), Riccati solution ``S``, closed-loop ``poles``, diagnostics ``info``.
+
+    Attributes
+    ----------
+    K : (m, n) ndarray
+        Gain [input per state unit].
+    S : (n, n) ndarray or None
+        Riccati solution (None from :func:`lqr_controllable`, solved on a subspace).
+    poles : complex ndarray
+        Closed-loop poles, sorted: [rad/s] continuous, [-] discrete (z-plane).
+    info : dict
+        Diagnostics of the solver (``method``, residual, discretisation, ...).
+    """
 
     K: np.ndarray
     S: np.ndarray | None
@@ -52,7 +64,15 @@ class LQRResult:
 
 
 def is_stabilizable(A, B, tol: float = 1e-9) -> bool:
-    """PBH test: rank [A - lambda I, B] = n for every eigenvalue with Re(lambda) >= -tol."""
+    """PBH test: rank [A - lambda I, B] = n for every eigenvalue with Re(lambda) >= -tol.
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+        Continuous plant.
+    tol : float
+        Eigenvalues with real part >= -tol count as not stable [rad/s].
+    """
     n = A.shape[0]
     for lam in np.linalg.eigvals(A):
         if lam.real >= -tol:
@@ -71,6 +91,15 @@ def _care_residual(A, B, Q, R, S):
 
 def lqr(A, B, Q, R, *, check: bool = True) -> LQRResult:
     """Continuous LQR through ``control.lqr``, with guards.
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+        Continuous plant.
+    Q, R : (n, n) and (m, m) arrays
+        State and input weights.
+    check : bool
+        Apply the guards below (False: return whatever ``control.lqr`` gives).
 
     Raises
     ------
@@ -101,6 +130,16 @@ def lqr_controllable(A, B, Q, R, tol: float | None = None) -> LQRResult:
     (Tc' A Tc, Tc' B, Tc' Q Tc, R); the gain is K = Kc Tc'. The closed-loop poles are those of the
     controllable part plus the (unchanged) uncontrollable eigenvalues.
 
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+        Continuous plant.
+    Q, R : (n, n) and (m, m) arrays
+        State and input weights.
+    tol : float, optional
+        Singular-value threshold of the controllability rank (default that of
+        :func:`sim.linearize.rank_info`).
+
     Returns
     -------
     LQRResult
@@ -130,7 +169,20 @@ def lqr_controllable(A, B, Q, R, tol: float | None = None) -> LQRResult:
 
 
 def c2d_zoh(A, B, Ts: float):
-    """Zero-order-hold discretisation: Ad = e^(A Ts), Bd = int_0^Ts e^(A s) ds B (eq. 4.15, no A^-1)."""
+    """Zero-order-hold discretisation: Ad = e^(A Ts), Bd = int_0^Ts e^(A s) ds B (eq. 4.15, no A^-1).
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+        Continuous plant.
+    Ts : float
+        Sample period [s].
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        Ad (n, n), Bd (n, m).
+    """
     n, m = B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n], M[:n, n:] = A, B
@@ -145,6 +197,22 @@ def lqrd(A, B, Q, R, Ts: float, N=None) -> LQRResult:
     with F = [[A, B], [0, 0]] and W = [[Q, N], [N', R]],
     expm([[-F', W], [0, F]] Ts) = [[., G], [0, Phi]] and [[Qd, Nd], [Nd', Rd]] = Phi' G.
     Then ``control.dlqr(Ad, Bd, Qd, Rd, Nd)``.
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+        Continuous plant.
+    Q, R : (n, n) and (m, m) arrays
+        Continuous state and input weights.
+    Ts : float
+        Sample period [s].
+    N : (n, m) array, optional
+        Continuous cross weight (default 0).
+
+    Returns
+    -------
+    LQRResult
+        Discrete gain and poles [-]; ``info`` holds Ad, Bd, Qd, Rd, Nd and ``Ts`` [s].
     """
     import control
 
@@ -170,7 +238,17 @@ def lqrd(A, B, Q, R, Ts: float, N=None) -> LQRResult:
 
 
 def dlqr_zoh(A, B, Q, R, Ts: float) -> LQRResult:
-    """``control.dlqr`` on the ZOH-discretised plant with the continuous weights unchanged."""
+    """``control.dlqr`` on the ZOH-discretised plant with the continuous weights unchanged.
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+        Continuous plant.
+    Q, R : (n, n) and (m, m) arrays
+        Weights, used as they are for the discrete cost.
+    Ts : float
+        Sample period [s].
+    """
     import control
 
     Ad, Bd = c2d_zoh(np.asarray(A, float), np.asarray(B, float), Ts)
@@ -185,7 +263,7 @@ def augment_integral(A, B, rows):
 
     Parameters
     ----------
-    A : (n, n), B : (n, m)
+    A, B : (n, n) and (n, m) arrays
         Continuous plant.
     rows : sequence of int
         Indices of the integrated states (their errors to the reference).
@@ -242,9 +320,9 @@ def lqi_design(A, B, Q, R, Qi, Ts: float, rows: Sequence[int]) -> LQIResult:
 
     Parameters
     ----------
-    A : (n, n), B : (n, m)
+    A, B : (n, n) and (n, m) arrays
         Continuous plant (e.g. the 6-state [W, P, Q, Z, phi, theta] model, PWM in us).
-    Q : (n, n), R : (m, m)
+    Q, R : (n, n) and (m, m) arrays
         State and input weights (those of the proportional design).
     Qi : sequence of r float
         Weights of the integrals [1/(state unit^2 s^2)].
@@ -296,6 +374,10 @@ def step_metrics(t, y, y0: float | None = None, y_final: float | None = None,
     y0, y_final : float, optional
         Initial and final values (default: first and last samples; give the reference for
         noisy nonlinear runs).
+    rise_limits : (float, float)
+        Rise-time limits as fractions of the change (thesis 0 -> 90 %).
+    settle : float
+        Settling band as a fraction of the change.
 
     Returns
     -------
@@ -322,6 +404,17 @@ def step_metrics(t, y, y0: float | None = None, y_final: float | None = None,
 
 def initial_response(A, B, K, x0, t):
     """Linear closed-loop response x' = (A - B K) x from ``x0`` (``control.initial_response``).
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+        Continuous plant.
+    K : (m, n) array
+        State-feedback gain (u = -K x).
+    x0 : (n,) array_like
+        Initial state (deviation from the operating point, state units).
+    t : array_like
+        Times [s].
 
     Returns the states, shape (len(t), n).
     """

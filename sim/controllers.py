@@ -80,8 +80,8 @@ def design_lqi(vehicle: Vehicle, Q=Q_REALISTIC, R=R_REALISTIC, Qi=QI_LQI, Ts: fl
     ----------
     vehicle : Vehicle
         Design (nominal) vehicle.
-    Q : sequence of 6 float, R : float or sequence of 4
-        As in :func:`design_realistic`.
+    Q, R : sequence of 6 float; float or sequence of 4 float
+        As in :func:`design_realistic` (R [1/us^2]).
     Qi : sequence of 3 float
         Weights of the Z, phi, theta integrals [1/(m^2 s^2), 1/(rad^2 s^2)].
     Ts : float
@@ -213,7 +213,18 @@ class RowSplitController:
 
 
 def make_controller(name: str, design: dict, design_lqi_: dict | None = None):
-    """The controller ``name`` ('thesis_lqr' or 'lqi') from :func:`design_realistic` / :func:`design_lqi`."""
+    """The controller ``name`` ('thesis_lqr' or 'lqi') from :func:`design_realistic` / :func:`design_lqi`.
+
+    Parameters
+    ----------
+    name : str
+        'thesis_lqr' (:class:`StateFeedbackLQR`) or 'lqi' (:class:`IntegralLQR`); any other raises
+        ValueError.
+    design : dict
+        From :func:`design_realistic` (``K``, ``u0``); used by 'thesis_lqr'.
+    design_lqi_ : dict, optional
+        From :func:`design_lqi`; required by 'lqi' (ValueError without it).
+    """
     if name == "thesis_lqr":
         return StateFeedbackLQR(design["K"], design["u0"])
     if name == "lqi":

@@ -132,7 +132,10 @@ def steady_state_covariance(A, C, Qd, Rd) -> np.ndarray:
 
     Parameters
     ----------
-    A : (n, n), C : (m, n), Qd : (n, n), Rd : (m, m)
+    A, C : (n, n) and (m, n) arrays
+        Discrete state transition and output matrices.
+    Qd, Rd : (n, n) and (m, m) arrays
+        Discrete process and measurement noise covariances (per sample).
 
     Returns
     -------

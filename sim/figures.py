@@ -47,7 +47,15 @@ __all__ = ["PLOT_BUCKETS", "thin", "fig_singular_values", "fig_poles12", "fig_di
 
 
 def fig_singular_values(rc, ro, rc_fd):
-    """Singular values of the 12-state controllability/observability matrices (``sim.linearize.rank_info`` results) [-]."""
+    """Singular values of the 12-state controllability/observability matrices (``sim.linearize.rank_info`` results) [-].
+
+    Parameters
+    ----------
+    rc, ro : RankInfo
+        Of the controllability (complex-step B) and observability matrices; ``rc.tol`` is drawn.
+    rc_fd : RankInfo
+        Of the controllability matrix with the finite-difference B.
+    """
     fig, ax = new_figure(figsize=(6.4, 4))
     k = np.arange(1, 13)
     floor = 1e-20
@@ -63,7 +71,13 @@ def fig_singular_values(rc, ro, rc_fd):
 
 
 def fig_poles12(ours, printed):
-    """12-state LQR closed-loop poles ``ours`` vs Table 4.1 ``printed`` (complex arrays) [rad/s] (Figure 4.5)."""
+    """12-state LQR closed-loop poles ``ours`` vs Table 4.1 ``printed`` (complex arrays) [rad/s] (Figure 4.5).
+
+    Parameters
+    ----------
+    ours, printed : complex ndarray
+        Computed and printed poles [rad/s].
+    """
     fig, ax = new_figure(figsize=(6.4, 4.4))
     ax.plot(ours.real, ours.imag, "x", ms=9, label="ours")
     ax.plot(printed.real, printed.imag, "o", mfc="none", ms=9, label="Table 4.1 ('9.42' read 0.942)")
@@ -77,7 +91,13 @@ def fig_poles12(ours, printed):
 
 
 def fig_discrete_poles(p1, p2):
-    """Discrete 6-state closed-loop poles of lqrd ``p1`` and dlqr ``p2`` (complex) in the z-plane [-] (Figure 4.13)."""
+    """Discrete 6-state closed-loop poles of lqrd ``p1`` and dlqr ``p2`` (complex) in the z-plane [-] (Figure 4.13).
+
+    Parameters
+    ----------
+    p1, p2 : complex ndarray
+        Poles of :func:`sim.control.lqrd` and :func:`sim.control.dlqr_zoh` [-].
+    """
     fig, ax = new_figure(figsize=(6, 6))
     th_ = np.linspace(0, 2 * np.pi, 400)
     ax.plot(np.cos(th_), np.sin(th_), "k", lw=0.8, label="unit circle")
@@ -92,7 +112,18 @@ def fig_discrete_poles(p1, p2):
 
 
 def fig_step6(t, xs, step):
-    """Normalised linear 6-state response ``xs`` (K, 6) over ``t`` [s] with the rise/settle times ``step`` [s]."""
+    """Normalised linear 6-state response ``xs`` (K, 6) over ``t`` [s] with the rise/settle times ``step`` [s].
+
+    Parameters
+    ----------
+    t : (K,) array
+        Times [s].
+    xs : (K, 6) array
+        States [W, P, Q, Z, phi, theta] (deviations) [m/s, rad/s, rad/s, m, rad, rad]; Z, phi and
+        theta are drawn as 1 - x / x(0).
+    step : dict
+        {'Z', 'phi', 'theta': :func:`sim.control.step_metrics` dict} (``rise_s``, ``settle_s`` [s]).
+    """
     fig, ax = new_figure(figsize=(6.4, 4))
     for name, i in (("Z", 3), ("phi", 4), ("theta", 5)):
         s = 1 - xs[:, i] / xs[0, i]
@@ -107,7 +138,15 @@ def fig_step6(t, xs, step):
 
 
 def fig_states(res, title):
-    """States [m, m/s, deg, rad/s], PWM [us] and rotor speeds [rad/s] of vehicle 0 of a scenario result ``res``."""
+    """States [m, m/s, deg, rad/s], PWM [us] and rotor speeds [rad/s] of vehicle 0 of a scenario result ``res``.
+
+    Parameters
+    ----------
+    res : sim.scenarios.ScenarioResult
+        The scenario run (its ``sim``: t [s], x SI, pwm [us], omega [rad/s]).
+    title : str
+        Figure title (wrapped at 110 characters).
+    """
     t = res.sim.t
     x = res.sim.x[0]
     fig, axs = new_figure(3, 2, figsize=(10, 8), sharex=True)
@@ -136,7 +175,13 @@ def fig_states(res, title):
 
 
 def fig_quantiser(with_q, without_q):
-    """Attitude [deg] and horizontal drift [m] with and without the PWM quantiser (Figure 4.10)."""
+    """Attitude [deg] and horizontal drift [m] with and without the PWM quantiser (Figure 4.10).
+
+    Parameters
+    ----------
+    with_q, without_q : sim.scenarios.ScenarioResult
+        The same scenario with and without the quantiser (vehicle 0 is drawn).
+    """
     fig, axs = new_figure(1, 2, figsize=(10, 4))
     for res, lab in ((with_q, "with quantiser"), (without_q, "without quantiser")):
         t, x = res.sim.t, res.sim.x[0]
@@ -155,7 +200,19 @@ def fig_quantiser(with_q, without_q):
 
 
 def fig_attitude_estimation(t, x, est, title):
-    """True and EKF-estimated phi, theta [deg] of one run over ``t`` [s] (Figure 4.15); ``x`` (K, 12), ``est`` {phi, theta} (K,) [rad]."""
+    """True and EKF-estimated phi, theta [deg] of one run over ``t`` [s] (Figure 4.15); ``x`` (K, 12), ``est`` {phi, theta} (K,) [rad].
+
+    Parameters
+    ----------
+    t : (K,) array
+        Times [s].
+    x : (K, 12) array
+        True states (SI).
+    est : dict
+        ``phi``, ``theta`` (K,) estimates [rad].
+    title : str
+        Figure title.
+    """
     fig, axs = new_figure(2, 1, figsize=(9, 6), sharex=True)
     for ax, name, j in ((axs[0], "phi", 9), (axs[1], "theta", 10)):
         ax.plot(t, np.degrees(x[:, j]), lw=1.0, label=f"{name} true")
@@ -170,7 +227,21 @@ def fig_attitude_estimation(t, x, est, title):
 
 
 def fig_initial_condition(t, x, est, title, height="ideal"):
-    """Z [m], phi, theta [deg] (true and estimated) of test 2 over ``t`` [s] (Figure 4.16); ``x`` (K, 12), ``est`` [rad, m]."""
+    """Z [m], phi, theta [deg] (true and estimated) of test 2 over ``t`` [s] (Figure 4.16); ``x`` (K, 12), ``est`` [rad, m].
+
+    Parameters
+    ----------
+    t : (K,) array
+        Times [s].
+    x : (K, 12) array
+        True states (SI).
+    est : dict
+        ``phi``, ``theta`` (K,) estimates [rad]; ``Z`` (K,) [m] when ``height`` is not 'ideal'.
+    title : str
+        Figure title.
+    height : str
+        'ideal' (Z fed back ideal, no Z estimate drawn) or else the HeightKF's Z is drawn.
+    """
     fig, axs = new_figure(3, 1, figsize=(9, 8), sharex=True)
     axs[0].plot(t, x[:, 8], label=f"Z true (fed back: {'ideal' if height == 'ideal' else 'HeightKF'})")
     if height != "ideal":
@@ -191,7 +262,21 @@ def fig_initial_condition(t, x, est, title, height="ideal"):
 
 
 def fig_ekf_variants(t, x, est, labels, stats_from):
-    """phi estimation error and true phi [deg] of the EKF readings ``labels`` (rows of ``x`` (n, K, 12), ``est``) for t >= ``stats_from`` [s]."""
+    """phi estimation error and true phi [deg] of the EKF readings ``labels`` (rows of ``x`` (n, K, 12), ``est``) for t >= ``stats_from`` [s].
+
+    Parameters
+    ----------
+    t : (K,) array
+        Times [s].
+    x : (n, K, 12) array
+        True states (SI), one row per reading.
+    est : dict
+        ``phi`` (n, K) estimates [rad].
+    labels : sequence of n str
+        Names of the readings.
+    stats_from : float
+        Start of the drawn window [s].
+    """
     fig, axs = new_figure(1, 2, figsize=(11, 4))
     sel = t >= stats_from
     for i, lab in enumerate(labels):
@@ -208,7 +293,18 @@ def fig_ekf_variants(t, x, est, labels, stats_from):
 
 
 def fig_montecarlo_distributions(df, crit):
-    """Histograms of the Monte Carlo vehicles ``df`` (attitude [deg], times [s]) with the limits of ``crit``."""
+    """Histograms of the Monte Carlo vehicles ``df`` (attitude [deg], times [s]) with the limits of ``crit``.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        One row per vehicle; columns ``phi_std_deg``, ``theta_std_deg``, ``phi_max_err_deg``,
+        ``theta_max_err_deg`` [deg], ``z_settle_s``, ``phi_rise_s``, ``theta_rise_s``, ``z_rise_s`` [s]
+        (missing columns are skipped).
+    crit : dict
+        Criteria with ``attitude_std_max_deg``, ``attitude_max_err_max_deg`` [deg] and
+        ``z_settle_max_s`` [s] (:data:`sim.verdict.DEFAULT_CRITERIA`).
+    """
     fig, axs = new_figure(2, 2, figsize=(10, 7))
     panels = [(axs[0, 0], ("phi_std_deg", "theta_std_deg"), crit["attitude_std_max_deg"], "attitude std [deg]"),
               (axs[0, 1], ("phi_max_err_deg", "theta_max_err_deg"), crit["attitude_max_err_max_deg"],
@@ -238,8 +334,14 @@ def fig_montecarlo_distributions(df, crit):
 def fig_sensitivity(sens, counts, top: int = 10):
     """Sensitivity ranking per controller: score [-] of the ``top`` parameters, with their bench tests.
 
-    ``sens`` {controller: :func:`sim.metrics.sensitivity_ranking` list}; ``counts`` {controller:
-    (n_success, n)}.
+    Parameters
+    ----------
+    sens : dict
+        {controller: :func:`sim.metrics.sensitivity_ranking` list}.
+    counts : dict
+        {controller: (n_success, n)}.
+    top : int
+        Parameters shown per controller.
     """
     names = list(sens)
     fig, axs = new_figure(1, max(1, len(names)), figsize=(6.0 * max(1, len(names)), 4.8))
@@ -269,6 +371,21 @@ def fig_accelerometer_models(t, x_th, est_th, x_sf, est_sf, stats, stats_from, k
 
     ``x_*`` (K, 12) true states, ``est_*`` {phi, theta} (K,) [rad] over ``t`` [s] of one noise
     realisation; ``stats`` {model: {phi_std_deg, ...}} [deg] (means over the realisations).
+
+    Parameters
+    ----------
+    t : (K,) array
+        Times [s].
+    x_th, x_sf : (K, 12) array
+        True states (SI) with the thesis and the specific-force accelerometer.
+    est_th, est_sf : dict
+        ``phi``, ``theta`` (K,) estimates [rad] of the same runs.
+    stats : dict
+        {'thesis_gravity' | 'specific_force': {``phi_std_deg``, ``phi_max_err_deg``, ...}} [deg].
+    stats_from : float
+        Start of the statistics window, drawn as a dotted line [s].
+    k_d : float
+        Rotor drag coefficient of the specific-force run [N s/m] (for the title).
     """
     fig, axs = new_figure(2, 2, figsize=(11, 6), sharex=True)
     for col, (lab, x, est) in enumerate((("thesis_gravity", x_th, est_th), ("specific_force", x_sf, est_sf))):

@@ -77,6 +77,16 @@ def gps_output(x) -> np.ndarray:
     """Noise-free GPS output [X, Y, Z, VN, VE, VD] for states x (..., 12) (complex-safe).
 
     The velocity is the NED velocity S^T [U, V, W] (eq. 2.89).
+
+    Parameters
+    ----------
+    x : (..., 12) array_like
+        States (SI: m, m/s, rad, rad/s); complex entries are allowed (complex-step derivatives).
+
+    Returns
+    -------
+    ndarray (..., 6)
+        [X, Y, Z] [m], [VN, VE, VD] [m/s].
     """
     x = np.asarray(x)
     U, V, W = x[..., 0], x[..., 1], x[..., 2]

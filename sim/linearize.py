@@ -175,7 +175,13 @@ def _analytic(v: Vehicle, trim):
 
 
 def reduce_to_6(lin: LinearModel) -> LinearModel:
-    """6-state model X = [W, P, Q, Z, phi, theta], Y = [ax, ay, gx, gy, Z, W] (Appendix C)."""
+    """6-state model X = [W, P, Q, Z, phi, theta], Y = [ax, ay, gx, gy, Z, W] (Appendix C).
+
+    Parameters
+    ----------
+    lin : LinearModel
+        The 12-state model (:func:`linearize`); its rows and columns of those states are kept.
+    """
     si = [lin.state_names.index(s) for s in STATES6]
     oi = [lin.output_names.index(o) for o in OUTPUTS6]
     return LinearModel(A=lin.A[np.ix_(si, si)], B=lin.B[si], C=lin.C[np.ix_(oi, si)], D=lin.D[oi],
@@ -210,7 +216,15 @@ class RankInfo:
 
 
 def rank_info(M: np.ndarray, tol: float | None = None) -> RankInfo:
-    """Rank of ``M`` from its SVD with an explicit tolerance (see :class:`RankInfo`)."""
+    """Rank of ``M`` from its SVD with an explicit tolerance (see :class:`RankInfo`).
+
+    Parameters
+    ----------
+    M : ndarray
+        The matrix.
+    tol : float, optional
+        Singular values above it count (default max(shape) * eps * largest singular value).
+    """
     M = np.asarray(M, dtype=float)
     sv = np.linalg.svd(M, compute_uv=False)
     if tol is None:
@@ -222,14 +236,30 @@ def rank_info(M: np.ndarray, tol: float | None = None) -> RankInfo:
 
 
 def controllability(A, B, tol: float | None = None) -> RankInfo:
-    """Rank of [B, AB, ..., A^(n-1) B] (``control.ctrb``), eq. 4.10."""
+    """Rank of [B, AB, ..., A^(n-1) B] (``control.ctrb``), eq. 4.10.
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+        Continuous plant.
+    tol : float, optional
+        As in :func:`rank_info`.
+    """
     import control
 
     return rank_info(control.ctrb(A, B), tol)
 
 
 def observability(A, C, tol: float | None = None) -> RankInfo:
-    """Rank of [C; CA; ...; C A^(n-1)] (``control.obsv``), eq. 4.11."""
+    """Rank of [C; CA; ...; C A^(n-1)] (``control.obsv``), eq. 4.11.
+
+    Parameters
+    ----------
+    A, C : (n, n) and (p, n) arrays
+        Continuous plant and output matrix.
+    tol : float, optional
+        As in :func:`rank_info`.
+    """
     import control
 
     return rank_info(control.obsv(A, C), tol)
@@ -296,6 +326,15 @@ def kalman_decomposition(A, B, C, tol: float | None = None, names=STATE_NAMES) -
 
     The controllable subspace is the range of ``ctrb`` and the unobservable one the null space of
     ``obsv`` (both from SVDs with :func:`rank_info`'s tolerance).
+
+    Parameters
+    ----------
+    A, B, C : (n, n), (n, m) and (p, n) arrays
+        Continuous plant.
+    tol : float, optional
+        Rank tolerance, as in :func:`rank_info`.
+    names : sequence of n str
+        State names used in the texts describing the uncontrollable and unobservable directions.
     """
     import control
 

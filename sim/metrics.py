@@ -20,7 +20,13 @@ DIVERGED_DEG = 60.0
 
 
 def finite_or_none(v) -> float | None:
-    """``float(v)``, or None when it is NaN or infinite."""
+    """``float(v)``, or None when it is NaN or infinite.
+
+    Parameters
+    ----------
+    v : float-like
+        The value (any unit; kept).
+    """
     v = float(v)
     return v if math.isfinite(v) else None
 
@@ -179,6 +185,11 @@ def ic_metrics(t, x, band: float = 0.02, hold_s: float = 1.0, x0_6=X0_TEST2) -> 
 def spread_stats(values) -> dict:
     """Mean, sample sd, min, max and count of the finite values (None and NaN are skipped).
 
+    Parameters
+    ----------
+    values : iterable of float or None
+        The values (one unit).
+
     Returns
     -------
     dict
@@ -219,7 +230,13 @@ def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 
 
 def auc(pos, neg) -> float:
-    """Area under the ROC curve: P(a value of ``pos`` > a value of ``neg``), ties counted 1/2 [-]."""
+    """Area under the ROC curve: P(a value of ``pos`` > a value of ``neg``), ties counted 1/2 [-].
+
+    Parameters
+    ----------
+    pos, neg : array_like
+        Scores of the positive and negative cases (same unit); NaN when either is empty.
+    """
     from scipy.stats import rankdata
 
     pos, neg = np.asarray(pos, float), np.asarray(neg, float)
@@ -253,7 +270,13 @@ SENSITIVITY_METHOD = (
 
 
 def bench_test(parameter: str) -> str:
-    """The bench test that identifies ``parameter`` (a key of the Monte Carlo's ``params_rel_dev``)."""
+    """The bench test that identifies ``parameter`` (a key of the Monte Carlo's ``params_rel_dev``).
+
+    Parameters
+    ----------
+    parameter : str
+        E.g. ``mass``, ``slope_2``, ``noise_gyro_x``; an unknown key gets a generic phrase.
+    """
     if parameter in BENCH_TESTS:
         return BENCH_TESTS[parameter]
     head, _, tail = parameter.partition("_")

@@ -41,7 +41,19 @@ INPUT_NAMES = ("PWM1", "PWM2", "PWM3", "PWM4")
 @dataclass(frozen=True)
 class MotorOptions:
     """Switches of the motor chain (thesis 2.6.3): saturation -> dead zone -> quantiser -> RPM/V line
-    -> first-order lag. Each element can be switched off; the lag time constant is an assumption."""
+    -> first-order lag. Each element can be switched off; the lag time constant is an assumption.
+
+    Attributes
+    ----------
+    saturation : bool
+        Clip the PWM to [pwm_min, pwm_max].
+    dead_zone : bool
+        Rotor stopped below the dead-zone PWM.
+    quantizer : bool
+        PWM rounded to the quantiser step.
+    lag : bool
+        First-order lag with the vehicle's ``tau`` (off: the speed follows the line at once).
+    """
 
     saturation: bool = True
     dead_zone: bool = True
@@ -70,7 +82,13 @@ class Trim(NamedTuple):
 
 # --------------------------------------------------------------------------- kinematics
 def rotation_matrix(phi, theta, psi):
-    """S = B(phi) B(theta) B(psi): inertial (NED) -> body (eq. 2.90). Shape (..., 3, 3)."""
+    """S = B(phi) B(theta) B(psi): inertial (NED) -> body (eq. 2.90). Shape (..., 3, 3).
+
+    Parameters
+    ----------
+    phi, theta, psi : array_like
+        Roll, pitch, yaw [rad] (broadcast together; complex allowed).
+    """
     phi, theta, psi = np.broadcast_arrays(*(np.asarray(a) for a in (phi, theta, psi)))
     cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
     S = np.empty(phi.shape + (3, 3), dtype=np.result_type(phi, float))
@@ -92,6 +110,11 @@ class VehicleStack:
 
     Attributes are arrays of shape (N,) or (N, 4); ``scalar()`` returns a copy with Python floats
     (N = 1) for the fast single-vehicle path.
+
+    Parameters
+    ----------
+    vehicles : sequence of Vehicle
+        At least one (ValueError otherwise).
     """
 
     def __init__(self, vehicles: Sequence[Vehicle]):
@@ -139,7 +162,13 @@ class VehicleStack:
 
 
 def stack_vehicles(vehicles: Vehicle | Sequence[Vehicle]) -> VehicleStack:
-    """Stack one or several :class:`Vehicle` for the vectorised model."""
+    """Stack one or several :class:`Vehicle` for the vectorised model.
+
+    Parameters
+    ----------
+    vehicles : Vehicle or sequence of Vehicle
+        A single vehicle gives N = 1.
+    """
     if isinstance(vehicles, Vehicle):
         vehicles = [vehicles]
     return VehicleStack(vehicles)
@@ -224,7 +253,15 @@ def dynamics(x, omega, vehicle: Vehicle | VehicleStack) -> np.ndarray:
 
 
 def rotor_forces(omega, vehicle: Vehicle):
-    """Thrusts T_i [N] and body moments [Mx, My, Mz] [N m] for rotor speeds omega (..., 4)."""
+    """Thrusts T_i [N] and body moments [Mx, My, Mz] [N m] for rotor speeds omega (..., 4).
+
+    Parameters
+    ----------
+    omega : (..., 4) array_like
+        Rotor speeds [rad/s].
+    vehicle : Vehicle
+        Source of K_T, K_Q, the rotor positions and the spin signs.
+    """
     omega = np.asarray(omega, dtype=float)
     T = vehicle.K_T * omega ** 2
     pos = vehicle.rotor_positions
@@ -238,6 +275,13 @@ def omega_line(pwm, vehicle: Vehicle | VehicleStack):
     """Rotor speed [rad/s] of the identified RPM/V lines at the battery voltage, no limits.
 
     omega = V_batt * (slope * PWM + intercept) (complex-safe, used for linearisation).
+
+    Parameters
+    ----------
+    pwm : array_like (..., 4)
+        PWM [us].
+    vehicle : Vehicle or VehicleStack
+        Source of the lines and the battery voltage.
     """
     if isinstance(vehicle, VehicleStack):
         return vehicle.volt * (vehicle.slope * pwm + vehicle.icpt)
@@ -289,6 +333,13 @@ def hover_trim(vehicle: Vehicle, z: float = -1.0) -> Trim:
     have rank 3 (Mz is a combination of Mx and My), so the minimum-norm solution is taken:
     equal thrusts, omega0 = sqrt(m g / (4 K_T)) (about 577.0 rad/s with the thesis values).
     PWM0 inverts each motor's RPM/V line (about 1632.4, 1655.1, 1617.0, 1632.9 us).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle; :class:`TrimError` when no positive thrusts balance it.
+    z : float
+        Height Z of the trim state (NED, negative up) [m].
 
     Returns
     -------

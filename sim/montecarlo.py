@@ -105,6 +105,26 @@ def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpm
     Vehicle i uses ``SeedSequence(seed).spawn(n)[i]`` (split into parameter and sensor streams), so it
     does not depend on ``n`` or on the chunking.
 
+    Parameters
+    ----------
+    nominal : Vehicle
+        The identified vehicle; each draw scales its parameters by (1 + deviation).
+    tree : Mapping
+        params.yaml as parsed, read by :func:`uncertainty_sources`.
+    n : int
+        Number of vehicles.
+    seed : int
+        Root of the SeedSequence.
+    rpmv_corr : float
+        Correlation [1] of each motor's RPM/V intercept deviation with its slope deviation (clipped
+        to [-1, 1]).
+    noise : str
+        Noise set whose powers are drawn (chi-square factors).
+    noise_rel_sd : float
+        Relative sd [1] of a noise power without a ``stderr``.
+    tau_rel_sd : float
+        Relative sd [1] of the motor time constant (0: not drawn; deviations clipped at -0.9).
+
     Returns
     -------
     vehicles : list of Vehicle
@@ -207,6 +227,11 @@ def run_chunk(payload: Mapping) -> list[dict]:
     ``controllers`` (names, default ['thesis_lqr']), ``nominal`` (design Vehicle), ``loop`` (realistic
     settings), ``mc`` (MC settings), ``index`` (first vehicle). Every controller flies the same vehicles
     with the same sensor noise (rows controller-major, then test, then vehicle).
+
+    Parameters
+    ----------
+    payload : Mapping
+        The keys listed above.
 
     Returns
     -------

@@ -47,6 +47,11 @@ def spin_yaw_sign(spin: str) -> float:
 
         'ccw' -> +1,   'cw' -> -1,   Mz = sum_i spin_yaw_sign(spin_i) K_Q w_i^2
 
+    Parameters
+    ----------
+    spin : str
+        'ccw' or 'cw' seen from above (case and surrounding blanks ignored).
+
     Raises
     ------
     ParamsError
@@ -108,6 +113,13 @@ class ParamsError(ValueError):
     """A params.yaml is missing a key or carries a value/unit sim cannot use.
 
     ``key`` is the dotted params.yaml key concerned (``''`` for the whole file).
+
+    Parameters
+    ----------
+    message : str
+        The error text.
+    key : str
+        Dotted params.yaml key concerned (``''``: the whole file).
     """
 
     def __init__(self, message: str, key: str = ""):
@@ -116,7 +128,14 @@ class ParamsError(ValueError):
 
 
 def si_unit(key: str) -> str | None:
-    """The SI unit :data:`SI_UNITS` gives the dotted params.yaml ``key`` (None: not a known leaf)."""
+    """The SI unit :data:`SI_UNITS` gives the dotted params.yaml ``key`` (None: not a known leaf).
+
+    Parameters
+    ----------
+    key : str
+        Dotted key, e.g. ``vehicle.mass``; matched against the wildcard patterns of :data:`SI_UNITS`
+        with the same number of dots.
+    """
     for pat, unit in SI_UNITS.items():
         if pat.count(".") == key.count(".") and fnmatch.fnmatchcase(key, pat):
             return unit
@@ -281,8 +300,9 @@ class Vehicle:
     K_T, K_Q : float
         Thrust and rotor-torque constants, T = K_T w^2 [N s^2/rad^2], Q = K_Q w^2 [N m s^2/rad^2].
     tau : float
-        First-order motor time constant [s]. ``tau_assumed`` is True when the file marks it assumed
-        (the thesis does not identify it).
+        First-order motor time constant [s].
+    tau_assumed : bool
+        Flag [-]: True when the file marks ``tau`` assumed (the thesis does not identify it).
     rotor_positions : ndarray (4, 3)
         Rotor hubs in body FRD [m].
     spin : tuple of str
@@ -558,6 +578,15 @@ def noise_power(q: Quantities, sensor: str, noise_set: str):
 
     ``(3,)`` array (x, y, z) for the accelerometer and gyroscope, float for the magnetometer and
     barometer, None when the file lacks it.
+
+    Parameters
+    ----------
+    q : Quantities
+        The unit-checked params.yaml.
+    sensor : str
+        'accelerometer', 'gyroscope', 'magnetometer' or 'barometer' (key under ``sensors``).
+    noise_set : str
+        One of :data:`NOISE_SETS`.
 
     Raises
     ------

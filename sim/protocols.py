@@ -101,7 +101,13 @@ class GyroPassThrough:
 
 
 class HoldTrim:
-    """Template :class:`Controller`: always the trim PWM ``u0`` (4,) or (N, 4) [us] (open loop)."""
+    """Template :class:`Controller`: always the trim PWM ``u0`` (4,) or (N, 4) [us] (open loop).
+
+    Parameters
+    ----------
+    u0 : (4,) or (N, 4) array_like
+        Trim PWM [us].
+    """
 
     def __init__(self, u0):
         self.u0 = np.asarray(u0, float)
