@@ -45,7 +45,21 @@ CTRL_RATE_DISCRETE = 50.0
 @dataclass
 class ScenarioResult:
     """Outcome of one scenario: ``sim`` (SimResult), ``trajectory`` and ``measurements`` DataFrames,
-    ``metrics`` (JSON-able dict) and ``meta`` (description, thesis figure, settings)."""
+    ``metrics`` (JSON-able dict) and ``meta`` (description, thesis figure, settings).
+
+    Attributes
+    ----------
+    name : str
+        Scenario name (a key of :data:`SCENARIOS`).
+    sim : SimResult
+        The run (SI, PWM in us).
+    trajectory, measurements : pandas.DataFrame
+        Vehicle 0's states and sensor readings (``SimResult.frame(0)``, ``SimResult.meas_frame(0)``).
+    metrics : dict
+        JSON-able results of the scenario (units in the key names).
+    meta : dict
+        ``name``, description, thesis figure, settings.
+    """
 
     name: str
     sim: SimResult
@@ -56,7 +70,21 @@ class ScenarioResult:
 
 
 def design(vehicle: Vehicle, Ts: float = 1.0 / CTRL_RATE_DISCRETE) -> dict:
-    """Trim, linear models and the three gains used by the scenarios."""
+    """Trim, linear models and the three gains used by the scenarios.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The design vehicle.
+    Ts : float
+        Period of the discrete 6-state gain ``K6d`` [s].
+
+    Returns
+    -------
+    dict
+        ``trim``, ``lin`` (12 states), ``lin6``, ``K12`` (controllable-subspace LQR), ``K6``
+        (continuous) and ``K6d`` (``lqrd``) [us per state unit].
+    """
     trim = hover_trim(vehicle)
     lin = linearize(vehicle)
     lin6 = reduce_to_6(lin)
@@ -67,7 +95,17 @@ def design(vehicle: Vehicle, Ts: float = 1.0 / CTRL_RATE_DISCRETE) -> dict:
 
 
 def attitude_stats(t, x, t_from: float = 0.0) -> dict:
-    """Table 4.4 statistics of phi and theta [deg]: mse (about 0), std and mean, for t >= t_from."""
+    """Table 4.4 statistics of phi and theta [deg]: mse (about 0), std and mean, for t >= t_from.
+
+    Parameters
+    ----------
+    t : (K,) array
+        Times [s].
+    x : (K, 12) array
+        States (SI; phi, theta in rad).
+    t_from : float
+        Start of the window [s].
+    """
     sel = np.asarray(t) >= t_from
     out = {}
     for name, i in (("phi", 9), ("theta", 10)):

@@ -85,6 +85,13 @@ def with_rotor_drag(vehicle, k_d: float = ROTOR_DRAG_NS_M):
     """Copy of ``vehicle`` with the linear rotor drag -k_d (U, V) in body x/y [N s/m].
 
     A vehicle whose params already carry a non-zero drag (``vehicle.drag_coefficients``) keeps it.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle (returned itself when it has a drag or ``k_d`` is 0).
+    k_d : float
+        Drag coefficient [N s/m] in body x and y.
     """
     if np.any(np.asarray(vehicle.drag) != 0) or k_d == 0:
         return vehicle
@@ -92,12 +99,28 @@ def with_rotor_drag(vehicle, k_d: float = ROTOR_DRAG_NS_M):
 
 
 def barometric_pressure(Z, p0=101325.0):
-    """Static pressure [Pa] at NED height Z [m] (inverse of eq. 2.105)."""
+    """Static pressure [Pa] at NED height Z [m] (inverse of eq. 2.105).
+
+    Parameters
+    ----------
+    Z : array_like
+        NED height (negative up) [m].
+    p0 : float
+        Sea-level pressure [Pa].
+    """
     return p0 * (1.0 + np.asarray(Z) / BARO_H0) ** BARO_EXP
 
 
 def barometric_altitude(p, p0=101325.0):
-    """NED Z [m] from pressure [Pa], eq. 2.105: Z = -44330 (1 - (p/p0)^(1/5.255))."""
+    """NED Z [m] from pressure [Pa], eq. 2.105: Z = -44330 (1 - (p/p0)^(1/5.255)).
+
+    Parameters
+    ----------
+    p : array_like
+        Static pressure [Pa].
+    p0 : float
+        Sea-level pressure [Pa].
+    """
     return -BARO_H0 * (1.0 - (np.asarray(p) / p0) ** (1.0 / BARO_EXP))
 
 

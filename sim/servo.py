@@ -118,7 +118,17 @@ def servo_command(cmd, servo: ServoModel, lo=None, hi=None) -> np.ndarray:
 
 
 def servo_rate(alpha, target, servo: ServoModel) -> np.ndarray:
-    """d(alpha)/dt [rad/s] of the servo output ``alpha`` moving to ``target`` (both in rad)."""
+    """d(alpha)/dt [rad/s] of the servo output ``alpha`` moving to ``target`` (both in rad).
+
+    First order with the servo's ``tau`` (a pure slew when ``tau`` is 0), clipped to its rate limit.
+
+    Parameters
+    ----------
+    alpha, target : array_like
+        Servo output angle and commanded angle [rad].
+    servo : ServoModel
+        Time constant [s] and rate limit [rad/s].
+    """
     err = np.asarray(target, dtype=float) - np.asarray(alpha, dtype=float)
     if servo.tau > 0:
         return np.clip(err / servo.tau, -servo.rate_limit, servo.rate_limit)

@@ -34,7 +34,10 @@ __all__ = ["simulate", "simulate_batch", "SimResult", "OpenLoop"]
 class OpenLoop:
     """Constant (or time-function) PWM, ignoring measurements: ``OpenLoop(pwm)``.
 
-    ``pwm``: (4,) or (N, 4) [us], or a callable ``t -> pwm``.
+    Parameters
+    ----------
+    pwm : (4,) or (N, 4) array_like, or callable
+        PWM [us], or a callable ``t -> pwm``.
     """
 
     def __init__(self, pwm):
@@ -677,6 +680,19 @@ def simulate(vehicle: Vehicle, x0, duration: float, controller: Callable | None 
 
     ``seed`` (int or SeedSequence) is that vehicle's own seed: ``simulate(v, x0, T, seed=s)``
     equals row i of ``simulate_batch(vs, X0, T, seed=[..., s, ...])``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle.
+    x0 : array_like (12,)
+        Initial state (SI).
+    duration : float
+        Simulated time [s].
+    controller : callable, optional
+        As in :func:`simulate_batch` (None: open loop with ``pwm``).
+    seed : int or SeedSequence
+        The vehicle's seed.
     """
     x0 = np.asarray(x0, dtype=float).reshape(1, 12)
     return simulate_batch([vehicle], x0, duration, controller, seed=[seed], **kwargs)

@@ -52,7 +52,13 @@ K_Q_PRINTED = 4.2e-7
 
 
 def half_unit(s: str) -> float:
-    """Half a unit of the last printed digit of ``s`` ("0.07685" -> 5e-6)."""
+    """Half a unit of the last printed digit of ``s`` ("0.07685" -> 5e-6).
+
+    Parameters
+    ----------
+    s : str
+        The number as printed (sign and exponent allowed).
+    """
     s = s.strip().lstrip("+-")
     mant, _, exp = s.lower().partition("e")
     dec = len(mant.split(".")[1]) if "." in mant else 0
@@ -60,17 +66,39 @@ def half_unit(s: str) -> float:
 
 
 def half_unit_sig(x: float, digits: int) -> float:
-    """Half a unit of the ``digits``-th significant digit of ``x``."""
+    """Half a unit of the ``digits``-th significant digit of ``x``.
+
+    Parameters
+    ----------
+    x : float
+        The value (any unit; the result has the same).
+    digits : int
+        Significant digits printed.
+    """
     if x == 0:
         return 0.0
     return 0.5 * 10.0 ** (np.floor(np.log10(abs(x))) - digits + 1)
 
 
 def matches_printed(value: float, printed: str) -> bool:
-    """True when ``value`` rounds to the printed string (|value - printed| <= half a unit)."""
+    """True when ``value`` rounds to the printed string (|value - printed| <= half a unit).
+
+    Parameters
+    ----------
+    value : float
+        Our value, in the printed unit.
+    printed : str
+        The thesis's number as printed.
+    """
     return abs(value - float(printed)) <= half_unit(printed) * (1 + 1e-9)
 
 
 def complex_list(pairs) -> np.ndarray:
-    """Complex array from printed (real, imaginary) string pairs, e.g. Table 4.1's poles [rad/s]."""
+    """Complex array from printed (real, imaginary) string pairs, e.g. Table 4.1's poles [rad/s].
+
+    Parameters
+    ----------
+    pairs : iterable of (str, str)
+        Real and imaginary parts as printed.
+    """
     return np.array([complex(float(r), float(i)) for r, i in pairs])

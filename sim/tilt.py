@@ -57,12 +57,28 @@ TILT_OUTPUT_UNITS = OUTPUT_UNITS + ("m",) * 3 + ("m/s",) * 3
 
 
 def geometry_of(vehicle: Vehicle, geom: "TiltGeometry | None" = None) -> "TiltGeometry":
-    """``geom`` if given, else the vehicle's own (params.yaml ``vehicle.tilt``), else the defaults."""
+    """``geom`` if given, else the vehicle's own (params.yaml ``vehicle.tilt``), else the defaults.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Its ``tilt`` attribute, if any, is the vehicle's own geometry.
+    geom : TiltGeometry, optional
+        Explicit geometry (wins).
+    """
     return geom or getattr(vehicle, "tilt", None) or TiltGeometry()
 
 
 def servo_of(vehicle: Vehicle, servo=None):
-    """``servo`` if given, else the vehicle's (params.yaml ``vehicle.tilt.servo``), else Futaba S3003 at 4.8 V."""
+    """``servo`` if given, else the vehicle's (params.yaml ``vehicle.tilt.servo``), else Futaba S3003 at 4.8 V.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Its ``servo`` attribute, if any, is the vehicle's own servo.
+    servo : ServoModel, optional
+        Explicit servo (wins).
+    """
     from sim.servo import FUTABA_S3003
 
     return servo or getattr(vehicle, "servo", None) or FUTABA_S3003
@@ -218,7 +234,21 @@ class TiltModel:
 
 
 def tilt_dynamics(x, omega, tilt, vehicle: Vehicle, geom: TiltGeometry | None = None) -> np.ndarray:
-    """State derivative of the tilt-rotor model (see :class:`TiltModel`); SI units."""
+    """State derivative of the tilt-rotor model (see :class:`TiltModel`); SI units.
+
+    Parameters
+    ----------
+    x : array_like (12,) or (N, 12)
+        States (SI).
+    omega : array_like (4,) or (N, 4)
+        Rotor speeds [rad/s].
+    tilt : array_like (4,) or (N, 4)
+        [theta2, phi2, theta4, phi4] [rad].
+    vehicle : Vehicle
+        The vehicle.
+    geom : TiltGeometry, optional
+        Default :func:`geometry_of` the vehicle.
+    """
     return TiltModel(vehicle, geom).f(x, omega, tilt)
 
 
@@ -254,7 +284,8 @@ def solve_trim(model: TiltModel, x, xdot_target, free_tilt=(), tied_tilt=(), fix
     fixed_tilt : array_like (4,), optional
         Values of the tilts that are neither free nor tied [rad] (default 0).
     equal_thrust : sequence of (int, int)
-        Pairs of rotors with equal thrust (an assumption of the thesis, e.g. eq. 2.10).
+        Pairs of rotor indices (0-3, dimensionless) with equal thrust (an assumption of the thesis,
+        e.g. eq. 2.10).
     omega0 : array_like (4,), optional
         Initial guess [rad/s] (default: hover).
 

@@ -63,6 +63,8 @@ class TiltLoopSettings:
         [(rad/s^2)^2 s], positions [m^2/s] and angles [rad^2/s].
     noise : str
         Noise set of params.yaml for the IMU, compass and barometer.
+    motor : MotorOptions
+        Switches of the motor chain (its ``lag`` uses the vehicle's tau).
     """
 
     Ts: float = 0.02
@@ -76,7 +78,30 @@ class TiltLoopSettings:
 
 @dataclass
 class TiltDesign:
-    """Linear model, gain and servo/GPS models of one design (see :func:`design_tilt`)."""
+    """Linear model, gain and servo/GPS models of one design (see :func:`design_tilt`).
+
+    Attributes
+    ----------
+    vehicle : Vehicle
+        The design vehicle.
+    geom : TiltGeometry
+        Tilt geometry used.
+    servo : ServoModel
+        Tilt servo model.
+    gps : GPSModel
+        GPS model.
+    settings : TiltLoopSettings
+        Loop settings (period, weights).
+    lin : LinearModel
+        Hover model with 8 inputs [PWM1..4 (us), theta2, phi2, theta4, phi4 (rad)]
+        (:func:`sim.tilt.linearize_tilt`).
+    K : (8, 12) ndarray
+        Discrete gain [input unit per state unit] (u = u0 - K e).
+    poles : complex ndarray
+        Discrete closed-loop poles [-].
+    model : TiltModel
+        The nonlinear model linearised.
+    """
 
     vehicle: Vehicle
     geom: TiltGeometry
@@ -92,7 +117,23 @@ class TiltDesign:
 def design_tilt(vehicle: Vehicle, geom: TiltGeometry | None = None, servo: ServoModel | None = None,
                 gps: GPSModel = NEO6, settings: TiltLoopSettings | None = None,
                 model: TiltModel | None = None) -> TiltDesign:
-    """Linearise with 8 inputs and compute the discrete 12-state LQR gain (u = u0 - K e)."""
+    """Linearise with 8 inputs and compute the discrete 12-state LQR gain (u = u0 - K e).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The design vehicle.
+    geom : TiltGeometry, optional
+        Default :func:`sim.tilt.geometry_of` the vehicle.
+    servo : ServoModel, optional
+        Default :func:`sim.tilt.servo_of` the vehicle.
+    gps : GPSModel
+        GPS model (default the NEO-6).
+    settings : TiltLoopSettings, optional
+        Default ``TiltLoopSettings()`` (``Ts`` [s], ``Q``, ``R``).
+    model : TiltModel, optional
+        Reuse a built model (default built from ``vehicle`` and ``geom``).
+    """
     geom = geometry_of(vehicle, geom)
     servo = servo_of(vehicle, servo)
     s = settings or TiltLoopSettings()
@@ -108,6 +149,15 @@ def lqrd_scipy(A, B, Q, R, Ts: float):
 
     Returns the gain K (u = -K x) and the discrete closed-loop poles. Needs (A, B) stabilisable
     (true with the tilt inputs); scipy's DARE solver is used directly, without python-control.
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+        Continuous plant.
+    Q, R : (n, n) and (m, m) arrays
+        Continuous state and input weights.
+    Ts : float
+        Sample period [s].
     """
     A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
     n, m = B.shape

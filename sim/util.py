@@ -19,7 +19,13 @@ STYLE = {"axes.grid": True, "grid.alpha": 0.3, "font.size": 9, "legend.fontsize"
 
 
 def jsonable(v: Any) -> Any:
-    """Convert numpy scalars/arrays (and complex numbers) to plain JSON values; NaN/inf -> None."""
+    """Convert numpy scalars/arrays (and complex numbers) to plain JSON values; NaN/inf -> None.
+
+    Parameters
+    ----------
+    v : Any
+        Value; mappings and sequences are converted recursively, complex -> [real, imag].
+    """
     if isinstance(v, Mapping):
         return {str(k): jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
@@ -42,6 +48,19 @@ def check(name: str, ours, thesis, unit: str, status: str, reason: str = "") -> 
 
     ``thesis`` holds only a value printed in the thesis (or None); ``status`` is 'matches',
     'differs', 'warning' or 'info'; ``reason`` explains a difference or the basis of the tolerance.
+
+    Parameters
+    ----------
+    name : str
+        What is compared.
+    ours, thesis : Any
+        Our value and the thesis's printed one (None if not printed), in ``unit``.
+    unit : str
+        Unit of both values.
+    status : str
+        'matches', 'differs', 'warning' or 'info'.
+    reason : str
+        Explanation.
     """
     return {"name": name, "ours": jsonable(ours), "thesis": jsonable(thesis), "unit": unit,
             "status": status, "reason": reason}
@@ -52,6 +71,13 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), **subplot_
 
     Returns ``(fig, axes)`` like ``plt.subplots``; the caller hands ``fig`` to the runner, which
     saves it as PNG.
+
+    Parameters
+    ----------
+    nrows, ncols : int
+        Grid of axes (``squeeze=True``: a single axes object for 1 x 1).
+    figsize : (float, float)
+        Figure size in inches.
     """
     import matplotlib
     from matplotlib.figure import Figure
@@ -63,7 +89,17 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), **subplot_
 
 
 def get_path(tree: Mapping, dotted: str, default: Any = KeyError) -> Any:
-    """The node at a dotted key (``motors.1.line.slope``); ``default`` when missing, else KeyError."""
+    """The node at a dotted key (``motors.1.line.slope``); ``default`` when missing, else KeyError.
+
+    Parameters
+    ----------
+    tree : Mapping
+        Nested mappings and lists (a digit part indexes a list).
+    dotted : str
+        The key ('' gives ``tree``).
+    default : Any
+        Returned when the key is missing; if left as ``KeyError``, KeyError names the missing prefix.
+    """
     node: Any = tree
     parts = dotted.split(".") if dotted else []
     for i, part in enumerate(parts):

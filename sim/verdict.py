@@ -56,7 +56,14 @@ GROUPS = {
 
 
 def merge_criteria(criteria: Mapping | None) -> dict:
-    """DEFAULT_CRITERIA updated with ``criteria``; unknown keys raise ValueError naming them."""
+    """DEFAULT_CRITERIA updated with ``criteria``; unknown keys raise ValueError naming them.
+
+    Parameters
+    ----------
+    criteria : Mapping or None
+        ``settings.validate`` of bench.yaml: numbers (units in the key names) or None (criterion
+        off); text settings are skipped.
+    """
     c = dict(DEFAULT_CRITERIA)
     for k, v in dict(criteria or {}).items():
         if k in TEXT_SETTINGS:
@@ -105,6 +112,13 @@ def evaluate_vehicle(metrics: Mapping, criteria: Mapping) -> dict:
     ``metrics``: ``phi_std_deg``, ``theta_std_deg``, ``phi_max_err_deg``, ``theta_max_err_deg``,
     ``z_settle_s`` (None = not settled), ``diverged``. Returns ``{name: bool}`` with ``stable``,
     ``attitude_std``, ``attitude_max_error``, ``z_settled`` and ``all``.
+
+    Parameters
+    ----------
+    metrics : Mapping
+        The keys above ([deg], [s]; ``z_final_m`` [m] when ``z_offset_max_m`` is set).
+    criteria : Mapping
+        Merged with :data:`DEFAULT_CRITERIA` (:func:`merge_criteria`).
     """
     c = merge_criteria(criteria)
     div = bool(metrics.get("diverged"))
@@ -128,7 +142,15 @@ def _criterion(value, limit, ok, why, group="nominal", **extra):
 
 
 def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k/n (default 95 %); (nan, nan) for n = 0."""
+    """Wilson score interval of a binomial proportion k/n (default 95 %); (nan, nan) for n = 0.
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials.
+    z : float
+        Normal quantile of the confidence level (1.96: 95 %).
+    """
     if n <= 0:
         return (math.nan, math.nan)
     ph = k / n
