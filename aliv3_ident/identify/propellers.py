@@ -550,7 +550,7 @@ def _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, sr
                               "N*m*s^2/rad^2", rel=0.05 / 4.2))
     # a unit is not a number: the printed unit goes into the reason, the "thesis" field stays empty
     res.checks.append(Check("3.2.8 unit of K_T and K_Q", ours="N*s^2/rad^2, N*m*s^2/rad^2", thesis=None,
-                            status="info",
+                            status="differs",
                             reason="the thesis prints the units 'gr*s^2' and 'gr*m*s^2', but its numbers "
                                    "(1.40e-5, 4.2e-7) are in N, not grams; thesis erratum E3 (docs/thesis_errata.md)"))
     # the thesis defines R_e (2.9) but prints no value for it: nothing to compare with
