@@ -125,9 +125,10 @@ def _matrix_checks(lin, lin6, veh):
                                  "" if ok else f"{abs(v / float(s) - 1) * 100:.3f} % off; with the thesis's "
                                  f"printed K_T = 1.40e-5, K_Q = 4.2e-7 it is {vt:.7f}"
                                  f" ({'matches' if ok_t else 'differs'})"))
-        checks.append(check(f"Appendix C 6-state {kind}: entries to printed digits", n_ok, len(table), "1",
+        checks.append(check(f"Appendix C 6-state {kind}: entries to printed digits", n_ok, None, "1",
                              "matches" if n_ok == len(table) else "differs",
-                             f"largest deviation {worst * 100:.3f} %; with the printed K_T = 1.40e-5 and "
+                             f"{n_ok} of the {len(table)} printed non-zero entries (a count, not a printed "
+                             f"number; each entry to its printed digits); largest deviation {worst * 100:.3f} %; with the printed K_T = 1.40e-5 and "
                              f"K_Q = 4.2e-7 (instead of the params' more precise values) {n_ok_t}/{len(table)} "
                              "entries match their printed digits"))
     # 12-state B rows and the yaw-row sign
@@ -177,9 +178,8 @@ def _matrix_checks(lin, lin6, veh):
     Cp = np.zeros(th.C12_PRINTED_SHAPE)
     for (i, j), val in th.C12_PRINTED_NONZERO.items():
         Cp[i - 1, j - 1] = val
-    checks.append(check("Appendix C 12-state C", "11 x 12 (ay = g phi, Ny = -psi, Nz = theta)",
-                         "11 x 13", "", "differs",
-                         "printed 11 x 13 with inconsistent column shifts (ax -9.81 and Ny -1 one column to "
+    checks.append(check("Appendix C 12-state C shape", [11, 12], list(th.C12_PRINTED_SHAPE), "", "differs",
+                         "ours: ay = g phi, Ny = -psi, Nz = theta; printed 11 x 13 with inconsistent column shifts (ax -9.81 and Ny -1 one column to "
                          "the right, Nz +1 not) and an empty ay row (our ay = +9.81 phi, as in the 6-state C); "
                          "the gyro, Z and W rows agree"))
     C6 = lin6.C
@@ -187,8 +187,9 @@ def _matrix_checks(lin, lin6, veh):
            and np.allclose(C6[2:, :], [[0, 1, 0, 0, 0, 0], [0, 0, 1, 0, 0, 0], [0, 0, 0, 1, 0, 0],
                                        [1, 0, 0, 0, 0, 0]]))
     checks.append(check("Appendix C 6-state A and C", "A: Z'=W, phi'=P, theta'=Q; C as printed",
-                         "as printed", "", "matches" if ok6 and np.allclose(lin6.A[3:, :3], np.eye(3))
-                         else "differs", "C rows ordered [ax, ay, gx, gy, Z, W] as printed"))
+                         None, "", "matches" if ok6 and np.allclose(lin6.A[3:, :3], np.eye(3))
+                         else "differs", "compared entry by entry with the printed matrices (exact: they "
+                         "hold only 0, 1 and g); C rows ordered [ax, ay, gx, gy, Z, W] as printed"))
     return checks
 
 
@@ -230,14 +231,14 @@ def control_stage(vehicle: Vehicle) -> dict:
         raw = f"control.lqr returned silently with CARE residual {res_raw:.3g}"
     except Exception as exc:  # noqa: BLE001 - report whatever the backend raises
         raw = f"control.lqr raised {type(exc).__name__}: {exc}"
-    checks.append(check("plain CARE on the 12-state problem", plain, "-", "", "info",
+    checks.append(check("plain CARE on the 12-state problem", plain, None, "", "info",
                          f"{raw}; the LQR is solved on the controllable subspace instead"))
     # Table 4.1
     printed = th.complex_list(th.TABLE_4_1_READ)
     ours = r12.poles.copy()
     used = np.zeros(len(ours), bool)
     n_ok = 0
-    for (rs, is_), p in zip(th.TABLE_4_1_READ, printed):
+    for (rs, is_), (_, is_printed), p in zip(th.TABLE_4_1_READ, th.TABLE_4_1, printed):
         d = np.abs(ours - p) + used * 1e9
         j = int(np.argmin(d))
         used[j] = True
@@ -251,9 +252,12 @@ def control_stage(vehicle: Vehicle) -> dict:
         n_ok += ok
         reason = tol_txt
         if is_ in ("0.942", "-0.942"):
-            reason = "printed '9.42j', read as 0.942j (thesis erratum E19 (docs/thesis_errata.md))"
+            reason = ("printed '9.42j', read as 0.942j (thesis erratum E19 (docs/thesis_errata.md)); compared "
+                      "with 0.942 to its printed digits")
+        elif not tol_txt:
+            reason = "to the printed digits"
         checks.append(check(f"Table 4.1 pole {rs}{'+' if not is_.startswith('-') else ''}{is_}j",
-                             [round(z.real, 4), round(z.imag, 4)], [float(rs), float(is_)], "rad/s",
+                             [round(z.real, 4), round(z.imag, 4)], [float(rs), float(is_printed)], "rad/s",
                              "matches" if ok else "differs", reason))
     # Table 4.3
     re6 = np.sort(r6.poles.real)
@@ -265,17 +269,24 @@ def control_stage(vehicle: Vehicle) -> dict:
                          "Table 4.3 prints 3 significant digits (2 decimals) and no imaginary parts; "
                          "it is titled 'Discrete' but lists the continuous poles"))
     design_ref = [-15.82, -11.03, -1.598, -1.589, complex(-0.801, 0.617), complex(-0.801, -0.617)]
-    checks.append(check("6-state continuous poles", _poles_json(r6.poles), _poles_json(design_ref), "rad/s",
-                         "info", "4-digit reference values: -15.82, -11.03, -1.598, -1.589, -0.801 +/- 0.617j"))
+    close = len(design_ref) == len(r6.poles) and all(
+        np.min(np.abs(r6.poles - z)) <= 0.5 * 10.0 ** (np.floor(np.log10(abs(z))) - 3) * 1.0001 for z in design_ref)
+    checks.append(check("6-state continuous poles", _poles_json(r6.poles), None, "rad/s", "info",
+                         "not printed (Table 4.3 has 3 significant digits, no imaginary parts); design reference "
+                         "-15.82, -11.03, -1.598, -1.589, -0.801 +/- 0.617j (4 digits, not from the thesis): "
+                         + ("reproduced to 4 digits" if close else "NOT reproduced to 4 digits")))
     # discrete
     gain_diff = float(np.linalg.norm(d1.K - d2.K) / np.linalg.norm(d1.K))
     gain_diff_c = float(np.linalg.norm(d1.K - r6.K) / np.linalg.norm(r6.K))
     checks.append(check("discrete poles inside the unit circle (Figure 4.13)",
-                         float(np.abs(d1.poles).max()), "< 1", "1",
+                         float(np.abs(d1.poles).max()), None, "1",
                          "matches" if np.abs(d1.poles).max() < 1 and np.abs(d2.poles).max() < 1 else "differs",
-                         f"lqrd max |z| = {np.abs(d1.poles).max():.4f}, dlqr max |z| = {np.abs(d2.poles).max():.4f}"))
-    checks.append(check("lqrd vs dlqr gain (relative Frobenius difference)", gain_diff, "< 0.01", "1", "info",
-                         f"both differ from the continuous gain by {gain_diff_c * 100:.1f} %: never compare a "
+                         f"the thesis states that all discrete poles lie within the unit circle (no number "
+                         f"printed); criterion max |z| < 1 (stability); lqrd max |z| = "
+                         f"{np.abs(d1.poles).max():.4f}, dlqr max |z| = {np.abs(d2.poles).max():.4f}"))
+    checks.append(check("lqrd vs dlqr gain (relative Frobenius difference)", gain_diff, None, "1", "info",
+                         f"not in the thesis (a consistency check of the two discretisations, expected < 0.01: "
+                         f"{'yes' if gain_diff < 0.01 else 'NO'}); both differ from the continuous gain by {gain_diff_c * 100:.1f} %: never compare a "
                          "discrete gain with a continuous one"))
     # Table 4.2 from the linear closed loop, X0 = [0, 0, 0, -2, 0.2, 0.2] about the reference
     t = np.linspace(0.0, 12.0, 12001)
@@ -334,13 +345,14 @@ def control_stage(vehicle: Vehicle) -> dict:
 
 
 def _order_check(name, ours, thesis_v, unit):
+    """Table 4.4 entry: 'info' with the ratio in the reason (an order of magnitude is no tolerance)."""
     if thesis_v == 0 or ours == 0:
         return check(name, ours, thesis_v, unit, "info", "thesis value printed as 0 at its precision")
     ratio = abs(ours) / abs(thesis_v)
-    same = 0.1 <= ratio <= 10
-    return check(name, ours, thesis_v, unit, "matches" if same else "differs",
-                  f"statistical quantity (depends on the trim-PWM rounding): compared by order of magnitude, "
-                  f"ratio {ratio:.2g}")
+    return check(name, ours, thesis_v, unit, "info",
+                  f"statistical quantity (depends on the trim-PWM rounding and the noise realisation; no "
+                  f"uncertainty is printed, so there is no tolerance to match within): ratio to the thesis "
+                  f"{ratio:.2g}, {'within' if 0.1 <= ratio <= 10 else 'outside'} a factor 10")
 
 
 def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
@@ -378,26 +390,33 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
                              "X0 = [W, P, Q, Z, phi, theta] = [0, 0, 0, -2, 0.2, 0.2], which is what is simulated"))
     if "open_loop" in runs:
         m = runs["open_loop"].metrics
-        checks.append(check("open loop diverges from hover (Figure 4.1)", m["diverges"], True, "",
+        checks.append(check("open loop diverges from hover (Figure 4.1)", m["diverges"], None, "",
                              "matches" if m["diverges"] else "differs",
-                             f"position error {m['position_error_final_m']:.2f} m, max attitude "
+                             f"the thesis states (4.1, no number) that 'the quadrotor diverges quickly from the "
+                             f"hovering state'; position error {m['position_error_final_m']:.2f} m, max attitude "
                              f"{m['max_attitude_deg']:.1f} deg after {runs['open_loop'].meta['duration_s']} s"))
     if "lqr12_steps" in runs:
         f = runs["lqr12_steps"].metrics["follows"]
         ok = f.get("X") and f.get("Y") and f.get("Z") and not f.get("psi")
         checks.append(check("12-state loop: X, Y, Z follow, psi does not (Figure 4.4)", f,
-                             {"X": True, "Y": True, "Z": True, "psi": False}, "", "matches" if ok else "differs",
-                             "follows = within 10 % of the step before the next one"))
+                             None, "", "matches" if ok else "differs",
+                             "the thesis states (4.1.3, no number) that 'X, Y and Z follow the reference, however "
+                             "psi does not'; follows = within 10 % of the step before the next one (our reading, "
+                             "not printed)"))
     if "hover6" in runs and "hover6_noquant" in runs:
         a, b = runs["hover6"].metrics, runs["hover6_noquant"].metrics
         ea = abs(a["attitude"]["phi"]["mean_deg"]) + abs(a["attitude"]["theta"]["mean_deg"])
         eb = abs(b["attitude"]["phi"]["mean_deg"]) + abs(b["attitude"]["theta"]["mean_deg"])
         da, db = a["final"]["horizontal_drift_m"], b["final"]["horizontal_drift_m"]
-        ok = eb < 0.1 * ea and db < 0.1 * da
-        checks.append(check("without the quantiser the attitude error and random walk shrink > 10x (Figure 4.10)",
-                             {"attitude_error_deg": [ea, eb], "drift_m": [da, db]}, "> 10x smaller", "",
-                             "matches" if ok else "differs",
-                             "with the exact trim PWM and no quantiser the model stays at the equilibrium"))
+        ratio = da / db if db > 0 else float("inf")
+        checks.append(check("without the quantiser the random walk is reduced over ten times (Figure 4.10)",
+                             ratio if np.isfinite(ratio) else None, 10, "1",
+                             "matches" if ratio > 10 else "differs",
+                             f"ratio of the horizontal drift with / without the quantiser ({da:.3g} m / {db:.3g} m); "
+                             f"the thesis prints 'reduced over ten times' (a lower bound: matches when > 10); the "
+                             f"attitude error, which the thesis says 'almost disappears' (no number), goes from "
+                             f"{ea:.3g} to {eb:.3g} deg; with the exact trim PWM and no quantiser the model stays "
+                             f"at the equilibrium"))
         figures["fig4_10_quantiser"] = fig_quantiser(runs["hover6"], runs["hover6_noquant"])
     for key, run_name in (("continuous", "hover6"), ("discrete", "hover6_discrete")):
         if run_name in runs:
@@ -410,10 +429,13 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
         if n in runs:
             r = runs[n]
             zf = r.metrics["final"]["z_final_m"]
-            ok = abs(zf + 1.0) < 0.05
+            ok = abs(zf + 1.0) <= 0.02
             checks.append(check(f"{n}: stabilised at Z = -1 m (Figure {r.meta['figure']})", zf, -1.0, "m",
                                  "matches" if ok else "differs",
-                                 f"step metrics (nonlinear, with quantiser): {r.metrics['step']}"))
+                                 f"reference Z = -1 m of X_ref = [0, 0, 0, -1, 0, 0] (4.3.1); tolerance 0.02 m = "
+                                 f"the thesis's 2 % settling band on the 1 m reference; final error "
+                                 f"{abs(zf + 1.0):.3g} m; step metrics (nonlinear, with quantiser): "
+                                 f"{r.metrics['step']}"))
     if "hover6_perturbed" in runs:
         st = runs["hover6_perturbed"].metrics["step"]
         for ang in ("phi", "theta"):

@@ -44,8 +44,27 @@ class _Part:
 def stat_check(name: str, spread: dict, thesis, unit: str, why: str) -> dict:
     """Check of a statistical quantity: its spread over noise realisations against the thesis value.
 
-    'matches' when the thesis value lies within mean +/- 2 sd, 'info' when within a factor 10,
-    else 'differs'. ``spread`` from :func:`sim.metrics.spread_stats` (values in ``unit``).
+    'matches' when the thesis value lies within mean +/- 2 sd (the spread of one realisation, the
+    thesis having printed one), 'info' when outside it but within a factor 10 (a factor 10 is no
+    tolerance: the reason says so), else 'differs'.
+
+    Parameters
+    ----------
+    name : str
+        What is compared.
+    spread : dict
+        From :func:`sim.metrics.spread_stats` over the noise realisations (values in ``unit``).
+    thesis : float or None
+        The thesis's printed value (None: not printed).
+    unit : str
+        Unit of the values.
+    why : str
+        Why the quantity scatters; appended to the reason.
+
+    Returns
+    -------
+    dict
+        One check (:func:`sim.util.check`).
     """
     m = spread["mean"]
     if m is None:
@@ -58,8 +77,11 @@ def stat_check(name: str, spread: dict, thesis, unit: str, why: str) -> dict:
     ratio = abs(m) / abs(thesis) if thesis else float("inf")
     same_order = 0.1 <= ratio <= 10.0
     status = "matches" if inside else ("info" if same_order else "differs")
+    basis = ("the thesis value lies within mean +/- 2 sd of the realisations (the tolerance)" if inside else
+             "outside mean +/- 2 sd: not a match; within a factor 10 only (no tolerance, reported as info)"
+             if same_order else "outside mean +/- 2 sd and a factor 10")
     reason = (f"mean over {spread['n']} noise realisations {m:.4g} (sd {sd:.2g}, range {lo:.4g}..{hi:.4g}); "
-              f"ratio to thesis {ratio:.2f}; {why}")
+              f"ratio to thesis {ratio:.2f}; {basis}; {why}")
     return check(name, round(m, 4), thesis, unit, status, reason)
 
 
@@ -307,7 +329,7 @@ def realistic_stage(vehicle: Vehicle, settings=None) -> dict:
         d = R["literal_vs_consistent"]
         mx = max(d["max_abs_diff_phi_est_deg"], d["max_abs_diff_theta_est_deg"])
         checks.append(check("EKF: literal eq. 4.27 units vs consistent SI (max |estimate difference|)",
-                             mx, 0.0, "deg", "info", d["why"]))
+                             mx, None, "deg", "info", "not in the thesis (expected 0); " + d["why"]))
     if "per_step" in comp and main != "per_step":
         p = comp["per_step"]
         c0 = comp["seed0 " + main]
@@ -322,7 +344,7 @@ def realistic_stage(vehicle: Vehicle, settings=None) -> dict:
                              "it), so Table 4.6's slow rise (4.96 s) is what shows that the thesis applied eq. 4.18"))
     if "w_from_baro" in R:
         wb = R["w_from_baro"]
-        checks.append(check("W from the barometer through the high-pass filter (4.2.3)", wb["diverged"], False,
+        checks.append(check("W from the barometer through the high-pass filter (4.2.3)", wb["diverged"], None,
                              "", "differs" if wb["diverged"] else "info",
                              f"{wb['why']}; the loop {'diverges' if wb['diverged'] else 'survives'}: the thesis's "
                              "figures need a noise-free height into the filter (w_input: ideal_z)"))

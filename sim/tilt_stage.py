@@ -31,7 +31,20 @@ THESIS_CTRB_RANK, THESIS_OBSV_RANK = 10, 8
 
 
 def ctrb(A, B) -> np.ndarray:
-    """[B, AB, ..., A^(n-1) B] (eq. 4.10)."""
+    """[B, AB, ..., A^(n-1) B] (eq. 4.10).
+
+    Parameters
+    ----------
+    A : ndarray
+        State matrix (n x n).
+    B : ndarray
+        Input matrix (n x m).
+
+    Returns
+    -------
+    ndarray
+        Controllability matrix (n x n m).
+    """
     blocks, M = [], np.asarray(B, float)
     for _ in range(A.shape[0]):
         blocks.append(M)
@@ -40,12 +53,41 @@ def ctrb(A, B) -> np.ndarray:
 
 
 def obsv(A, C) -> np.ndarray:
-    """[C; CA; ...; C A^(n-1)] (eq. 4.11)."""
+    """[C; CA; ...; C A^(n-1)] (eq. 4.11).
+
+    Parameters
+    ----------
+    A : ndarray
+        State matrix (n x n).
+    C : ndarray
+        Output matrix (p x n).
+
+    Returns
+    -------
+    ndarray
+        Observability matrix (n p x n).
+    """
     return ctrb(A.T, C.T).T
 
 
 def kalman_dims(A, B, C) -> dict:
-    """Dimensions of the Kalman decomposition: ``co``, ``c_no``, ``nc_o``, ``nc_no`` (ranks from SVDs)."""
+    """Dimensions of the Kalman decomposition: ``co``, ``c_no``, ``nc_o``, ``nc_no`` (ranks from SVDs).
+
+    Parameters
+    ----------
+    A : ndarray
+        State matrix (n x n).
+    B : ndarray
+        Input matrix (n x m).
+    C : ndarray
+        Output matrix (p x n).
+
+    Returns
+    -------
+    dict
+        Subspace dimensions: controllable and observable, controllable not observable, not controllable
+        but observable, neither.
+    """
     n = A.shape[0]
     Cm, Om = ctrb(A, B), obsv(A, C)
     rc, ro = rank_info(Cm).rank, rank_info(Om).rank
@@ -59,7 +101,19 @@ def kalman_dims(A, B, C) -> dict:
 
 
 def scenario_metrics(run: dict) -> dict:
-    """The scenario's numbers (degrees, m, m/s) and its pass flag against :data:`LIMITS`."""
+    """The scenario's numbers (degrees, m, m/s) and its pass flag against :data:`LIMITS`.
+
+    Parameters
+    ----------
+    run : dict
+        From :func:`sim.tilt_control.run_tilt_scenario`: ``name``, ``t`` [s], ``x`` and ``x_ref``
+        (states, SI).
+
+    Returns
+    -------
+    dict
+        The scenario's metrics (degrees, m, m/s) and ``pass``.
+    """
     name, x, xr, t = run["name"], run["x"], run["x_ref"], run["t"]
     deg = np.degrees
     lim = LIMITS[name]
@@ -122,6 +176,7 @@ def tilt_stage(vehicle: Vehicle, settings: dict | None = None) -> dict:
     Parameters
     ----------
     vehicle : Vehicle
+        Parameters (SI, PWM in us).
     settings : dict, optional
         ``geometry`` (TiltGeometry), ``servo`` (ServoModel), ``gps`` (GPSModel), ``loop``
         (TiltLoopSettings), ``trim`` (overrides of :data:`sim.tilt.TRIM_DEFAULTS`), ``seed`` (int),
@@ -171,8 +226,15 @@ def tilt_stage(vehicle: Vehicle, settings: dict | None = None) -> dict:
     # trims of the levelled motions vs the thesis's closed forms
     rows = levelled_trims(vehicle, geom, s.get("trim"), model=design.model)
     for r in rows:
+        # the thesis prints the formulas, not these numbers: the closed form evaluated here with the params
+        # goes into the reason, the "thesis" field stays empty
+        cf = r["thesis"]
+        basis = ("" if cf is None else
+                 f"closed form of the printed eq. {r['equation']} evaluated with the params (not a printed "
+                 f"number): {cf:.7g} {r['unit']}; relative difference {r['relative_difference']:.1e} (tolerance "
+                 f"1e-6: the trim solver's precision); ")
         checks.append(check(f"trim {r['motion']}: {r['quantity']} (eq. {r['equation']})", r["ours"],
-                            r["thesis"], r["unit"], r["status"], r["note"]))
+                            None, r["unit"], r["status"], basis + r["note"]))
 
     # scenarios
     seed = int(s.get("seed", 0))
