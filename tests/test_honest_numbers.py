@@ -44,15 +44,51 @@ PRINTED = {
     0.0023: "Table 3.13", 0.05: "Table 3.13", 0.5: "Table 3.14", 0.1663: "Table 3.14", 0.4269: "Table 3.14",
     0.0012: "Table 3.15", 0.003: "Table 3.15",
 }
-# Checks of stages owned elsewhere whose "thesis" field is not a printed number (reported, not fixed
-# here).  The test fails when a new one appears; remove an entry once its stage is fixed.
-KNOWN_NOT_PRINTED = {
-    ("propellers", "3.2.8 R_e = r C_P / C_T (thesis values)"): "computed from the printed C_P, C_T and r",
-    ("propellers", "Table A.5 other coefficients agree with the raw columns within rounding"): "a count, 0",
-    ("propellers", "3.2.8 unit of K_T and K_Q"): "unit text, not a number",
-}
-KNOWN_PREFIX = {("noise", "quantization "): "0.58 LSB: the program's identifiability setting, not printed"}
+# Checks of the identification stages whose "thesis" field is not a printed number (reported, not
+# fixed).  The test fails when a new one appears; remove an entry once its stage is fixed.
+KNOWN_NOT_PRINTED: dict = {}
+KNOWN_PREFIX: dict = {}
 
+# The simulator's stages (thesis chapter 4, Appendix C, the tilt-rotor of 5.2): every number their checks
+# may show in the "thesis" field (lists are read element by element), with where the thesis prints it.
+SIM_STAGES = ("linearize", "control", "scenarios", "realistic", "montecarlo", "tilt")
+PRINTED_SIM = {
+    # 4.1.2 ranks and the Kalman decomposition; 4.3.1 X_ref = [0, 0, 0, -1, 0, 0], X0 = [0,0,0,-1,0,2,0.2]
+    10.0: "4.1.2 controllability rank / 4.3.1 'reduced over ten times'", 8.0: "4.1.2 observability rank",
+    6.0: "4.1.2 'a dimension of 6'", -1.0: "4.3.1 X_ref Z", 0.0: "4.3.1 X0 / Table 4.1 imaginary parts",
+    2.0: "4.3.1 X0 (7 entries)", 0.2: "4.3.1 X0",
+    # Appendix C: the printed sizes (A 12 x 13, C 11 x 13)
+    12.0: "Appendix C A rows", 13.0: "Appendix C A, C columns", 11.0: "Appendix C C rows",
+    # Appendix C, 6-state B and D
+    -0.00521: "App. C B6", -0.00494: "App. C B6", -0.00512: "App. C B6", -0.00518: "App. C B6",
+    0.07685: "App. C B6", -0.08065: "App. C B6", 0.11344: "App. C B6", -0.11146: "App. C B6",
+    0.00363: "App. C D6", -0.00357: "App. C D6", -0.00246: "App. C D6", 0.00258: "App. C D6",
+    # Appendix C, 12-state B and D
+    -0.0052: "App. C B12", -0.0049: "App. C B12", -0.0051: "App. C B12", 0.0769: "App. C B12",
+    -0.0806: "App. C B12", 0.1134: "App. C B12", -0.1115: "App. C B12", 0.0059: "App. C B12",
+    0.0056: "App. C B12", 0.0058: "App. C B12", -0.0059: "App. C B12",
+    0.0036: "App. C D12", -0.0036: "App. C D12", -0.0025: "App. C D12", 0.0026: "App. C D12",
+    # Table 4.1 (9.42 as printed; thesis erratum E19 reads it 0.942)
+    -15.9: "Table 4.1", -11.1: "Table 4.1", -1.09: "Table 4.1", 9.42: "Table 4.1", -9.42: "Table 4.1",
+    0.945: "Table 4.1", -0.945: "Table 4.1", -0.95: "Table 4.1", -0.55: "Table 4.1", 0.5: "Table 4.1",
+    -0.5: "Table 4.1", 2.19e-17: "Table 4.1", 1.97e-10: "Table 4.1",
+    # Tables 4.2, 4.3
+    2.6: "Table 4.2", 3.04: "Table 4.2", 1.52: "Table 4.2", 1.54: "Table 4.2", 2.52: "Table 4.2",
+    -15.8: "Table 4.3", -11.0: "Table 4.3", -0.8: "Table 4.3", -1.6: "Table 4.3", -1.59: "Table 4.3",
+    # Table 4.4 ('(-)0.0014' read as -0.0014)
+    0.0042: "Table 4.4", 0.0002: "Table 4.4", 0.0647: "Table 4.4", 0.0003: "Table 4.4", -0.0014: "Table 4.4",
+    0.0029: "Table 4.4", 0.0041: "Table 4.4", 0.0536: "Table 4.4", 0.0043: "Table 4.4", 0.0122: "Table 4.4",
+    # Table 4.5, 4.3.2 text, Table 4.6, eq. 4.27
+    0.2983: "Table 4.5", 0.1781: "Table 4.5", 0.5386: "Table 4.5", 0.4006: "Table 4.5", -0.0917: "Table 4.5",
+    0.133: "Table 4.5", 1.43: "4.3.2 max error phi", 1.25: "4.3.2 max error theta",
+    3.5: "Table 4.6", 4.96: "Table 4.6", 6.88: "Table 4.6", 5.0: "Table 4.6",
+    0.0212: "eq. 4.27", 0.013: "eq. 4.27", 0.2024: "eq. 4.27", 0.0799: "eq. 4.27",
+}
+# words the thesis prints where a check compares names (4.1.2: 'not controllable are psi and R', 'unobservable
+# are X, Y, U and V')
+PRINTED_SIM_TEXT = {"psi", "R", "X", "Y", "U", "V"}
+# Checks of the simulator's stages whose "thesis" field is not printed (none; add with a reason, remove when fixed)
+KNOWN_SIM: dict = {}
 
 def _printed(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and any(
@@ -122,6 +158,64 @@ def test_every_check_cites_only_printed_numbers(run):
     # a known entry that no longer exists is stale: the list must follow the code
     names = {(s, c["name"]) for s, r in run["stages"].items() for c in r.get("checks", [])}
     assert set(KNOWN_NOT_PRINTED) <= names
+
+
+def _sim_printed(v) -> bool:
+    if isinstance(v, list):
+        return all(_sim_printed(x) for x in v)
+    if isinstance(v, str):
+        return v in PRINTED_SIM_TEXT
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and any(
+        math.isclose(float(v), p, rel_tol=1e-9, abs_tol=1e-15) for p in PRINTED_SIM)
+
+
+@pytest.fixture(scope="module")
+def sim_run(default_outputs):
+    stages = {p.parent.name: json.loads(p.read_text()) for p in (default_outputs / "stages").glob("*/result.json")
+              if p.parent.name in SIM_STAGES}
+    assert set(stages) == set(SIM_STAGES)
+    return stages
+
+
+def test_sim_checks_cite_only_printed_numbers(sim_run):
+    bad = [(s, c["name"], c["thesis"]) for s, r in sim_run.items() for c in r.get("checks", [])
+           if c.get("thesis") is not None and not _sim_printed(c["thesis"]) and (s, c["name"]) not in KNOWN_SIM]
+    assert not bad, bad
+    names = {(s, c["name"]) for s, r in sim_run.items() for c in r.get("checks", [])}
+    assert set(KNOWN_SIM) <= names
+
+
+def test_sim_matches_state_their_basis(sim_run):
+    """No 'matches' by order of magnitude, factor 10 or an unexplained band."""
+    for s, r in sim_run.items():
+        for c in r.get("checks", []):
+            if c["status"] != "matches":
+                continue
+            text = c["reason"].lower()
+            assert "order of magnitude" not in text and "within a factor 10 only" not in text, (s, c["name"])
+            assert not c["name"].startswith("Table 4.4"), c["name"]
+    sc = {c["name"]: c for c in sim_run["scenarios"]["checks"]}
+    for n, c in sc.items():
+        if "stabilised at Z = -1 m" in n:
+            assert "2 % settling band" in c["reason"], n
+    for c in sim_run["tilt"]["checks"]:
+        if c["name"].startswith("trim "):
+            assert c["thesis"] is None and (c["status"] == "info" or "closed form" in c["reason"]), c["name"]
+    for c in sim_run["realistic"]["checks"]:
+        if c["status"] == "matches" and "noise realisations" in c["reason"]:
+            assert "within mean +/- 2 sd" in c["reason"], c["name"]
+
+
+def test_identify_checks_without_printed_numbers_say_so(run):
+    pr = {c["name"]: c for c in run["stages"]["propellers"]["checks"]}
+    r_e = pr["3.2.8 R_e = r C_P / C_T (thesis values)"]
+    assert r_e["thesis"] is None and r_e["status"] == "info" and "prints no value" in r_e["reason"]
+    unit = pr["3.2.8 unit of K_T and K_Q"]
+    assert unit["thesis"] is None and "gr*s^2" in unit["reason"]
+    a5 = pr["Table A.5 other coefficients agree with the raw columns within rounding"]
+    assert a5["thesis"] is None and a5["status"] != "matches"
+    q = [c for c in run["stages"]["noise"]["checks"] if c["name"].startswith("quantization ")]
+    assert all(c["thesis"] is None and "not a thesis value" in c["reason"] for c in q)
 
 
 def test_table_values_are_never_shown_as_thesis_values(run):

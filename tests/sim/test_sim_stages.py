@@ -63,6 +63,13 @@ def test_control_stage(veh):
     assert st["Table 4.2 phi rise (0-90 %)"] == "matches"
     assert all(v == "matches" for k, v in st.items() if k.startswith("Table 4.1"))
     assert st["Table 4.3 poles (real parts, printed digits)"] == "matches"
+    by = {c["name"]: c for c in out["checks"]}
+    for name in ("plain CARE on the 12-state problem", "6-state continuous poles",
+                 "discrete poles inside the unit circle (Figure 4.13)",
+                 "lqrd vs dlqr gain (relative Frobenius difference)"):
+        assert by[name]["thesis"] is None, name
+    assert "reproduced to 4 digits" in by["6-state continuous poles"]["reason"]
+    assert by["Table 4.1 pole -1.09+0.942j"]["thesis"] == [-1.09, 9.42]      # as printed (erratum E19)
     assert {"fig4_5_poles12", "fig4_13_discrete_poles"} <= set(out["figures"])
 
 
@@ -72,9 +79,17 @@ def test_scenarios_stage(veh):
     st = _statuses(out)
     assert st["open loop diverges from hover (Figure 4.1)"] == "matches"
     assert st["12-state loop: X, Y, Z follow, psi does not (Figure 4.4)"] == "matches"
-    assert st["without the quantiser the attitude error and random walk shrink > 10x (Figure 4.10)"] == "matches"
+    by = {c["name"]: c for c in out["checks"]}
+    q = by["without the quantiser the random walk is reduced over ten times (Figure 4.10)"]
+    assert q["status"] == "matches" and q["thesis"] == 10 and q["ours"] > 10     # 'reduced over ten times'
     for n in ("hover6_ic", "hover6_discrete_ic", "hover6_perturbed"):
-        assert st[f"{n}: stabilised at Z = -1 m (Figure {out['results']['_meta'][n]['figure']})"] == "matches"
+        c = by[f"{n}: stabilised at Z = -1 m (Figure {out['results']['_meta'][n]['figure']})"]
+        assert c["status"] == "matches" and "2 % settling band" in c["reason"]
+    # Table 4.4 is compared by ratio only: an order of magnitude is no tolerance, so never 'matches'
+    t44 = [c for c in out["checks"] if c["name"].startswith("Table 4.4")]
+    assert len(t44) == 12 and all(c["status"] == "info" for c in t44)
+    # qualitative statements of the thesis carry no "thesis" value
+    assert by["open loop diverges from hover (Figure 4.1)"]["thesis"] is None
     assert "table4_4" in out["tables"]
     # Table 4.2's phi/theta also from the nonlinear perturbation run, within 3 %
     assert st["Table 4.2 phi rise_s from the nonlinear perturbation run"] == "matches"

@@ -46,6 +46,13 @@ def test_stage_keys_figures_and_thesis_order_of_magnitude(stage):
     names = [c["name"] for c in stage["checks"]]
     assert any("Table 4.5 std phi" in n for n in names) and any("Table 4.6 Z rise" in n for n in names)
     assert all(c["status"] in ("matches", "differs", "info") for c in stage["checks"])
+    # a 'matches' of a statistic rests on the spread over the realisations; a factor 10 is only 'info'
+    for c in stage["checks"]:
+        if c["name"].startswith(("Table 4.5", "max error", "Table 4.6")) and c["thesis"] is not None:
+            if c["status"] == "matches":
+                assert "within mean +/- 2 sd" in c["reason"], c["name"]
+            elif c["status"] == "info" and "noise realisations" in c["reason"]:
+                assert "not a match" in c["reason"] or "not in the thesis" in c["reason"], c["name"]
 
 
 def test_literal_and_consistent_ekf_fly_identically(stage):

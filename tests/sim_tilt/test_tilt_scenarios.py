@@ -24,6 +24,10 @@ def test_stage_shape(stage):
     for c in stage["checks"]:
         assert c["status"] in ("matches", "differs", "warning", "info")
         assert c["thesis"] is None or isinstance(c["thesis"], (int, float))
+    # the thesis prints the trim formulas, not numbers: the evaluated closed form is in the reason only
+    trims = [c for c in stage["checks"] if c["name"].startswith("trim ")]
+    assert trims and all(c["thesis"] is None for c in trims)
+    assert all("closed form" in c["reason"] for c in trims if c["status"] != "info")
     assert any("assumed" in w for w in stage["warnings"])
 
 
