@@ -112,14 +112,10 @@ SI_UNITS: dict[str, str] = {
 class ParamsError(ValueError):
     """A params.yaml is missing a key or carries a value/unit sim cannot use.
 
-    ``key`` is the dotted params.yaml key concerned (``''`` for the whole file).
-
     Parameters
     ----------
-    message : str
-        The error text.
-    key : str
-        Dotted params.yaml key concerned (``''``: the whole file).
+    message, key : str
+        The error text; the dotted params.yaml key concerned (``''`` for the whole file), kept as ``key``.
     """
 
     def __init__(self, message: str, key: str = ""):
@@ -133,8 +129,7 @@ def si_unit(key: str) -> str | None:
     Parameters
     ----------
     key : str
-        Dotted key, e.g. ``vehicle.mass``; matched against the wildcard patterns of :data:`SI_UNITS`
-        with the same number of dots.
+        Dotted key, e.g. ``vehicle.mass``; matched to the :data:`SI_UNITS` patterns with as many dots.
     """
     for pat, unit in SI_UNITS.items():
         if pat.count(".") == key.count(".") and fnmatch.fnmatchcase(key, pat):
@@ -291,18 +286,13 @@ class Vehicle:
         Principal moments of inertia Ixx, Iyy, Izz [kg m^2] (diagonal tensor).
     arm_length : float
         Distance rotor hub - CG [m] (informative; dynamics use ``rotor_positions``).
-    gravity : float
-        g0 [m/s^2].
-    air_density : float
-        rho [kg/m^3].
-    sea_level_pressure : float
-        p0 of the barometric formula (eq. 2.105) [Pa].
+    gravity, air_density, sea_level_pressure : float
+        g0 [m/s^2], rho [kg/m^3], p0 of the barometric formula (eq. 2.105) [Pa].
     K_T, K_Q : float
         Thrust and rotor-torque constants, T = K_T w^2 [N s^2/rad^2], Q = K_Q w^2 [N m s^2/rad^2].
-    tau : float
-        First-order motor time constant [s].
-    tau_assumed : bool
-        Flag [-]: True when the file marks ``tau`` assumed (the thesis does not identify it).
+    tau, tau_assumed : float, bool
+        First-order motor time constant [s]; ``tau_assumed`` is True when the file marks it assumed
+        (the thesis does not identify it).
     rotor_positions : ndarray (4, 3)
         Rotor hubs in body FRD [m].
     spin : tuple of str
@@ -336,8 +326,7 @@ class Vehicle:
     source : str
         Path of the file, or '<dict>'.
     tilt : sim.swivel.TiltGeometry or None
-        Swivel-arm geometry from params.yaml ``vehicle.tilt`` (None: the file has none, and
-        :mod:`sim.tilt` uses its defaults).
+        Swivel-arm geometry from params.yaml ``vehicle.tilt`` (None: none in the file; :mod:`sim.tilt`'s defaults).
     servo : sim.servo.ServoModel or None
         Tilt servo from ``vehicle.tilt.servo`` (None: :data:`sim.servo.FUTABA_S3003` is used).
     tilt_assumed : tuple of str
@@ -583,10 +572,8 @@ def noise_power(q: Quantities, sensor: str, noise_set: str):
     ----------
     q : Quantities
         The unit-checked params.yaml.
-    sensor : str
-        'accelerometer', 'gyroscope', 'magnetometer' or 'barometer' (key under ``sensors``).
-    noise_set : str
-        One of :data:`NOISE_SETS`.
+    sensor, noise_set : str
+        'accelerometer', 'gyroscope', 'magnetometer' or 'barometer'; one of :data:`NOISE_SETS`.
 
     Raises
     ------
