@@ -39,8 +39,6 @@ from typing import Sequence
 import numpy as np
 
 from sim.controllers import CONTROLLERS, CTRL_RATE, LQI_CLAMP_US, QI_LQI, Q_REALISTIC, R_REALISTIC, StateFeedbackLQR
-# sim.realistic still imports these four from here; their home is sim.controllers
-from sim.controllers import RowSplitController, design_lqi, design_realistic, make_controller  # noqa: F401
 from sim.estimation import VARIANTS, AttitudeEKF, HeightKF, HighPassVelocity, attitude_tuning
 from sim.model import MotorOptions
 from sim.params import Vehicle

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.closedloop import (X0_TEST1, X0_TEST2, RowSplitController, design_lqi, design_realistic,
-                            make_controller, merge_settings, perturb_vehicle, run_loops)
+from sim.closedloop import X0_TEST1, X0_TEST2, merge_settings, perturb_vehicle, run_loops
+from sim.controllers import RowSplitController, design_lqi, design_realistic, make_controller
 from sim.estimation import VARIANTS, attitude_tuning
 from sim.figures import fig_accelerometer_models, fig_attitude_estimation, fig_ekf_variants, fig_initial_condition
 from sim.metrics import finite_or_none, hover_metrics, ic_metrics, spread_stats

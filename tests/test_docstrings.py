@@ -137,11 +137,7 @@ def all_problems(pkg_name: str) -> list[str]:
     return [p for q, o in _public_objects(pkg_name) for p in problems(o, q)]
 
 
-@pytest.mark.parametrize("pkg_name", [
-    "aliv3_ident",
-    pytest.param("sim", marks=pytest.mark.xfail(
-        strict=False, reason="sim/ docstrings are being completed in a separate pass")),
-])
+@pytest.mark.parametrize("pkg_name", ["aliv3_ident", "sim"])
 def test_public_docstrings_document_parameters_with_units(pkg_name):
     pytest.importorskip("numpydoc")
     found = all_problems(pkg_name)
