@@ -14,7 +14,7 @@ import pytest
 
 from campaign_helpers import THESIS_CAMPAIGN
 
-SIM = ("export", "linearize", "control", "scenarios", "realistic", "montecarlo", "tilt", "validate")
+SIM = ("export", "linearize", "control", "scenarios", "realistic", "montecarlo", "tilt")
 
 
 def _statuses(stdout: str) -> dict:
@@ -85,3 +85,5 @@ def test_an_edit_that_leaves_params_identical_reruns_no_simulator_stage(warm, cl
     assert code == 0 and st["motors"] == "ran", s
     assert (out / "params.yaml").read_bytes() == params_before
     assert all(st[n] == "up to date" for n in SIM), {n: st[n] for n in SIM}
+    # the verdict reads the holdout stage, which reads the motors results: it re-judges only if they changed
+    assert st["validate"] == ("ran" if st["holdout"] == "ran" else "up to date")
