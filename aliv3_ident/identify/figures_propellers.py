@@ -107,7 +107,8 @@ def fig_stand_coefficients(steps, stand, rho, r, cats, table=None, combined=None
     axs[1].set_ylabel("coefficient [-] (thesis convention)")
     axs[1].set_title("C_T, C_P per step; dashed: identified", fontsize=9)
     for a in axs:
-        a.legend(fontsize=6)
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=6)
         a.grid(alpha=0.3)
     return fig
 

@@ -166,11 +166,13 @@ def measured_points(inp: StageInput, s: dict):
             return np.where(np.isfinite(sd), sd / np.sqrt(np.maximum(n, 1)), floor)
 
         w, v = col("speed_rad_s"), col("voltage_V")
-        d["rpm_per_v_rad_s_V"] = w / v
+        with np.errstate(divide="ignore", invalid="ignore"):      # a stopped rotor: 0/0 -> NaN, dropped later
+            d["rpm_per_v_rad_s_V"] = w / v
         d["thrust_N"], d["voltage_V"], d["current_A"], d["torque_N_m"] = col("thrust_N"), v, col("current_A"), col("torque_N_m")
         u_w = se("speed_rad_s", s["speed_resolution_rpm"] * RPM / _SQ12)
         u_v = se("voltage_V", s["voltage_resolution_V"] / _SQ12)
-        d["u_rpm_per_v"] = np.abs(d["rpm_per_v_rad_s_V"]) * np.hypot(u_w / w, u_v / v)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d["u_rpm_per_v"] = np.abs(d["rpm_per_v_rad_s_V"]) * np.hypot(u_w / w, u_v / v)
         d["u_thrust"] = se("thrust_N", s["thrust_resolution_N"] / _SQ12)
         d["u_voltage"] = u_v
         d["u_current"] = se("current_A", s["current_resolution_A"] / _SQ12)
