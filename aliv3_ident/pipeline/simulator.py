@@ -33,6 +33,8 @@ def _needs_full_model(func):
         from sim.model import TrimError
         from sim.params import ParamsError
 
+        if not (inp.params or {}).get("vehicle"):
+            return {"skipped": "no vehicle in params.yaml (a stand-only or IMU-only campaign): nothing to fly"}
         try:
             return func(inp)
         except ParamsError as e:
