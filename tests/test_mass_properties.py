@@ -40,11 +40,12 @@ def test_table_3_1_from_the_raw_table(thesis_campaign, tmp_path, cli):
         assert 1e-4 < se[ax] < 1e-3
 
 
-def test_show_inertia_keys(thesis_campaign, tmp_path, cli):
-    out = tmp_path / "out"
-    assert cli("params", "--campaign", thesis_campaign, "--out", out)[0] == 0
+def test_show_inertia_keys(default_outputs, cli):
+    out = default_outputs                    # the session's full run of the default campaign (read only)
+    from campaign_helpers import THESIS_CAMPAIGN
+
     for key, computed in (("Ixx", 0.03651), ("Iyy", 0.02634), ("Izz", 0.05063)):
-        code, s, _ = cli("show", f"vehicle.inertia.{key}", "--campaign", thesis_campaign, "--out", out)
+        code, s, _ = cli("show", f"vehicle.inertia.{key}", "--campaign", THESIS_CAMPAIGN, "--out", out)
         assert code == 0 and float(s) == pytest.approx(computed, abs=5e-6)
     p = yaml.safe_load((out / "params.yaml").read_text())
     assert p["vehicle"]["mass"]["value"] == 1.903

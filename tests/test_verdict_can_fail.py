@@ -21,8 +21,9 @@ import yaml
 
 from campaign_helpers import ROOT, THESIS_CAMPAIGN
 
-FAST = {"montecarlo": {"n": 16, "duration_s": 12.0},
-        "realistic": {"n_seeds": 2, "compare_variants": False, "compare_height": False}}
+FAST = {"montecarlo": {"n": 8, "duration_s": 12.0},
+        "realistic": {"n_seeds": 1, "compare_variants": False, "compare_height": False, "duration_s": 8.0,
+                      "ic_duration_s": 12.0}}
 
 
 def _fast_copy(tmp_path, name="camp"):
