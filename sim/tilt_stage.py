@@ -8,17 +8,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg as sla
 
 from sim.gps import GPSModel
-from sim.linearize import linearize, rank_info
+from sim.linearize import controllability, kalman_decomposition, linearize, observability
 from sim.params import Vehicle
-
 from sim.tilt import TILT_OUTPUT_NAMES, geometry_of, levelled_trims, servo_of
 from sim.tilt_control import SCENARIOS, TiltLoopSettings, design_tilt, run_tilt_scenario
 from sim.util import check, new_figure
 
-__all__ = ["tilt_stage", "ctrb", "obsv", "kalman_dims", "LIMITS", "scenario_metrics"]
+__all__ = ["tilt_stage", "LIMITS", "scenario_metrics"]
 
 #: scenario limits: final yaw error [deg], max |roll|, |pitch| [deg]; final speed error [m/s], max
 #: |pitch| [deg]; final position error [m]
@@ -28,76 +26,6 @@ LIMITS = {"yaw_step": {"final_yaw_error_deg": 2.0, "max_attitude_deg": 3.0},
 
 #: thesis 4.1.2 (rotor speeds only)
 THESIS_CTRB_RANK, THESIS_OBSV_RANK = 10, 8
-
-
-def ctrb(A, B) -> np.ndarray:
-    """[B, AB, ..., A^(n-1) B] (eq. 4.10).
-
-    Parameters
-    ----------
-    A : ndarray
-        State matrix (n x n).
-    B : ndarray
-        Input matrix (n x m).
-
-    Returns
-    -------
-    ndarray
-        Controllability matrix (n x n m).
-    """
-    blocks, M = [], np.asarray(B, float)
-    for _ in range(A.shape[0]):
-        blocks.append(M)
-        M = A @ M
-    return np.hstack(blocks)
-
-
-def obsv(A, C) -> np.ndarray:
-    """[C; CA; ...; C A^(n-1)] (eq. 4.11).
-
-    Parameters
-    ----------
-    A : ndarray
-        State matrix (n x n).
-    C : ndarray
-        Output matrix (p x n).
-
-    Returns
-    -------
-    ndarray
-        Observability matrix (n p x n).
-    """
-    return ctrb(A.T, C.T).T
-
-
-def kalman_dims(A, B, C) -> dict:
-    """Dimensions of the Kalman decomposition: ``co``, ``c_no``, ``nc_o``, ``nc_no`` (ranks from SVDs).
-
-    Parameters
-    ----------
-    A : ndarray
-        State matrix (n x n).
-    B : ndarray
-        Input matrix (n x m).
-    C : ndarray
-        Output matrix (p x n).
-
-    Returns
-    -------
-    dict
-        Subspace dimensions: controllable and observable, controllable not observable, not controllable
-        but observable, neither.
-    """
-    n = A.shape[0]
-    Cm, Om = ctrb(A, B), obsv(A, C)
-    rc, ro = rank_info(Cm).rank, rank_info(Om).rank
-    Vc = np.linalg.svd(Cm)[0][:, :rc]
-    No = np.linalg.svd(Om)[2][ro:].T
-    c_no = 0
-    if rc and No.shape[1]:
-        c_no = sla.null_space(np.hstack([Vc, -No]), rcond=1e-9).shape[1]
-    nc_no = No.shape[1] - c_no
-    return {"co": rc - c_no, "c_no": c_no, "nc_o": n - rc - nc_no, "nc_no": nc_no}
 
 
 def scenario_metrics(run: dict) -> dict:
@@ -202,13 +130,13 @@ def tilt_stage(vehicle: Vehicle, settings: dict | None = None) -> dict:
     lin8 = design.lin
     gps_rows = [TILT_OUTPUT_NAMES.index(n) for n in ("X_gps", "Y_gps", "Z_gps", "VN_gps", "VE_gps", "VD_gps")]
     mag_rows = [TILT_OUTPUT_NAMES.index(n) for n in ("Nx", "Ny", "Nz")]
-    rc4, ro4 = rank_info(ctrb(lin4.A, lin4.B)), rank_info(obsv(lin4.A, lin4.C))
-    rc8, ro8 = rank_info(ctrb(lin8.A, lin8.B)), rank_info(obsv(lin8.A, lin8.C))
-    ro_tilt_nogps = rank_info(obsv(lin8.A, lin8.C[:11]))
-    ro_gps_mag = rank_info(obsv(lin8.A, lin8.C[gps_rows + mag_rows]))
-    ro_gps_only = rank_info(obsv(lin8.A, lin8.C[gps_rows]))
-    kd4 = kalman_dims(lin4.A, lin4.B, lin4.C)
-    kd8 = kalman_dims(lin8.A, lin8.B, lin8.C)
+    rc4, ro4 = controllability(lin4.A, lin4.B), observability(lin4.A, lin4.C)
+    rc8, ro8 = controllability(lin8.A, lin8.B), observability(lin8.A, lin8.C)
+    ro_tilt_nogps = observability(lin8.A, lin8.C[:11])
+    ro_gps_mag = observability(lin8.A, lin8.C[gps_rows + mag_rows])
+    ro_gps_only = observability(lin8.A, lin8.C[gps_rows])
+    kd4 = kalman_decomposition(lin4.A, lin4.B, lin4.C).dims
+    kd8 = kalman_decomposition(lin8.A, lin8.B, lin8.C).dims
     checks.append(check("controllability rank, rotor speeds only", rc4.rank, THESIS_CTRB_RANK, "1",
                         "matches" if rc4.rank == THESIS_CTRB_RANK else "differs",
                         f"smallest singular values {rc4.singular_values[-3:].tolist()}, tol {rc4.tol:.3g}"))

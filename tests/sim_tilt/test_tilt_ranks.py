@@ -1,29 +1,28 @@
 """Controllability and observability with tilt inputs and GPS (thesis 4.1.2, 5.2), computed not hard-coded."""
 import numpy as np
 
-from sim.linearize import linearize, rank_info
+from sim.linearize import controllability as _c, kalman_decomposition, linearize, observability as _o
 from sim.tilt import TILT_OUTPUT_NAMES, linearize_tilt
-from sim.tilt_stage import ctrb, kalman_dims, obsv
 
 
 def test_ranks_rotor_only_and_with_tilt_and_gps(veh):
     lin, lt = linearize(veh), linearize_tilt(veh)
-    assert rank_info(ctrb(lin.A, lin.B)).rank == 10
-    assert rank_info(obsv(lin.A, lin.C)).rank == 8
-    rc = rank_info(ctrb(lt.A, lt.B))
+    assert _c(lin.A, lin.B).rank == 10
+    assert _o(lin.A, lin.C).rank == 8
+    rc = _c(lt.A, lt.B)
     assert rc.rank == 12 and rc.singular_values[-1] > 1e-6 * rc.singular_values[0] * 1e-6
-    assert rank_info(ctrb(lt.A, lt.B[:, :4])).rank == 10          # tilt columns are what adds yaw
-    assert rank_info(obsv(lt.A, lt.C)).rank == 12
-    assert rank_info(obsv(lt.A, lt.C[:11])).rank == 8             # no GPS: X, Y, U, V unobservable
+    assert _c(lt.A, lt.B[:, :4]).rank == 10          # tilt columns are what adds yaw
+    assert _o(lt.A, lt.C).rank == 12
+    assert _o(lt.A, lt.C[:11]).rank == 8             # no GPS: X, Y, U, V unobservable
     gps_mag = [TILT_OUTPUT_NAMES.index(n) for n in ("X_gps", "Y_gps", "Z_gps", "VN_gps", "VE_gps", "VD_gps",
                                                      "Nx", "Ny", "Nz")]
-    assert rank_info(obsv(lt.A, lt.C[gps_mag])).rank == 12
+    assert _o(lt.A, lt.C[gps_mag]).rank == 12
 
 
 def test_kalman_decomposition_dims(veh):
     lin, lt = linearize(veh), linearize_tilt(veh)
-    assert kalman_dims(lin.A, lin.B, lin.C) == {"co": 6, "c_no": 4, "nc_o": 2, "nc_no": 0}
-    assert kalman_dims(lt.A, lt.B, lt.C) == {"co": 12, "c_no": 0, "nc_o": 0, "nc_no": 0}
+    assert kalman_decomposition(lin.A, lin.B, lin.C).dims == {"co": 6, "c_no": 4, "nc_o": 2, "nc_no": 0}
+    assert kalman_decomposition(lt.A, lt.B, lt.C).dims == {"co": 12, "c_no": 0, "nc_o": 0, "nc_no": 0}
 
 
 def test_yaw_column_of_the_tilt_inputs(veh):
