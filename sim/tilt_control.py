@@ -24,9 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-import scipy.linalg as sla
 
-from sim.control import c2d_zoh
+from sim.control import c2d_zoh, lqrd
 from sim.gps import NEO6, GPSModel, GPSReceiver
 from sim.model import MotorOptions, motor_command, stack_vehicles
 from sim.params import Vehicle
@@ -35,7 +34,7 @@ from sim.servo import ServoModel, servo_command
 from sim.tilt import TiltGeometry, TiltModel, geometry_of, linearize_tilt, servo_of
 
 __all__ = ["TiltLoopSettings", "TiltDesign", "design_tilt", "TiltKF", "SCENARIOS", "run_tilt_scenario",
-           "Q_TILT", "R_TILT", "lqrd_scipy"]
+           "Q_TILT", "R_TILT"]
 
 #: state weights [U, V, W, P, Q, R, X, Y, Z, phi, theta, psi]
 Q_TILT = (20.0, 20.0, 10.0, 5.0, 5.0, 5.0, 4.0, 4.0, 30.0, 5000.0, 5000.0, 300.0)
@@ -139,44 +138,10 @@ def design_tilt(vehicle: Vehicle, geom: TiltGeometry | None = None, servo: Servo
     s = settings or TiltLoopSettings()
     model = model or TiltModel(vehicle, geom)
     lin = linearize_tilt(vehicle, geom, model=model)
-    K, poles = lqrd_scipy(lin.A, lin.B, np.diag(s.Q), np.diag(s.R), s.Ts)
+    res = lqrd(lin.A, lin.B, np.diag(s.Q), np.diag(s.R), s.Ts)    # the Van Loan lqrd of the 6-state design
+    K, poles = res.K, res.poles
     return TiltDesign(vehicle=vehicle, geom=geom, servo=servo, gps=gps, settings=s, lin=lin, K=K,
                       poles=poles, model=model)
-
-
-def lqrd_scipy(A, B, Q, R, Ts: float):
-    """MATLAB ``lqrd`` (as :func:`sim.control.lqrd`: Van Loan cost discretisation, ZOH plant) on scipy.
-
-    Returns the gain K (u = -K x) and the discrete closed-loop poles. Needs (A, B) stabilisable
-    (true with the tilt inputs); scipy's DARE solver is used directly, without python-control.
-
-    Parameters
-    ----------
-    A, B : (n, n) and (n, m) arrays
-        Continuous plant.
-    Q, R : (n, n) and (m, m) arrays
-        Continuous state and input weights.
-    Ts : float
-        Sample period [s].
-    """
-    A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
-    n, m = B.shape
-    F = np.zeros((n + m, n + m))
-    F[:n, :n], F[:n, n:] = A, B
-    W = np.zeros((n + m, n + m))
-    W[:n, :n], W[n:, n:] = Q, R
-    E = sla.expm(np.block([[-F.T, W], [np.zeros_like(F), F]]) * Ts)
-    Phi = E[n + m:, n + m:]
-    Wd = Phi.T @ E[:n + m, n + m:]
-    Wd = 0.5 * (Wd + Wd.T)
-    Ad, Bd = Phi[:n, :n], Phi[:n, n:]
-    Qd, Nd, Rd = Wd[:n, :n], Wd[:n, n:], Wd[n:, n:]
-    S = sla.solve_discrete_are(Ad, Bd, Qd, Rd, s=Nd)
-    K = np.linalg.solve(Rd + Bd.T @ S @ Bd, Bd.T @ S @ Ad + Nd.T)
-    poles = np.linalg.eigvals(Ad - Bd @ K)
-    if np.any(np.abs(poles) >= 1.0):
-        raise RuntimeError("lqrd: closed loop not stable")
-    return K, poles
 
 
 class TiltKF:
