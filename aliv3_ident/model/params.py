@@ -349,28 +349,6 @@ def dump(p: dict) -> str:
         yaml.safe_dump(p, sort_keys=False, allow_unicode=True, width=100)
 
 
-def lookup(d: dict, dotted: str):  # noqa: D103 (kept for show)
-    """The node at a dotted key (``motors.1.hover_pwm``); KeyError naming the first missing part.
-
-    Parameters
-    ----------
-    d : dict
-        A params tree.
-    dotted : str
-        Dot-separated keys; a digit part indexes a list.
-    """
-    node = d
-    parts = dotted.split(".") if dotted else []
-    for i, part in enumerate(parts):
-        if isinstance(node, dict) and part in node:
-            node = node[part]
-        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
-            node = node[int(part)]
-        else:
-            raise KeyError(".".join(parts[: i + 1]))
-    return node
-
-
 def format_node(node) -> str:
     """What ``show`` prints: a quantity's value alone, a list or mapping as JSON, else the text.
 

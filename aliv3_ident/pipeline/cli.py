@@ -240,7 +240,8 @@ def _validation(out: Path, stages=None) -> dict:
 def _show(out: Path, key: str) -> int:
     import yaml
 
-    from aliv3_ident.model.params import format_node, lookup
+    from aliv3_ident.core.lookup import get_path
+    from aliv3_ident.model.params import format_node
 
     if key == "validation" or key.startswith("validation."):
         data = {"validation": _validation(out)}
@@ -265,7 +266,7 @@ def _show(out: Path, key: str) -> int:
             if head in results:
                 data = results
     try:
-        node = lookup(data, key)
+        node = get_path(data, key)
     except KeyError as e:
         print(f"error: unknown key '{e.args[0]}'" + (f" (in '{key}')" if e.args[0] != key else ""), file=sys.stderr)
         return 1
