@@ -163,8 +163,12 @@ def validate(inp: StageInput):
     flown = [n for n in ("realistic", "montecarlo") if n in inp.upstream and not inp.upstream[n].skipped]
     if not flown and not no_trim:
         # a stand-only or IMU-only campaign: no vehicle to judge (the holdout stage reports its criteria)
+        reasons = {}                       # one line per distinct reason, naming the stages it skipped
+        for n, r in inp.upstream.items():
+            if r.skipped:
+                reasons.setdefault(r.skipped, []).append(n)
         return {"skipped": "no vehicle model to validate (" + "; ".join(
-            f"{n}: {r.skipped}" for n, r in inp.upstream.items() if r.skipped) + ")"}
+            f"{', '.join(ns)}: {why}" for why, ns in reasons.items()) + ")"}
     if no_trim:
         results["hover_trim"] = {"exists": False, "why": "; ".join(f"{n}: {m}" for n, m in no_trim.items())}
     if not results:
