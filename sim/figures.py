@@ -14,6 +14,9 @@ from sim.util import new_figure
 #: a long trajectory is drawn as the min/max envelope of this many consecutive buckets (at most twice
 #: as many points per line, several per pixel column of the widest axes: the same picture)
 PLOT_BUCKETS = 1000
+#: fixed panel layout of :func:`fig_states` (ten figures per run; a layout engine would double the
+#: cost of saving them); fits tick labels of up to 7 characters and a two-line title
+STATES_MARGINS = {"left": 0.08, "right": 0.985, "bottom": 0.06, "top": 0.925, "wspace": 0.2, "hspace": 0.24}
 
 
 def thin(t, y, buckets: int = PLOT_BUCKETS):
@@ -149,7 +152,7 @@ def fig_states(res, title):
     """
     t = res.sim.t
     x = res.sim.x[0]
-    fig, axs = new_figure(3, 2, figsize=(10, 8), sharex=True)
+    fig, axs = new_figure(3, 2, figsize=(10, 8), sharex=True, margins=STATES_MARGINS)
     groups = [((0, 1, 2), "velocity [m/s]", ("U", "V", "W"), 1.0),
               ((3, 4, 5), "angular rate [rad/s]", ("P", "Q", "R"), 1.0),
               ((6, 7, 8), "position [m]", ("X", "Y", "Z"), 1.0),

@@ -66,7 +66,7 @@ def check(name: str, ours, thesis, unit: str, status: str, reason: str = "") -> 
             "status": status, "reason": reason}
 
 
-def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), **subplot_kw):
+def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=None, **subplot_kw):
     """A matplotlib ``Figure`` and its axes, built without pyplot (safe in threads and workers).
 
     Returns ``(fig, axes)`` like ``plt.subplots``; the caller hands ``fig`` to the runner, which
@@ -78,12 +78,18 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), **subplot_
         Grid of axes (``squeeze=True``: a single axes object for 1 x 1).
     figsize : (float, float)
         Figure size in inches.
+    margins : dict, optional
+        Fixed ``Figure.subplots_adjust`` fractions (left, right, bottom, top, wspace, hspace)
+        instead of matplotlib's constrained layout, which costs a second drawing pass (~30 % of
+        the saving time): for the multi-panel figures drawn many times per run.
     """
     import matplotlib
     from matplotlib.figure import Figure
 
     with matplotlib.rc_context(STYLE):
-        fig = Figure(figsize=figsize, layout="constrained")
+        fig = Figure(figsize=figsize, layout=None if margins else "constrained")
+        if margins:
+            fig.subplots_adjust(**margins)
         axes = fig.subplots(nrows, ncols, squeeze=True, **subplot_kw)
     return fig, axes
 

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-__all__ = ["new_figure", "STYLE"]
+__all__ = ["new_figure", "light_log_ticks", "STYLE"]
 
 #: matplotlib rc settings of every figure the identification stages draw
 STYLE = {"axes.grid": True, "grid.alpha": 0.3, "font.size": 9, "legend.fontsize": 8,
          "axes.titlesize": 10, "figure.dpi": 110}
 
 
-def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), **subplot_kw):
+def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=None, **subplot_kw):
     """A matplotlib ``Figure`` and its axes, built without pyplot.
 
     Parameters
@@ -18,6 +18,10 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), **subplot_
         Grid of axes, as ``plt.subplots``.
     figsize : (float, float)
         Size in inches (the runner saves at 110 dpi).
+    margins : dict, optional
+        Fixed ``Figure.subplots_adjust`` fractions (left, right, bottom, top, wspace, hspace)
+        instead of matplotlib's constrained layout, which costs a second drawing pass (~30 % of
+        the saving time): for the multi-panel figures drawn many times per run.
 
     Returns
     -------
@@ -27,6 +31,28 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), **subplot_
     from matplotlib.figure import Figure
 
     with matplotlib.rc_context(STYLE):
-        fig = Figure(figsize=figsize, layout="constrained")
+        fig = Figure(figsize=figsize, layout=None if margins else "constrained")
+        if margins:
+            fig.subplots_adjust(**margins)
         axes = fig.subplots(nrows, ncols, squeeze=True, **subplot_kw)
     return fig, axes
+
+
+def light_log_ticks(ax) -> None:
+    """Minor ticks of the log axes of ``ax`` at 2 and 5 per decade, unlabelled.
+
+    Matplotlib's default (eight labelled candidates per decade) creates ~7x more tick artists,
+    which makes a log-log figure about twice as slow to draw for no information the grid and the
+    decade labels do not give.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes (linear axes are left alone).
+    """
+    from matplotlib import ticker
+
+    for axis in (ax.xaxis, ax.yaxis):
+        if axis.get_scale() == "log":
+            axis.set_minor_locator(ticker.LogLocator(subs=(2.0, 5.0)))
+            axis.set_minor_formatter(ticker.NullFormatter())

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from aliv3_ident.core.figures import new_figure
+from aliv3_ident.core.figures import light_log_ticks, new_figure
 from aliv3_ident.identify.sensors import AXES
 
 
@@ -23,6 +23,14 @@ def _theory_level(theory: dict, sensor: str, axis: str):
     if isinstance(v, list):
         return float(v[AXES.index(axis)])
     return float(v)
+
+
+def _margins(n: int) -> dict:
+    """Fixed layout of a row of ``n`` log-log panels, 4.2 in wide and 3.4 in tall each (no layout
+    engine: eight such figures per run, each twice as slow to save with one)."""
+    w, left, right, gap = 4.2 * n, 0.75, 0.12, 0.85        # [in]: y labels need ~0.75 in
+    ax_w = (w - left - right - (n - 1) * gap) / n
+    return {"left": left / w, "right": 1 - right / w, "bottom": 0.15, "top": 0.83, "wspace": gap / ax_w}
 
 
 def noise_figures(stats: dict, theory: dict, channels) -> dict:
@@ -56,7 +64,8 @@ def noise_figures(stats: dict, theory: dict, channels) -> dict:
         if not panels:
             continue
         for what in ("psd", "allan"):
-            fig, axs = new_figure(1, len(panels), figsize=(4.2 * len(panels), 3.4))
+            n = len(panels)
+            fig, axs = new_figure(1, n, figsize=(4.2 * n, 3.4), margins=_margins(n))
             for ax, (sensor, axis) in zip(np.atleast_1d(axs), panels):
                 ch = meta[f"{sensor}:{axis}"]
                 pu, fac = ch[5], ch[6]
@@ -96,6 +105,7 @@ def noise_figures(stats: dict, theory: dict, channels) -> dict:
                     ax.set_ylabel(f"Allan deviation [{pu}]")
                 ax.grid(True, which="major", lw=0.3)
                 ax.legend(fontsize=7)
+                light_log_ticks(ax)
             fig.suptitle(f"{name}: {'Welch PSD (dotted: 2 sigma^2/f_s)' if what == 'psd' else 'overlapping Allan deviation'}"
                          f", motors off vs on", fontsize=10)
             figs[f"{what}_{name}"] = fig

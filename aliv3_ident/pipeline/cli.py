@@ -46,6 +46,20 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="DIR", help="output folder (default data/processed/<campaign name>)")
     p.add_argument("--force", action="store_true", help="recompute even when up to date")
     p.add_argument("-q", "--quiet", action="store_true", help="print only errors and the summary")
+    p.add_argument("-j", "--jobs", type=_positive, default=None, metavar="N",
+                   help="stages run side by side, each in a worker process (default: the CPUs, at most 4; "
+                        "1 runs every stage in this process)")
+
+
+def _positive(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
+    return v
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -185,7 +199,11 @@ def _dispatch(args) -> int:
     if mc:
         options["montecarlo"] = mc
     echo = (lambda *a, **k: None) if getattr(args, "quiet", False) else print
-    runner = Runner(campaign, out, STAGES, force=getattr(args, "force", False), options=options, echo=echo)
+    from aliv3_ident.pipeline.parallel import default_jobs
+
+    jobs = getattr(args, "jobs", None) or default_jobs()
+    runner = Runner(campaign, out, STAGES, force=getattr(args, "force", False), options=options, echo=echo,
+                    jobs=jobs)
     if args.command == "list":
         for name, status, help_ in runner.status():
             print(f"{name:<12} {status:<11} {help_}")

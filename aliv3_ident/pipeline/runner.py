@@ -24,6 +24,7 @@ from aliv3_ident import __version__
 from aliv3_ident.ingest.campaign import Campaign
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.results import StageInput, StageResult
+from aliv3_ident.pipeline.parallel import compute, png_bytes, run_parallel
 
 PKG_DIRS = [Path(__file__).resolve().parents[1], Path(__file__).resolve().parents[2] / "sim"]
 
@@ -56,6 +57,9 @@ class StageDef:
         ``(module, extra)`` optional packages.
     defaults : tuple
         ``(option, value)`` pairs of the pipeline's own run of this stage.
+    cost : float
+        Expected seconds on the reference machine; with ``--jobs`` > 1 the ready stage heading
+        the longest expected chain starts first (the last run's seconds are used when known).
     """
 
     name: str
@@ -66,6 +70,7 @@ class StageDef:
     help: str = ""
     needs: tuple = ()
     defaults: tuple = ()        # (option, value) pairs of the pipeline's own run of this stage
+    cost: float = 1.0           # expected seconds (reference machine): long chains start first
 
 
 @dataclass
@@ -214,11 +219,14 @@ class Runner:
         Stage name -> command-line options of that stage.
     echo : callable
         Where progress lines go (default ``print``).
+    jobs : int
+        Stages run at the same time, each in a worker process (1: all in this process).
     """
 
     def __init__(self, campaign: Campaign, out: Path, stages, *, force: bool = False, options: dict | None = None,
-                 echo=print):
+                 echo=print, jobs: int = 1):
         self.c = campaign
+        self.jobs = max(1, int(jobs))
         self.out = Path(out)
         self.stages = {s.name: s for s in stages}
         self.force = force
@@ -412,8 +420,10 @@ class Runner:
             self._running = (self.out / RUNNING).exists()
             outcomes = []
             self.ingest([n for n in names])
-            for n in names:
-                outcomes.append(self.run_stage(n))
+            if self.jobs > 1 and len(names) > 1:
+                outcomes = run_parallel(self, names)
+            else:
+                outcomes = [self.run_stage(n) for n in names]
             if self._running:
                 self.manifest["generation"] = int(self.manifest.get("generation", 0)) + 1
                 self._save_manifest()
@@ -543,30 +553,35 @@ class Runner:
                         inp.figures[f] = (self.out / f).read_bytes()
         return inp
 
-    def run_stage(self, name: str) -> Outcome:
-        """Run one stage unless it is up to date; write its outputs and its manifest entry."""
-        sd = self.stages[name]
+    def _up_to_date_outcome(self, name: str) -> Outcome | None:
+        """The 'up to date' outcome of stage ``name`` (printed), or None when it must run."""
+        if not self.up_to_date(name):
+            return None
         sid = self.stage_id(name)
-        if self.up_to_date(name):
-            m = self.manifest["stages"][sid]
-            msg = m.get("skipped") or ""
-            self.echo(f"{sid:<14} up to date" + (f"  (skipped: {msg})" if msg else ""))
-            return Outcome(name, "up to date", 0.0, msg)
-        self.echo(f"{sid:<14} running ...")
+        msg = self.manifest["stages"][sid].get("skipped") or ""
+        self.echo(f"{sid:<14} up to date" + (f"  (skipped: {msg})" if msg else ""))
+        return Outcome(name, "up to date", 0.0, msg)
+
+    def skip_reason(self, name: str) -> str | None:
+        """Why stage ``name`` is skipped without running (an optional package missing), or None."""
+        return missing_needs(self.stages[name])
+
+    def run_stage(self, name: str) -> Outcome:
+        """Run one stage (in this process) unless it is up to date; write its outputs and manifest entry."""
+        done = self._up_to_date_outcome(name)
+        if done is not None:
+            return done
+        sd = self.stages[name]
+        self.echo(f"{self.stage_id(name):<14} running ...")
         t0 = time.perf_counter()
         reason = missing_needs(sd)
-        if reason:
-            res = StageResult(skipped=reason)
-        else:
-            import matplotlib
+        res = StageResult(skipped=reason) if reason else compute(name, sd.func, self._input(sd))[0]
+        return self._finish(name, res, t0)
 
-            matplotlib.use("Agg")
-            try:
-                res = StageResult.coerce(sd.func(self._input(sd)))
-            except (InputError, StageError, KeyboardInterrupt):
-                raise
-            except Exception as e:   # an error inside a stage is never a skip
-                raise StageError(f"stage '{name}' failed: {type(e).__name__}: {e}") from e
+    def _finish(self, name: str, res: StageResult, t0: float) -> Outcome:
+        """Write the result of stage ``name`` (started at ``perf_counter()`` ``t0``), its manifest entry."""
+        sd = self.stages[name]
+        sid = self.stage_id(name)
         self._mark_running()
         outputs = self._write(sid, res)
         if "params.yaml" in res.files:
@@ -580,6 +595,7 @@ class Runner:
             "outputs": outputs, "skipped": res.skipped, "warnings": len(res.warnings)}
         self._save_manifest()
         if sid == name:
+            res.figures = {}    # on disk now; downstream stages read results, not pictures
             self._results[name] = res
         if res.skipped:
             self.echo(f"{sid:<14} skipped     {dt:6.2f} s  ({res.skipped})")
@@ -595,14 +611,9 @@ class Runner:
         outputs = []
         fig_names = []
         if res.figures:
-            import io
-
             for fname, fig in res.figures.items():
                 rel = Path("figures") / f"{name}_{fname}.png"
-                buf = io.BytesIO()
-                fig.savefig(buf, format="png", dpi=110)
-                _close(fig)
-                atomic_write_bytes(self.out / rel, buf.getvalue())
+                atomic_write_bytes(self.out / rel, fig if isinstance(fig, bytes) else png_bytes(fig))
                 outputs.append(str(rel))
                 fig_names.append(str(rel))
         stages_dir = self.out / "stages"
@@ -640,11 +651,3 @@ class Runner:
             outputs.append(str(rel))
         return outputs
 
-
-def _close(fig) -> None:
-    """Release a figure: pyplot-managed ones through pyplot, plain ``Figure`` objects need nothing."""
-    import sys as _sys
-
-    plt = _sys.modules.get("matplotlib.pyplot")
-    if plt is not None:
-        plt.close(fig)

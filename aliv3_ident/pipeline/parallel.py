@@ -1,0 +1,259 @@
+"""Stages side by side: independent stages of the graph run at the same time in worker processes.
+
+A stage is a pure function of its :class:`~aliv3_ident.core.results.StageInput`, so every stage
+whose upstream stages have finished may run while others run.  Only the parent process (the
+runner) reads and writes the output folder: it builds each input, a worker computes the result
+and renders its figures to PNG bytes, and the parent writes the outputs atomically and updates
+the manifest, one stage at a time.  Workers are forked once per run, after the heavy libraries
+are imported, so each starts in milliseconds and none imports numpy, pandas, scipy or matplotlib
+again (a fork is copy-on-write; Linux and macOS).  ``--jobs 1`` runs every stage in the parent.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import time
+
+from aliv3_ident.core.errors import InputError, StageError
+from aliv3_ident.core.results import StageResult
+
+__all__ = ["default_jobs", "compute", "png_bytes", "preload", "Pool", "run_parallel", "PNG_DPI"]
+
+#: resolution of every saved figure [dots per inch]
+PNG_DPI = 110
+#: zlib level of the PNG files: 1 writes a figure ~5x faster than the default 6 for files ~1.3x
+#: larger (figures are flat colours and lines, which compress well at any level)
+PNG_COMPRESS_LEVEL = 1
+
+#: libraries imported once in the parent before the workers are forked (each would otherwise
+#: import them itself: ~4 s on the 2-core reference machine)
+PRELOAD = ("numpy", "pandas", "scipy.linalg", "scipy.signal", "scipy.optimize", "scipy.stats",
+           "matplotlib.figure", "matplotlib.backends.backend_agg", "statsmodels.api", "yaml")
+
+
+def default_jobs() -> int:
+    """Worker processes of a run: the CPUs this process may use, at most 4.
+
+    Returns
+    -------
+    int
+    """
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        n = os.cpu_count() or 1
+    return max(1, min(4, n))
+
+
+def png_bytes(fig) -> bytes:
+    """The PNG file of a matplotlib figure (``PNG_DPI``), the figure then released.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+
+    Returns
+    -------
+    bytes
+    """
+    import sys
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=PNG_DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+    plt = sys.modules.get("matplotlib.pyplot")
+    if plt is not None:        # pyplot-managed figures are released through pyplot
+        plt.close(fig)
+    return buf.getvalue()
+
+
+def compute(name: str, func, inp) -> tuple[StageResult, float]:
+    """Run stage ``name``'s ``func`` on ``inp``; its figures rendered to PNG bytes.
+
+    Top-level, so that a worker process can run it.  Any exception other than bad input
+    (:class:`InputError`) or a stage's own :class:`StageError` becomes a ``StageError`` naming
+    the stage.
+
+    Parameters
+    ----------
+    name : str
+        The stage.
+    func : callable
+        ``func(StageInput) -> StageResult`` (or a dict).
+    inp : StageInput
+        Its input.
+
+    Returns
+    -------
+    (StageResult, float)
+        The result (``figures``: name -> PNG bytes) and the wall time [s].
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    t0 = time.perf_counter()
+    try:
+        res = StageResult.coerce(func(inp))
+        res.figures = {k: (f if isinstance(f, bytes) else png_bytes(f)) for k, f in res.figures.items()}
+    except (InputError, StageError, KeyboardInterrupt):
+        raise
+    except Exception as e:   # an error inside a stage is never a skip
+        raise StageError(f"stage '{name}' failed: {type(e).__name__}: {e}") from e
+    return res, time.perf_counter() - t0
+
+
+def preload(modules=()) -> None:
+    """Import ``PRELOAD`` and ``modules`` (names) so that forked workers inherit them.
+
+    Parameters
+    ----------
+    modules : iterable of str
+        Further module names (e.g. the modules of the stages about to run).
+    """
+    import importlib
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    for m in (*PRELOAD, *modules):
+        try:
+            importlib.import_module(m)
+        except ImportError:     # an optional library: the stage that needs it says so
+            pass
+
+
+def _noop() -> int:
+    return os.getpid()
+
+
+class Pool:
+    """``jobs`` forked worker processes (a ``concurrent.futures.ProcessPoolExecutor``), or None
+    of them when fork is not available.
+
+    Parameters
+    ----------
+    jobs : int
+        Worker processes.
+    """
+
+    def __init__(self, jobs: int):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.jobs = int(jobs)
+        self.ex = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("fork"))
+        # with fork, the executor forks all its workers at the first submit: do it now, before
+        # the parent starts any thread of its own
+        self.ex.submit(_noop).result()
+
+    def submit(self, name: str, func, inp):
+        """A future of :func:`compute` (``name``, ``func``, ``inp``) in a worker.
+
+        Parameters
+        ----------
+        name : str
+            The stage.
+        func : callable
+            Its function.
+        inp : StageInput
+            Its input.
+        """
+        return self.ex.submit(compute, name, func, inp)
+
+    def close(self, cancel: bool = False) -> None:
+        """Stop the workers (``cancel``: drop what has not started).
+
+        Parameters
+        ----------
+        cancel : bool
+            Cancel queued work instead of waiting for it.
+        """
+        self.ex.shutdown(wait=True, cancel_futures=cancel)
+
+
+def _rank(runner, names) -> dict:
+    """Per stage of ``names``: the expected seconds of it and of its longest chain of dependants
+    (the last run's seconds from the manifest, else the graph's estimate), to start long chains first."""
+    own = {n: float(runner.manifest["stages"].get(n, {}).get("seconds") or runner.stages[n].cost) for n in names}
+    rank: dict = {}
+    for n in reversed(names):
+        after = [m for m in names if n in runner.stages[m].after]
+        rank[n] = own[n] + max((rank[m] for m in after), default=0.0)
+    return rank
+
+
+def run_parallel(runner, names: list) -> list:
+    """Run the stages ``names`` (in dependency order) of ``runner`` with up to ``runner.jobs`` at a time.
+
+    A stage starts when every stage it needs has finished, the one heading the longest expected
+    chain first; up-to-date stages are taken from the cache as in a serial run.  The parent builds
+    each input and writes each result (:meth:`Runner._finish`), so the output folder, the manifest
+    and the printed lines are the serial run's (only the order of independent stages may differ).
+    On an error the stages already running still finish and land; nothing new starts; the first
+    error is raised.
+
+    Parameters
+    ----------
+    runner : aliv3_ident.pipeline.runner.Runner
+        The runner (holds the folder lock).
+    names : list of str
+        Stages in dependency order.
+
+    Returns
+    -------
+    list of Outcome
+        In the order of ``names``.
+    """
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    inside = set(names)
+    rank = _rank(runner, names)
+    pending, done, running, outcomes = list(names), set(), {}, {}
+    pool, error = None, None
+    try:
+        while pending or running:
+            ready = sorted((n for n in pending
+                            if all(a in done or a not in inside for a in runner.stages[n].after)),
+                           key=lambda n: -rank[n])
+            for n in ready if error is None else ():
+                o = runner._up_to_date_outcome(n)
+                if o is None:
+                    if len(running) >= runner.jobs:
+                        continue
+                    sd = runner.stages[n]
+                    runner.echo(f"{runner.stage_id(n):<14} running ...")
+                    t0 = time.perf_counter()
+                    reason = runner.skip_reason(n)
+                    if reason:
+                        o = runner._finish(n, StageResult(skipped=reason), t0)
+                    else:
+                        if pool is None:
+                            preload([runner.stages[m].func.__module__ for m in pending])
+                            pool = Pool(runner.jobs)
+                        running[pool.submit(n, sd.func, runner._input(sd))] = (n, t0)
+                        pending.remove(n)
+                        continue
+                outcomes[n] = o
+                done.add(n)
+                pending.remove(n)
+            if not running:
+                if error is not None or not pending or not ready:
+                    break
+                continue
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for f in finished:
+                n, t0 = running.pop(f)
+                try:
+                    res, _ = f.result()
+                except BaseException as e:  # the first error wins; the running stages still land
+                    error = error or e
+                    continue
+                outcomes[n] = runner._finish(n, res, t0)
+                done.add(n)
+        if error is not None:
+            raise error
+    finally:
+        if pool is not None:
+            pool.close(cancel=True)
+    return [outcomes[n] for n in names if n in outcomes]
