@@ -102,3 +102,35 @@ def test_jobs_must_be_positive(cli):
     with pytest.raises(SystemExit) as e:
         cli("run", "--jobs", "0")
     assert e.value.code == 2
+
+
+def test_progress_off_a_terminal_is_a_line_per_ten_percent():
+    import io
+
+    from aliv3_ident.pipeline.progress import Progress
+
+    stream, lines = io.StringIO(), []
+    p = Progress({"a": 1.0, "b": 1.0, "c": 2.0, "d": 6.0}, lines.append, stream=stream)
+    p.finish("a")                      # up to date before anything ran: nothing shown yet
+    assert stream.getvalue() == ""
+    p.start("b")
+    p.echo("b running")
+    for n in ("b", "c", "d"):
+        p.finish(n)
+    p.close()
+    shown = [l.split("%")[0].split()[-1] for l in stream.getvalue().splitlines()]
+    assert shown == ["20", "40", "100"]          # a+b = 2/10, +c = 4/10, +d = 10/10
+    assert lines == ["b running"]                # runner lines go to the runner's echo
+
+
+def test_quiet_progress_shows_nothing():
+    import io
+
+    from aliv3_ident.pipeline.progress import Progress
+
+    stream = io.StringIO()
+    p = Progress({"a": 1.0}, lambda m: None, enabled=False, stream=stream)
+    p.start("a")
+    p.finish("a")
+    p.close()
+    assert stream.getvalue() == ""

@@ -203,7 +203,7 @@ def _dispatch(args) -> int:
 
     jobs = getattr(args, "jobs", None) or default_jobs()
     runner = Runner(campaign, out, STAGES, force=getattr(args, "force", False), options=options, echo=echo,
-                    jobs=jobs)
+                    jobs=jobs, progress=not getattr(args, "quiet", False))
     if args.command == "list":
         for name, status, help_ in runner.status():
             print(f"{name:<12} {status:<11} {help_}")

@@ -175,7 +175,7 @@ class Pool:
 def _rank(runner, names) -> dict:
     """Per stage of ``names``: the expected seconds of it and of its longest chain of dependants
     (the last run's seconds from the manifest, else the graph's estimate), to start long chains first."""
-    own = {n: float(runner.manifest["stages"].get(n, {}).get("seconds") or runner.stages[n].cost) for n in names}
+    own = {n: runner.expected_seconds(n) for n in names}
     rank: dict = {}
     for n in reversed(names):
         after = [m for m in names if n in runner.stages[m].after]
@@ -222,15 +222,17 @@ def run_parallel(runner, names: list) -> list:
                     if len(running) >= runner.jobs:
                         continue
                     sd = runner.stages[n]
-                    runner.echo(f"{runner.stage_id(n):<14} running ...")
-                    t0 = time.perf_counter()
                     reason = runner.skip_reason(n)
                     if reason:
-                        o = runner._finish(n, StageResult(skipped=reason), t0)
+                        runner.starting(n)
+                        o = runner._finish(n, StageResult(skipped=reason), time.perf_counter())
                     else:
-                        if pool is None:
+                        if pool is None:   # forked before the progress bar starts its thread
+                            runner.echo(f"{'workers':<14} starting {runner.jobs} processes ...")
                             preload([runner.stages[m].func.__module__ for m in pending])
                             pool = Pool(runner.jobs)
+                        runner.starting(n)
+                        t0 = time.perf_counter()
                         running[pool.submit(n, sd.func, runner._input(sd))] = (n, t0)
                         pending.remove(n)
                         continue

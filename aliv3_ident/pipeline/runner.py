@@ -25,6 +25,7 @@ from aliv3_ident.ingest.campaign import Campaign
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.results import StageInput, StageResult
 from aliv3_ident.pipeline.parallel import compute, png_bytes, run_parallel
+from aliv3_ident.pipeline.progress import Progress
 
 PKG_DIRS = [Path(__file__).resolve().parents[1], Path(__file__).resolve().parents[2] / "sim"]
 
@@ -221,12 +222,16 @@ class Runner:
         Where progress lines go (default ``print``).
     jobs : int
         Stages run at the same time, each in a worker process (1: all in this process).
+    progress : bool
+        Show the run's progress on stderr (a bar on a terminal, else a line per 10 %).
     """
 
     def __init__(self, campaign: Campaign, out: Path, stages, *, force: bool = False, options: dict | None = None,
-                 echo=print, jobs: int = 1):
+                 echo=print, jobs: int = 1, progress: bool = False):
         self.c = campaign
         self.jobs = max(1, int(jobs))
+        self.progress = progress
+        self._progress = None
         self.out = Path(out)
         self.stages = {s.name: s for s in stages}
         self.force = force
@@ -418,12 +423,18 @@ class Runner:
             # we hold the lock, so a marker left in the folder is a killed run's: this run completes
             # what it needs and then clears it (even when every stage turns out to be up to date)
             self._running = (self.out / RUNNING).exists()
-            outcomes = []
             self.ingest([n for n in names])
-            if self.jobs > 1 and len(names) > 1:
-                outcomes = run_parallel(self, names)
-            else:
-                outcomes = [self.run_stage(n) for n in names]
+            echo = self.echo
+            self._progress = Progress({n: self.expected_seconds(n) for n in names}, echo, enabled=self.progress)
+            self.echo = self._progress.echo
+            try:
+                if self.jobs > 1 and len(names) > 1:
+                    outcomes = run_parallel(self, names)
+                else:
+                    outcomes = [self.run_stage(n) for n in names]
+            finally:
+                self._progress.close()
+                self.echo, self._progress = echo, None
             if self._running:
                 self.manifest["generation"] = int(self.manifest.get("generation", 0)) + 1
                 self._save_manifest()
@@ -553,6 +564,10 @@ class Runner:
                         inp.figures[f] = (self.out / f).read_bytes()
         return inp
 
+    def expected_seconds(self, name: str) -> float:
+        """What stage ``name`` took last time in this folder [s], else its graph estimate (``cost``)."""
+        return float(self.manifest["stages"].get(name, {}).get("seconds") or self.stages[name].cost)
+
     def _up_to_date_outcome(self, name: str) -> Outcome | None:
         """The 'up to date' outcome of stage ``name`` (printed), or None when it must run."""
         if not self.up_to_date(name):
@@ -560,7 +575,17 @@ class Runner:
         sid = self.stage_id(name)
         msg = self.manifest["stages"][sid].get("skipped") or ""
         self.echo(f"{sid:<14} up to date" + (f"  (skipped: {msg})" if msg else ""))
+        self._progress_event("finish", name)
         return Outcome(name, "up to date", 0.0, msg)
+
+    def _progress_event(self, what: str, name: str) -> None:
+        if self._progress is not None:
+            getattr(self._progress, what)(name)
+
+    def starting(self, name: str) -> None:
+        """Print that stage ``name`` starts computing (and count it as running)."""
+        self.echo(f"{self.stage_id(name):<14} running ...")
+        self._progress_event("start", name)
 
     def skip_reason(self, name: str) -> str | None:
         """Why stage ``name`` is skipped without running (an optional package missing), or None."""
@@ -572,7 +597,7 @@ class Runner:
         if done is not None:
             return done
         sd = self.stages[name]
-        self.echo(f"{self.stage_id(name):<14} running ...")
+        self.starting(name)
         t0 = time.perf_counter()
         reason = missing_needs(sd)
         res = StageResult(skipped=reason) if reason else compute(name, sd.func, self._input(sd))[0]
@@ -604,6 +629,7 @@ class Runner:
             self.echo(f"{sid:<14} ran         {dt:6.2f} s{extra}")
         for w in res.warnings:
             self.echo(f"  warning [{name}]: {w}")
+        self._progress_event("finish", name)
         return Outcome(name, "ran", dt, res.skipped or "", res)
 
     def _write(self, name: str, res: StageResult) -> list[str]:

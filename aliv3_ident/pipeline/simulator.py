@@ -118,6 +118,7 @@ def montecarlo(inp: StageInput):
 
     opts = dict(inp.options)
     settings = dict(inp.settings)
+    settings.setdefault("progress", False)   # the runner shows the run's progress bar
     if opts.get("dask"):
         import importlib.util
 
