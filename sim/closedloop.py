@@ -55,8 +55,12 @@ X0_TEST2 = (0.0, 0.0, 0.0, -2.0, 0.2, 0.2)
 X_REF6 = np.array([0.0, 0.0, 0.0, -1.0, 0.0, 0.0])
 #: indices of [W, P, Q, Z, phi, theta] in the 12-state vector
 IDX6 = (2, 3, 4, 8, 9, 10)
-#: plant (RK4) rate [Hz]; the controller / sensor rate is :data:`sim.controllers.CTRL_RATE`
-PLANT_RATE = 500.0
+#: plant (RK4) rate [Hz]; the controller / sensor rate is :data:`sim.controllers.CTRL_RATE`.  The
+#: commands are held over each 20 ms control period, so RK4 at 4 ms integrates the smooth rigid body
+#: well below anything reported: against 500 Hz, 40 Monte Carlo vehicles of the default campaign
+#: kept every verdict and moved no metric by more than 4e-9 (m, deg) at half the cost (a test
+#: checks 1e-6; at 100 Hz the LQI loop's metrics move by 0.01 deg).  ``plant_rate_hz`` overrides it.
+PLANT_RATE = 250.0
 
 DEFAULTS = {
     "duration_s": 20.0,          # test 1 length [s]
@@ -89,6 +93,7 @@ DEFAULTS = {
     "lqi_clamp_us": LQI_CLAMP_US,  # LQI anti-windup clamp [us]
     "accelerometer": "thesis",   # thesis (eq. 2.100, reads gravity) | specific_force (+ rotor drag)
     "rotor_drag_Ns_m": ROTOR_DRAG_NS_M,  # ASSUMED rotor drag of the specific_force model [N s/m]
+    "plant_rate_hz": PLANT_RATE,  # RK4 rate of the rigid body [Hz] (a multiple of the 50 Hz control rate)
 }
 
 
@@ -572,7 +577,7 @@ def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, 
     x0 = np.atleast_2d(np.asarray(x0_6, float))
     X0 = np.array([x0_12(r) for r in x0])
     with np.errstate(all="ignore"):
-        sim = simulate_batch(list(vehicles), X0, duration, loop, plant_rate=PLANT_RATE, control_rate=CTRL_RATE,
-                             sensor_rate=CTRL_RATE, motors=motors, sensors=sens, seed=ss,
+        sim = simulate_batch(list(vehicles), X0, duration, loop, plant_rate=float(settings.get("plant_rate_hz", PLANT_RATE)),
+                             control_rate=CTRL_RATE, sensor_rate=CTRL_RATE, motors=motors, sensors=sens, seed=ss,
                              record_rate=CTRL_RATE)
     return sim, loop.history()
