@@ -5,7 +5,7 @@ whose upstream stages have finished may run while others run.  Only the parent p
 runner) reads and writes the output folder: it builds each input, a worker computes the result
 and renders its figures to PNG bytes, and the parent writes the outputs atomically and updates
 the manifest, one stage at a time.  Workers are forked once per run, after the heavy libraries
-are imported, so each starts in milliseconds and none imports numpy, pandas, scipy or matplotlib
+are imported, so each starts in milliseconds and none imports numpy, pandas or matplotlib
 again (a fork is copy-on-write; Linux and macOS).  ``--jobs 1`` runs every stage in the parent.
 """
 
@@ -18,7 +18,7 @@ import time
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.results import StageResult
 
-__all__ = ["default_jobs", "compute", "png_bytes", "preload", "Pool", "run_parallel", "PNG_DPI"]
+__all__ = ["fork_available", "default_jobs", "compute", "png_bytes", "preload", "Pool", "run_parallel", "PNG_DPI"]
 
 #: resolution of every saved figure [dots per inch]
 PNG_DPI = 110
@@ -26,19 +26,36 @@ PNG_DPI = 110
 #: larger (figures are flat colours and lines, which compress well at any level)
 PNG_COMPRESS_LEVEL = 1
 
-#: libraries imported once in the parent before the workers are forked (each would otherwise
-#: import them itself: ~4 s on the 2-core reference machine)
-PRELOAD = ("numpy", "pandas", "scipy.linalg", "scipy.signal", "scipy.optimize", "scipy.stats",
-           "matplotlib.figure", "matplotlib.backends.backend_agg", "statsmodels.api", "yaml")
+#: libraries imported once in the parent before the workers are forked, because nearly every stage
+#: needs them (~1.5 s on the 2-core reference machine); the ones only some stages need (statsmodels
+#: for the motors branch, scipy.signal for noise, ~1.2 s each) are imported by the worker that runs
+#: such a stage, at the same time as the other worker computes
+PRELOAD = ("numpy", "pandas", "scipy.linalg", "matplotlib.figure", "matplotlib.backends.backend_agg", "yaml")
+
+
+def fork_available() -> bool:
+    """True where worker processes can be forked (Linux; not Windows, and not macOS, where forking
+    a process that has loaded system frameworks is unsafe): elsewhere a run uses one process.
+
+    Returns
+    -------
+    bool
+    """
+    import multiprocessing as mp
+    import sys
+
+    return "fork" in mp.get_all_start_methods() and sys.platform != "darwin"
 
 
 def default_jobs() -> int:
-    """Worker processes of a run: the CPUs this process may use, at most 4.
+    """Worker processes of a run: the CPUs this process may use, at most 4 (1 without fork).
 
     Returns
     -------
     int
     """
+    if not fork_available():
+        return 1
     try:
         n = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux

@@ -24,7 +24,7 @@ from aliv3_ident import __version__
 from aliv3_ident.ingest.campaign import Campaign
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.results import StageInput, StageResult
-from aliv3_ident.pipeline.parallel import compute, png_bytes, run_parallel
+from aliv3_ident.pipeline.parallel import compute, fork_available, png_bytes, run_parallel
 from aliv3_ident.pipeline.progress import Progress
 
 PKG_DIRS = [Path(__file__).resolve().parents[1], Path(__file__).resolve().parents[2] / "sim"]
@@ -428,7 +428,7 @@ class Runner:
             self._progress = Progress({n: self.expected_seconds(n) for n in names}, echo, enabled=self.progress)
             self.echo = self._progress.echo
             try:
-                if self.jobs > 1 and len(names) > 1:
+                if self.jobs > 1 and len(names) > 1 and fork_available():
                     outcomes = run_parallel(self, names)
                 else:
                     outcomes = [self.run_stage(n) for n in names]
