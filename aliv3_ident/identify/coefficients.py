@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 
 def thrust_coefficient(thrust_N, omega_rad_s, rho: float, r: float):
     """C_T = T / (rho pi r^4 w^2) (dimensionless); T in N, w in rad/s, rho in kg/m^3, r in m.
@@ -31,6 +29,8 @@ def thrust_coefficient(thrust_N, omega_rad_s, rho: float, r: float):
     r : float
         Propeller radius [m].
     """
+    import numpy as np
+
     w = np.asarray(omega_rad_s, float)
     return np.asarray(thrust_N, float) / (rho * math.pi * r ** 4 * w ** 2)
 
@@ -49,6 +49,8 @@ def power_coefficient(power_W, omega_rad_s, rho: float, r: float):
     r : float
         Propeller radius [m].
     """
+    import numpy as np
+
     w = np.asarray(omega_rad_s, float)
     return np.asarray(power_W, float) / (rho * math.pi * r ** 5 * w ** 3)
 
@@ -81,10 +83,14 @@ def derived(c: dict, rho: float, r: float) -> dict:
 
 
 def _mul(f, v):
+    import numpy as np
+
     return None if v is None or not np.isfinite(v) else f * v
 
 
 def _rel(q):
+    import numpy as np
+
     s = q.get("stderr")
     return None if s is None or not np.isfinite(s) else s / q["value"]
 

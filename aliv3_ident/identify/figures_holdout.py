@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from aliv3_ident.core.figures import new_figure
 
 
@@ -17,6 +15,8 @@ def fig_prediction_vs_fit(crit: dict, loo_rows: list):
     loo_rows : list of dict
         Leave-one-out rows: ``motor``, ``pwm_us`` [us] and ``measured``, ``fit``, ``loo`` RPM/V [rad/s/V].
     """
+    import numpy as np
+
     fig, (a1, a2) = new_figure(1, 2, figsize=(10.0, 4.0))
     names = [n for n in ("rpm_per_volt_loo", "speed_other_logs", "thrust_K_T", "electrical_power_K_Q", "torque_K_Q")
              if n in crit]

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import re
 
-import numpy as np
-
 from aliv3_ident.core.figures import new_figure
 from aliv3_ident.core.units import RPM
 from aliv3_ident.identify.settings import motor_key
@@ -23,6 +21,8 @@ def fig_pwm_rpm(df, a, splines):
     splines : dict
         Motor key -> spline PWM [us] -> rotor speed [rad/s].
     """
+    import numpy as np
+
     fig, ax = new_figure(figsize=(7, 4.5))
     x = df["pwm_us"].to_numpy(float)
     reg = a["operating_region_us"]
@@ -59,6 +59,8 @@ def fig_time_rpm(df, tr):
     tr : dict
         Speed column label -> :func:`~aliv3_ident.identify.motor_analyses.fit_two_regimes` result.
     """
+    import numpy as np
+
     fig, ax = new_figure(figsize=(7, 4.5))
     t = df["time_s"].to_numpy(float)
     for i, (label, f) in enumerate(tr.items()):
@@ -126,6 +128,8 @@ def fig_rpm_per_volt_time(df, rv):
     rv : dict
         :func:`~aliv3_ident.identify.motor_analyses.rpm_per_volt_time_analysis` result.
     """
+    import numpy as np
+
     fig, ax = new_figure(figsize=(7, 4))
     t = np.asarray(rv["time_s"])
     k = df["rpm_per_v_with_bec_rad_s_V"].to_numpy(float)
@@ -161,6 +165,8 @@ def fig_rpm_per_volt_lines(a5, steps, lines):
     lines : dict
         Motor key -> RPM/V line (slope [rad/s/(V us)], intercept [rad/s/V], source, fit range).
     """
+    import numpy as np
+
     fig, ax = new_figure(figsize=(7, 4.5))
     for i, (mk, fit) in enumerate(sorted(lines.items())):
         col = f"C{i}"
@@ -245,6 +251,8 @@ def fig_endurance(df, e):
     e : dict
         :func:`~aliv3_ident.identify.motor_analyses.endurance_analysis` result (times in s).
     """
+    import numpy as np
+
     fig, ax = new_figure(figsize=(7, 4))
     t = df["time_s"].to_numpy(float) / 60
     v = df["voltage_V"].to_numpy(float)
@@ -287,6 +295,8 @@ def fig_stand_plateaus(df, steps, name):
     name : str
         The log's name.
     """
+    import numpy as np
+
     fig, axs = new_figure(2, 1, figsize=(7, 5), sharex=True)
     x = df["time_s"].to_numpy(float) if "time_s" in df else np.arange(len(df), dtype=float)
     axs[0].plot(x, df["pwm_us"].to_numpy(float), ".", ms=2, color="0.5", label="all samples")
@@ -318,6 +328,8 @@ def fig_hover(out, lines):
     lines : dict
         Motor key -> RPM/V line (slope [rad/s/(V us)], intercept [rad/s/V], fit range [us]).
     """
+    import numpy as np
+
     fig, ax = new_figure(figsize=(7, 4))
     V = out["voltage_V"]
     for i, (mk, fit) in enumerate(sorted(lines.items())):

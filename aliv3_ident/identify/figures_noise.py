@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from aliv3_ident.core.figures import light_log_ticks, new_figure
 from aliv3_ident.identify.sensors import AXES
 
@@ -54,6 +52,8 @@ def noise_figures(stats: dict, theory: dict, channels) -> dict:
     dict
         Figure name -> figure.
     """
+    import numpy as np
+
     figs = {}
     plot_groups = {"accelerometer": ["accelerometer"], "gyroscope": ["gyroscope"], "magnetometer": ["magnetometer"],
                    "barometer": ["barometer", "barometer_altitude"]}

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from aliv3_ident.core.figures import new_figure
 from aliv3_ident.core.units import RPM
 from aliv3_ident.identify.coefficients import power_coefficient, thrust_coefficient
@@ -75,6 +73,8 @@ def fig_stand_coefficients(steps, stand, rho, r, cats, table=None, combined=None
     combined : dict, optional
         Not drawn (kept for the caller's signature).
     """
+    import numpy as np
+
     fig, axs = new_figure(1, 2, figsize=(9, 4))
     for i, (mk, m) in enumerate(sorted(stand.items())):
         d = table[table["motor"] == mk] if table is not None else None
@@ -133,6 +133,8 @@ def fig_catalogue(cats, coef, steps, rho, r, combined, stand=None):
     stand : dict, optional
         Motor key -> per-motor ``radius_m`` [m], ``air_density_kg_m3`` [kg/m^3].
     """
+    import numpy as np
+
     fig, axs = new_figure(1, 2, figsize=(9, 4))
     for nm, c in sorted(cats.items()):
         axs[0].plot(c["speed_rad_s"] / RPM, c["c_t_1"], "-", lw=1.5, label=f"catalogue {nm}")

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 __all__ = ["ols_fit", "scale_fit", "robust_sigma", "origin_fit"]
 
 
@@ -24,6 +22,7 @@ def ols_fit(x, y, *, through_origin: bool = False) -> dict:
     through_origin : bool
         Fit ``y = slope * x`` (intercept 0).
     """
+    import numpy as np
     import statsmodels.api as sm
 
     x = np.asarray(x, float)
@@ -65,6 +64,8 @@ def scale_fit(fit: dict, f: float) -> dict:
     f : float
         The factor (the covariance is scaled by ``f**2``).
     """
+    import numpy as np
+
     out = dict(fit)
     for k in ("slope", "intercept", "slope_stderr", "intercept_stderr", "rse"):
         if out.get(k) is not None:
@@ -85,6 +86,8 @@ def robust_sigma(r) -> float:
     r : array-like
         Residuals (non-finite ones are dropped); the result is in their unit.
     """
+    import numpy as np
+
     r = np.asarray(r, float)
     r = r[np.isfinite(r)]
     if len(r) == 0:
@@ -107,6 +110,7 @@ def origin_fit(x, y, sx=None, sy=None) -> dict:
     sx, sy : array-like, optional
         Standard errors of each ``x`` and ``y`` (their units).
     """
+    import numpy as np
     import statsmodels.api as sm
 
     x, y = np.asarray(x, float), np.asarray(y, float)

@@ -72,8 +72,6 @@ from __future__ import annotations
 import math
 import re
 
-import numpy as np
-
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import StageInput, StageResult
 from aliv3_ident.identify.figures_holdout import fig_prediction_vs_fit
@@ -147,6 +145,8 @@ def identify_holdout(inp: StageInput) -> StageResult:
     StageResult
         ``results["holdout"]`` with ``criteria`` and details; figure ``prediction_vs_fit``.
     """
+    import numpy as np
+
     s = _settings(inp)
     res = StageResult()
     k = s["k_sigma"]

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from aliv3_ident.core.results import StageInput
 
 RPM = 2.0 * math.pi / 60.0          # rad/s per rpm
@@ -45,6 +43,8 @@ def print_step(values, *, max_decimals: int = 4) -> float | None:
     float or None
         The print step, or None when no step up to ``10**-max_decimals`` fits.
     """
+    import numpy as np
+
     v = np.asarray(values, float)
     v = v[np.isfinite(v)]
     if not len(v):
@@ -69,6 +69,8 @@ def rel_rms(pred, meas) -> float:
     float
         The relative RMS error [1].
     """
+    import numpy as np
+
     p, m = np.asarray(pred, float), np.asarray(meas, float)
     ok = np.isfinite(p) & np.isfinite(m) & (m != 0)
     return float(np.sqrt(np.mean(((p[ok] - m[ok]) / m[ok]) ** 2))) if ok.any() else math.nan
@@ -89,6 +91,8 @@ def loo_line(x, y) -> dict:
         ``leverage`` h_ii, ``slope``, ``intercept`` (all points).  Uses the exact identity
         ``y_i - loo_i = (y_i - fit_i) / (1 - h_ii)``.
     """
+    import numpy as np
+
     x, y = np.asarray(x, float), np.asarray(y, float)
     if len(x) < 3:
         raise ValueError("leave-one-out of a line needs at least 3 points")
@@ -130,6 +134,7 @@ def measured_points(inp: StageInput, s: dict):
     source : str
         Which table the points came from ("" when none).
     """
+    import numpy as np
     import pandas as pd
 
     name, a5 = _first(inp, "pwm_rpm_per_volt")
@@ -211,6 +216,8 @@ def top_thrusts(pts) -> dict:
     dict
         Motor -> ``pwm_us``, ``thrust_N``, ``max_thrust_N`` and ``pwm_range_us`` (PWM in us, thrust in N).
     """
+    import numpy as np
+
     out = {}
     for mk, d in pts.groupby("motor"):
         d = d[np.isfinite(d["thrust_N"].to_numpy(float)) & np.isfinite(d["pwm_us"].to_numpy(float))]
@@ -235,6 +242,8 @@ def repeatability(inp: StageInput) -> dict:
     dict
         ``per_column`` {column: sd / mean} and ``rpm_per_v_rel_sd`` (their RMS), or {} without data.
     """
+    import numpy as np
+
     per = {}
     for nm, df in sorted(inp.of_kind("bec").items()):
         for c in df.columns:

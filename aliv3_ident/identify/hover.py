@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from aliv3_ident.core.lookup import get_path
 from aliv3_ident.core.results import Check, StageInput, StageResult, quantity
 from aliv3_ident.core.units import RPM
@@ -47,6 +45,8 @@ def identify_hover(inp: StageInput) -> StageResult:
     inp : StageInput
         The runner's input (motors and propellers upstream results, bench.yaml, ``settings.hover``).
     """
+    import numpy as np
+
     st = inp.settings or {}
     res = StageResult()
     mot = inp.upstream.get("motors")

@@ -13,12 +13,14 @@ By default every total is computed from its A0, A1, T; Table A.1's printed I row
 from __future__ import annotations
 
 import math
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.figures import new_figure
 from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
+
+if TYPE_CHECKING:  # numpy is imported where it is used, to keep the stage graph light
+    import numpy as np
 
 STAGE = "inertia"
 AXES = ("x", "y", "z")
@@ -162,6 +164,7 @@ def fit_damped_oscillation(t: np.ndarray, angle: np.ndarray) -> dict:
     angle : numpy.ndarray
         Angle trace [rad].
     """
+    import numpy as np
     from scipy.optimize import curve_fit
 
     t = np.asarray(t, float)
@@ -199,6 +202,8 @@ def identify_inertia(inp: StageInput) -> StageResult:
     inp : StageInput
         The runner's input (tables of those kinds, ``settings.inertia``).
     """
+    import numpy as np
+
     st = inp.settings
     res = StageResult()
     tables = inp.of_kind("inertia_oscillations")
@@ -329,6 +334,8 @@ def identify_inertia(inp: StageInput) -> StageResult:
 
 
 def _bar_figure(veh, se, rec):
+    import numpy as np
+
     fig, ax = new_figure(figsize=(6, 3.5))
     axes = list(veh)
     x = np.arange(len(axes))
@@ -343,6 +350,8 @@ def _bar_figure(veh, se, rec):
 
 
 def _trace_figure(df, fit, role):
+    import numpy as np
+
     t = df["time_s"].to_numpy()
     a, g, w, ph, c = fit["params"]
     fig, ax = new_figure(figsize=(6, 3))

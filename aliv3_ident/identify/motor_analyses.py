@@ -12,8 +12,6 @@ from __future__ import annotations
 import math
 import re
 
-import numpy as np
-
 from aliv3_ident.identify.fitting import ols_fit, robust_sigma
 from aliv3_ident.identify.settings import column_header, motor_key, per_motor, setting_float, setting_range
 from aliv3_ident.ingest.bench_values import bench_value
@@ -58,6 +56,7 @@ def pwm_rpm_analysis(df, st: dict) -> dict:
         ``operating_region_us``, ``operating_point_us``, per-motor ``motors`` results, the spreads
         between motors [%] when two or more motors are measured, and ``_splines`` (motor -> callable).
     """
+    import numpy as np
     from scipy.interpolate import CubicSpline
 
     region = setting_range(st.get("operating_region_us"), "settings.motors.pwm_rpm.operating_region_us", (1400.0, 1600.0))
@@ -112,6 +111,8 @@ def pwm_rpm_analysis(df, st: dict) -> dict:
 
 # ------------------------------------------------------------------------ Time-RPM (3.2.4, A.3)
 def _piecewise(t, y, tb):
+    import numpy as np
+
     A = np.column_stack([np.ones_like(t), np.minimum(t, tb), np.maximum(t - tb, 0.0)])
     coef, *_ = np.linalg.lstsq(A, y, rcond=None)
     r = y - A @ coef
@@ -148,6 +149,7 @@ def fit_two_regimes(t, w, *, outlier_k: float = 4.0, min_side: int = 3) -> dict:
         Slopes (rad/s^2), ``breakpoint_s``, ``tau_s`` and rms residuals (rad/s), and the outlier
         indices into ``t``; ``error`` (and a plain ``linear_slope_rad_s2``) when too few samples.
     """
+    import numpy as np
     from scipy.optimize import curve_fit, minimize_scalar
 
     t = np.asarray(t, float)
@@ -231,6 +233,8 @@ def time_rpm_analysis(df, st: dict) -> dict:
         Column label (``1450us``) -> :func:`fit_two_regimes` result plus ``pwm_us``, ``column``,
         the outliers' lines and times [s] and ``drop_pct`` (first to last speed) [%].
     """
+    import numpy as np
+
     k = setting_float(st.get("outlier_k"), "settings.motors.time_rpm.outlier_k", 4.0)
     t = df["time_s"].to_numpy(float)
     out = {}
@@ -266,6 +270,8 @@ def battery_vs_supply_analysis(df) -> dict:
         ``power_supply`` and ``battery``: slope [rad/s^2], its 95 % interval, R^2, mean speed
         [rad/s], range and drop [%]; the battery's two-regime fit in ``regimes``.
     """
+    import numpy as np
+
     t = df["time_s"].to_numpy(float)
     out = {}
     for key, c in (("power_supply", "speed_power_supply_rad_s"), ("battery", "speed_battery_rad_s")):
@@ -299,6 +305,8 @@ def rpm_per_volt_time_analysis(df) -> dict:
         Mean RPM/V [rad/s/V], spread and errors [%], the RPM/V trend [rad/s/V per s], and per
         sample ``voltage_V`` [V], ``time_s`` [s] and ``rel_error`` [1].
     """
+    import numpy as np
+
     w = df["speed_with_bec_rad_s"].to_numpy(float)
     k = df["rpm_per_v_with_bec_rad_s_V"].to_numpy(float)
     t = df["time_s"].to_numpy(float)
@@ -332,6 +340,8 @@ def bec_analysis(df) -> dict:
         ``rpm_per_volt`` and ``speed`` (those whose two columns exist): max, mean and mean absolute
         relative difference [%], and ``n``.
     """
+    import numpy as np
+
     out = {}
     for key, a, b in (("rpm_per_volt", "rpm_per_v_without_bec_rad_s_V", "rpm_per_v_with_bec_rad_s_V"),
                       ("speed", "speed_without_bec_rad_s", "speed_with_bec_rad_s")):
@@ -370,6 +380,8 @@ def endurance_analysis(df, st: dict, bench: dict) -> dict:
         Gaps, voltages [V], slopes [V/s], ``knee_s`` and ``knee_bracket_s`` [s], and the capacity
         arithmetic of eqs. 3.7-3.8 (``cap_min_mAh``, ``capacity_mAh``, ``endurance_assumed_current_s`` [s]).
     """
+    import numpy as np
+
     t = df["time_s"].to_numpy(float)
     v = df["voltage_V"].to_numpy(float)
     ok = np.isfinite(v)
@@ -439,6 +451,8 @@ def current_at_pwm(a5, pwm: float, motor=None) -> dict:
     dict
         Motor key -> current [A], or None when ``pwm`` is outside that motor's measured range.
     """
+    import numpy as np
+
     out = {}
     for m in sorted(set(a5["motor"].tolist()), key=lambda v: int(v)):
         if motor is not None and motor_key(m) != motor_key(motor):

@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
 from aliv3_ident.core.units import RPM
@@ -59,6 +57,8 @@ def rpm_per_volt_regressions(df, st: dict) -> dict:
     InputError
         A motor with fewer than 2 points in its fit range.
     """
+    import numpy as np
+
     ranges = per_motor(st.get("fit_range_us"))
     dflt = setting_range(st.get("default_fit_range_us"), "settings.motors.rpm_per_volt.default_fit_range_us",
                   (-math.inf, math.inf))

@@ -16,8 +16,6 @@ from __future__ import annotations
 import math
 import re
 
-import numpy as np
-
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
 from aliv3_ident.core.units import DEG
@@ -119,6 +117,8 @@ def identify_noise(inp: StageInput) -> StageResult:
     StageResult
         Per-sensor statistics and identified noise parameters; skipped without a noise log.
     """
+    import numpy as np
+
     res = StageResult()
     tables = inp.of_kind("imu_noise", "compass_noise", "baro_noise")
     if not tables:
@@ -420,6 +420,8 @@ def _leaf_note(e: dict, logs_info: dict, extra: str = "") -> str:
 
 
 def _noise_params(stats: dict, logs_info: dict, q_lsb: float = 0.58) -> dict:
+    import numpy as np
+
     out: dict = {}
     for sensor, by_cond in stats.items():
         if sensor in ("magnetometer_field", "barometer_logger_altitude"):
@@ -572,6 +574,7 @@ def _noise_checks(res: StageResult, stats: dict, compare_thesis: bool, tol: floa
 
 
 def _summary_table(stats: dict):
+    import numpy as np
     import pandas as pd
 
     rows = []

@@ -9,10 +9,12 @@ a one-sided Welch PSD of white noise reads ``2 sigma**2 / f_s``.  Also the barom
 from __future__ import annotations
 
 import math
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from aliv3_ident.core.errors import InputError
+
+if TYPE_CHECKING:  # numpy is imported where it is used, to keep the stage graph light
+    import numpy as np
 
 
 def white_power(sigma, rate: float):
@@ -30,6 +32,8 @@ def white_power(sigma, rate: float):
     numpy.ndarray or float
         ``sigma**2 / rate``, in the sensor's unit squared per Hz.
     """
+    import numpy as np
+
     return np.asarray(sigma, dtype=float) ** 2 / float(rate)
 
 
@@ -47,6 +51,8 @@ def altitude_from_pressure(p, p0: float = 101325.0, exponent: float = 1 / 5.255,
     scale : float
         Altitude scale [m] (44330 m, eq. 2.105).
     """
+    import numpy as np
+
     return scale * (1.0 - (np.asarray(p, dtype=float) / p0) ** exponent)
 
 
@@ -75,6 +81,8 @@ def heading_from_mag(mx, my):
     mx, my : float or array_like
         Magnetometer x and y axis readings, in one unit (any: only their ratio matters).
     """
+    import numpy as np
+
     return np.arctan2(-np.asarray(my, float), np.asarray(mx, float))
 
 
@@ -110,6 +118,8 @@ def time_base(t, *, gap_factor: float = 1.5, nominal_rate: float | None = None, 
     InputError
         Fewer than 2 samples, or times that do not increase.
     """
+    import numpy as np
+
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or len(t) < 2:
         raise InputError("a time series needs at least 2 samples")
@@ -168,6 +178,8 @@ def held_samples(values, *, min_fraction: float = 0.01, z: float = 5.0) -> dict:
     z : float
         Binomial standard errors above chance that the repeat rate must reach (k >= 2) [1].
     """
+    import numpy as np
+
     v = np.asarray(values, float)
     if v.ndim == 1:
         v = v[:, None]
@@ -217,6 +229,8 @@ def duplicate_rows(a, b, *, probe: int = 32, rtol: float = 1e-5):
     rtol : float
         Relative tolerance of a match [1].
     """
+    import numpy as np
+
     a = np.asarray(a, float)
     b = np.asarray(b, float)
     if a.ndim == 1:
@@ -266,6 +280,8 @@ def pooled_moments(segments) -> dict:
     ValueError
         No segment has 2 or more samples.
     """
+    import numpy as np
+
     segs = [np.asarray(s, float) for s in segments if len(s) >= 2]
     if not segs:
         raise ValueError("no segment with 2 or more samples")
@@ -307,6 +323,8 @@ def quantization_step(x, *, max_unique_fraction: float = 0.5):
     float or None
         The step, in the unit of ``x``.
     """
+    import numpy as np
+
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     u = np.unique(x)
@@ -335,6 +353,7 @@ def welch_psd(segments, rate: float, *, segment_s: float = 10.0):
     segment_s : float
         Length of a Welch segment [s] (rounded down to a power of 2 samples, at most the longest segment).
     """
+    import numpy as np
     from scipy.signal import welch
 
     longest = max(len(s) for s in segments)
@@ -374,6 +393,8 @@ def white_level(f, psd, rate: float, band=(0.05, 0.9), skip_bins: int = 1) -> fl
     float
         The mean PSD over the band, in the unit of ``psd``.
     """
+    import numpy as np
+
     nyq = rate / 2
     sel = (f >= band[0] * nyq) & (f <= band[1] * nyq)
     sel[:skip_bins] = False
@@ -399,6 +420,8 @@ def oadev(x, rate: float, ms) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ms : array_like of int
         Averaging factors (tau = m / rate).
     """
+    import numpy as np
+
     x = np.asarray(x, float)
     phase = np.concatenate([[0.0], np.cumsum(x - np.mean(x)) / rate])     # integral of x, one extra sample
     taus, devs, ns = [], [], []
@@ -460,6 +483,8 @@ def allan_parameters(x, rate: float, *, tau_max_fraction: float = 0.1) -> dict:
         ``taus_s`` [s], ``adev`` (unit of ``x``), ``record_s`` [s], ``N``, ``B``, ``K`` (None with a
         ``*_reason`` when not identified) and their notes.
     """
+    import numpy as np
+
     x = np.asarray(x, float)
     n = len(x)
     T = n / rate

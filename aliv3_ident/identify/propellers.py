@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.lookup import get_path
 from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
@@ -52,6 +50,7 @@ def a5_coefficients(df, rho: float, r: float, *, approx_rel_tol: float = 0.02):
     approx_rel_tol : float
         Relative tolerance [1] added to the flagging threshold.
     """
+    import numpy as np
     import pandas as pd
 
     from aliv3_ident.core.units import G0
@@ -114,6 +113,8 @@ def select_points(coef, region, rule: str, *, k: float = 3.0, exclude=None, incl
     scope : str
         MAD rule: 'pooled' or 'motor'.
     """
+    import numpy as np
+
     exclude = exclude or {}
     include = include or {}
     pwm = coef["pwm_us"].to_numpy(float)
@@ -158,6 +159,8 @@ def motor_means(coef, masks) -> dict:
     masks : dict
         Column -> boolean mask over ``coef`` rows (:func:`select_points`).
     """
+    import numpy as np
+
     out = {}
     for mk in sorted(set(coef["motor"]), key=lambda s: int(s) if str(s).isdigit() else 0):
         d = {}
@@ -188,6 +191,8 @@ def combine(means: dict, rho: float, r: float) -> dict:
     r : float
         Propeller radius [m].
     """
+    import numpy as np
+
     out = {}
     for col in ("C_T", "C_P"):
         v = np.array([m[col]["mean"] for m in means.values()], float)
@@ -204,6 +209,8 @@ def combine(means: dict, rho: float, r: float) -> dict:
 
 
 def _q(c: dict, unit: str, note: str, n: int = 6, *, assumed: bool = False) -> dict:
+    import numpy as np
+
     se = c.get("stderr")
     q = quantity(round_sig(c["value"], n), unit, stage=STAGE, assumed=assumed,
                  stderr=round_sig(se, 3) if se is not None and np.isfinite(se) else None,
@@ -229,6 +236,8 @@ def _radius_from_catalogue_name(inp: StageInput, cats: dict):
 def _stand_or_catalogue_params(c: dict, src: str, rho_assumed: bool, stand, cat) -> dict:
     """params.yaml ``propeller`` from thrust-stand or catalogue coefficients; shaft and electrical
     power kept apart (``power: shaft|electrical`` on every K_Q / C_P)."""
+    import numpy as np
+
     if src == "thrust_stand":
         m0 = next(iter(stand.values()))
         how = (f"thrust stand, {m0['estimator']} of the per-step values over the operating steps "
@@ -279,6 +288,8 @@ def identify_propellers(inp: StageInput) -> StageResult:
     inp : StageInput
         The runner's input (Table A.5, catalogue and stand logs, motors upstream, bench.yaml).
     """
+    import numpy as np
+
     st = inp.settings or {}
     res = StageResult()
     a5s = inp.of_kind("pwm_rpm_per_volt")
@@ -516,6 +527,8 @@ def identify_propellers(inp: StageInput) -> StageResult:
 
 def _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, src, rho, r):
     """Checks against Table 3.5 and the means of 3.2.8."""
+    import numpy as np
+
     label = f"{src}, {rule}"
     for mk, (tct, tcp) in THESIS_TABLE_3_5.items():
         if mk not in means:

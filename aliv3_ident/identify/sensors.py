@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import Check, StageInput, StageResult, _jsonable, compare, quantity
 from aliv3_ident.core.units import DEG
@@ -58,6 +56,8 @@ def adc_resolution(reference_voltage: float, bits: int, sensitivity):
     numpy.ndarray or float
         The resolution, in the SI unit of ``sensitivity``.
     """
+    import numpy as np
+
     return reference_voltage / (2 ** bits * np.asarray(sensitivity, dtype=float))
 
 
@@ -65,6 +65,8 @@ def adc_resolution(reference_voltage: float, bits: int, sensitivity):
 
 def _theory(ds: dict, rate: float) -> dict:
     """Resolutions and theoretical powers (SI) from a parsed datasheet at rate ``rate`` (Hz)."""
+    import numpy as np
+
     out: dict = {"rate_hz": rate}
     adc = ds.get("adc")
     acc, gyr, baro, mag = (ds.get(k) for k in ("accelerometer", "gyroscope", "barometer", "magnetometer"))
@@ -109,6 +111,8 @@ def identify_datasheet(inp: StageInput) -> StageResult:
         Resolutions and theoretical powers in ``params["sensors"]`` and ``results["theoretical_si"]``
         (SI), with the thesis checks; skipped without ``sensors.datasheet``.
     """
+    import numpy as np
+
     res = StageResult()
     sens = inp.bench.get("sensors") or {}
     if not isinstance(sens.get("datasheet"), dict):

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from aliv3_ident.core.errors import InputError
 
 __all__ = ["motor_key", "per_motor", "setting_range", "setting_float", "sign_setting", "column_header",
@@ -105,6 +103,8 @@ def sign_setting(setting, values, key):
     key : str
         Its bench.yaml key, for the error.
     """
+    import numpy as np
+
     if setting in (None, "auto"):
         v = values[np.isfinite(values)]
         if len(v) == 0:

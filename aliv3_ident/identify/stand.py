@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import StageInput
 from aliv3_ident.identify.fitting import ols_fit
@@ -44,6 +42,8 @@ def detect_plateaus(pwm, t, *, tol_us: float = 0.5, min_samples: int = 3, settle
     settle_s : float
         Time dropped at the start of each plateau [s].
     """
+    import numpy as np
+
     pwm = np.asarray(pwm, float)
     t = np.asarray(t, float) if t is not None else None
     runs, start = [], 0
@@ -92,6 +92,7 @@ def stand_steps(df, meta: dict | None = None, st: dict | None = None, name: str 
     name : str
         The log's name, for messages.
     """
+    import numpy as np
     import pandas as pd
 
     meta = dict(meta or {})
@@ -171,6 +172,8 @@ def stand_steps(df, meta: dict | None = None, st: dict | None = None, name: str 
 def _tare(d, vals: dict, st: dict, meta: dict, info: dict, name: str) -> None:
     """Subtract the load cells' zero (thrust, torque) read with the motor stopped (``tare``: auto |
     none | a thrust in N).  Motor-off rows: the rotor-speed column reads 0 while it reads more elsewhere."""
+    import numpy as np
+
     mode = meta.get("tare", st.get("tare", "auto"))
     info["tare"] = {"mode": str(mode)}
     if mode in (None, "none", False):
@@ -216,6 +219,8 @@ def _tare(d, vals: dict, st: dict, meta: dict, info: dict, name: str) -> None:
 def _mark_used(steps, st: dict, info: dict, name: str) -> None:
     """Columns ``idle_hold``, ``used`` and ``excluded`` of the steps: ``fit_range_us`` / ``exclude_us``
     (settings.motors.stand) and the repeated idle holds leave steps out of every stand fit."""
+    import numpy as np
+
     n = len(steps)
     steps["idle_hold"] = False
     steps["used"] = True
@@ -290,6 +295,8 @@ def stand_lines(steps, st: dict) -> dict:
     st : dict
         ``settings.motors.rpm_per_volt`` (``fit_range_us`` [us], ``min_speed_fraction`` [1]).
     """
+    import numpy as np
+
     ranges = per_motor(st.get("fit_range_us"))
     dflt = setting_range(st.get("default_fit_range_us"), "settings.motors.rpm_per_volt.default_fit_range_us",
                   (-math.inf, math.inf))

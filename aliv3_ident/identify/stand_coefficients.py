@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.identify.fitting import origin_fit
 from aliv3_ident.identify.settings import setting_range
@@ -14,6 +12,8 @@ from aliv3_ident.identify.settings import setting_range
 
 def _se(d, col, sel):
     """Standard error of the plateau means of ``col`` (None when the steps carry no scatter)."""
+    import numpy as np
+
     if f"{col}_std" not in d or "n" not in d:
         return None
     s = d[f"{col}_std"].to_numpy(float)[sel] / np.sqrt(d["n"].to_numpy(float)[sel])
@@ -27,6 +27,8 @@ EFFICIENCY_RANGE = (0.3, 0.95)    # motor + ESC: shaft power Q w over electrical
 
 def _summary(x, estimator: str, fit=None) -> dict:
     """Value, stderr, ci95, sd of per-step coefficients ``x`` (median: stderr = 1.2533 sd / sqrt(n))."""
+    import numpy as np
+
     x = np.asarray(x, float)
     sd = float(np.std(x, ddof=1)) if len(x) > 1 else math.nan
     if estimator == "fit" and fit is not None:
@@ -71,6 +73,7 @@ def stand_coefficients(steps, rho: float | None, r: float | None, *, min_speed_f
     estimator : str
         'median' or 'fit'.
     """
+    import numpy as np
     import pandas as pd
 
     out = {}
@@ -168,6 +171,8 @@ def plausibility(stand: dict, st: dict) -> list[str]:
     st : dict
         ``settings.propellers`` (``ct_range``, ``efficiency_range`` [1]).
     """
+    import numpy as np
+
     ct_lo, ct_hi = setting_range(st.get("ct_range"), "settings.propellers.ct_range", CT_RANGE)
     e_lo, e_hi = setting_range(st.get("efficiency_range"), "settings.propellers.efficiency_range", EFFICIENCY_RANGE)
     out = []
@@ -199,6 +204,8 @@ def catalogue_summary(cat, w_range=None) -> dict:
     w_range : (float, float), optional
         Speed range [rad/s] (all speeds when none falls in it).
     """
+    import numpy as np
+
     w = cat["speed_rad_s"].to_numpy(float)
     sel = np.ones(len(w), bool) if w_range is None else (w >= w_range[0]) & (w <= w_range[1])
     if sel.sum() == 0:
@@ -220,6 +227,8 @@ def combine_stand(stand: dict, r: float | None) -> dict:
     r : float or None
         Propeller radius [m] for R_e (None: no R_e).
     """
+    import numpy as np
+
     out = {}
     for k in ("K_T", "K_Q", "K_Q_shaft", "C_T", "C_P", "C_P_shaft"):
         have = [m[k] for m in stand.values() if k in m]

@@ -8,8 +8,6 @@ convert ADC counts, the ``sensors`` stage for the resolutions and theoretical no
 
 from __future__ import annotations
 
-import numpy as np
-
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.units import known_units, to_si
 
@@ -30,6 +28,8 @@ def _ds_value(node, want: str, *, key: str, g: float = 9.81, n: int | None = Non
 
     ``g`` is the gravity of the gravity-relative units (``g``, ``V/g``, ``ug/sqrt(Hz)``).
     """
+    import numpy as np
+
     if node is None:
         if required:
             raise InputError("missing datasheet value", file="bench.yaml", column=key)
