@@ -79,10 +79,25 @@ MAX_YAML_NODES = 100_000
 MAX_BENCH_NUMBER = 1e12
 
 
+_YAML_FAST: bool | None = None   # read bench.yaml with libyaml? None: if it is 0.2.6+; tests set False
+#: What libyaml reads where the pure-Python loader refuses it or reads it otherwise (a tab, '?' in a flow
+#: scalar, the tag '!', a BOM past the start, a comment right after '|'): such text skips libyaml.
+_PURE_YAML_ONLY = re.compile(r"[\t?!\ufeff]|[|>][-+0-9]*#")
+
+
+def _fast_yaml() -> bool:
+    """libyaml 0.2.6+: it caps nesting at 1 000 levels, which bounds PyYAML's recursive C composer."""
+    import yaml
+
+    if _YAML_FAST is not None or not yaml.__with_libyaml__:
+        return bool(_YAML_FAST)
+    return yaml._yaml.get_version() >= (0, 2, 6)
+
+
 def _strict_loader():
     """A SafeLoader subclass that refuses duplicate keys, deep nesting and alias bombs."""
     import yaml
-    from yaml.nodes import MappingNode, SequenceNode
+    from yaml.nodes import MappingNode
 
     class StrictLoader(yaml.SafeLoader):
         def __init__(self, stream):
@@ -121,42 +136,72 @@ def _strict_loader():
                     seen[key] = key_node.start_mark.line
             return super().construct_mapping(node, deep=deep)
 
-    def _check_expansion(root):
-        """Refuse recursive aliases and documents whose alias expansion exceeds MAX_YAML_NODES."""
-        if root is None:
-            return
-        sizes: dict[int, int] = {}
-        stack = [(root, False)]
-        active: set[int] = set()
-        while stack:
-            node, done = stack.pop()
-            nid = id(node)
-            if done:
-                active.discard(nid)
-                if isinstance(node, SequenceNode):
-                    kids = node.value
-                else:
-                    kids = [x for kv in node.value for x in kv]
-                total = 1 + sum(sizes.get(id(k), 1) for k in kids)
-                if total > MAX_YAML_NODES:
-                    raise _Refused(f"aliases expand to more than {MAX_YAML_NODES} values "
-                                   "(an alias bomb?); write the values out", node.start_mark)
-                sizes[nid] = total
-                continue
-            if nid in sizes or not isinstance(node, (SequenceNode, MappingNode)):
-                continue
-            if nid in active:
-                raise _Refused("recursive alias (an anchor used inside itself)", node.start_mark)
-            active.add(nid)
-            stack.append((node, True))
-            kids = node.value if isinstance(node, SequenceNode) else [x for kv in node.value for x in kv]
-            for k in kids:
-                if isinstance(k, (SequenceNode, MappingNode)) and id(k) not in sizes:
-                    if id(k) in active:
-                        raise _Refused("recursive alias (an anchor used inside itself)", k.start_mark)
-                    stack.append((k, False))
-
     return StrictLoader
+
+
+def _kids(node) -> list:
+    from yaml.nodes import SequenceNode
+
+    return node.value if isinstance(node, SequenceNode) else [x for kv in node.value for x in kv]
+
+
+def _check_expansion(root):
+    """Refuse recursive aliases and documents whose alias expansion exceeds MAX_YAML_NODES."""
+    from yaml.nodes import CollectionNode
+
+    sizes: dict[int, int] = {}
+    stack = [(root, False)]
+    active: set[int] = set()
+    while stack:
+        node, done = stack.pop()
+        nid = id(node)
+        if done:
+            active.discard(nid)
+            total = 1 + sum(sizes.get(id(k), 1) for k in _kids(node))
+            if total > MAX_YAML_NODES:
+                raise _Refused(f"aliases expand to more than {MAX_YAML_NODES} values "
+                               "(an alias bomb?); write the values out", node.start_mark)
+            sizes[nid] = total
+            continue
+        if nid in sizes or not isinstance(node, CollectionNode):
+            continue
+        if nid in active:
+            raise _Refused("recursive alias (an anchor used inside itself)", node.start_mark)
+        active.add(nid)
+        stack.append((node, True))
+        for k in _kids(node):
+            if isinstance(k, CollectionNode) and id(k) not in sizes:
+                if id(k) in active:
+                    raise _Refused("recursive alias (an anchor used inside itself)", k.start_mark)
+                stack.append((k, False))
+
+
+def _check_depth(root):
+    """Refuse nesting deeper than MAX_YAML_DEPTH as the pure-Python composer counts it, iteratively: walked
+    in document order, an anchored node is met first where it is written; met again, it is an alias."""
+    from yaml.nodes import CollectionNode
+
+    entered: set[int] = set()
+    stack = [(root, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_YAML_DEPTH:
+            raise _Refused(f"nested deeper than {MAX_YAML_DEPTH} levels", node.start_mark)
+        if isinstance(node, CollectionNode) and id(node) not in entered:
+            entered.add(id(node))
+            stack.extend((k, depth + 1) for k in reversed(_kids(node)))
+
+
+def _libyaml_load(text: str):
+    """Hand-written for speed (the pure-Python scanner, parser and composer took 0.1-0.2 s, much of an
+    up-to-date ``pipeline.py run``): libyaml composes, the checks of :func:`_strict_loader` run on the node
+    tree, then its constructor.  Raises on anything refused or malformed: the pure-Python loader says why."""
+    import yaml
+
+    node = yaml.compose(text, Loader=yaml.CSafeLoader)
+    _check_expansion(node)       # first: it refuses cycles, which bounds the walk of _check_depth
+    _check_depth(node)
+    return None if node is None else _strict_loader()("").construct_document(node)   # only its constructor runs
 
 
 class _Refused(Exception):
@@ -190,6 +235,11 @@ def _yaml_load(path: Path):
         raise InputError("contains a NUL byte; bench.yaml must be text", file=path,
                          row=text[: text.index("\x00")].count("\n") + 1)
     _check_flow_depth(text, path)
+    if _fast_yaml() and not _PURE_YAML_ONLY.search(text):
+        try:
+            return _libyaml_load(text)
+        except (_Refused, yaml.YAMLError, RecursionError, ValueError, TypeError, OverflowError):
+            pass   # refused or malformed: the pure-Python loader below says why, and where
     try:
         return yaml.load(text, Loader=_strict_loader())  # noqa: S506 - a SafeLoader subclass
     except _Refused as e:
