@@ -5,7 +5,9 @@ Times, in subprocesses and in the same run: a baseline (a bare ``python -c "impo
 start-up), one cold run into a fresh folder, its per-stage seconds (read from manifest.json), and
 N warm runs (nothing changed).  The targets are for the 2-core reference machine; the baseline
 says how loaded this machine is (compare ratios between machines, not seconds).
-Usage: python benchmarks/bench_cold_run.py [--campaign DIR] [-n N]
+With ``--serial`` a second cold run with ``--jobs 1`` (every stage in one process) is timed in the
+same run, so the gain of running stages side by side is measured on the same machine state.
+Usage: python benchmarks/bench_cold_run.py [--campaign DIR] [-n N] [--serial]
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--campaign", default=str(ROOT / "data" / "raw" / "aliv3_2013"))
     ap.add_argument("-n", type=int, default=5, help="warm runs and baseline repetitions")
+    ap.add_argument("--serial", action="store_true", help="also time a cold run with --jobs 1")
     a = ap.parse_args()
     base = [timed([sys.executable, "-c", "import numpy"]) for _ in range(a.n)]
     out = Path(tempfile.mkdtemp(prefix="aliv3-cold-")) / "out"
@@ -43,11 +46,18 @@ def main() -> int:
     cold = timed(run)
     stages = json.loads((out / "manifest.json").read_text())["stages"]
     warm = [timed(run) for _ in range(a.n)]
+    serial = None
+    if a.serial:
+        out1 = Path(tempfile.mkdtemp(prefix="aliv3-cold-serial-")) / "out"
+        serial = timed([sys.executable, str(ROOT / "pipeline.py"), "run", "--campaign", a.campaign,
+                        "--out", str(out1), "-q", "--jobs", "1"])
     b, w = statistics.median(base), statistics.median(warm)
     print(f"baseline: python + numpy start-up {b:7.3f} s (median of {a.n})")
     print(f"cold run                          {cold:7.2f} s   ({cold / b:.0f} x baseline)")
     for name, m in sorted(stages.items(), key=lambda kv: -float(kv[1].get("seconds", 0))):
         print(f"  {name:<28} {float(m.get('seconds', 0)):7.2f} s")
+    if serial is not None:
+        print(f"cold run, --jobs 1                {serial:7.2f} s   (side by side: {serial / cold:.2f} x faster)")
     print(f"warm run (median of {a.n})           {w:7.3f} s   ({w / b:.1f} x baseline)")
     ok_c, ok_w = cold <= COLD_TARGET_S, w <= WARM_TARGET_S
     print(f"cold target <= {COLD_TARGET_S:g} s: {'PASS' if ok_c else 'FAIL'}; "
