@@ -52,12 +52,28 @@ def campaign(tmp_path_factory):
     return camp
 
 
+@pytest.fixture(scope="module")
+def complete(campaign, tmp_path_factory):
+    """One complete run up to TARGET, shared by the kill tests (each kills a copy of it)."""
+    out = tmp_path_factory.mktemp("complete") / "out"
+    subprocess.run(_cmd(campaign, out), check=True, cwd=ROOT)
+    return out
+
+
+def _copy_outputs(src: Path, dst: Path) -> None:
+    """``src`` copied to ``dst``, its manifest pointing at the same campaign from the new place."""
+    shutil.copytree(src, dst)
+    m = json.loads((dst / "manifest.json").read_text())
+    m["campaign_dir"] = os.path.relpath(os.path.normpath(os.path.join(src, m["campaign_dir"])), dst)
+    (dst / "manifest.json").write_text(json.dumps(m))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("delay_s", [0.4, 2.0, 3.5])
-def test_a_killed_run_is_whole_or_marked_incomplete(campaign, tmp_path, delay_s):
+def test_a_killed_run_is_whole_or_marked_incomplete(campaign, complete, tmp_path, delay_s):
     raw_before = _tree_hash(campaign)
     out = tmp_path / "out"
-    subprocess.run(_cmd(campaign, out), check=True, cwd=ROOT)      # a complete run first
+    _copy_outputs(complete, out)                                    # a complete run first
     assert not (out / "RUNNING").exists() and _whole(out)
     proc = subprocess.Popen(_cmd(campaign, out, "--force"), cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
