@@ -340,10 +340,10 @@ def _simulate(runner, args) -> int:
         buf = io.BytesIO()
         df.to_parquet(buf)
         atomic_write_bytes(d / f"{name}.parquet", buf.getvalue())
+    from aliv3_ident.pipeline.parallel import png_bytes
+
     for name, fig in res.get("figures", {}).items():
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        atomic_write_bytes(d / f"{name}.png", buf.getvalue())
+        atomic_write_bytes(d / f"{name}.png", png_bytes(fig))
     print(json.dumps(res.get("results", {}), indent=2, default=str))
     print(f"trajectory and figure in {d}")
     return 0

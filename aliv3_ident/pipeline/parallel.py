@@ -6,7 +6,7 @@ runner) reads and writes the output folder: it builds each input, a worker compu
 and renders its figures to PNG bytes, and the parent writes the outputs atomically and updates
 the manifest, one stage at a time.  Workers are forked once per run, after the heavy libraries
 are imported, so each starts in milliseconds and none imports numpy, pandas or matplotlib
-again (a fork is copy-on-write; Linux and macOS).  ``--jobs 1`` runs every stage in the parent.
+again (a fork is copy-on-write; Linux).  ``--jobs 1`` runs every stage in the parent.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ __all__ = ["fork_available", "default_jobs", "compute", "png_bytes", "preload", 
 
 #: resolution of every saved figure [dots per inch]
 PNG_DPI = 110
-#: zlib level of the PNG files: 1 writes a figure ~5x faster than the default 6 for files ~1.3x
-#: larger (figures are flat colours and lines, which compress well at any level)
+#: zlib level of the PNG files: on 11 of the run's figures level 1 encodes 1.6x faster than the
+#: default 6 for files 8 % larger (encoding is ~5-10 % of saving a figure)
 PNG_COMPRESS_LEVEL = 1
 
 #: libraries imported once in the parent before the workers are forked, because nearly every stage
@@ -85,7 +85,7 @@ def png_bytes(fig) -> bytes:
     return buf.getvalue()
 
 
-def compute(name: str, func, inp) -> tuple[StageResult, float]:
+def compute(name: str, func, inp) -> StageResult:
     """Run stage ``name``'s ``func`` on ``inp``; its figures rendered to PNG bytes.
 
     Top-level, so that a worker process can run it.  Any exception other than bad input
@@ -103,13 +103,12 @@ def compute(name: str, func, inp) -> tuple[StageResult, float]:
 
     Returns
     -------
-    (StageResult, float)
-        The result (``figures``: name -> PNG bytes) and the wall time [s].
+    StageResult
+        The result, its ``figures`` as name -> PNG bytes.
     """
     import matplotlib
 
     matplotlib.use("Agg")
-    t0 = time.perf_counter()
     try:
         res = StageResult.coerce(func(inp))
         res.figures = {k: (f if isinstance(f, bytes) else png_bytes(f)) for k, f in res.figures.items()}
@@ -117,23 +116,18 @@ def compute(name: str, func, inp) -> tuple[StageResult, float]:
         raise
     except Exception as e:   # an error inside a stage is never a skip
         raise StageError(f"stage '{name}' failed: {type(e).__name__}: {e}") from e
-    return res, time.perf_counter() - t0
+    return res
 
 
-def preload(modules=()) -> None:
-    """Import ``PRELOAD`` and ``modules`` (names) so that forked workers inherit them.
-
-    Parameters
-    ----------
-    modules : iterable of str
-        Further module names (e.g. the modules of the stages about to run).
-    """
+def preload() -> None:
+    """Import ``PRELOAD`` so that forked workers inherit it (the stage modules are already
+    imported with the stage graph)."""
     import importlib
 
     import matplotlib
 
     matplotlib.use("Agg")
-    for m in (*PRELOAD, *modules):
+    for m in PRELOAD:
         try:
             importlib.import_module(m)
         except ImportError:     # an optional library: the stage that needs it says so
@@ -145,8 +139,8 @@ def _noop() -> int:
 
 
 class Pool:
-    """``jobs`` forked worker processes (a ``concurrent.futures.ProcessPoolExecutor``), or None
-    of them when fork is not available.
+    """``jobs`` forked worker processes (a ``concurrent.futures.ProcessPoolExecutor``; only where
+    :func:`fork_available`).
 
     Parameters
     ----------
@@ -246,7 +240,7 @@ def run_parallel(runner, names: list) -> list:
                     else:
                         if pool is None:   # forked before the progress bar starts its thread
                             runner.echo(f"{'workers':<14} starting {runner.jobs} processes ...")
-                            preload([runner.stages[m].func.__module__ for m in pending])
+                            preload()
                             pool = Pool(runner.jobs)
                         runner.starting(n)
                         t0 = time.perf_counter()
@@ -264,7 +258,7 @@ def run_parallel(runner, names: list) -> list:
             for f in finished:
                 n, t0 = running.pop(f)
                 try:
-                    res, _ = f.result()
+                    res = f.result()
                 except BaseException as e:  # the first error wins; the running stages still land
                     error = error or e
                     continue

@@ -116,10 +116,8 @@ class Progress:
         if not self.enabled:
             return
         if getattr(self.stream, "isatty", lambda: False)():
-            try:
-                from tqdm import tqdm
-            except ImportError:  # pragma: no cover - tqdm is a dependency
-                return
+            from tqdm import tqdm
+
             self.bar = tqdm(total=1000, desc="stages", file=self.stream, leave=False,
                             bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed}{postfix}")
             self._thread = threading.Thread(target=self._tick, daemon=True)

@@ -24,7 +24,7 @@ from aliv3_ident import __version__
 from aliv3_ident.ingest.campaign import Campaign
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.results import StageInput, StageResult
-from aliv3_ident.pipeline.parallel import compute, fork_available, png_bytes, run_parallel
+from aliv3_ident.pipeline.parallel import compute, fork_available, run_parallel
 from aliv3_ident.pipeline.progress import Progress
 
 PKG_DIRS = [Path(__file__).resolve().parents[1], Path(__file__).resolve().parents[2] / "sim"]
@@ -599,8 +599,8 @@ class Runner:
         sd = self.stages[name]
         self.starting(name)
         t0 = time.perf_counter()
-        reason = missing_needs(sd)
-        res = StageResult(skipped=reason) if reason else compute(name, sd.func, self._input(sd))[0]
+        reason = self.skip_reason(name)
+        res = StageResult(skipped=reason) if reason else compute(name, sd.func, self._input(sd))
         return self._finish(name, res, t0)
 
     def _finish(self, name: str, res: StageResult, t0: float) -> Outcome:
@@ -639,7 +639,7 @@ class Runner:
         if res.figures:
             for fname, fig in res.figures.items():
                 rel = Path("figures") / f"{name}_{fname}.png"
-                atomic_write_bytes(self.out / rel, fig if isinstance(fig, bytes) else png_bytes(fig))
+                atomic_write_bytes(self.out / rel, fig)   # PNG bytes: compute() rendered them
                 outputs.append(str(rel))
                 fig_names.append(str(rel))
         stages_dir = self.out / "stages"
