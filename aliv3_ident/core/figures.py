@@ -39,11 +39,11 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=No
 
 
 def light_log_ticks(ax) -> None:
-    """Minor ticks of the log axes of ``ax`` at 2 and 5 per decade, unlabelled.
+    """Minor ticks of the log axes of ``ax`` at 2 and 5 per decade only.
 
-    Matplotlib's default (eight labelled candidates per decade) creates ~7x more tick artists,
-    which makes a log-log figure about twice as slow to draw for no information the grid and the
-    decade labels do not give.
+    Matplotlib's default (eight per decade) creates ~7x more tick artists, which makes a log-log
+    figure about twice as slow to draw.  The default minor formatter is kept, so an axis spanning
+    less than about a decade still labels its minor ticks.
 
     Parameters
     ----------
@@ -55,4 +55,3 @@ def light_log_ticks(ax) -> None:
     for axis in (ax.xaxis, ax.yaxis):
         if axis.get_scale() == "log":
             axis.set_minor_locator(ticker.LogLocator(subs=(2.0, 5.0)))
-            axis.set_minor_formatter(ticker.NullFormatter())

@@ -23,10 +23,15 @@ def _theory_level(theory: dict, sensor: str, axis: str):
     return float(v)
 
 
+def _width(n: int) -> float:
+    """Figure width [in]: 4.2 in per panel, at least 6.5 in so that the title fits one panel."""
+    return max(4.2 * n, 6.5)
+
+
 def _margins(n: int) -> dict:
-    """Fixed layout of a row of ``n`` log-log panels, 4.2 in wide and 3.4 in tall each (no layout
+    """Fixed layout of a row of ``n`` log-log panels, 3.4 in tall, :func:`_width` wide (no layout
     engine: eight such figures per run, each twice as slow to save with one)."""
-    w, left, right, gap = 4.2 * n, 0.75, 0.12, 0.85        # [in]: y labels need ~0.75 in
+    w, left, right, gap = _width(n), 0.95, 0.12, 1.05      # [in]: minor labels such as 2x10^-1 need ~0.95 in
     ax_w = (w - left - right - (n - 1) * gap) / n
     return {"left": left / w, "right": 1 - right / w, "bottom": 0.15, "top": 0.83, "wspace": gap / ax_w}
 
@@ -65,7 +70,7 @@ def noise_figures(stats: dict, theory: dict, channels) -> dict:
             continue
         for what in ("psd", "allan"):
             n = len(panels)
-            fig, axs = new_figure(1, n, figsize=(4.2 * n, 3.4), margins=_margins(n))
+            fig, axs = new_figure(1, n, figsize=(_width(n), 3.4), margins=_margins(n))
             for ax, (sensor, axis) in zip(np.atleast_1d(axs), panels):
                 ch = meta[f"{sensor}:{axis}"]
                 pu, fac = ch[5], ch[6]
