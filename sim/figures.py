@@ -1,7 +1,7 @@
 """Figures of the simulator stages (chapter 4, realistic loop, Monte Carlo).
 
 Every figure is a matplotlib ``Figure`` built with :func:`sim.util.new_figure` (no pyplot, so no global
-state: safe in threads and worker processes); the runner saves it with ``fig.savefig``.
+state: safe in threads and worker processes); the runner saves it as PNG.
 """
 from __future__ import annotations
 
