@@ -60,3 +60,26 @@ def test_air_density_given_computed_or_isa():
                                                     "pressure": {"value": 29.92, "unit": "inHg"}}})
     assert rho == pytest.approx(1.204, abs=2e-3) and not assumed
     assert air_density({}) [0] == 1.225 and air_density({})[2] is True
+
+
+def test_si_spelling_is_recognised_without_conversion():
+    """Compound spellings of SI symbols have factor 1 (no conversion); anything else is not SI here."""
+    from aliv3_ident.core.units import is_si_spelling
+
+    for u in ("N*s^2/rad^2", "(m/s^2)^2/Hz", "rad/s/sqrt(Hz)", "kg*m^2", "Pa^2/Hz", "rad/s/(V*us)", "T"):
+        assert is_si_spelling(u), u
+    for u in ("mm", "g", "rpm", "t", "in", "ms", "kHz", "degC", "", "lbf", "mN*m", "%"):
+        assert not is_si_spelling(u), u
+
+
+def test_params_tree_keeps_si_units_and_converts_others():
+    """to_si_tree leaves an SI leaf untouched and still converts a non-SI one (mm -> m)."""
+    from aliv3_ident.model.params import to_si_tree
+
+    tree = {"propeller": {"K_T": {"value": 1.5e-7, "unit": "N*s^2/rad^2", "stderr": 1e-9},
+                          "radius": {"value": 127.0, "unit": "mm", "stderr": 1.0}}}
+    out = to_si_tree(tree)
+    assert out["propeller"]["K_T"] == tree["propeller"]["K_T"]
+    assert out["propeller"]["radius"]["unit"] == "m"
+    assert abs(out["propeller"]["radius"]["value"] - 0.127) < 1e-15
+    assert abs(out["propeller"]["radius"]["stderr"] - 0.001) < 1e-15

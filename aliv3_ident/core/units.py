@@ -83,6 +83,25 @@ _UNITS: dict[str, tuple[str, float, float]] = {
 # units of _UNITS whose factor scales with the gravity g: exponent of g
 _PER_GRAVITY = {"v/g": -1, "mv/g": -1, "g/sqrt(hz)": 1, "mg/sqrt(hz)": 1, "ug/sqrt(hz)": 1, "µg/sqrt(hz)": 1}
 
+#: SI unit symbols (case as written) a compound spelling of params.yaml is made of; ``us`` is the
+#: program's one non-SI unit (PWM), kept as is everywhere
+_SI_SYMBOLS = frozenset({"m", "s", "kg", "N", "Pa", "rad", "Hz", "V", "A", "T", "C", "K", "W", "J", "us", "sqrt"})
+_SI_SPELL = re.compile(r"^[A-Za-z0-9*/^(). -]+$")
+
+
+def is_si_spelling(unit: str) -> bool:
+    """True when ``unit`` is written in SI symbols only (``N*s^2/rad^2``, ``(m/s^2)^2/Hz``): its factor
+    to SI is 1, so no conversion (and no unit library) is needed.
+
+    Parameters
+    ----------
+    unit : str
+        A unit as written (case-sensitive: ``T`` is the tesla, ``t`` is not SI here).
+    """
+    u = str(unit).strip()
+    return bool(u) and bool(_SI_SPELL.match(u)) and set(re.findall(r"[A-Za-z]+", u)) <= _SI_SYMBOLS
+
+
 _HEADER = re.compile(r"^\s*(?P<name>.*?)\s*(?:\[(?P<u1>[^\]]*)\]|\((?P<u2>[^)]*)\))\s*$")
 
 

@@ -23,7 +23,9 @@ def ols_fit(x, y, *, through_origin: bool = False) -> dict:
         Fit ``y = slope * x`` (intercept 0).
     """
     import numpy as np
-    import statsmodels.api as sm
+    # the regression module alone: statsmodels.api also loads the formula, graphics and time
+    # series packages (~0.5 s more on every cold run)
+    from statsmodels.regression.linear_model import OLS
 
     x = np.asarray(x, float)
     y = np.asarray(y, float)
@@ -31,14 +33,14 @@ def ols_fit(x, y, *, through_origin: bool = False) -> dict:
     k = 1 if through_origin else 2
     if n < k:
         raise ValueError("not enough points for a fit")
-    X = x[:, None] if through_origin else sm.add_constant(x, has_constant="add")
+    X = x[:, None] if through_origin else np.column_stack([np.ones(n), x])   # columns [1, x]
     if n == k:
         coef = np.linalg.solve(X, y)
         slope, icpt = (coef[0], 0.0) if through_origin else (coef[1], coef[0])
         return {"slope": float(slope), "intercept": float(icpt), "slope_stderr": None, "intercept_stderr": None,
                 "slope_ci95": None, "intercept_ci95": None, "r2": 1.0, "rse": None, "n": n, "dof": 0,
                 "cov": None, "through_origin": through_origin}
-    r = sm.OLS(y, X).fit()
+    r = OLS(y, X).fit()
     ci = np.asarray(r.conf_int(0.05))
     cov = np.asarray(r.cov_params())
     if through_origin:
@@ -111,7 +113,7 @@ def origin_fit(x, y, sx=None, sy=None) -> dict:
         Standard errors of each ``x`` and ``y`` (their units).
     """
     import numpy as np
-    import statsmodels.api as sm
+    from statsmodels.regression.linear_model import WLS
 
     x, y = np.asarray(x, float), np.asarray(y, float)
     f = ols_fit(x, y, through_origin=True)
@@ -124,7 +126,7 @@ def origin_fit(x, y, sx=None, sy=None) -> dict:
     K = f["slope"]
     for _ in range(4):
         wts = 1.0 / (sy ** 2 + (K * sx) ** 2)
-        rr = sm.WLS(y, x[:, None], weights=wts).fit()
+        rr = WLS(y, x[:, None], weights=wts).fit()
         K = float(rr.params[0])
     ci = np.asarray(rr.conf_int(0.05))[0]
     return {"slope": K, "intercept": 0.0, "slope_stderr": float(rr.bse[0]), "intercept_stderr": 0.0,

@@ -16,7 +16,7 @@ from aliv3_ident import __version__
 from aliv3_ident.ingest.bench_values import bench_value
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import quantity
-from aliv3_ident.core.units import SI_SPELLING, to_si
+from aliv3_ident.core.units import SI_SPELLING, is_si_spelling, to_si
 
 SCHEMA_VERSION = 1
 
@@ -284,7 +284,9 @@ def to_si_tree(p: dict, _path: str = "") -> dict:
     out = {}
     for k, v in p.items():
         key = f"{_path}.{k}" if _path else str(k)
-        if isinstance(v, dict) and "value" in v and "unit" in v:
+        if isinstance(v, dict) and "value" in v and "unit" in v and is_si_spelling(v["unit"]):
+            out[k] = v      # already SI (factor 1): no unit parsing (the pint registry costs ~0.7 s)
+        elif isinstance(v, dict) and "value" in v and "unit" in v:
             try:
                 tok, factor, offset = to_si(str(v["unit"]))
             except KeyError:

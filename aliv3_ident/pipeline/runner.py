@@ -538,7 +538,10 @@ class Runner:
             except FileNotFoundError:
                 raise InputError("file not found; run 'python pipeline.py params' first", file=path) from None
             try:
-                tree = yaml.safe_load(raw.decode("utf-8"))
+                # libyaml where present: the file is ~45 KB: the pure-Python loader takes ~0.2 s, libyaml 0.02 s,
+                # of every run's critical path (params -> simulator stages)
+                loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+                tree = yaml.load(raw.decode("utf-8"), Loader=loader)
             except (yaml.YAMLError, UnicodeDecodeError) as e:
                 raise InputError(f"not valid YAML: {str(e).splitlines()[0]}", file=path) from None
             self._params_cache = (tree, hashlib.sha256(raw).hexdigest())
