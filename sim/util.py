@@ -17,7 +17,7 @@ __all__ = ["jsonable", "check", "new_figure", "get_path", "STYLE"]
 TICK_BINS = 4
 #: matplotlib rc settings applied to every simulator figure (no pyplot global state is touched)
 STYLE = {"axes.grid": True, "grid.alpha": 0.3, "font.size": 9, "legend.fontsize": 8,
-         "axes.titlesize": 10, "figure.dpi": 110}
+         "axes.titlesize": 10, "axes.titley": 1.0, "figure.dpi": 110}
 
 
 def jsonable(v: Any) -> Any:

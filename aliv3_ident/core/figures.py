@@ -8,7 +8,7 @@ __all__ = ["new_figure", "light_log_ticks", "STYLE"]
 TICK_BINS = 4
 #: matplotlib rc settings of every figure the identification stages draw
 STYLE = {"axes.grid": True, "grid.alpha": 0.3, "font.size": 9, "legend.fontsize": 8,
-         "axes.titlesize": 10, "figure.dpi": 110}
+         "axes.titlesize": 10, "axes.titley": 1.0, "figure.dpi": 110}
 
 
 def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=None, **subplot_kw):

@@ -339,8 +339,28 @@ def quantization_step(x, *, max_unique_fraction: float = 0.5):
     return step
 
 
+def _welch(x, rate: float, nper: int):
+    """One-sided Welch PSD of ``x`` (periodic Hann window of ``nper`` samples, 50 % overlap, mean of
+    each segment removed, density scaling): ``scipy.signal.welch(x, fs=rate, nperseg=nper)``'s
+    estimator, written out because importing ``scipy.signal`` costs ~1.2 s of the cold run's critical
+    path (it loads ``scipy.stats``); the tests compare it with scipy's.
+
+    Returns ``(f [Hz], psd [unit^2/Hz])``.
+    """
+    import numpy as np
+
+    win = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(nper) / nper)
+    step = nper - nper // 2
+    seg = np.lib.stride_tricks.sliding_window_view(x, nper)[::step]
+    seg = seg - seg.mean(axis=1, keepdims=True)
+    spec = np.fft.rfft(seg * win, axis=1)
+    p = (spec.real ** 2 + spec.imag ** 2) / (rate * float(np.dot(win, win)))
+    p[:, 1:(-1 if nper % 2 == 0 else None)] *= 2.0
+    return np.fft.rfftfreq(nper, 1.0 / rate), p.mean(axis=0)
+
+
 def welch_psd(segments, rate: float, *, segment_s: float = 10.0):
-    """One-sided Welch PSD (scipy, Hann, 50 % overlap) averaged over segments weighted by length.
+    """One-sided Welch PSD (Hann, 50 % overlap, as scipy.signal.welch) averaged over segments weighted by length.
 
     Returns ``(f, psd, nperseg)`` or ``None`` when no segment is long enough (>= 16 samples).
 
@@ -354,7 +374,6 @@ def welch_psd(segments, rate: float, *, segment_s: float = 10.0):
         Length of a Welch segment [s] (rounded down to a power of 2 samples, at most the longest segment).
     """
     import numpy as np
-    from scipy.signal import welch
 
     longest = max(len(s) for s in segments)
     nper = int(2 ** math.floor(math.log2(max(16, min(segment_s * rate, longest)))))
@@ -365,7 +384,7 @@ def welch_psd(segments, rate: float, *, segment_s: float = 10.0):
         return None
     acc, wsum = None, 0
     for s in use:
-        f, p = welch(s, fs=rate, nperseg=nper, detrend="constant", scaling="density")
+        f, p = _welch(s, rate, nper)
         acc = p * len(s) if acc is None else acc + p * len(s)
         wsum += len(s)
     return f, acc / wsum, nper
