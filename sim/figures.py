@@ -59,7 +59,7 @@ def fig_singular_values(rc, ro, rc_fd):
     rc_fd : RankInfo
         Of the controllability matrix with the finite-difference B.
     """
-    fig, ax = new_figure(figsize=(6.4, 4))
+    fig, ax = new_figure(figsize=(6.4, 4), inches={})
     k = np.arange(1, 13)
     floor = 1e-20
     ax.semilogy(k, np.maximum(rc.singular_values, floor), "o-", label="ctrb, complex-step B")
@@ -81,7 +81,7 @@ def fig_poles12(ours, printed):
     ours, printed : complex ndarray
         Computed and printed poles [rad/s].
     """
-    fig, ax = new_figure(figsize=(6.4, 4.4))
+    fig, ax = new_figure(figsize=(6.4, 4.4), inches={})
     ax.plot(ours.real, ours.imag, "x", ms=9, label="ours")
     ax.plot(printed.real, printed.imag, "o", mfc="none", ms=9, label="Table 4.1 ('9.42' read 0.942)")
     ax.axhline(0, color="k", lw=0.5)
@@ -101,7 +101,7 @@ def fig_discrete_poles(p1, p2):
     p1, p2 : complex ndarray
         Poles of :func:`sim.control.lqrd` and :func:`sim.control.dlqr_zoh` [-].
     """
-    fig, ax = new_figure(figsize=(6, 6))
+    fig, ax = new_figure(figsize=(6, 6), inches={"right": 0.2, "top": 0.55})
     th_ = np.linspace(0, 2 * np.pi, 400)
     ax.plot(np.cos(th_), np.sin(th_), "k", lw=0.8, label="unit circle")
     ax.plot(p1.real, p1.imag, "x", ms=9, label="lqrd (Van Loan)")
@@ -127,7 +127,7 @@ def fig_step6(t, xs, step):
     step : dict
         {'Z', 'phi', 'theta': :func:`sim.control.step_metrics` dict} (``rise_s``, ``settle_s`` [s]).
     """
-    fig, ax = new_figure(figsize=(6.4, 4))
+    fig, ax = new_figure(figsize=(6.4, 4), inches={})
     for name, i in (("Z", 3), ("phi", 4), ("theta", 5)):
         s = 1 - xs[:, i] / xs[0, i]
         ax.plot(t, s, label=f"{name}: rise {step[name]['rise_s']:.2f} s, settle {step[name]['settle_s']:.2f} s")
@@ -185,7 +185,7 @@ def fig_quantiser(with_q, without_q):
     with_q, without_q : sim.scenarios.ScenarioResult
         The same scenario with and without the quantiser (vehicle 0 is drawn).
     """
-    fig, axs = new_figure(1, 2, figsize=(10, 4))
+    fig, axs = new_figure(1, 2, figsize=(10, 4), inches={"top": 0.4})
     for res, lab in ((with_q, "with quantiser"), (without_q, "without quantiser")):
         t, x = res.sim.t, res.sim.x[0]
         axs[0].plot(*thin(t, np.degrees(x[:, 9])), label=f"phi, {lab}")
@@ -216,7 +216,7 @@ def fig_attitude_estimation(t, x, est, title):
     title : str
         Figure title.
     """
-    fig, axs = new_figure(2, 1, figsize=(9, 6), sharex=True)
+    fig, axs = new_figure(2, 1, figsize=(9, 6), sharex=True, inches={"top": 0.45, "hgap": 0.2})
     for ax, name, j in ((axs[0], "phi", 9), (axs[1], "theta", 10)):
         ax.plot(t, np.degrees(x[:, j]), lw=1.0, label=f"{name} true")
         ax.plot(t, np.degrees(est[name]), lw=0.8, alpha=0.8, label=f"{name} EKF estimate")
@@ -245,7 +245,7 @@ def fig_initial_condition(t, x, est, title, height="ideal"):
     height : str
         'ideal' (Z fed back ideal, no Z estimate drawn) or else the HeightKF's Z is drawn.
     """
-    fig, axs = new_figure(3, 1, figsize=(9, 8), sharex=True)
+    fig, axs = new_figure(3, 1, figsize=(9, 8), sharex=True, inches={"top": 0.4, "hgap": 0.2})
     axs[0].plot(t, x[:, 8], label=f"Z true (fed back: {'ideal' if height == 'ideal' else 'HeightKF'})")
     if height != "ideal":
         axs[0].plot(t, est["Z"], lw=0.8, alpha=0.8, label="Z HeightKF estimate")
@@ -280,7 +280,7 @@ def fig_ekf_variants(t, x, est, labels, stats_from):
     stats_from : float
         Start of the drawn window [s].
     """
-    fig, axs = new_figure(1, 2, figsize=(11, 4))
+    fig, axs = new_figure(1, 2, figsize=(11, 4), inches={"top": 0.4})
     sel = t >= stats_from
     for i, lab in enumerate(labels):
         axs[0].plot(t[sel], np.degrees(est["phi"][i, sel] - x[i, sel, 9]), lw=0.7, label=lab)
@@ -308,7 +308,7 @@ def fig_montecarlo_distributions(df, crit):
         Criteria with ``attitude_std_max_deg``, ``attitude_max_err_max_deg`` [deg] and
         ``z_settle_max_s`` [s] (:data:`sim.verdict.DEFAULT_CRITERIA`).
     """
-    fig, axs = new_figure(2, 2, figsize=(10, 7))
+    fig, axs = new_figure(2, 2, figsize=(10, 7), inches={"top": 0.4, "hgap": 0.75})
     panels = [(axs[0, 0], ("phi_std_deg", "theta_std_deg"), crit["attitude_std_max_deg"], "attitude std [deg]"),
               (axs[0, 1], ("phi_max_err_deg", "theta_max_err_deg"), crit["attitude_max_err_max_deg"],
                "attitude max |error| [deg]"),
@@ -347,7 +347,12 @@ def fig_sensitivity(sens, counts, top: int = 10):
         Parameters shown per controller.
     """
     names = list(sens)
-    fig, axs = new_figure(1, max(1, len(names)), figsize=(6.0 * max(1, len(names)), 4.8))
+    # fixed margins sized to the longest parameter label (7-point text: ~0.055 in per character)
+    width = [0.055 * max((len(f"{q['parameter']} ({q['direction']})") for q in sens[c][:top]), default=0) + 0.3
+             for c in names] or [0.3]
+    fig, axs = new_figure(1, max(1, len(names)), figsize=(6.0 * max(1, len(names)), 4.8),
+                          inches={"left": max(width[0], 0.5), "top": 0.62, "right": 0.2,
+                                  "wgap": max(max(width[1:], default=0.5), 0.5)})
     axs = np.atleast_1d(axs)
     for ax, c in zip(axs, names):
         e = sens[c][:top]
@@ -390,7 +395,7 @@ def fig_accelerometer_models(t, x_th, est_th, x_sf, est_sf, stats, stats_from, k
     k_d : float
         Rotor drag coefficient of the specific-force run [N s/m] (for the title).
     """
-    fig, axs = new_figure(2, 2, figsize=(11, 6), sharex=True)
+    fig, axs = new_figure(2, 2, figsize=(11, 6), sharex=True, inches={"top": 0.62, "hgap": 0.35})
     for col, (lab, x, est) in enumerate((("thesis_gravity", x_th, est_th), ("specific_force", x_sf, est_sf))):
         for row, (name, j) in enumerate((("phi", 9), ("theta", 10))):
             ax = axs[row, col]

@@ -69,7 +69,7 @@ def scenario_metrics(run: dict) -> dict:
 
 def _figure(run: dict):
     t, x, xr, a = run["t"], run["x"], run["x_ref"], np.degrees(run["tilt"])
-    fig, ax = new_figure(2, 1, figsize=(6.4, 5.0), sharex=True)
+    fig, ax = new_figure(2, 1, figsize=(6.4, 5.0), sharex=True, inches={"hgap": 0.2})
     deg = np.degrees
     name = run["name"]
     if name == "yaw_step":
