@@ -15,8 +15,8 @@ from sim.control import (Q6, Q12, R6, R12, LQRError, dlqr_zoh, initial_response,
 from sim.linearize import (controllability, kalman_decomposition, linearize, observability,
                         reduce_to_6)
 from sim.model import STATE_NAMES, hover_trim
-from sim.figures import (fig_discrete_poles, fig_poles12, fig_quantiser, fig_singular_values, fig_states,
-                         fig_step6)
+from sim.figures import (StatesFigure, fig_discrete_poles, fig_poles12, fig_quantiser, fig_singular_values,
+                         fig_states, fig_step6)
 from sim.params import Vehicle
 from sim.util import check, jsonable
 
@@ -380,8 +380,9 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
     runs = run_scenarios(names, veh, seed=seed)
     results = {n: r.metrics for n, r in runs.items()}
     results["_meta"] = {n: r.meta for n, r in runs.items()}
-    figures = {f"{n}": fig_states(r, f"{n} (thesis Figure {r.meta.get('figure', '-')}): "
-                                      f"{r.meta.get('description', '')}") for n, r in runs.items()}
+    sf = StatesFigure()      # one figure redrawn per run, saved as PNG bytes at once
+    figures = {f"{n}": sf.png(r, f"{n} (thesis Figure {r.meta.get('figure', '-')}): "
+                                 f"{r.meta.get('description', '')}") for n, r in runs.items()}
     checks = []
     if any(n.endswith("_ic") for n in runs):
         checks.append(check("4.3.1 third test initial condition", [0, 0, 0, -2, 0.2, 0.2],

@@ -11,7 +11,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["jsonable", "check", "new_figure", "inch_margins", "INCHES", "get_path", "STYLE"]
+__all__ = ["jsonable", "check", "new_figure", "inch_margins", "png_bytes", "INCHES", "PNG_DPI", "get_path", "STYLE"]
+
+#: resolution of every saved figure [dots per inch]
+PNG_DPI = 110
+#: zlib level of the PNG files: on 11 of the run's figures level 1 encodes 1.6x faster than the
+#: default 6 for files 8 % larger (encoding is ~5-10 % of saving a figure)
+PNG_COMPRESS_LEVEL = 1
 
 #: bins of the linear axes' tick locators (``MaxNLocator(nbins=...)``: about 5 ticks)
 TICK_BINS = 4
@@ -154,3 +160,35 @@ def get_path(tree: Mapping, dotted: str, default: Any = KeyError) -> Any:
                 raise KeyError(".".join(parts[: i + 1]))
             return default
     return node
+
+
+def png_bytes(fig, *, release: bool = True) -> bytes:
+    """The PNG file [bytes] of a matplotlib figure at :data:`PNG_DPI`.
+
+    Printed by the Agg canvas itself rather than ``Figure.savefig``: savefig draws a figure with a
+    layout engine twice (a dry pass, then the real one); the canvas draws it once with the same
+    layout (pixel-identical PNGs on every figure of a run, ~10 % less CPU).  A canvas the figure
+    already has at that resolution is reused (with its text-metrics cache: a figure redrawn with
+    new data, as :class:`sim.figures.StatesFigure`, costs a third less).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    release : bool
+        Close a pyplot-managed figure afterwards.
+    """
+    import io
+    import sys
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    if not isinstance(fig.canvas, FigureCanvasAgg) or fig.dpi != PNG_DPI:
+        fig.set_dpi(PNG_DPI)
+        FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.canvas.print_png(buf, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+    plt = sys.modules.get("matplotlib.pyplot")
+    if release and plt is not None:        # pyplot-managed figures are released through pyplot
+        plt.close(fig)
+    return buf.getvalue()

@@ -128,7 +128,7 @@ class StageResult:
     tables : dict
         Name -> DataFrame written as tables.
     figures : dict
-        Name -> matplotlib Figure.
+        Name -> matplotlib Figure, or the PNG bytes of a figure the stage saved itself.
     checks : list of Check
         Comparisons with the thesis.
     warnings : list of str

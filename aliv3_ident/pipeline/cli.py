@@ -340,7 +340,7 @@ def _simulate(runner, args) -> int:
         buf = io.BytesIO()
         df.to_parquet(buf)
         atomic_write_bytes(d / f"{name}.parquet", buf.getvalue())
-    from aliv3_ident.pipeline.parallel import png_bytes
+    from sim.util import png_bytes
 
     for name, fig in res.get("figures", {}).items():
         atomic_write_bytes(d / f"{name}.png", png_bytes(fig))

@@ -11,20 +11,13 @@ again (a fork is copy-on-write; Linux).  ``--jobs 1`` runs every stage in the pa
 
 from __future__ import annotations
 
-import io
 import os
 import time
 
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.results import StageResult
 
-__all__ = ["fork_available", "default_jobs", "compute", "png_bytes", "preload", "Pool", "run_parallel", "PNG_DPI"]
-
-#: resolution of every saved figure [dots per inch]
-PNG_DPI = 110
-#: zlib level of the PNG files: on 11 of the run's figures level 1 encodes 1.6x faster than the
-#: default 6 for files 8 % larger (encoding is ~5-10 % of saving a figure)
-PNG_COMPRESS_LEVEL = 1
+__all__ = ["fork_available", "default_jobs", "compute", "preload", "Pool", "run_parallel"]
 
 #: libraries imported once in the parent before the workers are forked, because nearly every stage
 #: needs them (~1.5 s on the 2-core reference machine); the ones only some stages need (statsmodels
@@ -63,34 +56,6 @@ def default_jobs() -> int:
     return max(1, min(4, n))
 
 
-def png_bytes(fig) -> bytes:
-    """The PNG file of a matplotlib figure (``PNG_DPI``), the figure then released.
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-        The figure.
-
-    Returns
-    -------
-    bytes
-    """
-    import sys
-
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    # printed by the Agg canvas itself rather than Figure.savefig: savefig draws a figure with a
-    # layout engine twice (a dry pass, then the real one); the canvas draws it once with the
-    # same layout (pixel-identical PNGs on every figure of a run, ~10 % less CPU)
-    fig.set_dpi(PNG_DPI)
-    buf = io.BytesIO()
-    FigureCanvasAgg(fig).print_png(buf, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
-    plt = sys.modules.get("matplotlib.pyplot")
-    if plt is not None:        # pyplot-managed figures are released through pyplot
-        plt.close(fig)
-    return buf.getvalue()
-
-
 def compute(name: str, func, inp) -> StageResult:
     """Run stage ``name``'s ``func`` on ``inp``; its figures rendered to PNG bytes.
 
@@ -117,7 +82,10 @@ def compute(name: str, func, inp) -> StageResult:
     matplotlib.use("Agg")
     try:
         res = StageResult.coerce(func(inp))
-        res.figures = {k: (f if isinstance(f, bytes) else png_bytes(f)) for k, f in res.figures.items()}
+        if any(not isinstance(f, bytes) for f in res.figures.values()):
+            from sim.util import png_bytes
+
+            res.figures = {k: (f if isinstance(f, bytes) else png_bytes(f)) for k, f in res.figures.items()}
     except (InputError, StageError, KeyboardInterrupt):
         raise
     except Exception as e:   # an error inside a stage is never a skip

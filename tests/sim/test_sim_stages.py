@@ -24,6 +24,9 @@ def _valid_shape(out):
     from matplotlib.figure import Figure
 
     for f in out["figures"].values():
+        if isinstance(f, bytes):        # a stage may hand over a figure it already saved
+            assert f.startswith(b"\x89PNG\r\n\x1a\n") and len(f) > 10_000
+            continue
         assert isinstance(f, Figure)
         for ax in f.axes:
             assert ax.get_xlabel() and ax.get_ylabel()
@@ -104,3 +107,26 @@ def test_simulate_scenario(veh):
     json.dumps(out["results"])
     with pytest.raises(KeyError, match="unknown scenario"):
         stages.simulate_scenario(veh, "nope")
+
+
+def test_states_figure_redrawn_equals_fresh_figure(veh):
+    """A StatesFigure redrawn for a second run gives the same pixels as fig_states built for it alone."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    from sim.figures import StatesFigure, fig_states
+    from sim.scenarios import run_scenarios
+    from sim.util import png_bytes
+
+    runs = run_scenarios(["hover6_ic", "open_loop"], veh, duration=2.0)
+    sf = StatesFigure()
+    sf.png(runs["hover6_ic"], "first")
+    reused = sf.png(runs["open_loop"], "second run")
+    fresh = png_bytes(fig_states(runs["open_loop"], "second run"))
+    a, b = (np.asarray(Image.open(io.BytesIO(x)).convert("RGB")) for x in (reused, fresh))
+    assert a.shape == b.shape
+    assert np.array_equal(a, b)
+    first = np.asarray(Image.open(io.BytesIO(sf.png(runs["hover6_ic"], "first"))).convert("RGB"))
+    assert not np.array_equal(first, a)     # the data did change the picture
