@@ -1,7 +1,11 @@
 """LQR design and step metrics (thesis 4.1.1-4.1.3, 4.3.1).
 
-python-control is used for ``lqr``, ``dlqr``, ``ctrb`` and ``step_info``. We go around it where it
-does not do the job:
+python-control is used for ``ctrb``, ``step_info`` and the linear responses. The Riccati gains are
+scipy's solvers called as python-control calls them without slycot (``care``/``dare`` with
+``method='scipy'``: the same operations, the same numbers; tested against ``control.lqr`` and
+``control.dlqr``), written out so that the stages that need only a gain (the realistic loop, the
+Monte Carlo) do not import python-control, which with scipy.signal costs ~1.5 s per process.
+We go around python-control where it does not do the job:
 
 - 12-state LQR: the ALIV3 model is not stabilisable (rank 10, a Jordan block at 0 in psi/R), so the
   CARE has no stabilising solution. Without slycot, ``control.lqr`` falls back to scipy, which
@@ -9,7 +13,7 @@ does not do the job:
   raises). :func:`lqr` therefore checks stabilisability (PBH test), the CARE residual and the
   closed-loop poles, and :func:`lqr_controllable` solves the problem on the controllable subspace.
 - ``lqrd`` (MATLAB) does not exist in python-control: :func:`lqrd` discretises the continuous cost
-  with Van Loan's method and calls ``control.dlqr`` with the resulting cross term.
+  with Van Loan's method and solves the discrete problem with the resulting cross term.
 - Rise time "0 -> 90 %" (the thesis's definition) is ``step_info`` with ``RiseTimeLimits=(0, 0.9)``
   on the response normalised from its initial to its final (reference) value.
 """
@@ -24,7 +28,7 @@ import scipy.linalg as sla
 from sim.model import STATE_NAMES
 
 __all__ = ["Q12", "R12", "Q6", "R6", "LQRResult", "LQRError", "lqr", "lqr_controllable",
-           "c2d_zoh", "lqrd", "dlqr_zoh", "step_metrics", "initial_response", "LQRController",
+           "c2d_zoh", "lqrd", "dlqr_zoh", "care_gain", "dare_gain", "step_metrics", "initial_response", "LQRController",
            "is_stabilizable", "STATES6_INDEX", "augment_integral", "lqi_design", "LQIResult"]
 
 #: eq. 4.12-4.13 (12 states, ideal LQR)
@@ -89,8 +93,55 @@ def _care_residual(A, B, Q, R, S):
     return float(np.abs(res).max() / max(np.abs(Q).max(), 1.0))
 
 
+def _symmetric(M, name: str) -> np.ndarray:
+    M = np.atleast_2d(np.asarray(M, float))
+    # python-control's check of Q and R (its _is_symmetric), so that the same weights are refused
+    if M.shape[0] != M.shape[1] or not np.all((M - M.T) < np.finfo(float).eps):
+        raise ValueError(f"{name} must be a symmetric matrix")
+    return M
+
+
+def care_gain(A, B, Q, R):
+    """Continuous LQR gain: ``(K, S, E)`` as ``control.lqr(A, B, Q, R)`` without slycot.
+
+    ``S`` solves the CARE (``scipy.linalg.solve_continuous_are``), ``K = R^-1 B' S``, ``E`` the
+    eigenvalues of ``A - B K`` (unsorted).
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+    Q, R : (n, n) and (m, m) symmetric arrays
+    """
+    A, B = np.atleast_2d(np.asarray(A, float)), np.atleast_2d(np.asarray(B, float))
+    Q, R = _symmetric(Q, "Q"), _symmetric(R, "R")
+    S = sla.solve_continuous_are(A, B, Q, R)
+    K = np.linalg.solve(R, B.T @ S)
+    return K, S, np.linalg.eig(A - B @ K)[0]
+
+
+def dare_gain(A, B, Q, R, N=None):
+    """Discrete LQR gain: ``(K, S, E)`` as ``control.dlqr(A, B, Q, R, N)`` without slycot.
+
+    ``S`` solves the DARE with cross weight ``N`` (``scipy.linalg.solve_discrete_are``),
+    ``K = (B' S B + R)^-1 (B' S A + N')``, ``E`` the eigenvalues of ``A - B K``.
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+    Q, R : (n, n) and (m, m) symmetric arrays
+    N : (n, m) array, optional
+        Cross weight (default 0).
+    """
+    A, B = np.atleast_2d(np.asarray(A, float)), np.atleast_2d(np.asarray(B, float))
+    Q, R = _symmetric(Q, "Q"), _symmetric(R, "R")
+    N = np.zeros((Q.shape[0], R.shape[1])) if N is None else np.atleast_2d(np.asarray(N, float))
+    S = sla.solve_discrete_are(A, B, Q, R, e=None, s=N)
+    K = np.linalg.solve(B.T @ S @ B + R, B.T @ S @ A + N.T)
+    return K, S, np.linalg.eigvals(A - B @ K)
+
+
 def lqr(A, B, Q, R, *, check: bool = True) -> LQRResult:
-    """Continuous LQR through ``control.lqr``, with guards.
+    """Continuous LQR (:func:`care_gain`, i.e. ``control.lqr``'s computation), with guards.
 
     Parameters
     ----------
@@ -99,7 +150,7 @@ def lqr(A, B, Q, R, *, check: bool = True) -> LQRResult:
     Q, R : (n, n) and (m, m) arrays
         State and input weights.
     check : bool
-        Apply the guards below (False: return whatever ``control.lqr`` gives).
+        Apply the guards below (False: return whatever the Riccati solver gives).
 
     Raises
     ------
@@ -107,20 +158,18 @@ def lqr(A, B, Q, R, *, check: bool = True) -> LQRResult:
         If (A, B) is not stabilisable, the CARE residual exceeds 1e-6 (relative to ``Q``), or the
         closed loop is not asymptotically stable. Use :func:`lqr_controllable` then.
     """
-    import control
-
     A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
     if check and not is_stabilizable(A, B):
         raise LQRError("(A, B) is not stabilisable: the CARE has no stabilising solution "
                        "(solve on the controllable subspace with lqr_controllable)")
-    K, S, E = control.lqr(A, B, Q, R)
+    K, S, E = care_gain(A, B, Q, R)
     K, S = np.asarray(K), np.asarray(S)
     res = _care_residual(A, B, Q, R, S)
     poles = np.linalg.eigvals(A - B @ K)
     if check and (res > 1e-6 or np.any(poles.real >= 0)):
         raise LQRError(f"CARE solution rejected: relative residual {res:.3g}, "
                        f"max Re(pole) {poles.real.max():.3g}")
-    return LQRResult(K=K, S=S, poles=_sort(poles), info={"method": "control.lqr", "care_residual": res})
+    return LQRResult(K=K, S=S, poles=_sort(poles), info={"method": "CARE (scipy, as control.lqr)", "care_residual": res})
 
 
 def lqr_controllable(A, B, Q, R, tol: float | None = None) -> LQRResult:
@@ -196,7 +245,7 @@ def lqrd(A, B, Q, R, Ts: float, N=None) -> LQRResult:
     The continuous cost over one sample with held input is discretised exactly (Van Loan 1978):
     with F = [[A, B], [0, 0]] and W = [[Q, N], [N', R]],
     expm([[-F', W], [0, F]] Ts) = [[., G], [0, Phi]] and [[Qd, Nd], [Nd', Rd]] = Phi' G.
-    Then ``control.dlqr(Ad, Bd, Qd, Rd, Nd)``.
+    Then the discrete LQR with cross term (:func:`dare_gain`, ``control.dlqr(Ad, Bd, Qd, Rd, Nd)``'s computation).
 
     Parameters
     ----------
@@ -214,8 +263,6 @@ def lqrd(A, B, Q, R, Ts: float, N=None) -> LQRResult:
     LQRResult
         Discrete gain and poles [-]; ``info`` holds Ad, Bd, Qd, Rd, Nd and ``Ts`` [s].
     """
-    import control
-
     A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
     n, m = B.shape
     N = np.zeros((n, m)) if N is None else np.asarray(N, float)
@@ -229,7 +276,7 @@ def lqrd(A, B, Q, R, Ts: float, N=None) -> LQRResult:
     Wd = 0.5 * (Wd + Wd.T)
     Ad, Bd = Phi[:n, :n], Phi[:n, n:]
     Qd, Nd, Rd = Wd[:n, :n], Wd[:n, n:], Wd[n:, n:]
-    K, S, E_ = control.dlqr(Ad, Bd, Qd, Rd, Nd)
+    K, S, E_ = dare_gain(Ad, Bd, Qd, Rd, Nd)
     K = np.asarray(K)
     poles = np.linalg.eigvals(Ad - Bd @ K)
     return LQRResult(K=K, S=np.asarray(S), poles=_sort(poles),
@@ -238,7 +285,7 @@ def lqrd(A, B, Q, R, Ts: float, N=None) -> LQRResult:
 
 
 def dlqr_zoh(A, B, Q, R, Ts: float) -> LQRResult:
-    """``control.dlqr`` on the ZOH-discretised plant with the continuous weights unchanged.
+    """Discrete LQR (:func:`dare_gain`, as ``control.dlqr``) on the ZOH-discretised plant with the continuous weights unchanged.
 
     Parameters
     ----------
@@ -249,10 +296,8 @@ def dlqr_zoh(A, B, Q, R, Ts: float) -> LQRResult:
     Ts : float
         Sample period [s].
     """
-    import control
-
     Ad, Bd = c2d_zoh(np.asarray(A, float), np.asarray(B, float), Ts)
-    K, S, E = control.dlqr(Ad, Bd, Q, R)
+    K, S, E = dare_gain(Ad, Bd, Q, R)
     K = np.asarray(K)
     return LQRResult(K=K, S=np.asarray(S), poles=_sort(np.linalg.eigvals(Ad - Bd @ K)),
                      info={"method": "dlqr on ZOH plant", "Ts": Ts, "Ad": Ad, "Bd": Bd})

@@ -12,7 +12,7 @@ import numpy as np
 from sim.closedloop import X0_TEST2, X_REF6
 
 __all__ = ["DIVERGED_DEG", "noisy_step_metrics", "diverged", "hover_metrics", "ic_metrics", "spread_stats",
-           "finite_or_none", "wilson_interval", "auc", "bench_test", "BENCH_TESTS", "SENSITIVITY_METHOD",
+           "finite_or_none", "wilson_interval", "average_ranks", "auc", "bench_test", "BENCH_TESTS", "SENSITIVITY_METHOD",
            "sensitivity_ranking", "offset_decomposition"]
 
 #: divergence: |phi| or |theta| above this [deg], or a non-finite state
@@ -229,6 +229,27 @@ def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     return (max(0.0, mid - half), min(1.0, mid + half))
 
 
+def average_ranks(x) -> np.ndarray:
+    """1-based ranks of ``x`` with ties given their average rank (``scipy.stats.rankdata``'s
+    'average' method; written out because importing scipy.stats costs ~1 s per process and the
+    Monte Carlo needs nothing else from it).
+
+    Parameters
+    ----------
+    x : array_like (n,)
+        Values (no NaN).
+    """
+    x = np.asarray(x, float)
+    order = np.argsort(x, kind="mergesort")
+    xs = x[order]
+    first = np.r_[True, xs[1:] != xs[:-1]]             # first element of each group of ties
+    group = np.cumsum(first)                           # 1-based group of each sorted element
+    bounds = np.r_[np.flatnonzero(first), x.size]      # group g spans sorted positions [b[g-1], b[g])
+    ranks = np.empty(x.size)
+    ranks[order] = 0.5 * (bounds[group] + bounds[group - 1] + 1)
+    return ranks
+
+
 def auc(pos, neg) -> float:
     """Area under the ROC curve: P(a value of ``pos`` > a value of ``neg``), ties counted 1/2 [-].
 
@@ -237,12 +258,10 @@ def auc(pos, neg) -> float:
     pos, neg : array_like
         Scores of the positive and negative cases (same unit); NaN when either is empty.
     """
-    from scipy.stats import rankdata
-
     pos, neg = np.asarray(pos, float), np.asarray(neg, float)
-    if pos.size == 0 or neg.size == 0:
+    if pos.size == 0 or neg.size == 0 or np.isnan(pos).any() or np.isnan(neg).any():   # NaN propagates
         return math.nan
-    r = rankdata(np.concatenate([pos, neg]))
+    r = average_ranks(np.concatenate([pos, neg]))
     return float((r[: pos.size].sum() - pos.size * (pos.size + 1) / 2.0) / (pos.size * neg.size))
 
 

@@ -56,7 +56,8 @@ def test_raw_change_reingests(tmp_path, cli):
     ixx1 = yaml.safe_load((out / "params.yaml").read_text())["vehicle"]["inertia"]["Ixx"]["value"]
     (camp / "inertia.csv").write_text(INERTIA.replace("4,63", "4,70"))
     code, s, _ = cli("run", "--campaign", camp, "--out", out)
-    assert code == 0 and s.startswith("ingest") and _status(s, "inertia") == "ran"
+    lines = [ln for ln in s.splitlines() if not ln.startswith("workers")]   # worker start-up line first
+    assert code == 0 and lines[0].startswith("ingest") and _status(s, "inertia") == "ran"
     ixx2 = yaml.safe_load((out / "params.yaml").read_text())["vehicle"]["inertia"]["Ixx"]["value"]
     assert ixx2 > ixx1  # a longer period means a larger inertia
 

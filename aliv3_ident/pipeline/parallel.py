@@ -17,7 +17,7 @@ import time
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.results import StageResult
 
-__all__ = ["fork_available", "default_jobs", "compute", "preload", "Pool", "run_parallel"]
+__all__ = ["fork_available", "default_jobs", "compute", "preload", "Pool", "start_pool", "run_parallel"]
 
 #: libraries imported once in the parent before the workers are forked, because nearly every stage
 #: needs them (~1.5 s on the 2-core reference machine); the ones only some stages need (statsmodels
@@ -112,6 +112,28 @@ def _noop() -> int:
     return os.getpid()
 
 
+def _worker_init() -> None:
+    """Initialiser of an early-forked worker: imports :data:`PRELOAD` itself, while the parent reads
+    the logs (the parent has imported numpy and pandas only)."""
+    preload()
+
+
+def start_pool(jobs: int) -> "Pool":
+    """Fork ``jobs`` workers now, before the logs are read: each imports :data:`PRELOAD` (~1 s)
+    while the parent ingests, instead of the parent importing it between ingest and the first
+    stage.  numpy and pandas, which the parent needs anyway, are imported first and inherited.
+
+    Parameters
+    ----------
+    jobs : int
+        Worker processes.
+    """
+    import numpy  # noqa: F401
+    import pandas  # noqa: F401
+
+    return Pool(jobs, init=_worker_init)
+
+
 class Pool:
     """``jobs`` forked worker processes (a ``concurrent.futures.ProcessPoolExecutor``; only where
     :func:`fork_available`).
@@ -122,15 +144,19 @@ class Pool:
         Worker processes.
     """
 
-    def __init__(self, jobs: int):
+    def __init__(self, jobs: int, init=None):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
         self.jobs = int(jobs)
-        self.ex = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("fork"))
-        # with fork, the executor forks all its workers at the first submit: do it now, before
-        # the parent starts any thread of its own
-        self.ex.submit(_noop).result()
+        self.ex = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("fork"),
+                                      initializer=init)
+        # with fork, the executor forks all its workers at the first submit (before it starts its
+        # own thread): do it now, before the parent starts any thread of its own; with an
+        # initialiser, do not wait for it
+        f = self.ex.submit(_noop)
+        if init is None:
+            f.result()
 
     def submit(self, name: str, func, inp):
         """A future of :func:`compute` (``name``, ``func``, ``inp``) in a worker.
@@ -168,7 +194,7 @@ def _rank(runner, names) -> dict:
     return rank
 
 
-def run_parallel(runner, names: list) -> list:
+def run_parallel(runner, names: list, pool: "Pool | None" = None) -> list:
     """Run the stages ``names`` (in dependency order) of ``runner`` with up to ``runner.jobs`` at a time.
 
     A stage starts when every stage it needs has finished, the one heading the longest expected
@@ -184,6 +210,9 @@ def run_parallel(runner, names: list) -> list:
         The runner (holds the folder lock).
     names : list of str
         Stages in dependency order.
+    pool : Pool, optional
+        Workers already started (:func:`start_pool`; the caller closes them); default: forked
+        here when the first stage has to run, and closed at the end.
 
     Returns
     -------
@@ -195,7 +224,7 @@ def run_parallel(runner, names: list) -> list:
     inside = set(names)
     rank = _rank(runner, names)
     pending, done, running, outcomes = list(names), set(), {}, {}
-    pool, error = None, None
+    own, error = pool is None, None
     try:
         while pending or running:
             ready = sorted((n for n in pending
@@ -241,6 +270,6 @@ def run_parallel(runner, names: list) -> list:
         if error is not None:
             raise error
     finally:
-        if pool is not None:
+        if own and pool is not None:
             pool.close(cancel=True)
     return [outcomes[n] for n in names if n in outcomes]

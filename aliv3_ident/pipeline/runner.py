@@ -24,7 +24,7 @@ from aliv3_ident import __version__
 from aliv3_ident.ingest.campaign import Campaign
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.results import StageInput, StageResult
-from aliv3_ident.pipeline.parallel import compute, fork_available, run_parallel
+from aliv3_ident.pipeline.parallel import compute, fork_available, run_parallel, start_pool
 from aliv3_ident.pipeline.progress import Progress
 
 PKG_DIRS = [Path(__file__).resolve().parents[1], Path(__file__).resolve().parents[2] / "sim"]
@@ -423,17 +423,28 @@ class Runner:
             # we hold the lock, so a marker left in the folder is a killed run's: this run completes
             # what it needs and then clears it (even when every stage turns out to be up to date)
             self._running = (self.out / RUNNING).exists()
-            self.ingest([n for n in names])
+            parallel = self.jobs > 1 and len(names) > 1 and fork_available()
+            pool = None
+            if parallel and not all(self.up_to_date(n) for n in names):
+                # forked before the logs are read, so that the workers import their libraries
+                # while this process ingests (and before the progress bar starts its thread)
+                self.echo(f"{'workers':<14} starting {self.jobs} processes ...")
+                pool = start_pool(self.jobs)
             echo = self.echo
-            self._progress = Progress({n: self.expected_seconds(n) for n in names}, echo, enabled=self.progress)
-            self.echo = self._progress.echo
             try:
-                if self.jobs > 1 and len(names) > 1 and fork_available():
-                    outcomes = run_parallel(self, names)
+                self.ingest([n for n in names])
+                self._progress = Progress({n: self.expected_seconds(n) for n in names}, echo,
+                                          enabled=self.progress)
+                self.echo = self._progress.echo
+                if parallel:
+                    outcomes = run_parallel(self, names, pool)
                 else:
                     outcomes = [self.run_stage(n) for n in names]
             finally:
-                self._progress.close()
+                if pool is not None:
+                    pool.close(cancel=True)
+                if self._progress is not None:
+                    self._progress.close()
                 self.echo, self._progress = echo, None
             if self._running:
                 self.manifest["generation"] = int(self.manifest.get("generation", 0)) + 1

@@ -127,3 +127,32 @@ def test_lqr_guard_accepts_a_good_problem():
     S = r.S
     np.testing.assert_allclose(A.T @ S + S @ A - S @ B @ B.T @ S + np.eye(2), 0, atol=1e-10)
     assert sla.norm(S - S.T) < 1e-12
+
+
+def test_riccati_gains_are_python_controls(lin6):
+    """care_gain / dare_gain compute what control.lqr / control.dlqr return (scipy path), bit for bit."""
+    import control
+
+    from sim.control import Q6, R6, c2d_zoh, care_gain, dare_gain
+
+    rng = np.random.default_rng(3)
+    cases = [(lin6.A, lin6.B, np.asarray(Q6, float), np.asarray(R6, float))]
+    for _ in range(3):
+        A = rng.normal(size=(4, 4))
+        B = rng.normal(size=(4, 2))
+        M = rng.normal(size=(4, 4))
+        cases.append((A, B, M @ M.T + np.eye(4), np.diag(rng.uniform(0.5, 2.0, 2))))
+    for A, B, Q, R in cases:
+        K, S, E = care_gain(A, B, Q, R)
+        Kc, Sc, Ec = control.lqr(A, B, Q, R)
+        np.testing.assert_array_equal(K, Kc)
+        np.testing.assert_array_equal(S, Sc)
+        Ad, Bd = c2d_zoh(A, B, 0.02)
+        N = 1e-3 * rng.normal(size=B.shape)
+        K, S, E = dare_gain(Ad, Bd, Q, R, N)
+        Kc, Sc, Ec = control.dlqr(Ad, Bd, Q, R, N)
+        np.testing.assert_array_equal(K, Kc)
+        np.testing.assert_array_equal(S, Sc)
+        np.testing.assert_array_equal(np.sort_complex(E), np.sort_complex(Ec))
+    with pytest.raises(ValueError, match="symmetric"):
+        care_gain(lin6.A, lin6.B, np.triu(np.ones((6, 6))), np.asarray(R6, float))

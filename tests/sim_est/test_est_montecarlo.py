@@ -111,3 +111,20 @@ def test_plant_rate_250_hz_gives_the_500_hz_metrics(veh, tree):
         num = [c for c in a.select_dtypes("number").columns if a[c].notna().all()]
         assert len(num) >= 8
         np.testing.assert_allclose(a[num].to_numpy(), b[num].to_numpy(), rtol=0, atol=1e-6)
+
+
+def test_average_ranks_equal_scipy_rankdata():
+    """The Monte Carlo's ranks (ties averaged) are scipy.stats.rankdata's, and AUC follows from them."""
+    import numpy as np
+    from scipy.stats import rankdata
+
+    from sim.metrics import auc, average_ranks
+
+    rng = np.random.default_rng(5)
+    for x in (rng.normal(size=50), rng.integers(0, 5, size=40).astype(float), np.array([3.0]),
+              np.array([2.0, 2.0, 2.0]), np.array([-np.inf, 1.0, np.inf, 1.0])):
+        np.testing.assert_array_equal(average_ranks(x), rankdata(x))
+    assert auc([3.0, 4.0], [1.0, 2.0]) == 1.0
+    assert auc([1.0, 2.0], [1.0, 2.0]) == 0.5          # ties count 1/2
+    assert auc([0.0], [1.0, 2.0]) == 0.0
+    assert np.isnan(auc([np.nan, 1.0], [0.0]))
