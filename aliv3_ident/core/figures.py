@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["new_figure", "light_log_ticks", "STYLE"]
+__all__ = ["new_figure", "inch_margins", "light_log_ticks", "INCHES", "STYLE"]
 
 #: bins of the linear axes' tick locators (``MaxNLocator(nbins=...)``: about 5 ticks)
 TICK_BINS = 4
@@ -11,7 +11,32 @@ STYLE = {"axes.grid": True, "grid.alpha": 0.3, "font.size": 9, "legend.fontsize"
          "axes.titlesize": 10, "axes.titley": 1.0, "figure.dpi": 110}
 
 
-def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=None, **subplot_kw):
+#: fixed margins [in] of :func:`new_figure` ``inches``: y tick labels of up to ~8 characters and a
+#: y label on the left, x tick labels and label below, one title line above
+INCHES = {"left": 0.85, "right": 0.15, "bottom": 0.5, "top": 0.32, "wgap": 0.8, "hgap": 0.5}
+
+
+def inch_margins(figsize, nrows: int = 1, ncols: int = 1, **inches) -> dict:
+    """``Figure.subplots_adjust`` fractions of margins and gaps given in inches (defaults :data:`INCHES`).
+
+    Parameters
+    ----------
+    figsize : (float, float)
+        Figure size [in].
+    nrows, ncols : int
+        Grid of axes.
+    **inches : float
+        ``left``, ``right``, ``bottom``, ``top`` margins and ``wgap``/``hgap`` between axes [in].
+    """
+    m = {**INCHES, **inches}
+    W, H = figsize
+    aw = (W - m["left"] - m["right"] - m["wgap"] * (ncols - 1)) / ncols
+    ah = (H - m["bottom"] - m["top"] - m["hgap"] * (nrows - 1)) / nrows
+    return {"left": m["left"] / W, "right": 1 - m["right"] / W, "bottom": m["bottom"] / H,
+            "top": 1 - m["top"] / H, "wspace": m["wgap"] / aw, "hspace": m["hgap"] / ah}
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=None, inches=None, **subplot_kw):
     """A matplotlib ``Figure`` and its axes, built without pyplot.
 
     Parameters
@@ -24,6 +49,8 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=No
         Fixed ``Figure.subplots_adjust`` fractions (left, right, bottom, top, wspace, hspace)
         instead of matplotlib's constrained layout, which costs a second drawing pass (~30 % of
         the saving time): for the multi-panel figures drawn many times per run.
+    inches : dict, optional
+        The same as margins in inches (:func:`inch_margins`; ``{}`` for the defaults :data:`INCHES`).
 
     Returns
     -------
@@ -32,6 +59,8 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=No
     import matplotlib
     from matplotlib.figure import Figure
 
+    if inches is not None:
+        margins = inch_margins(figsize, nrows, ncols, **inches)
     with matplotlib.rc_context(STYLE):
         fig = Figure(figsize=figsize, layout=None if margins else "constrained")
         if margins:

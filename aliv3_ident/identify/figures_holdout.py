@@ -17,7 +17,7 @@ def fig_prediction_vs_fit(crit: dict, loo_rows: list):
     """
     import numpy as np
 
-    fig, (a1, a2) = new_figure(1, 2, figsize=(10.0, 4.0))
+    fig, (a1, a2) = new_figure(1, 2, figsize=(10.0, 4.0), inches={"wgap": 0.85, "bottom": 0.6})
     names = [n for n in ("rpm_per_volt_loo", "speed_other_logs", "thrust_K_T", "electrical_power_K_Q", "torque_K_Q")
              if n in crit]
     xs = np.arange(len(names))

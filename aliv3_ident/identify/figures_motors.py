@@ -23,7 +23,7 @@ def fig_pwm_rpm(df, a, splines):
     """
     import numpy as np
 
-    fig, ax = new_figure(figsize=(7, 4.5))
+    fig, ax = new_figure(figsize=(7, 4.5), inches={"top": 0.45})
     x = df["pwm_us"].to_numpy(float)
     reg = a["operating_region_us"]
     ax.axvspan(reg[0], reg[1], color="0.9", label="operating region")
@@ -61,7 +61,7 @@ def fig_time_rpm(df, tr):
     """
     import numpy as np
 
-    fig, ax = new_figure(figsize=(7, 4.5))
+    fig, ax = new_figure(figsize=(7, 4.5), inches={"top": 0.45})
     t = df["time_s"].to_numpy(float)
     for i, (label, f) in enumerate(tr.items()):
         c = next(c for c in df.columns if re.match(rf"^speed_{label}_rad_s$", c))
@@ -103,7 +103,7 @@ def fig_battery_supply(df, bs):
     bs : dict
         :func:`~aliv3_ident.identify.motor_analyses.battery_vs_supply_analysis` result.
     """
-    fig, ax = new_figure(figsize=(7, 4))
+    fig, ax = new_figure(figsize=(7, 4), inches={})
     t = df["time_s"].to_numpy(float)
     for key, c, col in (("battery", "speed_battery_rad_s", "C0"), ("power_supply", "speed_power_supply_rad_s", "C1")):
         w = df[c].to_numpy(float)
@@ -130,7 +130,7 @@ def fig_rpm_per_volt_time(df, rv):
     """
     import numpy as np
 
-    fig, ax = new_figure(figsize=(7, 4))
+    fig, ax = new_figure(figsize=(7, 4), inches={"top": 0.45, "right": 0.8})
     t = np.asarray(rv["time_s"])
     k = df["rpm_per_v_with_bec_rad_s_V"].to_numpy(float)
     ok = np.isfinite(k)
@@ -167,7 +167,7 @@ def fig_rpm_per_volt_lines(a5, steps, lines):
     """
     import numpy as np
 
-    fig, ax = new_figure(figsize=(7, 4.5))
+    fig, ax = new_figure(figsize=(7, 4.5), inches={})
     for i, (mk, fit) in enumerate(sorted(lines.items())):
         col = f"C{i}"
         if fit["source"] == "pwm_rpm_per_volt" and a5 is not None:
@@ -198,7 +198,7 @@ def fig_validation(validation):
     """
     import pandas as pd
     v = pd.DataFrame(validation)
-    fig, ax = new_figure(figsize=(7, 4))
+    fig, ax = new_figure(figsize=(7, 4), inches={})
     for i, (mk, d) in enumerate(v.groupby("motor")):
         col = f"C{i}"
         if d["rel_error_tabulated"].notna().any():
@@ -226,7 +226,7 @@ def fig_bec(df, b):
     b : dict
         :func:`~aliv3_ident.identify.motor_analyses.bec_analysis` result.
     """
-    fig, ax = new_figure(figsize=(7, 4))
+    fig, ax = new_figure(figsize=(7, 4), inches={"top": 0.45})
     t = df["time_s"].to_numpy(float)
     ax.plot(t, df["rpm_per_v_without_bec_rad_s_V"] / RPM, "o-", ms=3, lw=0.8, label="BEC disconnected")
     ax.plot(t, df["rpm_per_v_with_bec_rad_s_V"] / RPM, "s-", ms=3, lw=0.8, label="BEC powering the board")
@@ -253,7 +253,7 @@ def fig_endurance(df, e):
     """
     import numpy as np
 
-    fig, ax = new_figure(figsize=(7, 4))
+    fig, ax = new_figure(figsize=(7, 4), inches={"top": 0.45})
     t = df["time_s"].to_numpy(float) / 60
     v = df["voltage_V"].to_numpy(float)
     ok = np.isfinite(v)
@@ -297,7 +297,7 @@ def fig_stand_plateaus(df, steps, name):
     """
     import numpy as np
 
-    fig, axs = new_figure(2, 1, figsize=(7, 5), sharex=True)
+    fig, axs = new_figure(2, 1, figsize=(7, 5), sharex=True, inches={"hgap": 0.2})
     x = df["time_s"].to_numpy(float) if "time_s" in df else np.arange(len(df), dtype=float)
     axs[0].plot(x, df["pwm_us"].to_numpy(float), ".", ms=2, color="0.5", label="all samples")
     axs[1].plot(x, np.abs(df["thrust_N"].to_numpy(float)), ".", ms=2, color="0.5")
@@ -330,7 +330,7 @@ def fig_hover(out, lines):
     """
     import numpy as np
 
-    fig, ax = new_figure(figsize=(7, 4))
+    fig, ax = new_figure(figsize=(7, 4), inches={})
     V = out["voltage_V"]
     for i, (mk, fit) in enumerate(sorted(lines.items())):
         q = np.linspace(fit["fit_range_us"][0], fit["fit_range_us"][1], 50)

@@ -23,7 +23,7 @@ def fig_coefficient(coef, col, means, region, combined):
     combined : dict
         Means over motors (:func:`~aliv3_ident.identify.propellers.combine`).
     """
-    fig, ax = new_figure(figsize=(7, 4.5))
+    fig, ax = new_figure(figsize=(7, 4.5), inches={"top": 0.45, "left": 0.95})
     ax.axvspan(region[0], region[1], color="0.92", label="operating region")
     tab = "c_t_tabulated" if col == "C_T" else "c_p_tabulated"
     flag = "c_t_flag" if col == "C_T" else "c_p_flag"
@@ -75,7 +75,7 @@ def fig_stand_coefficients(steps, stand, rho, r, cats, table=None, combined=None
     """
     import numpy as np
 
-    fig, axs = new_figure(1, 2, figsize=(9, 4))
+    fig, axs = new_figure(1, 2, figsize=(9, 4), inches={"top": 0.4, "wgap": 0.9})
     for i, (mk, m) in enumerate(sorted(stand.items())):
         d = table[table["motor"] == mk] if table is not None else None
         if d is None:
@@ -135,7 +135,7 @@ def fig_catalogue(cats, coef, steps, rho, r, combined, stand=None):
     """
     import numpy as np
 
-    fig, axs = new_figure(1, 2, figsize=(9, 4))
+    fig, axs = new_figure(1, 2, figsize=(9, 4), inches={"top": 0.4, "wgap": 0.9})
     for nm, c in sorted(cats.items()):
         axs[0].plot(c["speed_rad_s"] / RPM, c["c_t_1"], "-", lw=1.5, label=f"catalogue {nm}")
         axs[1].plot(c["speed_rad_s"] / RPM, c["c_p_1"], "-", lw=1.5, label=f"catalogue {nm} (shaft power)")

@@ -336,7 +336,7 @@ def identify_inertia(inp: StageInput) -> StageResult:
 def _bar_figure(veh, se, rec):
     import numpy as np
 
-    fig, ax = new_figure(figsize=(6, 3.5))
+    fig, ax = new_figure(figsize=(6, 3.5), inches={})
     axes = list(veh)
     x = np.arange(len(axes))
     ax.bar(x - 0.2, [veh[a] for a in axes], 0.2, yerr=[se[a] for a in axes], label="in params.yaml", capsize=3)
@@ -354,7 +354,7 @@ def _trace_figure(df, fit, role):
 
     t = df["time_s"].to_numpy()
     a, g, w, ph, c = fit["params"]
-    fig, ax = new_figure(figsize=(6, 3))
+    fig, ax = new_figure(figsize=(6, 3), inches={})
     ax.plot(t, np.degrees(df["angle_rad"].to_numpy()), ".", ms=2, label="measured")
     tt = t - t[0]
     ax.plot(t, np.degrees(a * np.exp(-g * tt) * np.cos(w * tt + ph) + c), "-", label=f"fit T={fit['T']:.3f} s")

@@ -142,6 +142,8 @@ class Pool:
     ----------
     jobs : int
         Worker processes.
+    init : callable, optional
+        Run by each worker when it starts (e.g. imports, :func:`start_pool`).
     """
 
     def __init__(self, jobs: int, init=None):
