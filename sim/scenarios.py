@@ -5,8 +5,14 @@ units: ``t_s, U_m_s, ..., phi_rad, ..., omega1_rad_s, ..., pwm1_us, ...``), the 
 JSON-able metrics. Controllers use the true state (the thesis's "ideal" loops); the sensors are
 simulated and recorded anyway (motors-on noise).
 
-"Continuous" controllers run at the plant rate (500 Hz, i.e. quasi-continuous, as the thesis's
-continuous Simulink model); "discrete" ones at 50 Hz with the ``lqrd`` gain and a zero-order hold.
+"Continuous" controllers run at the plant rate (250 Hz, i.e. quasi-continuous, as the thesis's
+continuous Simulink model: the fastest closed-loop pole, -15.9 rad/s, moves 0.064 rad per 4 ms
+step); "discrete" ones at 50 Hz with the ``lqrd`` gain and a zero-order hold.  Against 500 Hz, on
+the default campaign, every check keeps its status at 60 % of the cost: rise and settling times
+move by < 0.5 %, the overshoots (all below 1 %) by at most 0.02 percentage points, the final errors
+by < 2 %.  What the quantiser's limit cycle sets around hover depends on the rate: hover6's mean and
+mse of phi/theta by up to 5 %, and its sub-1e-4 deg attitude std (Table 4.4's "std") from 4e-5 deg
+at 500 Hz to 1.2e-4 deg at 250 Hz (the thesis prints 2e-4): it is compared as an order of magnitude only.
 The motor chain is the thesis's (saturation, dead zone, quantiser, RPM/V lines, no lag: Figure
 2.19 has none) unless a scenario says otherwise; ``hover6_ic_lag`` adds the assumed lag.
 
@@ -38,7 +44,7 @@ from sim.simulate import OpenLoop, SimResult, simulate, simulate_batch
 
 __all__ = ["ScenarioResult", "SCENARIOS", "STANDARD", "run_scenario", "run_scenarios", "attitude_stats", "design"]
 
-PLANT_RATE = 500.0
+PLANT_RATE = 250.0
 CTRL_RATE_DISCRETE = 50.0
 
 
@@ -210,7 +216,7 @@ def _hover_family(x0, default_duration, discrete, motors, figure, description, s
 
         meta = {"figure": figure, "description": description, "x0": list(map(float, x0)),
                 "impulses": [{"t_s": float(ti), "dx": list(map(float, dx))} for ti, dx in impulses],
-                "controller": "6-state lqrd @ 50 Hz (ZOH)" if discrete else "6-state continuous LQR @ 500 Hz",
+                "controller": "6-state lqrd @ 50 Hz (ZOH)" if discrete else f"6-state continuous LQR @ {PLANT_RATE:g} Hz",
                 "motors": vars(motors).copy(), "duration_s": duration, "seed": seed}
         return _Spec(x0=x0, duration=duration, motors=motors, pwm0=d["trim"].pwm,
                      K=d["K6d"] if discrete else d["K6"], states=tuple(STATES6_INDEX), ref=None,
@@ -278,7 +284,7 @@ def _lqr12_build(vehicle, duration, seed, d):
     meta = {"figure": "4.4", "description": "12-state ideal LQR following steps in X, Y, Z, psi "
             "(Figure 4.2's reference set is a picture only; steps chosen of similar size)",
             "steps": [{"t_s": ts, "state": n, "value": float(v)} for ts, n, v in LQR12_STEPS],
-            "controller": "12-state LQR on the controllable subspace @ 500 Hz",
+            "controller": f"12-state LQR on the controllable subspace @ {PLANT_RATE:g} Hz",
             "motors": vars(motors).copy(), "duration_s": duration, "seed": seed}
     return _Spec(x0=_x0(), duration=duration, motors=motors, pwm0=d["trim"].pwm, K=d["K12"], states=None,
                  ref=_lqr12_ref, control_rate=PLANT_RATE, impulses=(), post=post, meta=meta)
