@@ -56,11 +56,11 @@ X_REF6 = np.array([0.0, 0.0, 0.0, -1.0, 0.0, 0.0])
 #: indices of [W, P, Q, Z, phi, theta] in the 12-state vector
 IDX6 = (2, 3, 4, 8, 9, 10)
 #: plant (RK4) rate [Hz]; the controller / sensor rate is :data:`sim.controllers.CTRL_RATE`.  The
-#: commands are held over each 20 ms control period, so RK4 at 4 ms integrates the smooth rigid body
+#: commands are held over each 20 ms control period, so RK4 at 5 ms integrates the smooth rigid body
 #: well below anything reported: against 500 Hz, 40 Monte Carlo vehicles of the default campaign
-#: kept every verdict and moved no metric by more than 4e-9 (m, deg) at half the cost (a test
-#: checks 1e-6; at 100 Hz the LQI loop's metrics move by 0.01 deg).  ``plant_rate_hz`` overrides it.
-PLANT_RATE = 250.0
+#: kept every verdict and moved no metric by more than 1e-8 (m, deg) at 45 % of the cost (a test
+#: checks 1e-6; at 150 Hz a threshold crossing moves by a control tick).  ``plant_rate_hz`` overrides it.
+PLANT_RATE = 200.0
 
 DEFAULTS = {
     "duration_s": 20.0,          # test 1 length [s]

@@ -97,16 +97,16 @@ def test_bad_settings(veh, tree):
         montecarlo_stage(veh, tree, n=2, settings={"tests": ["loop"]})
 
 
-def test_plant_rate_250_hz_gives_the_500_hz_metrics(veh, tree):
-    """The realistic loop's default RK4 rate (250 Hz, commands held over 20 ms) against 500 Hz:
+def test_default_plant_rate_gives_the_500_hz_metrics(veh, tree):
+    """The realistic loop's default RK4 rate (200 Hz, commands held over 20 ms) against 500 Hz:
     the same verdicts and every metric within 1e-6 (m, deg, s) on the full 15 s tests."""
     from sim.closedloop import PLANT_RATE
 
-    assert PLANT_RATE == 250.0
+    assert PLANT_RATE == 200.0
     base = {"progress": False, "chunk_size": None}
-    runs = {r: montecarlo_stage(veh, tree, n=6, seed=5, settings={**base, "plant_rate_hz": r}) for r in (250.0, 500.0)}
+    runs = {r: montecarlo_stage(veh, tree, n=6, seed=5, settings={**base, "plant_rate_hz": r}) for r in (200.0, 500.0)}
     for name in ("vehicles", "vehicles_lqi"):
-        a, b = (runs[r]["tables"][name] for r in (250.0, 500.0))
+        a, b = (runs[r]["tables"][name] for r in (200.0, 500.0))
         assert list(a["diverged"]) == list(b["diverged"]) and len(a) == 6
         num = [c for c in a.select_dtypes("number").columns if a[c].notna().all()]
         assert len(num) >= 8
