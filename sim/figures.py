@@ -347,7 +347,9 @@ def fig_montecarlo_distributions(df, crit):
                 v = df[c].to_numpy(dtype=float)
                 v = v[np.isfinite(v)]
                 if v.size:
-                    ax.hist(v, bins=min(30, max(5, v.size // 5)), alpha=0.6, label=c)
+                    # one filled outline per histogram instead of a rectangle per bin (~8x fewer
+                    # artists to make and draw; the same picture without bar edges)
+                    ax.hist(v, bins=min(30, max(5, v.size // 5)), alpha=0.6, label=c, histtype="stepfilled")
         if lim is not None:
             ax.axvline(lim, color="r", ls="--", lw=1.0, label=f"limit {lim:g}")
         ax.set_xlabel(lab)
