@@ -377,7 +377,7 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
 
     veh = vehicle
     names = list(STANDARD if names is None else names)
-    runs = run_scenarios(names, veh, seed=seed)
+    runs = run_scenarios(names, veh, seed=seed, measure=False)   # the stage keeps no sensor readings
     results = {n: r.metrics for n, r in runs.items()}
     results["_meta"] = {n: r.meta for n, r in runs.items()}
     sf = StatesFigure()      # one figure redrawn per run, saved as PNG bytes at once

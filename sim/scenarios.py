@@ -401,7 +401,8 @@ def run_scenario(name: str, vehicle: Vehicle, duration: float | None = None, see
                           metrics=metrics, meta=meta)
 
 
-def run_scenarios(names, vehicle: Vehicle, seed: int = 0, duration: float | None = None) -> dict:
+def run_scenarios(names, vehicle: Vehicle, seed: int = 0, duration: float | None = None,
+                  measure: bool = True) -> dict:
     """Run several scenarios at once: one batch (one row per scenario), the same results as
     :func:`run_scenario` one by one.
 
@@ -418,6 +419,9 @@ def run_scenarios(names, vehicle: Vehicle, seed: int = 0, duration: float | None
         Sensor-noise seed (the same for every scenario, as in :func:`run_scenario`).
     duration : float, optional
         Override of every scenario's duration [s].
+    measure : bool
+        Simulate and record the sensors (the controllers use the true state either way; False
+        leaves ``measurements`` empty and saves ~10 % of the time).
 
     Returns
     -------
@@ -447,7 +451,7 @@ def run_scenarios(names, vehicle: Vehicle, seed: int = 0, duration: float | None
     sim = simulate_batch([vehicle] * N, np.array([sp.x0 for sp in specs]), [sp.duration for sp in specs],
                          _RowControllers(specs, PLANT_RATE), seed=[seed] * N, plant_rate=PLANT_RATE,
                          control_rate=PLANT_RATE, motors=[sp.motors for sp in specs],
-                         sensors=SensorOptions(), impulses=impulses, engine="rows")
+                         sensors=SensorOptions(), impulses=impulses, engine="rows", measure=measure)
     out = {}
     for i, (name, sp) in enumerate(zip(names, specs)):
         r = sim.select(i, sp.duration)

@@ -292,7 +292,8 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float | 
                    motors: MotorOptions | Sequence[MotorOptions] = MotorOptions(),
                    sensors: SensorOptions = SensorOptions(),
                    seed=0, record_rate: float | None = None, omega0=None,
-                   impulses: Sequence = (), fast_scalar: bool = True, engine: str = "auto") -> SimResult:
+                   impulses: Sequence = (), fast_scalar: bool = True, engine: str = "auto",
+                   measure: bool = True) -> SimResult:
     """Simulate N vehicles in closed loop (vectorised over N).
 
     Parameters
@@ -331,6 +332,10 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float | 
         (rows of ``dx`` that are all zero leave their vehicle untouched).
     fast_scalar : bool
         With ``engine='auto'``: use the Python-float engine for N = 1.
+    measure : bool
+        Simulate the sensors (default).  False: no sensor samples at all (the controller gets
+        ``meas=None``; ``SimResult.meas`` is empty), for loops that feed back the true state and
+        keep no readings.
     engine : {'auto', 'rows', 'numpy'}
         'rows' integrates each vehicle on Python floats (per-step cost proportional to N, no
         numpy call per plant step; the controller is still called once for all rows): fastest
@@ -385,7 +390,7 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float | 
         if len(seeds) != N:
             raise ValueError(f"need {N} seeds, got {len(seeds)}")
     n_meas = n_steps // every_sens + 1
-    suite = SensorSuite(stack, sensors, seeds, n_meas, sensor_rate)
+    suite = SensorSuite(stack, sensors, seeds, n_meas, sensor_rate) if measure else None
     if hasattr(controller, "reset"):
         controller.reset(N)
     imp = sorted(((float(t), np.broadcast_to(np.asarray(d, float), (N, 12))) for t, d in impulses),
@@ -398,7 +403,7 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float | 
     run = _run_rows if rows else _run_numpy
     t_rec, rec_x, rec_pwm, t_meas, meas_rec = run(
         stack, x0, o, controller, suite, mlist, lags, imp, n_row, dt, every_ctrl, every_sens, every_rec)
-    meas_out = {k: np.stack(v, axis=1) for k, v in meas_rec.items()}  # (N, M, ...)
+    meas_out = {k: np.stack(v, axis=1) for k, v in meas_rec.items()}  # (N, M, ...); {} unmeasured
     info = dict(plant_rate=plant_rate, control_rate=control_rate, sensor_rate=sensor_rate,
                 motors=motors, sensors=sensors, lag=lags[0] if len(set(lags)) == 1 else lags,
                 n_vehicles=N, engine="rows" if rows else "numpy",
@@ -444,7 +449,7 @@ def _run_rows(stack, x0, o, controller, suite, mlist, lags, imp, n_row, dt, ever
                 if np.any(d[i] != 0):
                     S[i][:12] = [a + float(b) for a, b in zip(S[i][:12], d[i])]
         xa = None
-        if j % every_sens == 0:
+        if suite is not None and j % every_sens == 0:
             xa = np.array([s[:12] for s in S], dtype=float)
             w_now = [S[i][12:16] if lags[i] else (wcmd[i] if wcmd[i] is not None else w_init[i])
                      for i in range(N)]
@@ -640,7 +645,7 @@ def _run_numpy(stack, x0, o, controller, suite, mlist, lags, imp, n_row, dt, eve
             _, d = imp.pop(0)
             add(S[:12], d.T, out=S[:12])
         xa = None
-        if j % every_sens == 0:
+        if suite is not None and j % every_sens == 0:
             xa = S[:12].copy().T
             w_now = S[12:16] if lag else (wcmd if wcmd is not None else w_init)
             meas = _sample(suite, stack, j // every_sens, xa, w_now.T, t, meas_rec, t_meas)

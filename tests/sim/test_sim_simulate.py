@@ -157,3 +157,16 @@ def test_batched_scenarios_equal_single_runs(veh):
         assert repr(one.metrics) == repr(batch[n].metrics) and one.meta == batch[n].meta, n  # NaN-safe
     with pytest.raises(KeyError, match="unknown scenario"):
         run_scenarios(["nope"], veh)
+
+
+def test_unmeasured_scenarios_fly_the_same_trajectories(veh):
+    """Without sensor simulation (measure=False) the ideal-feedback scenarios give the same states."""
+    from sim.scenarios import run_scenarios
+
+    names = ["hover6_ic", "hover6_ic_lag", "hover6_discrete_ic"]
+    a = run_scenarios(names, veh, duration=3.0)
+    b = run_scenarios(names, veh, duration=3.0, measure=False)
+    for n in names:
+        np.testing.assert_array_equal(a[n].sim.x, b[n].sim.x)
+        assert a[n].metrics == b[n].metrics
+        assert len(a[n].measurements) > 0 and b[n].sim.meas == {} and b[n].sim.t_meas.size == 0
