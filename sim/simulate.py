@@ -11,10 +11,9 @@ Loop (all clocks derived from the plant step, so rates must divide the plant rat
   the motor chain (saturation, dead zone, quantiser, RPM/V line). An estimator is plugged in by
   writing a controller that uses ``meas`` only; it may define ``reset(n_vehicles)``.
 
-The same seeds give the same trajectory; vehicle i of a batch equals a single run with seed
-``seeds[i]``. The single-vehicle path runs on Python floats (no per-step numpy overhead); the
-batch path on one (12, N) state array (16 rows with the motor lag) updated in place, with the
-operations of :func:`sim.model._deriv` in its order (the same rounding).
+The same seeds give the same trajectory; vehicle i of a batch equals a single run with seed ``seeds[i]``.
+The single-vehicle path runs on Python floats (no per-step numpy overhead); the batch path on one (12, N)
+state array (16 rows with the motor lag) updated in place, with :func:`sim.model._deriv`'s operations in order.
 """
 from __future__ import annotations
 
@@ -292,8 +291,8 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float | 
                    motors: MotorOptions | Sequence[MotorOptions] = MotorOptions(),
                    sensors: SensorOptions = SensorOptions(),
                    seed=0, record_rate: float | None = None, omega0=None,
-                   impulses: Sequence = (), fast_scalar: bool = True, engine: str = "auto",
-                   measure: bool = True) -> SimResult:
+                   impulses: Sequence = (), fast_scalar: bool = True, engine: str = "auto", measure: bool = True
+                   ) -> SimResult:
     """Simulate N vehicles in closed loop (vectorised over N).
 
     Parameters
@@ -333,9 +332,7 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float | 
     fast_scalar : bool
         With ``engine='auto'``: use the Python-float engine for N = 1.
     measure : bool
-        Simulate the sensors (default).  False: no sensor samples at all (the controller gets
-        ``meas=None``; ``SimResult.meas`` is empty), for loops that feed back the true state and
-        keep no readings.
+        Simulate the sensors; False: none (the controller gets ``meas=None``, ``SimResult.meas`` is {}).
     engine : {'auto', 'rows', 'numpy'}
         'rows' integrates each vehicle on Python floats (per-step cost proportional to N, no
         numpy call per plant step; the controller is still called once for all rows): fastest
