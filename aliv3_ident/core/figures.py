@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-__all__ = ["new_figure", "inch_margins", "light_log_ticks", "INCHES", "STYLE"]
+import copy
+import re
+
+__all__ = ["new_figure", "inch_margins", "light_log_ticks", "plain_log_label", "INCHES", "STYLE"]
 
 #: bins of the linear axes' tick locators (``MaxNLocator(nbins=...)``: about 5 ticks)
 TICK_BINS = 4
@@ -73,12 +76,48 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=No
     return fig, axes
 
 
+_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+
+
+def plain_log_label(label: str) -> str:
+    """A log-axis tick label of matplotlib's ``LogFormatterSciNotation`` (mathtext, e.g.
+    ``$\\mathdefault{2\\times10^{-3}}$``) as plain text with Unicode superscripts (``2×10⁻³``).
+
+    Parameters
+    ----------
+    label : str
+        The formatter's label ('' stays '').
+    """
+    m = re.fullmatch(r"\$\\mathdefault\{(?:([^{}]*?)\\times)?10\^\{([^{}]*)\}\}\$", label)
+    if not m:
+        return label
+    mant, exp = m.groups()
+    return (f"{mant}×" if mant else "") + "10" + exp.replace("\\minus", "-").replace("−", "-").translate(_SUPERSCRIPT)
+
+
+def _plain_formatter(base):
+    """``base`` (a LogFormatterSciNotation) whose labels are :func:`plain_log_label` text."""
+    from matplotlib import ticker
+
+    if not isinstance(base, ticker.LogFormatterSciNotation):
+        return base
+
+    class Plain(type(base)):
+        def __call__(self, x, pos=None):
+            return plain_log_label(super().__call__(x, pos))
+
+    f = copy.copy(base)     # the same settings (base, label thresholds), plain labels
+    f.__class__ = Plain
+    return f
+
+
 def light_log_ticks(ax) -> None:
-    """Minor ticks of the log axes of ``ax`` at 2 and 5 per decade only.
+    """Minor ticks of the log axes of ``ax`` at 2 and 5 per decade only, labels in plain text.
 
     Matplotlib's default (eight per decade) creates ~7x more tick artists, which makes a log-log
     figure about twice as slow to draw.  The default minor formatter is kept, so an axis spanning
-    less than about a decade still labels its minor ticks.
+    less than about a decade still labels its minor ticks.  The labels are written ``10⁻³`` with
+    Unicode superscripts instead of mathtext (its parser was ~20 % of drawing a noise figure).
 
     Parameters
     ----------
@@ -90,3 +129,5 @@ def light_log_ticks(ax) -> None:
     for axis in (ax.xaxis, ax.yaxis):
         if axis.get_scale() == "log":
             axis.set_minor_locator(ticker.LogLocator(subs=(2.0, 5.0)))
+            axis.set_major_formatter(_plain_formatter(axis.get_major_formatter()))
+            axis.set_minor_formatter(_plain_formatter(axis.get_minor_formatter()))
