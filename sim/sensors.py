@@ -179,6 +179,13 @@ def measure(x, xdot, r_s, g, p0=101325.0, accel_model: str = "thesis") -> dict:
     }
 
 
+def _seed_state(seed):
+    """What fixes the streams :func:`sensor_streams` makes from ``seed`` (hashable)."""
+    if isinstance(seed, np.random.SeedSequence):
+        return ("ss", repr(seed.entropy), tuple(seed.spawn_key), seed.pool_size, seed.n_children_spawned)
+    return ("int", repr(seed))
+
+
 def sensor_streams(seed) -> dict:
     """Independent ``numpy.random.Generator`` per sensor stream from one seed.
 
@@ -230,7 +237,19 @@ class SensorSuite:
             bias = np.empty((K, N, 3))
             dt = 1.0 / self.rate
             b0 = np.broadcast_to(np.asarray(options.gyro_bias0, float), (3,))
+            # rows with the same vehicle and the same seed state draw the same noise (the Monte
+            # Carlo flies every vehicle with every controller and test on one noise): drawn once
+            done: dict = {}
             for i, (v, sd) in enumerate(zip(vs, seeds)):
+                key = (id(v), _seed_state(sd))
+                j = done.get(key)
+                if j is not None:
+                    if isinstance(sd, np.random.SeedSequence):
+                        sd.spawn(len(STREAMS))       # advanced as if drawn (as sensor_streams does)
+                    for arr in (out["gyro"], out["accel"], out["mag"], out["baro"], bias):
+                        arr[:, i] = arr[:, j]
+                    continue
+                done[key] = i
                 rng = sensor_streams(sd)
                 psd = v.noise_psd[options.noise]
                 sig = {k: np.sqrt(np.asarray(psd[k]) * self.rate) for k in ("gyro", "accel", "mag", "baro")}

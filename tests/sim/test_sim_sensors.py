@@ -106,3 +106,25 @@ def test_ideal_mode_has_no_noise(veh):
     m = s.sample(3, x, np.zeros((1, 12)))
     np.testing.assert_allclose(m["accel"][0], [0, 0, veh.gravity])
     assert m["baro_z"][0] == pytest.approx(-1.0, abs=1e-9)
+
+
+def test_rows_sharing_vehicle_and_seed_draw_the_same_noise(veh):
+    """Noise drawn once for rows with the same vehicle and seed state equals each row drawn alone;
+    a shared SeedSequence object still gives its later rows fresh noise."""
+    v2 = veh.replace(mass=veh.mass * 1.1)
+    opts = SensorOptions(gyro_bias=True)
+    ss = np.random.SeedSequence(7)
+
+    def fresh():
+        return np.random.SeedSequence(ss.entropy, spawn_key=ss.spawn_key)
+
+    batch = SensorSuite(stack_vehicles([veh, v2, veh, veh]), opts, [fresh(), fresh(), fresh(), 11], 40, 50.0)
+    alone = [SensorSuite(stack_vehicles([v]), opts, [sd], 40, 50.0) for v, sd in ((veh, fresh()), (v2, fresh()), (veh, 11))]
+    for k in ("gyro", "accel", "mag", "baro", "gyro_bias"):
+        np.testing.assert_array_equal(batch.noise[k][:, 0], alone[0].noise[k][:, 0])
+        np.testing.assert_array_equal(batch.noise[k][:, 2], alone[0].noise[k][:, 0])   # deduplicated row
+        np.testing.assert_array_equal(batch.noise[k][:, 1], alone[1].noise[k][:, 0])
+        np.testing.assert_array_equal(batch.noise[k][:, 3], alone[2].noise[k][:, 0])
+    shared = fresh()
+    two = SensorSuite(stack_vehicles([veh, veh]), opts, [shared, shared], 40, 50.0)
+    assert not np.array_equal(two.noise["gyro"][:, 0], two.noise["gyro"][:, 1])
