@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark (not a test): the realistic closed loop (EKF + high-pass W + 50 Hz LQR, 500 Hz RK4 plant)
+"""Benchmark (not a test): the realistic closed loop (EKF + high-pass W + 50 Hz LQR, 200 Hz RK4 plant)
 for 1000 vehicles x 10 s in ONE vectorised batch must take <= 10 s on this 2-core machine; printed
 next to the same vehicles flown one at a time (``--single`` of them, timed and scaled to 1000).
 
@@ -60,7 +60,7 @@ def main() -> int:
     t0 = time.perf_counter()
     out = run_chunk(payload(0, a.n))
     t_batch = time.perf_counter() - t0
-    ok = sum(1 for m in out if not m["diverged"])
+    ok = sum(1 for m in out if not m["thesis_lqr"]["diverged"])   # one dict per controller flown
     k = max(1, min(a.single, a.n))
     t0 = time.perf_counter()
     for i in range(k):

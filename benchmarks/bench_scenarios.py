@@ -7,10 +7,11 @@ Times ``sim.chapter4.scenarios_stage`` twice in the same process on the same veh
 - before: the scenarios flown one by one (nine single-vehicle ``simulate`` calls) with the
   simulator of revision ``--baseline-rev`` (``sim/simulate.py`` and ``sim/scenarios.py`` read with
   ``git show``: per-step numpy controller and motor chain, a design per scenario);
-- after: the current stage (one 'rows' batch of all scenarios, one design).
+- after: the current stage (one 'rows' batch of all scenarios, one design, no sensor simulation,
+  at the current plant rate).
 
-Figures and checks are built in both. Prints wall and CPU seconds [s], the speed-up and whether
-``results`` and ``checks`` are identical.
+Figures and checks are built in both. Prints wall and CPU seconds [s], the speed-up, and whether
+``results`` and ``checks`` are identical when the current stage runs at the baseline's plant rate.
 """
 from __future__ import annotations
 
@@ -46,8 +47,9 @@ def baseline_runner(rev: str):
         "from sim.simulate import", "from _baseline_simulate import"))
     assert old_scen.simulate is old_sim.simulate
 
-    def run(names, vehicle, seed=0, duration=None):
+    def run(names, vehicle, seed=0, duration=None, **_):   # measure=...: the old stage always measured
         return {n: old_scen.run_scenario(n, vehicle, duration=duration, seed=seed) for n in names}
+    run.plant_rate = old_scen.PLANT_RATE
     return run
 
 
@@ -77,11 +79,15 @@ def main(argv=None):
         return 0
     with mock.patch.object(scenarios, "run_scenarios", run):
         w0, c0, old = _timed(lambda: chapter4.scenarios_stage(veh, seed=0), args.repeat)
-    same = all(json.dumps(old[k], sort_keys=True) == json.dumps(new[k], sort_keys=True)
+    with mock.patch.object(scenarios, "PLANT_RATE", run.plant_rate):
+        same_rate = chapter4.scenarios_stage(veh, seed=0)
+    same = all(json.dumps(old[k], sort_keys=True) == json.dumps(same_rate[k], sort_keys=True)
                for k in ("results", "checks"))
-    print(f"before ({args.baseline_rev}, one simulate per scenario): {w0:6.2f} s wall, {c0:6.2f} s CPU")
-    print(f"after  (one batch, 'rows' engine)            : {w1:6.2f} s wall, {c1:6.2f} s CPU")
-    print(f"speed-up: {w0 / w1:.1f}x wall, {c0 / c1:.1f}x CPU; results and checks identical: {same}")
+    print(f"before ({args.baseline_rev}, one simulate per scenario, {run.plant_rate:g} Hz): "
+          f"{w0:6.2f} s wall, {c0:6.2f} s CPU")
+    print(f"after  (one batch, 'rows' engine, {scenarios.PLANT_RATE:g} Hz)      : {w1:6.2f} s wall, {c1:6.2f} s CPU")
+    print(f"speed-up: {w0 / w1:.1f}x wall, {c0 / c1:.1f}x CPU; results and checks identical at "
+          f"{run.plant_rate:g} Hz: {same}")
     return 0 if same else 1
 
 
