@@ -21,16 +21,29 @@ import tempfile
 import time
 from pathlib import Path
 
+try:
+    import resource
+except ImportError:  # pragma: no cover - not Unix: no CPU times
+    resource = None
+
 ROOT = Path(__file__).resolve().parent.parent
 COLD_TARGET_S = 20.0
 WARM_TARGET_S = 1.0
 
 
-def timed(cmd) -> float:
-    """Wall seconds of one subprocess run (output discarded; a failure raises)."""
-    t0 = time.perf_counter()
+def timed(cmd, cpu: bool = False):
+    """Wall seconds of one subprocess run (output discarded; a failure raises); with ``cpu``
+    ``(wall, CPU seconds of the run and its worker processes)`` (less sensitive to the load)."""
+    def spent():
+        if resource is None:
+            return float("nan")
+        r = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return r.ru_utime + r.ru_stime
+
+    c0, t0 = spent(), time.perf_counter()
     subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    return (wall, spent() - c0) if cpu else wall
 
 
 def main() -> int:
@@ -43,7 +56,7 @@ def main() -> int:
     base = [timed([sys.executable, "-c", "import numpy"]) for _ in range(a.n)]
     out = Path(tempfile.mkdtemp(prefix="aliv3-cold-")) / "out"
     run = [sys.executable, str(ROOT / "pipeline.py"), "run", "--campaign", a.campaign, "--out", str(out), "-q"]
-    cold = timed(run)
+    cold, cold_cpu = timed(run, cpu=True)
     stages = json.loads((out / "manifest.json").read_text())["stages"]
     warm = [timed(run) for _ in range(a.n)]
     serial = None
@@ -53,7 +66,8 @@ def main() -> int:
                         "--out", str(out1), "-q", "--jobs", "1"])
     b, w = statistics.median(base), statistics.median(warm)
     print(f"baseline: python + numpy start-up {b:7.3f} s (median of {a.n})")
-    print(f"cold run                          {cold:7.2f} s   ({cold / b:.0f} x baseline)")
+    print(f"cold run                          {cold:7.2f} s   ({cold / b:.0f} x baseline; "
+          f"{cold_cpu:.1f} CPU-s in all processes)")
     for name, m in sorted(stages.items(), key=lambda kv: -float(kv[1].get("seconds", 0))):
         print(f"  {name:<28} {float(m.get('seconds', 0)):7.2f} s")
     if serial is not None:
