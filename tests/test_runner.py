@@ -193,3 +193,26 @@ def test_bench_stderr_converted_with_its_unit(tmp_path, cli):
     p = yaml.safe_load((tmp_path / "out" / "params.yaml").read_text())
     assert p["vehicle"]["arm_length"]["value"] == pytest.approx(0.3)
     assert p["vehicle"]["arm_length"]["stderr"] == pytest.approx(0.001)
+
+
+def test_rewritten_params_yaml_renews_the_keys_of_the_stages_after_it(tmp_path, cli):
+    """A key of a stage after params computed before params.yaml is rewritten in the same run is not
+    reused after it (those keys hash params.yaml's bytes)."""
+    import time
+
+    from aliv3_ident.core.results import StageResult
+    from aliv3_ident.ingest.campaign import load_campaign
+    from aliv3_ident.pipeline.graph import STAGES
+    from aliv3_ident.pipeline.runner import Runner
+
+    camp, out = _camp(tmp_path), tmp_path / "out"
+    assert cli("run", "--campaign", camp, "--out", out)[0] == 0
+    r = Runner(load_campaign(camp), out, STAGES, echo=lambda *a: None)
+    r.manifest = r._load_manifest()
+    before = {n: r.key(n) for n in ("export", "scenarios", "inertia")}
+    assert r.up_to_date("export")
+    r._finish("params", StageResult(files={"params.yaml": "vehicle: {}\n"}), time.perf_counter())
+    after = {n: r.key(n) for n in ("export", "scenarios", "inertia")}
+    assert after["export"] != before["export"] and after["scenarios"] != before["scenarios"]
+    assert after["inertia"] == before["inertia"]          # an identification stage does not read it
+    assert not r.up_to_date("export")

@@ -625,6 +625,9 @@ class Runner:
         outputs = self._write(sid, res)
         if "params.yaml" in res.files:
             self.__dict__.pop("_params_cache", None)
+            # the keys of the stages after params hash params.yaml's bytes: recompute them
+            for n in [n for n in self._keys if self.stages[n].role == "model"]:
+                del self._keys[n]
         dt = time.perf_counter() - t0
         self.manifest["stages"][sid] = {
             "key": self.key(name), "ran_at": time.strftime("%Y-%m-%dT%H:%M:%S"), "seconds": round(dt, 3),
