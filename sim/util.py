@@ -1,7 +1,8 @@
 """Small helpers shared by the simulator modules: JSON conversion, checks, figures, dotted lookups.
 
 The simulator never imports aliv3_ident (it must run from a parameter file alone), so it keeps
-its own copy of these four helpers; every sim module uses the ones here.
+its own copy of the JSON, check and lookup helpers; the figure factory and :func:`png_bytes` here
+are the only ones (the identification figures and the runner use them too).
 """
 
 from __future__ import annotations

@@ -1,46 +1,23 @@
-"""One figure factory for every identification and report figure (no pyplot global state)."""
+"""The identification figures' factory (the simulator's, :func:`sim.util.new_figure`, with wider
+default margins) and the plain-text labels of log axes (no pyplot global state)."""
 
 from __future__ import annotations
 
 import copy
 import re
 
-__all__ = ["new_figure", "inch_margins", "light_log_ticks", "plain_log_label", "INCHES", "STYLE"]
+__all__ = ["new_figure", "light_log_ticks", "plain_log_label", "INCHES"]
 
-#: bins of the linear axes' tick locators (``MaxNLocator(nbins=...)``: about 5 ticks)
-TICK_BINS = 4
-#: matplotlib rc settings of every figure the identification stages draw
-STYLE = {"axes.grid": True, "grid.alpha": 0.3, "font.size": 9, "legend.fontsize": 8,
-         "axes.titlesize": 10, "axes.titley": 1.0, "figure.dpi": 110}
-
-
-#: fixed margins [in] of :func:`new_figure` ``inches``: y tick labels of up to ~8 characters and a
-#: y label on the left, x tick labels and label below, one title line above
+#: fixed margins [in] of :func:`new_figure` ``inches`` for the identification figures: y tick labels
+#: of up to ~8 characters and a y label on the left, x tick labels and label below, one title line
+#: above (a little wider than the simulator's defaults, ``sim.util.INCHES``)
 INCHES = {"left": 0.85, "right": 0.15, "bottom": 0.5, "top": 0.32, "wgap": 0.8, "hgap": 0.5}
 
 
-def inch_margins(figsize, nrows: int = 1, ncols: int = 1, **inches) -> dict:
-    """``Figure.subplots_adjust`` fractions of margins and gaps given in inches (defaults :data:`INCHES`).
-
-    Parameters
-    ----------
-    figsize : (float, float)
-        Figure size [in].
-    nrows, ncols : int
-        Grid of axes.
-    **inches : float
-        ``left``, ``right``, ``bottom``, ``top`` margins and ``wgap``/``hgap`` between axes [in].
-    """
-    m = {**INCHES, **inches}
-    W, H = figsize
-    aw = (W - m["left"] - m["right"] - m["wgap"] * (ncols - 1)) / ncols
-    ah = (H - m["bottom"] - m["top"] - m["hgap"] * (nrows - 1)) / nrows
-    return {"left": m["left"] / W, "right": 1 - m["right"] / W, "bottom": m["bottom"] / H,
-            "top": 1 - m["top"] / H, "wspace": m["wgap"] / aw, "hspace": m["hgap"] / ah}
-
-
 def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=None, inches=None, **subplot_kw):
-    """A matplotlib ``Figure`` and its axes, built without pyplot.
+    """A matplotlib ``Figure`` and its axes, built without pyplot: :func:`sim.util.new_figure` (one
+    style, tick density and margin rule for every figure of a run) with the margin defaults
+    :data:`INCHES`.  Imported when called, so that importing this module loads no numpy.
 
     Parameters
     ----------
@@ -50,30 +27,18 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize=(6.4, 4.0), margins=No
         Size in inches (the runner saves at 110 dpi).
     margins : dict, optional
         Fixed ``Figure.subplots_adjust`` fractions (left, right, bottom, top, wspace, hspace)
-        instead of matplotlib's constrained layout, which costs a second drawing pass (~30 % of
-        the saving time): for the multi-panel figures drawn many times per run.
+        instead of matplotlib's constrained layout.
     inches : dict, optional
-        The same as margins in inches (:func:`inch_margins`; ``{}`` for the defaults :data:`INCHES`).
+        The same as margins in inches (``{}`` for the defaults :data:`INCHES`).
 
     Returns
     -------
     (Figure, Axes or array of Axes)
     """
-    import matplotlib
-    from matplotlib.figure import Figure
+    from sim.util import new_figure as _new_figure
 
-    if inches is not None:
-        margins = inch_margins(figsize, nrows, ncols, **inches)
-    with matplotlib.rc_context(STYLE):
-        fig = Figure(figsize=figsize, layout=None if margins else "constrained")
-        if margins:
-            fig.subplots_adjust(**margins)
-        axes = fig.subplots(nrows, ncols, squeeze=True, **subplot_kw)
-    for ax in getattr(axes, "flat", [axes]):
-        # 3 to 5 ticks per linear axis instead of matplotlib's up to 11: tick artists are most
-        # of the drawing time (a 6-panel figure: 0.60 s -> 0.38 s); log axes get their own locator
-        ax.locator_params(nbins=TICK_BINS, min_n_ticks=3)
-    return fig, axes
+    return _new_figure(nrows, ncols, figsize=figsize, margins=margins,
+                       inches=None if inches is None else {**INCHES, **inches}, **subplot_kw)
 
 
 _SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
