@@ -134,3 +134,15 @@ def test_quiet_progress_shows_nothing():
     p.finish("a")
     p.close()
     assert stream.getvalue() == ""
+
+
+def test_without_workers_a_stage_that_must_run_runs_in_this_process(tmp_path):
+    """run_parallel with no pool (every stage was up to date when the run started) still runs a
+    stage that turns out to need it, in the parent, and lands it."""
+    from aliv3_ident.pipeline.parallel import run_parallel
+
+    r = _toy_runner(tmp_path, [StageDef("a", _quick), StageDef("b", _quick, after=("a",))])
+    r.manifest = r._load_manifest()
+    out = {o.name: o for o in run_parallel(r, ["a", "b"], None)}
+    assert out["a"].status == "ran" and out["a"].result.results["pid"] == os.getpid()
+    assert json.loads((tmp_path / "out" / "manifest.json").read_text())["stages"].keys() >= {"a", "b"}

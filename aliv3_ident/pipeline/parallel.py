@@ -4,9 +4,9 @@ A stage is a pure function of its :class:`~aliv3_ident.core.results.StageInput`,
 whose upstream stages have finished may run while others run.  Only the parent process (the
 runner) reads and writes the output folder: it builds each input, a worker computes the result
 and renders its figures to PNG bytes, and the parent writes the outputs atomically and updates
-the manifest, one stage at a time.  Workers are forked once per run, after the heavy libraries
-are imported, so each starts in milliseconds and none imports numpy, pandas or matplotlib
-again (a fork is copy-on-write; Linux).  ``--jobs 1`` runs every stage in the parent.
+the manifest, one stage at a time.  Workers are forked once per run, before the logs are read
+(:func:`start_pool`): they inherit numpy and pandas and import the rest of :data:`PRELOAD` while the
+parent ingests (a fork is copy-on-write; Linux).  ``--jobs 1`` runs every stage in the parent.
 """
 
 from __future__ import annotations
@@ -19,10 +19,9 @@ from aliv3_ident.core.results import StageResult
 
 __all__ = ["fork_available", "default_jobs", "compute", "preload", "Pool", "start_pool", "run_parallel"]
 
-#: libraries imported once in the parent before the workers are forked, because nearly every stage
-#: needs them (~1.5 s on the 2-core reference machine); the ones only some stages need (statsmodels
-#: for the motors branch, scipy.signal for noise, ~1.2 s each) are imported by the worker that runs
-#: such a stage, at the same time as the other worker computes
+#: libraries every worker imports when it starts, because nearly every stage needs them; the ones
+#: only some stages need (statsmodels for the fits, python-control for the linear analyses, ~1 s
+#: each) are imported by the worker that first runs such a stage
 PRELOAD = ("numpy", "pandas", "scipy.linalg", "matplotlib.figure", "matplotlib.backends.backend_agg", "yaml")
 
 
@@ -94,8 +93,7 @@ def compute(name: str, func, inp) -> StageResult:
 
 
 def preload() -> None:
-    """Import ``PRELOAD`` so that forked workers inherit it (the stage modules are already
-    imported with the stage graph)."""
+    """Import :data:`PRELOAD` (a worker's initialiser; the stage modules come with the fork)."""
     import importlib
 
     import matplotlib
@@ -112,12 +110,6 @@ def _noop() -> int:
     return os.getpid()
 
 
-def _worker_init() -> None:
-    """Initialiser of an early-forked worker: imports :data:`PRELOAD` itself, while the parent reads
-    the logs (the parent has imported numpy and pandas only)."""
-    preload()
-
-
 def start_pool(jobs: int) -> "Pool":
     """Fork ``jobs`` workers now, before the logs are read: each imports :data:`PRELOAD` (~1 s)
     while the parent ingests, instead of the parent importing it between ingest and the first
@@ -131,7 +123,7 @@ def start_pool(jobs: int) -> "Pool":
     import numpy  # noqa: F401
     import pandas  # noqa: F401
 
-    return Pool(jobs, init=_worker_init)
+    return Pool(jobs)
 
 
 class Pool:
@@ -141,24 +133,20 @@ class Pool:
     Parameters
     ----------
     jobs : int
-        Worker processes.
-    init : callable, optional
-        Run by each worker when it starts (e.g. imports, :func:`start_pool`).
+        Worker processes; each runs :func:`preload` when it starts.
     """
 
-    def __init__(self, jobs: int, init=None):
+    def __init__(self, jobs: int):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
         self.jobs = int(jobs)
         self.ex = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("fork"),
-                                      initializer=init)
+                                      initializer=preload)
         # with fork, the executor forks all its workers at the first submit (before it starts its
-        # own thread): do it now, before the parent starts any thread of its own; with an
-        # initialiser, do not wait for it
-        f = self.ex.submit(_noop)
-        if init is None:
-            f.result()
+        # own thread): do it now, before the parent starts any thread of its own (no need to wait
+        # for the workers' imports)
+        self.ex.submit(_noop)
 
     def submit(self, name: str, func, inp):
         """A future of :func:`compute` (``name``, ``func``, ``inp``) in a worker.
@@ -212,9 +200,9 @@ def run_parallel(runner, names: list, pool: "Pool | None" = None) -> list:
         The runner (holds the folder lock).
     names : list of str
         Stages in dependency order.
-    pool : Pool, optional
-        Workers already started (:func:`start_pool`; the caller closes them); default: forked
-        here when the first stage has to run, and closed at the end.
+    pool : Pool or None
+        The workers (:func:`start_pool`; the caller closes them).  None when every stage was up
+        to date at the start of the run: a stage that must run after all runs in this process.
 
     Returns
     -------
@@ -226,52 +214,46 @@ def run_parallel(runner, names: list, pool: "Pool | None" = None) -> list:
     inside = set(names)
     rank = _rank(runner, names)
     pending, done, running, outcomes = list(names), set(), {}, {}
-    own, error = pool is None, None
-    try:
-        while pending or running:
-            ready = sorted((n for n in pending
-                            if all(a in done or a not in inside for a in runner.stages[n].after)),
-                           key=lambda n: -rank[n])
-            for n in ready if error is None else ():
-                o = runner._up_to_date_outcome(n)
-                if o is None:
-                    if len(running) >= runner.jobs:
-                        continue
-                    sd = runner.stages[n]
-                    reason = runner.skip_reason(n)
-                    if reason:
-                        runner.starting(n)
-                        o = runner._finish(n, StageResult(skipped=reason), time.perf_counter())
-                    else:
-                        if pool is None:   # forked before the progress bar starts its thread
-                            runner.echo(f"{'workers':<14} starting {runner.jobs} processes ...")
-                            preload()
-                            pool = Pool(runner.jobs)
-                        runner.starting(n)
-                        t0 = time.perf_counter()
-                        running[pool.submit(n, sd.func, runner._input(sd))] = (n, t0)
-                        pending.remove(n)
-                        continue
-                outcomes[n] = o
-                done.add(n)
-                pending.remove(n)
-            if not running:
-                if error is not None or not pending or not ready:
-                    break
-                continue
-            finished, _ = wait(running, return_when=FIRST_COMPLETED)
-            for f in finished:
-                n, t0 = running.pop(f)
-                try:
-                    res = f.result()
-                except BaseException as e:  # the first error wins; the running stages still land
-                    error = error or e
+    error = None
+    while pending or running:
+        ready = sorted((n for n in pending
+                        if all(a in done or a not in inside for a in runner.stages[n].after)),
+                       key=lambda n: -rank[n])
+        for n in ready if error is None else ():
+            o = runner._up_to_date_outcome(n)
+            if o is None:
+                if len(running) >= runner.jobs:
                     continue
-                outcomes[n] = runner._finish(n, res, t0)
-                done.add(n)
-        if error is not None:
-            raise error
-    finally:
-        if own and pool is not None:
-            pool.close(cancel=True)
+                sd = runner.stages[n]
+                reason = runner.skip_reason(n)
+                if reason:
+                    runner.starting(n)
+                    o = runner._finish(n, StageResult(skipped=reason), time.perf_counter())
+                elif pool is None:
+                    o = runner.run_stage(n)
+                else:
+                    runner.starting(n)
+                    t0 = time.perf_counter()
+                    running[pool.submit(n, sd.func, runner._input(sd))] = (n, t0)
+                    pending.remove(n)
+                    continue
+            outcomes[n] = o
+            done.add(n)
+            pending.remove(n)
+        if not running:
+            if error is not None or not pending or not ready:
+                break
+            continue
+        finished, _ = wait(running, return_when=FIRST_COMPLETED)
+        for f in finished:
+            n, t0 = running.pop(f)
+            try:
+                res = f.result()
+            except BaseException as e:  # the first error wins; the running stages still land
+                error = error or e
+                continue
+            outcomes[n] = runner._finish(n, res, t0)
+            done.add(n)
+    if error is not None:
+        raise error
     return [outcomes[n] for n in names if n in outcomes]
