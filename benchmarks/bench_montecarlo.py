@@ -37,9 +37,9 @@ def main() -> int:
     if a.skip_batch:
         return stage_bench(a)
 
-    from sim.montecarlo import _split_settings, draw_vehicles, run_chunk
-    from sim.params import load_params
-    from sim.realistic import design_realistic
+    from sim.stages.montecarlo import _split_settings, draw_vehicles, run_chunk
+    from sim.plant.params import load_params
+    from sim.stages.realistic import design_realistic
 
     import yaml
 
@@ -73,7 +73,7 @@ def main() -> int:
     print(f"{a.n} single runs (scaled):                 {t_single * a.n:7.1f} s   ratio single/batch = "
           f"{t_single * a.n / t_batch:5.1f}x")
     if a.workers and a.workers > 1:
-        from sim.montecarlo import _execute
+        from sim.stages.montecarlo import _execute
 
         half = (a.n + a.workers - 1) // a.workers
         pls = [payload(i, min(a.n, i + half)) for i in range(0, a.n, half)]
@@ -91,8 +91,8 @@ def stage_bench(a) -> int:
         return 0
     import yaml
 
-    from sim.montecarlo import montecarlo_stage
-    from sim.params import load_params
+    from sim.stages.montecarlo import montecarlo_stage
+    from sim.plant.params import load_params
 
     tree = yaml.safe_load(open(a.params, encoding="utf-8"))
     nominal = load_params(a.params)

@@ -2,10 +2,10 @@
 
     python benchmarks/bench_scenarios.py [--params PATH] [--repeat 1] [--baseline-rev 0272584]
 
-Times ``sim.chapter4.scenarios_stage`` twice in the same process on the same vehicle:
+Times ``sim.stages.chapter4.scenarios_stage`` twice in the same process on the same vehicle:
 
 - before: the scenarios flown one by one (nine single-vehicle ``simulate`` calls) with the
-  simulator of revision ``--baseline-rev`` (``sim/simulate.py`` and ``sim/scenarios.py`` read with
+  simulator of revision ``--baseline-rev`` (``sim/plant/simulate.py`` and ``sim/analysis/scenarios.py`` read with
   ``git show``: per-step numpy controller and motor chain, a design per scenario);
 - after: the current stage (one 'rows' batch of all scenarios, one design, no sensor simulation,
   at the current plant rate).
@@ -27,8 +27,9 @@ from unittest import mock
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sim import chapter4, scenarios  # noqa: E402
-from sim.params import load_params  # noqa: E402
+from sim.stages import chapter4  # noqa: E402
+from sim.analysis import scenarios  # noqa: E402
+from sim.plant.params import load_params  # noqa: E402
 
 
 def _module(name: str, source: str) -> types.ModuleType:
@@ -42,9 +43,9 @@ def baseline_runner(rev: str):
     """``run_scenarios`` replacement flying each scenario alone with revision ``rev``'s simulator."""
     show = lambda p: subprocess.run(["git", "show", f"{rev}:{p}"], cwd=ROOT, check=True,  # noqa: E731
                                     capture_output=True, text=True).stdout
-    old_sim = _module("_baseline_simulate", show("sim/simulate.py"))
-    old_scen = _module("_baseline_scenarios", show("sim/scenarios.py").replace(
-        "from sim.simulate import", "from _baseline_simulate import"))
+    old_sim = _module("_baseline_simulate", show("sim/plant/simulate.py"))
+    old_scen = _module("_baseline_scenarios", show("sim/analysis/scenarios.py").replace(
+        "from sim.plant.simulate import", "from _baseline_simulate import"))
     assert old_scen.simulate is old_sim.simulate
 
     def run(names, vehicle, seed=0, duration=None, **_):   # measure=...: the old stage always measured

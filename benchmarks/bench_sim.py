@@ -26,12 +26,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sim.control import Q6, R6, STATES6_INDEX, LQRController, lqrd  # noqa: E402
-from sim.linearize import linearize, reduce_to_6  # noqa: E402
-from sim.model import MotorOptions, hover_trim, motor_command  # noqa: E402
-from sim.params import load_params  # noqa: E402
-from sim.sensors import SensorOptions  # noqa: E402
-from sim.simulate import simulate, simulate_batch  # noqa: E402
+from sim.control.lqr import Q6, R6, STATES6_INDEX, LQRController, lqrd  # noqa: E402
+from sim.control.linearize import linearize, reduce_to_6  # noqa: E402
+from sim.plant.model import MotorOptions, hover_trim, motor_command  # noqa: E402
+from sim.plant.params import load_params  # noqa: E402
+from sim.plant.sensors import SensorOptions  # noqa: E402
+from sim.plant.simulate import simulate, simulate_batch  # noqa: E402
 
 PLANT_HZ, CTRL_HZ, DURATION = 500.0, 50.0, 10.0
 

@@ -1,18 +1,18 @@
 """Interfaces of the closed loop's parts (in the manner of RotorPy): sensor, estimator, controller.
 
-:class:`sim.closedloop.ClosedLoop` composes them into the callable that :func:`sim.simulate.simulate_batch`
+:class:`sim.analysis.closedloop.ClosedLoop` composes them into the callable that :func:`sim.plant.simulate.simulate_batch`
 calls at the control rate; every part works on N vehicles at once (leading axis N). Units are SI
 (m, m/s, rad, rad/s, m/s^2), PWM in microseconds. The 6-state vector of the thesis's realistic loop is
 ``X = [W, P, Q, Z, phi, theta]`` [m/s, rad/s, rad/s, m, rad, rad].
 
 Implementations in sim:
 
-- :class:`Sensor`: :class:`sim.closedloop.TrueStateChannel` (ideal Z and W),
-  :class:`sim.closedloop.VerticalAccelChannel` (vertical accelerometer); the IMU, compass and barometer
-  of :class:`sim.sensors.SensorSuite` are sampled by the simulator itself and arrive in ``measurements``.
-- :class:`Estimator`: :class:`sim.closedloop.RealisticEstimator` (EKF of Algorithm 4.1, gyro rates,
+- :class:`Sensor`: :class:`sim.analysis.closedloop.TrueStateChannel` (ideal Z and W),
+  :class:`sim.analysis.closedloop.VerticalAccelChannel` (vertical accelerometer); the IMU, compass and barometer
+  of :class:`sim.plant.sensors.SensorSuite` are sampled by the simulator itself and arrive in ``measurements``.
+- :class:`Estimator`: :class:`sim.analysis.closedloop.RealisticEstimator` (EKF of Algorithm 4.1, gyro rates,
   high-pass W, optional HeightKF); template :class:`GyroPassThrough` below.
-- :class:`Controller`: :class:`sim.controllers.StateFeedbackLQR` (u = u0 - K (X_hat - X_ref));
+- :class:`Controller`: :class:`sim.control.controllers.StateFeedbackLQR` (u = u0 - K (X_hat - X_ref));
   template :class:`HoldTrim` below.
 """
 from __future__ import annotations
@@ -33,7 +33,7 @@ class Sensor(Protocol):
     reset(n)
         Start a run of ``n`` vehicles (fresh noise streams and internal state).
     measure(t, x, rng=None) -> dict
-        ``t`` time [s]; ``x`` (N, 12) true states (SI, ``sim.model.STATE_NAMES``); ``rng`` an optional
+        ``t`` time [s]; ``x`` (N, 12) true states (SI, ``sim.plant.model.STATE_NAMES``); ``rng`` an optional
         ``numpy.random.Generator`` (a channel may use its own seeded streams instead). Returns
         ``{name: (N, ...) array}`` in SI units (e.g. ``accel_z`` [m/s^2], ``z_true`` [m]); the entries
         are merged into the measurements handed to the estimator.
@@ -87,7 +87,7 @@ class Controller(Protocol):
 class GyroPassThrough:
     """Template :class:`Estimator`: P, Q from the gyroscopes, W, Z, phi, theta from ideal channels.
 
-    Needs the ``w_true`` [m/s] and ``z_true`` [m] entries of :class:`sim.closedloop.TrueStateChannel`;
+    Needs the ``w_true`` [m/s] and ``z_true`` [m] entries of :class:`sim.analysis.closedloop.TrueStateChannel`;
     phi and theta are taken as zero [rad] (replace them by your attitude filter).
     """
 

@@ -170,7 +170,7 @@ def png_bytes(fig, *, release: bool = True) -> bytes:
     layout engine twice (a dry pass, then the real one); the canvas draws it once with the same
     layout (pixel-identical PNGs on every figure of a run, ~10 % less CPU).  A canvas the figure
     already has at that resolution is reused (with its text-metrics cache: a figure redrawn with
-    new data, as :class:`sim.figures.StatesFigure`, costs a third less).
+    new data, as :class:`sim.stages.figures.StatesFigure`, costs a third less).
 
     Parameters
     ----------

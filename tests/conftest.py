@@ -64,6 +64,6 @@ def params_path():
 @pytest.fixture(scope="session")
 def veh():
     """The simulator's Vehicle loaded from the thesis params fixture."""
-    from sim.params import load_params
+    from sim.plant.params import load_params
 
     return load_params(PARAMS_THESIS)

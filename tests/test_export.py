@@ -367,9 +367,9 @@ def test_cli_export_writes_the_exports_folder(tmp_path, cli):
 
 # ----------------------------------------------------------------------------- one reader, SI file
 def test_export_numbers_are_the_simulators(params):
-    """build_model takes its numbers from sim.params: the same K_T, gravity, lines as the Vehicle."""
+    """build_model takes its numbers from sim.plant.params: the same K_T, gravity, lines as the Vehicle."""
     from aliv3_ident.export.model import build_model
-    from sim.params import Vehicle
+    from sim.plant.params import Vehicle
 
     m = build_model(params)
     veh = Vehicle.from_dict(params)
@@ -406,10 +406,10 @@ def test_matlab_rpm_lines_are_converted_at_the_edge(params, files):
 
 
 def test_schema_pins_the_units_sim_params_expects():
-    """The JSON Schema and sim.params.SI_UNITS are the same table of SI units."""
+    """The JSON Schema and sim.plant.params.SI_UNITS are the same table of SI units."""
     from aliv3_ident.model.params import load_schema
 
-    from sim.params import SI_UNITS
+    from sim.plant.params import SI_UNITS
 
     schema = load_schema()
 

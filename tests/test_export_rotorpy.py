@@ -1,6 +1,6 @@
 """The RotorPy export in its real consumer (rotorpy's Multirotor and Imu).
 
-1. Trajectory: RotorPy's Multirotor built from the exported module and our nonlinear model (sim.model)
+1. Trajectory: RotorPy's Multirotor built from the exported module and our nonlinear model (sim.plant.model)
    driven by the same rotor-speed commands (first-order motor lag, tau = 0.05 s, both) for 2 s from
    hover, through a roll and a pitch doublet that also excites yaw (Mz = Q2 - Q4 during the roll
    doublet).  Tolerance: 1e-6 m in position, 1e-6 rad in attitude, 1e-5 rad/s in rates (RotorPy's own
@@ -68,8 +68,8 @@ def _rotorpy_run(vehicle, w0):
 
 
 def _our_run(w0):
-    sim_params = pytest.importorskip("sim.params", reason="sim/ not importable")
-    sim_model = pytest.importorskip("sim.model", reason="sim/ not importable")
+    sim_params = pytest.importorskip("sim.plant.params", reason="sim/ not importable")
+    sim_model = pytest.importorskip("sim.plant.model", reason="sim/ not importable")
     veh = sim_params.load_params(FIXTURE)
     x = np.zeros(16)
     x[12:] = w0

@@ -1,5 +1,5 @@
 """The rotor spin convention: ``spin`` is the propeller's sense of rotation SEEN FROM ABOVE, its reaction
-torque sign is derived in one place (sim.params.spin_yaw_sign), and the default campaign's spins give
+torque sign is derived in one place (sim.plant.params.spin_yaw_sign), and the default campaign's spins give
 the thesis's torque equation Mz = -Q1 + Q2 + Q3 - Q4 (eq. 2.8) exactly as before (docs/conventions.md
 "Rotor spin", docs/thesis_errata.md E23).
 """
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sim.params import ParamsError, Vehicle, spin_yaw_sign
+from sim.plant.params import ParamsError, Vehicle, spin_yaw_sign
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = ROOT / "tests" / "fixtures" / "params_thesis.yaml"
@@ -53,7 +53,7 @@ def test_default_campaign_spins_reproduce_eq_2_8_exactly():
     assert "seen from above" in p["motors"]["1"]["spin"]["note"]
     assert list(v.yaw_sign) == [-1.0, 1.0, 1.0, -1.0]            # the simulator's signs, unchanged
     # the model's yaw moment is -Q1 + Q2 + Q3 - Q4, term by term
-    from sim.model import dynamics, stack_vehicles
+    from sim.plant.model import dynamics, stack_vehicles
 
     w = np.array([500.0, 610.0, 550.0, 640.0])
     x = np.zeros(12)
@@ -64,7 +64,7 @@ def test_default_campaign_spins_reproduce_eq_2_8_exactly():
 
 def test_appendix_c_yaw_row_signs_unchanged():
     """B[R, :] of the 12-state linear model: -, +, +, - (E5: the printed + for motor 1 is a sign error)."""
-    from sim.linearize import linearize
+    from sim.control.linearize import linearize
 
     _, v = _campaign_vehicle()
     b = linearize(v.replace(K_T=1.40e-5, K_Q=4.2e-7)).B[5]

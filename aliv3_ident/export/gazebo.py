@@ -10,7 +10,7 @@ Both plugins (read in PX4-SITL_gazebo-classic ``src/gazebo_motor_model.cpp`` and
 with turningDirection ccw = +1, cw = -1: the plugins' torque on the airframe is -dir*Q about z up, the
 reaction of a propeller turning ccw seen from above.  Gazebo's label is the physical spin, as
 params.yaml's (docs/conventions.md "Rotor spin"), so turningDirection is written from the model's torque
-sign (dir = -(sign of the torque about z up) = sim.params.spin_yaw_sign), which makes it params.yaml's
+sign (dir = -(sign of the torque about z up) = sim.plant.params.spin_yaw_sign), which makes it params.yaml's
 label; motorConstant = K_T (N/(rad/s)^2), momentConstant = K_Q/K_T (m).
 
 Each model has a base link (the vehicle minus the rotors' and tilt links' share of mass and inertia, so
@@ -165,7 +165,7 @@ def split_mass(m: Model, rotor_mass: float, radius: float, tilt_mass: float = DE
 def turning_direction(r) -> str:
     """Gazebo's turningDirection: 'ccw' (+1) when the model's rotor torque about z up is -Q, else 'cw'.
 
-    The plugins' torque is -dir*Q about z up, so dir = -yaw_sign_flu = yaw_sign (sim.params.spin_yaw_sign):
+    The plugins' torque is -dir*Q about z up, so dir = -yaw_sign_flu = yaw_sign (sim.plant.params.spin_yaw_sign):
     the physical spin seen from above, i.e. params.yaml's label (no relabelling).
 
     Parameters

@@ -38,7 +38,7 @@ def export_json(params: dict, m: Model) -> dict[str, str]:
         "header": header_lines(m, "JSON", FRAME),
         "status": m.status_table(),
         "spin": {"convention": "sense of rotation seen from above; reaction torque about body z (down) = "
-                               "yaw_sign*K_Q*w^2, yaw_sign +1 for ccw, -1 for cw (sim.params.spin_yaw_sign)",
+                               "yaw_sign*K_Q*w^2, yaw_sign +1 for ccw, -1 for cw (sim.plant.params.spin_yaw_sign)",
                  "yaw_sign": {r.id: r.yaw_sign for r in m.rotors}},
         "tilt": None if m.tilt is None else m.tilt.summary(),
     }

@@ -121,7 +121,7 @@ def export_matlab(m: Model) -> dict[str, str]:
         s.set("spin", "{" + ", ".join(_str(r.spin) for r in m.rotors) + "}", "",
               "sense of rotation seen from above, rotor 1..n", "given", "given: motors.<i>.spin")
         s.set("yaw_sign", np.array([r.yaw_sign for r in m.rotors], float), "1",
-              "Mz = sum(yaw_sign .* K_Q .* w.^2), body z down: +1 ccw, -1 cw seen from above (sim.params."
+              "Mz = sum(yaw_sign .* K_Q .* w.^2), body z down: +1 ccw, -1 cw seen from above (sim.plant.params."
               "spin_yaw_sign)", "given", "given: motors.<i>.spin")
         for field, attr, unit, what, scale in (
                 ("rpmv_slope", "rpmv_slope", "rpm/(V*us)", "motor line w/V = slope*PWM + intercept",
@@ -151,7 +151,7 @@ def export_matlab(m: Model) -> dict[str, str]:
     if m.tilt is not None:
         t = m.tilt
         s.comment("--- tilt: rotors on the swivel arms; theta_i about body y, then phi_i about the turned arm's x;")
-        s.comment("    rotor frame R_y(theta_i)*R_x(phi_i) (sim/tilt.py); servo chain: limit -> quantiser -> lag/rate")
+        s.comment("    rotor frame R_y(theta_i)*R_x(phi_i) (sim/tilt/model.py); servo chain: limit -> quantiser -> lag/rate")
         s.lines.append(f"{var}.tilt = struct();")
         s.set("tilt.rotors", np.array([float(i) for i in t.rotors]), "1", "ids of the tilting rotors", "given",
               "given: vehicle.tilt.tilted_rotors")

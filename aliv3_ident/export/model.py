@@ -8,7 +8,7 @@ Every exported number carries one of these statuses (stated in every export's he
 ``derived``     computed here from the values above (e.g. the top speed from an RPM/V line)
 ``defaulted``   absent from params.yaml: the exporter's default (e.g. drag coefficients = 0)
 
-The numbers come from :mod:`sim.params` (the one reader of params.yaml: unit-checked SI values, K_T
+The numbers come from :mod:`sim.plant.params` (the one reader of params.yaml: unit-checked SI values, K_T
 and K_Q derived from C_T and C_P there); this module reads only the status flags (``stage``,
 ``source``, ``assumed``, ``synthetic``) from the tree.  Consumers that want rpm get it converted in
 their exporter (MATLAB ``rpmv_*``, URDF ``kf``/``km``/``max_speed_kmh``).
@@ -27,7 +27,7 @@ import numpy as np
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.units import RPM  # rad/s per rpm (for the exporters' rpm edges)
-from sim.params import ParamsError, Quantities, Vehicle, noise_power, read_quantities, si_unit, spin_yaw_sign, \
+from sim.plant.params import ParamsError, Quantities, Vehicle, noise_power, read_quantities, si_unit, spin_yaw_sign, \
     uncertainty_sources
 
 C_FLU = np.diag([1.0, -1.0, -1.0])    # FRD -> FLU (and NED -> north-west-up)
@@ -68,7 +68,7 @@ class Val:
 @dataclass
 class Rotor:
     """One rotor, body FRD.  ``spin`` is its sense of rotation seen from above (params.yaml); ``yaw_sign``
-    the sign of its reaction torque about body z (down), from :func:`sim.params.spin_yaw_sign` (the one
+    the sign of its reaction torque about body z (down), from :func:`sim.plant.params.spin_yaw_sign` (the one
     definition: 'ccw' +1, 'cw' -1), Mz = sum(yaw_sign_i K_Q w_i^2) (docs/conventions.md "Rotor spin").
 
     Attributes
@@ -128,12 +128,12 @@ DEFAULT_STALL_TORQUE = 3.2 * 9.80665e-2
 
 @dataclass
 class Tilt:
-    """The swivel arms (params.yaml ``vehicle.tilt``, else sim.tilt's defaults, status 'defaulted').
+    """The swivel arms (params.yaml ``vehicle.tilt``, else sim.tilt.model's defaults, status 'defaulted').
 
     ``rotors``: ids of the tilting rotors; ``hub_offset`` (3,) [m] in the rotor frame, FRD, from the
     intersection of the two tilt axes (at the rotor position); ``theta_range``, ``phi_range`` (2,) [rad];
     ``servo``: {key of SERVO_KEYS: Val}.  theta_i turns arm i about body y (FRD; -y in FLU), phi_i the
-    motor tube about the turned arm's x; rotor frame R_y(theta_i) R_x(phi_i) (sim/tilt.py).
+    motor tube about the turned arm's x; rotor frame R_y(theta_i) R_x(phi_i) (sim/tilt/model.py).
 
     Attributes
     ----------
@@ -198,9 +198,9 @@ class Tilt:
 class Model:
     """Everything the exporters need, SI, with provenance.  Build it with :func:`build_model`.
 
-    ``vehicle`` is the simulator's :class:`sim.params.Vehicle` of the same file (None when the file
+    ``vehicle`` is the simulator's :class:`sim.plant.params.Vehicle` of the same file (None when the file
     is too incomplete for the simulator); ``uncertainty`` the relative standard deviations [1] of
-    :func:`sim.params.uncertainty_sources`.
+    :func:`sim.plant.params.uncertainty_sources`.
 
     Attributes
     ----------
@@ -224,7 +224,7 @@ class Model:
         Warnings for the exports.
     noise_set : str
         Noise set given to single-IMU consumers.
-    vehicle : sim.params.Vehicle or None
+    vehicle : sim.plant.params.Vehicle or None
         The simulator's vehicle of the same file.
     uncertainty : dict
         Relative standard deviations [1].
@@ -312,7 +312,7 @@ def _status(leaf: dict) -> str:
 
 
 def _val(q: Quantities, p: dict, key: str) -> Val | None:
-    """The SI value of ``key`` from sim.params (``q``) with the status flags of its leaf in ``p``."""
+    """The SI value of ``key`` from sim.plant.params (``q``) with the status flags of its leaf in ``p``."""
     if key not in q:
         return None
     leaf = _node(p, key) or {}
@@ -339,7 +339,7 @@ def params_sha256(text_or_obj) -> str:
 def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: str = "motors_on") -> Model:
     """Flatten a parsed params.yaml into a :class:`Model` (SI, FRD) with a status per value.
 
-    The numbers are :func:`sim.params.read_quantities`' (the simulator's reader; the Vehicle is built
+    The numbers are :func:`sim.plant.params.read_quantities`' (the simulator's reader; the Vehicle is built
     from the same values); only the status flags are read from ``p`` here.  Nothing is defaulted
     except the documented ``defaulted`` values (drag 0, sensor positions at the CG).
 
@@ -373,7 +373,7 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     try:
         m.vehicle = Vehicle.from_quantities(q, source="params.yaml")
     except ParamsError as e:
-        m.warnings.append(f"the simulator (sim.params) cannot load this params.yaml: {e}")
+        m.warnings.append(f"the simulator (sim.plant.params) cannot load this params.yaml: {e}")
     m.uncertainty = uncertainty_sources(p, noise=noise_set)
     vals = m.vals
 
@@ -419,7 +419,7 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     else:
         m.missing.append("vehicle.inertia")
         m.warnings.append("params.yaml has no complete 'vehicle.inertia' (Ixx, Iyy, Izz)")
-    # thrust and torque constants (sim.params derives them from C_T, C_P when the file lacks them)
+    # thrust and torque constants (sim.plant.params derives them from C_T, C_P when the file lacks them)
     for k in ("K_T", "K_Q"):
         key = f"propeller.{k}"
         if key in q.derived:
@@ -515,10 +515,10 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
 
 
 def _tilt(q: Quantities, p: dict, m: Model) -> Tilt | None:
-    """The swivel arms from ``vehicle.tilt`` (sim.params' values), defaults of sim.tilt / sim.servo for the
+    """The swivel arms from ``vehicle.tilt`` (sim.plant.params' values), defaults of sim.tilt.model / sim.plant.servo for the
     keys it lacks (status 'defaulted'); None when the model lacks the tilting rotors."""
-    from sim.servo import FUTABA_S3003
-    from sim.tilt import TiltGeometry
+    from sim.plant.servo import FUTABA_S3003
+    from sim.tilt.model import TiltGeometry
 
     g = (m.vehicle.tilt if m.vehicle is not None else None) or TiltGeometry()
     ids = [str(i + 1) for i in g.tilted]
@@ -534,7 +534,7 @@ def _tilt(q: Quantities, p: dict, m: Model) -> Tilt | None:
         return Val(default, unit, "defaulted", f"{what} (not in params.yaml)")
 
     geo = {k: val(f"vehicle.tilt.{k}", np.asarray(getattr(g, k), float), unit,
-                  f"sim.tilt.TiltGeometry default: {g.sources.get(k, '')}")
+                  f"sim.tilt.model.TiltGeometry default: {g.sources.get(k, '')}")
            for k, unit in (("hub_offset", "m"), ("theta_range", "rad"), ("phi_range", "rad"))}
     sv = m.vehicle.servo if m.vehicle is not None and m.vehicle.servo is not None else FUTABA_S3003
     defaults = {"model": sv.name, "rate_limit": sv.rate_limit, "time_constant": sv.tau, "travel": sv.travel,
@@ -542,7 +542,7 @@ def _tilt(q: Quantities, p: dict, m: Model) -> Tilt | None:
     srcs = {"time_constant": sv.sources.get("tau", "")}
     servo = {k: val(f"vehicle.tilt.servo.{k}", defaults[k], unit,
                     "placeholder: Futaba S3003 datasheet stall torque 3.2 kg*cm at 4.8 V" if k == "stall_torque"
-                    else f"sim.servo default: {srcs.get(k, sv.sources.get(k, sv.name))}")
+                    else f"sim.plant.servo default: {srcs.get(k, sv.sources.get(k, sv.name))}")
              for k, unit in SERVO_KEYS.items()}
     return Tilt(rotors=ids, hub_offset=geo["hub_offset"], theta_range=geo["theta_range"],
                 phi_range=geo["phi_range"], servo=servo)
@@ -637,7 +637,7 @@ def header_lines(m: Model, fmt: str, frame: str, extra: list[str] | None = None)
                      "(the thesis does not identify it).")
     lines.append("SPIN: params.yaml's spin is the propeller's sense of rotation SEEN FROM ABOVE; its reaction torque "
                  "on the airframe about body z (down) is yaw_sign*K_Q*w^2, yaw_sign = +1 for 'ccw', -1 for 'cw' "
-                 "(sim.params.spin_yaw_sign; docs/conventions.md). Here: "
+                 "(sim.plant.params.spin_yaw_sign; docs/conventions.md). Here: "
                  + ", ".join(f"rotor {r.id} {r.spin} ({r.yaw_sign:+d})" for r in m.rotors)
                  + ("; Mz = " + " ".join(f"{'+' if r.yaw_sign > 0 else '-'}Q{r.id}" for r in m.rotors)
                     if m.rotors else "") + ". This export keeps those torque signs.")

@@ -5,7 +5,7 @@ RotorPy's conventions, read in its source (``rotorpy/vehicles/multirotor.py``, `
 * world z up, body x forward, y left, z up (FLU); thrust ``k_eta*w^2`` along body +z;
 * rotor i's yaw torque about body +z is ``rotor_directions[i] * k_m * w_i^2`` (RotorPy: "the direction
   of the torque", not of the spin)  -> we write ``rotor_directions = -yaw_sign`` (our yaw_sign, from the
-  spin seen from above by sim.params.spin_yaw_sign, is about FRD z, down): a ccw rotor gets -1, a cw
+  spin seen from above by sim.plant.params.spin_yaw_sign, is about FRD z, down): a ccw rotor gets -1, a cw
   rotor +1, which keeps the model's torques;
 * no tilting rotors: RotorPy's rotors are fixed to the body, so the export is the untilted model
   (theta_i = phi_i = 0) and says so (``quad_params['tilt'] = False``, ``TILT_MODELLED``);

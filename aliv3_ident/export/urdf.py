@@ -14,7 +14,7 @@ Our rotors map onto it geometrically: rotor i -> prop(i-1) (FLU: rotor 1 +x, 2 +
 makes thrust, roll and pitch exact.  The hard-coded yaw torque gives opposite pairs the same sign; the
 ALIV3 has ADJACENT pairs (1,4 and 2,3), so no mapping reproduces its yaw torque: gym-pybullet-drones
 applies -Q1 + Q2 - Q3 + Q4 where the model has +Q1 - Q2 - Q3 + Q4 (FLU).  The torque signs come from
-params.yaml's spins (seen from above) through sim.params.spin_yaw_sign; URDF itself has no spin field.
+params.yaml's spins (seen from above) through sim.plant.params.spin_yaw_sign; URDF itself has no spin field.
 
 The tilt mechanism follows gym-pybullet-drones' links (so links 0-4 keep their indices; PyBullet numbers
 links depth-first in joint order): for each tilting rotor i, ``tilt_theta_<i>`` (revolute, base_link ->

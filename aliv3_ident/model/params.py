@@ -3,7 +3,7 @@
 Built from the campaign's bench.yaml (measured constants and assumptions) and the identification
 stages' ``params`` trees, normalised to SI (:func:`to_si_tree`: the stages may write their leaves
 in the units of their tables, e.g. rpm/V) and validated against ``schema/params.schema.json``
-(which pins the SI unit of every known key) on every write.  ``sim.params`` reads the file.
+(which pins the SI unit of every known key) on every write.  ``sim.plant.params`` reads the file.
 """
 
 from __future__ import annotations
@@ -206,7 +206,7 @@ def base_params(bench: dict, campaign: str) -> dict:
         rw = _q(bench, "assumptions.gyro_bias_random_walk", "rad/s/sqrt(s)", assumed=True) \
             if "gyro_bias_random_walk" in (bench.get("assumptions") or {}) else None
         if rw is None:
-            rw = quantity(1.0e-4, "rad/s/sqrt(s)", source="default (sim/params.py)", assumed=True,
+            rw = quantity(1.0e-4, "rad/s/sqrt(s)", source="default (sim/plant/params.py)", assumed=True,
                           note="gyro bias random-walk density: not identified (the thesis gives none; the noise "
                                "logs' Allan K is not resolved) — the program's default 1e-4 rad/s/sqrt(s)")
         s.setdefault("gyroscope", {})["bias_random_walk"] = rw

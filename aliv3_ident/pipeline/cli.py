@@ -32,8 +32,8 @@ def project_root() -> Path:
 
 def scenario_names() -> dict:
     """Every scenario ``simulate`` knows: name -> one line (the Chapter 4 ones and the tilt ones)."""
-    from sim.scenarios import SCENARIOS
-    from sim.tilt_control import SCENARIOS as TILT
+    from sim.analysis.scenarios import SCENARIOS
+    from sim.tilt.control import SCENARIOS as TILT
 
     names = {n: (getattr(v, "description", "") or getattr(v, "title", "") or "Chapter 4 scenario")
              for n, v in SCENARIOS.items()}
@@ -296,8 +296,8 @@ def _simulate_tilt(vehicle, name: str, duration, seed: int) -> dict:
     """One tilt-rotor scenario as a stage-shaped dict (results, tables, figures)."""
     import pandas as pd
 
-    from sim.tilt_control import design_tilt, run_tilt_scenario
-    from sim.tilt_stage import _figure, scenario_metrics
+    from sim.tilt.control import design_tilt, run_tilt_scenario
+    from sim.stages.tilt import _figure, scenario_metrics
 
     run = run_tilt_scenario(design_tilt(vehicle), name, seed=seed, duration=duration)
     cols = ["u_m_s", "v_m_s", "w_m_s", "p_rad_s", "q_rad_s", "r_rad_s", "x_m", "y_m", "z_m",
@@ -313,8 +313,8 @@ def _simulate(runner, args) -> int:
     from aliv3_ident.pipeline.runner import atomic_write_bytes
 
     from aliv3_ident.core.errors import InputError
-    from sim.chapter4 import simulate_scenario
-    from sim.params import ParamsError, load_params
+    from sim.stages.chapter4 import simulate_scenario
+    from sim.plant.params import ParamsError, load_params
 
     names = scenario_names()
     if args.list_scenarios:

@@ -1,7 +1,7 @@
 """Runner adapters for the simulator stages (thesis Chapter 4).
 
-The runner hands each stage the parsed params.yaml (``StageInput.params``); ``sim.params`` is the
-one place that turns it into numbers (a :class:`sim.params.Vehicle`).  aliv3_ident may import sim;
+The runner hands each stage the parsed params.yaml (``StageInput.params``); ``sim.plant.params`` is the
+one place that turns it into numbers (a :class:`sim.plant.params.Vehicle`).  aliv3_ident may import sim;
 sim never imports aliv3_ident.
 """
 
@@ -16,7 +16,7 @@ NO_TRIM = "no hover trim"
 
 
 def _vehicle(inp: StageInput):
-    from sim.params import Vehicle
+    from sim.plant.params import Vehicle
 
     return Vehicle.from_dict(inp.params or {}, source="params.yaml")
 
@@ -30,8 +30,8 @@ def _needs_full_model(func):
 
     @functools.wraps(func)
     def wrapper(inp: StageInput):
-        from sim.model import TrimError
-        from sim.params import ParamsError
+        from sim.plant.model import TrimError
+        from sim.plant.params import ParamsError
 
         if not (inp.params or {}).get("vehicle"):
             return {"skipped": "no vehicle in params.yaml (a stand-only or IMU-only campaign): nothing to fly"}
@@ -54,7 +54,7 @@ def linearize(inp: StageInput):
     inp : StageInput
         The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI).
     """
-    from sim.chapter4 import linearize_stage
+    from sim.stages.chapter4 import linearize_stage
 
     res = linearize_stage(_vehicle(inp))
     # the matrices also as CSV (state/input/output names as labels) for MATLAB or a spreadsheet
@@ -72,7 +72,7 @@ def control(inp: StageInput):
     inp : StageInput
         The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI).
     """
-    from sim.chapter4 import control_stage
+    from sim.stages.chapter4 import control_stage
 
     return control_stage(_vehicle(inp))
 
@@ -86,7 +86,7 @@ def scenarios(inp: StageInput):
     inp : StageInput
         The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI); ``settings.seed``.
     """
-    from sim.chapter4 import scenarios_stage
+    from sim.stages.chapter4 import scenarios_stage
 
     return scenarios_stage(_vehicle(inp), seed=int(inp.settings.get("seed", 0)))
 
@@ -100,7 +100,7 @@ def realistic(inp: StageInput):
     inp : StageInput
         The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI); ``settings`` of the stage.
     """
-    from sim.realistic import realistic_stage
+    from sim.stages.realistic import realistic_stage
 
     return realistic_stage(_vehicle(inp), settings=inp.settings)
 
@@ -114,7 +114,7 @@ def montecarlo(inp: StageInput):
     inp : StageInput
         The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI); ``settings`` and ``options`` of the stage.
     """
-    from sim.montecarlo import montecarlo_stage
+    from sim.stages.montecarlo import montecarlo_stage
 
     opts = dict(inp.options)
     settings = dict(inp.settings)
@@ -141,7 +141,7 @@ def tilt(inp: StageInput):
     inp : StageInput
         The runner's input; the vehicle comes from ``inp.params`` (params.yaml, SI); ``settings`` of the stage.
     """
-    from sim.tilt_stage import tilt_stage
+    from sim.stages.tilt import tilt_stage
 
     return tilt_stage(_vehicle(inp), settings=inp.settings)
 
@@ -154,7 +154,7 @@ def validate(inp: StageInput):
     inp : StageInput
         The runner's input: the upstream simulator stages' results and ``settings.validate``.
     """
-    from sim.verdict import validate_stage
+    from sim.stages.verdict import validate_stage
 
     results = {}
     for name, r in inp.upstream.items():

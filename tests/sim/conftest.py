@@ -12,13 +12,13 @@ def veh_printed(veh):
 
 @pytest.fixture(scope="session")
 def lin(veh):
-    from sim.linearize import linearize
+    from sim.control.linearize import linearize
 
     return linearize(veh)
 
 
 @pytest.fixture(scope="session")
 def lin6(lin):
-    from sim.linearize import reduce_to_6
+    from sim.control.linearize import reduce_to_6
 
     return reduce_to_6(lin)

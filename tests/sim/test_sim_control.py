@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from sim.control import (Q6, Q12, R6, R12, LQRError, c2d_zoh, dlqr_zoh, initial_response, lqr,
+from sim.control.lqr import (Q6, Q12, R6, R12, LQRError, c2d_zoh, dlqr_zoh, initial_response, lqr,
                          lqr_controllable, lqrd, step_metrics)
 
 # Table 4.1 as printed, with "9.42" read as 0.942 (thesis erratum E19); the last two are numerically zero
@@ -133,7 +133,7 @@ def test_riccati_gains_are_python_controls(lin6):
     """care_gain / dare_gain compute what control.lqr / control.dlqr return (scipy path), bit for bit."""
     import control
 
-    from sim.control import Q6, R6, c2d_zoh, care_gain, dare_gain
+    from sim.control.lqr import Q6, R6, c2d_zoh, care_gain, dare_gain
 
     rng = np.random.default_rng(3)
     cases = [(lin6.A, lin6.B, np.asarray(Q6, float), np.asarray(R6, float))]

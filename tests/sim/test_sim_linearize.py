@@ -5,7 +5,7 @@ Expected numbers are the thesis's printed ones, typed here from Appendix C.
 import numpy as np
 import pytest
 
-from sim.linearize import (controllability, kalman_decomposition, linearize, observability, rank_info,
+from sim.control.linearize import (controllability, kalman_decomposition, linearize, observability, rank_info,
                            reduce_to_6)
 
 # Appendix C, 6-state model, as printed (row, PWM column 1..4)

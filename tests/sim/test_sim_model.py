@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from sim.model import MotorOptions, dynamics, hover_trim, motor_command, omega_line, rotation_matrix
-from sim.sensors import SensorOptions
-from sim.simulate import OpenLoop, simulate
+from sim.plant.model import MotorOptions, dynamics, hover_trim, motor_command, omega_line, rotation_matrix
+from sim.plant.sensors import SensorOptions
+from sim.plant.simulate import OpenLoop, simulate
 
 OFF = np.zeros(4)
 
@@ -145,7 +145,7 @@ def test_sim_never_imports_aliv3_ident():
     root = Path(__file__).resolve().parents[2]
     for f in (root / "sim").glob("*.py"):
         assert "aliv3_ident" not in f.read_text(encoding="utf-8").replace("never imports aliv3_ident", ""), f
-    code = ("import sys; import sim, sim.chapter4, sim.scenarios, sim.simulate, sim.realistic, sim.montecarlo, "
-            "sim.closedloop, sim.metrics, sim.figures, sim.protocols, sim.verdict, sim.util; "
+    code = ("import sys; import sim, sim.stages.chapter4, sim.analysis.scenarios, sim.plant.simulate, sim.stages.realistic, sim.stages.montecarlo, "
+            "sim.analysis.closedloop, sim.analysis.metrics, sim.stages.figures, sim.protocols, sim.stages.verdict, sim.util; "
             "assert not any(m.startswith('aliv3_ident') for m in sys.modules)")
     subprocess.run([sys.executable, "-c", code], cwd=root, check=True)

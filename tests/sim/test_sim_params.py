@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sim.params import ParamsError, Vehicle, load_params, read_quantities, uncertainty_sources
+from sim.plant.params import ParamsError, Vehicle, load_params, read_quantities, uncertainty_sources
 
 
 @pytest.fixture()
@@ -75,7 +75,7 @@ def test_bare_number_is_not_a_quantity(tree):
 
 
 def test_K_T_and_K_Q_derived_from_C_T_and_C_P(tree):
-    """eq. 2.111-2.112, derived in sim.params only: K_T = rho pi r^4 C_T, K_Q = rho pi r^5 C_P."""
+    """eq. 2.111-2.112, derived in sim.plant.params only: K_T = rho pi r^4 C_T, K_Q = rho pi r^5 C_P."""
     t2 = copy.deepcopy(tree)
     del t2["propeller"]["K_T"], t2["propeller"]["K_Q"]
     v = Vehicle.from_dict(t2)
@@ -87,9 +87,9 @@ def test_K_T_and_K_Q_derived_from_C_T_and_C_P(tree):
 
 
 def test_uncertainty_sources_live_in_sim_params(tree):
-    import sim.montecarlo
+    import sim.stages.montecarlo
 
-    assert sim.montecarlo.uncertainty_sources is uncertainty_sources
+    assert sim.stages.montecarlo.uncertainty_sources is uncertainty_sources
     src = uncertainty_sources(tree)
     # ci95 of motor 3's intercept, relative: unit-free, the same as in rpm/V
     assert src["intercept_3"] == pytest.approx((385.0 - 297.4) / 2 / 1.959964 / 341.19, rel=1e-12)
@@ -113,8 +113,8 @@ def test_missing_file():
 
 def test_tilt_block_read_into_the_vehicle(veh):
     """params.yaml vehicle.tilt -> TiltGeometry and ServoModel (the fixture's values = sim's defaults)."""
-    from sim.servo import FUTABA_S3003
-    from sim.tilt import TiltGeometry
+    from sim.plant.servo import FUTABA_S3003
+    from sim.tilt.model import TiltGeometry
 
     d = TiltGeometry()
     assert isinstance(veh.tilt, TiltGeometry)
@@ -130,8 +130,8 @@ def test_tilt_block_read_into_the_vehicle(veh):
 
 
 def test_no_tilt_block_keeps_the_defaults(tree):
-    from sim.tilt import TiltModel, TiltGeometry, geometry_of, servo_of
-    from sim.servo import FUTABA_S3003
+    from sim.tilt.model import TiltModel, TiltGeometry, geometry_of, servo_of
+    from sim.plant.servo import FUTABA_S3003
 
     t2 = copy.deepcopy(tree)
     del t2["vehicle"]["tilt"]
@@ -142,7 +142,7 @@ def test_no_tilt_block_keeps_the_defaults(tree):
 
 
 def test_tilt_values_from_the_file_are_used(tree):
-    from sim.tilt import TiltModel, rotor_wrench
+    from sim.tilt.model import TiltModel, rotor_wrench
 
     t2 = copy.deepcopy(tree)
     t2["vehicle"]["tilt"]["hub_offset"]["value"] = [0.01, -0.02, -0.04]

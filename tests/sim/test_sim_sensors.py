@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from sim.model import hover_trim, stack_vehicles
-from sim.sensors import (SensorOptions, SensorSuite, barometric_altitude, barometric_pressure, measure,
+from sim.plant.model import hover_trim, stack_vehicles
+from sim.plant.sensors import (SensorOptions, SensorSuite, barometric_altitude, barometric_pressure, measure,
                          sensor_streams)
 
 

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from sim.control import Q6, R6, STATES6_INDEX, LQRController, lqr, lqrd
-from sim.model import MotorOptions, hover_trim
-from sim.sensors import SensorOptions
-from sim.simulate import OpenLoop, simulate, simulate_batch
+from sim.control.lqr import Q6, R6, STATES6_INDEX, LQRController, lqr, lqrd
+from sim.plant.model import MotorOptions, hover_trim
+from sim.plant.sensors import SensorOptions
+from sim.plant.simulate import OpenLoop, simulate, simulate_batch
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +146,7 @@ def test_rows_engine_equals_numpy_engine(veh, K6d):
 
 def test_batched_scenarios_equal_single_runs(veh):
     """``run_scenarios`` (one batch) gives each scenario exactly as ``run_scenario`` alone."""
-    from sim.scenarios import run_scenario, run_scenarios
+    from sim.analysis.scenarios import run_scenario, run_scenarios
 
     names = ["open_loop", "lqr12_steps", "hover6_perturbed", "hover6_discrete_ic", "hover6_ic_lag"]
     batch = run_scenarios(names, veh, seed=2, duration=3.0)
@@ -161,7 +161,7 @@ def test_batched_scenarios_equal_single_runs(veh):
 
 def test_unmeasured_scenarios_fly_the_same_trajectories(veh):
     """Without sensor simulation (measure=False) the ideal-feedback scenarios give the same states."""
-    from sim.scenarios import run_scenarios
+    from sim.analysis.scenarios import run_scenarios
 
     names = ["hover6_ic", "hover6_ic_lag", "hover6_discrete_ic"]
     a = run_scenarios(names, veh, duration=3.0)

@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sim import chapter4 as stages
+from sim.stages import chapter4 as stages
 
 
 def _statuses(out):
@@ -116,8 +116,8 @@ def test_states_figure_redrawn_equals_fresh_figure(veh):
     import numpy as np
     from PIL import Image
 
-    from sim.figures import StatesFigure, fig_states
-    from sim.scenarios import run_scenarios
+    from sim.stages.figures import StatesFigure, fig_states
+    from sim.analysis.scenarios import run_scenarios
     from sim.util import png_bytes
 
     runs = run_scenarios(["hover6_ic", "open_loop"], veh, duration=2.0)

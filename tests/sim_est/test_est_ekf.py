@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from sim.estimation import (THESIS_RK_PRINTED, AttitudeEKF, attitude_tuning, steady_state_covariance)
+from sim.estimation.ekf import (THESIS_RK_PRINTED, AttitudeEKF, attitude_tuning, steady_state_covariance)
 
 G = 9.81
 T = 0.02

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import scipy.signal as sig
 
-from sim.estimation import HeightKF, HighPassVelocity
+from sim.estimation.ekf import HeightKF, HighPassVelocity
 
 T, TAU = 0.02, 0.005
 

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import yaml
 
-from sim.closedloop import X0_TEST1, merge_settings, run_loops
-from sim.controllers import RowSplitController, design_lqi, design_realistic, make_controller
-from sim.metrics import sensitivity_ranking, wilson_interval
-from sim.montecarlo import draw_vehicles, montecarlo_stage
-from sim.sensors import measure, with_rotor_drag
+from sim.analysis.closedloop import X0_TEST1, merge_settings, run_loops
+from sim.control.controllers import RowSplitController, design_lqi, design_realistic, make_controller
+from sim.analysis.metrics import sensitivity_ranking, wilson_interval
+from sim.stages.montecarlo import draw_vehicles, montecarlo_stage
+from sim.plant.sensors import measure, with_rotor_drag
 
 MC_FAST = {"duration_s": 10.0, "stats_from_s": 4.0, "progress": False}
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sim.montecarlo import draw_vehicles, montecarlo_stage, uncertainty_sources
+from sim.stages.montecarlo import draw_vehicles, montecarlo_stage, uncertainty_sources
 
 TINY = {"chunk_size": 2, "duration_s": 3.0, "stats_from_s": 1.0, "progress": False}
 
@@ -100,7 +100,7 @@ def test_bad_settings(veh, tree):
 def test_default_plant_rate_gives_the_500_hz_metrics(veh, tree):
     """The realistic loop's default RK4 rate (200 Hz, commands held over 20 ms) against 500 Hz:
     the same verdicts and every metric within 1e-6 (m, deg, s) on the full 15 s tests."""
-    from sim.closedloop import PLANT_RATE
+    from sim.analysis.closedloop import PLANT_RATE
 
     assert PLANT_RATE == 200.0
     base = {"progress": False, "chunk_size": None}
@@ -118,7 +118,7 @@ def test_average_ranks_equal_scipy_rankdata():
     import numpy as np
     from scipy.stats import rankdata
 
-    from sim.metrics import auc, average_ranks
+    from sim.analysis.metrics import auc, average_ranks
 
     rng = np.random.default_rng(5)
     for x in (rng.normal(size=50), rng.integers(0, 5, size=40).astype(float), np.array([3.0]),

@@ -5,14 +5,14 @@ import numpy as np
 import pytest
 import yaml
 
-from sim.closedloop import (X0_TEST1, X0_TEST2, ClosedLoop, EstimatedStateController, RealisticEstimator,
+from sim.analysis.closedloop import (X0_TEST1, X0_TEST2, ClosedLoop, EstimatedStateController, RealisticEstimator,
                             TrueStateChannel, merge_settings, run_loops)
-from sim.controllers import StateFeedbackLQR, design_realistic
-from sim.metrics import noisy_step_metrics
-from sim.params import load_params
+from sim.control.controllers import StateFeedbackLQR, design_realistic
+from sim.analysis.metrics import noisy_step_metrics
+from sim.plant.params import load_params
 from sim.protocols import Controller, Estimator, GyroPassThrough, HoldTrim, Sensor
-from sim.realistic import TABLE_4_5, realistic_stage
-from sim.verdict import DEFAULT_CRITERIA, validate_stage
+from sim.stages.realistic import TABLE_4_5, realistic_stage
+from sim.stages.verdict import DEFAULT_CRITERIA, validate_stage
 
 SHORT = {"n_seeds": 2, "duration_s": 6.0, "ic_duration_s": 12.0, "stats_from_s": 2.0}
 
@@ -206,7 +206,7 @@ def test_loop_parts_follow_the_protocols(veh):
     fresh = lambda: [np.random.SeedSequence(5)]  # noqa: E731
     ref, e_ref = run_loops([veh], d, X0_TEST1, 1.0, fresh(), rows, s)
     # the same loop composed by hand: identical numbers
-    from sim.estimation import attitude_tuning
+    from sim.estimation.ekf import attitude_tuning
     tu = attitude_tuning(veh, "consistent", Qk=s["Qk"], dt=0.02, noise=s["noise"])
     mine = RealisticEstimator(0.02, [tu.Qd], [tu.Rd], w_source=["ideal_z"], z_source=["ideal"], g=veh.gravity)
     same, e_same = run_loops([veh], d, X0_TEST1, 1.0, fresh(), rows, s, estimator=mine,

@@ -3,8 +3,8 @@ import math
 
 import numpy as np
 
-from sim.gps import GPSModel, GPSReceiver, gps_output
-from sim.servo import ServoModel, servo_command, servo_rate
+from sim.plant.gps import GPSModel, GPSReceiver, gps_output
+from sim.plant.servo import ServoModel, servo_command, servo_rate
 
 
 def test_s3003_speed_from_datasheet():

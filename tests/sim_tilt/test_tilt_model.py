@@ -1,13 +1,13 @@
-"""Tilt-rotor model: exact reduction to sim.model at zero tilt, wrench against thesis 2.3.2, wrong models caught."""
+"""Tilt-rotor model: exact reduction to sim.plant.model at zero tilt, wrench against thesis 2.3.2, wrong models caught."""
 import math
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from sim.linearize import linearize
-from sim.model import dynamics, hover_trim
-from sim.tilt import TiltGeometry, TiltModel, levelled_trims, linearize_tilt, rotor_wrench
+from sim.control.linearize import linearize
+from sim.plant.model import dynamics, hover_trim
+from sim.tilt.model import TiltGeometry, TiltModel, levelled_trims, linearize_tilt, rotor_wrench
 
 
 def test_zero_tilt_derivative_equals_existing_model(veh):

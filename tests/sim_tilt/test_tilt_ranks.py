@@ -1,8 +1,8 @@
 """Controllability and observability with tilt inputs and GPS (thesis 4.1.2, 5.2), computed not hard-coded."""
 import numpy as np
 
-from sim.linearize import controllability as _c, kalman_decomposition, linearize, observability as _o
-from sim.tilt import TILT_OUTPUT_NAMES, linearize_tilt
+from sim.control.linearize import controllability as _c, kalman_decomposition, linearize, observability as _o
+from sim.tilt.model import TILT_OUTPUT_NAMES, linearize_tilt
 
 
 def test_ranks_rotor_only_and_with_tilt_and_gps(veh):

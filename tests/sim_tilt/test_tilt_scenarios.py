@@ -4,9 +4,9 @@ import dataclasses
 import pytest
 from matplotlib.figure import Figure
 
-from sim.tilt import TiltModel
-from sim.tilt_control import design_tilt, run_tilt_scenario
-from sim.tilt_stage import LIMITS, scenario_metrics, tilt_stage
+from sim.tilt.model import TiltModel
+from sim.tilt.control import design_tilt, run_tilt_scenario
+from sim.stages.tilt import LIMITS, scenario_metrics, tilt_stage
 
 
 @pytest.fixture(scope="module")

@@ -25,7 +25,7 @@ vehicle:
                  source: "assumed 0: the thesis gives no U-arm dimensions (hub from the intersection of the two tilt axes, rotor frame)"}
     theta_range: {value: [-30, 30], unit: deg, assumed: true, source: "assumed +-30 deg: not given in the thesis (theta_i about body y)"}
     phi_range: {value: [-30, 30], unit: deg, assumed: true, source: "assumed +-30 deg: not given in the thesis (phi_i about the arm)"}
-    servo:           # the four tilt servos (thesis 2.2.1, 2.2.3: Futaba S3003); never identified (sim/servo.py)
+    servo:           # the four tilt servos (thesis 2.2.1, 2.2.3: Futaba S3003); never identified (sim/plant/servo.py)
       model: Futaba S3003
       supply_voltage: {value: 4.8, unit: V, assumed: true, source: "assumed: 4.8 V datasheet figure (servo rail: the ESCs' 5 V BEC)"}
       time_per_60deg: {value: 0.23, unit: s, assumed: true, source: "Futaba S3003 datasheet: 0.23 s/60 deg at 4.8 V, no load (not measured on the vehicle)"}
@@ -162,7 +162,7 @@ settings:
     allan_tau_max_fraction: 0.1
   # <<< sensors settings
   # >>> validation settings
-  realistic:                    # 4.3.2 closed loop with EKF (sim/realistic.py DEFAULTS lists every key)
+  realistic:                    # 4.3.2 closed loop with EKF (sim/stages/realistic.py DEFAULTS lists every key)
     n_seeds: 8                  # noise realisations averaged for Tables 4.5-4.6
     seed: 0
     ekf_variant: consistent     # consistent | thesis_literal | per_step (eqs. 4.18, 4.26-4.27)

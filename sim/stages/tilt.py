@@ -9,11 +9,11 @@ import math
 
 import numpy as np
 
-from sim.gps import GPSModel
-from sim.linearize import controllability, kalman_decomposition, linearize, observability
-from sim.params import Vehicle
-from sim.tilt import TILT_OUTPUT_NAMES, geometry_of, levelled_trims, servo_of
-from sim.tilt_control import SCENARIOS, TiltLoopSettings, design_tilt, run_tilt_scenario
+from sim.plant.gps import GPSModel
+from sim.control.linearize import controllability, kalman_decomposition, linearize, observability
+from sim.plant.params import Vehicle
+from sim.tilt.model import TILT_OUTPUT_NAMES, geometry_of, levelled_trims, servo_of
+from sim.tilt.control import SCENARIOS, TiltLoopSettings, design_tilt, run_tilt_scenario
 from sim.util import check, new_figure
 
 __all__ = ["tilt_stage", "LIMITS", "scenario_metrics"]
@@ -34,7 +34,7 @@ def scenario_metrics(run: dict) -> dict:
     Parameters
     ----------
     run : dict
-        From :func:`sim.tilt_control.run_tilt_scenario`: ``name``, ``t`` [s], ``x`` and ``x_ref``
+        From :func:`sim.tilt.control.run_tilt_scenario`: ``name``, ``t`` [s], ``x`` and ``x_ref``
         (states, SI).
 
     Returns
@@ -107,7 +107,7 @@ def tilt_stage(vehicle: Vehicle, settings: dict | None = None) -> dict:
         Parameters (SI, PWM in us).
     settings : dict, optional
         ``geometry`` (TiltGeometry), ``servo`` (ServoModel), ``gps`` (GPSModel), ``loop``
-        (TiltLoopSettings), ``trim`` (overrides of :data:`sim.tilt.TRIM_DEFAULTS`), ``seed`` (int),
+        (TiltLoopSettings), ``trim`` (overrides of :data:`sim.tilt.model.TRIM_DEFAULTS`), ``seed`` (int),
         ``scenarios`` (names to run, default all).
 
     Returns

@@ -325,10 +325,10 @@ class Vehicle:
         Assumptions and fallbacks taken while reading the file.
     source : str
         Path of the file, or '<dict>'.
-    tilt : sim.swivel.TiltGeometry or None
-        Swivel-arm geometry from params.yaml ``vehicle.tilt`` (None: none in the file; :mod:`sim.tilt`'s defaults).
-    servo : sim.servo.ServoModel or None
-        Tilt servo from ``vehicle.tilt.servo`` (None: :data:`sim.servo.FUTABA_S3003` is used).
+    tilt : sim.plant.swivel.TiltGeometry or None
+        Swivel-arm geometry from params.yaml ``vehicle.tilt`` (None: none in the file; :mod:`sim.tilt.model`'s defaults).
+    servo : sim.plant.servo.ServoModel or None
+        Tilt servo from ``vehicle.tilt.servo`` (None: :data:`sim.plant.servo.FUTABA_S3003` is used).
     tilt_assumed : tuple of str
         ``vehicle.tilt`` keys the file marks ``assumed: true``.
     """
@@ -503,14 +503,14 @@ SERVO_KEYS = ("model", "rate_limit", "time_constant", "travel", "quantum", "supp
 def _tilt_from(q: Quantities, notes: list):
     """``(TiltGeometry | None, ServoModel | None, assumed keys)`` from ``vehicle.tilt`` (SI).
 
-    Keys the block lacks keep :class:`sim.swivel.TiltGeometry`'s and :data:`sim.servo.FUTABA_S3003`'s
+    Keys the block lacks keep :class:`sim.plant.swivel.TiltGeometry`'s and :data:`sim.plant.servo.FUTABA_S3003`'s
     values (named in ``notes``). No ``vehicle.tilt`` at all: ``(None, None, ())``.
     """
     have = [k for k in q.values if k.startswith("vehicle.tilt.")]
     if not have:
         return None, None, ()
-    from sim.servo import FUTABA_S3003, ServoModel
-    from sim.swivel import TiltGeometry
+    from sim.plant.servo import FUTABA_S3003, ServoModel
+    from sim.plant.swivel import TiltGeometry
 
     assumed = tuple(sorted(k for k in have if k in q.assumed))
     base = TiltGeometry()

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from sim.model import INPUT_NAMES, STATE_NAMES, _deriv, hover_trim, omega_line, stack_vehicles
-from sim.params import Vehicle
-from sim.sensors import measure
+from sim.plant.model import INPUT_NAMES, STATE_NAMES, _deriv, hover_trim, omega_line, stack_vehicles
+from sim.plant.params import Vehicle
+from sim.plant.sensors import measure
 
 __all__ = ["LinearModel", "RankInfo", "KalmanDecomposition", "linearize", "reduce_to_6",
            "rank_info", "controllability", "observability", "kalman_decomposition",

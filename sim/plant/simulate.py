@@ -4,7 +4,7 @@ Loop (all clocks derived from the plant step, so rates must divide the plant rat
 
 - plant: classical RK4 at ``plant_rate`` (default 500 Hz) on the 12 rigid-body states plus the 4
   rotor speeds when the motor lag is on (tau d(omega)/dt = omega_cmd - omega);
-- sensors: sampled at ``sensor_rate`` (default the params' 50 Hz), see :mod:`sim.sensors`;
+- sensors: sampled at ``sensor_rate`` (default the params' 50 Hz), see :mod:`sim.plant.sensors`;
 - controller: called at ``control_rate`` with ``controller(t, meas, x)`` where ``meas`` is the latest
   sensor sample (dict of (N, ...) arrays) and ``x`` the true state (N, 12) (for ideal-sensor loops);
   it returns PWM (N, 4) [us], held constant until the next call (zero-order hold) and passed through
@@ -13,7 +13,7 @@ Loop (all clocks derived from the plant step, so rates must divide the plant rat
 
 The same seeds give the same trajectory; vehicle i of a batch equals a single run with seed ``seeds[i]``.
 The single-vehicle path runs on Python floats (no per-step numpy overhead); the batch path on one (12, N)
-state array (16 rows with the motor lag) updated in place, with :func:`sim.model._deriv`'s operations in order.
+state array (16 rows with the motor lag) updated in place, with :func:`sim.plant.model._deriv`'s operations in order.
 """
 from __future__ import annotations
 
@@ -23,9 +23,9 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from sim.model import STATE_COLUMNS, MotorOptions, _deriv, hover_trim, motor_command, stack_vehicles
-from sim.params import Vehicle
-from sim.sensors import SensorOptions, SensorSuite
+from sim.plant.model import STATE_COLUMNS, MotorOptions, _deriv, hover_trim, motor_command, stack_vehicles
+from sim.plant.params import Vehicle
+from sim.plant.sensors import SensorOptions, SensorSuite
 
 __all__ = ["simulate", "simulate_batch", "SimResult", "OpenLoop"]
 
@@ -56,7 +56,7 @@ class SimResult:
     t : ndarray (K,)
         Recorded times [s].
     x : ndarray (N, K, 12)
-        States (SI, see ``sim.model.STATE_NAMES``).
+        States (SI, see ``sim.plant.model.STATE_NAMES``).
     omega : ndarray (N, K, 4)
         Rotor speeds [rad/s].
     pwm : ndarray (N, K, 4)
@@ -151,7 +151,7 @@ def _motor_list(motors, N: int) -> list:
 class _RowPlant:
     """One vehicle of a batch on Python floats: motor chain and RK4 step.
 
-    The arithmetic is that of :func:`sim.model._deriv` and :func:`sim.model.motor_command`
+    The arithmetic is that of :func:`sim.plant.model._deriv` and :func:`sim.plant.model.motor_command`
     operation by operation (same order, same rounding), only with the rotor forces computed once
     per control update when there is no lag (the input is held over the step) and without the
     position states in the stage evaluations (they do not enter the right-hand side).
@@ -217,7 +217,7 @@ class _RowPlant:
 
 
 def _rhs(c, drag):
-    """Rigid-body right-hand side on floats for given forces (``sim.model._deriv`` without them)."""
+    """Rigid-body right-hand side on floats for given forces (``sim.plant.model._deriv`` without them)."""
     g, ng = c.g, -c.g
     Ix, Iy, Iz = c.Ix, c.Iy, c.Iz
     cP, cQ, cR = Iz - Iy, Ix - Iz, Iy - Ix
@@ -475,7 +475,7 @@ def _run_rows(stack, x0, o, controller, suite, mlist, lags, imp, n_row, dt, ever
 
 
 class _BatchRHS:
-    """Right-hand side of :func:`sim.model._deriv` on a (12, N) state array, into preallocated rows.
+    """Right-hand side of :func:`sim.plant.model._deriv` on a (12, N) state array, into preallocated rows.
 
     Same operations in the same order as ``_deriv`` (so the same rounding, element by element), with
     the constants (-g, inertia differences) precomputed, the rotor forces computed by :meth:`forces`

@@ -50,7 +50,7 @@ __all__ = ["PLOT_BUCKETS", "thin", "fig_singular_values", "fig_poles12", "fig_di
 
 
 def fig_singular_values(rc, ro, rc_fd):
-    """Singular values of the 12-state controllability/observability matrices (``sim.linearize.rank_info`` results) [-].
+    """Singular values of the 12-state controllability/observability matrices (``sim.control.linearize.rank_info`` results) [-].
 
     Parameters
     ----------
@@ -99,7 +99,7 @@ def fig_discrete_poles(p1, p2):
     Parameters
     ----------
     p1, p2 : complex ndarray
-        Poles of :func:`sim.control.lqrd` and :func:`sim.control.dlqr_zoh` [-].
+        Poles of :func:`sim.control.lqr.lqrd` and :func:`sim.control.lqr.dlqr_zoh` [-].
     """
     fig, ax = new_figure(figsize=(6, 6), inches={"right": 0.2, "top": 0.55})
     th_ = np.linspace(0, 2 * np.pi, 400)
@@ -125,7 +125,7 @@ def fig_step6(t, xs, step):
         States [W, P, Q, Z, phi, theta] (deviations) [m/s, rad/s, rad/s, m, rad, rad]; Z, phi and
         theta are drawn as 1 - x / x(0).
     step : dict
-        {'Z', 'phi', 'theta': :func:`sim.control.step_metrics` dict} (``rise_s``, ``settle_s`` [s]).
+        {'Z', 'phi', 'theta': :func:`sim.control.lqr.step_metrics` dict} (``rise_s``, ``settle_s`` [s]).
     """
     fig, ax = new_figure(figsize=(6.4, 4), inches={})
     for name, i in (("Z", 3), ("phi", 4), ("theta", 5)):
@@ -196,7 +196,7 @@ def fig_states(res, title):
 
     Parameters
     ----------
-    res : sim.scenarios.ScenarioResult
+    res : sim.analysis.scenarios.ScenarioResult
         The scenario run (its ``sim``: t [s], x SI, pwm [us], omega [rad/s]).
     title : str
         Figure title (wrapped at 110 characters).
@@ -209,7 +209,7 @@ def fig_quantiser(with_q, without_q):
 
     Parameters
     ----------
-    with_q, without_q : sim.scenarios.ScenarioResult
+    with_q, without_q : sim.analysis.scenarios.ScenarioResult
         The same scenario with and without the quantiser (vehicle 0 is drawn).
     """
     fig, axs = new_figure(1, 2, figsize=(10, 4), inches={"top": 0.4})
@@ -333,7 +333,7 @@ def fig_montecarlo_distributions(df, crit):
         (missing columns are skipped).
     crit : dict
         Criteria with ``attitude_std_max_deg``, ``attitude_max_err_max_deg`` [deg] and
-        ``z_settle_max_s`` [s] (:data:`sim.verdict.DEFAULT_CRITERIA`).
+        ``z_settle_max_s`` [s] (:data:`sim.stages.verdict.DEFAULT_CRITERIA`).
     """
     fig, axs = new_figure(2, 2, figsize=(10, 7), inches={"top": 0.4, "hgap": 0.75})
     panels = [(axs[0, 0], ("phi_std_deg", "theta_std_deg"), crit["attitude_std_max_deg"], "attitude std [deg]"),
@@ -369,7 +369,7 @@ def fig_sensitivity(sens, counts, top: int = 10):
     Parameters
     ----------
     sens : dict
-        {controller: :func:`sim.metrics.sensitivity_ranking` list}.
+        {controller: :func:`sim.analysis.metrics.sensitivity_ranking` list}.
     counts : dict
         {controller: (n_success, n)}.
     top : int

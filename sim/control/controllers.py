@@ -5,16 +5,16 @@ X = [W, P, Q, Z, phi, theta] [m/s, rad/s, rad/s, m, rad, rad]; :func:`design_lqi
 action on Z, phi, theta. The controllers implement :class:`sim.protocols.Controller`:
 :class:`StateFeedbackLQR` (u = u0 - K (X_hat - X_ref)), :class:`IntegralLQR` (with a clamped
 integrator as anti-windup) and :class:`RowSplitController` (several controllers in one batch);
-:func:`make_controller` builds one by name. The loop that flies them is :mod:`sim.closedloop`.
+:func:`make_controller` builds one by name. The loop that flies them is :mod:`sim.analysis.closedloop`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from sim.control import lqi_design, lqr, lqrd
-from sim.linearize import linearize, reduce_to_6
-from sim.model import hover_trim
-from sim.params import Vehicle
+from sim.control.lqr import lqi_design, lqr, lqrd
+from sim.control.linearize import linearize, reduce_to_6
+from sim.plant.model import hover_trim
+from sim.plant.params import Vehicle
 
 __all__ = ["Q_REALISTIC", "R_REALISTIC", "CTRL_RATE", "QI_LQI", "LQI_CLAMP_US", "LQI_ROWS", "CONTROLLERS",
            "design_realistic", "design_lqi", "StateFeedbackLQR", "IntegralLQR", "RowSplitController",
@@ -74,7 +74,7 @@ def design_lqi(vehicle: Vehicle, Q=Q_REALISTIC, R=R_REALISTIC, Qi=QI_LQI, Ts: fl
 
     The 6-state model [W, P, Q, Z, phi, theta] is augmented with xi = int [Z - Z_ref, phi, theta] dt and
     designed with the thesis's Q, R (eq. 4.24) plus ``Qi`` on the integrals, discretised exactly like
-    the proportional design (``lqrd``, Van Loan, at ``Ts``; :func:`sim.control.lqi_design`).
+    the proportional design (``lqrd``, Van Loan, at ``Ts``; :func:`sim.control.lqr.lqi_design`).
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 The thesis models the rotors untilted (2.5-2.6) and leaves the tilting rotors as future work (5.2:
 "the components F_x and F_y are not null, being dependent of the angle that the rotors are
-tilted"). This module adds them to the 12-state model of :mod:`sim.model`.
+tilted"). This module adds them to the 12-state model of :mod:`sim.plant.model`.
 
 Tilt angles (inputs, rad), vector ``a = [theta2, phi2, theta4, phi4]`` (nomenclature theta_i,
 phi_i, i = 2, 4): the first servo turns swivel arm i about body y by theta_i (right-hand rule, as
@@ -13,11 +13,11 @@ turned arm's x axis (as the body roll phi). The rotor frame is R_i = R_y(theta_i
     force        F_i = T_i d_i,                          T_i = K_T w_i^2
     hub          r_i = p_i + R_i h                      (p_i: rotor position of params.yaml, h: hub offset)
     moment       M_i = r_i x F_i - s_i Q_i d_i,          Q_i = K_Q w_i^2, s_i = yaw sign (+1 ccw, -1 cw
-                                                         seen from above, sim.params.spin_yaw_sign)
+                                                         seen from above, sim.plant.params.spin_yaw_sign)
 
 so the reaction torque tilts with the rotor (the thesis's "Q_i sin(theta_i)" terms, 2.21, 2.39).
 Rotors 1 and 3 have d = [0, 0, -1]. At zero tilt F = [0, 0, -sum T], Mx = -sum y_i T_i,
-My = sum x_i T_i, Mz = sum s_i Q_i = -Q1 + Q2 + Q3 - Q4: exactly :func:`sim.model.dynamics`.
+My = sum x_i T_i, Mz = sum s_i Q_i = -Q1 + Q2 + Q3 - Q4: exactly :func:`sim.plant.model.dynamics`.
 
 Sign against the thesis: its theta_i is positive "forward" (eq. 2.18: F_x = T_2 sin(theta_2) + ...),
 i.e. theta_i(thesis) = -theta_i(here) in the forward case; in the yaw case (2.36-2.41) rotor 4 is
@@ -34,13 +34,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim.gps import gps_output
-from sim.linearize import OUTPUT_NAMES, OUTPUT_UNITS, LinearModel
-from sim.model import INPUT_NAMES, STATE_NAMES, dynamics as _rotor_free_base, hover_trim, omega_line, \
+from sim.plant.gps import gps_output
+from sim.control.linearize import OUTPUT_NAMES, OUTPUT_UNITS, LinearModel
+from sim.plant.model import INPUT_NAMES, STATE_NAMES, dynamics as _rotor_free_base, hover_trim, omega_line, \
     stack_vehicles
-from sim.params import Vehicle
-from sim.sensors import measure
-from sim.swivel import TiltGeometry
+from sim.plant.params import Vehicle
+from sim.plant.sensors import measure
+from sim.plant.swivel import TiltGeometry
 
 __all__ = ["TiltGeometry", "geometry_of", "servo_of", "TILT_NAMES", "TILT_INPUT_NAMES", "TILT_OUTPUT_NAMES",
            "TiltModel",
@@ -79,7 +79,7 @@ def servo_of(vehicle: Vehicle, servo=None):
     servo : ServoModel, optional
         Explicit servo (wins).
     """
-    from sim.servo import FUTABA_S3003
+    from sim.plant.servo import FUTABA_S3003
 
     return servo or getattr(vehicle, "servo", None) or FUTABA_S3003
 
@@ -142,7 +142,7 @@ def rotor_wrench(omega, tilt, vehicle: Vehicle, geom: TiltGeometry | None = None
 
 
 class TiltModel:
-    """The 12-state rigid body of :mod:`sim.model` driven by tilted rotors.
+    """The 12-state rigid body of :mod:`sim.plant.model` driven by tilted rotors.
 
     Parameters
     ----------
@@ -328,7 +328,7 @@ def solve_trim(model: TiltModel, x, xdot_target, free_tilt=(), tied_tilt=(), fix
 
 # --------------------------------------------------------------------------- linearisation
 def _f_h(model: TiltModel, X, U):
-    """f and outputs h = [11 outputs of sim.linearize, GPS 6] for x (k, 12), u = [PWM, tilt] (k, 8)."""
+    """f and outputs h = [11 outputs of sim.control.linearize, GPS 6] for x (k, 12), u = [PWM, tilt] (k, 8)."""
     v = model.vehicle
     w = omega_line(U[:, :4], stack_vehicles(v))
     xdot = model.f(X, w, U[:, 4:])
@@ -342,8 +342,8 @@ def linearize_tilt(vehicle: Vehicle, geom: TiltGeometry | None = None, z: float 
                    model: TiltModel | None = None, h: float = 1e-20) -> LinearModel:
     """Linear model at hover with 8 inputs [PWM1..4 (us), theta2, phi2, theta4, phi4 (rad)].
 
-    Jacobians by complex step (exact to rounding, as :func:`sim.linearize.linearize`). Outputs:
-    the 11 of :data:`sim.linearize.OUTPUT_NAMES` then GPS [X, Y, Z, VN, VE, VD].
+    Jacobians by complex step (exact to rounding, as :func:`sim.control.linearize.linearize`). Outputs:
+    the 11 of :data:`sim.control.linearize.OUTPUT_NAMES` then GPS [X, Y, Z, VN, VE, VD].
 
     Parameters
     ----------

@@ -24,7 +24,7 @@ import numpy as np
 class TrimError(ValueError):
     """The vehicle has no hover trim (no positive rotor thrusts balance weight and moments)."""
 
-from sim.params import Vehicle
+from sim.plant.params import Vehicle
 
 __all__ = [
     "STATE_NAMES", "STATE_UNITS", "STATE_COLUMNS", "INPUT_NAMES", "MotorOptions", "Trim",
@@ -294,7 +294,7 @@ def motor_command(pwm, vehicle: Vehicle | VehicleStack, options: MotorOptions = 
     Order as in the thesis's Simulink model (2.6.3): saturation to [pwm_min, pwm_max], dead zone
     (below ``dead_zone`` us the rotor does not turn), quantiser (PWM rounded to a multiple of
     ``quantization``, integer us), then the motor's RPM/V line (speeds below zero clipped to 0).
-    The first-order lag (``options.lag``) acts on the plant state, see :mod:`sim.simulate`.
+    The first-order lag (``options.lag``) acts on the plant state, see :mod:`sim.plant.simulate`.
 
     Parameters
     ----------

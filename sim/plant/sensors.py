@@ -29,8 +29,8 @@ from typing import Sequence
 
 import numpy as np
 
-from sim.model import VehicleStack
-from sim.params import NOISE_SETS
+from sim.plant.model import VehicleStack
+from sim.plant.params import NOISE_SETS
 
 __all__ = ["SensorOptions", "SensorSuite", "measure", "sensor_streams", "barometric_pressure",
            "barometric_altitude", "with_rotor_drag", "STREAMS", "ACCEL_MODELS", "ROTOR_DRAG_NS_M"]

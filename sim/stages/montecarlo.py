@@ -3,7 +3,7 @@
 N vehicles are drawn from the uncertainties of params.yaml and each is flown, with the controller
 and the EKF designed ONCE on the nominal parameters, through both tests of 4.3.2 (from rest, and
 from X0 = [0, 0, 0, -2, 0.2, 0.2]). The result is the probability of meeting each criterion of
-:mod:`sim.verdict`, the distributions and the worst cases with their parameters.
+:mod:`sim.stages.verdict`, the distributions and the worst cases with their parameters.
 
 Draws (seeded, :func:`draw_vehicles`; vehicle i depends only on (seed, i), not on N or chunking):
 
@@ -19,13 +19,13 @@ Draws (seeded, :func:`draw_vehicles`; vehicle i depends only on (seed, i), not o
 - the motor lag tau (assumed): not drawn unless ``tau_rel_sd`` > 0 (and ``motor_lag`` true).
 
 Controllers: the thesis's proportional LQR (``thesis_lqr``, eqs. 4.24-4.25) and the LQR with integral
-action on Z, phi, theta (``lqi``, :func:`sim.controllers.design_lqi`) fly the same vehicles with the same
+action on Z, phi, theta (``lqi``, :func:`sim.control.controllers.design_lqi`) fly the same vehicles with the same
 sensor noise; each gets its success rate with the Wilson 95 % interval, and a sensitivity ranking of
 the drawn parameters by how well |deviation| separates its failures from its successes
-(:func:`sim.metrics.sensitivity_ranking`), with the bench test to repeat for each parameter.
+(:func:`sim.analysis.metrics.sensitivity_ranking`), with the bench test to repeat for each parameter.
 
 Execution: all controllers, tests and vehicles of a chunk fly in ONE vectorised batch
-(:func:`sim.closedloop.run_loops`); by default the chunk is the whole batch (serial) or n / ``workers``
+(:func:`sim.analysis.closedloop.run_loops`); by default the chunk is the whole batch (serial) or n / ``workers``
 vehicles. Every row of a batch is computed independently of the others, so the results are identical
 for any chunking, any ``workers`` and for Dask. Chunks run in a ``ProcessPoolExecutor`` (``workers`` > 1)
 or on a Dask cluster (``dask`` = scheduler address or a ``distributed.Client``); in-process, all chunks
@@ -41,15 +41,15 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from sim.closedloop import DEFAULTS as REALISTIC_DEFAULTS
-from sim.closedloop import X0_TEST1, X0_TEST2, merge_settings, run_loops
-from sim.controllers import CONTROLLERS, RowSplitController, design_lqi, design_realistic, make_controller
-from sim.figures import fig_montecarlo_distributions, fig_sensitivity
-from sim.metrics import (BENCH_TESTS, SENSITIVITY_METHOD, hover_metrics, ic_metrics, offset_decomposition,
+from sim.analysis.closedloop import DEFAULTS as REALISTIC_DEFAULTS
+from sim.analysis.closedloop import X0_TEST1, X0_TEST2, merge_settings, run_loops
+from sim.control.controllers import CONTROLLERS, RowSplitController, design_lqi, design_realistic, make_controller
+from sim.stages.figures import fig_montecarlo_distributions, fig_sensitivity
+from sim.analysis.metrics import (BENCH_TESTS, SENSITIVITY_METHOD, hover_metrics, ic_metrics, offset_decomposition,
                          sensitivity_ranking, wilson_interval)
-from sim.params import Vehicle
+from sim.plant.params import Vehicle
 from sim.util import jsonable
-from sim.verdict import evaluate_vehicle, merge_criteria
+from sim.stages.verdict import evaluate_vehicle, merge_criteria
 
 __all__ = ["MC_DEFAULTS", "draw_vehicles", "run_chunk", "montecarlo_stage", "uncertainty_sources"]
 
@@ -63,7 +63,7 @@ MC_DEFAULTS = {
     "rpmv_corr": -0.99,
     "noise_rel_sd": 0.10,
     "tau_rel_sd": 0.0,
-    "criteria": {},           # overrides of sim.verdict.DEFAULT_CRITERIA for the per-vehicle verdict
+    "criteria": {},           # overrides of sim.stages.verdict.DEFAULT_CRITERIA for the per-vehicle verdict
     "tests": ["hover", "ic"],
 }
 #: realistic-loop settings that make no sense per Monte Carlo vehicle
@@ -95,7 +95,7 @@ def _split_settings(settings) -> tuple[dict, dict]:
 
 
 # =========================================================================== draws
-from sim.params import uncertainty_sources  # noqa: E402  (the one reader of params.yaml)
+from sim.plant.params import uncertainty_sources  # noqa: E402  (the one reader of params.yaml)
 
 
 def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpmv_corr: float = -0.99,
@@ -223,7 +223,7 @@ def run_chunk(payload: Mapping) -> list[dict]:
     """Fly one chunk of vehicles (every controller, every test) in ONE vectorised batch.
 
     Top-level so that workers can import it. ``payload``: ``vehicles``, ``seeds`` (sensor
-    SeedSequences), ``design`` (thesis LQR: K, u0), ``design_lqi`` (:func:`sim.controllers.design_lqi`),
+    SeedSequences), ``design`` (thesis LQR: K, u0), ``design_lqi`` (:func:`sim.control.controllers.design_lqi`),
     ``controllers`` (names, default ['thesis_lqr']), ``nominal`` (design Vehicle), ``loop`` (realistic
     settings), ``mc`` (MC settings), ``index`` (first vehicle). Every controller flies the same vehicles
     with the same sensor noise (rows controller-major, then test, then vehicle).
@@ -346,7 +346,7 @@ def _trim_imbalance(vehicles: Sequence[Vehicle], u0, quantizer: bool) -> list[di
     Returns per vehicle ``trim_Mx_Nm``, ``trim_My_Nm`` (roll/pitch moments [N m]) and
     ``trim_thrust_excess_N`` (sum of thrusts - m g [N]).
     """
-    from sim.model import MotorOptions, motor_command, rotor_forces
+    from sim.plant.model import MotorOptions, motor_command, rotor_forces
 
     out = []
     opts = MotorOptions(saturation=True, dead_zone=True, quantizer=quantizer, lag=False)
@@ -456,7 +456,7 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
     seed : int
         Root seed of the draws and of the sensor noise.
     settings : mapping, optional
-        :data:`MC_DEFAULTS` keys and realistic-loop keys (``sim.closedloop.DEFAULTS``, except the
+        :data:`MC_DEFAULTS` keys and realistic-loop keys (``sim.analysis.closedloop.DEFAULTS``, except the
         per-stage ones such as ``n_seeds``).
 
     Returns

@@ -1,7 +1,7 @@
 """Metrics of noisy closed-loop runs (thesis 4.3.1-4.3.2, Tables 4.5-4.6) and spread statistics.
 
-Used by the realistic stage (:mod:`sim.realistic`) and the Monte Carlo (:mod:`sim.montecarlo`).
-States follow ``sim.model.STATE_NAMES`` (SI: m, m/s, rad, rad/s); angles are reported in degrees.
+Used by the realistic stage (:mod:`sim.stages.realistic`) and the Monte Carlo (:mod:`sim.stages.montecarlo`).
+States follow ``sim.plant.model.STATE_NAMES`` (SI: m, m/s, rad, rad/s); angles are reported in degrees.
 """
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from sim.closedloop import X0_TEST2, X_REF6
+from sim.analysis.closedloop import X0_TEST2, X_REF6
 
 __all__ = ["DIVERGED_DEG", "noisy_step_metrics", "diverged", "hover_metrics", "ic_metrics", "spread_stats",
            "finite_or_none", "wilson_interval", "average_ranks", "auc", "bench_test", "BENCH_TESTS", "SENSITIVITY_METHOD",

@@ -25,7 +25,7 @@ from typing import Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from sim.model import STATE_NAMES
+from sim.plant.model import STATE_NAMES
 
 __all__ = ["Q12", "R12", "Q6", "R6", "LQRResult", "LQRError", "lqr", "lqr_controllable",
            "c2d_zoh", "lqrd", "dlqr_zoh", "care_gain", "dare_gain", "step_metrics", "initial_response", "LQRController",
@@ -187,7 +187,7 @@ def lqr_controllable(A, B, Q, R, tol: float | None = None) -> LQRResult:
         State and input weights.
     tol : float, optional
         Singular-value threshold of the controllability rank (default that of
-        :func:`sim.linearize.rank_info`).
+        :func:`sim.control.linearize.rank_info`).
 
     Returns
     -------
@@ -197,7 +197,7 @@ def lqr_controllable(A, B, Q, R, tol: float | None = None) -> LQRResult:
     """
     import control
 
-    from sim.linearize import rank_info
+    from sim.control.linearize import rank_info
 
     A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
     n = A.shape[0]
@@ -343,7 +343,7 @@ class LQIResult:
         Discrete closed-loop poles of the design model (ZOH of the augmented plant) [-].
     poles_implemented : complex (n + r,)
         Discrete closed-loop poles with the integrator implemented as a rectangle-rule sum
-        (xi_(k+1) = xi_k + Ts e_k, what :class:`sim.controllers.IntegralLQR` runs) [-].
+        (xi_(k+1) = xi_k + Ts e_k, what :class:`sim.control.controllers.IntegralLQR` runs) [-].
     info : dict
         ``rows``, ``Q``, ``Qi``, ``R``, ``Ts`` and the :func:`lqrd` diagnostics.
     """

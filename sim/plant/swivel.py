@@ -1,7 +1,7 @@
 """Geometry of the ALIV3's two swivel arms (thesis 2.2.1): which rotors tilt, hub offset, tilt ranges.
 
-Kept apart from :mod:`sim.tilt` so that :mod:`sim.params` can build it from params.yaml without
-importing the tilt-rotor model (which itself builds on :mod:`sim.params`).
+Kept apart from :mod:`sim.tilt.model` so that :mod:`sim.plant.params` can build it from params.yaml without
+importing the tilt-rotor model (which itself builds on :mod:`sim.plant.params`).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ class TiltGeometry:
         (0, 0, h) moves the hub along the thrust line and changes no moment.
     theta_range, phi_range : tuple of 2 floats
         Mechanical range of theta_i and phi_i [rad]; +-30 deg assumed (not in the thesis; the
-        servos themselves travel about +-90 deg, :mod:`sim.servo`).
+        servos themselves travel about +-90 deg, :mod:`sim.plant.servo`).
     sources : dict
     """
 

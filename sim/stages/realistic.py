@@ -1,22 +1,22 @@
 """Stage: the realistic closed loop with estimation feedback (thesis 4.3.2, Figures 4.14-4.16, Tables 4.5-4.6).
 
-:func:`realistic_stage` flies the loop of :mod:`sim.closedloop` (LQR of eqs. 4.24-4.25 fed by the EKF
+:func:`realistic_stage` flies the loop of :mod:`sim.analysis.closedloop` (LQR of eqs. 4.24-4.25 fed by the EKF
 of Algorithm 4.1, the gyroscopes, the high-pass W and the ideal or estimated Z) through the two tests
 of 4.3.2 (from rest at Z = -1 m, and from X0 = [0, 0, 0, -2, 0.2, 0.2]), over several noise
 realisations and EKF readings, and checks the numbers against Tables 4.5-4.6. The metrics are in
-:mod:`sim.metrics`, the figures in :mod:`sim.figures`; the settings and the choices the thesis leaves
-open are documented in :mod:`sim.closedloop` (:data:`sim.closedloop.DEFAULTS`).
+:mod:`sim.analysis.metrics`, the figures in :mod:`sim.stages.figures`; the settings and the choices the thesis leaves
+open are documented in :mod:`sim.analysis.closedloop` (:data:`sim.analysis.closedloop.DEFAULTS`).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from sim.closedloop import X0_TEST1, X0_TEST2, merge_settings, perturb_vehicle, run_loops
-from sim.controllers import RowSplitController, design_lqi, design_realistic, make_controller
-from sim.estimation import VARIANTS, attitude_tuning
-from sim.figures import fig_accelerometer_models, fig_attitude_estimation, fig_ekf_variants, fig_initial_condition
-from sim.metrics import finite_or_none, hover_metrics, ic_metrics, spread_stats
-from sim.params import Vehicle
+from sim.analysis.closedloop import X0_TEST1, X0_TEST2, merge_settings, perturb_vehicle, run_loops
+from sim.control.controllers import RowSplitController, design_lqi, design_realistic, make_controller
+from sim.estimation.ekf import VARIANTS, attitude_tuning
+from sim.stages.figures import fig_accelerometer_models, fig_attitude_estimation, fig_ekf_variants, fig_initial_condition
+from sim.analysis.metrics import finite_or_none, hover_metrics, ic_metrics, spread_stats
+from sim.plant.params import Vehicle
 from sim.util import check, jsonable
 
 __all__ = ["TABLE_4_5", "TABLE_4_6", "THESIS_RK_ROUNDED", "realistic_stage", "stat_check"]
@@ -53,7 +53,7 @@ def stat_check(name: str, spread: dict, thesis, unit: str, why: str) -> dict:
     name : str
         What is compared.
     spread : dict
-        From :func:`sim.metrics.spread_stats` over the noise realisations (values in ``unit``).
+        From :func:`sim.analysis.metrics.spread_stats` over the noise realisations (values in ``unit``).
     thesis : float or None
         The thesis's printed value (None: not printed).
     unit : str
@@ -91,10 +91,10 @@ def realistic_stage(vehicle: Vehicle, settings=None) -> dict:
     Parameters
     ----------
     vehicle : Vehicle
-        The nominal vehicle (``sim.params.load_params``): the controller and the EKF are designed on it
+        The nominal vehicle (``sim.plant.params.load_params``): the controller and the EKF are designed on it
         and it is flown (scaled by ``settings.perturb`` when given).
     settings : mapping, optional
-        ``settings.realistic`` of bench.yaml; see :data:`sim.closedloop.DEFAULTS`.
+        ``settings.realistic`` of bench.yaml; see :data:`sim.analysis.closedloop.DEFAULTS`.
 
     Returns
     -------

@@ -34,13 +34,13 @@ from typing import Callable
 
 import numpy as np
 
-from sim.control import (Q6, Q12, R6, R12, STATES6_INDEX, LQRController, lqr, lqr_controllable, lqrd,
+from sim.control.lqr import (Q6, Q12, R6, R12, STATES6_INDEX, LQRController, lqr, lqr_controllable, lqrd,
                       step_metrics)
-from sim.linearize import linearize, reduce_to_6
-from sim.model import MotorOptions, hover_trim
-from sim.params import Vehicle
-from sim.sensors import SensorOptions
-from sim.simulate import OpenLoop, SimResult, simulate, simulate_batch
+from sim.control.linearize import linearize, reduce_to_6
+from sim.plant.model import MotorOptions, hover_trim
+from sim.plant.params import Vehicle
+from sim.plant.sensors import SensorOptions
+from sim.plant.simulate import OpenLoop, SimResult, simulate, simulate_batch
 
 __all__ = ["ScenarioResult", "SCENARIOS", "STANDARD", "run_scenario", "run_scenarios", "attitude_stats", "design"]
 
@@ -297,7 +297,7 @@ class _RowControllers:
     own clock and holds its output in between (zero-order hold), so row i receives exactly what
     ``specs[i].controller()`` would give at ``specs[i].control_rate``. The state-feedback product is
     a stacked matmul ((n, 1, m) @ (n, m, 4)), which evaluates each row as the single-row product
-    ``e @ K.T`` of :class:`sim.control.LQRController` does.
+    ``e @ K.T`` of :class:`sim.control.lqr.LQRController` does.
 
     Parameters
     ----------
@@ -407,7 +407,7 @@ def run_scenarios(names, vehicle: Vehicle, seed: int = 0, duration: float | None
     :func:`run_scenario` one by one.
 
     The gains are designed once; the rows are integrated together, each for its own duration,
-    with the 'rows' engine of :func:`sim.simulate.simulate_batch`, each with its own motor chain
+    with the 'rows' engine of :func:`sim.plant.simulate.simulate_batch`, each with its own motor chain
     and controller (one stacked feedback product per controller group and tick).
 
     Parameters

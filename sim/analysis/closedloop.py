@@ -4,15 +4,15 @@ The discrete 6-state LQR (eqs. 4.24-4.25, ``lqrd`` at 50 Hz) flies the nonlinear
 motors-on sensor noise of params.yaml and the PWM quantiser; it is fed
 X = [W, P, Q, Z, phi, theta] [m/s, rad/s, rad/s, m, rad, rad] with
 
-- phi, theta from the EKF of Algorithm 4.1 (:class:`sim.estimation.AttitudeEKF`),
+- phi, theta from the EKF of Algorithm 4.1 (:class:`sim.estimation.ekf.AttitudeEKF`),
 - P, Q straight from the gyroscopes,
 - W from the high-pass filter s / (0.005 s + 1) (4.2.3),
-- Z ideal (thesis) or from :class:`sim.estimation.HeightKF` (option ``height: estimator``).
+- Z ideal (thesis) or from :class:`sim.estimation.ekf.HeightKF` (option ``height: estimator``).
 
 The loop is composed (:class:`ClosedLoop`) of :class:`sim.protocols.Sensor` channels computed from the
 true state, an :class:`sim.protocols.Estimator` and a :class:`sim.protocols.Controller`; the thesis's
 loop is :class:`TrueStateChannel` (+ :class:`VerticalAccelChannel`) -> :class:`RealisticEstimator` ->
-:class:`sim.controllers.StateFeedbackLQR`. :func:`run_loops` flies N such loops in one batch and accepts a user's
+:class:`sim.control.controllers.StateFeedbackLQR`. :func:`run_loops` flies N such loops in one batch and accepts a user's
 ``estimator`` and ``controller``.
 
 Choices the thesis leaves open (all in ``settings``, defaults documented in :data:`DEFAULTS`):
@@ -38,12 +38,12 @@ from typing import Sequence
 
 import numpy as np
 
-from sim.controllers import CONTROLLERS, CTRL_RATE, LQI_CLAMP_US, QI_LQI, Q_REALISTIC, R_REALISTIC, StateFeedbackLQR
-from sim.estimation import VARIANTS, AttitudeEKF, HeightKF, HighPassVelocity, attitude_tuning
-from sim.model import MotorOptions
-from sim.params import Vehicle
-from sim.sensors import ACCEL_MODELS, ROTOR_DRAG_NS_M, SensorOptions, barometric_pressure, with_rotor_drag
-from sim.simulate import simulate_batch
+from sim.control.controllers import CONTROLLERS, CTRL_RATE, LQI_CLAMP_US, QI_LQI, Q_REALISTIC, R_REALISTIC, StateFeedbackLQR
+from sim.estimation.ekf import VARIANTS, AttitudeEKF, HeightKF, HighPassVelocity, attitude_tuning
+from sim.plant.model import MotorOptions
+from sim.plant.params import Vehicle
+from sim.plant.sensors import ACCEL_MODELS, ROTOR_DRAG_NS_M, SensorOptions, barometric_pressure, with_rotor_drag
+from sim.plant.simulate import simulate_batch
 
 __all__ = ["DEFAULTS", "X0_TEST1", "X0_TEST2", "X_REF6", "IDX6", "PLANT_RATE", "merge_settings",
            "TrueStateChannel", "VerticalAccelChannel", "RealisticEstimator", "ClosedLoop",
@@ -55,7 +55,7 @@ X0_TEST2 = (0.0, 0.0, 0.0, -2.0, 0.2, 0.2)
 X_REF6 = np.array([0.0, 0.0, 0.0, -1.0, 0.0, 0.0])
 #: indices of [W, P, Q, Z, phi, theta] in the 12-state vector
 IDX6 = (2, 3, 4, 8, 9, 10)
-#: plant (RK4) rate [Hz]; the controller / sensor rate is :data:`sim.controllers.CTRL_RATE`.  The
+#: plant (RK4) rate [Hz]; the controller / sensor rate is :data:`sim.control.controllers.CTRL_RATE`.  The
 #: commands are held over each 20 ms control period, so RK4 at 5 ms integrates the smooth rigid body
 #: well below anything reported: against 500 Hz, 40 Monte Carlo vehicles of the default campaign
 #: kept every verdict and moved no metric by more than 1e-8 (m, deg) at 45 % of the cost (a test
@@ -68,7 +68,7 @@ DEFAULTS = {
     "stats_from_s": 5.0,         # Table 4.5 statistics from this time [s]
     "n_seeds": 8,                # noise realisations of the headline (consistent) loop
     "seed": 0,
-    "ekf_variant": "consistent",  # consistent | thesis_literal | per_step (sim.estimation docstring)
+    "ekf_variant": "consistent",  # consistent | thesis_literal | per_step (sim.estimation.ekf docstring)
     "ekf_model": "linear",       # linear (Algorithm 4.1) | nonlinear
     "estimate_bias": False,      # gyro-bias states in the EKF
     "compare_variants": True,    # also fly the other EKF readings (same noise as seed 0)
@@ -223,7 +223,7 @@ class RealisticEstimator:
     dt : float
         Sample period [s].
     Qd, Rd : (N, 2) and (N, 4) arrays
-        EKF covariances per row (see :func:`sim.estimation.attitude_tuning`).
+        EKF covariances per row (see :func:`sim.estimation.ekf.attitude_tuning`).
     w_source : sequence of N str
         'ideal_z' (high-pass of the true Z), 'baro' (high-pass of the barometric Z),
         'ideal' (true W) or 'estimator' (HeightKF).
@@ -244,7 +244,7 @@ class RealisticEstimator:
     accel_bias_rw : float
         HeightKF bias random-walk density [m/s^2/sqrt(s)].
     full_rows : bool
-        EKF with all four rows of Y (see :class:`sim.estimation.AttitudeEKF`).
+        EKF with all four rows of Y (see :class:`sim.estimation.ekf.AttitudeEKF`).
     """
 
     def __init__(self, dt: float, Qd, Rd, *, w_source, z_source, g: float = 9.81, ekf_model: str = "linear",
@@ -380,7 +380,7 @@ class EstimatedStateController(ClosedLoop):
     """The 50 Hz LQR fed by the estimators of Figure 4.14: the thesis's :class:`ClosedLoop`.
 
     :class:`TrueStateChannel` (+ :class:`VerticalAccelChannel` when a row uses the HeightKF) ->
-    :class:`RealisticEstimator` -> :class:`sim.controllers.StateFeedbackLQR`.
+    :class:`RealisticEstimator` -> :class:`sim.control.controllers.StateFeedbackLQR`.
 
     Parameters
     ----------
@@ -507,7 +507,7 @@ def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, 
     vehicles : sequence of N Vehicle
         The flown vehicles (noise powers of the sensors from each).
     design : dict
-        From :func:`sim.controllers.design_realistic` (``K`` [us per state unit], ``u0`` [us]), computed on the design
+        From :func:`sim.control.controllers.design_realistic` (``K`` [us per state unit], ``u0`` [us]), computed on the design
         vehicle.
     x0_6 : (6,) or (N, 6)
         Initial [W, P, Q, Z, phi, theta] [m/s, rad/s, rad/s, m, rad, rad].
@@ -519,7 +519,7 @@ def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, 
         Per row: ``variant`` (EKF reading), ``w`` (W source), ``z`` (Z source), used by the default
         estimator; optional ``accel`` ('thesis' or 'specific_force', default ``settings.accelerometer``):
         a 'specific_force' row is flown with the rotor drag ``settings.rotor_drag_Ns_m`` in body x/y
-        (:func:`sim.sensors.with_rotor_drag`) and its accelerometer reads the specific force.
+        (:func:`sim.plant.sensors.with_rotor_drag`) and its accelerometer reads the specific force.
     settings : dict
         Merged settings (:func:`merge_settings`).
     design_vehicle : Vehicle, optional
@@ -530,7 +530,7 @@ def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, 
     estimator : sim.protocols.Estimator, optional
         Replaces the default :class:`RealisticEstimator` built from ``rows`` and ``settings``.
     controller : sim.protocols.Controller, optional
-        Replaces the default :class:`sim.controllers.StateFeedbackLQR` with ``design``'s K and u0.
+        Replaces the default :class:`sim.control.controllers.StateFeedbackLQR` with ``design``'s K and u0.
     sensors : sequence of sim.protocols.Sensor, optional
         Channels from the true state (default :class:`TrueStateChannel`, plus
         :class:`VerticalAccelChannel` when the estimator uses the HeightKF or is a user's one).

@@ -85,7 +85,7 @@ def attitude_tuning(vehicle, variant: str = "consistent", *, Qk=THESIS_QK, dt: f
 
     Parameters
     ----------
-    vehicle : sim.params.Vehicle
+    vehicle : sim.plant.params.Vehicle
         Supplies ``noise_psd[noise]`` (accel, gyro powers in SI) and ``sample_rate``.
     variant : {'consistent', 'thesis_literal', 'per_step'}
         See the module docstring.

@@ -1,23 +1,23 @@
 """Chapter 4 stage functions of the simulator, called by the runner (``python pipeline.py ...``).
 
-Each takes a :class:`sim.params.Vehicle` (``sim.params.load_params(path)`` reads one) and returns a
+Each takes a :class:`sim.plant.params.Vehicle` (``sim.plant.params.load_params(path)`` reads one) and returns a
 plain dict ``{"results": {...JSON-able...}, "tables": {name: DataFrame}, "figures": {name: Figure},
 "checks": [{name, ours, thesis, unit, status, reason}]}`` with status 'matches' | 'differs' | 'info'.
-Stages do no I/O. The figures are built in :mod:`sim.figures`.
+Stages do no I/O. The figures are built in :mod:`sim.stages.figures`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from sim import thesis as th
-from sim.control import (Q6, Q12, R6, R12, LQRError, dlqr_zoh, initial_response, lqr, lqr_controllable,
+from sim.stages import thesis as th
+from sim.control.lqr import (Q6, Q12, R6, R12, LQRError, dlqr_zoh, initial_response, lqr, lqr_controllable,
                       lqrd, step_metrics)
-from sim.linearize import (controllability, kalman_decomposition, linearize, observability,
+from sim.control.linearize import (controllability, kalman_decomposition, linearize, observability,
                         reduce_to_6)
-from sim.model import STATE_NAMES, hover_trim
-from sim.figures import (StatesFigure, fig_discrete_poles, fig_poles12, fig_quantiser, fig_singular_values,
+from sim.plant.model import STATE_NAMES, hover_trim
+from sim.stages.figures import (StatesFigure, fig_discrete_poles, fig_poles12, fig_quantiser, fig_singular_values,
                          fig_states, fig_step6)
-from sim.params import Vehicle
+from sim.plant.params import Vehicle
 from sim.util import check, jsonable
 
 __all__ = ["linearize_stage", "control_stage", "scenarios_stage", "simulate_scenario"]
@@ -365,7 +365,7 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
     seed : int
         Root seed of the sensor noise.
     names : sequence of str, optional
-        Scenarios to run (default ``sim.scenarios.STANDARD``).
+        Scenarios to run (default ``sim.analysis.scenarios.STANDARD``).
 
     Returns
     -------
@@ -373,7 +373,7 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
         ``results`` {name: metrics (attitude in deg, positions in m, times in s), "_meta": ...},
         ``tables`` {"table4_4"}, ``figures``, ``checks``.
     """
-    from sim.scenarios import STANDARD, run_scenarios
+    from sim.analysis.scenarios import STANDARD, run_scenarios
 
     veh = vehicle
     names = list(STANDARD if names is None else names)
@@ -461,7 +461,7 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
 
 
 def simulate_scenario(vehicle: Vehicle, name: str, duration: float | None = None, seed: int = 0) -> dict:
-    """One scenario of ``sim.scenarios.SCENARIOS``.
+    """One scenario of ``sim.analysis.scenarios.SCENARIOS``.
 
     Parameters
     ----------
@@ -480,7 +480,7 @@ def simulate_scenario(vehicle: Vehicle, name: str, duration: float | None = None
         ``results`` {"metrics", "meta"}, ``tables`` {"trajectory", "measurements"} (SI columns),
         ``figures`` {name}, ``checks`` (empty).
     """
-    from sim.scenarios import run_scenario
+    from sim.analysis.scenarios import run_scenario
 
     veh = vehicle
     r = run_scenario(name, veh, duration=duration, seed=seed)

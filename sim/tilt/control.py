@@ -1,18 +1,18 @@
 """Control and estimation of the tilt-rotor ALIV3: 12-state LQR over 8 inputs, linear Kalman filter, scenarios.
 
-With the swivel arms as inputs the 12-state model is controllable (:mod:`sim.tilt`), so a plain
-LQR exists (no controllable-subspace work-around as in :func:`sim.control.lqr_controllable`). The
+With the swivel arms as inputs the 12-state model is controllable (:mod:`sim.tilt.model`), so a plain
+LQR exists (no controllable-subspace work-around as in :func:`sim.control.lqr.lqr_controllable`). The
 gain is the discrete ``lqrd`` of the continuous cost at 50 Hz (the APM loop rate). The weights
 make attitude expensive and tilt cheap, so the LQR translates and yaws with the rotors' tilt and
 keeps the body level (the ALIV concept, thesis 1.2, 2.3.2).
 
 Estimator: a linear discrete Kalman filter on the linearised 12-state model at 50 Hz fusing the
 accelerometer, gyroscope, compass, barometer (every sample, noise from params.yaml) and the GPS
-(position and velocity at 5 Hz, :mod:`sim.gps`).
+(position and velocity at 5 Hz, :mod:`sim.plant.gps`).
 
-Plant: the nonlinear tilt model (:class:`sim.tilt.TiltModel`) with the motor chain of
-:func:`sim.model.motor_command` and its first-order lag (``Vehicle.tau``, assumed), and the tilt
-servos of :mod:`sim.servo` (range, quantiser, lag, rate limit), integrated by RK4.
+Plant: the nonlinear tilt model (:class:`sim.tilt.model.TiltModel`) with the motor chain of
+:func:`sim.plant.model.motor_command` and its first-order lag (``Vehicle.tau``, assumed), and the tilt
+servos of :mod:`sim.plant.servo` (range, quantiser, lag, rate limit), integrated by RK4.
 
 Position and velocity errors are fed back in the heading frame (rotated by psi), so the gains of
 the hover linearisation hold at any heading.
@@ -25,13 +25,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
-from sim.control import c2d_zoh, lqrd
-from sim.gps import NEO6, GPSModel, GPSReceiver
-from sim.model import MotorOptions, motor_command, stack_vehicles
-from sim.params import Vehicle
-from sim.sensors import BARO_EXP, BARO_H0, SensorOptions, SensorSuite
-from sim.servo import ServoModel, servo_command
-from sim.tilt import TiltGeometry, TiltModel, geometry_of, linearize_tilt, servo_of
+from sim.control.lqr import c2d_zoh, lqrd
+from sim.plant.gps import NEO6, GPSModel, GPSReceiver
+from sim.plant.model import MotorOptions, motor_command, stack_vehicles
+from sim.plant.params import Vehicle
+from sim.plant.sensors import BARO_EXP, BARO_H0, SensorOptions, SensorSuite
+from sim.plant.servo import ServoModel, servo_command
+from sim.tilt.model import TiltGeometry, TiltModel, geometry_of, linearize_tilt, servo_of
 
 __all__ = ["TiltLoopSettings", "TiltDesign", "design_tilt", "TiltKF", "SCENARIOS", "run_tilt_scenario",
            "Q_TILT", "R_TILT"]
@@ -93,7 +93,7 @@ class TiltDesign:
         Loop settings (period, weights).
     lin : LinearModel
         Hover model with 8 inputs [PWM1..4 (us), theta2, phi2, theta4, phi4 (rad)]
-        (:func:`sim.tilt.linearize_tilt`).
+        (:func:`sim.tilt.model.linearize_tilt`).
     K : (8, 12) ndarray
         Discrete gain [input unit per state unit] (u = u0 - K e).
     poles : complex ndarray
@@ -123,9 +123,9 @@ def design_tilt(vehicle: Vehicle, geom: TiltGeometry | None = None, servo: Servo
     vehicle : Vehicle
         The design vehicle.
     geom : TiltGeometry, optional
-        Default :func:`sim.tilt.geometry_of` the vehicle.
+        Default :func:`sim.tilt.model.geometry_of` the vehicle.
     servo : ServoModel, optional
-        Default :func:`sim.tilt.servo_of` the vehicle.
+        Default :func:`sim.tilt.model.servo_of` the vehicle.
     gps : GPSModel
         GPS model (default the NEO-6).
     settings : TiltLoopSettings, optional
@@ -309,7 +309,7 @@ def run_tilt_scenario(design: TiltDesign, name: str, seed: int = 0, duration: fl
 
 
 def _imu_sample(suite: SensorSuite, k: int, x, xdot, v: Vehicle) -> np.ndarray:
-    """[accel, gyro, mag, baro Z] of sample k: :func:`sim.sensors.measure` (thesis accelerometer)
+    """[accel, gyro, mag, baro Z] of sample k: :func:`sim.plant.sensors.measure` (thesis accelerometer)
     for one vehicle in plain floats, plus the noise the suite drew at construction."""
     P, Q, R = float(x[3]), float(x[4]), float(x[5])
     dP, dQ, dR = xdot[3], xdot[4], xdot[5]
