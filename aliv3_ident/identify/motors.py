@@ -26,6 +26,7 @@ from aliv3_ident.identify.motor_analyses import (THESIS, THESIS_LINES, battery_v
                                                  rpm_per_volt_time_analysis, time_rpm_analysis)
 from aliv3_ident.identify.settings import column_header, motor_key, per_motor, round_sig, setting_range
 from aliv3_ident.identify.stand import stand_lines, stand_tables
+from aliv3_ident.ingest.bench_values import share_lines
 
 STAGE = "motors"
 
@@ -326,6 +327,7 @@ def identify_motors(inp: StageInput) -> StageResult:
 
     if lines:
         res.figures["fig3_12_rpm_per_volt"] = figs.fig_rpm_per_volt_lines(a5, steps, lines)
+        lines = share_lines(lines, inp.bench)   # vehicle rotors without data: same_as k, else refused
         res.results["rpm_per_volt"] = {"lines": lines}
         motors_p = {}
         for mk, fit in lines.items():

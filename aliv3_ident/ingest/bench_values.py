@@ -203,3 +203,92 @@ def air_density(bench: dict, file: str = BENCH_FILE) -> tuple[float, str, bool]:
     if p and t:
         return p / (R_AIR * t), "ideal gas from conditions.pressure and temperature", False
     return ISA_AIR_DENSITY, "assumed ISA sea level (no conditions.air_density, temperature or pressure)", True
+
+
+def vehicle_rotors(bench: dict) -> list[dict]:
+    """The rotors of bench.yaml ``vehicle.rotors`` in numeric id order, in SI (body FRD from the CG).
+
+    Parameters
+    ----------
+    bench : dict
+        The parsed bench.yaml (already checked by :func:`aliv3_ident.ingest.campaign.check_bench`).
+
+    Returns
+    -------
+    list of dict
+        One per rotor: ``id`` (str), ``position`` [m] (3 floats), ``spin`` ('cw' | 'ccw', seen from
+        above), ``yaw_sign`` (+1 ccw, -1 cw: sign of the reaction torque about body z down),
+        ``thrust_axis`` (unit vector, body FRD; [0, 0, -1] when not given) and ``same_as`` (the id
+        whose identified lines this rotor uses, or None). Empty without ``vehicle.rotors``.
+    """
+    rotors = (bench.get("vehicle") or {}).get("rotors") or {}
+    if not isinstance(rotors, dict):
+        return []
+    out = []
+    for rid in sorted(rotors, key=lambda k: int(str(k)) if str(k).isdigit() else 0):
+        r = rotors[rid]
+        key = f"vehicle.rotors.{rid}"
+        pos = bench_value({"p": r["position"]}, "p", "m") if isinstance(r["position"], dict) else \
+            [float(x) for x in r["position"]]
+        axis = [0.0, 0.0, -1.0]
+        if r.get("thrust_axis") is not None:
+            a = [float(x) for x in r["thrust_axis"]]
+            norm = math.sqrt(sum(x * x for x in a))
+            if not norm > 0:
+                raise InputError("thrust_axis is the zero vector", file=BENCH_FILE, column=f"{key}.thrust_axis")
+            axis = [x / norm for x in a]
+        same = r.get("same_as")
+        out.append({"id": str(rid), "position": [float(x) for x in pos], "spin": r["spin"],
+                    "yaw_sign": 1.0 if r["spin"] == "ccw" else -1.0, "thrust_axis": axis,
+                    "same_as": None if same is None else str(same)})
+    return out
+
+
+def share_lines(lines: dict, bench: dict) -> dict:
+    """Every vehicle rotor's RPM/V line: its own, or with ``same_as: k`` a copy of rotor k's.
+
+    Parameters
+    ----------
+    lines : dict
+        Motor id -> identified line (the motors stage's fits), only the motors with bench data.
+    bench : dict
+        The parsed bench.yaml.
+
+    Returns
+    -------
+    dict
+        ``lines`` plus one copy per rotor with ``same_as`` (marked ``same_as`` and with ``source``
+        naming the rotor it comes from); unchanged without ``vehicle.rotors`` or without any line.
+
+    Raises
+    ------
+    InputError
+        A vehicle rotor with neither its own RPM/V data nor ``same_as``; a ``same_as`` rotor that also
+        has data of its own; ``same_as`` naming a rotor without data (names bench.yaml and the key).
+    """
+    import copy
+
+    rotors = vehicle_rotors(bench)
+    if not rotors or not lines:
+        return lines
+    out = dict(lines)
+    for r in rotors:
+        rid, k = r["id"], r["same_as"]
+        key = f"vehicle.rotors.{rid}"
+        if k is None and rid not in lines:
+            has = min(lines, key=int)
+            raise InputError(f"rotor {rid} has no PWM-RPM data; give it its own or `same_as: {has}`",
+                             file=BENCH_FILE, column=key)
+        if k is None:
+            continue
+        if rid in lines:
+            raise InputError(f"rotor {rid} has PWM-RPM data of its own and same_as: {k}; remove one",
+                             file=BENCH_FILE, column=f"{key}.same_as")
+        if k not in lines:
+            raise InputError(f"same_as: {k} names a rotor without PWM-RPM data", file=BENCH_FILE,
+                             column=f"{key}.same_as")
+        fit = copy.deepcopy(lines[k])
+        fit["same_as"] = k
+        fit["source"] = f"rotor {k}'s line (bench.yaml {key}.same_as)"
+        out[rid] = fit
+    return out

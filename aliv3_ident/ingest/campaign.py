@@ -626,10 +626,40 @@ def check_bench(bench: dict, path) -> dict:
             _check_position(r["position"], path, f"{key}.position")
             if r.get("spin") not in ("cw", "ccw"):
                 raise InputError(f"spin must be cw or ccw, got {r.get('spin')!r}", file=path, column=f"{key}.spin")
+            if r.get("thrust_axis") is not None:
+                _check_axis(r["thrust_axis"], path, f"{key}.thrust_axis")
         ids = tuple(ids)
+        _check_same_as(rotors, ids, path)
     for stage in ("motors", "propellers", "hover"):
         _check_per_motor(((bench.get("settings") or {}).get(stage) or {}), ids, (pmin, pmax), path, f"settings.{stage}")
     return {"rotors": ids, "pwm_us": (pmin, pmax)}
+
+
+def _check_axis(v, path, key):
+    """A rotor's ``thrust_axis``: three numbers (body FRD, any length but zero)."""
+    if not isinstance(v, list) or len(v) != 3 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                         for x in v):
+        raise InputError(f"thrust_axis must be [x, y, z] (three numbers, body FRD); got {v!r}", file=path, column=key)
+    if not any(x != 0 for x in v):
+        raise InputError("thrust_axis is the zero vector", file=path, column=key)
+
+
+def _check_same_as(rotors: dict, ids: tuple, path) -> None:
+    """``same_as: k`` names another rotor of ``vehicle.rotors`` that has no ``same_as`` itself."""
+    by_id = {_motor_id(rid): r for rid, r in rotors.items()}
+    for rid, r in rotors.items():
+        if r.get("same_as") is None:
+            continue
+        key = f"vehicle.rotors.{rid}.same_as"
+        k = _motor_id(r["same_as"])
+        if k is None or k not in ids:
+            raise InputError(f"same_as {r['same_as']!r} is not a rotor of vehicle.rotors ({', '.join(ids)})",
+                             file=path, column=key)
+        if k == _motor_id(rid):
+            raise InputError("a rotor cannot be the same as itself", file=path, column=key)
+        if by_id[k].get("same_as") is not None:
+            raise InputError(f"rotor {k} is itself same_as {by_id[k]['same_as']}; name the rotor with the data",
+                             file=path, column=key)
 
 
 def _check_per_motor(node, ids, pwm, path, key):
