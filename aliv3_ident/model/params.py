@@ -368,6 +368,35 @@ def format_node(node) -> str:
     return str(node)
 
 
+def share_motors(p: dict, bench: dict) -> dict:
+    """Rotors with ``same_as: k`` (bench.yaml ``vehicle.rotors``): their RPM/V line and per-motor propeller
+    coefficients are rotor k's, so those leaves are flagged ``assumed`` (not identified on this rotor);
+    rotor k's per-motor coefficients are copied when the rotor has none.
+
+    Parameters
+    ----------
+    p : dict
+        The merged params tree (modified in place and returned).
+    bench : dict
+        The parsed bench.yaml.
+    """
+    motors = p.get("motors") or {}
+    for rid, r in ((bench.get("vehicle") or {}).get("rotors") or {}).items():
+        k = r.get("same_as") if isinstance(r, dict) else None
+        if k is None or str(rid) not in motors:
+            continue
+        k, m = str(k), motors[str(rid)]
+        if "propeller" not in m and "propeller" in (motors.get(k) or {}):
+            m["propeller"] = copy.deepcopy(motors[k]["propeller"])
+        why = f"rotor {k}'s (bench.yaml vehicle.rotors.{rid}.same_as: no bench data of rotor {rid})"
+        for block in ("rpm_per_volt", "propeller"):
+            for leaf in (m.get(block) or {}).values():
+                if isinstance(leaf, dict) and "value" in leaf:
+                    leaf["assumed"] = True
+                    leaf["source"] = why
+    return p
+
+
 def params_stage(inp):
     """Stage: merge bench.yaml constants and every identification stage's params, convert to SI
     (:func:`to_si_tree`), validate against the schema and emit ``params.yaml``.
@@ -386,6 +415,7 @@ def params_stage(inp):
             continue
         p = deep_merge(p, r.params)
         used.append(name)
+    p = share_motors(p, inp.bench)
     p["provenance"] = {"stages": used, "bench": "bench.yaml",
                        "skipped": {n: r.skipped for n, r in inp.upstream.items() if r.skipped}}
     p = to_si_tree(prune(p))
