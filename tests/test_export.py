@@ -54,13 +54,15 @@ def _floats(el, tag):
 
 # ----------------------------------------------------------------------------- all formats
 def test_every_format_writes_its_files(files):
-    assert set(files) == {"aliv3.json", "aliv3_params.m", "rotorpy_aliv3.py", "urdf/aliv3.urdf",
-                          "gazebo/aliv3/model.sdf", "gazebo/aliv3/model.config", "gazebo/aliv3_motor_plugins.xml",
-                          "gz/aliv3/model.sdf", "gz/aliv3/model.config", "gz/aliv3_motor_plugins.xml"}
+    assert set(files) == {"thesis_fixture.json", "thesis_fixture_params.m", "rotorpy_thesis_fixture.py", "urdf/thesis_fixture.urdf",
+                          "gazebo/thesis_fixture/model.sdf", "gazebo/thesis_fixture/model.config", "gazebo/thesis_fixture_motor_plugins.xml",
+                          "gz/thesis_fixture/model.sdf", "gz/thesis_fixture/model.config", "gz/thesis_fixture_motor_plugins.xml",
+                          "px4/thesis_fixture_airframe"}
 
 
-@pytest.mark.parametrize("path", ["aliv3_params.m", "rotorpy_aliv3.py", "urdf/aliv3.urdf", "gazebo/aliv3/model.sdf",
-                                  "gz/aliv3/model.sdf", "gazebo/aliv3_motor_plugins.xml"])
+@pytest.mark.parametrize("path", ["thesis_fixture_params.m", "rotorpy_thesis_fixture.py", "urdf/thesis_fixture.urdf", "gazebo/thesis_fixture/model.sdf",
+                                  "gz/thesis_fixture/model.sdf", "gazebo/thesis_fixture_motor_plugins.xml",
+                                  "px4/thesis_fixture_airframe"])
 def test_header_states_frame_units_noise_and_flags(files, path):
     head = files[path][:6000]
     for word in ("FRAME:", "UNITS:", "NOISE:", "STATUS", "sha256 " + "f" * 64):
@@ -92,7 +94,7 @@ def test_unknown_format_and_bad_name_are_input_errors(params):
 def test_json_is_params_and_valid_against_the_schema(params, files):
     from aliv3_ident.model.params import validate_params
 
-    d = json.loads(files["aliv3.json"])
+    d = json.loads(files["thesis_fixture.json"])
     validate_params(d)
     exp = d["provenance"].pop("export")
     if not d["provenance"]:
@@ -137,7 +139,7 @@ def test_frame_conversion_of_inertia_positions_and_spins():
 # ----------------------------------------------------------------------------- Gazebo
 @pytest.mark.parametrize("kind", ["gazebo", "gz"])
 def test_gazebo_plugins_parse_back_value_by_value(params, files, kind):
-    root = ET.fromstring(files[f"{kind}/aliv3/model.sdf"])
+    root = ET.fromstring(files[f"{kind}/thesis_fixture/model.sdf"])
     assert root.tag == "sdf" and root.get("version") == ("1.6" if kind == "gazebo" else "1.9")
     model = root.find("model")
     plugins = model.findall("plugin")
@@ -186,7 +188,7 @@ def test_gazebo_plugins_parse_back_value_by_value(params, files, kind):
 @pytest.mark.parametrize("kind", ["gazebo", "gz"])
 def test_gazebo_assembly_has_the_vehicle_mass_and_inertia(files, kind):
     """Base link + 4 rotor links + 4 tilt links (parallel axis theorem) = params.yaml's 1.903 kg and Table 3.1 (FLU)."""
-    model = ET.fromstring(files[f"{kind}/aliv3/model.sdf"]).find("model")
+    model = ET.fromstring(files[f"{kind}/thesis_fixture/model.sdf"]).find("model")
     M, I = 0.0, np.zeros((3, 3))
     want_pos = {"rotor_1": [0.3, 0, 0], "rotor_2": [0, 0.3, 0], "rotor_3": [-0.3, 0, 0], "rotor_4": [0, -0.3, 0]}
     for link in model.findall("link"):
@@ -214,13 +216,13 @@ def test_gazebo_rotor_mass_that_eats_the_vehicle_is_refused(params):
 
 
 def test_plugin_snippet_matches_the_model(files):
-    snip = ET.fromstring(files["gazebo/aliv3_motor_plugins.xml"])
-    model = ET.fromstring(files["gazebo/aliv3/model.sdf"]).find("model")
+    snip = ET.fromstring(files["gazebo/thesis_fixture_motor_plugins.xml"])
+    model = ET.fromstring(files["gazebo/thesis_fixture/model.sdf"]).find("model")
     def values(p):
         return p.attrib, [(c.tag, (c.text or "").strip()) for c in p]
 
     assert [values(p) for p in snip.findall("plugin")] == [values(p) for p in model.findall("plugin")]
-    cfg = ET.fromstring(files["gz/aliv3/model.config"])
+    cfg = ET.fromstring(files["gz/thesis_fixture/model.config"])
     assert cfg.find("sdf").text == "model.sdf" and cfg.find("sdf").get("version") == "1.9"
 
 
@@ -228,7 +230,7 @@ def test_plugin_snippet_matches_the_model(files):
 def test_urdf_element_order_and_properties(params, files):
     """gym-pybullet-drones reads root[0] properties, root[1] base_link [0] inertial ([1] mass, [2] inertia),
     [2] collision ([0] origin, [1][0] cylinder) by position; links 0-3 are props, 4 the CoM link."""
-    root = ET.fromstring(files["urdf/aliv3.urdf"])
+    root = ET.fromstring(files["urdf/thesis_fixture.urdf"])
     assert root[0].tag == "properties"
     pr = {k: float(v) for k, v in root[0].attrib.items()}
     assert pr["arm"] == 0.3 and pr["prop_radius"] == 0.127
@@ -272,7 +274,7 @@ def test_urdf_documents_the_yaw_torque_it_cannot_represent(files):
     # gym-pybullet-drones: -Q0 + Q1 - Q2 + Q3; ours about z up: +Q1 - Q2 - Q3 + Q4 -> rotors 1 and 2 differ
     assert GPD_YAW_SIGNS == (-1, 1, -1, 1)
     assert yaw_mismatch(m) == ["1", "2"]
-    assert "WRONG for rotor(s) 1, 2" in files["urdf/aliv3.urdf"]
+    assert "WRONG for rotor(s) 1, 2" in files["urdf/thesis_fixture.urdf"]
 
 
 # ----------------------------------------------------------------------------- missing keys
@@ -292,10 +294,10 @@ def _foundation_params(params):
 def test_missing_keys_export_what_exists_and_skip_the_rest(params, tmp_path):
     p = _foundation_params(params)
     files, m, warnings = build_exports(p, "all")
-    assert set(files) == {"aliv3.json", "aliv3_params.m"}
-    for f in ("rotorpy", "gazebo", "gz", "urdf"):
+    assert set(files) == {"thesis_fixture.json", "thesis_fixture_params.m"}
+    for f in ("rotorpy", "gazebo", "gz", "urdf", "px4"):
         assert any(w.startswith(f"{f} export skipped: params.yaml lacks") and "K_T" in w for w in warnings), f
-    assert "aliv3.K_T = NaN;  % [N*s^2/rad^2] thrust constant -- MISSING in params.yaml" in files["aliv3_params.m"]
+    assert "aliv3.K_T = NaN;  % [N*s^2/rad^2] thrust constant -- MISSING in params.yaml" in files["thesis_fixture_params.m"]
     assert "propeller.K_T" in m.missing
 
 
@@ -328,11 +330,11 @@ def test_stage_takes_the_parsed_params_and_returns_files(tmp_path):
 
     sha = hashlib.sha256(FIXTURE.read_bytes()).hexdigest()
     res = export_stage(StageInput(params=yaml.safe_load(path.read_text()), params_sha256=sha, options={"format": "all"}))
-    assert set(res.files) >= {"exports/aliv3.json", "exports/rotorpy_aliv3.py", "exports/manifest.json"}
+    assert set(res.files) >= {"exports/thesis_fixture.json", "exports/rotorpy_thesis_fixture.py", "exports/manifest.json"}
     assert all(sha in t for k, t in res.files.items() if not k.endswith(("model.config", "manifest.json")))
     assert res.results["exports"]["skipped_formats"] == []
     man = json.loads(res.files["exports/manifest.json"])
-    assert man["params_sha256"] == sha and len(man["files"]) == 10
+    assert man["params_sha256"] == sha and len(man["files"]) == 11
     with pytest.raises(InputError, match="run 'python pipeline.py params' first"):
         export_stage(StageInput())
 
@@ -351,13 +353,13 @@ def test_cli_export_writes_the_exports_folder(tmp_path, cli):
     out = tmp_path / "out"
     code, s, e = cli("export", "--format", "json", "--campaign", camp, "--out", out)
     assert code == 0, e
-    d = json.loads((out / "exports" / "aliv3.json").read_text())
+    d = json.loads((out / "exports" / "camp.json").read_text())      # named after the campaign
     assert d["vehicle"]["mass"]["value"] == 1.903
     code, s, e = cli("export", "--format", "all", "--campaign", camp, "--out", out)
     assert code == 0, e
     man = json.loads((out / "exports" / "manifest.json").read_text())
-    assert man["files"] == ["aliv3.json", "aliv3_params.m"]
-    assert man["skipped_formats"] == ["gazebo", "gz", "rotorpy", "urdf"]
+    assert man["files"] == ["camp.json", "camp_params.m"]
+    assert man["skipped_formats"] == ["gazebo", "gz", "px4", "rotorpy", "urdf"]
     assert any("rotorpy export skipped" in w for w in man["warnings"])
     for f in man["files"]:
         assert man["params_sha256"] in (out / "exports" / f).read_text()
@@ -389,7 +391,7 @@ def test_gravity_is_not_defaulted_by_the_export(params):
     assert "gravity" not in m.vals and "environment.gravity" in m.missing
     assert any("no 'environment.gravity'" in w for w in warnings)
     assert any("rotorpy export skipped" in w and "environment.gravity" in w for w in warnings)
-    assert "aliv3.g = NaN;" in files["aliv3_params.m"]
+    assert "aliv3.g = NaN;" in files["thesis_fixture_params.m"]
 
 
 def test_rpm_motor_lines_are_refused_naming_the_key(params):
@@ -400,7 +402,7 @@ def test_rpm_motor_lines_are_refused_naming_the_key(params):
 
 
 def test_matlab_rpm_lines_are_converted_at_the_edge(params, files):
-    text = files["aliv3_params.m"]
+    text = files["thesis_fixture_params.m"]
     assert "aliv3.rpmv_slope = [" in text and "% [rpm/(V*us)]" in text
     assert "aliv3.omega_per_pwm_slope = [" in text and "% [rad/s/(V*us)]" in text
 

@@ -92,7 +92,7 @@ def models(tmp_path_factory):
     for kind in ("gazebo", "gz"):
         path = d / kind / "model.sdf"
         path.parent.mkdir()
-        path.write_text(files[f"{kind}/aliv3/model.sdf"])
+        path.write_text(files[f"{kind}/thesis_fixture/model.sdf"])
         out[kind] = path
     return out
 

@@ -36,13 +36,13 @@ def octave_values(tmp_path_factory):
     params = yaml.safe_load(FIXTURE.read_text())
     files, _, _ = build_exports(params, "matlab")
     d = tmp_path_factory.mktemp("matlab")
-    (d / "aliv3_params.m").write_text(files["aliv3_params.m"])
+    (d / "thesis_fixture_params.m").write_text(files["thesis_fixture_params.m"])
     prints = ";".join(f"v = aliv3.{f}; printf('{f}|%s|'); printf('%.17g ', size(v)); printf('|'); "
                       f"printf('%.17g ', v); printf('\\n')" for f in FIELDS)
     prints += ";printf('STATUS|%s|%s|%s\\n', aliv3.status.tau, aliv3.status.drag, aliv3.status.K_T)"
     prints += (";printf('SPIN|%s|%s|%s|%s|%s|%s\\n', aliv3.spin{:}, aliv3.tilt.servo.model, "
                "aliv3.status.tilt_servo_stall_torque)")
-    r = subprocess.run([OCTAVE, "--no-gui", "--norc", "--quiet", "--eval", f"run('aliv3_params.m'); {prints}"],
+    r = subprocess.run([OCTAVE, "--no-gui", "--norc", "--quiet", "--eval", f"run('thesis_fixture_params.m'); {prints}"],
                        cwd=d, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     out = {}

@@ -41,7 +41,7 @@ def _load_module(text: str, tmp_path: Path, name="rotorpy_aliv3"):
 @pytest.fixture(scope="module")
 def mod(tmp_path_factory):
     files, _, _ = build_exports(yaml.safe_load(FIXTURE.read_text()), "rotorpy")
-    return _load_module(files["rotorpy_aliv3.py"], tmp_path_factory.mktemp("rotorpy"))
+    return _load_module(files["rotorpy_thesis_fixture.py"], tmp_path_factory.mktemp("rotorpy"))
 
 
 def _command(t: float, w0: float) -> np.ndarray:

@@ -26,7 +26,7 @@ RPM = 2 * math.pi / 60
 def body(tmp_path):
     files, _, _ = build_exports(yaml.safe_load(FIXTURE.read_text()), "urdf")
     path = tmp_path / "aliv3.urdf"
-    path.write_text(files["urdf/aliv3.urdf"])
+    path.write_text(files["urdf/thesis_fixture.urdf"])
     cid = p.connect(p.DIRECT)
     try:
         b = p.loadURDF(str(path), [0, 0, 1], flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)

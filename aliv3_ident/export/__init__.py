@@ -3,15 +3,17 @@
 Formats (``python pipeline.py export --format F``; ``run`` writes all of them):
 
 =========  ==========================================  =========================================
-json       ``exports/aliv3.json``                      params.yaml as JSON (schema-valid)
-matlab     ``exports/aliv3_params.m``                  MATLAB/Octave/Simulink struct script
-rotorpy    ``exports/rotorpy_aliv3.py``                RotorPy ``quad_params`` + helpers
-gazebo     ``exports/gazebo/aliv3/model.sdf`` ...      PX4 Gazebo Classic model + motor plugins
-gz         ``exports/gz/aliv3/model.sdf`` ...          gz-sim model + MulticopterMotorModel
-urdf       ``exports/urdf/aliv3.urdf``                 gym-pybullet-drones URDF
+json       ``exports/<stem>.json``                     params.yaml as JSON (schema-valid)
+matlab     ``exports/<stem>_params.m``                 MATLAB/Octave/Simulink struct script
+rotorpy    ``exports/rotorpy_<stem>.py``               RotorPy ``quad_params`` + helpers
+gazebo     ``exports/gazebo/<stem>/model.sdf`` ...     PX4 Gazebo Classic model + motor plugins
+gz         ``exports/gz/<stem>/model.sdf`` ...         gz-sim model + MulticopterMotorModel
+urdf       ``exports/urdf/<stem>.urdf``                gym-pybullet-drones URDF
+px4        ``exports/px4/<stem>_airframe``             PX4 airframe ``param set-default`` lines
 =========  ==========================================  =========================================
 
-Every file states its frame, units, noise convention and the status (identified, given, assumed,
+``<stem>`` is the params tree's ``campaign`` made a safe file stem (:func:`model.file_stem`). Any
+number of rotors (``motors."1".."N"``). Every file states its frame, units, noise convention and the status (identified, given, assumed,
 derived, defaulted) of its values, and carries the sha256 of the params.yaml it was made from.
 Settings (bench.yaml ``settings.export``, all optional): ``name`` (model name, default ``aliv3``),
 ``noise_set`` (IMU noise for single-set consumers, default ``motors_on``), ``rotor_mass_kg``
@@ -23,7 +25,7 @@ from __future__ import annotations
 
 import re
 
-FORMATS = ("json", "matlab", "rotorpy", "gazebo", "gz", "urdf")
+FORMATS = ("json", "matlab", "rotorpy", "gazebo", "gz", "urdf", "px4")
 
 
 def build_exports(params: dict, fmt: str = "all", settings: dict | None = None, *, sha256: str = ""):
@@ -88,6 +90,11 @@ def build_exports(params: dict, fmt: str = "all", settings: dict | None = None, 
             fs, w = export_urdf(m)
             files.update(fs)
             warnings += w
+        elif f == "px4":
+            from aliv3_ident.export.px4 import export_px4
+            fs, w = export_px4(m)
+            files.update(fs)
+            warnings += w
     return files, m, warnings
 
 
@@ -115,10 +122,11 @@ def export_stage(inp):
     sha = inp.params_sha256
     files, m, warnings = build_exports(params, fmt, inp.settings, sha256=sha)
     checks = []
-    if "aliv3.json" in files:
+    json_file = f"{m.stem}.json"
+    if json_file in files:
         from aliv3_ident.model.params import validate_params
         try:
-            validate_params(json.loads(files["aliv3.json"]))
+            validate_params(json.loads(files[json_file]))
             checks.append(Check("exports.json.schema", "valid", "valid", status="matches"))
         except ValueError as e:
             checks.append(Check("exports.json.schema", str(e), "valid", status="differs",
@@ -146,7 +154,7 @@ def _fmt_of(path: str) -> str:
         return "json"
     if path.endswith(".m"):
         return "matlab"
-    if path.startswith("rotorpy"):
+    if path.startswith("rotorpy_") and path.endswith(".py"):
         return "rotorpy"
     if path.startswith("gazebo/"):
         return "gazebo"
@@ -154,4 +162,6 @@ def _fmt_of(path: str) -> str:
         return "gz"
     if path.startswith("urdf/"):
         return "urdf"
+    if path.startswith("px4/"):
+        return "px4"
     return path

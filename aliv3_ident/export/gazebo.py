@@ -15,7 +15,9 @@ label; motorConstant = K_T (N/(rad/s)^2), momentConstant = K_Q/K_T (m).
 
 Each model has a base link (the vehicle minus the rotors' and tilt links' share of mass and inertia, so
 that the assembled model has params.yaml's total mass and inertia about the CG) and one revolute rotor
-link per rotor.  The tilting rotors (2 and 4) hang on a swivel-arm chain: base_link -> tilt_theta_<i>
+link per rotor (any number; a rotor with a ``thrust_axis`` gets a link turned so that its +z is that
+axis).  The tilting rotors of ``vehicle.tilt`` (2 and 4 on the ALIV3; none without the block) hang on a
+swivel-arm chain: base_link -> tilt_theta_<i>
 (revolute about body y, theta_i) -> swivel_arm_<i> -> tilt_phi_<i> (revolute about the arm's x, phi_i)
 -> motor_tube_<i> -> rotor_<i>_joint -> rotor_<i>, with the servo's limits on the two tilt joints.
 World z up, body FLU: positions and inertia are converted with C = diag(1, -1, -1); theta_i about FRD
@@ -24,14 +26,52 @@ World z up, body FLU: positions and inertia are converted with C = diag(1, -1, -
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 
 import numpy as np
 
 from aliv3_ident.export.model import Model, header_lines, require
 
-FRAME = ("Gazebo: world z up (ENU), model/body FLU: x -> rotor 1, y -> rotor 2 (left), z up, origin at the CG; "
-         "converted from our FRD with C = diag(1, -1, -1).")
+
+
+def _frame(m: Model) -> str:
+    return (f"Gazebo: world z up (ENU), model/body FLU: {m.axes_text(True)}, z up, origin at the CG; "
+            "converted from our FRD with C = diag(1, -1, -1).")
+
+
+def axis_rpy(axis_flu) -> np.ndarray:
+    """SDF/URDF ``rpy`` [rad] of a frame whose +z is the unit thrust axis ``axis_flu`` (FLU): the shortest
+    rotation from +z (zero for an untilted rotor); fixed-axis roll, pitch, yaw, R = Rz(y) Ry(p) Rx(r).
+
+    Parameters
+    ----------
+    axis_flu : array_like (3,)
+        Unit thrust axis, body FLU [1].
+    """
+    from scipy.spatial.transform import Rotation
+
+    d = np.asarray(axis_flu, float) / np.linalg.norm(axis_flu)
+    z = np.array([0.0, 0.0, 1.0])
+    k = np.cross(z, d)
+    s, c = np.linalg.norm(k), float(z @ d)
+    if s < 1e-15:
+        return np.zeros(3) if c > 0 else np.array([np.pi, 0.0, 0.0])
+    return Rotation.from_rotvec(k / s * math.atan2(s, c)).as_euler("xyz")
+
+
+def file_paths(kind: str, m: Model) -> tuple[str, str, str]:
+    """``(model.sdf, model.config, motor plugins)`` paths of ``kind`` relative to exports/, under the campaign stem.
+
+    Parameters
+    ----------
+    kind : str
+        'gazebo' or 'gz'.
+    m : Model
+        The model (its ``stem``).
+    """
+    d = KINDS[kind]["dir"]
+    return f"{d}/{m.stem}/model.sdf", f"{d}/{m.stem}/model.config", f"{d}/{m.stem}_motor_plugins.xml"
 DEFAULT_ROTOR_MASS = 0.010      # kg per rotor (propeller + spinning bell), not identified
 DEFAULT_SLOWDOWN = 10.0         # PX4/gz default rotorVelocitySlowdownSim (visual joint speed only)
 DEFAULT_TILT_LINK_MASS = 0.005  # kg per swivel-arm / motor-tube link, not identified (a share of the base)
@@ -123,7 +163,13 @@ def parts(m: Model, rotor_mass: float, radius: float, tilt_mass: float = DEFAULT
         if m.tilt is not None and r.id in m.tilt.rotors:
             for name in (f"swivel_arm_{r.id}", f"motor_tube_{r.id}"):
                 out.append((name, tilt_mass, np.asarray(r.position_flu, float), tilt_link_inertia(tilt_mass)))
-        out.append((f"rotor_{r.id}", rotor_mass, rotor_hub_flu(m, r), Ir))
+        if r.default_axis:
+            out.append((f"rotor_{r.id}", rotor_mass, rotor_hub_flu(m, r), Ir))
+        else:   # the rotor link is turned: its inertia in the model frame
+            from scipy.spatial.transform import Rotation
+
+            R = Rotation.from_euler("xyz", axis_rpy(r.axis_flu)).as_matrix()
+            out.append((f"rotor_{r.id}", rotor_mass, rotor_hub_flu(m, r), R @ Ir @ R.T))
     return out
 
 
@@ -236,15 +282,23 @@ def _extra(m: Model, rotor_mass: float, slowdown: float) -> list[str]:
         f"Rotor links: {rotor_mass:g} kg each (DEFAULTED), inertia of a 2r rod averaged over its angle; the base link "
         "carries the rest, so the assembly has params.yaml's mass and inertia about the CG.",
         "Collision/visual geometry: placeholder boxes and discs (no CAD).",
-    ] + _tilt_extra(m) + [
+    ] + _axis_extra(m) + _tilt_extra(m) + ([] if m.yaw_authority() else [
         "PX4's stock multicopter mixers cannot fly this vehicle (no yaw authority without tilting).",
-    ]
+    ])
+
+
+def _axis_extra(m: Model) -> list[str]:
+    off = [r for r in m.rotors if not r.default_axis]
+    if not off:
+        return []
+    return ["THRUST AXES (params.yaml motors.<i>.thrust_axis): the rotor link's +z, which the plugins push along, is "
+            "the thrust axis: " + "; ".join(f"rotor {r.id} {_vec(r.axis_flu)} (FLU)" for r in off) + "."]
 
 
 def _tilt_extra(m: Model) -> list[str]:
     t = m.tilt
     if t is None:
-        return ["TILT: none (params.yaml's motors lack the tilting rotors)."]
+        return ["TILT: none (no vehicle.tilt in params.yaml): every rotor joint is on base_link."]
     lt, lp = t.limits("theta"), t.limits("phi")
     return [
         f"TILT JOINTS (rotors {', '.join(t.rotors)}): tilt_theta_<i> base_link -> swivel_arm_<i>, axis 0 -1 0 (body FRD +y), "
@@ -328,7 +382,7 @@ def model_sdf(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
     for idx, r in enumerate(m.rotors):
         parent = _tilt_chain(kind, model, m, r) if m.tilt is not None and r.id in m.tilt.rotors else "base_link"
         link = _sub(model, "link", name=f"rotor_{r.id}")
-        _sub(link, "pose", _vec(list(rotor_hub_flu(m, r)) + [0, 0, 0]))
+        _sub(link, "pose", _vec(list(rotor_hub_flu(m, r)) + list(axis_rpy(r.axis_flu))))
         ri = _sub(link, "inertial")
         _sub(ri, "mass", rotor_mass)
         rie = _sub(ri, "inertia")
@@ -343,7 +397,8 @@ def model_sdf(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
         _sub(j, "child", f"rotor_{r.id}")
         _sub(j, "parent", parent)
         ax = _sub(j, "axis")
-        _sub(ax, "xyz", "0 0 1")
+        # Classic reads the axis in the model frame (use_parent_model_frame), gz-sim in the rotor link's
+        _sub(ax, "xyz", _vec(r.axis_flu) if kind == "gazebo" and not r.default_axis else "0 0 1")
         lim = _sub(ax, "limit")
         _sub(lim, "lower", -1e16)
         _sub(lim, "upper", 1e16)
@@ -355,7 +410,7 @@ def model_sdf(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
     for idx, r in enumerate(m.rotors):
         model.append(motor_plugin(kind, m, r, idx, slowdown))
     ET.indent(sdf, "  ")
-    head = _comment_text(header_lines(m, k["fmt"], FRAME, _extra(m, rotor_mass, slowdown)))
+    head = _comment_text(header_lines(m, k["fmt"], _frame(m), _extra(m, rotor_mass, slowdown)))
     return '<?xml version="1.0"?>\n<!--' + head + '-->\n' + ET.tostring(sdf, encoding="unicode") + "\n"
 
 
@@ -379,7 +434,7 @@ def plugins_xml(kind: str, m: Model, rotor_mass: float = DEFAULT_ROTOR_MASS,
     for idx, r in enumerate(m.rotors):
         root.append(motor_plugin(kind, m, r, idx, slowdown))
     ET.indent(root, "  ")
-    head = _comment_text(header_lines(m, k["fmt"] + " motor plugins", FRAME, _extra(m, rotor_mass, slowdown)
+    head = _comment_text(header_lines(m, k["fmt"] + " motor plugins", _frame(m), _extra(m, rotor_mass, slowdown)
                                       + ["Paste the <plugin> children into your <model>; links rotor_<i>, joints "
                                          "rotor_<i>_joint must exist."]))
     return '<?xml version="1.0"?>\n<!--' + head + '-->\n' + ET.tostring(root, encoding="unicode") + "\n"
@@ -426,9 +481,8 @@ def export_gazebo(kind: str, m: Model, settings: dict | None = None) -> tuple[di
         return {}, [f"{kind} export skipped: params.yaml lacks {', '.join(need)}"]
     rotor_mass = float(settings.get("rotor_mass_kg", DEFAULT_ROTOR_MASS))
     slowdown = float(settings.get("rotor_velocity_slowdown", DEFAULT_SLOWDOWN))
-    d = KINDS[kind]["dir"]
-    files = {f"{d}/{m.name}/model.sdf": model_sdf(kind, m, rotor_mass, slowdown),
-             f"{d}/{m.name}/model.config": model_config(kind, m),
-             f"{d}/{m.name}_motor_plugins.xml": plugins_xml(kind, m, rotor_mass, slowdown)}
+    sdf, config, plugins = file_paths(kind, m)
+    files = {sdf: model_sdf(kind, m, rotor_mass, slowdown), config: model_config(kind, m),
+             plugins: plugins_xml(kind, m, rotor_mass, slowdown)}
     warn = [] if "prop_radius" in m.vals else [f"{kind}: no propeller.radius; rotor discs drawn with r = 0.1 m"]
     return files, warn

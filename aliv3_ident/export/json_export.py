@@ -13,12 +13,21 @@ import json
 
 from aliv3_ident.export.model import Model, header_lines
 
-FILE = "aliv3.json"
-FRAME = "as params.yaml: inertial NED; body FRD, x -> rotor 1, y -> rotor 4, z down."
+
+
+def file_name(m: Model) -> str:
+    """``<campaign stem>.json``.
+
+    Parameters
+    ----------
+    m : Model
+        The model (its ``stem``).
+    """
+    return f"{m.stem}.json"
 
 
 def export_json(params: dict, m: Model) -> dict[str, str]:
-    """``{'aliv3.json': text}``: ``params`` unchanged plus ``provenance.export``.
+    """``{'<stem>.json': text}``: ``params`` unchanged plus ``provenance.export``.
 
     Parameters
     ----------
@@ -35,14 +44,14 @@ def export_json(params: dict, m: Model) -> dict[str, str]:
         "format": "aliv3-ident params (JSON)",
         "schema": "aliv3_ident/schema/params.schema.json",
         "params_sha256": m.params_sha256,
-        "header": header_lines(m, "JSON", FRAME),
+        "header": header_lines(m, "JSON", f"as params.yaml: inertial NED; body FRD, {m.axes_text(False)}, z down."),
         "status": m.status_table(),
         "spin": {"convention": "sense of rotation seen from above; reaction torque about body z (down) = "
                                "yaw_sign*K_Q*w^2, yaw_sign +1 for ccw, -1 for cw (sim.plant.params.spin_yaw_sign)",
                  "yaw_sign": {r.id: r.yaw_sign for r in m.rotors}},
         "tilt": None if m.tilt is None else m.tilt.summary(),
     }
-    return {FILE: json.dumps(d, indent=2, ensure_ascii=False, default=_default) + "\n"}
+    return {file_name(m): json.dumps(d, indent=2, ensure_ascii=False, default=_default) + "\n"}
 
 
 def _default(o):

@@ -1,13 +1,14 @@
 """MATLAB / Simulink export: a script that defines one struct of the vehicle.
 
-Every assignment carries a comment with its unit and status.  The script runs in MATLAB and GNU
-Octave (``run('aliv3_params.m')``) and can be a Simulink model workspace's data source
+Every assignment carries a comment with its unit and status.  The script (``<campaign stem>_params.m``) runs in
+MATLAB and GNU Octave (``run('<campaign stem>_params.m')``) and can be a Simulink model workspace's data source
 (Model Explorer > Model Workspace > Data source: MATLAB File).
 """
 
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -15,9 +16,27 @@ from aliv3_ident.export.model import NOISE_SETS, RPM, Model, Val, header_lines, 
 
 RAD_S_TO_RPM = 1.0 / RPM   # rpm per rad/s: the rpmv_* fields are in rpm, as the thesis prints them
 
-FILE = "aliv3_params.m"
-FRAME = ("inertial NED; body FRD: x -> rotor 1 (fixed arm), y -> rotor 4 (swivel arm), z down; "
-         "positions from the CG.")
+
+
+def file_name(m: Model) -> str:
+    """``<campaign stem>_params.m``.
+
+    Parameters
+    ----------
+    m : Model
+        The model (its ``stem``).
+    """
+    return f"{m.stem}_params.m"
+
+
+def _frame(m: Model) -> str:
+    """The FRAME line: body axes named after the rotors on them (swivel or fixed arm when the vehicle tilts)."""
+    txt = m.axes_text(False)
+    if m.tilt is not None:
+        for r in m.rotors:
+            arm = "swivel" if r.id in m.tilt.rotors else "fixed"
+            txt = re.sub(rf"rotor {r.id}\b(?! \()", f"rotor {r.id} ({arm} arm)", txt)
+    return f"inertial NED; body FRD: {txt}, z down; positions from the CG."
 
 
 def _num(x) -> str:
@@ -78,14 +97,15 @@ def export_matlab(m: Model) -> dict[str, str]:
     Returns
     -------
     dict
-        ``{'aliv3_params.m': text}`` defining struct ``<m.name>``: SI fields, except PWM [us] and the
+        ``{'<stem>_params.m': text}`` defining struct ``<m.name>``: SI fields, except PWM [us] and the
         motor lines ``rpmv_slope`` [rpm/(V*us)], ``rpmv_intercept`` [rpm/V] (converted here; the same
         lines in rad/s are ``omega_per_pwm_*``).
     """
     var = m.name
+    fname = file_name(m)
     s = _Script(var)
-    for line in header_lines(m, "MATLAB", FRAME, [
-            "Usage: run('aliv3_params.m') in MATLAB or Octave; or use this file as a Simulink model workspace's",
+    for line in header_lines(m, "MATLAB", _frame(m), [
+            f"Usage: run('{fname}') in MATLAB or Octave; or use this file as a Simulink model workspace's",
             f"data source and refer to {var}.mass, {var}.K_T, ... in blocks.",
             "Noise powers are the 'Noise power' parameter of Simulink's Band-Limited White Noise block with",
             "sample time 1/sensors.sample_rate (its output variance is power*f_s = sigma^2)."]):
@@ -118,6 +138,9 @@ def export_matlab(m: Model) -> dict[str, str]:
         pos = np.column_stack([np.asarray(r.position.value, float) for r in m.rotors])
         st = _common([r.position for r in m.rotors])
         s.set("rotor_position", pos, "m", "3 x n, column i = hub of rotor i, body FRD", st, f"{st}: motors.<i>.position")
+        if not all(r.default_axis for r in m.rotors):
+            s.set("thrust_axis", np.column_stack([r.axis_frd for r in m.rotors]), "1",
+                  "3 x n, column i = unit thrust axis of rotor i, body FRD", "given", "given: motors.<i>.thrust_axis")
         s.set("spin", "{" + ", ".join(_str(r.spin) for r in m.rotors) + "}", "",
               "sense of rotation seen from above, rotor 1..n", "given", "given: motors.<i>.spin")
         s.set("yaw_sign", np.array([r.yaw_sign for r in m.rotors], float), "1",
@@ -172,7 +195,7 @@ def export_matlab(m: Model) -> dict[str, str]:
                               ("stall_torque", "N*m", "stall torque (joint effort limit)")):
             s.val(f"tilt.servo.{k}", sv[k], unit, what)
     else:
-        s.comment("--- tilt: none (params.yaml's motors lack the tilting rotors)")
+        s.comment("--- tilt: none (no vehicle.tilt in params.yaml: every rotor is fixed to the body)")
     s.comment("--- sensors (noise powers: two-sided Pow = sigma^2/f_s)")
     s.lines.append(f"{var}.sensors = struct();")
     s.val("sensors.sample_rate", m.get("sample_rate"), "Hz", "sensor sample rate")
@@ -197,7 +220,7 @@ def export_matlab(m: Model) -> dict[str, str]:
     s.lines.append(f"{var}.status = struct();")
     for f, st in s.status.items():
         s.lines.append(f"{var}.status.{f.replace('.', '_')} = {_str(st)};")
-    return {FILE: "\n".join(s.lines) + "\n"}
+    return {fname: "\n".join(s.lines) + "\n"}
 
 
 def _common(vals) -> str:

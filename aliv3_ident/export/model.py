@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -91,6 +92,9 @@ class Rotor:
         Slowest running speed [rad/s].
     hover_pwm : Val or None
         Hover PWM [us].
+    axis : Val or None
+        Unit thrust axis (3,) [1], body FRD (``motors.<i>.thrust_axis``); None: the default
+        :data:`sim.plant.allocation.UP` = [0, 0, -1] (thrust up).
     """
 
     id: str
@@ -102,10 +106,29 @@ class Rotor:
     omega_max: Val | None = None       # rad/s
     omega_dead_zone: Val | None = None  # rad/s, slowest running speed
     hover_pwm: Val | None = None
+    axis: Val | None = None
 
     @property
     def position_flu(self) -> np.ndarray:
         return C_FLU @ np.asarray(self.position.value, float)
+
+    @property
+    def axis_frd(self) -> np.ndarray:
+        """Unit thrust axis, body FRD [1] (the default [0, 0, -1] unless params.yaml gives one)."""
+        from sim.plant.allocation import UP
+
+        d = np.asarray(UP if self.axis is None else self.axis.value, float)
+        return d / np.linalg.norm(d)
+
+    @property
+    def axis_flu(self) -> np.ndarray:
+        """Unit thrust axis, body FLU [1] (z up: [0, 0, 1] for an untilted rotor)."""
+        return C_FLU @ self.axis_frd
+
+    @property
+    def default_axis(self) -> bool:
+        """True when the thrust axis is the untilted [0, 0, -1] FRD (to 1e-12)."""
+        return bool(np.allclose(self.axis_frd, [0.0, 0.0, -1.0], rtol=0, atol=1e-12))
 
     @property
     def yaw_sign_flu(self) -> int:
@@ -249,6 +272,40 @@ class Model:
     def get(self, key: str) -> Val | None:
         return self.vals.get(key)
 
+    @property
+    def stem(self) -> str:
+        """File stem of every export: the campaign name made safe (:func:`file_stem`)."""
+        return file_stem(self.campaign)
+
+    def effectiveness(self) -> np.ndarray:
+        """Effectiveness matrix E (6, N) of the rotors at zero tilt: [Fx, Fy, Fz, Mx, My, Mz] [N, N m] =
+        E w^2, body FRD (:func:`sim.plant.allocation.effectiveness`; needs K_T and K_Q)."""
+        from sim.plant.allocation import effectiveness
+
+        return effectiveness([r.position.value for r in self.rotors], [r.yaw_sign for r in self.rotors],
+                             self.v("K_T"), self.v("K_Q"), [r.axis_frd for r in self.rotors])
+
+    def yaw_authority(self) -> bool:
+        """True when the rotors alone control thrust, roll, pitch and yaw independently (rank 4 of the rows
+        Fz, Mx, My, Mz of :meth:`effectiveness`, relative tolerance 1e-9)."""
+        A = self.effectiveness()[2:]
+        sv = np.linalg.svd(A, compute_uv=False)
+        return bool(len(sv) >= 4 and sv[3] > 1e-9 * sv[0])
+
+    def axes_text(self, flu: bool) -> str:
+        """Which rotor the body x and y axes point to (FRD or FLU), for FRAME lines: e.g.
+        'x -> rotor 1, y -> rotor 4'; 'x forward, y right' when no rotor lies on an axis."""
+        def on(axis):
+            for r in self.rotors:
+                p = r.position_flu if flu else np.asarray(r.position.value, float)
+                if p[axis] > 0 and np.allclose(np.delete(p[:2], axis), 0.0, atol=1e-9 * abs(p[axis])):
+                    return r
+            return None
+        rx, ry = on(0), on(1)
+        x = f"x -> rotor {rx.id}" if rx is not None else "x forward"
+        y = (f"y -> rotor {ry.id}" + (" (left)" if flu else "")) if ry is not None else ("y left" if flu else "y right")
+        return f"{x}, {y}"
+
     def v(self, key: str, default=None):
         """The SI value of ``key`` (or ``default`` when absent)."""
         x = self.vals.get(key)
@@ -269,7 +326,7 @@ class Model:
         """{key: status} of every exported value (rotor values as ``motors.<id>.<name>``)."""
         out = {k: v.status for k, v in self.vals.items()}
         for r in self.rotors:
-            for n in ("position", "rpmv_slope", "rpmv_intercept", "omega_max", "omega_dead_zone", "hover_pwm"):
+            for n in ("position", "rpmv_slope", "rpmv_intercept", "omega_max", "omega_dead_zone", "hover_pwm", "axis"):
                 x = getattr(r, n)
                 if x is not None:
                     out[f"motors.{r.id}.{n}"] = x.status
@@ -288,6 +345,21 @@ class Model:
             if keys:
                 lines.append(f"{st.upper()}: " + ", ".join(keys))
         return lines
+
+
+def file_stem(campaign: str) -> str:
+    """Safe file stem of a campaign name: letters, digits and '_' only, starting with a letter (so it is
+    also a MATLAB identifier and a Python module name); 'campaign' when empty.
+
+    Parameters
+    ----------
+    campaign : str
+        The params tree's ``campaign`` field.
+    """
+    s = re.sub(r"[^A-Za-z0-9_]+", "_", str(campaign).strip()).strip("_")[:64]
+    if not s:
+        return "campaign"
+    return s if s[0].isalpha() else f"campaign_{s}"
 
 
 # --------------------------------------------------------------------------- reading params
@@ -474,6 +546,7 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
             r.rpmv_slope = r.rpmv_intercept = None
             m.missing.append(f"{base}.rpm_per_volt")
         r.hover_pwm = _val(q, p, f"{base}.hover_pwm")
+        r.axis = _axis(q, p, base)
         m.rotors.append(r)
     if not ids:
         m.missing.append("motors")
@@ -514,12 +587,34 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     return m
 
 
+def _axis(q: Quantities, p: dict, base: str) -> Val | None:
+    """Thrust axis of motor ``base`` (``<base>.thrust_axis``, unit '1', body FRD; normalised by the users);
+    None when params.yaml has none (the default, thrust up)."""
+    key = f"{base}.thrust_axis"
+    if key in q:
+        return _val(q, p, key)
+    leaf = _node(p, key)
+    if leaf is None:
+        return None
+    v = leaf.get("value") if isinstance(leaf, dict) else leaf
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.linalg.norm(a) > 0:
+        raise InputError("thrust_axis must be a non-zero [x, y, z] (body FRD)", file="params.yaml", column=key)
+    return Val(a, "1", _status(leaf) if isinstance(leaf, dict) else "given", key)
+
+
 def _tilt(q: Quantities, p: dict, m: Model) -> Tilt | None:
     """The swivel arms from ``vehicle.tilt`` (sim.plant.params' values), defaults of sim.tilt.model / sim.plant.servo for the
-    keys it lacks (status 'defaulted'); None when the model lacks the tilting rotors."""
+    keys the block lacks (status 'defaulted'); None when params.yaml has no ``vehicle.tilt`` or the model lacks
+    the tilting rotors."""
     from sim.plant.servo import FUTABA_S3003
     from sim.tilt.model import TiltGeometry
 
+    if not isinstance(_node(p, "vehicle.tilt"), dict):
+        return None
     g = (m.vehicle.tilt if m.vehicle is not None else None) or TiltGeometry()
     ids = [str(i + 1) for i in g.tilted]
     if "vehicle.tilt.tilted_rotors" in q:
@@ -654,4 +749,4 @@ def header_lines(m: Model, fmt: str, frame: str, extra: list[str] | None = None)
 
 
 FORMAT_KEYS = {"JSON": "json", "MATLAB": "matlab", "RotorPy": "rotorpy", "Gazebo Classic": "gazebo",
-               "Gazebo (gz-sim)": "gz", "URDF (gym-pybullet-drones)": "urdf"}
+               "Gazebo (gz-sim)": "gz", "URDF (gym-pybullet-drones)": "urdf", "PX4 airframe": "px4"}

@@ -32,11 +32,24 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from aliv3_ident.export.gazebo import axis_rpy
 from aliv3_ident.export.model import RPM, Model, header_lines, require
 
-FILE = "urdf/aliv3.urdf"
-FRAME = ("PyBullet/gym-pybullet-drones: world z up, body FLU: x -> rotor 1, y -> rotor 2 (left), z up, origin at "
-         "the CG; converted from our FRD with C = diag(1, -1, -1).")
+
+def file_name(m: Model) -> str:
+    """``urdf/<campaign stem>.urdf``.
+
+    Parameters
+    ----------
+    m : Model
+        The model (its ``stem``).
+    """
+    return f"urdf/{m.stem}.urdf"
+
+
+def _frame(m: Model) -> str:
+    return (f"PyBullet/gym-pybullet-drones: world z up, body FLU: {m.axes_text(True)}, z up, origin at "
+            "the CG; converted from our FRD with C = diag(1, -1, -1).")
 GPD_G = 9.8                       # gym-pybullet-drones' BaseAviary.G
 GPD_YAW_SIGNS = (-1, 1, -1, 1)    # its hard-coded z_torque signs for props 0..3 (about z up)
 GPD_PLUS_LAYOUT = ((1, 0), (0, 1), (-1, 0), (0, -1))   # cf2p prop directions (FLU)
@@ -88,6 +101,8 @@ def yaw_mismatch(m: Model) -> list[str]:
     m : Model
         The exported model (SI).
     """
+    if len(m.rotors) != len(GPD_YAW_SIGNS):
+        return [r.id for r in m.rotors]
     return [r.id for r, s in zip(m.rotors, GPD_YAW_SIGNS) if int(r.yaw_sign_flu) != s]
 
 
@@ -126,42 +141,24 @@ def _tilt_chain(robot, m: Model) -> None:
 def _tilt_lines(m: Model) -> list[str]:
     t = m.tilt
     if t is None:
-        return ["TILT: none (params.yaml's motors lack the tilting rotors)."]
+        return ["TILT: none (no vehicle.tilt in params.yaml)."]
     lt, lp = t.limits("theta"), t.limits("phi")
     return [f"TILT JOINTS (rotors {', '.join(t.rotors)}): tilt_theta_<i> base_link -> swivel_arm_<i> axis 0 -1 0 "
             f"(body FRD +y) [{lt[0]!r}, {lt[1]!r}] rad; tilt_phi_<i> swivel_arm_<i> -> motor_tube_<i> axis 1 0 0 "
             f"[{lp[0]!r}, {lp[1]!r}] rad; rotor_<i>_hub fixed at the hub offset; velocity {t.velocity!r} rad/s "
             f"(servo speed, {t.servo['rate_limit'].status}), effort {t.effort!r} N*m (servo stall torque, "
-            f"{t.servo['stall_torque'].status}). Links 5.. (after center_of_mass_link); massless. "
+            f"{t.servo['stall_torque'].status}). Links {len(m.rotors) + 1}.. (after center_of_mass_link); massless. "
             "gym-pybullet-drones applies thrust at prop links (untilted): to fly tilted, apply rotor i's thrust "
             "along +z of rotor_<i>_hub."]
 
 
-def export_urdf(m: Model) -> tuple[dict[str, str], list[str]]:
-    """``({'urdf/aliv3.urdf': text}, warnings)``; ``({}, [reason])`` when params.yaml lacks essentials.
-
-    Parameters
-    ----------
-    m : Model
-        The exported model (SI).
-    """
-    need = require(m, "urdf")
-    if m.rotors and len(m.rotors) != 4:
-        need.append("exactly 4 motors (gym-pybullet-drones is quadrotor-only)")
-    if need:
-        return {}, [f"urdf export skipped: params.yaml lacks {', '.join(need)}"]
-    warn = []
+def _robot(m: Model) -> ET.Element:
+    """The ``<robot>`` tree in gym-pybullet-drones' element order (properties, base_link, prop0..prop(n-1),
+    center_of_mass_link, then the tilt chains)."""
     l = m.v("arm_length")
-    for r, (dx, dy) in zip(m.rotors, GPD_PLUS_LAYOUT):
-        if not np.allclose(r.position_flu, [dx * l, dy * l, 0.0], atol=1e-3 * l):
-            warn.append(f"urdf: rotor {r.id} is not at the '+' position gym-pybullet-drones' DYN mode assumes; "
-                        "PYB modes use the link positions and stay correct")
-            break
-    props = properties(m)
-    bad = yaw_mismatch(m)
     I = m.inertia_flu
     robot = ET.Element("robot", {"name": m.name})
-    _sub(robot, "properties", **props)
+    _sub(robot, "properties", **properties(m))
     base = _sub(robot, "link", name="base_link")
     inert = _sub(base, "inertial")
     _sub(inert, "origin", rpy="0 0 0", xyz="0 0 0")
@@ -180,8 +177,8 @@ def export_urdf(m: Model) -> tuple[dict[str, str], list[str]]:
     for i, r in enumerate(m.rotors):
         link = _sub(robot, "link", name=f"prop{i}_link")
         li = _sub(link, "inertial")
-        p = r.position_flu
-        _sub(li, "origin", rpy="0 0 0", xyz=" ".join(_f(x) for x in p))
+        rpy = "0 0 0" if r.default_axis else " ".join(_f(x) for x in axis_rpy(r.axis_flu))
+        _sub(li, "origin", rpy=rpy, xyz=" ".join(_f(x) for x in r.position_flu))
         _sub(li, "mass", value=0.0)
         _sub(li, "inertia", ixx=0.0, ixy=0.0, ixz=0.0, iyy=0.0, iyz=0.0, izz=0.0)
         j = _sub(robot, "joint", name=f"prop{i}_joint", type="fixed")
@@ -198,28 +195,69 @@ def export_urdf(m: Model) -> tuple[dict[str, str], list[str]]:
     if m.tilt is not None:
         _tilt_chain(robot, m)
     ET.indent(robot, "  ")
+    return robot
+
+
+def _extra(m: Model, bad: list[str]) -> list[str]:
+    n = len(m.rotors)
     rpm_max = min(r.omega_max.value for r in m.rotors) / RPM
-    extra = [
+    if n == 4:
+        yaw = ("YAW: gym-pybullet-drones hard-codes z_torque = -Q0 + Q1 - Q2 + Q3 (opposite rotors alike); this "
+               "vehicle's yaw torque (FLU) is " + " ".join(f"{'+' if r.yaw_sign_flu > 0 else '-'}Q{r.id}" for r in m.rotors)
+               + (f": the sign is WRONG for rotor(s) {', '.join(bad)} in gym-pybullet-drones (not representable)."
+                  if bad else ": representable."))
+    else:
+        yaw = (f"ROTOR COUNT: gym-pybullet-drones is quadrotor-only (4 prop links, z_torque of 4 rotors hard-coded): "
+               f"it cannot fly these {n} rotors; PyBullet loads the file (apply rotor i's thrust K_T w^2 along +z "
+               "of prop(i-1)_link). Yaw torque (FLU): "
+               + " ".join(f"{'+' if r.yaw_sign_flu > 0 else '-'}Q{r.id}" for r in m.rotors) + ".")
+    axes = [r for r in m.rotors if not r.default_axis]
+    return [
         "ELEMENT ORDER matters: gym-pybullet-drones reads properties, base_link (inertial, visual, collision), "
-        "prop0..prop3, center_of_mass_link by position.",
+        f"prop0..prop{n - 1}, center_of_mass_link by position.",
         "ROTOR MAPPING: " + ", ".join(f"rotor {r.id} -> prop{i}_link (link {i})" for i, r in enumerate(m.rotors))
-        + "; center_of_mass_link is link 4.",
+        + f"; center_of_mass_link is link {n}.",
         "kf = K_T*(2*pi/60)^2 [N/rpm^2], km = K_Q*(2*pi/60)^2 [N*m/rpm^2]; arm [m]; prop_radius [m].",
-        f"thrust2weight = 4*kf*rpm_max^2/(9.8*mass) with rpm_max = {rpm_max:.1f} rpm, the slowest motor's top speed "
+        f"thrust2weight = {n}*kf*rpm_max^2/(9.8*mass) with rpm_max = {rpm_max:.1f} rpm, the slowest motor's top speed "
         "(DERIVED: RPM/V line at PWM max, nominal voltage); gym-pybullet-drones uses g = 9.8.",
         "DEFAULTED (not identified, gym-pybullet-drones cf2x values): max_speed_kmh, gnd_eff_coeff, dw_coeff_1..3; "
         "drag_coeff_xy = drag_coeff_z = 0 (thesis: no drag) unless params.yaml has drag.",
         "Base link carries the total mass and inertia (prop links are massless, as in gym-pybullet-drones).",
-        "YAW: gym-pybullet-drones hard-codes z_torque = -Q0 + Q1 - Q2 + Q3 (opposite rotors alike); this "
-        "vehicle's yaw torque (FLU) is " + " ".join(f"{'+' if r.yaw_sign_flu > 0 else '-'}Q{r.id}" for r in m.rotors)
-        + (f": the sign is WRONG for rotor(s) {', '.join(bad)} in gym-pybullet-drones (not representable)." if bad
-           else ": representable."),
+        yaw,
         "Collision cylinder: radius = arm + prop radius, length = 2*cg_height (placeholder geometry).",
         "SPINS (seen from above, params.yaml): " + ", ".join(f"rotor {r.id} {r.spin}" for r in m.rotors) + ".",
-    ] + _tilt_lines(m)
-    if bad:
-        warn.append(f"urdf: gym-pybullet-drones' hard-coded yaw torque has the wrong sign for rotor(s) {', '.join(bad)}")
-    head = "\n".join("  " + s.replace("--", "- -") for s in header_lines(m, "URDF (gym-pybullet-drones)", FRAME, extra))
-    text = '<?xml version="1.0" ?>\n<!--\n' + head + '\n-->\n' + ET.tostring(robot, encoding="unicode") + "\n"
-    return {FILE: text}, warn
+    ] + ([("THRUST AXES: the prop link's +z is the rotor's thrust axis (params.yaml motors.<i>.thrust_axis): "
+           + "; ".join(f"rotor {r.id} " + " ".join(_f(x) for x in r.axis_flu) + " (FLU)" for r in axes)
+           + "; gym-pybullet-drones pushes along +z of the prop links.")] if axes else []) + _tilt_lines(m)
 
+
+def export_urdf(m: Model) -> tuple[dict[str, str], list[str]]:
+    """``({'urdf/<stem>.urdf': text}, warnings)``; ``({}, [reason])`` when params.yaml lacks essentials.
+
+    Parameters
+    ----------
+    m : Model
+        The exported model (SI).
+    """
+    need = require(m, "urdf")
+    if need:
+        return {}, [f"urdf export skipped: params.yaml lacks {', '.join(need)}"]
+    warn = []
+    n = len(m.rotors)
+    l = m.v("arm_length")
+    if n != 4:
+        warn.append(f"urdf: gym-pybullet-drones is quadrotor-only and cannot fly these {n} rotors; PyBullet loads "
+                    "the file")
+    for r, (dx, dy) in zip(m.rotors if n == 4 else [], GPD_PLUS_LAYOUT):
+        if not np.allclose(r.position_flu, [dx * l, dy * l, 0.0], atol=1e-3 * l):
+            warn.append(f"urdf: rotor {r.id} is not at the '+' position gym-pybullet-drones' DYN mode assumes; "
+                        "PYB modes use the link positions and stay correct")
+            break
+    bad = yaw_mismatch(m)
+    if bad and n == 4:
+        warn.append(f"urdf: gym-pybullet-drones' hard-coded yaw torque has the wrong sign for rotor(s) {', '.join(bad)}")
+    robot = _robot(m)
+    head = "\n".join("  " + s.replace("--", "- -")
+                     for s in header_lines(m, "URDF (gym-pybullet-drones)", _frame(m), _extra(m, bad)))
+    text = '<?xml version="1.0" ?>\n<!--\n' + head + '\n-->\n' + ET.tostring(robot, encoding="unicode") + "\n"
+    return {file_name(m): text}, warn

@@ -93,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
         _common(p)
         if s.name == "export":
             p.add_argument("--format", default="all",
-                           choices=["json", "matlab", "rotorpy", "gazebo", "gz", "urdf", "all"])
+                           choices=["json", "matlab", "rotorpy", "gazebo", "gz", "urdf", "px4", "all"])
         if s.name in ("validate",):
             p.add_argument("--strict", action="store_true", help="exit 3 when the verdict is FAIL")
         if s.name == "montecarlo":
