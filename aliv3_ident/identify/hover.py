@@ -365,7 +365,19 @@ def identify_hover(inp: StageInput) -> StageResult:
     params.update(_hover_params(out, inp, n, f"{out['thrust_to_weight_model_at_us']:g} us and {volt:g} V"))
     if thesis:
         _thesis_checks(res, out, lines, inp.bench, n, m, g)
+    if any(spec.meta.get("synthetic") for spec in inp.logs.values()):
+        _flag_synthetic(params)
+        out["synthetic"] = True
     res.results = out
     res.params = params
     res.figures["hover_point"] = figs.fig_hover(out, lines)
     return res
+
+
+def _flag_synthetic(node: dict) -> None:
+    """Flag every quantity leaf ``synthetic: true`` (the bench logs behind the hover are synthetic)."""
+    for v in node.values():
+        if isinstance(v, dict) and "value" in v:
+            v["synthetic"] = True
+        elif isinstance(v, dict):
+            _flag_synthetic(v)
