@@ -194,29 +194,30 @@ def _matrix_checks(lin, lin6, veh):
 
 
 # =========================================================================== control
-def control_stage(vehicle: Vehicle) -> dict:
-    """12- and 6-state LQR, discrete variants, step metrics; checks vs Tables 4.1-4.3.
+class _Designs:
+    """The control stage's models and LQR designs.
 
-    Parameters
+    Attributes
     ----------
-    vehicle : Vehicle
-        Parameters (SI, PWM in us).
-
-    Returns
-    -------
-    dict
-        ``results`` (poles [rad/s] continuous, [-] discrete as [re, im]; gains K [us per state unit];
-        step rise/settle times [s]), ``tables`` (gains), ``figures``, ``checks``.
+    lin, lin6 : Linearization
+        12- and 6-state models at hover.
+    r12, r6 : LQRResult
+        12-state LQR on the controllable subspace (Q12, R12) and 6-state LQR (Q6, R6).
+    d1, d2 : LQRResult
+        Discrete 6-state LQR at :data:`TS_DISCRETE`: ``lqrd`` (continuous cost) and ``dlqr`` on the ZOH model.
     """
-    veh = vehicle
-    lin = linearize(veh)
-    lin6 = reduce_to_6(lin)
-    r12 = lqr_controllable(lin.A, lin.B, Q12, R12)
-    r6 = lqr(lin6.A, lin6.B, Q6, R6)
-    d1 = lqrd(lin6.A, lin6.B, Q6, R6, TS_DISCRETE)
-    d2 = dlqr_zoh(lin6.A, lin6.B, Q6, R6, TS_DISCRETE)
-    checks = []
-    # plain CARE on the 12-state problem
+
+    def __init__(self, veh: Vehicle):
+        self.lin = linearize(veh)
+        self.lin6 = reduce_to_6(self.lin)
+        self.r12 = lqr_controllable(self.lin.A, self.lin.B, Q12, R12)
+        self.r6 = lqr(self.lin6.A, self.lin6.B, Q6, R6)
+        self.d1 = lqrd(self.lin6.A, self.lin6.B, Q6, R6, TS_DISCRETE)
+        self.d2 = dlqr_zoh(self.lin6.A, self.lin6.B, Q6, R6, TS_DISCRETE)
+
+
+def _plain_care_check(lin) -> dict:
+    """What a plain CARE (ours and python-control's) does with the 12-state problem (information)."""
     try:
         lqr(lin.A, lin.B, Q12, R12)
         plain = "accepted"
@@ -231,13 +232,16 @@ def control_stage(vehicle: Vehicle) -> dict:
         raw = f"control.lqr returned silently with CARE residual {res_raw:.3g}"
     except Exception as exc:  # noqa: BLE001 - report whatever the backend raises
         raw = f"control.lqr raised {type(exc).__name__}: {exc}"
-    checks.append(check("plain CARE on the 12-state problem", plain, None, "", "info",
-                         f"{raw}; the LQR is solved on the controllable subspace instead"))
-    # Table 4.1
+    return check("plain CARE on the 12-state problem", plain, None, "", "info",
+                 f"{raw}; the LQR is solved on the controllable subspace instead")
+
+
+def _table_4_1_checks(r12) -> list:
+    """The 12-state closed-loop poles [rad/s] against Table 4.1, each to its printed digits."""
+    checks = []
     printed = th.complex_list(th.TABLE_4_1_READ)
     ours = r12.poles.copy()
     used = np.zeros(len(ours), bool)
-    n_ok = 0
     for (rs, is_), (_, is_printed), p in zip(th.TABLE_4_1_READ, th.TABLE_4_1, printed):
         d = np.abs(ours - p) + used * 1e9
         j = int(np.argmin(d))
@@ -249,7 +253,6 @@ def control_stage(vehicle: Vehicle) -> dict:
         else:
             ok = th.matches_printed(z.real, rs) and th.matches_printed(z.imag, is_)
             tol_txt = ""
-        n_ok += ok
         reason = tol_txt
         if is_ in ("0.942", "-0.942"):
             reason = ("printed '9.42j', read as 0.942j (thesis erratum E19 (docs/thesis_errata.md)); compared "
@@ -257,46 +260,72 @@ def control_stage(vehicle: Vehicle) -> dict:
         elif not tol_txt:
             reason = "to the printed digits"
         checks.append(check(f"Table 4.1 pole {rs}{'+' if not is_.startswith('-') else ''}{is_}j",
-                             [round(z.real, 4), round(z.imag, 4)], [float(rs), float(is_printed)], "rad/s",
-                             "matches" if ok else "differs", reason))
-    # Table 4.3
+                            [round(z.real, 4), round(z.imag, 4)], [float(rs), float(is_printed)], "rad/s",
+                            "matches" if ok else "differs", reason))
+    return checks
+
+
+def _table_4_3_check(r6) -> dict:
+    """The 6-state continuous poles' real parts [rad/s] against Table 4.3 (3 significant digits)."""
     re6 = np.sort(r6.poles.real)
     pr = np.sort([float(s) for s in th.TABLE_4_3_REAL])
     # printed with 2 decimals after rounding to 3 significant digits: the coarser precision counts
     ok43 = all(abs(a - b) <= max(th.half_unit_sig(b, 3), 0.005) * 1.0001 for a, b in zip(re6, pr))
-    checks.append(check("Table 4.3 poles (real parts, printed digits)", [round(x, 3) for x in re6],
-                         pr.tolist(), "rad/s", "matches" if ok43 else "differs",
-                         "Table 4.3 prints 3 significant digits (2 decimals) and no imaginary parts; "
-                         "it is titled 'Discrete' but lists the continuous poles"))
+    return check("Table 4.3 poles (real parts, printed digits)", [round(x, 3) for x in re6],
+                 pr.tolist(), "rad/s", "matches" if ok43 else "differs",
+                 "Table 4.3 prints 3 significant digits (2 decimals) and no imaginary parts; "
+                 "it is titled 'Discrete' but lists the continuous poles")
+
+
+def _poles6_check(r6) -> dict:
+    """The 6-state continuous poles [rad/s] against a 4-digit design reference (not printed)."""
     design_ref = [-15.82, -11.03, -1.598, -1.589, complex(-0.801, 0.617), complex(-0.801, -0.617)]
     close = len(design_ref) == len(r6.poles) and all(
         np.min(np.abs(r6.poles - z)) <= 0.5 * 10.0 ** (np.floor(np.log10(abs(z))) - 3) * 1.0001 for z in design_ref)
-    checks.append(check("6-state continuous poles", _poles_json(r6.poles), None, "rad/s", "info",
-                         "not printed (Table 4.3 has 3 significant digits, no imaginary parts); design reference "
-                         "-15.82, -11.03, -1.598, -1.589, -0.801 +/- 0.617j (4 digits, not from the thesis): "
-                         + ("reproduced to 4 digits" if close else "NOT reproduced to 4 digits")))
-    # discrete
+    return check("6-state continuous poles", _poles_json(r6.poles), None, "rad/s", "info",
+                 "not printed (Table 4.3 has 3 significant digits, no imaginary parts); design reference "
+                 "-15.82, -11.03, -1.598, -1.589, -0.801 +/- 0.617j (4 digits, not from the thesis): "
+                 + ("reproduced to 4 digits" if close else "NOT reproduced to 4 digits"))
+
+
+def _discrete_checks(d1, d2, r6) -> tuple[list, float, float]:
+    """Discrete poles inside the unit circle and the lqrd/dlqr gain difference [1] (and vs continuous)."""
     gain_diff = float(np.linalg.norm(d1.K - d2.K) / np.linalg.norm(d1.K))
     gain_diff_c = float(np.linalg.norm(d1.K - r6.K) / np.linalg.norm(r6.K))
-    checks.append(check("discrete poles inside the unit circle (Figure 4.13)",
-                         float(np.abs(d1.poles).max()), None, "1",
-                         "matches" if np.abs(d1.poles).max() < 1 and np.abs(d2.poles).max() < 1 else "differs",
-                         f"the thesis states that all discrete poles lie within the unit circle (no number "
-                         f"printed); criterion max |z| < 1 (stability); lqrd max |z| = "
-                         f"{np.abs(d1.poles).max():.4f}, dlqr max |z| = {np.abs(d2.poles).max():.4f}"))
-    checks.append(check("lqrd vs dlqr gain (relative Frobenius difference)", gain_diff, None, "1", "info",
-                         f"not in the thesis (a consistency check of the two discretisations, expected < 0.01: "
-                         f"{'yes' if gain_diff < 0.01 else 'NO'}); both differ from the continuous gain by {gain_diff_c * 100:.1f} %: never compare a "
-                         "discrete gain with a continuous one"))
-    # Table 4.2 from the linear closed loop, X0 = [0, 0, 0, -2, 0.2, 0.2] about the reference
+    checks = [check("discrete poles inside the unit circle (Figure 4.13)",
+                    float(np.abs(d1.poles).max()), None, "1",
+                    "matches" if np.abs(d1.poles).max() < 1 and np.abs(d2.poles).max() < 1 else "differs",
+                    f"the thesis states that all discrete poles lie within the unit circle (no number "
+                    f"printed); criterion max |z| < 1 (stability); lqrd max |z| = "
+                    f"{np.abs(d1.poles).max():.4f}, dlqr max |z| = {np.abs(d2.poles).max():.4f}"),
+              check("lqrd vs dlqr gain (relative Frobenius difference)", gain_diff, None, "1", "info",
+                    f"not in the thesis (a consistency check of the two discretisations, expected < 0.01: "
+                    f"{'yes' if gain_diff < 0.01 else 'NO'}); both differ from the continuous gain by "
+                    f"{gain_diff_c * 100:.1f} %: never compare a "
+                    "discrete gain with a continuous one")]
+    return checks, gain_diff, gain_diff_c
+
+
+#: deviation from X_ref = [0, 0, 0, -1, 0, 0] of the step test (X0 = [0, 0, 0, -2, 0.2, 0.2])
+_STEP_X0 = np.array([0, 0, 0, -1.0, 0.2, 0.2])
+
+
+def _step_response(lin6, r6):
+    """Linear 6-state closed loop from :data:`_STEP_X0`: time [s], states, rise/settle [s], overshoot [%]."""
     t = np.linspace(0.0, 12.0, 12001)
-    x0 = np.array([0, 0, 0, -1.0, 0.2, 0.2])  # deviation from X_ref = [0, 0, 0, -1, 0, 0]
-    xs = initial_response(lin6.A, lin6.B, r6.K, x0, t)
+    xs = initial_response(lin6.A, lin6.B, r6.K, _STEP_X0, t)
     step = {}
     for name, i in (("Z", 3), ("phi", 4), ("theta", 5)):
         m = step_metrics(t, xs[:, i], y_final=0.0)
         step[name] = {"rise_s": _num(m["rise_s"]), "settle_s": _num(m["settle_s"]),
                       "overshoot_pct": _num(m["overshoot_pct"])}
+    return t, xs, step
+
+
+def _table_4_2_checks(step: dict) -> list:
+    """Rise (0-90 %) and settling (2 %) times [s] of the linear closed loop against Table 4.2 (3 %)."""
+    checks = []
+    for name in ("Z", "phi", "theta"):
         rise_t, settle_t = th.TABLE_4_2[name]
         for key, ref in (("rise_s", rise_t), ("settle_s", settle_t)):
             v = step[name][key]
@@ -309,8 +338,14 @@ def control_stage(vehicle: Vehicle) -> dict:
                 status = "matches" if rel <= 0.03 else "differs"
                 reason = f"{rel * 100:.1f} % (criterion 3 %)"
             checks.append(check(f"Table 4.2 {name} {'rise (0-90 %)' if key == 'rise_s' else 'settling (2 %)'}",
-                                 round(v, 3), ref, "s", status, reason))
-    results = {
+                                round(v, 3), ref, "s", status, reason))
+    return checks
+
+
+def _control_results(d: _Designs, step: dict, gain_diff: float, gain_diff_c: float) -> dict:
+    """The control stage's results: poles [rad/s] / [-] as [re, im], gains [us per state unit], step [s]."""
+    r12, r6, d1, d2 = d.r12, d.r6, d.d1, d.d2
+    return {
         "lqr12": {"poles": _poles_json(r12.poles), "method": r12.info["method"], "rank": r12.info["rank"],
                   "care_residual": r12.info["care_residual"],
                   "poles_uncontrollable": _poles_json(r12.info["poles_uncontrollable"]),
@@ -323,22 +358,53 @@ def control_stage(vehicle: Vehicle) -> dict:
                                    "max_abs_pole": float(np.abs(d2.poles).max())},
                           "gain_diff_rel": gain_diff, "gain_diff_vs_continuous_rel": gain_diff_c},
         "step": step,
-        "step_definition": {"x0_deviation": x0.tolist(), "states": ["W", "P", "Q", "Z", "phi", "theta"],
+        "step_definition": {"x0_deviation": _STEP_X0.tolist(), "states": ["W", "P", "Q", "Z", "phi", "theta"],
                             "rise": "0 -> 90 % of the change", "settle": "within 2 % of the change",
                             "model": "linear 6-state closed loop (A - B K)"},
         "weights": {"Q12": np.diag(Q12).tolist(), "R12": np.diag(R12).tolist(), "Q6": np.diag(Q6).tolist(),
                     "R6": np.diag(R6).tolist()},
     }
-    figures = {"fig4_5_poles12": fig_poles12(r12.poles, th.complex_list(th.TABLE_4_1_READ)),
-               "fig4_13_discrete_poles": fig_discrete_poles(d1.poles, d2.poles),
-               "step6_linear": fig_step6(t, xs, step)}
+
+
+def _gain_tables(d: _Designs) -> dict:
+    """The four gains [us per state unit] as DataFrames (rows PWM1..4, columns the states)."""
     import pandas as pd
 
-    tables = {"K12": pd.DataFrame(r12.K, index=list(lin.input_names), columns=list(STATE_NAMES)),
-              "K6": pd.DataFrame(r6.K, index=list(lin.input_names), columns=list(lin6.state_names)),
-              "K6_lqrd": pd.DataFrame(d1.K, index=list(lin.input_names), columns=list(lin6.state_names)),
-              "K6_dlqr": pd.DataFrame(d2.K, index=list(lin.input_names), columns=list(lin6.state_names))}
-    return {"results": jsonable(results), "tables": tables, "figures": figures, "checks": checks}
+    inputs, s6 = list(d.lin.input_names), list(d.lin6.state_names)
+    return {"K12": pd.DataFrame(d.r12.K, index=inputs, columns=list(STATE_NAMES)),
+            "K6": pd.DataFrame(d.r6.K, index=inputs, columns=s6),
+            "K6_lqrd": pd.DataFrame(d.d1.K, index=inputs, columns=s6),
+            "K6_dlqr": pd.DataFrame(d.d2.K, index=inputs, columns=s6)}
+
+
+def control_stage(vehicle: Vehicle) -> dict:
+    """12- and 6-state LQR, discrete variants, step metrics; checks vs Tables 4.1-4.3.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Parameters (SI, PWM in us).
+
+    Returns
+    -------
+    dict
+        ``results`` (poles [rad/s] continuous, [-] discrete as [re, im]; gains K [us per state unit];
+        step rise/settle times [s]), ``tables`` (gains), ``figures``, ``checks``.
+    """
+    d = _Designs(vehicle)
+    checks = [_plain_care_check(d.lin)]
+    checks += _table_4_1_checks(d.r12)
+    checks.append(_table_4_3_check(d.r6))
+    checks.append(_poles6_check(d.r6))
+    disc, gain_diff, gain_diff_c = _discrete_checks(d.d1, d.d2, d.r6)
+    checks += disc
+    t, xs, step = _step_response(d.lin6, d.r6)
+    checks += _table_4_2_checks(step)
+    results = _control_results(d, step, gain_diff, gain_diff_c)
+    figures = {"fig4_5_poles12": fig_poles12(d.r12.poles, th.complex_list(th.TABLE_4_1_READ)),
+               "fig4_13_discrete_poles": fig_discrete_poles(d.d1.poles, d.d2.poles),
+               "step6_linear": fig_step6(t, xs, step)}
+    return {"results": jsonable(results), "tables": _gain_tables(d), "figures": figures, "checks": checks}
 
 
 # =========================================================================== scenarios

@@ -469,8 +469,6 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
         ``tables`` {"vehicles", "vehicles_lqi", "sensitivity"}, ``figures`` {"distributions",
         "sensitivity"}, ``checks``, ``warnings``.
     """
-    import pandas as pd
-
     n = int(n)
     if n < 1:
         raise ValueError("montecarlo: n must be >= 1")
@@ -478,21 +476,15 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
     crit = merge_criteria(mc["criteria"])
     ctrls = list(mc["controllers"])
     nominal = vehicle
-    design = design_realistic(nominal, loop["Q_lqr"], loop["R_lqr"])
-    design_p = {"K": design["K"], "u0": design["u0"]}
-    dl = design_lqi(nominal, loop["Q_lqr"], loop["R_lqr"], loop["Qi_lqi"], clamp_us=float(loop["lqi_clamp_us"]))
+    design, dl = _design(nominal, loop)
     if float(mc["tau_rel_sd"]) > 0 and not loop["motor_lag"]:
         raise ValueError("montecarlo: tau_rel_sd > 0 needs motor_lag: true")
     vehicles, devs, seeds, src = draw_vehicles(
         nominal, tree, n, seed, rpmv_corr=float(mc["rpmv_corr"]), noise=loop["noise"],
         noise_rel_sd=float(mc["noise_rel_sd"]), tau_rel_sd=float(mc["tau_rel_sd"]))
     derived = _trim_imbalance(vehicles, design["u0"], bool(loop["quantizer"]))
-    if mc["chunk_size"]:
-        cs = max(1, int(mc["chunk_size"]))
-    elif dask:
-        cs = 50
-    else:
-        cs = -(-n // max(1, int(workers or 1)))
+    cs = _chunk_size(mc, n, workers, dask)
+    design_p = {"K": design["K"], "u0": design["u0"]}
     payloads = [{"vehicles": vehicles[i:i + cs], "seeds": seeds[i:i + cs], "design": design_p, "design_lqi": dl,
                  "controllers": ctrls, "nominal": nominal, "loop": loop, "mc": mc, "index": i}
                 for i in range(0, n, cs)]
@@ -501,36 +493,79 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
     crits = _criteria_list(mc, crit)
     summ = {c: _summarise([m[c] for m in metrics], devs, derived, mc, crit, crits) for c in ctrls}
     sens = {c: sensitivity_ranking(devs, summ[c]["passed"], BENCH_TESTS) for c in ctrls}
+    targets = _offset_targets(mc, crit)
+    offsets = {c: offset_decomposition(devs, [m[c] for m in metrics], targets)[:8] for c in ctrls}
+    head = "thesis_lqr" if "thesis_lqr" in summ else ctrls[0]
+    run = {"n": n, "seed": int(seed), "chunk_size": cs, "backend": backend, "src": src}
+    R = _results(summ, sens, offsets, head, run, mc, loop, crit)
+    if "lqi" in ctrls:
+        R["controllers"]["lqi"]["design"] = _lqi_design_json(dl)
+    return {"results": {"montecarlo": jsonable(R)}, "tables": _tables(summ, sens, head, ctrls),
+            "figures": _figures(summ, sens, head, ctrls, crit, n),
+            "checks": _checks(summ, sens, ctrls, crits, n, seed), "warnings": _warnings(src)}
+
+
+def _design(nominal: Vehicle, loop: dict) -> tuple[dict, dict]:
+    """The thesis LQR (:func:`design_realistic`) and the LQI, designed once on the nominal vehicle."""
+    design = design_realistic(nominal, loop["Q_lqr"], loop["R_lqr"])
+    dl = design_lqi(nominal, loop["Q_lqr"], loop["R_lqr"], loop["Qi_lqi"], clamp_us=float(loop["lqi_clamp_us"]))
+    return design, dl
+
+
+def _chunk_size(mc: dict, n: int, workers, dask) -> int:
+    """Vehicles per vectorised batch: ``chunk_size``, else 50 on Dask, else n / ``workers``."""
+    if mc["chunk_size"]:
+        return max(1, int(mc["chunk_size"]))
+    if dask:
+        return 50
+    return -(-n // max(1, int(workers or 1)))
+
+
+def _offset_targets(mc: dict, crit: dict) -> dict:
+    """The signed offsets decomposed per bench test, each with the criterion limit it is scored against."""
     targets = {}
     if "hover" in mc["tests"]:
         targets.update(phi_mean_deg=crit["attitude_max_err_max_deg"], theta_mean_deg=crit["attitude_max_err_max_deg"])
     if "ic" in mc["tests"] and crit.get("z_offset_max_m"):
         targets["z_final_m"] = crit["z_offset_max_m"]
-    offsets = {c: offset_decomposition(devs, [m[c] for m in metrics], targets)[:8] for c in ctrls}
-    head = "thesis_lqr" if "thesis_lqr" in summ else ctrls[0]
+    return targets
+
+
+def _results(summ: dict, sens: dict, offsets: dict, head: str, run: dict, mc: dict, loop: dict, crit: dict) -> dict:
+    """The stage's ``results["montecarlo"]``: the headline controller at the top, every controller below.
+
+    ``run``: ``n``, ``seed``, ``chunk_size``, ``backend`` and ``src`` (the relative sds drawn).
+    """
     H = summ[head]
-    R = {"n": n, "success_rate": H["success_rate"], "per_criterion": H["per_criterion"], "worst": H["worst"],
-         "distributions": H["distributions"], "headline_controller": head,
-         "seed": int(seed), "chunk_size": cs, "backend": backend,
-         "duration_s": float(mc["duration_s"]), "tests": mc["tests"], "criteria": crit,
-         "uncertainty_rel_sd": src, "rpmv_corr": float(mc["rpmv_corr"]),
-         "design": "controllers and EKF designed once on the nominal params.yaml",
-         "loop": {k: loop[k] for k in ("ekf_variant", "ekf_model", "w_input", "height", "motor_lag", "quantizer",
-                                       "noise", "accelerometer")},
-         "controllers": {c: {k: v for k, v in summ[c].items() if k not in ("passed", "table")} for c in ctrls},
-         "sensitivity": sens,
-         "sensitivity_method": SENSITIVITY_METHOD,
-         "sensitivity_offsets": offsets,
-         "sensitivity_offsets_method": (
-             "signed offsets (phi/theta mean of test 1 [deg], final Z of test 2 [m]) fitted linearly on all relative "
-             "deviations; per bench test the sd of its fitted terms, score = sd / criterion limit (a marginal "
-             "ranking cannot see a failure set by a difference of two motor lines; this decomposition can)")}
-    if "lqi" in ctrls:
-        R["controllers"]["lqi"]["design"] = {
-            "Q": dl["Q"], "Qi": dl["Qi"], "R": dl["R"], "Ts_s": dl["Ts"], "clamp_us": dl["clamp_us"],
+    return {"n": run["n"], "success_rate": H["success_rate"], "per_criterion": H["per_criterion"],
+            "worst": H["worst"], "distributions": H["distributions"], "headline_controller": head,
+            "seed": run["seed"], "chunk_size": run["chunk_size"], "backend": run["backend"],
+            "duration_s": float(mc["duration_s"]), "tests": mc["tests"], "criteria": crit,
+            "uncertainty_rel_sd": run["src"], "rpmv_corr": float(mc["rpmv_corr"]),
+            "design": "controllers and EKF designed once on the nominal params.yaml",
+            "loop": {k: loop[k] for k in ("ekf_variant", "ekf_model", "w_input", "height", "motor_lag", "quantizer",
+                                          "noise", "accelerometer")},
+            "controllers": {c: {k: v for k, v in summ[c].items() if k not in ("passed", "table")} for c in summ},
+            "sensitivity": sens,
+            "sensitivity_method": SENSITIVITY_METHOD,
+            "sensitivity_offsets": offsets,
+            "sensitivity_offsets_method": (
+                "signed offsets (phi/theta mean of test 1 [deg], final Z of test 2 [m]) fitted linearly on all "
+                "relative deviations; per bench test the sd of its fitted terms, score = sd / criterion limit (a "
+                "marginal ranking cannot see a failure set by a difference of two motor lines; this decomposition "
+                "can)")}
+
+
+def _lqi_design_json(dl: dict) -> dict:
+    """The LQI design as JSON: weights, gains [us per state unit], largest implemented pole [-]."""
+    return {"Q": dl["Q"], "Qi": dl["Qi"], "R": dl["R"], "Ts_s": dl["Ts"], "clamp_us": dl["clamp_us"],
             "xi_max": dl["xi_max"].tolist(), "Kx": dl["Kx"].tolist(), "Ki": dl["Ki"].tolist(),
             "max_abs_pole_implemented": float(np.abs(dl["poles_implemented"]).max()),
             "integrals": "Z - Z_ref [m s], phi [rad s], theta [rad s]"}
+
+
+def _checks(summ: dict, sens: dict, ctrls: list, crits: list, n: int, seed) -> list:
+    """One information check per controller: its success rate [1] with the Wilson interval."""
     checks = []
     for c in ctrls:
         sc = summ[c]
@@ -541,19 +576,34 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
                                  + ", ".join(f"{k} {sc['per_criterion'][k]['p']:.3f}" for k in crits)
                                  + ("; most separating parameters: " + ", ".join(
                                      f"{e['parameter']} ({e['score']:.2f})" for e in sens[c][:3]) if sens[c] else "")})
+    return checks
+
+
+def _warnings(src: dict) -> list:
+    """Warnings on the uncertainties params.yaml does not give (not drawn)."""
     warnings = []
     missing = [k for k in ("Ixx", "K_T", "slope_1") if k not in src]
     if missing:
         warnings.append(f"no uncertainty in params.yaml for {missing}: not drawn")
     if "mass" not in src:
         warnings.append("vehicle.mass has no stderr in params.yaml: the mass is not drawn")
+    return warnings
+
+
+def _tables(summ: dict, sens: dict, head: str, ctrls: list) -> dict:
+    """The vehicle table per controller (the headline one as ``vehicles``) and the sensitivity ranking."""
+    import pandas as pd
+
     tables = {"vehicles": summ[head]["table"]}
     for c in ctrls:
         if c != head:
             tables[f"vehicles_{c}"] = summ[c]["table"]
     tables["sensitivity"] = pd.DataFrame([{"controller": c, "rank": k + 1, **e} for c in ctrls
                                           for k, e in enumerate(sens[c])])
-    figs = {"distributions": fig_montecarlo_distributions(summ[head]["table"], crit),
+    return tables
+
+
+def _figures(summ: dict, sens: dict, head: str, ctrls: list, crit: dict, n: int) -> dict:
+    """The headline controller's distributions and the sensitivity ranking of every controller."""
+    return {"distributions": fig_montecarlo_distributions(summ[head]["table"], crit),
             "sensitivity": fig_sensitivity(sens, {c: (summ[c]["n_success"], n) for c in ctrls})}
-    return {"results": {"montecarlo": jsonable(R)}, "tables": tables, "figures": figs, "checks": checks,
-            "warnings": warnings}

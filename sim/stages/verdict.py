@@ -181,7 +181,26 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
     c = merge_criteria(criteria)
     results = results or {}
     crit = {}
-    # ---- continuous poles
+    _continuous_poles(crit, results, c)
+    _discrete_poles(crit, results, c)
+    rl = results.get("realistic") if isinstance(results.get("realistic"), Mapping) else None
+    _realistic_attitude(crit, rl, c)
+    _realistic_height(crit, rl, c)
+    # ---- Monte Carlo: robustness over the identified uncertainty
+    _robustness(crit, results.get("montecarlo"), c, str(dict(criteria or {}).get(
+        "robust_controller", TEXT_SETTINGS["robust_controller"])))
+    # ---- holdout: feasibility and held-out prediction from the measured actuators
+    _holdout(crit, get_path(results, "holdout.criteria", None))
+    ht = results.get("hover_trim")
+    if isinstance(ht, Mapping):
+        crit["hover_trim"] = _criterion(None, None, bool(ht.get("exists")), "the simulator found a hover trim "
+                                        "(positive thrusts balancing weight and moments): " + str(ht.get("why", "")),
+                                        group="feasibility")
+    return _verdict(crit, c)
+
+
+def _continuous_poles(crit: dict, results: Mapping, c: Mapping) -> None:
+    """``closed_loop_continuous`` (information): max Re(pole) [rad/s] of the continuous 6-state loops."""
     sources = {}
     p = _poles(get_path(results, "lqr6.poles", None))
     if p:
@@ -202,7 +221,10 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
     else:
         crit["closed_loop_continuous"] = _criterion(None, lim, None, "not evaluated: no continuous poles "
                                                     "(control and realistic stages missing)", group="information")
-    # ---- discrete poles
+
+
+def _discrete_poles(crit: dict, results: Mapping, c: Mapping) -> None:
+    """``closed_loop_discrete`` (information): max |z| [-] of the discrete closed loops."""
     sources = {}
     for key in ("lqrd", "dlqr"):
         p = _poles(get_path(results, f"lqr6_discrete.{key}.poles", None))
@@ -223,8 +245,10 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
     else:
         crit["closed_loop_discrete"] = _criterion(None, lim, None, "not evaluated: no discrete poles",
                                                   group="information")
-    # ---- realistic loop
-    rl = results.get("realistic") if isinstance(results.get("realistic"), Mapping) else None
+
+
+def _realistic_attitude(crit: dict, rl: Mapping | None, c: Mapping) -> None:
+    """``attitude_std`` and ``attitude_max_error`` [deg] of the realistic loop's test 1."""
     div = bool(rl.get("diverged")) if rl else False
     for name, keys, lim_key, what in (
             ("attitude_std", ("phi_std_deg", "theta_std_deg"), "attitude_std_max_deg", "std"),
@@ -243,6 +267,11 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
                                 f"realistic loop test 1: phi {what} {vals[0]:.3f} deg, theta {vals[1]:.3f} deg "
                                 f"(mean over {rl.get('n_seeds', '?')} noise realisations, t >= "
                                 f"{get_path(rl, 'settings.stats_from_s', None)} s)")
+
+
+def _realistic_height(crit: dict, rl: Mapping | None, c: Mapping) -> None:
+    """``z_settled`` [s] and ``z_offset`` [m] of the realistic loop's test 2."""
+    div = bool(rl.get("diverged")) if rl else False
     lim = c["z_settle_max_s"]
     if rl is None:
         crit["z_settled"] = _criterion(None, lim, None, "not evaluated: realistic stage missing")
@@ -266,16 +295,10 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
         else:
             crit["z_offset"] = _criterion(abs(zf + 1.0), lim, abs(zf + 1.0) <= lim,
                                           f"test 2 final Z {zf:.4f} m (mean of the last 2 s) vs -1 m")
-    # ---- Monte Carlo: robustness over the identified uncertainty
-    _robustness(crit, results.get("montecarlo"), c, str(dict(criteria or {}).get(
-        "robust_controller", TEXT_SETTINGS["robust_controller"])))
-    # ---- holdout: feasibility and held-out prediction from the measured actuators
-    _holdout(crit, get_path(results, "holdout.criteria", None))
-    ht = results.get("hover_trim")
-    if isinstance(ht, Mapping):
-        crit["hover_trim"] = _criterion(None, None, bool(ht.get("exists")), "the simulator found a hover trim "
-                                        "(positive thrusts balancing weight and moments): " + str(ht.get("why", "")),
-                                        group="feasibility")
+
+
+def _verdict(crit: dict, c: Mapping) -> dict:
+    """The stage result from the criteria ``crit``: PASS when something was evaluated and nothing failed."""
     info = [k for k, v in crit.items() if v.get("group") == "information" or v.get("info_only")]
     evaluated = {k: v for k, v in crit.items() if v["pass"] is not None and k not in info}
     failed = [k for k, v in evaluated.items() if not v["pass"]]
