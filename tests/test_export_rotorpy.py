@@ -19,6 +19,8 @@ import yaml
 
 pytest.importorskip("rotorpy", reason="rotorpy not installed (pip install -e '.[interop]')")
 from rotorpy.vehicles.multirotor import Multirotor  # noqa: E402
+import math  # noqa: E402
+
 from scipy.integrate import solve_ivp  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
@@ -44,9 +46,9 @@ def mod(tmp_path_factory):
     return _load_module(files["rotorpy_thesis_fixture.py"], tmp_path_factory.mktemp("rotorpy"))
 
 
-def _command(t: float, w0: float) -> np.ndarray:
-    """Roll doublet (rotors 2/4), then pitch doublet (rotors 1/3), then hover speeds (rad/s)."""
-    d = np.zeros(4)
+def _command(t: float, w0: float, n: int = 4) -> np.ndarray:
+    """Doublet on rotors 2/4 (the ALIV3's roll), then on rotors 1/3 (its pitch), then hover speeds (rad/s)."""
+    d = np.zeros(n)
     if t < 0.25:
         d[[1, 3]] = DELTA, -DELTA
     elif t < 0.5:
@@ -62,16 +64,18 @@ def _rotorpy_run(vehicle, w0):
     s = dict(vehicle.initial_state)
     out = []
     for k in range(int(round(T_END / DT))):
-        s = vehicle.step(s, {"cmd_motor_speeds": _command(k * DT, w0)}, DT)
+        s = vehicle.step(s, {"cmd_motor_speeds": _command(k * DT, w0, vehicle.num_rotors)}, DT)
         out.append((s["x"].copy(), Rotation.from_quat(s["q"]).as_matrix(), s["w"].copy()))
     return out
 
 
-def _our_run(w0):
+def _our_run(w0, params_file=FIXTURE, n=4):
     sim_params = pytest.importorskip("sim.plant.params", reason="sim/ not importable")
     sim_model = pytest.importorskip("sim.plant.model", reason="sim/ not importable")
-    veh = sim_params.load_params(FIXTURE)
-    x = np.zeros(16)
+    veh = sim_params.load_params(params_file)
+    if len(veh.rotor_positions) != n:
+        pytest.skip(f"sim.plant.params.Vehicle reads {len(veh.rotor_positions)} of the {n} rotors")
+    x = np.zeros(12 + n)
     x[12:] = w0
 
     def f(t, x, wc):   # sim's rigid body + the first-order motor lag tau (thesis 2.6.3)
@@ -79,7 +83,7 @@ def _our_run(w0):
 
     out = []
     for k in range(int(round(T_END / DT))):
-        x = solve_ivp(f, (0.0, DT), x, args=(_command(k * DT, w0),), rtol=1e-10, atol=1e-10).y[:, -1]
+        x = solve_ivp(f, (0.0, DT), x, args=(_command(k * DT, w0, n),), rtol=1e-10, atol=1e-10).y[:, -1]
         pos = C @ x[6:9]
         R = C @ sim_model.rotation_matrix(*x[9:12]).T @ C      # body FLU -> world z-up
         out.append((pos, R, C @ x[3:6]))
@@ -198,3 +202,109 @@ def test_synthetic_noise_is_marked_in_the_export(tmp_path):
     flag(p["sensors"]["gyroscope"])
     text = next(iter(export_rotorpy(build_model(p))[0].values()))
     assert "IMU_NOISE_SYNTHETIC = True" in text and "NOISE IS SYNTHETIC" in text
+
+
+# ----------------------------------------------------------------------------- other layouts
+def _layout_module(p, tmp_path_factory, name):
+    files, _, _ = build_exports(p, "rotorpy")
+    (text,) = files.values()
+    d = tmp_path_factory.mktemp(name)
+    (d / "params.yaml").write_text(yaml.safe_dump(p))
+    return _load_module(text, d, name), d / "params.yaml"
+
+
+@pytest.fixture(scope="module")
+def xquad(tmp_path_factory):
+    from test_export_nrotor import x_quad_params
+
+    return _layout_module(x_quad_params(), tmp_path_factory, "rotorpy_xquad")
+
+
+@pytest.fixture(scope="module")
+def hexa(tmp_path_factory):
+    from test_export_nrotor import hexacopter_params
+
+    return _layout_module(hexacopter_params(), tmp_path_factory, "rotorpy_hexa")
+
+
+def _se3_hover(vehicle, ctrl, w0, target, t_end=5.0):
+    """RotorPy's SE3Control holding ``target`` [m] from a 0.2 m offset and a 5 degree roll: positions, angles."""
+    from rotorpy.trajectories.hover_traj import HoverTraj
+
+    n = vehicle.num_rotors
+    s = {"x": target + np.array([0.2, -0.1, -0.15]), "v": np.zeros(3),
+         "q": Rotation.from_euler("x", 5.0, degrees=True).as_quat(), "w": np.zeros(3), "wind": np.zeros(3),
+         "rotor_speeds": np.full(n, w0)}
+    traj = HoverTraj(x0=target)
+    err, ang = [], []
+    for k in range(int(round(t_end / DT))):
+        t = k * DT
+        s = vehicle.step(s, ctrl.update(t, s, traj.update(t)), DT)
+        err.append(np.linalg.norm(s["x"] - target))
+        ang.append(Rotation.from_quat(s["q"]).magnitude())
+    return np.array(err), np.array(ang)
+
+
+def test_x_quad_is_taken_by_rotorpy_as_it_is(xquad):
+    """An X quadrotor has independent yaw: RotorPy's own Multirotor and SE3Control invert its mixer."""
+    from rotorpy.controllers.quadrotor_control import SE3Control
+
+    mod, _ = xquad
+    assert mod.MIXER_RANK == 4 and mod.MIXER_INVERTIBLE is True
+    v = Multirotor(mod.quad_params)
+    assert np.allclose(v.TM_to_f @ v.f_to_TM, np.eye(4), rtol=0, atol=1e-12)
+    assert list(v.rotor_dir) == [-1, -1, 1, 1]            # ccw, ccw, cw, cw: torque about z up
+    assert np.allclose(SE3Control(mod.quad_params).TM_to_f, v.TM_to_f, rtol=1e-15)
+
+
+def test_x_quad_hover_holds_in_rotorpy(xquad):
+    """Open loop at the exported hover speed it stays put; RotorPy's SE3Control holds a hover point."""
+    from rotorpy.controllers.quadrotor_control import SE3Control
+
+    mod, _ = xquad
+    v = mod.make_multirotor()
+    s = dict(v.initial_state)
+    for _ in range(200):
+        s = v.step(s, {"cmd_motor_speeds": np.full(4, mod.HOVER_ROTOR_SPEED)}, DT)
+    assert np.abs(s["x"]).max() < 1e-9 and np.abs(s["w"]).max() < 1e-9
+    err, ang = _se3_hover(Multirotor(mod.quad_params), SE3Control(mod.quad_params), mod.HOVER_ROTOR_SPEED,
+                          np.array([0.0, 0.0, 1.0]))
+    assert err[0] > 0.2 and err[-100:].max() < 0.01 and ang[-100:].max() < math.radians(1.0), (err[-1], ang[-1])
+
+
+def test_x_quad_flies_the_same_trajectory_as_our_model(xquad):
+    mod, path = xquad
+    ours = _our_run(mod.HOVER_ROTOR_SPEED, path)
+    ep, ea, ew = _errors(_rotorpy_run(mod.make_multirotor(), mod.HOVER_ROTOR_SPEED), ours)
+    assert ep < 1e-6 and ea < 1e-6 and ew < 1e-5, (ep, ea, ew)
+    assert np.linalg.norm(ours[-1][0]) > 0.1           # the doublets moved it
+
+
+def test_hexacopter_needs_the_helpers_and_then_hovers(hexa):
+    """RotorPy's Multirotor cannot build six rotors (it inverts a 4 x 6 mixer); make_multirotor can, its hover
+    speed holds, and make_se3_control's pseudo-inverse allocation holds a hover point."""
+    mod, _ = hexa
+    with pytest.raises(np.linalg.LinAlgError):
+        Multirotor(mod.quad_params)
+    v = mod.make_multirotor()
+    assert v.num_rotors == 6 and np.linalg.matrix_rank(v.f_to_TM) == 4
+    assert np.allclose(v.f_to_TM @ v.TM_to_f, np.eye(4), rtol=0, atol=1e-12)
+    s = dict(v.initial_state)
+    for _ in range(200):
+        s = v.step(s, {"cmd_motor_speeds": np.full(6, mod.HOVER_ROTOR_SPEED)}, DT)
+    assert len(s["rotor_speeds"]) == 6
+    assert np.abs(s["x"]).max() < 1e-9 and np.abs(s["w"]).max() < 1e-9
+    err, ang = _se3_hover(v, mod.make_se3_control(), mod.HOVER_ROTOR_SPEED, np.array([0.0, 0.0, 1.0]))
+    assert err[0] > 0.2 and err[-100:].max() < 0.01 and ang[-100:].max() < math.radians(1.0), (err[-1], ang[-1])
+
+
+def test_hexacopter_flies_the_same_trajectory_as_our_model(hexa):
+    mod, path = hexa
+    ours = _our_run(mod.HOVER_ROTOR_SPEED, path, n=6)
+    ep, ea, ew = _errors(_rotorpy_run(mod.make_multirotor(), mod.HOVER_ROTOR_SPEED), ours)
+    assert ep < 1e-6 and ea < 1e-6 and ew < 1e-5, (ep, ea, ew)
+
+
+def test_aliv3_has_no_se3_control(mod):
+    with pytest.raises(ValueError, match="rank 3"):
+        mod.make_se3_control()
