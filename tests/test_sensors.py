@@ -40,8 +40,8 @@ DATASHEET = {
 }
 
 
-def datasheet_result(ds=DATASHEET, settings=None) -> StageResult:
-    bench = {"sensors": {"sample_rate": {"value": 50, "unit": "Hz"}, "datasheet": ds}}
+def datasheet_result(ds=DATASHEET, settings=None, compare_thesis=True) -> StageResult:
+    bench = {"compare_thesis": compare_thesis, "sensors": {"sample_rate": {"value": 50, "unit": "Hz"}, "datasheet": ds}}
     return S.identify_datasheet(StageInput(bench=bench, settings=settings or {}))
 
 
@@ -73,6 +73,14 @@ def test_eq_3_9_printed_operands_do_not_give_its_result():
     ds["accelerometer"] = {k: v for k, v in DATASHEET["accelerometer"].items() if k not in ("supply", "sensitivity_supply")}
     r2 = datasheet_result(ds)
     assert abs(leaf(r2.params, "sensors.accelerometer.resolution")["value"] - 0.026345) < 1e-6
+
+
+def test_thesis_checks_only_when_the_campaign_asks():
+    r = datasheet_result(compare_thesis=False)
+    assert r.checks == []
+    assert leaf(r.params, "sensors.accelerometer.resolution") == leaf(datasheet_result().params,
+                                                                     "sensors.accelerometer.resolution")
+    assert len(datasheet_result().checks) >= 12
 
 
 def test_adc_resolution_formula():

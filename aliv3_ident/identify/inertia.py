@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.figures import new_figure
 from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
+from aliv3_ident.identify.settings import compare_thesis
 
 if TYPE_CHECKING:  # numpy is imported where it is used, to keep the stage graph light
     import numpy as np
@@ -197,13 +198,14 @@ def fit_damped_oscillation(t: np.ndarray, angle: np.ndarray) -> dict:
 def identify_inertia(inp: StageInput) -> StageResult:
     """Stage: inertia from ``inertia_oscillations`` tables and/or ``inertia_trace`` logs.
 
+    Checks against Table A.1's printed columns and Table 3.1 only when bench.yaml's top-level
+    ``compare_thesis`` is true.
+
     Parameters
     ----------
     inp : StageInput
         The runner's input (tables of those kinds, ``settings.inertia``).
     """
-    import numpy as np
-
     st = inp.settings
     res = StageResult()
     tables = inp.of_kind("inertia_oscillations")
@@ -211,12 +213,49 @@ def identify_inertia(inp: StageInput) -> StageResult:
     if not tables and not traces:
         res.skipped = "no inertia_oscillations or inertia_trace log in the campaign"
         return res
+    thesis = compare_thesis(inp)
     names = {"prism": st.get("prism_setup", "prism"), "rig": st.get("rig_setup", "structure"),
              "x": st.get("x_setup", "x"), "y": st.get("y_setup", "y"), "z": st.get("z_setup", "z")}
     i_prism = float(st.get("prism_inertia_kg_m2", 0.0051))
     res_a = math.radians(float(st.get("amplitude_resolution_deg", 1.0)))
     res_t = float(st.get("period_resolution_s", 0.01))
     sd = {"A": res_a / math.sqrt(12), "T": res_t / math.sqrt(12)}   # uniform reading error
+    meas, printed = _table_measurements(tables, names)
+    sd = _trace_measurements(inp, res, traces, names, meas, sd)
+    missing = [r for r in ("prism", "rig") if r not in meas]
+    if missing:
+        raise InputError(f"inertia needs the setups {', '.join(names[m] for m in missing)} "
+                         f"(calibration prism and rig alone)", file="bench.yaml", column="settings.inertia")
+    out = vehicle_inertias(meas, i_prism)
+    se = propagate(meas, i_prism, sd)
+    res.results["stiffness_N_m_rad"] = out["k"]
+    res.results["total_recomputed_kg_m2"] = out["total"]
+    res.results["vehicle_recomputed_kg_m2"] = out["vehicle"]
+    res.results["stderr_kg_m2"] = se
+    _table_a1_consistency(res, printed, meas, names, thesis)
+    use, have_printed = _total_from(st, res, printed, meas)
+    se_tot = propagate(meas, i_prism, sd, totals=True)["total"]
+    if thesis:
+        _printed_total_checks(res, out, printed, se_tot, have_printed, meas, names)
+    veh = _vehicle_inertias(res, out, printed, se, meas, use, thesis)
+    res.results["vehicle_kg_m2"] = veh
+    res.results["total_from"] = use
+    res.results["total_stderr_kg_m2"] = se_tot
+    res.params = {"vehicle": {"inertia": _inertia_params(veh, se, out, names, use, res_a, res_t)}}
+    res.figures["inertia"] = _bar_figure(veh, se, out["vehicle"], thesis)
+    import pandas as pd
+    res.tables["inertia"] = pd.DataFrame(
+        [{"setup": names[r], "A0_rad": m[0], "A1_rad": m[1], "T_s": m[2], "gamma_1_s": decay_rate(*m),
+          "I_recomputed_kg_m2": out["total"][r],
+          "I_printed_kg_m2": (printed.get(r) or {}).get("I")} for r, m in meas.items()])
+    return res
+
+
+def _table_measurements(tables: dict, names: dict):
+    """``(meas, printed)`` of the ``inertia_oscillations`` rows: role -> (A0 [rad], A1 [rad], T [s])
+    and role -> the row's printed gamma, I, dT1, dT2."""
+    import numpy as np
+
     meas, printed = {}, {}
     for lname, df in tables.items():
         by = {str(r["setup"]): (line, r) for line, r in zip(df.index, df.to_dict("records"))}
@@ -235,6 +274,12 @@ def identify_inertia(inp: StageInput) -> StageResult:
             meas[role] = (a0, a1, T)
             printed[role] = {"gamma": r.get("gamma_1_s"), "I": r.get("i_kg_m2"),
                              "dT1": r.get("dt1_s"), "dT2": r.get("dt2_s")}
+    return meas, printed
+
+
+def _trace_measurements(inp: StageInput, res: StageResult, traces: dict, names: dict, meas: dict, sd: dict) -> dict:
+    """Fit each ``inertia_trace`` log into ``meas`` (equivalent amplitudes); returns the reading
+    standard deviations ``{'A': rad, 'T': s}``, T widened to the fits' period stderr."""
     for lname, df in traces.items():
         spec = inp.logs[lname]
         role = next((r for r, s in names.items() if s == str(spec.meta.get("setup"))), None)
@@ -247,18 +292,14 @@ def identify_inertia(inp: StageInput) -> StageResult:
         sd = {"A": sd["A"], "T": max(sd["T"], fit["T_stderr"])}
         res.results.setdefault("trace_fits", {})[role] = {k: v for k, v in fit.items() if k != "params"}
         res.figures[f"trace_{role}"] = _trace_figure(df, fit, role)
-    missing = [r for r in ("prism", "rig") if r not in meas]
-    if missing:
-        raise InputError(f"inertia needs the setups {', '.join(names[m] for m in missing)} "
-                         f"(calibration prism and rig alone)", file="bench.yaml", column="settings.inertia")
-    out = vehicle_inertias(meas, i_prism)
-    se = propagate(meas, i_prism, sd)
-    res.results["stiffness_N_m_rad"] = out["k"]
-    res.results["total_recomputed_kg_m2"] = out["total"]
-    res.results["vehicle_recomputed_kg_m2"] = out["vehicle"]
-    res.results["stderr_kg_m2"] = se
+    return sd
 
-    # the rig row of Table A.1: dT1 + dT2 should equal T
+
+def _table_a1_consistency(res: StageResult, printed: dict, meas: dict, names: dict, thesis: bool) -> None:
+    """Table A.1's own columns: dT1 + dT2 against T (a warning, and a check) and the printed gamma
+    against the one from A0, A1, T (a check); the checks only with ``thesis``."""
+    import numpy as np
+
     for role, p in printed.items():
         if p["dT1"] is not None and p["dT2"] is not None and np.isfinite(p["dT1"]) and np.isfinite(p["dT2"]):
             T = meas[role][2]
@@ -266,11 +307,23 @@ def identify_inertia(inp: StageInput) -> StageResult:
                 msg = (f"setup '{names[role]}': dT1 + dT2 = {p['dT1'] + p['dT2']:.4g} s but T = {T:.4g} s; "
                        f"T as printed is used (it reproduces the published inertias)")
                 res.warnings.append(msg)
-                res.checks.append(Check(f"A.1 {names[role]}: dT1 + dT2 = T", ours=p["dT1"] + p["dT2"], thesis=T,
-                                        unit="s", status="differs", reason=msg))
-        if p["gamma"] is not None and np.isfinite(p["gamma"]):
+                if thesis:
+                    res.checks.append(Check(f"A.1 {names[role]}: dT1 + dT2 = T", ours=p["dT1"] + p["dT2"], thesis=T,
+                                            unit="s", status="differs", reason=msg))
+        if thesis and p["gamma"] is not None and np.isfinite(p["gamma"]):
             res.checks.append(compare(f"A.1 gamma ({names[role]})", decay_rate(*meas[role]), p["gamma"], "1/s",
                                       digits=4, reason_if_differs="printed gamma rounded from other amplitudes"))
+
+
+def _total_from(st: dict, res: StageResult, printed: dict, meas: dict):
+    """``settings.inertia.total_from`` (recomputed | printed; printed falls back without an I column).
+
+    Returns
+    -------
+    tuple
+        ``(use, have_printed)``: the choice and, per role, whether the row has a printed I.
+    """
+    import numpy as np
 
     # default: totals computed from each row's A0, A1, T; 'printed' takes Table A.1's I row instead
     # (the vehicle inertias are then the printed numbers minus the printed rig: flagged derived)
@@ -282,20 +335,30 @@ def identify_inertia(inp: StageInput) -> StageResult:
     if use == "printed" and not all(have_printed.get(r) for r in need):
         res.warnings.append("settings.inertia.total_from = printed but the table has no I column; recomputed")
         use = "recomputed"
-    se_tot = propagate(meas, i_prism, sd, totals=True)["total"]
-    # the printed totals are a comparison: each row's I against the same row's A0, A1, T
+    return use, have_printed
+
+
+def _printed_total_checks(res: StageResult, out: dict, printed: dict, se_tot: dict, have_printed: dict, meas: dict,
+                          names: dict) -> None:
+    """Each printed total I of Table A.1 against the one computed from the same row's A0, A1, T."""
     for role in ("rig",) + AXES:
         if role in meas and have_printed.get(role):
             res.checks.append(within_stderr(f"A.1 I total ({names[role]}) from its own A0, A1, T",
                                             out["total"][role], printed[role]["I"], se_tot[role], "kg*m^2",
                                             "the printed total is not reproduced by its own row "
                                             "(docs/thesis_errata.md E4)"))
+
+
+def _vehicle_inertias(res: StageResult, out: dict, printed: dict, se: dict, meas: dict, use: str,
+                      thesis: bool) -> dict:
+    """The vehicle inertia per axis [kg m^2] (computed, or printed totals minus the printed rig), with
+    the Table 3.1 checks when ``thesis``."""
     veh = {}
     for ax in AXES:
         if ax not in meas:
             continue
         veh[ax] = printed[ax]["I"] - printed["rig"]["I"] if use == "printed" else out["vehicle"][ax]
-        if ax in THESIS_TABLE_3_1:
+        if thesis and ax in THESIS_TABLE_3_1:
             if use == "printed":
                 res.checks.append(Check(f"Table 3.1 I{ax}{ax} (printed totals minus printed rig)", ours=veh[ax],
                                         thesis=THESIS_TABLE_3_1[ax], unit="kg*m^2", status="info",
@@ -304,9 +367,12 @@ def identify_inertia(inp: StageInput) -> StageResult:
             res.checks.append(within_stderr(f"Table 3.1 I{ax}{ax} computed from A0, A1, T", out["vehicle"][ax],
                                             THESIS_TABLE_3_1[ax], se[ax], "kg*m^2",
                                             "the printed Table 3.1 value is not reproduced"))
-    res.results["vehicle_kg_m2"] = veh
-    res.results["total_from"] = use
-    res.results["total_stderr_kg_m2"] = se_tot
+    return veh
+
+
+def _inertia_params(veh: dict, se: dict, out: dict, names: dict, use: str, res_a: float, res_t: float) -> dict:
+    """params.yaml ``vehicle.inertia``: Ixx, Iyy, Izz [kg m^2] with stderr and how they were obtained
+    (``res_a`` [rad] and ``res_t`` [s]: the reading resolutions)."""
     inertia_params = {}
     for ax in veh:
         key = "I" + ax * 2
@@ -323,17 +389,11 @@ def identify_inertia(inp: StageInput) -> StageResult:
                               f"{names['rig']}, k from the {names['prism']}); stderr from reading resolution "
                               f"(A {math.degrees(res_a):g} deg, T {res_t:g} s, uniform)")
         inertia_params[key] = q
-    res.params = {"vehicle": {"inertia": inertia_params}}
-    res.figures["inertia"] = _bar_figure(veh, se, out["vehicle"])
-    import pandas as pd
-    res.tables["inertia"] = pd.DataFrame(
-        [{"setup": names[r], "A0_rad": m[0], "A1_rad": m[1], "T_s": m[2], "gamma_1_s": decay_rate(*m),
-          "I_recomputed_kg_m2": out["total"][r],
-          "I_printed_kg_m2": (printed.get(r) or {}).get("I")} for r, m in meas.items()])
-    return res
+    return inertia_params
 
 
-def _bar_figure(veh, se, rec):
+def _bar_figure(veh, se, rec, thesis: bool = True):
+    """The vehicle inertias [kg m^2]: in params.yaml, computed, and (``thesis``) Table 3.1's."""
     import numpy as np
 
     fig, ax = new_figure(figsize=(6, 3.5), inches={})
@@ -341,7 +401,8 @@ def _bar_figure(veh, se, rec):
     x = np.arange(len(axes))
     ax.bar(x - 0.2, [veh[a] for a in axes], 0.2, yerr=[se[a] for a in axes], label="in params.yaml", capsize=3)
     ax.bar(x, [rec[a] for a in axes], 0.2, label="computed from A0, A1, T")
-    ax.bar(x + 0.2, [THESIS_TABLE_3_1.get(a, np.nan) for a in axes], 0.2, label="thesis Table 3.1")
+    if thesis:
+        ax.bar(x + 0.2, [THESIS_TABLE_3_1.get(a, np.nan) for a in axes], 0.2, label="thesis Table 3.1")
     ax.set_xticks(x, [f"I{a}{a}" for a in axes])
     ax.set_ylabel("moment of inertia [kg m$^2$]")
     ax.set_title("Vehicle moments of inertia (thesis 3.1.2)")

@@ -19,7 +19,8 @@ from aliv3_ident.core.units import RPM
 from aliv3_ident.identify import figures_propellers as figs
 from aliv3_ident.identify.coefficients import derived, power_coefficient, thrust_coefficient
 from aliv3_ident.identify.fitting import ols_fit, robust_sigma
-from aliv3_ident.identify.settings import motor_key, per_motor, round_sig, setting_float, setting_range
+from aliv3_ident.identify.settings import (compare_thesis, motor_key, per_motor, round_sig, setting_float,
+                                          setting_range)
 from aliv3_ident.identify.stand import stand_tables
 from aliv3_ident.identify.stand_coefficients import catalogue_summary, combine_stand, plausibility, stand_coefficients
 from aliv3_ident.ingest.bench_values import air_density, propeller_radius
@@ -281,15 +282,14 @@ def identify_propellers(inp: StageInput) -> StageResult:
     Settings (``settings.propellers``): ``coefficients_from`` recomputed|tabulated,
     ``operating_region_us`` [1350, 1650], ``outliers`` mad|list|none (default mad), ``mad_k`` (3),
     ``mad_scope`` pooled|motor, ``exclude_us`` / ``include_us`` {motor: [PWM, ...]} (rule 'list'),
-    ``approx_rel_tol`` (0.02), ``compare_with_thesis`` (true).
+    ``approx_rel_tol`` (0.02), ``compare_with_thesis`` (default: bench.yaml's top-level
+    ``compare_thesis``, false when absent).
 
     Parameters
     ----------
     inp : StageInput
         The runner's input (Table A.5, catalogue and stand logs, motors upstream, bench.yaml).
     """
-    import numpy as np
-
     st = inp.settings or {}
     res = StageResult()
     a5s = inp.of_kind("pwm_rpm_per_volt")
@@ -301,6 +301,43 @@ def identify_propellers(inp: StageInput) -> StageResult:
     if not a5s and steps is None and not cats:
         res.skipped = "no pwm_rpm_per_volt, thrust_stand or propeller_catalogue log in the campaign"
         return res
+    r, rho, rho_assumed = _radius_and_density(inp, res, cats, a5s)
+    thesis = compare_thesis(inp, STAGE)
+    res.results["air_density_kg_m3"] = rho
+    res.results["radius_m"] = r
+    done, skipped = [], []
+    res.results["sub_analyses"] = {"done": done, "skipped": skipped}
+    combined = None
+    if a5s:
+        combined = _a5_step(res, st, a5s, rho, r, thesis)
+        done.append("Table A.5 coefficients (3.2.8)")
+    else:
+        skipped.append("Table A.5 coefficients (no pwm_rpm_per_volt log)")
+    stand, combined = _stand_step(res, st, steps, rho, r, cats, combined, done, skipped)
+    if cats:
+        combined = _catalogue_step(res, cats, steps, stand, bool(a5s), rho, r, combined)
+        done.append("catalogue comparison")
+    else:
+        skipped.append("catalogue comparison (no propeller_catalogue log)")
+    if combined is not None and res.results.get("params_from") in ("thrust_stand", "catalogue"):
+        _stand_or_catalogue_result(res, combined, stand, rho_assumed)
+        combined = None
+    if combined is not None:
+        _a5_result(res, combined, stand, bool(a5s))
+    if skipped:
+        res.warnings.append("skipped: " + "; ".join(skipped))
+    return res
+
+
+def _radius_and_density(inp: StageInput, res: StageResult, cats: dict, a5s: dict):
+    """Propeller radius [m] and air density [kg/m^3] with their sources, warnings and results.
+
+    Returns
+    -------
+    tuple
+        ``(r, rho, rho_assumed)``: radius [m] or None, density [kg/m^3], whether it is an assumed ISA
+        value.
+    """
     r, r_src = propeller_radius(inp.bench)
     if r is None and cats:
         r, r_src = _radius_from_catalogue_name(inp, cats)
@@ -322,77 +359,112 @@ def identify_propellers(inp: StageInput) -> StageResult:
     res.results["air_density_source"] = rho_src
     res.results["air_density_assumed"] = rho_assumed
     res.results["radius_source"] = r_src
-    thesis = bool(st.get("compare_with_thesis", True))
-    res.results["air_density_kg_m3"] = rho
-    res.results["radius_m"] = r
-    done, skipped = [], []
-    res.results["sub_analyses"] = {"done": done, "skipped": skipped}
-    combined = None
+    return r, rho, rho_assumed
 
-    # Table A.5 --------------------------------------------------------------------------------
-    if a5s:
-        name, a5 = sorted(a5s.items())[0]
-        if len(a5s) > 1:
-            res.warnings.append(f"{len(a5s)} pwm_rpm_per_volt logs; only {name} is used")
-        tol = setting_float(st.get("approx_rel_tol"), "settings.propellers.approx_rel_tol", 0.02)
-        coef = a5_coefficients(a5, rho, r, approx_rel_tol=tol)
-        src = str(st.get("coefficients_from", "recomputed"))
-        if src not in ("recomputed", "tabulated"):
-            raise InputError("must be 'recomputed' or 'tabulated'", file="bench.yaml",
-                             column="settings.propellers.coefficients_from")
-        coef["C_T"] = coef[f"c_t_{src}"]
-        coef["C_P"] = coef[f"c_p_{src}"]
-        region = setting_range(st.get("operating_region_us"), "settings.propellers.operating_region_us", (1350.0, 1650.0))
-        rule = str(st.get("outliers", "mad"))
-        k = setting_float(st.get("mad_k"), "settings.propellers.mad_k", 3.0)
-        scope = str(st.get("mad_scope", "pooled"))
-        excl, incl = per_motor(st.get("exclude_us")), per_motor(st.get("include_us"))
-        masks = select_points(coef, region, rule, k=k, exclude=excl, include=incl, scope=scope)
-        means = motor_means(coef, masks)
-        combined = combine(means, rho, r)
-        coef["used_C_T"] = masks["C_T"]
-        coef["used_C_P"] = masks["C_P"]
-        res.tables["coefficients"] = coef
-        flagged = coef[coef["c_t_flag"] | coef["c_p_flag"]]
-        flags = [{"motor": row.motor, "pwm_us": row.pwm_us, "line": int(ix),
-                  "C_T": [row.c_t_tabulated, row.c_t_recomputed] if row.c_t_flag else None,
-                  "C_P": [row.c_p_tabulated, row.c_p_recomputed] if row.c_p_flag else None}
-                 for ix, row in flagged.iterrows()]
-        for f in flags:
-            what = "; ".join(f"{c} tabulated {v[0]:.4f} vs recomputed {v[1]:.4f}" for c, v in
-                             (("C_T", f["C_T"]), ("C_P", f["C_P"])) if v is not None)
-            res.warnings.append(f"Table A.5 motor {f['motor']} at {f['pwm_us']:g} us (line {f['line']}): {what} — "
-                                f"beyond rounding")
-        unflagged = coef[~coef["c_t_flag"]]
-        res.results["a5"] = {
-            "source": name, "coefficients_from": src, "operating_region_us": list(region), "outliers": rule,
-            "mad_k": k, "mad_scope": scope, "exclude_us": excl, "include_us": incl, "flagged": flags,
-            "largest_unflagged_C_T_rel_diff_pct": float((unflagged["c_t_diff"] / unflagged["c_t_recomputed"]).abs().max() * 100),
-            "motor_means": means}
-        # the other choices, for the report
-        alt = {}
-        for rname, rr in (("mad", "mad"), ("list", "list"), ("none", "none")):
-            for s2 in ("recomputed", "tabulated"):
-                c2 = coef.copy()
-                c2["C_T"], c2["C_P"] = c2[f"c_t_{s2}"], c2[f"c_p_{s2}"]
-                mm = motor_means(c2, select_points(c2, region, rr, k=k, exclude=excl, include=incl, scope=scope))
-                cb = combine(mm, rho, r)
-                alt[f"{s2}/{rname}"] = {"per_motor": {m: {"C_T": v["C_T"]["mean"], "C_P": v["C_P"]["mean"]}
-                                                      for m, v in mm.items()},
-                                        "C_T": cb["C_T"]["value"], "C_P": cb["C_P"]["value"]}
-        res.results["a5"]["alternatives"] = alt
-        pooled = ols_fit(coef["omega_rad_s"].to_numpy(float)[masks["C_T"]] ** 2,
-                         coef["thrust_N"].to_numpy(float)[masks["C_T"]], through_origin=True)
-        res.results["a5"]["K_T_pooled_regression"] = {k2: pooled[k2] for k2 in ("slope", "slope_stderr", "slope_ci95", "n")}
-        res.figures["fig3_16_ct"] = figs.fig_coefficient(coef, "C_T", means, region, combined)
-        res.figures["fig3_17_cp"] = figs.fig_coefficient(coef, "C_P", means, region, combined)
-        done.append("Table A.5 coefficients (3.2.8)")
-        if thesis:
-            _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, src, rho, r)
-    else:
-        skipped.append("Table A.5 coefficients (no pwm_rpm_per_volt log)")
 
-    # thrust stands ------------------------------------------------------------------------------
+def _a5_step(res: StageResult, st: dict, a5s: dict, rho: float, r: float, thesis: bool) -> dict:
+    """Table A.5: coefficients per motor and PWM, the selected points, their means and figures.
+
+    Returns
+    -------
+    dict
+        The coefficients combined over the motors (:func:`combine`).
+    """
+    name, a5 = sorted(a5s.items())[0]
+    if len(a5s) > 1:
+        res.warnings.append(f"{len(a5s)} pwm_rpm_per_volt logs; only {name} is used")
+    tol = setting_float(st.get("approx_rel_tol"), "settings.propellers.approx_rel_tol", 0.02)
+    coef = a5_coefficients(a5, rho, r, approx_rel_tol=tol)
+    src = str(st.get("coefficients_from", "recomputed"))
+    if src not in ("recomputed", "tabulated"):
+        raise InputError("must be 'recomputed' or 'tabulated'", file="bench.yaml",
+                         column="settings.propellers.coefficients_from")
+    coef["C_T"] = coef[f"c_t_{src}"]
+    coef["C_P"] = coef[f"c_p_{src}"]
+    region = setting_range(st.get("operating_region_us"), "settings.propellers.operating_region_us", (1350.0, 1650.0))
+    rule = str(st.get("outliers", "mad"))
+    k = setting_float(st.get("mad_k"), "settings.propellers.mad_k", 3.0)
+    scope = str(st.get("mad_scope", "pooled"))
+    excl, incl = per_motor(st.get("exclude_us")), per_motor(st.get("include_us"))
+    masks = select_points(coef, region, rule, k=k, exclude=excl, include=incl, scope=scope)
+    means = motor_means(coef, masks)
+    combined = combine(means, rho, r)
+    coef["used_C_T"] = masks["C_T"]
+    coef["used_C_P"] = masks["C_P"]
+    res.tables["coefficients"] = coef
+    flags = _a5_flags(res, coef)
+    unflagged = coef[~coef["c_t_flag"]]
+    res.results["a5"] = {
+        "source": name, "coefficients_from": src, "operating_region_us": list(region), "outliers": rule,
+        "mad_k": k, "mad_scope": scope, "exclude_us": excl, "include_us": incl, "flagged": flags,
+        "largest_unflagged_C_T_rel_diff_pct": float((unflagged["c_t_diff"] / unflagged["c_t_recomputed"]).abs().max() * 100),
+        "motor_means": means}
+    alt = _alternatives(coef, region, k, excl, incl, scope, rho, r)
+    res.results["a5"]["alternatives"] = alt
+    pooled = ols_fit(coef["omega_rad_s"].to_numpy(float)[masks["C_T"]] ** 2,
+                     coef["thrust_N"].to_numpy(float)[masks["C_T"]], through_origin=True)
+    res.results["a5"]["K_T_pooled_regression"] = {k2: pooled[k2] for k2 in ("slope", "slope_stderr", "slope_ci95", "n")}
+    res.figures["fig3_16_ct"] = figs.fig_coefficient(coef, "C_T", means, region, combined)
+    res.figures["fig3_17_cp"] = figs.fig_coefficient(coef, "C_P", means, region, combined)
+    if thesis:
+        _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, src, rho, r)
+    return combined
+
+
+def _a5_flags(res: StageResult, coef) -> list:
+    """The Table A.5 rows whose printed C_T or C_P differs from the recomputed one beyond rounding
+    (one warning each)."""
+    flagged = coef[coef["c_t_flag"] | coef["c_p_flag"]]
+    flags = [{"motor": row.motor, "pwm_us": row.pwm_us, "line": int(ix),
+              "C_T": [row.c_t_tabulated, row.c_t_recomputed] if row.c_t_flag else None,
+              "C_P": [row.c_p_tabulated, row.c_p_recomputed] if row.c_p_flag else None}
+             for ix, row in flagged.iterrows()]
+    for f in flags:
+        what = "; ".join(f"{c} tabulated {v[0]:.4f} vs recomputed {v[1]:.4f}" for c, v in
+                         (("C_T", f["C_T"]), ("C_P", f["C_P"])) if v is not None)
+        res.warnings.append(f"Table A.5 motor {f['motor']} at {f['pwm_us']:g} us (line {f['line']}): {what} — "
+                            f"beyond rounding")
+    return flags
+
+
+def _alternatives(coef, region, k: float, excl: dict, incl: dict, scope: str, rho: float, r: float) -> dict:
+    """Per-motor and combined C_T, C_P for every outlier rule and coefficient source (for the report).
+
+    Parameters
+    ----------
+    coef : pandas.DataFrame
+        :func:`a5_coefficients` table.
+    region : (float, float)
+        Candidate PWM range [us].
+    k, excl, incl, scope
+        The outlier settings (:func:`select_points`).
+    rho : float
+        Air density [kg/m^3].
+    r : float
+        Propeller radius [m].
+    """
+    alt = {}
+    for rname, rr in (("mad", "mad"), ("list", "list"), ("none", "none")):
+        for s2 in ("recomputed", "tabulated"):
+            c2 = coef.copy()
+            c2["C_T"], c2["C_P"] = c2[f"c_t_{s2}"], c2[f"c_p_{s2}"]
+            mm = motor_means(c2, select_points(c2, region, rr, k=k, exclude=excl, include=incl, scope=scope))
+            cb = combine(mm, rho, r)
+            alt[f"{s2}/{rname}"] = {"per_motor": {m: {"C_T": v["C_T"]["mean"], "C_P": v["C_P"]["mean"]}
+                                                  for m, v in mm.items()},
+                                    "C_T": cb["C_T"]["value"], "C_P": cb["C_P"]["value"]}
+    return alt
+
+
+def _stand_step(res: StageResult, st: dict, steps, rho: float, r, cats: dict, combined, done: list, skipped: list):
+    """Thrust-stand coefficients per motor from the plateau steps (they become the model without A.5).
+
+    Returns
+    -------
+    tuple
+        ``(stand, combined)``: per-motor stand coefficients (None without steps) and the combined
+        coefficients (the stand's when Table A.5 gave none).
+    """
     stand = None
     if steps is not None and "speed_rad_s" in steps:
         frac = setting_float(st.get("min_speed_fraction"), "settings.propellers.min_speed_fraction", 0.05)
@@ -402,24 +474,7 @@ def identify_propellers(inp: StageInput) -> StageResult:
             raise InputError("must be 'median' or 'fit'", file="bench.yaml", column="settings.propellers.stand_estimator")
         stand = stand_coefficients(steps, rho, r, min_speed_fraction=frac, operating_fraction=opf, estimator=est)
         if stand:
-            import pandas as pd
-
-            res.tables["stand_coefficients"] = pd.concat([m.pop("table") for m in stand.values()], ignore_index=True)
-            for mk, m in stand.items():
-                m["table"] = res.tables["stand_coefficients"][res.tables["stand_coefficients"]["motor"] == mk]
-            res.warnings.extend(plausibility(stand, st))
-            for m in stand.values():
-                m.pop("table")
-            res.results["stand"] = stand
-            cs = combine_stand(stand, r)
-            res.results["stand_combined"] = cs
-            res.figures["stand_ct_cp"] = figs.fig_stand_coefficients(steps, stand, rho, r, cats,
-                                                                     res.tables["stand_coefficients"], cs)
-            if combined is None:
-                combined = cs
-                res.results["params_from"] = "thrust_stand"
-            else:
-                res.warnings.append("both Table A.5 and thrust-stand data: params.yaml keeps Table A.5's coefficients")
+            combined = _stand_results(res, st, steps, stand, rho, r, cats, combined)
             done.append("thrust-stand coefficients")
         else:
             res.warnings.append("thrust-stand steps: fewer than 3 steps with the rotor turning; no coefficients")
@@ -428,101 +483,165 @@ def identify_propellers(inp: StageInput) -> StageResult:
         skipped.append("thrust-stand coefficients (no rotor-speed column)")
     else:
         skipped.append("thrust-stand coefficients (no thrust_stand log)")
+    return stand, combined
 
-    # catalogue ----------------------------------------------------------------------------------
-    if cats:
-        w_range = None
-        if stand:
-            w_range = [min(m["omega_range_rad_s"][0] for m in stand.values()),
-                       max(m["omega_range_rad_s"][1] for m in stand.values())]
-        elif a5s:
-            w = res.tables["coefficients"]["omega_rad_s"].to_numpy(float)
-            w_range = [float(np.nanmin(w)), float(np.nanmax(w))]
-        res.results["catalogue"] = {nm: catalogue_summary(c, w_range) for nm, c in sorted(cats.items())}
-        res.figures["catalogue_comparison"] = figs.fig_catalogue(cats, res.tables.get("coefficients"), steps, rho, r,
+
+def _stand_results(res: StageResult, st: dict, steps, stand: dict, rho: float, r, cats: dict, combined):
+    """Table, plausibility warnings, results and figure of the stand coefficients; the combined ones."""
+    import pandas as pd
+
+    res.tables["stand_coefficients"] = pd.concat([m.pop("table") for m in stand.values()], ignore_index=True)
+    for mk, m in stand.items():
+        m["table"] = res.tables["stand_coefficients"][res.tables["stand_coefficients"]["motor"] == mk]
+    res.warnings.extend(plausibility(stand, st))
+    for m in stand.values():
+        m.pop("table")
+    res.results["stand"] = stand
+    cs = combine_stand(stand, r)
+    res.results["stand_combined"] = cs
+    res.figures["stand_ct_cp"] = figs.fig_stand_coefficients(steps, stand, rho, r, cats,
+                                                             res.tables["stand_coefficients"], cs)
+    if combined is None:
+        res.results["params_from"] = "thrust_stand"
+        return cs
+    res.warnings.append("both Table A.5 and thrust-stand data: params.yaml keeps Table A.5's coefficients")
+    return combined
+
+
+def _catalogue_step(res: StageResult, cats: dict, steps, stand, have_a5: bool, rho: float, r, combined):
+    """Catalogue propellers: summaries over the measured speeds, their figure and checks; the
+    catalogue's coefficients become the model when nothing was measured.
+
+    Returns
+    -------
+    dict or None
+        The combined coefficients (the catalogue's when there were none).
+    """
+    import numpy as np
+
+    w_range = None
+    if stand:
+        w_range = [min(m["omega_range_rad_s"][0] for m in stand.values()),
+                   max(m["omega_range_rad_s"][1] for m in stand.values())]
+    elif have_a5:
+        w = res.tables["coefficients"]["omega_rad_s"].to_numpy(float)
+        w_range = [float(np.nanmin(w)), float(np.nanmax(w))]
+    res.results["catalogue"] = {nm: catalogue_summary(c, w_range) for nm, c in sorted(cats.items())}
+    res.figures["catalogue_comparison"] = figs.fig_catalogue(cats, res.tables.get("coefficients"), steps, rho, r,
                                                              combined if combined is not None and "C_T" in combined
                                                              else None, stand)
-        if combined is not None and "C_T" in combined:
-            for nm, s_ in res.results["catalogue"].items():
-                res.checks.append(Check(f"C_T measured vs catalogue {nm}", ours=round_sig(combined["C_T"]["value"], 4),
-                                        thesis=round_sig(s_["C_T_mean"], 4), status="info",
-                                        reason="catalogue in the thesis convention (UIUC CT x 4/pi^3); "
-                                               "its C_P is shaft power, ours electrical (larger by 1/efficiency)"))
-        if combined is None and r is not None:
-            nm = sorted(cats)[0]
-            if len(cats) > 1:
-                res.warnings.append(f"{len(cats)} catalogue files: params.yaml takes {nm}")
-            c0 = cats[nm]
-            ct, cp = c0["c_t_1"].to_numpy(float), c0["c_p_1"].to_numpy(float)
-            combined = {"C_T": {"value": float(np.mean(ct)), "sd": float(np.std(ct, ddof=1)) if len(ct) > 1 else None},
-                        "C_P_shaft": {"value": float(np.mean(cp)), "sd": float(np.std(cp, ddof=1)) if len(cp) > 1 else None}}
-            fa, fq = rho * math.pi * r ** 4, rho * math.pi * r ** 5
-            combined["K_T"] = {"value": fa * combined["C_T"]["value"]}
-            combined["K_Q"] = {"value": fq * combined["C_P_shaft"]["value"]}
-            combined["R_e"] = {"value": r * combined["C_P_shaft"]["value"] / combined["C_T"]["value"]}
-            res.results["params_from"] = "catalogue"
-            res.results["catalogue_params"] = {"file": nm, "rows": int(len(c0)),
-                                               "speed_range_rad_s": [float(c0["speed_rad_s"].min()),
-                                                                     float(c0["speed_rad_s"].max())]}
-        done.append("catalogue comparison")
-    else:
-        skipped.append("catalogue comparison (no propeller_catalogue log)")
+    if combined is not None and "C_T" in combined:
+        for nm, s_ in res.results["catalogue"].items():
+            # a catalogue is not the thesis: its value goes into the reason, the "thesis" field stays empty
+            res.checks.append(Check(f"C_T measured vs catalogue {nm}", ours=round_sig(combined["C_T"]["value"], 4),
+                                    thesis=None, status="info",
+                                    reason=f"catalogue C_T {round_sig(s_['C_T_mean'], 4):g} in the thesis "
+                                           f"convention (UIUC CT x 4/pi^3); "
+                                           f"its C_P is shaft power, ours electrical (larger by 1/efficiency)"))
+    if combined is None and r is not None:
+        combined = _catalogue_coefficients(res, cats, rho, r)
+    return combined
 
-    if combined is not None and res.results.get("params_from") in ("thrust_stand", "catalogue"):
-        res.results.update({k: combined[k] for k in ("C_T", "C_P", "K_T", "K_Q", "R_e", "C_P_shaft", "K_Q_shaft")
-                            if k in combined})
-        res.params["propeller"] = _stand_or_catalogue_params(combined, res.results["params_from"], rho_assumed,
-                                                             stand, res.results.get("catalogue_params"))
-        if stand:
-            per = {}
-            for mk, m in stand.items():
-                how = f"{m['estimator']} over {m['n']} steps at {m['pwm_range_us'][0]:g}-{m['pwm_range_us'][1]:g} us"
-                per[mk] = {k: _q(m[k], unit, f"{note}; {how}", assumed=rho_assumed and k.startswith("C_"))
-                           for k, unit, note in (("C_T", "1", "T = rho pi r^4 C_T w^2"),
-                                                 ("C_P", "1", "electrical power V I = rho pi r^5 C_P w^3"),
-                                                 ("K_T", "N*s^2/rad^2", "T = K_T w^2"))
-                           if k in m}
-            res.params["motors"] = {mk: {"propeller": v} for mk, v in per.items()}
-        combined = None
-    if combined is not None:
-        res.results.update({k: combined[k] for k in ("C_T", "C_P", "K_T", "K_Q", "R_e")})
-        how = res.results.get("params_from") or (
-            f"Table A.5 {res.results['a5']['coefficients_from']}, {res.results['a5']['outliers']} outlier rule, "
-            f"mean over {combined['C_T'].get('n_motors', 1)} motors; stderr = between-motor sd / sqrt(n)")
-        p = {"C_T": _q(combined["C_T"], "1", f"T = rho pi r^4 C_T w^2; {how}"),
-             "K_T": _q(combined["K_T"], "N*s^2/rad^2", "T = K_T w^2 (thesis prints 'gr*s^2': the unit is N*s^2/rad^2)")}
-        if np.isfinite(combined["C_P"]["value"]):
-            p["C_P"] = _q(combined["C_P"], "1", f"C_P = V I / (rho pi r^5 w^3), electrical power; {how}")
-            p["K_Q"] = _q(combined["K_Q"], "N*m*s^2/rad^2", "Q = K_Q w^2 from electrical power (includes motor/ESC "
-                                                           "losses; thesis prints 'gr*m*s^2')")
-            p["R_e"] = _q(combined["R_e"], "m", "R_e = r C_P / C_T")
-        res.params["propeller"] = p
-        if stand:
-            shaft = [m["K_Q_shaft_fit"]["slope"] for m in stand.values() if "K_Q_shaft_fit" in m]
-            if shaft and res.results.get("params_from") == "thrust_stand":
-                f = next(m["K_Q_shaft_fit"] for m in stand.values() if "K_Q_shaft_fit" in m)
-                p["K_Q_shaft"] = quantity(round_sig(float(np.mean(shaft))), "N*m*s^2/rad^2", stage=STAGE,
-                                          stderr=round_sig(f["slope_stderr"], 3), ci95=round_sig(f["slope_ci95"]),
-                                          note="Q = K_Q_shaft w^2 from the torque cell (shaft torque)")
+
+def _catalogue_coefficients(res: StageResult, cats: dict, rho: float, r: float) -> dict:
+    """C_T, C_P_shaft, K_T, K_Q and R_e of the first catalogue file (the model without measurements).
+
+    Parameters
+    ----------
+    res : StageResult
+        Gets ``params_from`` and ``catalogue_params`` (and a warning with several files).
+    cats : dict
+        Log name -> catalogue table.
+    rho : float
+        Air density [kg/m^3].
+    r : float
+        Propeller radius [m].
+    """
+    import numpy as np
+
+    nm = sorted(cats)[0]
+    if len(cats) > 1:
+        res.warnings.append(f"{len(cats)} catalogue files: params.yaml takes {nm}")
+    c0 = cats[nm]
+    ct, cp = c0["c_t_1"].to_numpy(float), c0["c_p_1"].to_numpy(float)
+    combined = {"C_T": {"value": float(np.mean(ct)), "sd": float(np.std(ct, ddof=1)) if len(ct) > 1 else None},
+                "C_P_shaft": {"value": float(np.mean(cp)), "sd": float(np.std(cp, ddof=1)) if len(cp) > 1 else None}}
+    fa, fq = rho * math.pi * r ** 4, rho * math.pi * r ** 5
+    combined["K_T"] = {"value": fa * combined["C_T"]["value"]}
+    combined["K_Q"] = {"value": fq * combined["C_P_shaft"]["value"]}
+    combined["R_e"] = {"value": r * combined["C_P_shaft"]["value"] / combined["C_T"]["value"]}
+    res.results["params_from"] = "catalogue"
+    res.results["catalogue_params"] = {"file": nm, "rows": int(len(c0)),
+                                       "speed_range_rad_s": [float(c0["speed_rad_s"].min()),
+                                                             float(c0["speed_rad_s"].max())]}
+    return combined
+
+
+def _stand_or_catalogue_result(res: StageResult, combined: dict, stand, rho_assumed: bool) -> None:
+    """Results and params.yaml (``propeller``, per-motor ``propeller``) from stand or catalogue coefficients."""
+    res.results.update({k: combined[k] for k in ("C_T", "C_P", "K_T", "K_Q", "R_e", "C_P_shaft", "K_Q_shaft")
+                        if k in combined})
+    res.params["propeller"] = _stand_or_catalogue_params(combined, res.results["params_from"], rho_assumed,
+                                                         stand, res.results.get("catalogue_params"))
+    if stand:
         per = {}
-        if a5s:
-            for mk, mm in res.results["a5"]["motor_means"].items():
-                per[mk] = {"C_T": quantity(round_sig(mm["C_T"]["mean"]), "1", stage=STAGE,
-                                           stderr=round_sig(mm["C_T"]["stderr"], 3) if np.isfinite(mm["C_T"]["stderr"]) else None,
-                                           note=f"mean over PWM {', '.join(f'{x:g}' for x in mm['C_T']['pwm_us'])} us"),
-                           "C_P": quantity(round_sig(mm["C_P"]["mean"]), "1", stage=STAGE,
-                                           stderr=round_sig(mm["C_P"]["stderr"], 3) if np.isfinite(mm["C_P"]["stderr"]) else None,
-                                           note=f"mean over PWM {', '.join(f'{x:g}' for x in mm['C_P']['pwm_us'])} us")}
-        elif stand:
-            for mk, m in stand.items():
-                per[mk] = {"C_T": _q(m["C_T"], "1", f"T = K_T w^2 through the origin ({m['K_T_fit']['method']})")}
-                if "C_P" in m:
-                    per[mk]["C_P"] = _q(m["C_P"], "1", f"V I = K_Q w^3 through the origin ({m['K_Q_fit']['method']})")
-        if per:
-            res.params["motors"] = {mk: {"propeller": v} for mk, v in per.items()}
-    if skipped:
-        res.warnings.append("skipped: " + "; ".join(skipped))
-    return res
+        for mk, m in stand.items():
+            how = f"{m['estimator']} over {m['n']} steps at {m['pwm_range_us'][0]:g}-{m['pwm_range_us'][1]:g} us"
+            per[mk] = {k: _q(m[k], unit, f"{note}; {how}", assumed=rho_assumed and k.startswith("C_"))
+                       for k, unit, note in (("C_T", "1", "T = rho pi r^4 C_T w^2"),
+                                             ("C_P", "1", "electrical power V I = rho pi r^5 C_P w^3"),
+                                             ("K_T", "N*s^2/rad^2", "T = K_T w^2"))
+                       if k in m}
+        res.params["motors"] = {mk: {"propeller": v} for mk, v in per.items()}
+
+
+def _a5_result(res: StageResult, combined: dict, stand, have_a5: bool) -> None:
+    """Results and params.yaml (``propeller``, per-motor ``propeller``) from Table A.5's coefficients."""
+    import numpy as np
+
+    res.results.update({k: combined[k] for k in ("C_T", "C_P", "K_T", "K_Q", "R_e")})
+    how = res.results.get("params_from") or (
+        f"Table A.5 {res.results['a5']['coefficients_from']}, {res.results['a5']['outliers']} outlier rule, "
+        f"mean over {combined['C_T'].get('n_motors', 1)} motors; stderr = between-motor sd / sqrt(n)")
+    p = {"C_T": _q(combined["C_T"], "1", f"T = rho pi r^4 C_T w^2; {how}"),
+         "K_T": _q(combined["K_T"], "N*s^2/rad^2", "T = K_T w^2 (thesis prints 'gr*s^2': the unit is N*s^2/rad^2)")}
+    if np.isfinite(combined["C_P"]["value"]):
+        p["C_P"] = _q(combined["C_P"], "1", f"C_P = V I / (rho pi r^5 w^3), electrical power; {how}")
+        p["K_Q"] = _q(combined["K_Q"], "N*m*s^2/rad^2", "Q = K_Q w^2 from electrical power (includes motor/ESC "
+                                                       "losses; thesis prints 'gr*m*s^2')")
+        p["R_e"] = _q(combined["R_e"], "m", "R_e = r C_P / C_T")
+    res.params["propeller"] = p
+    if stand:
+        shaft = [m["K_Q_shaft_fit"]["slope"] for m in stand.values() if "K_Q_shaft_fit" in m]
+        if shaft and res.results.get("params_from") == "thrust_stand":
+            f = next(m["K_Q_shaft_fit"] for m in stand.values() if "K_Q_shaft_fit" in m)
+            p["K_Q_shaft"] = quantity(round_sig(float(np.mean(shaft))), "N*m*s^2/rad^2", stage=STAGE,
+                                      stderr=round_sig(f["slope_stderr"], 3), ci95=round_sig(f["slope_ci95"]),
+                                      note="Q = K_Q_shaft w^2 from the torque cell (shaft torque)")
+    per = _per_motor_params(res, stand, have_a5)
+    if per:
+        res.params["motors"] = {mk: {"propeller": v} for mk, v in per.items()}
+
+
+def _per_motor_params(res: StageResult, stand, have_a5: bool) -> dict:
+    """Each motor's C_T, C_P for params.yaml: Table A.5's means, else the stand's fits."""
+    import numpy as np
+
+    per = {}
+    if have_a5:
+        for mk, mm in res.results["a5"]["motor_means"].items():
+            per[mk] = {"C_T": quantity(round_sig(mm["C_T"]["mean"]), "1", stage=STAGE,
+                                       stderr=round_sig(mm["C_T"]["stderr"], 3) if np.isfinite(mm["C_T"]["stderr"]) else None,
+                                       note=f"mean over PWM {', '.join(f'{x:g}' for x in mm['C_T']['pwm_us'])} us"),
+                       "C_P": quantity(round_sig(mm["C_P"]["mean"]), "1", stage=STAGE,
+                                       stderr=round_sig(mm["C_P"]["stderr"], 3) if np.isfinite(mm["C_P"]["stderr"]) else None,
+                                       note=f"mean over PWM {', '.join(f'{x:g}' for x in mm['C_P']['pwm_us'])} us")}
+    elif stand:
+        for mk, m in stand.items():
+            per[mk] = {"C_T": _q(m["C_T"], "1", f"T = K_T w^2 through the origin ({m['K_T_fit']['method']})")}
+            if "C_P" in m:
+                per[mk]["C_P"] = _q(m["C_P"], "1", f"V I = K_Q w^3 through the origin ({m['K_Q_fit']['method']})")
+    return per
 
 
 def _thesis_checks(res, coef, means, combined, alt, region, excl, incl, rule, src, rho, r):

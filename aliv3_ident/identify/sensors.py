@@ -14,6 +14,7 @@ from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import Check, StageInput, StageResult, _jsonable, compare, quantity
 from aliv3_ident.core.units import DEG
 from aliv3_ident.identify.noise_stats import altitude_sensitivity, white_power
+from aliv3_ident.identify.settings import compare_thesis
 from aliv3_ident.ingest.bench_values import bench_value
 from aliv3_ident.ingest.datasheet import parse_datasheet
 
@@ -98,6 +99,7 @@ def identify_datasheet(inp: StageInput) -> StageResult:
     Reads ``bench.yaml`` ``sensors.datasheet``; ``settings.sensors.theoretical_rate`` (default
     ``sensors.sample_rate``, 50 Hz) is the f of ``Pow = sigma^2/f`` for the rms noises
     (gyroscopes, barometer).  The accelerometer's datasheet density is squared directly (thesis).
+    Checks against the thesis only when bench.yaml's top-level ``compare_thesis`` is true.
 
     Parameters
     ----------
@@ -111,8 +113,6 @@ def identify_datasheet(inp: StageInput) -> StageResult:
         Resolutions and theoretical powers in ``params["sensors"]`` and ``results["theoretical_si"]``
         (SI), with the thesis checks; skipped without ``sensors.datasheet``.
     """
-    import numpy as np
-
     res = StageResult()
     sens = inp.bench.get("sensors") or {}
     if not isinstance(sens.get("datasheet"), dict):
@@ -126,29 +126,57 @@ def identify_datasheet(inp: StageInput) -> StageResult:
         rate = bench_value(inp.bench, "sensors.sample_rate", "Hz", default=50.0)
     if not isinstance(rate, float) or rate <= 0:
         raise InputError("must be a positive rate in Hz", file="bench.yaml", column="settings.sensors.theoretical_rate")
+    thesis = compare_thesis(inp)
     th = _theory(ds, rate)
     src = "datasheet in bench.yaml sensors.datasheet"
     conv = f"Pow = sigma^2/f with f = {rate:g} Hz (thesis eq. 3.12 as applied in Tables 3.12-3.15)"
     p: dict = {}
-    r = res.results
-    r["theoretical_rate_hz"] = rate
-    r["datasheet_si"] = _jsonable(ds)
+    res.results["theoretical_rate_hz"] = rate
+    res.results["datasheet_si"] = _jsonable(ds)
     if "accelerometer_resolution" in th:
-        v = th["accelerometer_resolution"]
-        r["accelerometer_resolution_m_s2"] = v.tolist()
-        p.setdefault("accelerometer", {})["resolution"] = quantity(
-            round(float(v[0]), 8) if np.allclose(v, v[0]) else [round(float(a), 8) for a in v], "m/s^2",
-            stage="sensors", source=src, note="eq. 3.9: Vref*g/(2^bits*S)")
-        acc = ds["accelerometer"]
-        ratio = f" (sensitivity {acc['sensitivity'][0] * acc['g']:.3f} V/g at the {acc['supply']:g} V supply)" \
-            if acc.get("supply") else ""
+        _accelerometer_resolution(res, p, th, ds, src, thesis)
+    if "gyroscope_resolution" in th:
+        _gyroscope_resolution(res, p, th, src, thesis)
+    if "accelerometer_power" in th:
+        _accelerometer_power(res, p, th, src, thesis)
+    if "gyroscope_power" in th:
+        _gyroscope_power(res, p, th, src, conv, thesis)
+    if "barometer_power" in th:
+        _barometer_power(res, p, th, src, conv, thesis)
+    if "barometer_altitude_power" in th:
+        _barometer_altitude_power(inp, res, p, th, ds, src, conv, thesis)
+    if "magnetometer_lsb" in th or "magnetometer_resolution" in th:
+        _magnetometer(res, p, th, src, thesis)
+    if "barometer" in ds and ds["barometer"].get("resolution") is not None:
+        p.setdefault("barometer", {})["resolution"] = quantity(ds["barometer"]["resolution"], "Pa", stage="sensors",
+                                                               source=src, note="datasheet (Table 3.10, 0.01 hPa)")
+    res.results["theoretical_si"] = _jsonable(th)
+    res.params = {"sensors": p}
+    return res
+
+
+def _accelerometer_resolution(res: StageResult, p: dict, th: dict, ds: dict, src: str, thesis: bool) -> None:
+    """Eq. 3.9: the accelerometer's resolution [m/s^2] into ``p``; with ``thesis`` its checks (also of
+    the equation's printed operands)."""
+    import numpy as np
+
+    v = th["accelerometer_resolution"]
+    res.results["accelerometer_resolution_m_s2"] = v.tolist()
+    p.setdefault("accelerometer", {})["resolution"] = quantity(
+        round(float(v[0]), 8) if np.allclose(v, v[0]) else [round(float(a), 8) for a in v], "m/s^2",
+        stage="sensors", source=src, note="eq. 3.9: Vref*g/(2^bits*S)")
+    acc = ds["accelerometer"]
+    ratio = f" (sensitivity {acc['sensitivity'][0] * acc['g']:.3f} V/g at the {acc['supply']:g} V supply)" \
+        if acc.get("supply") else ""
+    if thesis:
         res.checks.append(compare(f"eq. 3.9 accelerometer resolution{ratio}", float(v[0]),
                                   THESIS["resolution"]["accelerometer"][0], "m/s^2", digits=5,
                                   reason_if_differs="datasheet values in bench.yaml differ from the thesis's"))
-        printed = float(adc_resolution(ds["adc"]["reference_voltage"], ds["adc"]["bits"],
-                                       acc["sensitivity_datasheet"][0]))
-        if abs(printed - v[0]) > 1e-9:
-            r["accelerometer_resolution_eq39_as_printed_m_s2"] = printed
+    printed = float(adc_resolution(ds["adc"]["reference_voltage"], ds["adc"]["bits"],
+                                   acc["sensitivity_datasheet"][0]))
+    if abs(printed - v[0]) > 1e-9:
+        res.results["accelerometer_resolution_eq39_as_printed_m_s2"] = printed
+        if thesis:
             res.checks.append(Check(
                 "eq. 3.9 as printed: 3.3 V * 9.81 / (4096 * 0.3 V/g)", ours=printed,
                 thesis=THESIS["resolution"]["accelerometer"][0], unit="m/s^2", status="differs",
@@ -156,70 +184,94 @@ def identify_datasheet(inp: StageInput) -> StageResult:
                        f"3.0 V*9.81/(4096*0.3 V/g), i.e. the XL335B's 0.3 V/g specified at 3 V scaled "
                        f"ratiometrically to the 3.3 V supply (0.33 V/g) - used here (bench.yaml "
                        f"sensors.datasheet.accelerometer.supply)"))
-    if "gyroscope_resolution" in th:
-        v = th["gyroscope_resolution"]
-        r["gyroscope_resolution_rad_s"] = v.tolist()
-        p.setdefault("gyroscope", {})["resolution"] = quantity(
-            round(float(v[0]), 9) if np.allclose(v, v[0]) else [round(float(a), 9) for a in v], "rad/s",
-            stage="sensors", source=src, note=f"eqs. 3.10-3.11: Vref/(2^bits*S) = {v[0] / DEG:.4f} deg/s")
+
+
+def _gyroscope_resolution(res: StageResult, p: dict, th: dict, src: str, thesis: bool) -> None:
+    """Eqs. 3.10-3.11: the gyroscopes' resolution [rad/s] into ``p``; with ``thesis`` one check per axis."""
+    import numpy as np
+
+    v = th["gyroscope_resolution"]
+    res.results["gyroscope_resolution_rad_s"] = v.tolist()
+    p.setdefault("gyroscope", {})["resolution"] = quantity(
+        round(float(v[0]), 9) if np.allclose(v, v[0]) else [round(float(a), 9) for a in v], "rad/s",
+        stage="sensors", source=src, note=f"eqs. 3.10-3.11: Vref/(2^bits*S) = {v[0] / DEG:.4f} deg/s")
+    if thesis:
         for ax, vv, eq in zip(AXES, v, ("3.10", "3.10", "3.11")):
             res.checks.append(compare(f"eq. {eq} gyroscope {ax} resolution", vv / DEG, THESIS["resolution"]["gyroscope"][0],
                                       "deg/s", digits=4, reason_if_differs="datasheet values in bench.yaml differ"))
-    if "accelerometer_power" in th:
-        v = th["accelerometer_power"]
-        p.setdefault("accelerometer", {}).setdefault("spectral_power", {})["theoretical"] = {
-            ax: quantity(float(f"{vv:.8g}"), "(m/s^2)^2/Hz", stage="sensors", source=src,
-                         note="datasheet noise density squared (thesis Table 3.11); no rate involved")
-            for ax, vv in zip(AXES, v)}
-        p["accelerometer"]["noise_density"] = {"theoretical": {
-            ax: quantity(float(f"{math.sqrt(vv):.8g}"), "m/s^2/sqrt(Hz)", stage="sensors", source=src)
-            for ax, vv in zip(AXES, v)}}
+
+
+def _accelerometer_power(res: StageResult, p: dict, th: dict, src: str, thesis: bool) -> None:
+    """Table 3.11 theoretical: the accelerometer's power [(m/s^2)^2/Hz] and density into ``p``; checks."""
+    v = th["accelerometer_power"]
+    p.setdefault("accelerometer", {}).setdefault("spectral_power", {})["theoretical"] = {
+        ax: quantity(float(f"{vv:.8g}"), "(m/s^2)^2/Hz", stage="sensors", source=src,
+                     note="datasheet noise density squared (thesis Table 3.11); no rate involved")
+        for ax, vv in zip(AXES, v)}
+    p["accelerometer"]["noise_density"] = {"theoretical": {
+        ax: quantity(float(f"{math.sqrt(vv):.8g}"), "m/s^2/sqrt(Hz)", stage="sensors", source=src)
+        for ax, vv in zip(AXES, v)}}
+    if thesis:
         t, d = THESIS["accelerometer"]["theoretical"]
         for ax, vv, tt, dd in zip(AXES, v, t, d):
             res.checks.append(compare(f"Table 3.11 accelerometer {ax} theoretical", vv, tt, "(m/s^2)^2/Hz", digits=dd))
-    if "gyroscope_power" in th:
-        v = th["gyroscope_power"]
-        p.setdefault("gyroscope", {}).setdefault("spectral_power", {})["theoretical"] = {
-            ax: quantity(float(f"{vv:.8g}"), "(rad/s)^2/Hz", stage="sensors", source=src,
-                         note=f"(noise_rms/sensitivity)^2/f, {conv}") for ax, vv in zip(AXES, v)}
-        p["gyroscope"]["noise_density"] = {"theoretical": {
-            ax: quantity(float(f"{math.sqrt(vv):.8g}"), "rad/s/sqrt(Hz)", stage="sensors", source=src)
-            for ax, vv in zip(AXES, v)}}
+
+
+def _gyroscope_power(res: StageResult, p: dict, th: dict, src: str, conv: str, thesis: bool) -> None:
+    """Table 3.12 theoretical: the gyroscopes' power [(rad/s)^2/Hz] and density into ``p``; checks."""
+    v = th["gyroscope_power"]
+    p.setdefault("gyroscope", {}).setdefault("spectral_power", {})["theoretical"] = {
+        ax: quantity(float(f"{vv:.8g}"), "(rad/s)^2/Hz", stage="sensors", source=src,
+                     note=f"(noise_rms/sensitivity)^2/f, {conv}") for ax, vv in zip(AXES, v)}
+    p["gyroscope"]["noise_density"] = {"theoretical": {
+        ax: quantity(float(f"{math.sqrt(vv):.8g}"), "rad/s/sqrt(Hz)", stage="sensors", source=src)
+        for ax, vv in zip(AXES, v)}}
+    if thesis:
         t, d = THESIS["gyroscope"]["theoretical"]
         for ax, vv, tt, dd in zip(AXES, v, t, d):
             res.checks.append(compare(f"Table 3.12 gyroscope {ax} theoretical", vv / DEG ** 2, tt, "(deg/s)^2/Hz",
                                       digits=dd))
-    if "barometer_power" in th:
-        v = th["barometer_power"]
-        p.setdefault("barometer", {}).setdefault("spectral_power", {})["theoretical"] = quantity(
-            float(f"{v:.8g}"), "Pa^2/Hz", stage="sensors", source=src, note=f"noise^2/f, {conv}")
+
+
+def _barometer_power(res: StageResult, p: dict, th: dict, src: str, conv: str, thesis: bool) -> None:
+    """Table 3.14 theoretical: the barometer's pressure power [Pa^2/Hz] into ``p``; its check."""
+    v = th["barometer_power"]
+    p.setdefault("barometer", {}).setdefault("spectral_power", {})["theoretical"] = quantity(
+        float(f"{v:.8g}"), "Pa^2/Hz", stage="sensors", source=src, note=f"noise^2/f, {conv}")
+    if thesis:
         res.checks.append(compare("Table 3.14 barometer theoretical", v, THESIS["barometer"]["theoretical"][0][0],
                                   "Pa^2/Hz", digits=1))
-    if "barometer_altitude_power" in th:
-        v = th["barometer_altitude_power"]
-        p.setdefault("barometer", {})["altitude_spectral_power"] = {"theoretical": quantity(
-            float(f"{v:.8g}"), "m^2/Hz", stage="sensors", source=src, note=f"altitude noise^2/f, {conv}")}
-        res.checks.append(compare("Table 3.15 barometer altitude theoretical", v,
-                                  THESIS["barometer_altitude"]["theoretical"][0][0], "m^2/Hz", digits=4))
-        b = ds["barometer"]
-        if b.get("noise") is not None:
-            p0 = bench_value(inp.bench, "conditions.sea_level_pressure", "Pa", default=101325.0)
-            k = altitude_sensitivity(p0, p0)
-            res.checks.append(Check("Table 3.10: 0.05 hPa noise through eq. 2.105 vs the printed 0.4 m",
-                                    ours=b["noise"] * k, thesis=b["noise_altitude"], unit="m", status="info",
-                                    reason=f"|dZ/dp| = {k:.5f} m/Pa at {p0:g} Pa; the datasheet rounds to 0.4 m"))
-    if "magnetometer_lsb" in th or "magnetometer_resolution" in th:
-        m = p.setdefault("magnetometer", {})
-        if th.get("magnetometer_resolution") is not None:
-            m["resolution"] = quantity(th["magnetometer_resolution"], "T", stage="sensors", source=src,
-                                       note="datasheet resolution (Table 3.9, 7 milli-gauss)")
+
+
+def _barometer_altitude_power(inp: StageInput, res: StageResult, p: dict, th: dict, ds: dict, src: str, conv: str,
+                              thesis: bool) -> None:
+    """Table 3.15 theoretical: the barometer's altitude power [m^2/Hz] into ``p``; with ``thesis`` its
+    check and the datasheet's pressure noise through eq. 2.105 vs its altitude noise."""
+    v = th["barometer_altitude_power"]
+    p.setdefault("barometer", {})["altitude_spectral_power"] = {"theoretical": quantity(
+        float(f"{v:.8g}"), "m^2/Hz", stage="sensors", source=src, note=f"altitude noise^2/f, {conv}")}
+    if not thesis:
+        return
+    res.checks.append(compare("Table 3.15 barometer altitude theoretical", v,
+                              THESIS["barometer_altitude"]["theoretical"][0][0], "m^2/Hz", digits=4))
+    b = ds["barometer"]
+    if b.get("noise") is not None:
+        p0 = bench_value(inp.bench, "conditions.sea_level_pressure", "Pa", default=101325.0)
+        k = altitude_sensitivity(p0, p0)
+        res.checks.append(Check("Table 3.10: 0.05 hPa noise through eq. 2.105 vs the printed 0.4 m",
+                                ours=b["noise"] * k, thesis=b["noise_altitude"], unit="m", status="info",
+                                reason=f"|dZ/dp| = {k:.5f} m/Pa at {p0:g} Pa; the datasheet rounds to 0.4 m"))
+
+
+def _magnetometer(res: StageResult, p: dict, th: dict, src: str, thesis: bool) -> None:
+    """The magnetometer's resolution [T] into ``p``; with ``thesis`` the note that Table 3.13 has no
+    theoretical heading power."""
+    m = p.setdefault("magnetometer", {})
+    if th.get("magnetometer_resolution") is not None:
+        m["resolution"] = quantity(th["magnetometer_resolution"], "T", stage="sensors", source=src,
+                                   note="datasheet resolution (Table 3.9, 7 milli-gauss)")
+    if thesis:
         res.checks.append(Check("Table 3.13 magnetometer theoretical heading power", ours=None, thesis=None,
                                 unit="deg^2/Hz", status="info",
                                 reason="the datasheet gives a 70 dB signal-to-noise ratio, not a heading noise; "
                                        "no theoretical heading power (thesis '-')"))
-    if "barometer" in ds and ds["barometer"].get("resolution") is not None:
-        p.setdefault("barometer", {})["resolution"] = quantity(ds["barometer"]["resolution"], "Pa", stage="sensors",
-                                                               source=src, note="datasheet (Table 3.10, 0.01 hPa)")
-    r["theoretical_si"] = _jsonable(th)
-    res.params = {"sensors": p}
-    return res

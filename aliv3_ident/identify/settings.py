@@ -7,7 +7,7 @@ import math
 from aliv3_ident.core.errors import InputError
 
 __all__ = ["motor_key", "per_motor", "setting_range", "setting_float", "sign_setting", "column_header",
-           "round_sig"]
+           "round_sig", "compare_thesis"]
 
 
 def motor_key(m) -> str:
@@ -152,3 +152,38 @@ def round_sig(v, n: int = 6):
     if v == 0 or not math.isfinite(v):
         return v
     return float(f"{v:.{n}g}")
+
+
+def compare_thesis(inp, stage: str | None = None, key: str = "compare_with_thesis") -> bool:
+    """Whether an identification stage adds checks against the thesis's printed numbers.
+
+    The campaign decides with the top-level bench.yaml key ``compare_thesis`` (default false: the
+    thesis's numbers mean nothing for another vehicle); a stage's own ``settings.<stage>.<key>``,
+    where the stage has one and bench.yaml gives it, overrides it.
+
+    Parameters
+    ----------
+    inp : StageInput
+        The stage's input (``bench``: the whole bench.yaml mapping; ``settings``: the stage's block).
+    stage : str, optional
+        The stage name, when the stage has a per-stage setting (None: the top-level key alone).
+    key : str
+        The per-stage setting's name (``compare_with_thesis``; the noise stage's is ``compare_thesis``).
+
+    Raises
+    ------
+    InputError
+        A value that is not true or false (naming the bench.yaml key).
+    """
+    if stage is not None:
+        v = (inp.settings or {}).get(key)
+        if v is not None:
+            return _boolean(v, f"settings.{stage}.{key}")
+    return _boolean((inp.bench or {}).get("compare_thesis", False), "compare_thesis")
+
+
+def _boolean(v, key: str) -> bool:
+    """``v`` when it is a bool, else InputError naming the bench.yaml key."""
+    if not isinstance(v, bool):
+        raise InputError("must be true or false", file="bench.yaml", column=key)
+    return v
