@@ -132,3 +132,27 @@ def test_libsdformat_loads_the_model(checker, models, kind):
     assert len(plugins) == 4 and all(float(pl[1]) == 1.4016e-05 for pl in plugins)
     # Gazebo's turningDirection is the physical spin seen from above: params.yaml's own labels
     assert [pl[2] for pl in plugins] == ["cw", "ccw", "ccw", "cw"]
+
+
+@pytest.mark.parametrize("kind", ["gazebo", "gz"])
+def test_libsdformat_loads_a_hexacopter(checker, tmp_path, kind):
+    """Six rotor links at the tree's positions (FLU), six plugins with the physical spins, no tilt joints."""
+    from test_export_nrotor import HEX_SPINS, hexacopter_params, positions_frd
+
+    p = hexacopter_params()
+    files, _, _ = build_exports(p, kind)
+    path = tmp_path / kind / "model.sdf"
+    path.parent.mkdir()
+    path.write_text(files[f"{kind}/layout_6_rotors/model.sdf"])
+    r = subprocess.run([str(checker), str(path)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = [l.split() for l in r.stdout.splitlines()]
+    links = {l[1]: [float(x) for x in l[2:]] for l in lines if l[0] == "link"}
+    joints = {l[1]: l[2:4] for l in lines if l[0] == "joint"}
+    plugins = [l[1:] for l in lines if l[0] == "plugin"]
+    assert set(links) == {"base_link"} | {f"rotor_{i}" for i in range(1, 7)}
+    assert sum(v[0] for v in links.values()) == pytest.approx(1.903, rel=1e-15)
+    want = positions_frd(p) * np.array([1.0, -1.0, -1.0])
+    assert np.allclose([links[f"rotor_{i}"][5:8] for i in range(1, 7)], want, rtol=0, atol=1e-15)
+    assert joints == {f"rotor_{i}_joint": ["base_link", f"rotor_{i}"] for i in range(1, 7)}
+    assert [pl[2] for pl in plugins] == HEX_SPINS

@@ -219,3 +219,27 @@ def test_rotorpy_quad_params_has_six_rotors(hexa, tmp_path):
     assert "tilt" not in q and not hasattr(mod, "TILT_MODELLED") and "NO TILT" not in mod.__doc__
     assert mod.MIXER_RANK == 4 and mod.MIXER_INVERTIBLE is False
     assert mod.HOVER_ROTOR_SPEED == pytest.approx(math.sqrt(1.903 * 9.81 / (6 * 1.4016e-05)), rel=1e-15)
+
+
+def test_a_tilted_thrust_axis_turns_the_rotor_frames(tmp_path):
+    """motors.2.thrust_axis (FRD) = [0, sin 10deg, -cos 10deg]: the SDF rotor link and URDF prop link get a +z
+    along C @ axis; RotorPy (thrust along body z only) is skipped, saying why."""
+    from scipy.spatial.transform import Rotation
+
+    p = hexacopter_params()
+    a = math.radians(10.0)
+    p["motors"]["2"]["thrust_axis"] = {"value": [0.0, math.sin(a), -math.cos(a)], "unit": "1"}
+    files, _, warnings = build_exports(p, "all")
+    want = C @ np.array([0.0, math.sin(a), -math.cos(a)])
+    for kind in ("gazebo", "gz"):
+        model = ET.fromstring(files[f"{kind}/{STEM}/model.sdf"]).find("model")
+        pose = [float(x) for x in model.find("link[@name='rotor_2']/pose").text.split()]
+        assert np.allclose(Rotation.from_euler("xyz", pose[3:]).as_matrix()[:, 2], want, atol=1e-15)
+        assert model.find("link[@name='rotor_1']/pose").text.split()[3:] == ["0", "0", "0"]
+    root = ET.fromstring(files[f"urdf/{STEM}.urdf"])
+    rpy = [float(x) for x in root.find("link[@name='prop1_link']/inertial/origin").get("rpy").split()]
+    assert np.allclose(Rotation.from_euler("xyz", rpy).as_matrix()[:, 2], want, atol=1e-15)
+    assert f"rotorpy_{STEM}.py" not in files
+    assert any(w.startswith("rotorpy export skipped: rotor(s) 2 have a thrust axis off body z") for w in warnings)
+    assert np.allclose(_matlab_matrix(files[f"{STEM}_params.m"], "thrust_axis")[:, 1],
+                       [0.0, math.sin(a), -math.cos(a)], rtol=1e-15, atol=0)   # normalised: to rounding

@@ -512,7 +512,17 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     else:
         vals["drag"] = Val(np.broadcast_to(np.asarray(drag.value, float), (3,)).copy(), drag.unit, drag.status,
                            drag.source)
-    # rotors
+    _read_rotors(q, p, m)
+    take("sensors.sample_rate", "sample_rate")
+    _read_sensors(q, p, m)
+    m.noise_set = noise_set
+    m.tilt = _tilt(q, p, m)
+    return m
+
+
+def _read_rotors(q: Quantities, p: dict, m: Model) -> None:
+    """Append every motor of ``p`` with a position and a spin to ``m.rotors`` (lines, top speeds, axis)."""
+    vals = m.vals
     motors = p.get("motors") or {}
     ids = sorted((k for k in motors if str(k).isdigit()), key=int)
     volt = m.v("battery_voltage")
@@ -553,8 +563,11 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
         m.warnings.append("params.yaml has no 'motors'")
     elif any(r.omega_max is None for r in m.rotors):
         m.warnings.append("no RPM/V lines (motors.<i>.rpm_per_volt) or pwm_max: rotor top speeds unknown")
-    # sensors
-    take("sensors.sample_rate", "sample_rate")
+
+
+def _read_sensors(q: Quantities, p: dict, m: Model) -> None:
+    """Sensor positions and noise powers of ``p`` into ``m.vals`` / ``m.noise``."""
+    vals = m.vals
     for s in ("accelerometer", "gyroscope"):
         x = _val(q, p, f"sensors.{s}.position")
         if x is None:
@@ -582,9 +595,6 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
             y = _val(q, p, f"sensors.barometer.altitude_spectral_power.{ns}")
             if y is not None:
                 m.noise.setdefault("barometer_altitude", {})[ns] = y
-    m.noise_set = noise_set
-    m.tilt = _tilt(q, p, m)
-    return m
 
 
 def _axis(q: Quantities, p: dict, base: str) -> Val | None:
