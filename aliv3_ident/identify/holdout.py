@@ -71,6 +71,7 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass, field
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import StageInput, StageResult
@@ -130,6 +131,40 @@ def _crit(value, limit, passed, unit, why, **extra) -> dict:
 
 
 # ----------------------------------------------------------------------------------- stage
+@dataclass
+class _Ctx:
+    """What the criteria of :func:`identify_holdout` share.
+
+    Attributes
+    ----------
+    s : dict
+        The merged settings (:func:`_settings`).
+    k : float
+        Coverage factor ``k_sigma`` [1].
+    basis : str
+        What a limit is made of, for the reasons.
+    r2 : float
+        Squared relative repeatability of RPM/V [1] (0 unless ``basis`` is repeatability).
+    missing : dict
+        Upstream stage -> why it is not available.
+    pts : pandas.DataFrame or None
+        The measured points (:func:`measured_points`).
+    lines : dict
+        Motor -> RPM/V line of the motors stage.
+    crit : dict
+        Criterion name -> :func:`_crit` entry (filled by the steps).
+    """
+
+    s: dict
+    k: float
+    basis: str
+    r2: float
+    missing: dict
+    pts: object
+    lines: dict
+    crit: dict = field(default_factory=dict)
+
+
 def identify_holdout(inp: StageInput) -> StageResult:
     """Stage ``holdout``: feasibility and held-out prediction errors of the identified model.
 
@@ -145,17 +180,12 @@ def identify_holdout(inp: StageInput) -> StageResult:
     StageResult
         ``results["holdout"]`` with ``criteria`` and details; figure ``prediction_vs_fit``.
     """
-    import numpy as np
-
     s = _settings(inp)
     res = StageResult()
-    k = s["k_sigma"]
     mot, prop, hov = (inp.upstream.get(n) for n in ("motors", "propellers", "hover"))
     missing = {n: ("missing" if r is None else f"skipped: {r.skipped}") for n, r in
                (("motors", mot), ("propellers", prop), ("hover", hov)) if not _ok(r)}
-    crit, det = {}, {"upstream_unavailable": missing}
-    out = {"criteria": crit, "settings": {kk: v for kk, v in s.items() if not kk.startswith("_")}}
-
+    det = {"upstream_unavailable": missing}
     pts, src = measured_points(inp, s)
     det["measured_source"] = src
     det["repeatability"] = rep_ = repeatability(inp)
@@ -163,41 +193,70 @@ def identify_holdout(inp: StageInput) -> StageResult:
     if s["basis"] == "repeatability" and r_rel is None:
         res.warnings.append("settings.holdout.basis is repeatability but no bec log gives RPM/V at a fixed PWM; "
                             "the limits use the resolution only")
-    r2 = (r_rel or 0.0) ** 2
     basis = "the RMS resolution uncertainty" + (f" and the bench's repeatability ({100 * r_rel:.2f} % RPM/V sd "
                                                  f"at fixed PWM)" if r_rel else "")
+    lines = ((mot.results.get("rpm_per_volt") or {}).get("lines") or {}) if _ok(mot) else {}
+    c = _Ctx(s=s, k=s["k_sigma"], basis=basis, r2=(r_rel or 0.0) ** 2, missing=missing, pts=pts, lines=lines)
+    out = {"criteria": c.crit, "settings": {kk: v for kk, v in s.items() if not kk.startswith("_")}}
     m = bench_value(inp.bench, "vehicle.mass", "kg")
     g = bench_value(inp.bench, "conditions.gravity", "m/s^2", 9.81)
     n_rot = len((inp.bench.get("vehicle") or {}).get("rotors") or {}) or 4
     if _ok(hov) and hov.results.get("rotors"):
         n_rot = int(hov.results["rotors"])
     det["mass_kg"], det["gravity_m_s2"], det["rotors"] = m, g, n_rot
-
-    # a. feasibility -------------------------------------------------------------------------
     tops = top_thrusts(pts) if pts is not None else {}
     det["top_thrust"] = tops
-    lim = s["thrust_to_weight_min"]
+    _thrust_to_weight(c, tops, m, g, n_rot)
+    _hover_in_measured_range(c, tops, m, g, n_rot, (hov.results.get("motors") or {}) if _ok(hov) else {})
+    loo_rows = _rpm_per_volt_loo(c)
+    det["rpm_per_volt_loo_points"] = loo_rows
+    _speed_other_logs(inp, c, det)
+    _coefficient_criteria(c, det, prop)
+    _endurance(inp, c, mot, hov)
+    if s["basis"] == "fit":
+        _fit_basis(c.crit, c.k)
+    out.update(det)
+    res.results["holdout"] = out
+    if missing:
+        res.warnings.append("upstream not available: " + "; ".join(f"{k_}: {v}" for k_, v in missing.items())
+                            + " (their criteria are reported with pass None)")
+    failed = [n for n, cr in c.crit.items() if cr["pass"] is False]
+    if failed:
+        res.warnings.append("holdout criteria failed: " + ", ".join(failed))
+    res.figures["prediction_vs_fit"] = fig_prediction_vs_fit(c.crit, loo_rows)
+    return res
+
+
+# a. feasibility ----------------------------------------------------------------------------
+def _thrust_to_weight(c: _Ctx, tops: dict, m, g: float, n_rot: int) -> None:
+    """``thrust_to_weight``: the motors' thrust [N] at their highest measured PWM over m g [N]."""
+    import numpy as np
+
+    lim = c.s["thrust_to_weight_min"]
     why_tw = (f"sum over the {n_rot} rotors of each motor's thrust measured at its highest measured PWM, over m g; "
               f"the limit {lim:g} is the usual multirotor sizing floor (settings.holdout.thrust_to_weight_min)")
     if not tops or m is None:
-        crit["thrust_to_weight"] = _crit(None, lim, None, "1", why_tw + ". Not evaluated: " +
-                                         ("no measured thrust (no pwm_rpm_per_volt or thrust_stand log)" if not tops
-                                          else "no vehicle.mass in bench.yaml"))
-    else:
-        T = [v["thrust_N"] for v in tops.values()]
-        total = sum(T) if len(T) >= n_rot else n_rot * float(np.mean(T))
-        tw = total / (m * g)
-        note = "" if len(T) >= n_rot else f" ({len(T)} motor(s) measured: {n_rot} x their mean)"
-        crit["thrust_to_weight"] = _crit(tw, lim, bool(tw >= lim), "1", why_tw + note,
-                                         thrust_total_N=total, weight_N=m * g)
+        c.crit["thrust_to_weight"] = _crit(None, lim, None, "1", why_tw + ". Not evaluated: " +
+                                           ("no measured thrust (no pwm_rpm_per_volt or thrust_stand log)" if not tops
+                                            else "no vehicle.mass in bench.yaml"))
+        return
+    T = [v["thrust_N"] for v in tops.values()]
+    total = sum(T) if len(T) >= n_rot else n_rot * float(np.mean(T))
+    tw = total / (m * g)
+    note = "" if len(T) >= n_rot else f" ({len(T)} motor(s) measured: {n_rot} x their mean)"
+    c.crit["thrust_to_weight"] = _crit(tw, lim, bool(tw >= lim), "1", why_tw + note,
+                                       thrust_total_N=total, weight_N=m * g)
 
-    lim_m = s["control_margin_min"]
+
+def _hover_in_measured_range(c: _Ctx, tops: dict, m, g: float, n_rot: int, hmot: dict) -> None:
+    """``hover_pwm_in_measured_range``: each hover PWM [us] inside its motor's measured range, and the
+    thrust margin [1] at the top of that range over the hover thrust m g / n."""
+    lim_m = c.s["control_margin_min"]
     why_h = (f"every motor's hover PWM must lie inside the PWM range its RPM/V line was fitted on (no extrapolation) "
              f"and the thrust measured at the top of its measured range must exceed the hover thrust m g / n by at "
              f"least {lim_m:g} of it (settings.holdout.control_margin_min: room for differential thrust at hover); "
              f"value = the smallest margin")
-    lines = ((mot.results.get("rpm_per_volt") or {}).get("lines") or {}) if _ok(mot) else {}
-    hmot = (hov.results.get("motors") or {}) if _ok(hov) else {}
+    lines, missing = c.lines, c.missing
     if not tops or m is None or not hmot or not lines:
         why = []
         if not hmot:
@@ -206,76 +265,93 @@ def identify_holdout(inp: StageInput) -> StageResult:
             why.append(f"no RPM/V lines (motors {missing.get('motors', 'has no lines')})")
         if not tops or m is None:
             why.append("no measured thrust or no vehicle.mass")
-        crit["hover_pwm_in_measured_range"] = _crit(None, lim_m, None, "1", why_h + ". Not evaluated: " + "; ".join(why))
-    else:
-        T_h = m * g / n_rot
-        per, allin = {}, True
-        for mk, hm in sorted(hmot.items()):
-            pwm_h = float(hm["hover_pwm_us"])
-            fit = lines.get(mk)
-            rng = None
-            if fit is not None:
-                xs = fit.get("pwm_us") or fit.get("fit_range_us")
-                rng = [float(min(xs)), float(max(xs))]
-            inside = rng is not None and rng[0] <= pwm_h <= rng[1]
-            top = tops.get(mk)
-            margin = (top["thrust_N"] - T_h) / T_h if top else math.nan
-            if top:
-                inside = inside and top["pwm_range_us"][0] <= pwm_h <= top["pwm_range_us"][1]
-            allin &= bool(inside)
-            per[mk] = {"hover_pwm_us": pwm_h, "line_pwm_range_us": rng, "inside": bool(inside),
-                       "thrust_at_top_N": top["thrust_N"] if top else None, "margin": margin}
-        margins = [p["margin"] for p in per.values() if math.isfinite(p["margin"])]
-        vmin = min(margins) if margins else math.nan
-        ok = bool(allin and margins and len(margins) == len(per) and vmin >= lim_m)
-        crit["hover_pwm_in_measured_range"] = _crit(
-            vmin, lim_m, ok, "1", why_h + f"; hover thrust {T_h:.3f} N per rotor" +
-            ("" if allin else "; a hover PWM lies outside its measured range"), motors=per)
+        c.crit["hover_pwm_in_measured_range"] = _crit(None, lim_m, None, "1", why_h + ". Not evaluated: " + "; ".join(why))
+        return
+    T_h = m * g / n_rot
+    per, allin = {}, True
+    for mk, hm in sorted(hmot.items()):
+        pwm_h = float(hm["hover_pwm_us"])
+        fit = lines.get(mk)
+        rng = None
+        if fit is not None:
+            xs = fit.get("pwm_us") or fit.get("fit_range_us")
+            rng = [float(min(xs)), float(max(xs))]
+        inside = rng is not None and rng[0] <= pwm_h <= rng[1]
+        top = tops.get(mk)
+        margin = (top["thrust_N"] - T_h) / T_h if top else math.nan
+        if top:
+            inside = inside and top["pwm_range_us"][0] <= pwm_h <= top["pwm_range_us"][1]
+        allin &= bool(inside)
+        per[mk] = {"hover_pwm_us": pwm_h, "line_pwm_range_us": rng, "inside": bool(inside),
+                   "thrust_at_top_N": top["thrust_N"] if top else None, "margin": margin}
+    margins = [p["margin"] for p in per.values() if math.isfinite(p["margin"])]
+    vmin = min(margins) if margins else math.nan
+    ok = bool(allin and margins and len(margins) == len(per) and vmin >= lim_m)
+    c.crit["hover_pwm_in_measured_range"] = _crit(
+        vmin, lim_m, ok, "1", why_h + f"; hover thrust {T_h:.3f} N per rotor" +
+        ("" if allin else "; a hover PWM lies outside its measured range"), motors=per)
 
-    # b1. leave-one-out on the RPM/V lines ----------------------------------------------------
+
+# b1. leave-one-out on the RPM/V lines ----------------------------------------------------------
+def _rpm_per_volt_loo(c: _Ctx) -> list:
+    """``rpm_per_volt_loo``: each motor's RPM/V line refitted without a point predicts it.
+
+    Returns
+    -------
+    list
+        One row per point: measured, fitted and left-out RPM/V [rad/s/V], leverage [1], uncertainty.
+    """
+    import numpy as np
+
+    s, k, pts, lines, missing = c.s, c.k, c.pts, c.lines, c.missing
     loo_rows = []
     why_loo = (f"leave-one-out of each motor's RPM/V line over its fit range: the line refitted without a point "
-               f"predicts it; limit = {k:g} x {basis} of RPM/V (tachometer "
+               f"predicts it; limit = {k:g} x {c.basis} of RPM/V (tachometer "
                f"{s['speed_resolution_rpm']:g} rpm and +-{100 * s['speed_accuracy_rel']:g} %, voltage "
                f"{s['voltage_resolution_V']:g} V, printed step {s.get('_rpmv_step_a5_rpm_V', 0):g} rpm/V, PWM "
                f"{s['pwm_resolution_us']:g} us) with the leave-one-out leverage")
     if not lines or pts is None or not np.isfinite(pts.get("rpm_per_v_rad_s_V", np.nan)).any():
-        crit["rpm_per_volt_loo"] = _crit(None, None, None, "1", why_loo + ". Not evaluated: " +
-                                         ("no RPM/V lines (motors " + missing.get("motors", "has none") + ")"
-                                          if not lines else "no measured RPM/V"))
+        c.crit["rpm_per_volt_loo"] = _crit(None, None, None, "1", why_loo + ". Not evaluated: " +
+                                           ("no RPM/V lines (motors " + missing.get("motors", "has none") + ")"
+                                            if not lines else "no measured RPM/V"))
+        return loo_rows
+    u2_loo, lev = [], []
+    for mk, fit in sorted(lines.items()):
+        d = pts[pts["motor"] == mk]
+        rng = fit.get("fit_range_us") or [-math.inf, math.inf]
+        x, y = d["pwm_us"].to_numpy(float), d["rpm_per_v_rad_s_V"].to_numpy(float)
+        sel = np.isfinite(x) & np.isfinite(y) & (x >= rng[0]) & (x <= rng[1])
+        if sel.sum() < 3:
+            continue
+        L = loo_line(x[sel], y[sel])
+        u = np.hypot(d["u_rpm_per_v"].to_numpy(float)[sel], abs(L["slope"]) * s["pwm_resolution_us"] / _SQ12)
+        for xi, yi, fi, li, hi, ui, ln in zip(x[sel], y[sel], L["fit"], L["loo"], L["leverage"], u,
+                                              d["line"].to_numpy()[sel]):
+            loo_rows.append({"motor": mk, "pwm_us": float(xi), "measured": float(yi), "fit": float(fi),
+                             "loo": float(li), "leverage": float(hi), "u": float(ui), "line": int(ln)})
+            u2_loo.append((ui / yi) ** 2 / (1 - hi))
+            lev.append(hi)
+    if loo_rows:
+        meas = [r["measured"] for r in loo_rows]
+        e_loo = rel_rms([r["loo"] for r in loo_rows], meas)
+        e_fit = rel_rms([r["fit"] for r in loo_rows], meas)
+        lim_l = k * math.sqrt(float(np.mean(u2_loo)) + c.r2 * float(np.mean(1 / (1 - np.array(lev)))))
+        c.crit["rpm_per_volt_loo"] = _crit(e_loo, lim_l, bool(e_loo <= lim_l), "1", why_loo,
+                                           fit_error=e_fit, n_points=len(loo_rows),
+                                           resolution_rms=math.sqrt(float(np.mean(u2_loo))))
     else:
-        u2_loo, lev = [], []
-        for mk, fit in sorted(lines.items()):
-            d = pts[pts["motor"] == mk]
-            rng = fit.get("fit_range_us") or [-math.inf, math.inf]
-            x, y = d["pwm_us"].to_numpy(float), d["rpm_per_v_rad_s_V"].to_numpy(float)
-            sel = np.isfinite(x) & np.isfinite(y) & (x >= rng[0]) & (x <= rng[1])
-            if sel.sum() < 3:
-                continue
-            L = loo_line(x[sel], y[sel])
-            u = np.hypot(d["u_rpm_per_v"].to_numpy(float)[sel], abs(L["slope"]) * s["pwm_resolution_us"] / _SQ12)
-            for xi, yi, fi, li, hi, ui, ln in zip(x[sel], y[sel], L["fit"], L["loo"], L["leverage"], u,
-                                                  d["line"].to_numpy()[sel]):
-                loo_rows.append({"motor": mk, "pwm_us": float(xi), "measured": float(yi), "fit": float(fi),
-                                 "loo": float(li), "leverage": float(hi), "u": float(ui), "line": int(ln)})
-                u2_loo.append((ui / yi) ** 2 / (1 - hi))
-                lev.append(hi)
-        if loo_rows:
-            meas = [r["measured"] for r in loo_rows]
-            e_loo = rel_rms([r["loo"] for r in loo_rows], meas)
-            e_fit = rel_rms([r["fit"] for r in loo_rows], meas)
-            lim_l = k * math.sqrt(float(np.mean(u2_loo)) + r2 * float(np.mean(1 / (1 - np.array(lev)))))
-            crit["rpm_per_volt_loo"] = _crit(e_loo, lim_l, bool(e_loo <= lim_l), "1", why_loo,
-                                             fit_error=e_fit, n_points=len(loo_rows),
-                                             resolution_rms=math.sqrt(float(np.mean(u2_loo))))
-        else:
-            crit["rpm_per_volt_loo"] = _crit(None, None, None, "1", why_loo + ". Not evaluated: no motor has 3 "
-                                             "measured points inside its fit range")
-    det["rpm_per_volt_loo_points"] = loo_rows
+        c.crit["rpm_per_volt_loo"] = _crit(None, None, None, "1", why_loo + ". Not evaluated: no motor has 3 "
+                                           "measured points inside its fit range")
+    return loo_rows
 
-    # b2. line x voltage vs the speeds of other logs ------------------------------------------
-    other, skipped_logs = [], {}
-    u2_other = []
+
+# b2. line x voltage vs the speeds of other logs ----------------------------------------------
+def _speed_other_logs(inp: StageInput, c: _Ctx, det: dict) -> None:
+    """``speed_other_logs``: the RPM/V line times a known voltage against the other logs' speeds."""
+    import numpy as np
+
+    s, k, lines = c.s, c.k, c.lines
+    other, skipped_logs, u2_other = [], {}, []
     for nm in sorted(inp.tables):
         spec = inp.logs.get(nm)
         if spec is None or spec.kind not in ("pwm_rpm", "time_rpm", "battery_vs_supply", "bec"):
@@ -287,34 +363,9 @@ def identify_holdout(inp: StageInput) -> StageResult:
             skipped_logs[nm] = "no RPM/V lines"
             continue
         if spec.kind == "bec":
-            pwm = meta.get("pwm_us")
-            fit = lines.get(mk_log) if mk_log else None
-            if pwm is None or fit is None:
-                skipped_logs[nm] = ("its bench.yaml entry gives no pwm_us" if pwm is None else
-                                    f"no RPM/V line for its motor ({mk_log or 'bench.yaml gives none'})")
-                continue
-            pwm = float(pwm)
-            rng = fit.get("fit_range_us") or [-math.inf, math.inf]
-            if not rng[0] <= pwm <= rng[1]:
-                skipped_logs[nm] = f"pwm_us {pwm:g} is outside motor {mk_log}'s fit range"
-                continue
-            kline = fit["slope"] * pwm + fit["intercept"]
-            q = s["rpm_per_volt_step_rpm_V"] or None
-            for tag in ("with_bec", "without_bec"):
-                wc, kc = f"speed_{tag}_rad_s", f"rpm_per_v_{tag}_rad_s_V"
-                if wc not in df or kc not in df:
-                    continue
-                w, kk = df[wc].to_numpy(float), df[kc].to_numpy(float)
-                qk = q or print_step(kk / RPM) or 0.0
-                ok = np.isfinite(w) & np.isfinite(kk) & (kk > 0)
-                V = w / kk
-                for ti, wi, Vi, ki, ln in zip(df["time_s"].to_numpy(float)[ok], w[ok], V[ok], kk[ok], df.index[ok]):
-                    # pred/meas = line RPM/V / measured RPM/V: the printed RPM/V step dominates
-                    u_rel = math.hypot(qk * RPM / _SQ12 / ki, fit["slope"] * s["pwm_resolution_us"] / _SQ12 / kline)
-                    other.append({"log": nm, "column": wc, "time_s": float(ti), "pwm_us": pwm, "motor": mk_log,
-                                  "voltage_V": float(Vi), "voltage_from": "speed / (RPM/V) of the same row",
-                                  "measured_rad_s": float(wi), "predicted_rad_s": float(kline * Vi), "line": int(ln)})
-                    u2_other.append(u_rel ** 2)
+            why = _bec_points(nm, df, meta, mk_log, s, lines, other, u2_other)
+            if why:
+                skipped_logs[nm] = why
             continue
         if vdoc is None:
             what = {"pwm_rpm": "Table A.2 has no voltage column",
@@ -323,53 +374,105 @@ def identify_holdout(inp: StageInput) -> StageResult:
             skipped_logs[nm] = (f"{what} and its bench.yaml entry gives no 'voltage'; a voltage fitted to the "
                                 f"speeds would not be held out")
             continue
-        # a log with a documented constant voltage
-        cols = [c for c in df.columns if c.startswith("speed") and c.endswith("_rad_s")]
-        for c in cols:
-            if spec.kind == "pwm_rpm":
-                mk_c = c[len("speed_motor_"):-len("_rad_s")]
-                pw = df["pwm_us"].to_numpy(float)
-            else:
-                mk_c = mk_log
-                pwm = meta.get("pwm_us")
-                mm = re.match(r"^speed_(\d+)us", c)
-                pwm = float(mm.group(1)) if mm else pwm
-                if pwm is None:
-                    continue
-                pw = np.full(len(df), float(pwm))
-            fit = lines.get(mk_c)
-            if fit is None:
-                continue
-            rng = fit.get("fit_range_us") or [-math.inf, math.inf]
-            w = df[c].to_numpy(float)
-            ok = np.isfinite(w) & (pw >= rng[0]) & (pw <= rng[1])
-            for pi, wi, ln in zip(pw[ok], w[ok], df.index[ok]):
-                kl = fit["slope"] * pi + fit["intercept"]
-                other.append({"log": nm, "column": c, "pwm_us": float(pi), "motor": mk_c, "voltage_V": vdoc,
-                              "voltage_from": "bench.yaml log entry 'voltage'", "measured_rad_s": float(wi),
-                              "predicted_rad_s": float(kl * vdoc), "line": int(ln)})
-                u_w = math.hypot(s["speed_resolution_rpm"] * RPM / _SQ12, s["speed_accuracy_rel"] * wi / math.sqrt(3))
-                u2_other.append((u_w / wi) ** 2 + (s["voltage_resolution_V"] / _SQ12 / vdoc) ** 2)
+        _constant_voltage_points(nm, df, spec, meta, mk_log, vdoc, s, lines, other, u2_other)
     why_o = (f"the RPM/V line times a known voltage against the measured speeds of the logs the line was not fitted "
-             f"on; limit = {k:g} x {basis} of the ratio (printed RPM/V step, tachometer "
+             f"on; limit = {k:g} x {c.basis} of the ratio (printed RPM/V step, tachometer "
              f"{s['speed_resolution_rpm']:g} rpm, voltage {s['voltage_resolution_V']:g} V, PWM {s['pwm_resolution_us']:g} us)")
     det["speed_other_logs_points"] = other
     det["speed_other_logs_left_out"] = skipped_logs
     if other:
         e = rel_rms([r["predicted_rad_s"] for r in other], [r["measured_rad_s"] for r in other])
-        lim_o = k * math.sqrt(float(np.mean(u2_other)) + r2)
-        fit_e = crit.get("rpm_per_volt_loo", {}).get("fit_error")
-        crit["speed_other_logs"] = _crit(e, lim_o, bool(e <= lim_o), "1", why_o +
-                                         (f"; left out: {', '.join(sorted(skipped_logs))}" if skipped_logs else ""),
-                                         fit_error=fit_e, n_points=len(other),
-                                         logs=sorted({r["log"] for r in other}))
+        lim_o = k * math.sqrt(float(np.mean(u2_other)) + c.r2)
+        fit_e = c.crit.get("rpm_per_volt_loo", {}).get("fit_error")
+        c.crit["speed_other_logs"] = _crit(e, lim_o, bool(e <= lim_o), "1", why_o +
+                                           (f"; left out: {', '.join(sorted(skipped_logs))}" if skipped_logs else ""),
+                                           fit_error=fit_e, n_points=len(other),
+                                           logs=sorted({r["log"] for r in other}))
     else:
         reason = "; ".join(f"{nm}: {r}" for nm, r in skipped_logs.items()) or "no other speed log"
         if not lines:
-            reason = "no RPM/V lines (motors " + missing.get("motors", "has none") + ")"
-        crit["speed_other_logs"] = _crit(None, None, None, "1", why_o + ". Not evaluated: " + reason)
+            reason = "no RPM/V lines (motors " + c.missing.get("motors", "has none") + ")"
+        c.crit["speed_other_logs"] = _crit(None, None, None, "1", why_o + ". Not evaluated: " + reason)
 
-    # b3. K_T w^2 vs thrust, K_Q w^3 vs V I, K_Q_shaft w^2 vs torque ----------------------------
+
+def _bec_points(nm: str, df, meta: dict, mk_log, s: dict, lines: dict, other: list, u2_other: list):
+    """A bec log (Table A.6): its speeds [rad/s] over its RPM/V give the voltage [V] of each row;
+    points into ``other`` and their squared relative uncertainties into ``u2_other``.
+
+    Returns
+    -------
+    str or None
+        Why the log is left out, or None.
+    """
+    import numpy as np
+
+    pwm = meta.get("pwm_us")
+    fit = lines.get(mk_log) if mk_log else None
+    if pwm is None or fit is None:
+        return ("its bench.yaml entry gives no pwm_us" if pwm is None else
+                f"no RPM/V line for its motor ({mk_log or 'bench.yaml gives none'})")
+    pwm = float(pwm)
+    rng = fit.get("fit_range_us") or [-math.inf, math.inf]
+    if not rng[0] <= pwm <= rng[1]:
+        return f"pwm_us {pwm:g} is outside motor {mk_log}'s fit range"
+    kline = fit["slope"] * pwm + fit["intercept"]
+    q = s["rpm_per_volt_step_rpm_V"] or None
+    for tag in ("with_bec", "without_bec"):
+        wc, kc = f"speed_{tag}_rad_s", f"rpm_per_v_{tag}_rad_s_V"
+        if wc not in df or kc not in df:
+            continue
+        w, kk = df[wc].to_numpy(float), df[kc].to_numpy(float)
+        qk = q or print_step(kk / RPM) or 0.0
+        ok = np.isfinite(w) & np.isfinite(kk) & (kk > 0)
+        V = w / kk
+        for ti, wi, Vi, ki, ln in zip(df["time_s"].to_numpy(float)[ok], w[ok], V[ok], kk[ok], df.index[ok]):
+            # pred/meas = line RPM/V / measured RPM/V: the printed RPM/V step dominates
+            u_rel = math.hypot(qk * RPM / _SQ12 / ki, fit["slope"] * s["pwm_resolution_us"] / _SQ12 / kline)
+            other.append({"log": nm, "column": wc, "time_s": float(ti), "pwm_us": pwm, "motor": mk_log,
+                          "voltage_V": float(Vi), "voltage_from": "speed / (RPM/V) of the same row",
+                          "measured_rad_s": float(wi), "predicted_rad_s": float(kline * Vi), "line": int(ln)})
+            u2_other.append(u_rel ** 2)
+    return None
+
+
+def _constant_voltage_points(nm: str, df, spec, meta: dict, mk_log, vdoc: float, s: dict, lines: dict, other: list,
+                             u2_other: list) -> None:
+    """A log with a documented constant voltage ``vdoc`` [V]: every speed column's points inside its
+    motor's fit range into ``other``, their squared relative uncertainties into ``u2_other``."""
+    import numpy as np
+
+    cols = [c for c in df.columns if c.startswith("speed") and c.endswith("_rad_s")]
+    for c in cols:
+        if spec.kind == "pwm_rpm":
+            mk_c = c[len("speed_motor_"):-len("_rad_s")]
+            pw = df["pwm_us"].to_numpy(float)
+        else:
+            mk_c = mk_log
+            pwm = meta.get("pwm_us")
+            mm = re.match(r"^speed_(\d+)us", c)
+            pwm = float(mm.group(1)) if mm else pwm
+            if pwm is None:
+                continue
+            pw = np.full(len(df), float(pwm))
+        fit = lines.get(mk_c)
+        if fit is None:
+            continue
+        rng = fit.get("fit_range_us") or [-math.inf, math.inf]
+        w = df[c].to_numpy(float)
+        ok = np.isfinite(w) & (pw >= rng[0]) & (pw <= rng[1])
+        for pi, wi, ln in zip(pw[ok], w[ok], df.index[ok]):
+            kl = fit["slope"] * pi + fit["intercept"]
+            other.append({"log": nm, "column": c, "pwm_us": float(pi), "motor": mk_c, "voltage_V": vdoc,
+                          "voltage_from": "bench.yaml log entry 'voltage'", "measured_rad_s": float(wi),
+                          "predicted_rad_s": float(kl * vdoc), "line": int(ln)})
+            u_w = math.hypot(s["speed_resolution_rpm"] * RPM / _SQ12, s["speed_accuracy_rel"] * wi / math.sqrt(3))
+            u2_other.append((u_w / wi) ** 2 + (s["voltage_resolution_V"] / _SQ12 / vdoc) ** 2)
+
+
+# b3. K_T w^2 vs thrust, K_Q w^3 vs V I, K_Q_shaft w^2 vs torque --------------------------------
+def _coefficient_criteria(c: _Ctx, det: dict, prop) -> None:
+    """``thrust_K_T``, ``electrical_power_K_Q`` and ``torque_K_Q`` from the propellers stage's coefficients."""
+    s, k = c.s, c.k
     prop_res = prop.results if _ok(prop) else {}
     used_ct, used_cp = {}, {}
     for mk, mm_ in ((prop_res.get("a5") or {}).get("motor_means") or {}).items():
@@ -381,99 +484,123 @@ def identify_holdout(inp: StageInput) -> StageResult:
         flagged.setdefault(str(mk), set()).update(float(x) for x in pw)
     kt = (prop_res.get("K_T") or {}).get("value")
     kq = (prop_res.get("K_Q") or {}).get("value")
-
-    def coeff_test(name, coef, used, qty, power, why, unit_pred):
-        need = {"rpm_per_v_rad_s_V", "voltage_V", "u_rpm_per_v", "u_voltage"}
-        if coef is None or pts is None or not need <= set(pts.columns):
-            crit[name] = _crit(None, None, None, "1", why + ". Not evaluated: " +
-                               ("no coefficient (propellers " + missing.get("propellers", "has none") + ")"
-                                if coef is None else "no measured points"))
-            return []
-        w = pts["rpm_per_v_rad_s_V"].to_numpy(float) * pts["voltage_V"].to_numpy(float)
-        meas = qty(pts)
-        u_w_rel = np.hypot(pts["u_rpm_per_v"].to_numpy(float) / pts["rpm_per_v_rad_s_V"].to_numpy(float),
-                           pts["u_voltage"].to_numpy(float) / pts["voltage_V"].to_numpy(float))
-        pred = coef * w ** power
-        ok = np.isfinite(pred) & np.isfinite(meas) & (meas > 0)
-        rows, u2h, u2f = [], [], []
-        for i in np.flatnonzero(ok):
-            mk, p = pts["motor"].iloc[i], float(pts["pwm_us"].iloc[i])
-            held = not used or p not in used.get(mk, set())
-            is_flagged = p in flagged.get(mk, set())
-            u_rel = math.hypot(power * u_w_rel[i], float(unit_pred(pts, i)) / meas[i])
-            rows.append({"motor": mk, "pwm_us": p, "measured": float(meas[i]), "predicted": float(pred[i]),
-                         "held_out": bool(held and not is_flagged), "flagged": bool(is_flagged), "u_rel": u_rel,
-                         "line": int(pts["line"].iloc[i])})
-            if not is_flagged:
-                (u2h if held else u2f).append(u_rel ** 2)
-        held = [r for r in rows if r["held_out"]]
-        fitr = [r for r in rows if not r["held_out"] and not r["flagged"]]
-        e_f = rel_rms([r["predicted"] for r in fitr], [r["measured"] for r in fitr]) if fitr else None
-        if not used:
-            crit[name] = _crit(None, None, None, "1", why + ". Not evaluated: the propellers stage does not say which "
-                               "points it averaged, so none is known to be held out", fit_error=e_f)
-        elif not held:
-            crit[name] = _crit(None, None, None, "1", why + ". Not evaluated: every measured point was used in the fit",
-                               fit_error=e_f)
-        else:
-            e_h = rel_rms([r["predicted"] for r in held], [r["measured"] for r in held])
-            lim_c = k * math.sqrt(float(np.mean(u2h)) + power ** 2 * r2)
-            crit[name] = _crit(e_h, lim_c, bool(e_h <= lim_c), "1", why, fit_error=e_f, n_points=len(held),
-                               n_fit_points=len(fitr))
-        return rows
-
     why_t = (f"K_T w^2, w = measured RPM/V x measured V, against the thrusts measured at the PWMs the propellers stage "
-             f"did not average into C_T; limit = {k:g} x {basis} (thrust "
+             f"did not average into C_T; limit = {k:g} x {c.basis} (thrust "
              f"{s['thrust_resolution_N'] / GRAM_N:g} g, twice the relative uncertainty of w)")
-    det["thrust_K_T_points"] = coeff_test("thrust_K_T", kt, used_ct, lambda d: d["thrust_N"].to_numpy(float), 2,
-                                          why_t, lambda d, i: d["u_thrust"].iloc[i])
+    det["thrust_K_T_points"] = _coeff_test(c, "thrust_K_T", kt, used_ct, flagged,
+                                           lambda d: d["thrust_N"].to_numpy(float), 2,
+                                           why_t, lambda d, i: d["u_thrust"].iloc[i])
     why_q = (f"K_Q w^3 against the electrical power V I (the convention K_Q was identified in) at the PWMs not "
-             f"averaged into C_P; limit = {k:g} x {basis} (V {s['voltage_resolution_V']:g} V, "
+             f"averaged into C_P; limit = {k:g} x {c.basis} (V {s['voltage_resolution_V']:g} V, "
              f"I {s['current_resolution_A']:g} A, three times the relative uncertainty of w)")
 
     def p_unc(d, i):
         V, I = d["voltage_V"].iloc[i], d["current_A"].iloc[i]
         return math.hypot(V * d["u_current"].iloc[i], I * d["u_voltage"].iloc[i])
 
-    det["electrical_power_K_Q_points"] = coeff_test(
-        "electrical_power_K_Q", kq, used_cp, lambda d: (d["voltage_V"] * d["current_A"]).to_numpy(float), 3, why_q, p_unc)
+    det["electrical_power_K_Q_points"] = _coeff_test(
+        c, "electrical_power_K_Q", kq, used_cp, flagged, lambda d: (d["voltage_V"] * d["current_A"]).to_numpy(float),
+        3, why_q, p_unc)
+    _torque_K_Q(c, prop)
+
+
+def _coeff_test(c: _Ctx, name: str, coef, used: dict, flagged: dict, qty, power: int, why: str, unit_pred) -> list:
+    """One coefficient criterion: ``coef`` w^power against the measured quantity ``qty(pts)`` at the
+    points the propellers stage did not use (``used``: motor -> PWMs [us]; ``flagged``: excluded).
+
+    Returns
+    -------
+    list
+        One row per point: measured and predicted (the quantity's SI unit), held out, flagged, u_rel [1].
+    """
+    import numpy as np
+
+    pts, k = c.pts, c.k
+    need = {"rpm_per_v_rad_s_V", "voltage_V", "u_rpm_per_v", "u_voltage"}
+    if coef is None or pts is None or not need <= set(pts.columns):
+        c.crit[name] = _crit(None, None, None, "1", why + ". Not evaluated: " +
+                             ("no coefficient (propellers " + c.missing.get("propellers", "has none") + ")"
+                              if coef is None else "no measured points"))
+        return []
+    w = pts["rpm_per_v_rad_s_V"].to_numpy(float) * pts["voltage_V"].to_numpy(float)
+    meas = qty(pts)
+    u_w_rel = np.hypot(pts["u_rpm_per_v"].to_numpy(float) / pts["rpm_per_v_rad_s_V"].to_numpy(float),
+                       pts["u_voltage"].to_numpy(float) / pts["voltage_V"].to_numpy(float))
+    pred = coef * w ** power
+    ok = np.isfinite(pred) & np.isfinite(meas) & (meas > 0)
+    rows, u2h, u2f = [], [], []
+    for i in np.flatnonzero(ok):
+        mk, p = pts["motor"].iloc[i], float(pts["pwm_us"].iloc[i])
+        held = not used or p not in used.get(mk, set())
+        is_flagged = p in flagged.get(mk, set())
+        u_rel = math.hypot(power * u_w_rel[i], float(unit_pred(pts, i)) / meas[i])
+        rows.append({"motor": mk, "pwm_us": p, "measured": float(meas[i]), "predicted": float(pred[i]),
+                     "held_out": bool(held and not is_flagged), "flagged": bool(is_flagged), "u_rel": u_rel,
+                     "line": int(pts["line"].iloc[i])})
+        if not is_flagged:
+            (u2h if held else u2f).append(u_rel ** 2)
+    held = [r for r in rows if r["held_out"]]
+    fitr = [r for r in rows if not r["held_out"] and not r["flagged"]]
+    e_f = rel_rms([r["predicted"] for r in fitr], [r["measured"] for r in fitr]) if fitr else None
+    if not used:
+        c.crit[name] = _crit(None, None, None, "1", why + ". Not evaluated: the propellers stage does not say which "
+                             "points it averaged, so none is known to be held out", fit_error=e_f)
+    elif not held:
+        c.crit[name] = _crit(None, None, None, "1", why + ". Not evaluated: every measured point was used in the fit",
+                             fit_error=e_f)
+    else:
+        e_h = rel_rms([r["predicted"] for r in held], [r["measured"] for r in held])
+        lim_c = k * math.sqrt(float(np.mean(u2h)) + power ** 2 * c.r2)
+        c.crit[name] = _crit(e_h, lim_c, bool(e_h <= lim_c), "1", why, fit_error=e_f, n_points=len(held),
+                             n_fit_points=len(fitr))
+    return rows
+
+
+def _torque_K_Q(c: _Ctx, prop) -> None:
+    """``torque_K_Q`` (information): K_Q_shaft w^2 against a thrust stand's torque column [N m]."""
+    import numpy as np
+
+    pts = c.pts
     # shaft torque: only a thrust stand with a torque cell has one
     why_s = "K_Q_shaft w^2 against a measured shaft torque (thrust stand with a torque cell)"
     has_torque = (pts is not None and {"torque_N_m", "rpm_per_v_rad_s_V", "voltage_V"} <= set(pts.columns)
                   and bool(np.isfinite(pts["torque_N_m"].to_numpy(float)).any()))
     kqs = (((prop.params if _ok(prop) else {}).get("propeller") or {}).get("K_Q_shaft") or {}).get("value")
     if not has_torque:
-        crit["torque_K_Q"] = _crit(None, None, None, "1", why_s + ". Not evaluated: no torque column in the measured "
-                                   "points (Table A.5 has the electrical power only: see electrical_power_K_Q)")
+        c.crit["torque_K_Q"] = _crit(None, None, None, "1", why_s + ". Not evaluated: no torque column in the measured "
+                                     "points (Table A.5 has the electrical power only: see electrical_power_K_Q)")
     elif kqs is None:
-        crit["torque_K_Q"] = _crit(None, None, None, "1", why_s + ". Not evaluated: no K_Q_shaft from the propellers stage")
+        c.crit["torque_K_Q"] = _crit(None, None, None, "1", why_s + ". Not evaluated: no K_Q_shaft from the propellers stage")
     else:
         w = pts["rpm_per_v_rad_s_V"].to_numpy(float) * pts["voltage_V"].to_numpy(float)
         e = rel_rms(kqs * w ** 2, pts["torque_N_m"].to_numpy(float))
-        crit["torque_K_Q"] = _crit(e, None, None, "1", why_s + ". Information only: K_Q_shaft was fitted on every "
-                                   "stand step, so no step is held out (the value is the fit error)", fit_error=e)
+        c.crit["torque_K_Q"] = _crit(e, None, None, "1", why_s + ". Information only: K_Q_shaft was fitted on every "
+                                     "stand step, so no step is held out (the value is the fit error)", fit_error=e)
 
-    # b4. endurance ----------------------------------------------------------------------------
+
+# b4. endurance --------------------------------------------------------------------------------
+def _endurance(inp: StageInput, c: _Ctx, mot, hov) -> None:
+    """``endurance`` (information): capacity / current at the endurance log's PWM vs its voltage knee [s]."""
     why_e = ("battery capacity / total current at the endurance log's PWM (Table A.5's currents) against the knee of "
              "the logged voltage; limit = half the sampling interval that brackets the knee, over the knee time")
     e_res = (mot.results.get("endurance") or {}) if _ok(mot) else {}
     ename, edf = _first(inp, "endurance")
     if edf is None:
-        crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: no endurance log")
+        c.crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: no endurance log")
     elif not e_res:
-        crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: no endurance analysis (motors "
-                                  + missing.get("motors", "has none") + ")")
+        c.crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: no endurance analysis (motors "
+                                    + c.missing.get("motors", "has none") + ")")
     elif not e_res.get("knee_s") or not e_res.get("predicted_endurance_s"):
-        crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: " +
-                                  ("no voltage knee in the log" if not e_res.get("knee_s")
-                                   else "no current at the log's PWM (needs pwm_us in bench.yaml and Table A.5)"))
+        c.crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: " +
+                                    ("no voltage knee in the log" if not e_res.get("knee_s")
+                                     else "no current at the log's PWM (needs pwm_us in bench.yaml and Table A.5)"))
     else:
         knee, pred = float(e_res["knee_s"]), float(e_res["predicted_endurance_s"])
         br = e_res.get("knee_bracket_s") or [knee, knee]
         lim_e = 0.5 * (br[1] - br[0]) / knee
         val = (pred - knee) / knee
         inside = br[0] <= pred <= br[1]
-        crit["endurance"] = _crit(
+        c.crit["endurance"] = _crit(
             val, lim_e, None, "1", why_e + f". Information only (pass None): predicted {pred / 60:.2f} min vs knee "
             f"{knee / 60:.2f} min (bracket {br[0] / 60:g}-{br[1] / 60:g} min, prediction "
             f"{'inside' if inside else 'outside'}); the usable capacity is the battery's label, not a measurement, "
@@ -481,19 +608,6 @@ def identify_holdout(inp: StageInput) -> StageResult:
             predicted_s=pred, knee_s=knee, knee_bracket_s=br,
             hover_endurance_s=(hov.results.get("hover_endurance_s") if _ok(hov) else None),
             hover_note="the hover endurance (hover current) is not comparable: the log ran at its own PWM, not at hover")
-
-    if s["basis"] == "fit":
-        _fit_basis(crit, k)
-    out.update(det)
-    res.results["holdout"] = out
-    if missing:
-        res.warnings.append("upstream not available: " + "; ".join(f"{k_}: {v}" for k_, v in missing.items())
-                            + " (their criteria are reported with pass None)")
-    failed = [n for n, c in crit.items() if c["pass"] is False]
-    if failed:
-        res.warnings.append("holdout criteria failed: " + ", ".join(failed))
-    res.figures["prediction_vs_fit"] = fig_prediction_vs_fit(crit, loo_rows)
-    return res
 
 
 def _fit_basis(crit: dict, k: float) -> None:
