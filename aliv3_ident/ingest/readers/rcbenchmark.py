@@ -101,10 +101,25 @@ def read(path: Path, spec=None):
         Empty or non-text file, no ESC or thrust column, unknown unit of an essential column,
         duplicate columns, a row with more cells than the header, a cell that is not a number.
     """
-    import numpy as np
-    import pandas as pd
-
     path = Path(path)
+    headers, rows = _split_rows(path)
+    cols, conv = _columns(path, headers)
+    if not rows:
+        raise InputError("no data rows after the header", file=path, row=2)
+    df = _table(path, headers, rows, cols, conv)
+    hdr = dict(zip(cols, headers))
+    chosen = _speed_column(df, path, spec)
+    if chosen is not None:
+        df["speed_rad_s"] = df[chosen]
+        hdr["speed_rad_s"] = hdr[chosen]
+    df.attrs["headers"] = hdr
+    df.attrs["source"] = str(path)
+    return df
+
+
+def _split_rows(path: Path):
+    """``(headers, rows)``: the normalised header cells (trailing empty ones dropped) and the
+    non-empty data rows as ``(line number, cells)``."""
     text = _decode(path)
     first = text.splitlines()[0] if text.splitlines() else ""
     delim = ";" if (";" in first and "," not in first) else ","
@@ -130,7 +145,12 @@ def read(path: Path, spec=None):
         headers.pop()   # the trailing comma
     if any(h == "" for h in headers):
         raise InputError("empty column header", file=path, row=1, column=f"#{headers.index('') + 1}")
+    return headers, rows
 
+
+def _columns(path: Path, headers: list):
+    """``(cols, conv)``: each header's output column and its ``(factor, offset)`` to SI (None: a
+    unit-less text column); the ESC and thrust columns must be there."""
     cols, conv, seen = [], [], {}
     for h in headers:
         name, unit = split_header(h)
@@ -163,8 +183,13 @@ def read(path: Path, spec=None):
         if need not in seen:
             raise InputError(f"not an RCbenchmark log: no '{what}' column "
                              f"(found: {', '.join(headers)})", file=path, row=1)
-    if not rows:
-        raise InputError("no data rows after the header", file=path, row=2)
+    return cols, conv
+
+
+def _table(path: Path, headers: list, rows: list, cols: list, conv: list):
+    """The data rows converted to SI (missing cells NaN, short rows padded), index = file line;
+    unit-less script columns that hold only numbers become numeric."""
+    import pandas as pd
 
     n = len(headers)
     data = {c: [] for c in cols}
@@ -177,20 +202,7 @@ def read(path: Path, spec=None):
         if len(cells) < n:
             cells = list(cells) + [""] * (n - len(cells))   # short row (e.g. log cut off): missing
         for h, c, cv, cell in zip(headers, cols, conv, cells):
-            cell = cell.strip()
-            if cv is None:
-                data[c].append(None if cell == "" else cell)
-                continue
-            if cell in MISSING:
-                data[c].append(math.nan)
-                continue
-            try:
-                v = float(cell)
-            except ValueError:
-                raise InputError(f"'{cell}' is not a number", file=path, row=lineno, column=h) from None
-            if not math.isfinite(v):
-                raise InputError(f"'{cell}' is not a finite number", file=path, row=lineno, column=h)
-            data[c].append(v * cv[0] + cv[1])
+            data[c].append(_cell(cell.strip(), cv, path, lineno, h))
         index.append(lineno)
     df = pd.DataFrame(data, index=pd.Index(index, name="line"))
     # unit-less script columns that hold only numbers become numeric
@@ -199,7 +211,28 @@ def read(path: Path, spec=None):
             num = pd.to_numeric(df[c], errors="coerce")
             if df[c].notna().any() and num.notna().sum() == df[c].notna().sum():
                 df[c] = num.astype(float)
-    hdr = dict(zip(cols, headers))
+    return df
+
+
+def _cell(cell: str, cv, path: Path, lineno: int, h: str):
+    """One stripped cell: text (None when empty) without a conversion, else its SI value (NaN when missing)."""
+    if cv is None:
+        return None if cell == "" else cell
+    if cell in MISSING:
+        return math.nan
+    try:
+        v = float(cell)
+    except ValueError:
+        raise InputError(f"'{cell}' is not a number", file=path, row=lineno, column=h) from None
+    if not math.isfinite(v):
+        raise InputError(f"'{cell}' is not a finite number", file=path, row=lineno, column=h)
+    return v * cv[0] + cv[1]
+
+
+def _speed_column(df, path: Path, spec):
+    """The rotor-speed column copied to ``speed_rad_s`` (``rpm_source`` of the log's bench.yaml
+    entry, else the optical probe when it reads anything, else the electrical one), or None."""
+    import numpy as np
 
     meta = dict(getattr(spec, "meta", None) or {})
     src = str(meta.get("rpm_source", "auto")).lower()
@@ -207,23 +240,15 @@ def read(path: Path, spec=None):
     if src not in ("auto", "optical", "electrical"):
         raise InputError("rpm_source must be 'optical', 'electrical' or 'auto'", file="bench.yaml",
                          column=f"logs.{getattr(spec, 'name', path.name)}.rpm_source")
-    chosen = None
     if src != "auto":
         if src not in have:
             raise InputError(f"rpm_source is '{src}' but the log has no Motor {src.title()} Speed column",
                              file=path, row=1)
-        chosen = have[src]
-    else:
-        nz = {k: int(np.nansum(np.abs(df[c].to_numpy(float)) > 0)) for k, c in have.items()}
-        for k in ("optical", "electrical"):
-            if k in nz and nz[k] > 0:
-                chosen = have[k]
-                break
-        if chosen is None and have:
-            chosen = next(iter(have.values()))
-    if chosen is not None:
-        df["speed_rad_s"] = df[chosen]
-        hdr["speed_rad_s"] = hdr[chosen]
-    df.attrs["headers"] = hdr
-    df.attrs["source"] = str(path)
-    return df
+        return have[src]
+    nz = {k: int(np.nansum(np.abs(df[c].to_numpy(float)) > 0)) for k, c in have.items()}
+    for k in ("optical", "electrical"):
+        if k in nz and nz[k] > 0:
+            return have[k]
+    if have:
+        return next(iter(have.values()))
+    return None
