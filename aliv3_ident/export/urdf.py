@@ -10,20 +10,25 @@ PyBullet's link frame is its inertial frame) and the yaw torque, hard-coded as
     z_torque = -Q0 + Q1 - Q2 + Q3      (about body z up, Qi = km*rpm_i^2)
 
 at link 4 (center_of_mass_link).  Its '+' model (cf2p) has prop0 +x, prop1 +y, prop2 -x, prop3 -y.
-Our rotors map onto it geometrically: rotor i -> prop(i-1) (FLU: rotor 1 +x, 2 +y, 3 -x, 4 -y), which
-makes thrust, roll and pitch exact.  The hard-coded yaw torque gives opposite pairs the same sign; the
-ALIV3 has ADJACENT pairs (1,4 and 2,3), so no mapping reproduces its yaw torque: gym-pybullet-drones
-applies -Q1 + Q2 - Q3 + Q4 where the model has +Q1 - Q2 - Q3 + Q4 (FLU).  The torque signs come from
-params.yaml's spins (seen from above) through sim.plant.params.spin_yaw_sign; URDF itself has no spin field.
+Our rotors map onto it geometrically: rotor i -> prop(i-1) (FLU: rotor 1 +x, 2 +y, 3 -x, 4 -y on the
+ALIV3), which makes thrust, roll and pitch exact.  The hard-coded yaw torque gives opposite pairs the
+same sign; the ALIV3 has ADJACENT pairs (1,4 and 2,3), so no mapping reproduces its yaw torque:
+gym-pybullet-drones applies -Q1 + Q2 - Q3 + Q4 where the model has +Q1 - Q2 - Q3 + Q4 (FLU).  The torque
+signs come from params.yaml's spins (seen from above) through sim.plant.params.spin_yaw_sign; URDF itself
+has no spin field.
 
-The tilt mechanism follows gym-pybullet-drones' links (so links 0-4 keep their indices; PyBullet numbers
-links depth-first in joint order): for each tilting rotor i, ``tilt_theta_<i>`` (revolute, base_link ->
-swivel_arm_<i>, axis 0 -1 0 = body FRD +y, joint angle theta_i), ``tilt_phi_<i>`` (revolute, swivel_arm_<i>
--> motor_tube_<i>, axis 1 0 0 = the turned arm's x, angle phi_i) and ``rotor_<i>_hub`` (fixed, at the
-hub offset): the hub link's +z is the tilted thrust axis.  Limits: the mechanical range within the
-servo travel, velocity = servo speed, effort = servo stall torque.  The tilt links are massless (the
-base carries the whole vehicle, as gym-pybullet-drones' parser expects); gym-pybullet-drones' own
-physics keeps pushing at prop1/prop3, i.e. untilted.
+Any rotor count: N prop links prop0..prop(N-1), then center_of_mass_link (link N).  gym-pybullet-drones
+itself is quadrotor-only (the file says so and warns for N != 4); PyBullet loads any N.  A rotor with a
+``thrust_axis`` gets a prop link whose +z (its inertial origin's rpy) is that axis.
+
+The tilt mechanism (only with params.yaml ``vehicle.tilt``) follows the prop and CoM links (so they keep
+their indices; PyBullet numbers links depth-first in joint order): for each tilting rotor i,
+``tilt_theta_<i>`` (revolute, base_link -> swivel_arm_<i>, axis 0 -1 0 = body FRD +y, joint angle
+theta_i), ``tilt_phi_<i>`` (revolute, swivel_arm_<i> -> motor_tube_<i>, axis 1 0 0 = the turned arm's x,
+angle phi_i) and ``rotor_<i>_hub`` (fixed, at the hub offset): the hub link's +z is the tilted thrust
+axis.  Limits: the mechanical range within the servo travel, velocity = servo speed, effort = servo
+stall torque.  The tilt links are massless (the base carries the whole vehicle, as gym-pybullet-drones'
+parser expects); gym-pybullet-drones' own physics keeps pushing at prop1/prop3, i.e. untilted.
 """
 
 from __future__ import annotations
