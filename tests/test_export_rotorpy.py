@@ -31,7 +31,7 @@ C = np.diag([1.0, -1.0, -1.0])
 DT, T_END, DELTA = 0.01, 2.0, 6.0
 
 
-def _load_module(text: str, tmp_path: Path, name="rotorpy_aliv3"):
+def _load_module(text: str, tmp_path: Path, name="rotorpy_thesis_fixture"):
     p = tmp_path / f"{name}.py"
     p.write_text(text)
     spec = importlib.util.spec_from_file_location(name, p)

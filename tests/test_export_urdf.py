@@ -25,7 +25,7 @@ RPM = 2 * math.pi / 60
 @pytest.fixture
 def body(tmp_path):
     files, _, _ = build_exports(yaml.safe_load(FIXTURE.read_text()), "urdf")
-    path = tmp_path / "aliv3.urdf"
+    path = tmp_path / "thesis_fixture.urdf"
     path.write_text(files["urdf/thesis_fixture.urdf"])
     cid = p.connect(p.DIRECT)
     try:
