@@ -1,7 +1,9 @@
 """The verdict can fail for a wrong model, and no perturbed model crashes the simulator stages.
 
 End to end (slow): copies of the default campaign with the vehicle mass doubled, or with every
-thrust reading halved, give FAIL under ``validate --strict`` (exit 3) naming thrust_to_weight.
+thrust reading halved, give FAIL under ``validate --strict`` (exit 3) naming thrust_to_weight; one
+with rotor 1's arm shortened gives FAIL naming the infeasible hover trim and the LQR that could not
+be designed (never exit 2, which is for bad input).
 Property test: random perturbations of the identified parameters (mass, K_T, K_Q, inertias
 +-30 %, motor lines, spins, rotor positions) always end in a verdict or a bad-input error.
 """
@@ -71,6 +73,25 @@ def test_halved_thrust_readings_fail_naming_thrust_to_weight(tmp_path):
     p, res = _validate(camp, tmp_path / "out")
     assert p.returncode == 3, p.stderr
     assert res["verdict"] == "FAIL" and "thrust_to_weight" in res["failed"]
+
+
+@pytest.mark.slow
+def test_shortened_arm_fails_naming_the_trim_and_the_lqr_never_exit_2(tmp_path):
+    """Rotor 1 at x = 0.27 m (rotor 3 at -0.30 m): rotors 1 and 3 hover at zero thrust, below the dead zone,
+    and the 12-state LQR cannot be designed; the verdict FAILs (exit 3) naming both, not exit 2."""
+    camp = _fast_copy(tmp_path)
+    bench = yaml.safe_load((camp / "bench.yaml").read_text(encoding="utf-8"))
+    assert bench["vehicle"]["rotors"]["1"]["position"] == [0.30, 0.0, 0.0]
+    assert bench["vehicle"]["rotors"]["3"]["position"] == [-0.30, 0.0, 0.0]
+    bench["vehicle"]["rotors"]["1"]["position"] = [0.27, 0.0, 0.0]
+    (camp / "bench.yaml").write_text(yaml.safe_dump(bench, sort_keys=False), encoding="utf-8")
+    p, res = _validate(camp, tmp_path / "out")
+    assert p.returncode == 3, p.stderr
+    assert res["verdict"] == "FAIL" and {"hover_trim", "controller_design"} <= set(res["failed"])
+    ht = res["criteria"]["hover_trim"]
+    assert ht["group"] == "feasibility" and ht["rotors_outside"] == ["1", "3"]
+    assert all(v < 950 for k, v in enumerate(ht["value"]) if k in (0, 2))        # the dead zone (bench.yaml)
+    assert "control: 12-state LQR" in res["criteria"]["controller_design"]["why"]
 
 
 # ------------------------------------------------------------------------- property test

@@ -53,7 +53,8 @@ STAGES = [
     StageDef("montecarlo", simulator.montecarlo, after=("params",), role="model", cost=10.0,
              defaults=(("n", 200), ("seed", 0)), help="robustness over the identified uncertainty"),
     StageDef("tilt", simulator.tilt, after=("params",), role="model", cost=2.0,
-             help="tilt-rotor model, servos, GPS: trims, ranks 12/12, tilt scenarios (thesis future work)"),
+             help="tilt-rotor model, servos, GPS: trims, ranks 12/12, tilt scenarios (thesis future work); "
+                  "skipped without vehicle.tilt"),
     StageDef("validate", simulator.validate,
              after=("holdout", "linearize", "control", "realistic", "montecarlo"), role="model",
              help="PASS/FAIL verdict against the criteria"),

@@ -2,7 +2,11 @@
 
 The runner hands each stage the parsed params.yaml (``StageInput.params``); ``sim.plant.params`` is the
 one place that turns it into numbers (a :class:`sim.plant.params.Vehicle`).  aliv3_ident may import sim;
-sim never imports aliv3_ident.
+sim never imports aliv3_ident.  bench.yaml's top-level ``compare_thesis`` (``StageInput.bench``) tells
+the stages whether to add their checks against the thesis's printed numbers.  A stage whose hover trim
+or LQR cannot be designed returns a skipped result recording the failure
+(:func:`sim.stages.feasibility.records_design_failure`); :func:`validate` turns it into a failed
+criterion.
 """
 
 from __future__ import annotations
@@ -12,7 +16,9 @@ import functools
 from aliv3_ident.core.results import StageInput
 
 
-NO_TRIM = "no hover trim"
+def _compare_thesis(inp: StageInput) -> bool:
+    """bench.yaml's top-level ``compare_thesis`` (default false: not the thesis's vehicle)."""
+    return bool((inp.bench or {}).get("compare_thesis", False))
 
 
 def _vehicle(inp: StageInput):
@@ -30,7 +36,6 @@ def _needs_full_model(func):
 
     @functools.wraps(func)
     def wrapper(inp: StageInput):
-        from sim.plant.model import TrimError
         from sim.plant.params import ParamsError
 
         if not (inp.params or {}).get("vehicle"):
@@ -39,8 +44,6 @@ def _needs_full_model(func):
             return func(inp)
         except ParamsError as e:
             return {"skipped": f"params.yaml is incomplete for the simulator: {e}"}
-        except TrimError as e:
-            return {"skipped": f"{NO_TRIM}: {e}"}
 
     return wrapper
 
@@ -56,7 +59,7 @@ def linearize(inp: StageInput):
     """
     from sim.stages.chapter4 import linearize_stage
 
-    res = linearize_stage(_vehicle(inp))
+    res = linearize_stage(_vehicle(inp), compare_thesis=_compare_thesis(inp))
     # the matrices also as CSV (state/input/output names as labels) for MATLAB or a spreadsheet
     res.setdefault("files", {}).update({f"linearization/{name}.csv": df.to_csv()
                                         for name, df in res.get("tables", {}).items()})
@@ -74,7 +77,7 @@ def control(inp: StageInput):
     """
     from sim.stages.chapter4 import control_stage
 
-    return control_stage(_vehicle(inp))
+    return control_stage(_vehicle(inp), compare_thesis=_compare_thesis(inp))
 
 
 @_needs_full_model
@@ -88,7 +91,7 @@ def scenarios(inp: StageInput):
     """
     from sim.stages.chapter4 import scenarios_stage
 
-    return scenarios_stage(_vehicle(inp), seed=int(inp.settings.get("seed", 0)))
+    return scenarios_stage(_vehicle(inp), seed=int(inp.settings.get("seed", 0)), compare_thesis=_compare_thesis(inp))
 
 
 @_needs_full_model
@@ -102,7 +105,7 @@ def realistic(inp: StageInput):
     """
     from sim.stages.realistic import realistic_stage
 
-    return realistic_stage(_vehicle(inp), settings=inp.settings)
+    return realistic_stage(_vehicle(inp), settings=inp.settings, compare_thesis=_compare_thesis(inp))
 
 
 @_needs_full_model
@@ -136,6 +139,8 @@ def montecarlo(inp: StageInput):
 def tilt(inp: StageInput):
     """Tilt-rotor model with servos and GPS: trims, ranks, tilt scenarios (the thesis's future work).
 
+    Skipped for a vehicle without ``vehicle.tilt`` (no tilting rotors).
+
     Parameters
     ----------
     inp : StageInput
@@ -143,11 +148,28 @@ def tilt(inp: StageInput):
     """
     from sim.stages.tilt import tilt_stage
 
-    return tilt_stage(_vehicle(inp), settings=inp.settings)
+    return tilt_stage(_vehicle(inp), settings=inp.settings, compare_thesis=_compare_thesis(inp))
+
+
+def _upstream(inp: StageInput) -> tuple[dict, dict, dict]:
+    """The merged results of the stages that ran, the skip reasons, and the recorded design failures."""
+    results, skipped, failures = {}, {}, {}
+    for name, r in inp.upstream.items():
+        if not r.skipped:
+            results.update(r.results)
+            continue
+        skipped[name] = r.skipped
+        f = (r.results or {}).get("design_failure")
+        if isinstance(f, dict):
+            failures[name] = f
+    return results, skipped, failures
 
 
 def validate(inp: StageInput):
     """PASS/FAIL per criterion and the overall verdict (criteria from settings.validate).
+
+    A stage that could not design its hover trim fails ``hover_trim``, one that could not design an
+    LQR fails ``controller_design``; the criteria the skipped stages would have given name the reason.
 
     Parameters
     ----------
@@ -156,23 +178,22 @@ def validate(inp: StageInput):
     """
     from sim.stages.verdict import validate_stage
 
-    results = {}
-    for name, r in inp.upstream.items():
-        if not r.skipped:
-            results.update(r.results)
-    no_trim = {n: r.skipped for n, r in inp.upstream.items() if r.skipped and r.skipped.startswith(NO_TRIM)}
+    results, skipped, failures = _upstream(inp)
+    no_trim = [n for n, f in failures.items() if f.get("kind") == "trim"]
+    no_lqr = {n: f for n, f in failures.items() if f.get("kind") != "trim"}
     flown = [n for n in ("realistic", "montecarlo") if n in inp.upstream and not inp.upstream[n].skipped]
-    if not flown and not no_trim:
+    if not flown and not failures:
         # a stand-only or IMU-only campaign: no vehicle to judge (the holdout stage reports its criteria)
         reasons = {}                       # one line per distinct reason, naming the stages it skipped
-        for n, r in inp.upstream.items():
-            if r.skipped:
-                reasons.setdefault(r.skipped, []).append(n)
+        for n, why in skipped.items():
+            reasons.setdefault(why, []).append(n)
         return {"skipped": "no vehicle model to validate (" + "; ".join(
             f"{', '.join(ns)}: {why}" for why, ns in reasons.items()) + ")"}
     if no_trim:
-        results["hover_trim"] = {"exists": False, "why": "; ".join(f"{n}: {m}" for n, m in no_trim.items())}
+        results["hover_trim"] = {"exists": False, "why": "; ".join(f"{n}: {skipped[n]}" for n in no_trim)}
+    if no_lqr:
+        results["design_failures"] = no_lqr
     if not results:
         return {"skipped": "no simulator results to judge (" + "; ".join(
-            f"{n}: {r.skipped}" for n, r in inp.upstream.items() if r.skipped) + ")"}
-    return validate_stage(results, criteria=inp.settings)
+            f"{n}: {why}" for n, why in skipped.items()) + ")"}
+    return validate_stage(results, criteria=inp.settings, skipped=skipped)

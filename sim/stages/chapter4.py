@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.stages import thesis as th
+from sim.stages.feasibility import designing, records_design_failure, trim_pwm_range
 from sim.control.lqr import (Q6, Q12, R6, R12, LQRError, dlqr_zoh, initial_response, lqr, lqr_controllable,
                       lqrd, step_metrics)
 from sim.control.linearize import (controllability, kalman_decomposition, linearize, observability,
@@ -35,20 +36,25 @@ def _num(x):
 
 
 # =========================================================================== linearize
-def linearize_stage(vehicle: Vehicle) -> dict:
+@records_design_failure("linearize")
+def linearize_stage(vehicle: Vehicle, compare_thesis: bool = True) -> dict:
     """Linearisation at hover (Z = -1 m), ranks, Kalman decomposition, checks vs Appendix C.
 
     Parameters
     ----------
     vehicle : Vehicle
         Parameters (SI, PWM in us).
+    compare_thesis : bool
+        Add the checks against the thesis's printed numbers (ranks, Kalman decomposition, Appendix C);
+        the runner passes bench.yaml ``compare_thesis``.
 
     Returns
     -------
     dict
-        ``results`` (ranks, singular values [-], trim rotor speeds [rad/s] and PWM [us], ...),
-        ``tables`` (A, B, C, D of the 12- and 6-state models; B in 1/us per state unit),
-        ``figures`` {"singular_values"}, ``checks``.
+        ``results`` (ranks, singular values [-], trim rotor speeds [rad/s] and PWM [us] with the rotors
+        outside [dead zone, pwm_max], ...), ``tables`` (A, B, C, D of the 12- and 6-state models; B in
+        1/us per state unit), ``figures`` {"singular_values"}, ``checks``; without a hover trim the
+        skipped result of :func:`sim.stages.feasibility.records_design_failure`.
     """
     veh = vehicle
     lin = linearize(veh, method="complex-step")
@@ -74,31 +80,42 @@ def linearize_stage(vehicle: Vehicle) -> dict:
         "jacobian_method": "complex-step (h = 1e-20)",
         "max_abs_diff_complex_step_vs_analytic": float(max(
             np.abs(getattr(lin, M) - getattr(lin_an, M)).max() for M in "ABCD")),
-        "trim": {"omega_rad_s": trim.omega.tolist(), "pwm_us": trim.pwm.tolist(), "Z_m": -1.0},
+        "trim": {"omega_rad_s": trim.omega.tolist(), "pwm_us": trim.pwm.tolist(), "Z_m": -1.0,
+                 **trim_pwm_range(veh, trim.pwm)},
         "state_names": list(lin.state_names), "output_names": list(lin.output_names),
         "notes": list(veh.notes),
     }
-    checks = []
-    checks.append(check("controllability rank (12 states)", rc.rank, th.CTRB_RANK, "1",
-                         "matches" if rc.rank == th.CTRB_RANK else "differs",
-                         f"singular values {rc.singular_values[-3:].tolist()}, tol {rc.tol:.3g}"))
-    checks.append(check("observability rank (12 states)", ro.rank, th.OBSV_RANK, "1",
-                         "matches" if ro.rank == th.OBSV_RANK else "differs",
-                         f"singular values {ro.singular_values[-5:].tolist()}, tol {ro.tol:.3g}"))
-    checks.append(check("rank with a finite-difference B", rc_fd.rank, th.CTRB_RANK, "1", "info",
-                         "central differences lift the two zero singular values to "
-                         f"{rc_fd.singular_values[-2:].tolist()} > tol {rc_fd.tol:.3g}: never use them here"))
-    checks.append(check("controllable and observable dimension (Kalman decomposition)", kd.dims["co"],
-                         th.CO_DIM, "1", "matches" if kd.dims["co"] == th.CO_DIM else "differs",
-                         f"dims {kd.dims}"))
-    checks.append(check("uncontrollable directions", kd.uncontrollable_text, ["psi", "R"], "", "differs",
-                         "the thesis names psi and R; the uncontrollable pair is a Jordan block at 0 that "
-                         "also mixes phi, theta, P, Q (Mz = K_Q/(K_T l) (Mx - My) for this rotor layout)"))
-    checks.append(check("unobservable directions", kd.unobservable_text, ["X", "Y", "U", "V"], "",
-                         "matches" if sorted(kd.unobservable_text) == ["U", "V", "X", "Y"] else "differs"))
-    checks += _matrix_checks(lin, lin6, veh)
+    checks = _rank_checks(rc, ro) if compare_thesis else []
+    checks.append(check("rank with a finite-difference B", rc_fd.rank, th.CTRB_RANK if compare_thesis else None,
+                        "1", "info", "central differences lift the two zero singular values to "
+                        f"{rc_fd.singular_values[-2:].tolist()} > tol {rc_fd.tol:.3g}: never use them here"))
+    if compare_thesis:
+        checks += _decomposition_checks(kd)
+        checks += _matrix_checks(lin, lin6, veh)
     figures = {"singular_values": fig_singular_values(rc, ro, rc_fd)}
     return {"results": jsonable(results), "tables": tables, "figures": figures, "checks": checks}
+
+
+def _rank_checks(rc, ro) -> list:
+    """Controllability and observability ranks of the 12-state model against 4.1.2."""
+    return [check("controllability rank (12 states)", rc.rank, th.CTRB_RANK, "1",
+                  "matches" if rc.rank == th.CTRB_RANK else "differs",
+                  f"singular values {rc.singular_values[-3:].tolist()}, tol {rc.tol:.3g}"),
+            check("observability rank (12 states)", ro.rank, th.OBSV_RANK, "1",
+                  "matches" if ro.rank == th.OBSV_RANK else "differs",
+                  f"singular values {ro.singular_values[-5:].tolist()}, tol {ro.tol:.3g}")]
+
+
+def _decomposition_checks(kd) -> list:
+    """The Kalman decomposition's dimension and the (un)controllable, (un)observable directions vs 4.1.2."""
+    return [check("controllable and observable dimension (Kalman decomposition)", kd.dims["co"],
+                  th.CO_DIM, "1", "matches" if kd.dims["co"] == th.CO_DIM else "differs",
+                  f"dims {kd.dims}"),
+            check("uncontrollable directions", kd.uncontrollable_text, ["psi", "R"], "", "differs",
+                  "the thesis names psi and R; the uncontrollable pair is a Jordan block at 0 that "
+                  "also mixes phi, theta, P, Q (Mz = K_Q/(K_T l) (Mx - My) for this rotor layout)"),
+            check("unobservable directions", kd.unobservable_text, ["X", "Y", "U", "V"], "",
+                  "matches" if sorted(kd.unobservable_text) == ["U", "V", "X", "Y"] else "differs")]
 
 
 def _entry(lin, row, col_1based, kind):
@@ -210,10 +227,15 @@ class _Designs:
     def __init__(self, veh: Vehicle):
         self.lin = linearize(veh)
         self.lin6 = reduce_to_6(self.lin)
-        self.r12 = lqr_controllable(self.lin.A, self.lin.B, Q12, R12)
-        self.r6 = lqr(self.lin6.A, self.lin6.B, Q6, R6)
-        self.d1 = lqrd(self.lin6.A, self.lin6.B, Q6, R6, TS_DISCRETE)
-        self.d2 = dlqr_zoh(self.lin6.A, self.lin6.B, Q6, R6, TS_DISCRETE)
+        A, B, A6, B6 = self.lin.A, self.lin.B, self.lin6.A, self.lin6.B
+        with designing("12-state LQR on the controllable subspace (weights Q12, R12)"):
+            self.r12 = lqr_controllable(A, B, Q12, R12)
+        with designing("6-state LQR (weights Q6, R6)"):
+            self.r6 = lqr(A6, B6, Q6, R6)
+        with designing(f"discrete 6-state LQR (lqrd, Ts = {TS_DISCRETE:g} s)"):
+            self.d1 = lqrd(A6, B6, Q6, R6, TS_DISCRETE)
+        with designing(f"discrete 6-state LQR (dlqr on the ZOH model, Ts = {TS_DISCRETE:g} s)"):
+            self.d2 = dlqr_zoh(A6, B6, Q6, R6, TS_DISCRETE)
 
 
 def _plain_care_check(lin) -> dict:
@@ -377,31 +399,39 @@ def _gain_tables(d: _Designs) -> dict:
             "K6_dlqr": pd.DataFrame(d.d2.K, index=inputs, columns=s6)}
 
 
-def control_stage(vehicle: Vehicle) -> dict:
+@records_design_failure("control")
+def control_stage(vehicle: Vehicle, compare_thesis: bool = True) -> dict:
     """12- and 6-state LQR, discrete variants, step metrics; checks vs Tables 4.1-4.3.
 
     Parameters
     ----------
     vehicle : Vehicle
         Parameters (SI, PWM in us).
+    compare_thesis : bool
+        Add the checks against Tables 4.1-4.3 (and Table 4.1's poles to Figure 4.5); the runner passes
+        bench.yaml ``compare_thesis``.
 
     Returns
     -------
     dict
         ``results`` (poles [rad/s] continuous, [-] discrete as [re, im]; gains K [us per state unit];
-        step rise/settle times [s]), ``tables`` (gains), ``figures``, ``checks``.
+        step rise/settle times [s]), ``tables`` (gains), ``figures``, ``checks``; when a trim or an LQR
+        cannot be designed the skipped result of :func:`sim.stages.feasibility.records_design_failure`.
     """
     d = _Designs(vehicle)
     checks = [_plain_care_check(d.lin)]
-    checks += _table_4_1_checks(d.r12)
-    checks.append(_table_4_3_check(d.r6))
+    if compare_thesis:
+        checks += _table_4_1_checks(d.r12)
+        checks.append(_table_4_3_check(d.r6))
     checks.append(_poles6_check(d.r6))
     disc, gain_diff, gain_diff_c = _discrete_checks(d.d1, d.d2, d.r6)
     checks += disc
     t, xs, step = _step_response(d.lin6, d.r6)
-    checks += _table_4_2_checks(step)
+    if compare_thesis:
+        checks += _table_4_2_checks(step)
     results = _control_results(d, step, gain_diff, gain_diff_c)
-    figures = {"fig4_5_poles12": fig_poles12(d.r12.poles, th.complex_list(th.TABLE_4_1_READ)),
+    printed = th.complex_list(th.TABLE_4_1_READ) if compare_thesis else None
+    figures = {"fig4_5_poles12": fig_poles12(d.r12.poles, printed),
                "fig4_13_discrete_poles": fig_discrete_poles(d.d1.poles, d.d2.poles),
                "step6_linear": fig_step6(t, xs, step)}
     return {"results": jsonable(results), "tables": _gain_tables(d), "figures": figures, "checks": checks}
@@ -421,7 +451,8 @@ def _order_check(name, ours, thesis_v, unit):
                   f"{ratio:.2g}, {'within' if 0.1 <= ratio <= 10 else 'outside'} a factor 10")
 
 
-def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
+@records_design_failure("scenarios")
+def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None, compare_thesis: bool = True) -> dict:
     """Run the standard scenarios; metrics, Table 4.4-like statistics, figures and checks.
 
     Parameters
@@ -432,6 +463,9 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
         Root seed of the sensor noise.
     names : sequence of str, optional
         Scenarios to run (default ``sim.analysis.scenarios.STANDARD``).
+    compare_thesis : bool
+        Add the checks against the thesis's printed numbers (4.3.1, Tables 4.2 and 4.4, Figure 4.10) and
+        the ``table4_4`` table; the runner passes bench.yaml ``compare_thesis``.
 
     Returns
     -------
@@ -449,42 +483,71 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
     sf = StatesFigure()      # one figure redrawn per run, saved as PNG bytes at once
     figures = {f"{n}": sf.png(r, f"{n} (thesis Figure {r.meta.get('figure', '-')}): "
                                  f"{r.meta.get('description', '')}") for n, r in runs.items()}
+    checks = _ic_check(runs) if compare_thesis else []
+    checks += _qualitative_checks(runs)
+    if "hover6" in runs and "hover6_noquant" in runs:
+        if compare_thesis:
+            checks.append(_quantiser_check(runs["hover6"].metrics, runs["hover6_noquant"].metrics))
+        figures["fig4_10_quantiser"] = fig_quantiser(runs["hover6"], runs["hover6_noquant"])
+    if compare_thesis:
+        checks += _table_4_4_checks(runs)
+    checks += _stabilised_checks(runs, compare_thesis)
+    if compare_thesis:
+        checks += _perturbed_step_checks(runs)
+    tables = _table_4_4(runs) if compare_thesis else {}
+    return {"results": jsonable(results), "tables": tables, "figures": figures, "checks": checks}
+
+
+def _ic_check(runs) -> list:
+    """4.3.1's third initial condition (printed with 7 entries) beside the one simulated."""
+    if not any(n.endswith("_ic") for n in runs):
+        return []
+    return [check("4.3.1 third test initial condition", [0, 0, 0, -2, 0.2, 0.2],
+                  [0, 0, 0, -1, 0, 2, 0.2], "", "differs",
+                  "printed with 7 entries in 4.3.1; the later text (and Figures 4.8, 4.12) use "
+                  "X0 = [W, P, Q, Z, phi, theta] = [0, 0, 0, -2, 0.2, 0.2], which is what is simulated")]
+
+
+def _qualitative_checks(runs) -> list:
+    """The thesis's statements without a number: the open loop diverges, psi does not follow."""
     checks = []
-    if any(n.endswith("_ic") for n in runs):
-        checks.append(check("4.3.1 third test initial condition", [0, 0, 0, -2, 0.2, 0.2],
-                             [0, 0, 0, -1, 0, 2, 0.2], "", "differs",
-                             "printed with 7 entries in 4.3.1; the later text (and Figures 4.8, 4.12) use "
-                             "X0 = [W, P, Q, Z, phi, theta] = [0, 0, 0, -2, 0.2, 0.2], which is what is simulated"))
     if "open_loop" in runs:
         m = runs["open_loop"].metrics
         checks.append(check("open loop diverges from hover (Figure 4.1)", m["diverges"], None, "",
-                             "matches" if m["diverges"] else "differs",
-                             f"the thesis states (4.1, no number) that 'the quadrotor diverges quickly from the "
-                             f"hovering state'; position error {m['position_error_final_m']:.2f} m, max attitude "
-                             f"{m['max_attitude_deg']:.1f} deg after {runs['open_loop'].meta['duration_s']} s"))
+                            "matches" if m["diverges"] else "differs",
+                            f"the thesis states (4.1, no number) that 'the quadrotor diverges quickly from the "
+                            f"hovering state'; position error {m['position_error_final_m']:.2f} m, max attitude "
+                            f"{m['max_attitude_deg']:.1f} deg after {runs['open_loop'].meta['duration_s']} s"))
     if "lqr12_steps" in runs:
         f = runs["lqr12_steps"].metrics["follows"]
         ok = f.get("X") and f.get("Y") and f.get("Z") and not f.get("psi")
         checks.append(check("12-state loop: X, Y, Z follow, psi does not (Figure 4.4)", f,
-                             None, "", "matches" if ok else "differs",
-                             "the thesis states (4.1.3, no number) that 'X, Y and Z follow the reference, however "
-                             "psi does not'; follows = within 10 % of the step before the next one (our reading, "
-                             "not printed)"))
-    if "hover6" in runs and "hover6_noquant" in runs:
-        a, b = runs["hover6"].metrics, runs["hover6_noquant"].metrics
-        ea = abs(a["attitude"]["phi"]["mean_deg"]) + abs(a["attitude"]["theta"]["mean_deg"])
-        eb = abs(b["attitude"]["phi"]["mean_deg"]) + abs(b["attitude"]["theta"]["mean_deg"])
-        da, db = a["final"]["horizontal_drift_m"], b["final"]["horizontal_drift_m"]
-        ratio = da / db if db > 0 else float("inf")
-        checks.append(check("without the quantiser the random walk is reduced over ten times (Figure 4.10)",
-                             ratio if np.isfinite(ratio) else None, 10, "1",
-                             "matches" if ratio > 10 else "differs",
-                             f"ratio of the horizontal drift with / without the quantiser ({da:.3g} m / {db:.3g} m); "
-                             f"the thesis prints 'reduced over ten times' (a lower bound: matches when > 10); the "
-                             f"attitude error, which the thesis says 'almost disappears' (no number), goes from "
-                             f"{ea:.3g} to {eb:.3g} deg; with the exact trim PWM and no quantiser the model stays "
-                             f"at the equilibrium"))
-        figures["fig4_10_quantiser"] = fig_quantiser(runs["hover6"], runs["hover6_noquant"])
+                            None, "", "matches" if ok else "differs",
+                            "the thesis states (4.1.3, no number) that 'X, Y and Z follow the reference, however "
+                            "psi does not'; follows = within 10 % of the step before the next one (our reading, "
+                            "not printed)"))
+    return checks
+
+
+def _quantiser_check(a: dict, b: dict) -> dict:
+    """Figure 4.10: the horizontal drift [m] with the quantiser (``a``) over the drift without it (``b``)."""
+    ea = abs(a["attitude"]["phi"]["mean_deg"]) + abs(a["attitude"]["theta"]["mean_deg"])
+    eb = abs(b["attitude"]["phi"]["mean_deg"]) + abs(b["attitude"]["theta"]["mean_deg"])
+    da, db = a["final"]["horizontal_drift_m"], b["final"]["horizontal_drift_m"]
+    ratio = da / db if db > 0 else float("inf")
+    return check("without the quantiser the random walk is reduced over ten times (Figure 4.10)",
+                 ratio if np.isfinite(ratio) else None, 10, "1",
+                 "matches" if ratio > 10 else "differs",
+                 f"ratio of the horizontal drift with / without the quantiser ({da:.3g} m / {db:.3g} m); "
+                 f"the thesis prints 'reduced over ten times' (a lower bound: matches when > 10); the "
+                 f"attitude error, which the thesis says 'almost disappears' (no number), goes from "
+                 f"{ea:.3g} to {eb:.3g} deg; with the exact trim PWM and no quantiser the model stays "
+                 f"at the equilibrium")
+
+
+def _table_4_4_checks(runs) -> list:
+    """The hover attitude statistics of the continuous and discrete loops against Table 4.4 (ratios)."""
+    checks = []
     for key, run_name in (("continuous", "hover6"), ("discrete", "hover6_discrete")):
         if run_name in runs:
             st = runs[run_name].metrics["attitude"]
@@ -492,17 +555,29 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
                 for q, unit in (("mse_deg2", "deg^2"), ("std_deg", "deg"), ("mean_deg", "deg")):
                     checks.append(_order_check(f"Table 4.4 {key} {ang} {q}", st[ang][q],
                                                th.TABLE_4_4[key][ang][q], unit))
+    return checks
+
+
+def _stabilised_checks(runs, compare_thesis: bool) -> list:
+    """Final Z [m] of the initial-condition and perturbation runs against the reference Z = -1 m."""
+    checks = []
     for n in ("hover6_ic", "hover6_discrete_ic", "hover6_perturbed"):
         if n in runs:
             r = runs[n]
             zf = r.metrics["final"]["z_final_m"]
             ok = abs(zf + 1.0) <= 0.02
-            checks.append(check(f"{n}: stabilised at Z = -1 m (Figure {r.meta['figure']})", zf, -1.0, "m",
-                                 "matches" if ok else "differs",
-                                 f"reference Z = -1 m of X_ref = [0, 0, 0, -1, 0, 0] (4.3.1); tolerance 0.02 m = "
-                                 f"the thesis's 2 % settling band on the 1 m reference; final error "
-                                 f"{abs(zf + 1.0):.3g} m; step metrics (nonlinear, with quantiser): "
-                                 f"{r.metrics['step']}"))
+            checks.append(check(f"{n}: stabilised at Z = -1 m (Figure {r.meta['figure']})", zf,
+                                -1.0 if compare_thesis else None, "m", "matches" if ok else "differs",
+                                f"reference Z = -1 m of X_ref = [0, 0, 0, -1, 0, 0] (4.3.1); tolerance 0.02 m = "
+                                f"the thesis's 2 % settling band on the 1 m reference; final error "
+                                f"{abs(zf + 1.0):.3g} m; step metrics (nonlinear, with quantiser): "
+                                f"{r.metrics['step']}"))
+    return checks
+
+
+def _perturbed_step_checks(runs) -> list:
+    """Table 4.2's phi/theta rise and settling [s] from the nonlinear perturbation run (3 %)."""
+    checks = []
     if "hover6_perturbed" in runs:
         st = runs["hover6_perturbed"].metrics["step"]
         for ang in ("phi", "theta"):
@@ -511,8 +586,13 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
                     v = st[ang][key]
                     ok = v is not None and np.isfinite(v) and abs(v / ref - 1) <= 0.03
                     checks.append(check(f"Table 4.2 {ang} {key} from the nonlinear perturbation run",
-                                         _num(v), ref, "s", "matches" if ok else "differs",
-                                         "nonlinear model with quantiser, perturbation of 0.2 rad at t = 2 s"))
+                                        _num(v), ref, "s", "matches" if ok else "differs",
+                                        "nonlinear model with quantiser, perturbation of 0.2 rad at t = 2 s"))
+    return checks
+
+
+def _table_4_4(runs) -> dict:
+    """``table4_4``: our hover attitude statistics beside Table 4.4's (empty without the hover runs)."""
     import pandas as pd
 
     rows = []
@@ -522,8 +602,7 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None) -> dict:
             for ang in ("phi", "theta"):
                 rows.append({"model": key, "angle": ang, **{f"ours_{q}": st[ang][q] for q in st[ang]},
                              **{f"thesis_{q}": v for q, v in th.TABLE_4_4[key][ang].items()}})
-    tables = {"table4_4": pd.DataFrame(rows)} if rows else {}
-    return {"results": jsonable(results), "tables": tables, "figures": figures, "checks": checks}
+    return {"table4_4": pd.DataFrame(rows)} if rows else {}
 
 
 def simulate_scenario(vehicle: Vehicle, name: str, duration: float | None = None, seed: int = 0) -> dict:

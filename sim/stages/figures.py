@@ -73,17 +73,20 @@ def fig_singular_values(rc, ro, rc_fd):
     return fig
 
 
-def fig_poles12(ours, printed):
+def fig_poles12(ours, printed=None):
     """12-state LQR closed-loop poles ``ours`` vs Table 4.1 ``printed`` (complex arrays) [rad/s] (Figure 4.5).
 
     Parameters
     ----------
-    ours, printed : complex ndarray
-        Computed and printed poles [rad/s].
+    ours : complex ndarray
+        Computed poles [rad/s].
+    printed : complex ndarray, optional
+        Table 4.1's poles [rad/s] (None: not drawn, the vehicle is not the thesis's).
     """
     fig, ax = new_figure(figsize=(6.4, 4.4), inches={})
     ax.plot(ours.real, ours.imag, "x", ms=9, label="ours")
-    ax.plot(printed.real, printed.imag, "o", mfc="none", ms=9, label="Table 4.1 ('9.42' read 0.942)")
+    if printed is not None:
+        ax.plot(printed.real, printed.imag, "o", mfc="none", ms=9, label="Table 4.1 ('9.42' read 0.942)")
     ax.axhline(0, color="k", lw=0.5)
     ax.axvline(0, color="k", lw=0.5)
     ax.set_xlabel("Re [rad/s]")

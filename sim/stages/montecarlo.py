@@ -44,6 +44,7 @@ import numpy as np
 from sim.analysis.closedloop import DEFAULTS as REALISTIC_DEFAULTS
 from sim.analysis.closedloop import X0_TEST1, X0_TEST2, merge_settings, run_loops
 from sim.control.controllers import CONTROLLERS, RowSplitController, design_lqi, design_realistic, make_controller
+from sim.stages.feasibility import designing, records_design_failure
 from sim.stages.figures import fig_montecarlo_distributions, fig_sensitivity
 from sim.analysis.metrics import (BENCH_TESTS, SENSITIVITY_METHOD, hover_metrics, ic_metrics, offset_decomposition,
                          sensitivity_ranking, wilson_interval)
@@ -435,6 +436,7 @@ def _summarise(metrics, devs, derived, mc, crit, crits) -> dict:
             "worst": worst, "distributions": dist, "passed": [bool(e["all"]) for e in ev], "table": df}
 
 
+@records_design_failure("montecarlo")
 def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None, dask=None, seed: int = 0,
                      settings=None) -> dict:
     """Stage: N realistic closed loops over the identified uncertainty, per controller.
@@ -467,7 +469,8 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
         success_rate, ci95 (Wilson 95 %), per_criterion, worst, distributions}}, ``sensitivity``
         {name: [{parameter, score, direction, bench_test, ...}]}, ...}} (no wall-clock times),
         ``tables`` {"vehicles", "vehicles_lqi", "sensitivity"}, ``figures`` {"distributions",
-        "sensitivity"}, ``checks``, ``warnings``.
+        "sensitivity"}, ``checks``, ``warnings``; when the trim or a controller cannot be designed the
+        skipped result of :func:`sim.stages.feasibility.records_design_failure`.
     """
     n = int(n)
     if n < 1:
@@ -488,7 +491,8 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
     payloads = [{"vehicles": vehicles[i:i + cs], "seeds": seeds[i:i + cs], "design": design_p, "design_lqi": dl,
                  "controllers": ctrls, "nominal": nominal, "loop": loop, "mc": mc, "index": i}
                 for i in range(0, n, cs)]
-    metrics, backend = _execute(payloads, workers, dask, bool(mc["progress"]))
+    with designing("a vehicle drawn from the identified uncertainty", trim="drawn trim"):
+        metrics, backend = _execute(payloads, workers, dask, bool(mc["progress"]))
     metrics.sort(key=lambda m: m["index"])
     crits = _criteria_list(mc, crit)
     summ = {c: _summarise([m[c] for m in metrics], devs, derived, mc, crit, crits) for c in ctrls}
@@ -507,8 +511,10 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
 
 def _design(nominal: Vehicle, loop: dict) -> tuple[dict, dict]:
     """The thesis LQR (:func:`design_realistic`) and the LQI, designed once on the nominal vehicle."""
-    design = design_realistic(nominal, loop["Q_lqr"], loop["R_lqr"])
-    dl = design_lqi(nominal, loop["Q_lqr"], loop["R_lqr"], loop["Qi_lqi"], clamp_us=float(loop["lqi_clamp_us"]))
+    with designing("thesis LQR of the Monte Carlo loops (eqs. 4.24-4.25)"):
+        design = design_realistic(nominal, loop["Q_lqr"], loop["R_lqr"])
+    with designing("LQI of the Monte Carlo loops (integral action on Z, phi, theta)"):
+        dl = design_lqi(nominal, loop["Q_lqr"], loop["R_lqr"], loop["Qi_lqi"], clamp_us=float(loop["lqi_clamp_us"]))
     return design, dl
 
 

@@ -14,6 +14,7 @@ import numpy as np
 from sim.analysis.closedloop import X0_TEST1, X0_TEST2, merge_settings, perturb_vehicle, run_loops
 from sim.control.controllers import RowSplitController, design_lqi, design_realistic, make_controller
 from sim.estimation.ekf import VARIANTS, attitude_tuning
+from sim.stages.feasibility import designing, records_design_failure
 from sim.stages.figures import fig_accelerometer_models, fig_attitude_estimation, fig_ekf_variants, fig_initial_condition
 from sim.analysis.metrics import finite_or_none, hover_metrics, ic_metrics, spread_stats
 from sim.plant.params import Vehicle
@@ -453,16 +454,19 @@ def _per_step_check(comp: dict, main: str) -> dict:
                  "it), so Table 4.6's slow rise (4.96 s) is what shows that the thesis applied eq. 4.18")
 
 
-def _checks(f: _Flight, nominal: Vehicle, R: dict, spread: dict, ic_spread: dict, comp: dict) -> list:
-    """The stage's checks: Tables 4.5-4.6, eq. 4.27, the EKF readings and the barometric W."""
-    checks = _table_4_5_checks(f.s, spread) + _table_4_6_checks(f, R, ic_spread)
-    checks.append(_rk_check(nominal, f.s))
+def _checks(f: _Flight, nominal: Vehicle, R: dict, spread: dict, ic_spread: dict, comp: dict,
+            compare_thesis: bool) -> list:
+    """The stage's checks: Tables 4.5-4.6 and eq. 4.27 (``compare_thesis``), the EKF readings, the barometric W."""
+    checks = []
+    if compare_thesis:
+        checks += _table_4_5_checks(f.s, spread) + _table_4_6_checks(f, R, ic_spread)
+        checks.append(_rk_check(nominal, f.s))
     if "literal_vs_consistent" in R:
         d = R["literal_vs_consistent"]
         mx = max(d["max_abs_diff_phi_est_deg"], d["max_abs_diff_theta_est_deg"])
         checks.append(check("EKF: literal eq. 4.27 units vs consistent SI (max |estimate difference|)",
                             mx, None, "deg", "info", "not in the thesis (expected 0); " + d["why"]))
-    if "per_step" in comp and f.main != "per_step":
+    if compare_thesis and "per_step" in comp and f.main != "per_step":
         checks.append(_per_step_check(comp, f.main))
     if "w_from_baro" in R:
         wb = R["w_from_baro"]
@@ -473,15 +477,15 @@ def _checks(f: _Flight, nominal: Vehicle, R: dict, spread: dict, ic_spread: dict
     return checks
 
 
-def _figures(f: _Flight, am: dict) -> dict:
-    """Figures 4.15 and 4.16, the accelerometer models and the EKF variants."""
+def _figures(f: _Flight, am: dict, compare_thesis: bool) -> dict:
+    """Figures 4.15 and 4.16 (Table 4.5's std in the title with ``compare_thesis``), accelerometers, EKF variants."""
     s, hm, main = f.s, f.hm, f.main
     t1, t2, est1, est2 = f.sim1.t, f.sim2.t, f.sim1.est, f.sim2.est
     e0 = {k: est1[k][0] for k in ("phi", "theta")}
     figs = {"fig4_15_attitude_estimation": fig_attitude_estimation(
         t1, f.sim1.x[0], e0, f"Attitude with estimation feedback, test 1 (Figure 4.15): {main} EKF, seed 0\n"
         f"phi std {hm[0]['phi_std_deg']:.2f} deg, theta std {hm[0]['theta_std_deg']:.2f} deg "
-        f"(t >= {s['stats_from_s']:g} s; thesis 0.54, 0.40 deg)"),
+        f"(t >= {s['stats_from_s']:g} s" + ("; thesis 0.54, 0.40 deg)" if compare_thesis else ")")),
         "fig4_16_initial_condition": fig_initial_condition(
         t2, f.sim2.x[0], {k: est2[k][0] for k in ("phi", "theta", "Z")},
         "Estimation feedback from X0 = [0, 0, 0, -2, 0.2, 0.2] (test 2, Figure 4.16)", s["height"])}
@@ -497,8 +501,8 @@ def _figures(f: _Flight, am: dict) -> dict:
     return figs
 
 
-def _tables(f: _Flight, spread: dict, comp: dict) -> dict:
-    """Trajectories of seed 0 (tests 1 and 2, SI columns), Table 4.5 beside ours, the compared loops."""
+def _tables(f: _Flight, spread: dict, comp: dict, compare_thesis: bool) -> dict:
+    """Trajectories of seed 0 (tests 1 and 2, SI columns), Table 4.5 beside ours (``compare_thesis``), the loops."""
     import pandas as pd
 
     t1, t2, x1, x2, est1, est2 = f.sim1.t, f.sim2.t, f.sim1.x, f.sim2.x, f.sim1.est, f.sim2.est
@@ -508,18 +512,22 @@ def _tables(f: _Flight, spread: dict, comp: dict) -> dict:
     tab2 = pd.DataFrame({"t_s": t2, "Z_m": x2[0, :, 8], "phi_true_rad": x2[0, :, 9],
                          "theta_true_rad": x2[0, :, 10], "phi_est_rad": est2["phi"][0],
                          "theta_est_rad": est2["theta"][0]})
-    rows_t = []
-    for a in ("phi", "theta"):
-        for q in ("mse_deg2", "std_deg", "mean_deg", "max_err_deg"):
-            sp = spread[f"{a}_{q}"]
-            rows_t.append({"angle": a, "quantity": q, "ours_mean": sp["mean"], "ours_sd": sp["sd"],
-                           "ours_min": sp["min"], "ours_max": sp["max"], "thesis": TABLE_4_5[a][q]})
-    return {"test1_trajectory": tab1, "test2_trajectory": tab2, "table4_5": pd.DataFrame(rows_t),
-            "loops": pd.DataFrame([{"loop": k, **{q: v for q, v in m.items() if not isinstance(v, dict)}}
-                                   for k, m in comp.items()])}
+    tables = {"test1_trajectory": tab1, "test2_trajectory": tab2}
+    if compare_thesis:
+        rows_t = []
+        for a in ("phi", "theta"):
+            for q in ("mse_deg2", "std_deg", "mean_deg", "max_err_deg"):
+                sp = spread[f"{a}_{q}"]
+                rows_t.append({"angle": a, "quantity": q, "ours_mean": sp["mean"], "ours_sd": sp["sd"],
+                               "ours_min": sp["min"], "ours_max": sp["max"], "thesis": TABLE_4_5[a][q]})
+        tables["table4_5"] = pd.DataFrame(rows_t)
+    tables["loops"] = pd.DataFrame([{"loop": k, **{q: v for q, v in m.items() if not isinstance(v, dict)}}
+                                    for k, m in comp.items()])
+    return tables
 
 
-def realistic_stage(vehicle: Vehicle, settings=None) -> dict:
+@records_design_failure("realistic")
+def realistic_stage(vehicle: Vehicle, settings=None, compare_thesis: bool = True) -> dict:
     """Stage: the realistic closed loop of 4.3.2 (two tests), EKF readings compared, checks.
 
     Parameters
@@ -529,22 +537,28 @@ def realistic_stage(vehicle: Vehicle, settings=None) -> dict:
         and it is flown (scaled by ``settings.perturb`` when given).
     settings : mapping, optional
         ``settings.realistic`` of bench.yaml; see :data:`sim.analysis.closedloop.DEFAULTS`.
+    compare_thesis : bool
+        Add the checks against Tables 4.5-4.6 and eq. 4.27 and the ``table4_5`` table; the runner
+        passes bench.yaml ``compare_thesis``.
 
     Returns
     -------
     dict
         ``results`` ({"realistic": {...}}: attitude statistics [deg, deg^2], heights [m], times [s]),
         ``tables``, ``figures`` (fig4_15_attitude_estimation, fig4_16_initial_condition, ekf_variants),
-        ``checks``, ``warnings``.
+        ``checks``, ``warnings``; when the trim or a controller cannot be designed the skipped result of
+        :func:`sim.stages.feasibility.records_design_failure`.
     """
     nominal = vehicle
     s, perturb, flown, warnings = _prepare(nominal, settings)
-    design = design_realistic(nominal, s["Q_lqr"], s["R_lqr"])
-    dlqi = design_lqi(nominal, s["Q_lqr"], s["R_lqr"], s["Qi_lqi"], clamp_us=float(s["lqi_clamp_us"]))
+    with designing("thesis LQR of the realistic loop (eqs. 4.24-4.25)"):
+        design = design_realistic(nominal, s["Q_lqr"], s["R_lqr"])
+    with designing("LQI of the realistic loop (integral action on Z, phi, theta)"):
+        dlqi = design_lqi(nominal, s["Q_lqr"], s["R_lqr"], s["Qi_lqi"], clamp_us=float(s["lqi_clamp_us"]))
     f = _fly(nominal, flown, s, design, dlqi, warnings)
     R, spread, ic_spread, comp = _results(f, nominal, design, dlqi, perturb)
-    checks = _checks(f, nominal, R, spread, ic_spread, comp)
-    figs = _figures(f, R["accelerometer_models"])
-    tables = _tables(f, spread, comp)
+    checks = _checks(f, nominal, R, spread, ic_spread, comp, compare_thesis)
+    figs = _figures(f, R["accelerometer_models"], compare_thesis)
+    tables = _tables(f, spread, comp, compare_thesis)
     return {"results": {"realistic": jsonable(R)}, "tables": tables, "figures": figs, "checks": jsonable(checks),
             "warnings": warnings}

@@ -12,11 +12,12 @@ import numpy as np
 from sim.plant.gps import GPSModel
 from sim.control.linearize import controllability, kalman_decomposition, linearize, observability
 from sim.plant.params import Vehicle
+from sim.stages.feasibility import designing, records_design_failure
 from sim.tilt.model import TILT_OUTPUT_NAMES, geometry_of, levelled_trims, servo_of
 from sim.tilt.control import SCENARIOS, TiltLoopSettings, design_tilt, run_tilt_scenario
 from sim.util import check, new_figure
 
-__all__ = ["tilt_stage", "LIMITS", "scenario_metrics"]
+__all__ = ["tilt_stage", "LIMITS", "NO_TILT", "scenario_metrics"]
 
 #: scenario limits: final yaw error [deg], max |roll|, |pitch| [deg]; final speed error [m/s], max
 #: |pitch| [deg]; final position error [m]
@@ -26,6 +27,9 @@ LIMITS = {"yaw_step": {"final_yaw_error_deg": 2.0, "max_attitude_deg": 3.0},
 
 #: thesis 4.1.2 (rotor speeds only)
 THESIS_CTRB_RANK, THESIS_OBSV_RANK = 10, 8
+
+#: why the stage is skipped for a vehicle without tilting rotors
+NO_TILT = "the vehicle has no tilting rotors (no vehicle.tilt in bench.yaml)"
 
 
 def scenario_metrics(run: dict) -> dict:
@@ -98,58 +102,83 @@ def _figure(run: dict):
     return fig
 
 
-def tilt_stage(vehicle: Vehicle, settings: dict | None = None) -> dict:
+def _rank_checks(lin4, lin8, compare_thesis: bool) -> tuple[list, dict]:
+    """Ranks with the rotor speeds only (against 4.1.2 with ``compare_thesis``) and with tilt + GPS.
+
+    Returns the checks and the rank results (``rc4``, ``ro4``, ``rc8``, ``ro8``, ``ro_tilt_nogps``,
+    ``ro_gps_mag``, ``ro_gps_only``, ``kd4``, ``kd8``).
+    """
+    gps_rows = [TILT_OUTPUT_NAMES.index(n) for n in ("X_gps", "Y_gps", "Z_gps", "VN_gps", "VE_gps", "VD_gps")]
+    mag_rows = [TILT_OUTPUT_NAMES.index(n) for n in ("Nx", "Ny", "Nz")]
+    r = {"rc4": controllability(lin4.A, lin4.B), "ro4": observability(lin4.A, lin4.C),
+         "rc8": controllability(lin8.A, lin8.B), "ro8": observability(lin8.A, lin8.C),
+         "ro_tilt_nogps": observability(lin8.A, lin8.C[:11]),
+         "ro_gps_mag": observability(lin8.A, lin8.C[gps_rows + mag_rows]),
+         "ro_gps_only": observability(lin8.A, lin8.C[gps_rows]),
+         "kd4": kalman_decomposition(lin4.A, lin4.B, lin4.C).dims,
+         "kd8": kalman_decomposition(lin8.A, lin8.B, lin8.C).dims}
+    rc4, ro4, rc8, ro8 = r["rc4"], r["ro4"], r["rc8"], r["ro8"]
+
+    def vs_thesis(rank, printed):
+        if not compare_thesis:
+            return None, "info"
+        return printed, "matches" if rank == printed else "differs"
+
+    t_c, st_c = vs_thesis(rc4.rank, THESIS_CTRB_RANK)
+    t_o, st_o = vs_thesis(ro4.rank, THESIS_OBSV_RANK)
+    checks = [check("controllability rank, rotor speeds only", rc4.rank, t_c, "1", st_c,
+                    f"smallest singular values {rc4.singular_values[-3:].tolist()}, tol {rc4.tol:.3g}"),
+              check("observability rank, thesis outputs", ro4.rank, t_o, "1", st_o,
+                    f"smallest singular values {ro4.singular_values[-5:].tolist()}, tol {ro4.tol:.3g}"),
+              check("controllability rank with the 4 tilt angles", rc8.rank, None, "1",
+                    "info" if rc8.rank == 12 else "warning",
+                    f"8 inputs; smallest singular values {rc8.singular_values[-3:].tolist()}, tol {rc8.tol:.3g}"),
+              check("observability rank with GPS", ro8.rank, None, "1",
+                    "info" if ro8.rank == 12 else "warning",
+                    f"thesis outputs + GPS; without GPS {r['ro_tilt_nogps'].rank}; GPS + compass only "
+                    f"{r['ro_gps_mag'].rank}; GPS alone {r['ro_gps_only'].rank}")]
+    return checks, r
+
+
+@records_design_failure("tilt")
+def tilt_stage(vehicle: Vehicle, settings: dict | None = None, compare_thesis: bool = True) -> dict:
     """Tilt-rotor model with GPS: trims vs thesis 2.3.2, ranks (4.1.2), LQR + Kalman filter scenarios.
 
     Parameters
     ----------
     vehicle : Vehicle
-        Parameters (SI, PWM in us).
+        Parameters (SI, PWM in us); without ``vehicle.tilt`` (``Vehicle.tilt`` None) and without a
+        ``geometry`` setting the stage is skipped (:data:`NO_TILT`).
     settings : dict, optional
         ``geometry`` (TiltGeometry), ``servo`` (ServoModel), ``gps`` (GPSModel), ``loop``
         (TiltLoopSettings), ``trim`` (overrides of :data:`sim.tilt.model.TRIM_DEFAULTS`), ``seed`` (int),
         ``scenarios`` (names to run, default all).
+    compare_thesis : bool
+        Compare the rotor-speed-only ranks with 4.1.2's printed 10 and 8 (else they are information);
+        the runner passes bench.yaml ``compare_thesis``.
 
     Returns
     -------
     dict
         ``results["tilt"]``: ranks (with singular values), Kalman decomposition dims before and
         after, ``scenarios`` metrics, ``trim`` rows; ``checks``; ``figures`` (one per scenario);
-        ``tables`` (``tilt_trim``); ``warnings`` (assumed numbers).
+        ``tables`` (``tilt_trim``); ``warnings`` (assumed numbers); or ``{"skipped": NO_TILT}``.
     """
     s = dict(settings or {})
-    geom = s.get("geometry") or geometry_of(vehicle)        # params.yaml vehicle.tilt, else the defaults
+    if s.get("geometry") is None and getattr(vehicle, "tilt", None) is None:
+        return {"skipped": NO_TILT}
+    geom = s.get("geometry") or geometry_of(vehicle)        # params.yaml vehicle.tilt
     servo = s.get("servo") or servo_of(vehicle)
     gps = s.get("gps") or GPSModel()
     loop = s.get("loop") or TiltLoopSettings()
-    checks, warnings, figures = [], [], {}
+    figures = {}
 
     # ranks: rotor speeds only (thesis) and with tilt + GPS
     lin4 = linearize(vehicle, method="complex-step")
-    design = design_tilt(vehicle, geom, servo, gps, loop)
-    lin8 = design.lin
-    gps_rows = [TILT_OUTPUT_NAMES.index(n) for n in ("X_gps", "Y_gps", "Z_gps", "VN_gps", "VE_gps", "VD_gps")]
-    mag_rows = [TILT_OUTPUT_NAMES.index(n) for n in ("Nx", "Ny", "Nz")]
-    rc4, ro4 = controllability(lin4.A, lin4.B), observability(lin4.A, lin4.C)
-    rc8, ro8 = controllability(lin8.A, lin8.B), observability(lin8.A, lin8.C)
-    ro_tilt_nogps = observability(lin8.A, lin8.C[:11])
-    ro_gps_mag = observability(lin8.A, lin8.C[gps_rows + mag_rows])
-    ro_gps_only = observability(lin8.A, lin8.C[gps_rows])
-    kd4 = kalman_decomposition(lin4.A, lin4.B, lin4.C).dims
-    kd8 = kalman_decomposition(lin8.A, lin8.B, lin8.C).dims
-    checks.append(check("controllability rank, rotor speeds only", rc4.rank, THESIS_CTRB_RANK, "1",
-                        "matches" if rc4.rank == THESIS_CTRB_RANK else "differs",
-                        f"smallest singular values {rc4.singular_values[-3:].tolist()}, tol {rc4.tol:.3g}"))
-    checks.append(check("observability rank, thesis outputs", ro4.rank, THESIS_OBSV_RANK, "1",
-                        "matches" if ro4.rank == THESIS_OBSV_RANK else "differs",
-                        f"smallest singular values {ro4.singular_values[-5:].tolist()}, tol {ro4.tol:.3g}"))
-    checks.append(check("controllability rank with the 4 tilt angles", rc8.rank, None, "1",
-                        "info" if rc8.rank == 12 else "warning",
-                        f"8 inputs; smallest singular values {rc8.singular_values[-3:].tolist()}, tol {rc8.tol:.3g}"))
-    checks.append(check("observability rank with GPS", ro8.rank, None, "1",
-                        "info" if ro8.rank == 12 else "warning",
-                        f"thesis outputs + GPS; without GPS {ro_tilt_nogps.rank}; GPS + compass only "
-                        f"{ro_gps_mag.rank}; GPS alone {ro_gps_only.rank}"))
+    with designing("tilt-rotor LQR (rotor speeds and tilt angles) and Kalman filter"):
+        design = design_tilt(vehicle, geom, servo, gps, loop)
+    checks, rk = _rank_checks(lin4, design.lin, compare_thesis)
+    warnings = []
 
     # trims of the levelled motions vs the thesis's closed forms
     rows = levelled_trims(vehicle, geom, s.get("trim"), model=design.model)
@@ -187,13 +216,13 @@ def tilt_stage(vehicle: Vehicle, settings: dict | None = None) -> dict:
     import pandas as pd
 
     results = {
-        "controllability_rank": rc8.rank, "observability_rank": ro8.rank,
-        "rotor_only_controllability_rank": rc4.rank, "rotor_only_observability_rank": ro4.rank,
-        "observability_rank_tilt_without_gps": ro_tilt_nogps.rank,
-        "observability_rank_gps_and_compass_only": ro_gps_mag.rank,
-        "controllability": rc8.as_dict(), "observability": ro8.as_dict(),
-        "rotor_only_controllability": rc4.as_dict(), "rotor_only_observability": ro4.as_dict(),
-        "kalman_decomposition_rotor_only": kd4, "kalman_decomposition_tilt_gps": kd8,
+        "controllability_rank": rk["rc8"].rank, "observability_rank": rk["ro8"].rank,
+        "rotor_only_controllability_rank": rk["rc4"].rank, "rotor_only_observability_rank": rk["ro4"].rank,
+        "observability_rank_tilt_without_gps": rk["ro_tilt_nogps"].rank,
+        "observability_rank_gps_and_compass_only": rk["ro_gps_mag"].rank,
+        "controllability": rk["rc8"].as_dict(), "observability": rk["ro8"].as_dict(),
+        "rotor_only_controllability": rk["rc4"].as_dict(), "rotor_only_observability": rk["ro4"].as_dict(),
+        "kalman_decomposition_rotor_only": rk["kd4"], "kalman_decomposition_tilt_gps": rk["kd8"],
         "scenarios": scen, "trim": rows,
         "lqr_poles_discrete": [complex(p) for p in design.poles],
         "geometry": geom.as_dict(), "servo": servo.as_dict(), "gps": gps.as_dict(),

@@ -6,7 +6,10 @@ every one reports ``value``, ``limit``, ``pass``, ``group`` and ``why`` (what it
 
 - ``feasibility`` (from the ``holdout`` stage, measured actuators): ``thrust_to_weight`` — the
   highest measured thrusts over the weight; ``hover_pwm_in_measured_range`` — every motor hovers
-  inside its measured PWM range with a control margin.  Limits: ``settings.holdout``.
+  inside its measured PWM range with a control margin.  Limits: ``settings.holdout``.  From the
+  simulator: ``hover_trim`` — a hover trim exists and every rotor's trim PWM lies between the dead
+  zone and ``pwm_max`` (``linearize``); ``controller_design`` — present when a stage could not design
+  an LQR (it then names the stage and the design).
 - ``prediction`` (``holdout``): each identified sub-model predicts bench points it was not fitted on
   (RPM/V leave-one-out, other logs' speeds, K_T ω² vs thrust, K_Q ω³ vs electrical power).
 - ``robustness`` (``montecarlo``): the controller named by ``robust_controller`` (default the LQR
@@ -160,16 +163,20 @@ def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     return (max(0.0, mid - half), min(1.0, mid + half))
 
 
-def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
+def validate_stage(results: Mapping, criteria: Mapping | None = None, skipped: Mapping | None = None) -> dict:
     """Stage: PASS/FAIL per criterion and the overall verdict.
 
     Parameters
     ----------
     results : mapping
         Merged ``results`` of the upstream model stages (keys ``lqr6``, ``lqr6_discrete``,
-        ``realistic``, ``montecarlo``; any may be missing).
+        ``realistic``, ``montecarlo``, ``trim`` (linearize: trim PWM [us] and the rotors outside
+        [dead zone, pwm_max]), ``hover_trim`` ({exists: false, why}: no trim), ``design_failures``
+        ({stage: what could not be designed and why}); any may be missing).
     criteria : mapping, optional
         ``settings.validate`` of bench.yaml (see :data:`DEFAULT_CRITERIA`).
+    skipped : mapping, optional
+        {stage: reason} of the skipped upstream stages, named in the criteria they leave unevaluated.
 
     Returns
     -------
@@ -180,23 +187,74 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None) -> dict:
     """
     c = merge_criteria(criteria)
     results = results or {}
+    skipped = dict(skipped or {})
     crit = {}
     _continuous_poles(crit, results, c)
     _discrete_poles(crit, results, c)
     rl = results.get("realistic") if isinstance(results.get("realistic"), Mapping) else None
-    _realistic_attitude(crit, rl, c)
-    _realistic_height(crit, rl, c)
+    _realistic_attitude(crit, rl, c, _missing("realistic", skipped))
+    _realistic_height(crit, rl, c, _missing("realistic", skipped))
     # ---- Monte Carlo: robustness over the identified uncertainty
+    failures = results.get("design_failures") if isinstance(results.get("design_failures"), Mapping) else {}
     _robustness(crit, results.get("montecarlo"), c, str(dict(criteria or {}).get(
-        "robust_controller", TEXT_SETTINGS["robust_controller"])))
+        "robust_controller", TEXT_SETTINGS["robust_controller"])), _missing("montecarlo", skipped, "Monte Carlo"))
+    _drawn_without_trim(crit, failures.get("montecarlo"), c)
     # ---- holdout: feasibility and held-out prediction from the measured actuators
-    _holdout(crit, get_path(results, "holdout.criteria", None))
-    ht = results.get("hover_trim")
-    if isinstance(ht, Mapping):
-        crit["hover_trim"] = _criterion(None, None, bool(ht.get("exists")), "the simulator found a hover trim "
-                                        "(positive thrusts balancing weight and moments): " + str(ht.get("why", "")),
-                                        group="feasibility")
+    _holdout(crit, get_path(results, "holdout.criteria", None), _missing("holdout", skipped))
+    _hover_trim(crit, results.get("hover_trim"), results.get("trim"))
+    _controller_design(crit, failures)
     return _verdict(crit, c)
+
+
+def _missing(stage: str, skipped: Mapping, label: str | None = None) -> str:
+    """Why the criteria of ``stage`` are not evaluated: its skip reason, else 'stage missing'."""
+    if stage in skipped:
+        return f"not evaluated: {stage} skipped ({skipped[stage]})"
+    return f"not evaluated: {label or stage} stage missing"
+
+
+def _hover_trim(crit: dict, ht, trim) -> None:
+    """``hover_trim`` (feasibility): a trim exists and every rotor's PWM [us] lies in [dead zone, pwm_max]."""
+    no_trim = isinstance(ht, Mapping) and not ht.get("exists")
+    has_range = isinstance(trim, Mapping) and "pwm_range_us" in trim
+    if not has_range:
+        if isinstance(ht, Mapping):
+            crit["hover_trim"] = _criterion(None, None, not no_trim, "the simulator found a hover trim "
+                                            "(positive thrusts balancing weight and moments): "
+                                            + str(ht.get("why", "")), group="feasibility")
+        return
+    lo, hi = trim["pwm_range_us"]
+    pwm = [float(p) for p in trim.get("pwm_us") or []]
+    out = list(trim.get("outside_pwm_range") or [])
+    why = (f"hover trim at Z = -1 m: every rotor's PWM between the dead zone {lo:g} us (below it the rotor "
+           f"does not turn) and pwm_max {hi:g} us; trim PWM " + ", ".join(f"{p:.1f}" for p in pwm) + " us")
+    if out:
+        why += "; outside: " + ", ".join(f"rotor {o['rotor']} at {o['pwm_us']:.1f} us ({o['bound']})" for o in out)
+    if no_trim:
+        why += "; stages without a hover trim: " + str(ht.get("why", ""))
+    crit["hover_trim"] = _criterion(pwm, [lo, hi], not out and not no_trim, why, group="feasibility",
+                                    rotors_outside=[o["rotor"] for o in out])
+
+
+def _drawn_without_trim(crit: dict, failure, c: Mapping) -> None:
+    """``montecarlo_success`` fails when a vehicle drawn from the identified uncertainty has no hover trim."""
+    if not isinstance(failure, Mapping) or failure.get("kind") != "drawn trim":
+        return
+    crit["montecarlo_success"] = _criterion(
+        None, c["montecarlo_success_min"], False, f"the Monte Carlo could not fly: {failure.get('what')} has "
+        f"no hover trim ({failure.get('error')}): the identified uncertainty admits vehicles that cannot hover",
+        group="robustness")
+
+
+def _controller_design(crit: dict, failures) -> None:
+    """``controller_design`` (feasibility, only when something failed): the LQRs that could not be designed."""
+    lqr = {stage: f for stage, f in failures.items() if isinstance(f, Mapping) and f.get("kind") == "LQR"}
+    if not lqr:
+        return
+    what = [f"{stage}: {f.get('what')}" for stage, f in lqr.items()]
+    why = "could not be designed: " + "; ".join(f"{stage}: {f.get('what')} ({f.get('error')})"
+                                                for stage, f in lqr.items())
+    crit["controller_design"] = _criterion(what, None, False, why, group="feasibility")
 
 
 def _continuous_poles(crit: dict, results: Mapping, c: Mapping) -> None:
@@ -247,7 +305,7 @@ def _discrete_poles(crit: dict, results: Mapping, c: Mapping) -> None:
                                                   group="information")
 
 
-def _realistic_attitude(crit: dict, rl: Mapping | None, c: Mapping) -> None:
+def _realistic_attitude(crit: dict, rl: Mapping | None, c: Mapping, missing: str) -> None:
     """``attitude_std`` and ``attitude_max_error`` [deg] of the realistic loop's test 1."""
     div = bool(rl.get("diverged")) if rl else False
     for name, keys, lim_key, what in (
@@ -256,7 +314,7 @@ def _realistic_attitude(crit: dict, rl: Mapping | None, c: Mapping) -> None:
              "max |error|")):
         lim = c[lim_key]
         if rl is None:
-            crit[name] = _criterion(None, lim, None, "not evaluated: realistic stage missing")
+            crit[name] = _criterion(None, lim, None, missing)
             continue
         vals = [_num(rl.get(k)) for k in keys]
         if div or None in vals:
@@ -269,12 +327,12 @@ def _realistic_attitude(crit: dict, rl: Mapping | None, c: Mapping) -> None:
                                 f"{get_path(rl, 'settings.stats_from_s', None)} s)")
 
 
-def _realistic_height(crit: dict, rl: Mapping | None, c: Mapping) -> None:
+def _realistic_height(crit: dict, rl: Mapping | None, c: Mapping, missing: str) -> None:
     """``z_settled`` [s] and ``z_offset`` [m] of the realistic loop's test 2."""
     div = bool(rl.get("diverged")) if rl else False
     lim = c["z_settle_max_s"]
     if rl is None:
-        crit["z_settled"] = _criterion(None, lim, None, "not evaluated: realistic stage missing")
+        crit["z_settled"] = _criterion(None, lim, None, missing)
     else:
         zs = _num(get_path(rl, "ic_test.Z.settle_s", None))
         band = get_path(rl, "ic_test.settle_band", None)
@@ -289,7 +347,7 @@ def _realistic_height(crit: dict, rl: Mapping | None, c: Mapping) -> None:
         lim = c["z_offset_max_m"]
         zf = _num(get_path(rl, "ic_test.z_final_m", None)) if rl else None
         if rl is None:
-            crit["z_offset"] = _criterion(None, lim, None, "not evaluated: realistic stage missing")
+            crit["z_offset"] = _criterion(None, lim, None, missing)
         elif zf is None or div:
             crit["z_offset"] = _criterion(None, lim, False, "no finite final Z in test 2")
         else:
@@ -321,12 +379,12 @@ def _verdict(crit: dict, c: Mapping) -> dict:
             "tables": {}, "figures": {}, "checks": checks, "warnings": warnings}
 
 
-def _robustness(crit: dict, mc, c: Mapping, controller: str) -> None:
+def _robustness(crit: dict, mc, c: Mapping, controller: str,
+                missing: str = "not evaluated: Monte Carlo stage missing") -> None:
     """``montecarlo_success``: Wilson 95 % lower bound of the chosen controller's success rate >= limit."""
     lim = c["montecarlo_success_min"]
     if not isinstance(mc, Mapping) or _num(mc.get("success_rate")) is None:
-        crit["montecarlo_success"] = _criterion(None, lim, None, "not evaluated: Monte Carlo stage missing",
-                                                group="robustness")
+        crit["montecarlo_success"] = _criterion(None, lim, None, missing, group="robustness")
         return
     ctrls = mc.get("controllers") if isinstance(mc.get("controllers"), Mapping) else {}
     entry = ctrls.get(controller)
@@ -357,12 +415,12 @@ def _robustness(crit: dict, mc, c: Mapping, controller: str) -> None:
                                             info_only=lim is None)
 
 
-def _holdout(crit: dict, hc) -> None:
+def _holdout(crit: dict, hc, missing: str = "not evaluated: holdout stage missing") -> None:
     """Copy the holdout stage's feasibility and prediction criteria into the verdict."""
     feas = ("thrust_to_weight", "hover_pwm_in_measured_range")
     if not isinstance(hc, Mapping):
         for name in feas:
-            crit[name] = _criterion(None, None, None, "not evaluated: holdout stage missing", group="feasibility")
+            crit[name] = _criterion(None, None, None, missing, group="feasibility")
         return
     for name, h in hc.items():
         if not isinstance(h, Mapping):

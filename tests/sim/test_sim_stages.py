@@ -130,3 +130,40 @@ def test_states_figure_redrawn_equals_fresh_figure(veh):
     assert np.array_equal(a, b)
     first = np.asarray(Image.open(io.BytesIO(sf.png(runs["hover6_ic"], "first"))).convert("RGB"))
     assert not np.array_equal(first, a)     # the data did change the picture
+
+
+# ------------------------------------------------------------------ thesis comparisons only when asked
+def _thesis_values(out):
+    return [c["name"] for c in out["checks"] if c["thesis"] is not None]
+
+
+@pytest.mark.parametrize("name", ["linearize", "control"])
+def test_no_thesis_values_without_compare_thesis(veh, name):
+    """compare_thesis=False drops every printed number from the checks; the computed results stay."""
+    f = getattr(stages, f"{name}_stage")
+    on, off = f(veh, compare_thesis=True), f(veh, compare_thesis=False)
+    assert len(_thesis_values(on)) >= 2                 # the comparison exists when asked
+    assert off["checks"] and _thesis_values(off) == []
+    assert json.dumps(off["results"]) == json.dumps(on["results"])
+
+
+def test_scenarios_without_compare_thesis(veh):
+    names = ["hover6", "hover6_noquant", "hover6_ic"]
+    on = stages.scenarios_stage(veh, seed=0, names=names, compare_thesis=True)
+    off = stages.scenarios_stage(veh, seed=0, names=names, compare_thesis=False)
+    assert any(n.startswith("Table 4.4") for n in _thesis_values(on)) and "table4_4" in on["tables"]
+    assert _thesis_values(off) == [] and "table4_4" not in off["tables"]
+    by = {c["name"]: c for c in off["checks"]}
+    assert by["hover6_ic: stabilised at Z = -1 m (Figure 4.8)"]["status"] == "matches"   # our own check stays
+    assert "fig4_10_quantiser" in off["figures"]
+
+
+def test_realistic_without_compare_thesis(veh):
+    from sim.stages.realistic import realistic_stage
+
+    short = {"n_seeds": 1, "duration_s": 6.0, "ic_duration_s": 12.0, "stats_from_s": 2.0}
+    on, off = realistic_stage(veh, short, compare_thesis=True), realistic_stage(veh, short, compare_thesis=False)
+    assert any(n.startswith("Table 4.5") for n in _thesis_values(on)) and "table4_5" in on["tables"]
+    assert _thesis_values(off) == [] and "table4_5" not in off["tables"]
+    assert any(c["name"].startswith("EKF: literal") for c in off["checks"])               # not a thesis number
+    assert json.dumps(off["results"]) == json.dumps(on["results"])

@@ -50,3 +50,21 @@ def test_plant_with_flipped_tilt_fails_the_forward_limit(veh):
     wrong = dataclasses.replace(d, model=TiltModel(veh, sign=-1.0))
     m = scenario_metrics(run_tilt_scenario(wrong, "forward", duration=6.0))
     assert not m["pass"]
+
+
+def test_no_tilt_block_skips_the_stage(veh):
+    """Without vehicle.tilt (Vehicle.tilt None) there is nothing to tilt: skipped, not default geometry."""
+    from sim.stages.tilt import NO_TILT
+
+    assert veh.tilt is not None                       # the ALIV3 fixture has its swivel arms
+    out = tilt_stage(veh.replace(tilt=None))
+    assert out == {"skipped": NO_TILT} and "no vehicle.tilt" in NO_TILT
+
+
+def test_rank_checks_without_compare_thesis(veh, stage):
+    off = tilt_stage(veh, settings={"scenarios": ["forward"]}, compare_thesis=False)
+    assert [c["name"] for c in stage["checks"] if c["thesis"] is not None] == [
+        "controllability rank, rotor speeds only", "observability rank, thesis outputs"]
+    assert all(c["thesis"] is None for c in off["checks"])
+    by = {c["name"]: c for c in off["checks"]}
+    assert by["controllability rank, rotor speeds only"]["ours"] == 10      # 4.1.2: rank 10 without tilting
