@@ -372,7 +372,7 @@ class ClosedLoop:
         out = {"t": np.asarray(self.log["t"], float)}
         for k in ("phi", "theta", "W", "Z"):
             out[k] = np.stack(self.log[k], axis=1) if self.log[k] else np.zeros((n, 0))
-        out["pwm"] = np.stack(self.log["pwm"], axis=1) if self.log["pwm"] else np.zeros((n, 0, 4))
+        out["pwm"] = np.stack(self.log["pwm"], axis=1) if self.log["pwm"] else np.zeros((n, 0, 0))
         return out
 
 

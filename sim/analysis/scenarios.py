@@ -34,7 +34,7 @@ from typing import Callable
 
 import numpy as np
 
-from sim.control.lqr import (Q6, Q12, R6, R12, STATES6_INDEX, LQRController, lqr, lqr_controllable, lqrd,
+from sim.control.lqr import (Q6, Q12, STATES6_INDEX, input_weight, LQRController, lqr, lqr_controllable, lqrd,
                       step_metrics)
 from sim.control.linearize import linearize, reduce_to_6
 from sim.plant.model import MotorOptions, hover_trim
@@ -95,9 +95,9 @@ def design(vehicle: Vehicle, Ts: float = 1.0 / CTRL_RATE_DISCRETE) -> dict:
     lin = linearize(vehicle)
     lin6 = reduce_to_6(lin)
     return {"trim": trim, "lin": lin, "lin6": lin6,
-            "K12": lqr_controllable(lin.A, lin.B, Q12, R12).K,
-            "K6": lqr(lin6.A, lin6.B, Q6, R6).K,
-            "K6d": lqrd(lin6.A, lin6.B, Q6, R6, Ts).K}
+            "K12": lqr_controllable(lin.A, lin.B, Q12, input_weight(lin.B.shape[1])).K,
+            "K6": lqr(lin6.A, lin6.B, Q6, input_weight(lin6.B.shape[1])).K,
+            "K6d": lqrd(lin6.A, lin6.B, Q6, input_weight(lin6.B.shape[1]), Ts).K}
 
 
 def attitude_stats(t, x, t_from: float = 0.0) -> dict:
@@ -308,7 +308,7 @@ class _RowControllers:
 
     def __init__(self, specs, plant_rate: float):
         self.plant_rate = float(plant_rate)
-        self.out = np.zeros((len(specs), 4))
+        self.out = np.zeros((len(specs), len(np.atleast_1d(specs[0].pwm0))))
         groups: dict = {}
         for i, sp in enumerate(specs):
             every = int(round(plant_rate / sp.control_rate))
@@ -407,7 +407,7 @@ def run_scenarios(names, vehicle: Vehicle, seed: int = 0, duration: float | None
     :func:`run_scenario` one by one.
 
     The gains are designed once; the rows are integrated together, each for its own duration,
-    with the 'rows' engine of :func:`sim.plant.simulate.simulate_batch`, each with its own motor chain
+    by :func:`sim.plant.simulate.simulate_batch`, each with its own motor chain
     and controller (one stacked feedback product per controller group and tick).
 
     Parameters
@@ -451,7 +451,7 @@ def run_scenarios(names, vehicle: Vehicle, seed: int = 0, duration: float | None
     sim = simulate_batch([vehicle] * N, np.array([sp.x0 for sp in specs]), [sp.duration for sp in specs],
                          _RowControllers(specs, PLANT_RATE), seed=[seed] * N, plant_rate=PLANT_RATE,
                          control_rate=PLANT_RATE, motors=[sp.motors for sp in specs],
-                         sensors=SensorOptions(), impulses=impulses, engine="rows", measure=measure)
+                         sensors=SensorOptions(), impulses=impulses, measure=measure)
     out = {}
     for i, (name, sp) in enumerate(zip(names, specs)):
         r = sim.select(i, sp.duration)

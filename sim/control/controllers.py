@@ -60,7 +60,7 @@ def design_realistic(vehicle: Vehicle, Q=Q_REALISTIC, R=R_REALISTIC, Ts: float =
     trim = hover_trim(vehicle)
     lin6 = reduce_to_6(linearize(vehicle))
     Qm = np.diag(np.asarray(Q, float))
-    Rm = np.eye(4) * float(R) if np.ndim(R) == 0 else np.diag(np.asarray(R, float))
+    Rm = np.eye(lin6.B.shape[1]) * float(R) if np.ndim(R) == 0 else np.diag(np.asarray(R, float))
     d = lqrd(lin6.A, lin6.B, Qm, Rm, Ts)
     c = lqr(lin6.A, lin6.B, Qm, Rm)
     return {"K": d.K, "u0": trim.pwm, "poles_discrete": d.poles, "poles_continuous": c.poles,
@@ -100,7 +100,7 @@ def design_lqi(vehicle: Vehicle, Q=Q_REALISTIC, R=R_REALISTIC, Qi=QI_LQI, Ts: fl
     trim = hover_trim(vehicle)
     lin6 = reduce_to_6(linearize(vehicle))
     Qm = np.diag(np.asarray(Q, float))
-    Rm = np.eye(4) * float(R) if np.ndim(R) == 0 else np.diag(np.asarray(R, float))
+    Rm = np.eye(lin6.B.shape[1]) * float(R) if np.ndim(R) == 0 else np.diag(np.asarray(R, float))
     d = lqi_design(lin6.A, lin6.B, Qm, Rm, [float(q) for q in Qi], Ts, LQI_ROWS)
     xi_max = float(clamp_us) / np.max(np.abs(d.Ki), axis=0)
     return {"Kx": d.Kx, "Ki": d.Ki, "u0": trim.pwm, "xi_max": xi_max, "poles_discrete": d.poles,
@@ -204,11 +204,14 @@ class RowSplitController:
             c.reset(len(range(n)[rows]) if isinstance(rows, slice) else len(rows))
 
     def update(self, t: float, x_est, reference) -> np.ndarray:
-        """PWM (N, 4) [us]; ``reference`` (6,) or (N, 6)."""
-        out = np.empty((x_est.shape[0], 4))
+        """PWM (N, n_rotors) [us]; ``reference`` (6,) or (N, 6)."""
+        out = None
         ref = np.asarray(reference, float)
         for rows, c in self.parts:
-            out[rows] = c.update(t, x_est[rows], ref[rows] if ref.ndim == 2 else ref)
+            u = c.update(t, x_est[rows], ref[rows] if ref.ndim == 2 else ref)
+            if out is None:
+                out = np.empty((x_est.shape[0], u.shape[-1]))
+            out[rows] = u
         return out
 
 

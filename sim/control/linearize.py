@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from sim.plant.model import INPUT_NAMES, STATE_NAMES, _deriv, hover_trim, omega_line, stack_vehicles
+from sim.plant.model import STATE_NAMES, hover_trim, input_names, omega_line, stack_vehicles, state_derivative
 from sim.plant.params import Vehicle
 from sim.plant.sensors import measure
 
@@ -41,9 +41,9 @@ class LinearModel:
     state_names, input_names, output_names : tuple of str
     x0 : ndarray
         Operating point (12 states, full model).
-    u0 : ndarray (4,)
-        Trim PWM [us].
-    omega0 : ndarray (4,)
+    u0 : ndarray (N,)
+        Trim PWM [us] of the N rotors.
+    omega0 : ndarray (N,)
         Trim rotor speeds [rad/s].
     method : str
     """
@@ -81,10 +81,8 @@ class LinearModel:
 def _f_h(x, u, vehicle: Vehicle):
     """f(x, PWM) and h(x, PWM) with the smooth motor line (no limits), vectorised, complex-safe."""
     p = stack_vehicles(vehicle)
-    w = omega_line(u, p)                                   # (k, 4)
-    xs = [x[:, i] for i in range(12)]
-    d = _deriv(xs, [w[:, i] for i in range(4)], p, np.sin, np.cos)
-    xdot = np.stack(np.broadcast_arrays(*d), axis=-1)
+    w = omega_line(u, p)                                   # (k, N)
+    xdot = state_derivative(x.T, w.T, p).T
     m = measure(x, xdot, vehicle.accel_position, vehicle.gravity, vehicle.sea_level_pressure, "thesis")
     y = np.concatenate([m["accel"], m["gyro"], m["mag"], m["baro_z"][:, None], x[:, 2:3]], axis=1)
     return xdot, y
@@ -110,7 +108,7 @@ def linearize(vehicle: Vehicle, z: float = -1.0, method: str = "complex-step",
     """
     trim = hover_trim(vehicle, z)
     x0, u0 = trim.x, trim.pwm
-    n, m = 12, 4
+    n, m = 12, vehicle.n_rotors
     if method == "analytic":
         A, B, C, D = _analytic(vehicle, trim)
     elif method == "complex-step":
@@ -134,7 +132,7 @@ def linearize(vehicle: Vehicle, z: float = -1.0, method: str = "complex-step",
         A, B, C, D = J[:, :n], J[:, n:], Jy[:, :n], Jy[:, n:]
     else:
         raise ValueError("method must be 'complex-step', 'analytic' or 'finite-difference'")
-    return LinearModel(A=A, B=B, C=C, D=D, state_names=STATE_NAMES, input_names=INPUT_NAMES,
+    return LinearModel(A=A, B=B, C=C, D=D, state_names=STATE_NAMES, input_names=input_names(vehicle),
                        output_names=OUTPUT_NAMES, x0=x0, u0=u0, omega0=trim.omega, method=method)
 
 
@@ -148,15 +146,13 @@ def _analytic(v: Vehicle, trim):
     A[0, 0], A[1, 1], A[2, 2] = -v.drag / v.mass
     A[6:9, 0:3] = np.eye(3)
     A[9:12, 3:6] = np.eye(3)
-    dw = v.omega_per_pwm                                      # rad/s per us
-    dT = 2.0 * v.K_T * trim.omega * dw                       # N/us
-    dQ = 2.0 * v.K_Q * trim.omega * dw                       # N m/us
-    pos = v.rotor_positions
-    B = np.zeros((12, 4))
-    B[2] = -dT / v.mass
-    B[3] = -pos[:, 1] * dT / Ix
-    B[4] = pos[:, 0] * dT / Iy
-    B[5] = v.yaw_sign * dQ / Iz
+    dw2 = 2.0 * trim.omega * v.omega_per_pwm                 # d(w^2)/d(PWM) [rad^2/s^2/us]
+    W = v.effectiveness * dw2                                # d(wrench)/d(PWM) [N/us, N m/us]
+    B = np.zeros((12, v.n_rotors))
+    B[0:3] = W[0:3] / v.mass
+    B[3] = W[3] / Ix
+    B[4] = W[4] / Iy
+    B[5] = W[5] / Iz
     C = np.zeros((11, 12))
     C[0, 10] = -g
     C[1, 9] = g
@@ -166,7 +162,7 @@ def _analytic(v: Vehicle, trim):
     C[9, 8] = 1.0
     C[10, 2] = 1.0
     rx, ry, rz = v.accel_position
-    D = np.zeros((11, 4))
+    D = np.zeros((11, v.n_rotors))
     # a = S g - dOmega x r_s at hover (A rows of P, Q, R are zero there)
     D[0] = -(rz * B[4] - ry * B[5])
     D[1] = -(rx * B[5] - rz * B[3])

@@ -27,16 +27,25 @@ import scipy.linalg as sla
 
 from sim.plant.model import STATE_NAMES
 
-__all__ = ["Q12", "R12", "Q6", "R6", "LQRResult", "LQRError", "lqr", "lqr_controllable",
+__all__ = ["Q12", "R12", "Q6", "R6", "input_weight", "R_PER_ROTOR", "LQRResult", "LQRError", "lqr", "lqr_controllable",
            "c2d_zoh", "lqrd", "dlqr_zoh", "care_gain", "dare_gain", "step_metrics", "initial_response", "LQRController",
            "is_stabilizable", "STATES6_INDEX", "augment_integral", "lqi_design", "LQIResult"]
 
-#: eq. 4.12-4.13 (12 states, ideal LQR)
+#: weight of every rotor input of eqs. 4.13 and 4.23, R = 0.01 I [1/us^2]
+R_PER_ROTOR = 0.01
+
+
+def input_weight(n_inputs: int) -> np.ndarray:
+    """R = 0.01 I of the thesis's LQR designs for ``n_inputs`` rotor inputs [1/us^2]."""
+    return R_PER_ROTOR * np.eye(int(n_inputs))
+
+
+#: eq. 4.12-4.13 (12 states, ideal LQR; R12 for the ALIV3's four rotors, :func:`input_weight` for N)
 Q12 = np.diag([5.0, 5, 10, 100, 100, 50, 4, 4, 30, 150, 150, 150])
-R12 = 0.01 * np.eye(4)
+R12 = input_weight(4)
 #: eq. 4.22-4.23 (6 states [W, P, Q, Z, phi, theta])
 Q6 = np.diag([50.0, 100, 100, 100, 250, 250])
-R6 = 0.01 * np.eye(4)
+R6 = input_weight(4)
 #: indices of [W, P, Q, Z, phi, theta] in the 12-state vector
 STATES6_INDEX = (2, 3, 4, 8, 9, 10)
 
@@ -478,9 +487,9 @@ class LQRController:
 
     Parameters
     ----------
-    K : ndarray (4, n)
+    K : ndarray (n_rotors, n)
         Gain [us per state unit].
-    u0 : array_like (4,) or (N, 4)
+    u0 : array_like (n_rotors,) or (N, n_rotors)
         Trim PWM [us].
     states : sequence of int, optional
         Indices of the controlled states in the 12-state vector (default all 12; 6-state:
@@ -493,8 +502,8 @@ class LQRController:
         self.K = np.asarray(K, float)
         self.u0 = np.asarray(u0, float)
         self.idx = np.arange(12) if states is None else np.asarray(states, int)
-        if self.K.shape != (4, self.idx.size):
-            raise ValueError(f"K must be (4, {self.idx.size}), got {self.K.shape}")
+        if self.K.ndim != 2 or self.K.shape[1] != self.idx.size:
+            raise ValueError(f"K must be (n_rotors, {self.idx.size}), got {self.K.shape}")
         if x_ref is None:
             x_ref = np.zeros(12)
             x_ref[8] = -1.0

@@ -1,17 +1,15 @@
-"""Nonlinear rigid-body model of the ALIV3 (thesis 2.3.3-2.3.4, 2.5, 2.6.3).
+"""Nonlinear rigid-body model of a multirotor with N rotors (thesis 2.3.3-2.3.4, 2.5, 2.6.3).
 
 State (12): X = [U, V, W, P, Q, R, X, Y, Z, phi, theta, psi]
     body velocity [m/s], body rates [rad/s], NED position [m], ZYX Euler angles [rad].
-Input: rotor speeds omega [rad/s] (4), obtained from PWM [us] by the motor chain.
+Input: rotor speeds omega [rad/s] (N), obtained from PWM [us] by the motor chain.
 
-Equations: 2.89 (position kinematics, S^T V), 2.92 (Euler rates), 2.94 (rates), 2.96 (velocity),
-thrust T_i = K_T w_i^2 along -z_body (2.109), rotor torque Q_i = K_Q w_i^2 with
-Mz = sum(yaw_sign_i Q_i) = -Q1 + Q2 + Q3 - Q4 (rotors 1 and 4 ccw), Mx = -sum(y_i T_i), My = sum(x_i T_i).
+The equations themselves are in :mod:`sim.plant.equations` (written once: compiled, on numpy rows or
+complex); the rotors enter through the effectiveness matrix of :mod:`sim.plant.allocation`. For the
+ALIV3 (untilted rotors on a '+') that is thrust T_i = K_T w_i^2 along -z_body (2.109),
+Mz = sum(yaw_sign_i K_Q w_i^2) = -Q1 + Q2 + Q3 - Q4, Mx = -sum(y_i T_i), My = sum(x_i T_i).
 No aerodynamic drag (thesis assumption) unless ``Vehicle.drag`` is non-zero (linear, body axes).
-
-The right-hand side is written component-wise (``_deriv``) so the same code runs on Python
-floats (fast single vehicle), numpy arrays of shape (N,) (batch) and complex arrays
-(complex-step linearisation).
+This module adds the batch layout (:class:`VehicleStack`), the static motor chain and the trim.
 """
 from __future__ import annotations
 
@@ -24,18 +22,26 @@ import numpy as np
 class TrimError(ValueError):
     """The vehicle has no hover trim (no positive rotor thrusts balance weight and moments)."""
 
+from sim.plant import equations
+from sim.plant.allocation import hover_thrusts
+from sim.plant.equations import NPRM
 from sim.plant.params import Vehicle
 
 __all__ = [
     "STATE_NAMES", "STATE_UNITS", "STATE_COLUMNS", "INPUT_NAMES", "MotorOptions", "Trim",
     "rotation_matrix", "dynamics", "rotor_forces", "omega_line", "motor_command", "hover_trim",
-    "VehicleStack", "stack_vehicles",
+    "VehicleStack", "stack_vehicles", "state_derivative", "input_names", "trim_limits", "TrimError",
 ]
 
 STATE_NAMES = ("U", "V", "W", "P", "Q", "R", "X", "Y", "Z", "phi", "theta", "psi")
 STATE_UNITS = ("m/s",) * 3 + ("rad/s",) * 3 + ("m",) * 3 + ("rad",) * 3
 STATE_COLUMNS = tuple(f"{n}_{u.replace('/', '_')}" for n, u in zip(STATE_NAMES, STATE_UNITS))
 INPUT_NAMES = ("PWM1", "PWM2", "PWM3", "PWM4")
+
+
+def input_names(vehicle: Vehicle) -> tuple[str, ...]:
+    """``PWM<id>`` for each rotor of ``vehicle`` (:data:`INPUT_NAMES` for the ALIV3)."""
+    return tuple(f"PWM{i}" for i in vehicle.rotor_ids)
 
 
 @dataclass(frozen=True)
@@ -106,40 +112,51 @@ def rotation_matrix(phi, theta, psi):
 
 # --------------------------------------------------------------------------- parameters
 class VehicleStack:
-    """Per-vehicle parameters stacked along a leading batch axis (N vehicles).
+    """Per-vehicle parameters stacked along a leading batch axis (N vehicles, each with the same rotor count).
 
-    Attributes are arrays of shape (N,) or (N, 4); ``scalar()`` returns a copy with Python floats
-    (N = 1) for the fast single-vehicle path.
+    Attributes
+    ----------
+    n, n_rot : int
+        Vehicles and rotors per vehicle.
+    E : ndarray (N, 6, n_rot)
+        Effectiveness matrices (:mod:`sim.plant.allocation`).
+    prm : ndarray (N, NPRM)
+        Constants of :mod:`sim.plant.equations` (:data:`~sim.plant.equations.PRM_NAMES`).
+    g, inv_tau : ndarray (N,)
+        Gravity [m/s^2]; 1/tau [1/s] (inf when tau = 0: no lag possible).
+    slope, icpt : ndarray (N, n_rot); volt, pwm_min, pwm_max, dead, quant : ndarray (N, 1)
+        Motor chain (RPM/V lines, battery voltage, PWM limits, dead zone, quantiser) [us, V].
 
     Parameters
     ----------
     vehicles : sequence of Vehicle
-        At least one (ValueError otherwise).
+        At least one (ValueError otherwise), all with the same number of rotors.
     """
 
     def __init__(self, vehicles: Sequence[Vehicle]):
         vs = list(vehicles)
         if not vs:
             raise ValueError("need at least one vehicle")
+        counts = {v.n_rotors for v in vs}
+        if len(counts) != 1:
+            raise ValueError(f"vehicles of one batch must have the same rotor count, got {sorted(counts)}")
         self.vehicles = vs
         self.n = len(vs)
+        self.n_rot = counts.pop()
         a = lambda f: np.array([f(v) for v in vs], dtype=float)  # noqa: E731
-        self.inv_m = 1.0 / a(lambda v: v.mass)
         self.g = a(lambda v: v.gravity)
-        I = a(lambda v: v.inertia)
-        self.Ix, self.Iy, self.Iz = I[:, 0], I[:, 1], I[:, 2]
-        self.KT = a(lambda v: v.K_T)
-        pos = a(lambda v: v.rotor_positions)
-        self.rx = [pos[:, i, 0] for i in range(4)]
-        self.ry = [pos[:, i, 1] for i in range(4)]
-        ys = a(lambda v: v.yaw_sign * v.K_Q)
-        self.kq = [ys[:, i] for i in range(4)]
         tau = a(lambda v: v.tau)
         self.inv_tau = np.where(tau > 0, 1.0 / np.where(tau > 0, tau, 1.0), np.inf)
-        drag = a(lambda v: v.drag) * self.inv_m[:, None]
-        self.dx, self.dy, self.dz = drag[:, 0], drag[:, 1], drag[:, 2]
-        self.has_drag = bool(np.any(drag != 0))
-        # motor chain, shapes (N, 4) / (N, 1)
+        self.E = np.ascontiguousarray(a(lambda v: v.effectiveness))
+        drag = a(lambda v: v.drag) / a(lambda v: v.mass)[:, None]
+        prm = np.empty((self.n, NPRM))
+        prm[:, 0] = 1.0 / a(lambda v: v.mass)
+        prm[:, 1] = self.g
+        prm[:, 2:5] = a(lambda v: v.inertia)
+        prm[:, 5:8] = drag
+        prm[:, 8] = np.where(np.isfinite(self.inv_tau), self.inv_tau, 0.0)
+        self.prm = prm
+        # motor chain, shapes (N, n_rot) / (N, 1)
         self.slope = a(lambda v: v.rpmv_slope)
         self.icpt = a(lambda v: v.rpmv_intercept)
         self.volt = a(lambda v: v.battery_voltage)[:, None]
@@ -148,17 +165,9 @@ class VehicleStack:
         self.dead = a(lambda v: v.dead_zone)[:, None]
         self.quant = a(lambda v: v.quantization)[:, None]
 
-    def scalar(self) -> "VehicleStack":
-        """Same parameters as Python floats (only for N = 1)."""
-        if self.n != 1:
-            raise ValueError("scalar() needs a single vehicle")
-        out = object.__new__(VehicleStack)
-        out.__dict__.update(self.__dict__)
-        for k in ("inv_m", "g", "Ix", "Iy", "Iz", "KT", "inv_tau", "dx", "dy", "dz"):
-            setattr(out, k, float(getattr(self, k)[0]))
-        for k in ("rx", "ry", "kq"):
-            setattr(out, k, [float(c[0]) for c in getattr(self, k)])
-        return out
+    def rows(self):
+        """(E (6, n_rot, N), prm (NPRM, N)): the constants laid out for the equations on numpy rows."""
+        return np.transpose(self.E, (1, 2, 0)), self.prm.T
 
 
 def stack_vehicles(vehicles: Vehicle | Sequence[Vehicle]) -> VehicleStack:
@@ -175,66 +184,32 @@ def stack_vehicles(vehicles: Vehicle | Sequence[Vehicle]) -> VehicleStack:
 
 
 # --------------------------------------------------------------------------- right-hand side
-def _deriv(s, w, p, sin, cos, wcmd=None):
-    """Component-wise state derivative.
+def state_derivative(x, omega, p: VehicleStack):
+    """dx/dt (12, B) of states x (12, B) under rotor speeds omega (n_rot, B) [rad/s] of the stack's rows.
 
-    ``s``: sequence of 12 (or 16 with motor speeds when ``wcmd`` is given) components; ``w``: 4
-    rotor speeds used for forces (the motor states when lagged); ``p``: VehicleStack or its scalar();
-    ``sin``/``cos``: math or numpy functions. Returns a list of 12 (or 16) derivatives.
+    The equations of :mod:`sim.plant.equations` on numpy rows (complex allowed). With one vehicle in
+    ``p`` its constants are broadcast over the B columns.
     """
-    U, V, W, P, Q, R, _X, _Y, _Z, ph, th, ps = s[:12]
-    w0, w1, w2, w3 = w
-    q0, q1, q2, q3 = w0 * w0, w1 * w1, w2 * w2, w3 * w3
-    KT = p.KT
-    thrust = KT * (q0 + q1 + q2 + q3)
-    rx, ry, kq = p.rx, p.ry, p.kq
-    Mx = -KT * (ry[0] * q0 + ry[1] * q1 + ry[2] * q2 + ry[3] * q3)
-    My = KT * (rx[0] * q0 + rx[1] * q1 + rx[2] * q2 + rx[3] * q3)
-    Mz = kq[0] * q0 + kq[1] * q1 + kq[2] * q2 + kq[3] * q3
-    sf, cf, st, ct, sp, cp = sin(ph), cos(ph), sin(th), cos(th), sin(ps), cos(ps)
-    g = p.g
-    # eq. 2.96 (F = [0, 0, -sum T] in FRD, gravity S g^I)
-    dU = -g * st + R * V - Q * W
-    dV = g * ct * sf + P * W - R * U
-    dW = -thrust * p.inv_m + g * ct * cf + Q * U - P * V
-    if p.has_drag:
-        dU = dU - p.dx * U
-        dV = dV - p.dy * V
-        dW = dW - p.dz * W
-    # eq. 2.94
-    Ix, Iy, Iz = p.Ix, p.Iy, p.Iz
-    dP = (Mx - (Iz - Iy) * Q * R) / Ix
-    dQ = (My - (Ix - Iz) * P * R) / Iy
-    dR = (Mz - (Iy - Ix) * P * Q) / Iz
-    # eq. 2.89: [X Y Z]' = S^T [U V W]'
-    s00, s01, s02 = ct * cp, ct * sp, -st
-    s10, s11, s12 = -cf * sp + sf * st * cp, cf * cp + sf * st * sp, sf * ct
-    s20, s21, s22 = sf * sp + cf * st * cp, -sf * cp + cf * st * sp, cf * ct
-    dX = s00 * U + s10 * V + s20 * W
-    dY = s01 * U + s11 * V + s21 * W
-    dZ = s02 * U + s12 * V + s22 * W
-    # eq. 2.92
-    qs = Q * sf + R * cf
-    dph = P + st / ct * qs
-    dth = Q * cf - R * sf
-    dps = qs / ct
-    out = [dU, dV, dW, dP, dQ, dR, dX, dY, dZ, dph, dth, dps]
-    if wcmd is not None:
-        it = p.inv_tau
-        out += [(wcmd[0] - w0) * it, (wcmd[1] - w1) * it, (wcmd[2] - w2) * it, (wcmd[3] - w3) * it]
-    return out
+    E, prm = p.rows()
+    if p.n == 1:
+        E, prm = E[..., 0], prm[:, 0]
+    F = [None] * 6
+    out = [None] * 12
+    equations.rotor_wrench(omega, E, p.n_rot, F)
+    equations.rigid_body(x, F, prm, out)
+    return np.stack(np.broadcast_arrays(*out), axis=0)
 
 
 def dynamics(x, omega, vehicle: Vehicle | VehicleStack) -> np.ndarray:
-    """State derivative f(x, omega) of the nonlinear model (eqs. 2.89-2.96).
+    """State derivative f(x, omega) of the nonlinear model (eqs. 2.89-2.96, :mod:`sim.plant.equations`).
 
     Parameters
     ----------
     x : array_like (..., 12)
         States [U, V, W, P, Q, R, X, Y, Z, phi, theta, psi] (SI). Complex input is allowed
         (complex-step differentiation).
-    omega : array_like (..., 4)
-        Rotor speeds [rad/s].
+    omega : array_like (..., N)
+        Rotor speeds [rad/s], one per rotor of the vehicle.
     vehicle : Vehicle or VehicleStack
         One vehicle (broadcast over the batch) or a stack whose N matches the leading axis.
 
@@ -243,30 +218,27 @@ def dynamics(x, omega, vehicle: Vehicle | VehicleStack) -> np.ndarray:
     ndarray (..., 12)
         dx/dt in SI units.
     """
-    p = vehicle if isinstance(vehicle, VehicleStack) else stack_vehicles(vehicle).scalar()
+    p = vehicle if isinstance(vehicle, VehicleStack) else stack_vehicles(vehicle)
     x = np.asarray(x)
     omega = np.asarray(omega)
-    comps = [x[..., i] for i in range(12)]
-    w = [omega[..., i] for i in range(4)]
-    d = _deriv(comps, w, p, np.sin, np.cos)
-    return np.stack(np.broadcast_arrays(*d), axis=-1)
+    xr = np.moveaxis(x, -1, 0)
+    wr = np.moveaxis(omega, -1, 0)
+    return np.moveaxis(state_derivative(xr, wr, p), 0, -1)
 
 
 def rotor_forces(omega, vehicle: Vehicle):
-    """Thrusts T_i [N] and body moments [Mx, My, Mz] [N m] for rotor speeds omega (..., 4).
+    """Thrusts T_i [N] and body moments [Mx, My, Mz] [N m] for rotor speeds omega (..., N).
 
     Parameters
     ----------
-    omega : (..., 4) array_like
+    omega : (..., N) array_like
         Rotor speeds [rad/s].
     vehicle : Vehicle
-        Source of K_T, K_Q, the rotor positions and the spin signs.
+        Source of the effectiveness matrix (:attr:`Vehicle.effectiveness`).
     """
     omega = np.asarray(omega, dtype=float)
     T = vehicle.K_T * omega ** 2
-    pos = vehicle.rotor_positions
-    M = np.stack([-(T * pos[:, 1]).sum(-1), (T * pos[:, 0]).sum(-1),
-                  (vehicle.yaw_sign * vehicle.K_Q * omega ** 2).sum(-1)], axis=-1)
+    M = (omega ** 2) @ vehicle.effectiveness[3:].T
     return T, M
 
 
@@ -329,10 +301,11 @@ def motor_command(pwm, vehicle: Vehicle | VehicleStack, options: MotorOptions = 
 def hover_trim(vehicle: Vehicle, z: float = -1.0) -> Trim:
     """Hover equilibrium at NED height ``z`` [m] (default -1 m, thesis X0).
 
-    The thrusts solve sum(T) = m g, Mx = My = Mz = 0. For the ALIV3 layout these four equations
-    have rank 3 (Mz is a combination of Mx and My), so the minimum-norm solution is taken:
-    equal thrusts, omega0 = sqrt(m g / (4 K_T)) (about 577.0 rad/s with the thesis values).
-    PWM0 inverts each motor's RPM/V line (about 1632.4, 1655.1, 1617.0, 1632.9 us).
+    The thrusts solve Fz = -m g, Mx = My = Mz = 0 on the effectiveness matrix
+    (:func:`sim.plant.allocation.hover_thrusts`): unique when the four constraints have rank N,
+    else the least-norm solution (for the ALIV3 they have rank 3 — Mz is a combination of Mx and My —
+    and it gives equal thrusts, omega0 = sqrt(m g / (4 K_T)), about 577.0 rad/s with the thesis
+    values). PWM0 inverts each motor's RPM/V line (about 1632.4, 1655.1, 1617.0, 1632.9 us).
 
     Parameters
     ----------
@@ -344,18 +317,37 @@ def hover_trim(vehicle: Vehicle, z: float = -1.0) -> Trim:
     Returns
     -------
     Trim
-        ``x`` (12,), ``omega`` (4,) [rad/s], ``pwm`` (4,) [us], ``thrust`` (4,) [N].
+        ``x`` (12,), ``omega`` (N,) [rad/s], ``pwm`` (N,) [us], ``thrust`` (N,) [N].
     """
     v = vehicle
-    pos = v.rotor_positions
-    M = np.vstack([np.ones(4), -pos[:, 1], pos[:, 0], v.yaw_sign * v.K_Q / v.K_T])
-    rhs = np.array([v.mass * v.gravity, 0.0, 0.0, 0.0])
-    T = np.linalg.pinv(M) @ rhs
-    if np.abs(M @ T - rhs).max() > 1e-9 * rhs[0] or np.any(T <= 0):
-        raise TrimError("no hover trim with positive thrusts for this rotor layout (the rotors cannot "
-                        "balance the weight without a moment)")
+    sol = hover_thrusts(v.effectiveness, v.K_T, v.mass * v.gravity)
+    if not sol.balanced or not sol.positive:
+        bad = [i for i, T in zip(v.rotor_ids, sol.thrust) if T <= 0]
+        why = (f"rotor(s) {', '.join(bad)} would have to pull" if sol.balanced else
+               "the rotors cannot balance the weight without a moment")
+        raise TrimError(f"no hover trim with positive thrusts for this rotor layout ({why})")
+    T = sol.thrust
     omega = np.sqrt(T / v.K_T)
     pwm = (omega / v.battery_voltage - v.rpmv_intercept) / v.rpmv_slope
     x = np.zeros(12)
     x[8] = z
     return Trim(x=x, omega=omega, pwm=pwm, thrust=T)
+
+
+def trim_limits(vehicle: Vehicle, trim: Trim) -> list[str]:
+    """Rotors whose trim PWM lies outside [dead_zone, pwm_max] [us], as sentences (empty: all inside).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Source of the dead zone and pwm_max [us].
+    trim : Trim
+        From :func:`hover_trim`.
+    """
+    out = []
+    for rid, u in zip(vehicle.rotor_ids, trim.pwm):
+        if not u >= vehicle.dead_zone:
+            out.append(f"rotor {rid}: hover PWM {u:.0f} us below the dead zone {vehicle.dead_zone:.0f} us")
+        elif not u <= vehicle.pwm_max:
+            out.append(f"rotor {rid}: hover PWM {u:.0f} us above pwm_max {vehicle.pwm_max:.0f} us")
+    return out

@@ -27,9 +27,8 @@ from typing import Any, Mapping
 import numpy as np
 
 __all__ = ["Vehicle", "ParamsError", "Quantities", "load_params", "read_quantities", "uncertainty_sources",
-           "si_unit", "SI_UNITS", "NOISE_SETS", "SPINS", "spin_yaw_sign"]
+           "si_unit", "SI_UNITS", "NOISE_SETS", "SPINS", "spin_yaw_sign", "motor_ids"]
 
-MOTOR_KEYS = ("1", "2", "3", "4")
 NOISE_SETS = ("theoretical", "motors_off", "motors_on")
 
 #: Rotor spin labels: the propeller's sense of rotation SEEN FROM ABOVE the vehicle, as a person
@@ -82,7 +81,8 @@ SI_UNITS: dict[str, str] = {
     "vehicle.tilt.phi_range": "rad", "vehicle.tilt.servo.model": "", "vehicle.tilt.servo.rate_limit": "rad/s",
     "vehicle.tilt.servo.time_constant": "s", "vehicle.tilt.servo.travel": "rad", "vehicle.tilt.servo.quantum": "rad",
     "vehicle.tilt.servo.supply_voltage": "V", "vehicle.tilt.servo.stall_torque": "N*m",
-    "motors.*.position": "m", "motors.*.spin": "", "motors.*.hover_pwm": "us",
+    "motors.*.position": "m", "motors.*.spin": "", "motors.*.hover_pwm": "us", "motors.*.thrust_axis": "1",
+    "motors.*.hover_thrust": "N", "motors.*.hover_omega": "rad/s",
     "motors.*.rpm_per_volt.slope": "rad/s/(V*us)", "motors.*.rpm_per_volt.intercept": "rad/s/V",
     "motors.*.rpm_per_volt.residual_std": "rad/s/V", "motors.*.rpm_per_volt.r2": "1",
     "motors.*.rpm_per_volt.cov_slope_intercept": "(rad/s/V)^2/us", "motors.*.rpm_per_volt.fit_range": "us",
@@ -208,6 +208,18 @@ class Quantities:
         return v
 
 
+def motor_ids(keys) -> tuple[str, ...]:
+    """The rotor ids ``<i>`` of the dotted keys ``motors.<i>.*`` in ``keys``, numeric ones in numeric order.
+
+    Parameters
+    ----------
+    keys : iterable of str
+        Dotted params.yaml keys (e.g. ``Quantities.values``).
+    """
+    ids = {k.split(".")[1] for k in keys if k.startswith("motors.") and k.count(".") >= 2}
+    return tuple(sorted(ids, key=lambda s: (0, int(s), "") if s.isdigit() else (1, 0, s)))
+
+
 def read_quantities(tree: Mapping) -> Quantities:
     """Read every quantity leaf of :data:`SI_UNITS` from a parsed params.yaml, unit-checked.
 
@@ -293,21 +305,21 @@ class Vehicle:
     tau, tau_assumed : float, bool
         First-order motor time constant [s]; ``tau_assumed`` is True when the file marks it assumed
         (the thesis does not identify it).
-    rotor_positions : ndarray (4, 3)
-        Rotor hubs in body FRD [m].
+    rotor_positions : ndarray (N, 3)
+        Rotor hubs in body FRD [m], one row per rotor of ``rotor_ids``.
     spin : tuple of str
         'ccw' or 'cw' SEEN FROM ABOVE (the physical sense of rotation); ``yaw_sign`` is the sign of the
         reaction torque about body z down, +1 for ccw, -1 for cw (:func:`spin_yaw_sign`;
         Mz = sum yaw_sign*Q_i). The ALIV3's rotors 1, 4 turn cw and 2, 3 ccw, which gives the thesis's
         Mz = -Q1 + Q2 + Q3 - Q4 (eq. 2.8; its labels are the other way, docs/thesis_errata.md E23).
-    rpmv_slope, rpmv_intercept : ndarray (4,)
+    rpmv_slope, rpmv_intercept : ndarray (N,)
         Motor lines w/V = slope*PWM + intercept in rad/s/(V us) and rad/s/V (params.yaml's
         ``motors.<i>.rpm_per_volt``, stored in these units).
     battery_voltage : float
         Constant battery voltage used by the lines [V] (nominal 11.1 V).
     pwm_min, pwm_max, dead_zone, quantization : float
         PWM saturation limits, PWM below which the rotor does not turn, quantiser step [us].
-    hover_pwm : ndarray (4,) or None
+    hover_pwm : ndarray (N,) or None
         Identified hover PWM from the file [us] (informative; the trim is recomputed by the model).
     sample_rate : float
         Sensor sample rate [Hz].
@@ -325,8 +337,12 @@ class Vehicle:
         Assumptions and fallbacks taken while reading the file.
     source : str
         Path of the file, or '<dict>'.
+    rotor_ids : tuple of str
+        params.yaml's motor ids in the order of the rotor arrays (``("1", "2", "3", "4")`` by default).
+    thrust_axes : ndarray (N, 3) or None
+        Unit thrust axes of the untilted rotors in body FRD (None: every rotor pushes along -z).
     tilt : sim.plant.swivel.TiltGeometry or None
-        Swivel-arm geometry from params.yaml ``vehicle.tilt`` (None: none in the file; :mod:`sim.tilt.model`'s defaults).
+        Swivel-arm geometry from params.yaml ``vehicle.tilt`` (None: the vehicle has no tilting rotors).
     servo : sim.plant.servo.ServoModel or None
         Tilt servo from ``vehicle.tilt.servo`` (None: :data:`sim.plant.servo.FUTABA_S3003` is used).
     tilt_assumed : tuple of str
@@ -364,6 +380,8 @@ class Vehicle:
     tilt: Any = None
     servo: Any = None
     tilt_assumed: tuple = ()
+    rotor_ids: tuple = ()
+    thrust_axes: Any = None
 
     def __post_init__(self):
         for name in ("inertia", "rotor_positions", "rpmv_slope", "rpmv_intercept",
@@ -371,8 +389,22 @@ class Vehicle:
             object.__setattr__(self, name, _ro(getattr(self, name)))
         if self.hover_pwm is not None:
             object.__setattr__(self, "hover_pwm", _ro(self.hover_pwm))
-        if self.rotor_positions.shape != (4, 3):
-            raise ParamsError("rotor_positions must be (4, 3)")
+        n = self.rotor_positions.shape[0] if self.rotor_positions.ndim == 2 else 0
+        if n < 1 or self.rotor_positions.shape != (n, 3):
+            raise ParamsError(f"rotor_positions must be (N, 3), got {self.rotor_positions.shape}")
+        if not self.rotor_ids:
+            object.__setattr__(self, "rotor_ids", tuple(str(i + 1) for i in range(n)))
+        for name, arr in (("spin", self.spin), ("rotor_ids", self.rotor_ids), ("rpmv_slope", self.rpmv_slope),
+                          ("rpmv_intercept", self.rpmv_intercept)) + ((("hover_pwm", self.hover_pwm),)
+                                                                      if self.hover_pwm is not None else ()):
+            if len(arr) != n:
+                raise ParamsError(f"{name} has {len(arr)} entries for {n} rotors")
+        if self.thrust_axes is not None:
+            ax = np.array(self.thrust_axes, dtype=float)
+            norm = np.linalg.norm(ax, axis=1) if ax.shape == (n, 3) else np.zeros(1)
+            if ax.shape != (n, 3) or np.any(norm <= 0):
+                raise ParamsError(f"thrust_axes must be (N, 3) non-zero vectors, got {ax.shape}")
+            object.__setattr__(self, "thrust_axes", _ro(ax / norm[:, None]))
         for s in self.spin:
             spin_yaw_sign(s)                                   # raises on anything but ccw / cw
         if self.mass <= 0 or np.any(self.inertia <= 0) or self.K_T <= 0 or self.K_Q <= 0:
@@ -388,6 +420,25 @@ class Vehicle:
         """Reaction-torque sign about body z down per rotor (:func:`spin_yaw_sign`: +1 ccw, -1 cw seen
         from above): Mz = sum(yaw_sign * K_Q * w^2)."""
         return np.array([spin_yaw_sign(s) for s in self.spin])
+
+    @property
+    def n_rotors(self) -> int:
+        """Number of rotors N."""
+        return int(self.rotor_positions.shape[0])
+
+    @property
+    def axes(self) -> np.ndarray:
+        """Unit thrust axes (N, 3) in body FRD (``thrust_axes``, else every rotor along -z)."""
+        if self.thrust_axes is not None:
+            return self.thrust_axes
+        return np.tile(np.array([0.0, 0.0, -1.0]), (self.n_rotors, 1))
+
+    @property
+    def effectiveness(self) -> np.ndarray:
+        """Effectiveness matrix E (6, N): body wrench [N, N m] = E @ omega^2 (:mod:`sim.plant.allocation`)."""
+        from sim.plant.allocation import effectiveness
+
+        return effectiveness(self.rotor_positions, self.yaw_sign, self.K_T, self.K_Q, self.thrust_axes)
 
     @property
     def omega_per_pwm(self) -> np.ndarray:
@@ -446,8 +497,11 @@ class Vehicle:
         dead = q.get("actuator.dead_zone", pwm_min)
         quant = q.get("actuator.quantization", 0.0)
 
-        pos, spin, slope, icpt, hover = [], [], [], [], []
-        for k in MOTOR_KEYS:
+        pos, spin, slope, icpt, hover, axes = [], [], [], [], [], []
+        ids = motor_ids(q.values)
+        if not ids:
+            raise ParamsError("params.yaml: missing key 'motors' (no rotor)", "motors")
+        for k in ids:
             base = f"motors.{k}"
             pos.append(q.need(f"{base}.position", shape=(3,)))
             s = str(q.need(f"{base}.spin")).strip().lower()
@@ -462,7 +516,9 @@ class Vehicle:
             slope.append(q.need(f"{base}.rpm_per_volt.slope"))
             icpt.append(q.need(f"{base}.rpm_per_volt.intercept"))
             hover.append(q.get(f"{base}.hover_pwm", np.nan))
+            axes.append(q.get(f"{base}.thrust_axis", None))
         hover_arr = None if np.all(np.isnan(hover)) else np.array(hover)
+        thrust_axes = _thrust_axes(q, ids, axes)
 
         fs = q.need("sensors.sample_rate")
         r_acc = q.need("sensors.accelerometer.position", shape=(3,))
@@ -481,7 +537,7 @@ class Vehicle:
                 if psd[ns][sensor] is None:
                     psd[ns][sensor] = psd[have[0]][sensor]
                     notes.append(f"no '{ns}' noise power for {key}: '{have[0]}' value used")
-        tilt, servo, tilt_assumed = _tilt_from(q, notes)
+        tilt, servo, tilt_assumed = _tilt_from(q, notes, ids)
         bias_rw = q.get("sensors.gyroscope.bias_random_walk")
         if bias_rw is None:
             bias_rw = 1.0e-4
@@ -493,14 +549,29 @@ class Vehicle:
                    pwm_min=pwm_min, pwm_max=pwm_max, dead_zone=dead, quantization=quant,
                    hover_pwm=hover_arr, sample_rate=fs, accel_position=r_acc, gyro_position=r_gyr,
                    noise_psd=psd, gyro_bias_rw=float(bias_rw), drag=drag, notes=tuple(notes),
-                   source=source, tilt=tilt, servo=servo, tilt_assumed=tilt_assumed)
+                   source=source, tilt=tilt, servo=servo, tilt_assumed=tilt_assumed, rotor_ids=ids,
+                   thrust_axes=thrust_axes)
+
+
+def _thrust_axes(q: Quantities, ids, axes: list):
+    """(N, 3) unit thrust axes from ``motors.<i>.thrust_axis`` (None when no rotor has one; -z for the rest)."""
+    if all(a is None for a in axes):
+        return None
+    out = []
+    for k, a in zip(ids, axes):
+        key = f"motors.{k}.thrust_axis"
+        v = np.array([0.0, 0.0, -1.0]) if a is None else np.asarray(q.need(key, shape=(3,)), float)
+        if not np.linalg.norm(v) > 0:
+            raise ParamsError(f"params.yaml: key '{key}' is the zero vector", key)
+        out.append(v)
+    return np.array(out)
 
 
 TILT_KEYS = ("tilted_rotors", "hub_offset", "theta_range", "phi_range")
 SERVO_KEYS = ("model", "rate_limit", "time_constant", "travel", "quantum", "supply_voltage", "stall_torque")
 
 
-def _tilt_from(q: Quantities, notes: list):
+def _tilt_from(q: Quantities, notes: list, ids=("1", "2", "3", "4")):
     """``(TiltGeometry | None, ServoModel | None, assumed keys)`` from ``vehicle.tilt`` (SI).
 
     Keys the block lacks keep :class:`sim.plant.swivel.TiltGeometry`'s and :data:`sim.plant.servo.FUTABA_S3003`'s
@@ -523,10 +594,11 @@ def _tilt_from(q: Quantities, notes: list):
         want = (2,) if k != "hub_offset" else (3,)
         v = q.need(key, shape=None if k == "tilted_rotors" else want)
         if k == "tilted_rotors":
-            ids = [int(round(float(x))) for x in np.atleast_1d(v)]
-            if len(ids) != 2 or any(i not in (1, 2, 3, 4) for i in ids):
-                raise ParamsError(f"params.yaml: key '{key}' must list two rotor ids of 1..4, got {ids}", key)
-            kw["tilted"] = tuple(i - 1 for i in ids)
+            tilted = [str(int(round(float(x)))) for x in np.atleast_1d(v)]
+            if len(tilted) != 2 or any(i not in ids for i in tilted):
+                raise ParamsError(f"params.yaml: key '{key}' must list two rotor ids of {', '.join(ids)}, "
+                                  f"got {tilted}", key)
+            kw["tilted"] = tuple(ids.index(i) for i in tilted)
         elif k == "hub_offset":
             kw[k] = tuple(float(x) for x in v)
         else:
@@ -637,6 +709,12 @@ def _sd(leaf) -> float | None:
     return None
 
 
+def _motor_leaf_keys(tree: Mapping) -> list[str]:
+    """Dotted ``motors.<i>.position`` keys of the tree (enough for :func:`motor_ids`)."""
+    motors = tree.get("motors") if isinstance(tree, Mapping) else None
+    return [f"motors.{k}.position" for k in motors] if isinstance(motors, Mapping) else []
+
+
 def uncertainty_sources(tree: Mapping, noise: str = "motors_on", noise_rel_sd: float = 0.10) -> dict:
     """Relative standard deviations found in a params.yaml mapping.
 
@@ -653,7 +731,7 @@ def uncertainty_sources(tree: Mapping, noise: str = "motors_on", noise_rel_sd: f
     -------
     dict
         ``{name: rel_sd}`` [1] for mass, Ixx/Iyy/Izz, K_T, K_Q (else the relative sd of C_T, C_P),
-        slope_i, intercept_i (i = 1..4) and the noise powers ``noise_<sensor>_<axis>`` (relative sd
+        slope_i, intercept_i (i = each motor id) and the noise powers ``noise_<sensor>_<axis>`` (relative sd
         of the power); absent sources are left out. The sd of a leaf is its ``stderr``, else its
         ``ci95`` half-width / 1.96.
 
@@ -683,7 +761,7 @@ def uncertainty_sources(tree: Mapping, noise: str = "motors_on", noise_rel_sd: f
         r = rel(path) or rel(alt)
         if r:
             out[name] = r
-    for i in MOTOR_KEYS:
+    for i in motor_ids(_motor_leaf_keys(tree)):
         for part in ("slope", "intercept"):
             r = rel(f"motors.{i}.rpm_per_volt.{part}")
             if r:

@@ -253,8 +253,8 @@ def run_tilt_scenario(design: TiltDesign, name: str, seed: int = 0, duration: fl
     Returns
     -------
     dict
-        ``t`` (k,) [s], ``x`` (k, 12), ``x_ref`` (k, 12), ``x_hat`` (k, 12) (or None), ``u`` (k, 8)
-        commands [us, rad], ``tilt`` (k, 4) servo outputs [rad], ``omega`` (k, 4) [rad/s].
+        ``t`` (k,) [s], ``x`` (k, 12), ``x_ref`` (k, 12), ``x_hat`` (k, 12) (or None), ``u`` (k, N + 4)
+        commands [us, rad], ``tilt`` (k, 4) servo outputs [rad], ``omega`` (k, N) [rad/s].
     """
     ref_fn, dur, noisy, par, offset = SCENARIOS[name]
     dur = dur if duration is None else duration
@@ -278,8 +278,9 @@ def run_tilt_scenario(design: TiltDesign, name: str, seed: int = 0, duration: fl
         if noisy else None
     gps = GPSReceiver(design.gps, np.random.SeedSequence([seed, 1])) if noisy else None
     gps_every = max(1, int(round(1.0 / (design.gps.rate * s.Ts))))
-    X, XH, Uc, A_, W_ = (np.empty((n, 12)), np.empty((n, 12)), np.empty((n, 8)), np.empty((n, 4)),
-                         np.empty((n, 4)))
+    nr = v.n_rotors
+    X, XH, Uc, A_, W_ = (np.empty((n, 12)), np.empty((n, 12)), np.empty((n, nr + 4)), np.empty((n, 4)),
+                         np.empty((n, nr)))
     u_prev = design.lin.u0.copy()
     xhat = x.copy() if not noisy else x0.copy()
     y = np.zeros(16)
@@ -295,10 +296,10 @@ def run_tilt_scenario(design: TiltDesign, name: str, seed: int = 0, duration: fl
         else:
             xhat = x
         u = design.lin.u0 - design.K @ _error(xhat, xr[k])
-        wcmd = motor_command(u[:4], stack, s.motor)
-        acmd = servo_command(u[4:], servo, lo, hi)
+        wcmd = motor_command(u[:nr], stack, s.motor)
+        acmd = servo_command(u[nr:], servo, lo, hi)
         X[k], XH[k], Uc[k], A_[k], W_[k] = x, xhat, u, a, w
-        u_prev = np.concatenate([u[:4], acmd])
+        u_prev = np.concatenate([u[:nr], acmd])
         if k == n - 1:
             break
         wl, al = wcmd.tolist(), acmd.tolist()
@@ -339,7 +340,7 @@ def _rk4(model, x, w, a, wcmd, acmd, h, tau, tau_s, rate):
     """One RK4 step of [x, omega, tilt] (motor lag ``tau``, servo lag ``tau_s`` with rate limit)."""
     def f(x_, w_, a_):
         dx = model.f_scalar(x_, w_, a_)
-        dw = [(c - wi) / tau for c, wi in zip(wcmd, w_)] if tau > 0 else [0.0] * 4
+        dw = [(c - wi) / tau for c, wi in zip(wcmd, w_)] if tau > 0 else [0.0] * len(w_)
         da = [max(-rate, min(rate, (c - ai) / tau_s)) for c, ai in zip(acmd, a_)]
         return dx, dw, da
 

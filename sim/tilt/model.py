@@ -36,8 +36,8 @@ import numpy as np
 
 from sim.plant.gps import gps_output
 from sim.control.linearize import OUTPUT_NAMES, OUTPUT_UNITS, LinearModel
-from sim.plant.model import INPUT_NAMES, STATE_NAMES, dynamics as _rotor_free_base, hover_trim, omega_line, \
-    stack_vehicles
+from sim.plant.equations import rigid_body
+from sim.plant.model import STATE_NAMES, hover_trim, input_names, omega_line, stack_vehicles
 from sim.plant.params import Vehicle
 from sim.plant.sensors import measure
 from sim.plant.swivel import TiltGeometry
@@ -48,7 +48,7 @@ __all__ = ["TiltGeometry", "geometry_of", "servo_of", "TILT_NAMES", "TILT_INPUT_
            "TRIM_DEFAULTS"]
 
 TILT_NAMES = ("theta2", "phi2", "theta4", "phi4")
-TILT_INPUT_NAMES = INPUT_NAMES + TILT_NAMES
+TILT_INPUT_NAMES = ("PWM1", "PWM2", "PWM3", "PWM4") + TILT_NAMES
 GPS_NAMES = ("X_gps", "Y_gps", "Z_gps", "VN_gps", "VE_gps", "VD_gps")
 TILT_OUTPUT_NAMES = OUTPUT_NAMES + GPS_NAMES
 TILT_OUTPUT_UNITS = OUTPUT_UNITS + ("m",) * 3 + ("m/s",) * 3
@@ -84,16 +84,59 @@ def servo_of(vehicle: Vehicle, servo=None):
     return servo or getattr(vehicle, "servo", None) or FUTABA_S3003
 
 
+def _wrench(w, a, c, sin, cos):
+    """Body force [N] and moment [N m] (two lists of 3) of the N rotors, tilt included.
+
+    ``w``: N rotor speeds [rad/s], ``a``: the 4 tilts [theta, phi of the first tilted rotor, theta, phi
+    of the second] [rad] (floats, numpy arrays or complex: the one source of :func:`rotor_wrench` and
+    :meth:`TiltModel.f_scalar`); ``c``: :func:`_consts`; ``sin``/``cos``: math's or numpy's.
+    """
+    pos, ys, KT, h, tilted, reaction, sgn = c
+    F = [0.0, 0.0, 0.0]
+    M = [0.0, 0.0, 0.0]
+    for i in range(len(pos)):
+        Ti, Qi = KT * w[i] * w[i], ys[i] * w[i] * w[i]                 # T_i, s_i Q_i
+        px, py, pz = pos[i]
+        if i in tilted:
+            k = tilted.index(i)
+            th, ph = sgn * a[2 * k], sgn * a[2 * k + 1]
+            st, ct, sf, cf = sin(th), cos(th), sin(ph), cos(ph)
+            d = (-st * cf, sf, -ct * cf)
+            # hub r = p + R h with R = Ry(th) Rx(ph)
+            r = (px + ct * h[0] + st * sf * h[1] + st * cf * h[2],
+                 py + cf * h[1] - sf * h[2],
+                 pz - st * h[0] + ct * sf * h[1] + ct * cf * h[2])
+            q = d if reaction else (0.0, 0.0, -1.0)
+        else:
+            d = (0.0, 0.0, -1.0)
+            r = (px, py, pz)
+            q = d
+        f = (Ti * d[0], Ti * d[1], Ti * d[2])
+        F = [F[0] + f[0], F[1] + f[1], F[2] + f[2]]
+        M = [M[0] + r[1] * f[2] - r[2] * f[1] - Qi * q[0],
+             M[1] + r[2] * f[0] - r[0] * f[2] - Qi * q[1],
+             M[2] + r[0] * f[1] - r[1] * f[0] - Qi * q[2]]
+    return F, M
+
+
+def _consts(vehicle: Vehicle, geom: TiltGeometry, tilt_reaction: bool = True, sign: float = 1.0) -> tuple:
+    """The constants :func:`_wrench` reads, as Python floats."""
+    pos = [tuple(float(v) for v in p) for p in vehicle.rotor_positions]
+    ys = [float(s) * vehicle.K_Q for s in vehicle.yaw_sign]
+    return (pos, ys, float(vehicle.K_T), tuple(float(v) for v in geom.hub_offset), tuple(geom.tilted),
+            bool(tilt_reaction), float(sign))
+
+
 def rotor_wrench(omega, tilt, vehicle: Vehicle, geom: TiltGeometry | None = None,
                  tilt_reaction: bool = True, sign: float = 1.0):
-    """Body force [N] and moment [N m] of the four rotors, tilt included (complex-safe, batched).
+    """Body force [N] and moment [N m] of the N rotors, tilt included (complex-safe, batched).
 
     Parameters
     ----------
-    omega : array_like (..., 4)
+    omega : array_like (..., N)
         Rotor speeds [rad/s].
     tilt : array_like (..., 4)
-        [theta2, phi2, theta4, phi4] [rad].
+        [theta, phi] of the two tilted rotors [rad] (the ALIV3: [theta2, phi2, theta4, phi4]).
     vehicle : Vehicle
     geom : TiltGeometry, optional
         Default: the vehicle's (:func:`geometry_of`).
@@ -107,42 +150,16 @@ def rotor_wrench(omega, tilt, vehicle: Vehicle, geom: TiltGeometry | None = None
     """
     geom = geometry_of(vehicle, geom)
     omega = np.asarray(omega)
-    tilt = sign * np.asarray(tilt)
-    T = vehicle.K_T * omega ** 2
-    Qr = (vehicle.yaw_sign * vehicle.K_Q) * omega ** 2            # s_i Q_i
-    pos = vehicle.rotor_positions
-    h = np.asarray(geom.hub_offset, float)
-    F = [0.0, 0.0, 0.0]
-    M = [0.0, 0.0, 0.0]
-    k = 0
-    for i in range(4):
-        Ti, Qi = T[..., i], Qr[..., i]
-        if i in geom.tilted:
-            th, ph = tilt[..., 2 * k], tilt[..., 2 * k + 1]
-            k += 1
-            st, ct, sf, cf = np.sin(th), np.cos(th), np.sin(ph), np.cos(ph)
-            d = (-st * cf, sf, -ct * cf)
-            # R = Ry(th) Rx(ph)
-            r = (pos[i, 0] + ct * h[0] + st * sf * h[1] + st * cf * h[2],
-                 pos[i, 1] + cf * h[1] - sf * h[2],
-                 pos[i, 2] - st * h[0] + ct * sf * h[1] + ct * cf * h[2])
-            q = d if tilt_reaction else (0.0, 0.0, -1.0)
-        else:
-            d = (0.0, 0.0, -1.0)
-            r = (pos[i, 0], pos[i, 1], pos[i, 2])
-            q = d
-        f = (Ti * d[0], Ti * d[1], Ti * d[2])
-        F = [F[0] + f[0], F[1] + f[1], F[2] + f[2]]
-        M = [M[0] + r[1] * f[2] - r[2] * f[1] - Qi * q[0],
-             M[1] + r[2] * f[0] - r[0] * f[2] - Qi * q[1],
-             M[2] + r[0] * f[1] - r[1] * f[0] - Qi * q[2]]
+    tilt = np.asarray(tilt)
+    F, M = _wrench([omega[..., i] for i in range(omega.shape[-1])], [tilt[..., k] for k in range(4)],
+                   _consts(vehicle, geom, tilt_reaction, sign), np.sin, np.cos)
     F = np.stack(np.broadcast_arrays(*F), axis=-1)
     M = np.stack(np.broadcast_arrays(*M), axis=-1)
     return F, M
 
 
 class TiltModel:
-    """The 12-state rigid body of :mod:`sim.plant.model` driven by tilted rotors.
+    """The 12-state rigid body of :mod:`sim.plant.equations` driven by tilted rotors.
 
     Parameters
     ----------
@@ -159,78 +176,26 @@ class TiltModel:
         self.geom = geometry_of(vehicle, geom)
         self.tilt_reaction = tilt_reaction
         self.sign = sign
-        self._stack = stack_vehicles(vehicle).scalar()
-        self._inv_m = 1.0 / vehicle.mass
-        self._inv_I = 1.0 / np.asarray(vehicle.inertia, float)
+        self._c = _consts(vehicle, self.geom, tilt_reaction, sign)
+        p = stack_vehicles(vehicle)
+        self._prm = p.prm[0]
+        self._prm_list = [float(v) for v in p.prm[0]]
 
     def f(self, x, omega, tilt) -> np.ndarray:
-        """dx/dt (..., 12) for states x (..., 12), rotor speeds [rad/s] (..., 4), tilts [rad] (..., 4)."""
+        """dx/dt (..., 12) for states x (..., 12), rotor speeds [rad/s] (..., N), tilts [rad] (..., 4)."""
         x = np.asarray(x)
-        zero = np.zeros(np.shape(x)[:-1] + (4,))
-        base = _rotor_free_base(x, zero, self._stack)               # gravity, inertial terms, kinematics
         F, M = rotor_wrench(omega, tilt, self.vehicle, self.geom, self.tilt_reaction, self.sign)
-        out = base.astype(np.result_type(base, F, M), copy=True)
-        out[..., 0:3] += F * self._inv_m
-        out[..., 3:6] += M * self._inv_I
-        return out
-
+        wrench = [F[..., k] for k in range(3)] + [M[..., k] for k in range(3)]
+        out = [None] * 12
+        rigid_body([x[..., k] for k in range(12)], wrench, self._prm, out)
+        return np.stack(np.broadcast_arrays(*out), axis=-1)
 
     def f_scalar(self, x, omega, tilt) -> list:
-        """Fast dx/dt for one state (Python floats, ``math``): the same equations as :meth:`f`.
-
-        Used by the simulation loop; :meth:`f` (numpy, complex-safe) is the reference.
-        """
-        v, geom = self.vehicle, self.geom
-        if not hasattr(self, "_sc"):
-            pos = [tuple(float(c) for c in p) for p in v.rotor_positions]
-            ys = [float(s) * v.K_Q for s in v.yaw_sign]
-            self._sc = (pos, ys, float(v.K_T), tuple(float(c) for c in geom.hub_offset),
-                        float(v.gravity), [float(d) / v.mass for d in v.drag],
-                        [float(i) for i in v.inertia])
-        pos, ys, KT, h, g, drag, (Ix, Iy, Iz) = self._sc
-        U, V, W, P, Q, R, _X, _Y, _Z, ph, th, ps = x
-        Fx = Fy = Fz = Mx = My = Mz = 0.0
-        k = 0
-        sgn = self.sign
-        for i in range(4):
-            wi = omega[i]
-            Ti, Qi = KT * wi * wi, ys[i] * wi * wi
-            px, py, pz = pos[i]
-            if i in geom.tilted:
-                a, b = sgn * tilt[2 * k], sgn * tilt[2 * k + 1]
-                k += 1
-                sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
-                dx, dy, dz = -sa * cb, sb, -ca * cb
-                rx = px + ca * h[0] + sa * sb * h[1] + sa * cb * h[2]
-                ry = py + cb * h[1] - sb * h[2]
-                rz = pz - sa * h[0] + ca * sb * h[1] + ca * cb * h[2]
-                qx, qy, qz = (dx, dy, dz) if self.tilt_reaction else (0.0, 0.0, -1.0)
-            else:
-                dx, dy, dz = 0.0, 0.0, -1.0
-                rx, ry, rz = px, py, pz
-                qx, qy, qz = dx, dy, dz
-            fx, fy, fz = Ti * dx, Ti * dy, Ti * dz
-            Fx += fx
-            Fy += fy
-            Fz += fz
-            Mx += ry * fz - rz * fy - Qi * qx
-            My += rz * fx - rx * fz - Qi * qy
-            Mz += rx * fy - ry * fx - Qi * qz
-        sf, cf, st, ct, sp, cp = math.sin(ph), math.cos(ph), math.sin(th), math.cos(th), math.sin(ps), math.cos(ps)
-        im = 1.0 / v.mass
-        dU = Fx * im - g * st + R * V - Q * W - drag[0] * U
-        dV = Fy * im + g * ct * sf + P * W - R * U - drag[1] * V
-        dW = Fz * im + g * ct * cf + Q * U - P * V - drag[2] * W
-        dP = (Mx - (Iz - Iy) * Q * R) / Ix
-        dQ = (My - (Ix - Iz) * P * R) / Iy
-        dR = (Mz - (Iy - Ix) * P * Q) / Iz
-        s10, s20 = -cf * sp + sf * st * cp, sf * sp + cf * st * cp
-        s11, s21 = cf * cp + sf * st * sp, -sf * cp + cf * st * sp
-        dX = ct * cp * U + s10 * V + s20 * W
-        dY = ct * sp * U + s11 * V + s21 * W
-        dZ = -st * U + sf * ct * V + cf * ct * W
-        qs = Q * sf + R * cf
-        return [dU, dV, dW, dP, dQ, dR, dX, dY, dZ, P + st / ct * qs, Q * cf - R * sf, qs / ct]
+        """dx/dt of one state on Python floats: the same functions as :meth:`f` (``math`` trig)."""
+        F, M = _wrench(omega, tilt, self._c, math.sin, math.cos)
+        out = [0.0] * 12
+        rigid_body(x, F + M, self._prm_list, out)
+        return [float(v) for v in out]
 
 
 def tilt_dynamics(x, omega, tilt, vehicle: Vehicle, geom: TiltGeometry | None = None) -> np.ndarray:
@@ -300,8 +265,9 @@ def solve_trim(model: TiltModel, x, xdot_target, free_tilt=(), tied_tilt=(), fix
     target = np.asarray(xdot_target, float)[:6]
     base_tilt = np.zeros(4) if fixed_tilt is None else np.asarray(fixed_tilt, float).copy()
     free = list(free_tilt)
-    w_h = math.sqrt(v.mass * v.gravity / (4 * v.K_T))
-    z0 = np.concatenate([np.full(4, 1.0) if omega0 is None else np.asarray(omega0) / w_h,
+    n = v.n_rotors
+    w_h = math.sqrt(v.mass * v.gravity / (n * v.K_T))
+    z0 = np.concatenate([np.full(n, 1.0) if omega0 is None else np.asarray(omega0) / w_h,
                          np.zeros(len(free))])
     scale = np.array([1, 1, 1, v.inertia[0], v.inertia[1], v.inertia[2]]) / (v.gravity)
 
@@ -309,10 +275,10 @@ def solve_trim(model: TiltModel, x, xdot_target, free_tilt=(), tied_tilt=(), fix
 
     def unpack(z):
         a = base_tilt.copy()
-        a[free] = z[4:]
+        a[free] = z[n:]
         for j, k, c in tied_tilt:
             a[j] = c * a[k]
-        return z[:4] * w_h, a
+        return z[:n] * w_h, a
 
     def res(z):
         w, a = unpack(z)
@@ -330,8 +296,9 @@ def solve_trim(model: TiltModel, x, xdot_target, free_tilt=(), tied_tilt=(), fix
 def _f_h(model: TiltModel, X, U):
     """f and outputs h = [11 outputs of sim.control.linearize, GPS 6] for x (k, 12), u = [PWM, tilt] (k, 8)."""
     v = model.vehicle
-    w = omega_line(U[:, :4], stack_vehicles(v))
-    xdot = model.f(X, w, U[:, 4:])
+    n = v.n_rotors
+    w = omega_line(U[:, :n], stack_vehicles(v))
+    xdot = model.f(X, w, U[:, n:])
     m = measure(X, xdot, v.accel_position, v.gravity, v.sea_level_pressure, "thesis")
     y = np.concatenate([m["accel"], m["gyro"], m["mag"], m["baro_z"][:, None], X[:, 2:3],
                         gps_output(X)], axis=1)
@@ -364,12 +331,12 @@ def linearize_tilt(vehicle: Vehicle, geom: TiltGeometry | None = None, z: float 
     model = model or TiltModel(vehicle, geom)
     trim = hover_trim(vehicle, z)
     x0, u0 = trim.x, np.concatenate([trim.pwm, np.zeros(4)])
-    n, m = 12, 8
+    n, m = 12, vehicle.n_rotors + 4
     E = np.eye(n + m) * 1j * h
     fx, yx = _f_h(model, x0[None, :] + E[:, :n], u0[None, :] + E[:, n:])
     J, Jy = fx.imag.T / h, yx.imag.T / h
     return LinearModel(A=J[:, :n], B=J[:, n:], C=Jy[:, :n], D=Jy[:, n:], state_names=STATE_NAMES,
-                       input_names=TILT_INPUT_NAMES, output_names=TILT_OUTPUT_NAMES, x0=x0, u0=u0,
+                       input_names=input_names(vehicle) + TILT_NAMES, output_names=TILT_OUTPUT_NAMES, x0=x0, u0=u0,
                        omega0=trim.omega, method="complex-step")
 
 

@@ -64,11 +64,15 @@ def test_batch_equals_single_runs(veh, K6d):
     assert np.abs(b.x[0] - b.x[2]).max() > 1e-4
 
 
-def test_scalar_and_array_paths_agree(veh, K6d):
+def test_compiled_and_numpy_engines_agree(veh, K6d):
+    """The equations compiled by numba and the same equations on numpy rows give one trajectory."""
+    pytest.importorskip("numba")
     ctrl = LQRController(K6d, hover_trim(veh).pwm, STATES6_INDEX)
-    a = simulate(veh, _x0(0.2), 2.0, ctrl, seed=1, fast_scalar=True, motors=MotorOptions())
-    b = simulate(veh, _x0(0.2), 2.0, ctrl, seed=1, fast_scalar=False, motors=MotorOptions())
+    a = simulate(veh, _x0(0.2), 2.0, ctrl, seed=1, engine="numba", motors=MotorOptions())
+    b = simulate(veh, _x0(0.2), 2.0, ctrl, seed=1, engine="numpy", motors=MotorOptions())
+    assert a.info["engine"] == "numba" and b.info["engine"] == "numpy"
     np.testing.assert_allclose(a.x, b.x, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(a.meas["accel"], b.meas["accel"], rtol=1e-12, atol=1e-12)
 
 
 def test_controller_rate_and_zoh(veh, K6d):
@@ -117,31 +121,29 @@ def test_frames_have_units(veh, K6d):
     assert {"gyro_x_rad_s", "accel_z_m_s2", "baro_Pa", "baro_Z_m", "mag_x_1"} <= set(mf.columns)
 
 
-def test_rows_engine_equals_numpy_engine(veh, K6d):
-    """Per-vehicle motor chains, per-vehicle durations and a one-row impulse on the 'rows' engine."""
-    vs = [veh, veh.replace(mass=2.0)]
+@pytest.mark.parametrize("engine", ["auto", "numpy"])
+def test_batch_rows_equal_single_runs(veh, K6d, engine):
+    """Per-vehicle motor chains (one with the lag), durations and a one-row impulse: each row is its own run."""
+    vs = [veh, veh.replace(mass=2.0), veh]
     u0 = np.array([hover_trim(v).pwm for v in vs])
-    X0 = np.array([_x0(0.1), _x0(-0.1, Z=-1.5)])
-    dx = np.zeros((2, 12))
+    X0 = np.array([_x0(0.1), _x0(-0.1, Z=-1.5), _x0(0.05)])
+    dx = np.zeros((3, 12))
     dx[1, 10] = 0.05
-    kw = dict(seed=[3, 4], impulses=[(0.5, dx)])
-    mot = [MotorOptions.thesis(), MotorOptions.thesis(quantizer=False)]
-    a = simulate_batch(vs, X0, [1.0, 2.0], LQRController(K6d, u0, STATES6_INDEX), motors=mot, engine="rows", **kw)
-    b = simulate_batch(vs, X0, 2.0, LQRController(K6d, u0, STATES6_INDEX), motors=mot, engine="numpy", **kw)
-    assert a.info["engine"] == "rows" and b.info["engine"] == "numpy"
-    r0, s0 = a.select(0, 1.0), b.select(0, 1.0)
+    mot = [MotorOptions.thesis(), MotorOptions.thesis(quantizer=False), MotorOptions()]
+    a = simulate_batch(vs, X0, [1.0, 2.0, 1.5], LQRController(K6d, u0, STATES6_INDEX), motors=mot,
+                       engine=engine, seed=[3, 4, 5], impulses=[(0.5, dx)])
+    assert a.info["lag"] == [False, False, True]
+    r0 = a.select(0, 1.0)
     assert r0.x.shape == (1, 501, 12) and r0.t_meas[-1] == pytest.approx(1.0)
-    np.testing.assert_allclose(r0.x, s0.x, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(a.select(1).x, b.select(1).x, rtol=1e-12, atol=1e-12)
-    # a single run of row 1 gives the same (mixed lag needs the rows engine)
-    s1 = simulate(vs[1], X0[1], 2.0, LQRController(K6d, u0[1], STATES6_INDEX), seed=4, motors=mot[1],
-                  impulses=[(0.5, dx[1])])
-    np.testing.assert_allclose(s1.x, a.select(1).x, rtol=1e-12, atol=1e-12)
-    for k in s1.meas:
-        np.testing.assert_allclose(s1.meas[k], a.select(1).meas[k], rtol=1e-12, atol=1e-12)
-    with pytest.raises(ValueError, match="same motor lag"):
-        simulate_batch(vs, X0, 1.0, LQRController(K6d, u0, STATES6_INDEX), engine="numpy",
-                       motors=[MotorOptions(), MotorOptions.thesis()])
+    assert np.all(a.x[0, 501:] == a.x[0, 500])          # held after its own end
+    for i, (d, s) in enumerate(zip([1.0, 2.0, 1.5], [3, 4, 5])):
+        single = simulate(vs[i], X0[i], d, LQRController(K6d, u0[i], STATES6_INDEX), seed=s, motors=mot[i],
+                          engine=engine, impulses=[(0.5, dx[i])])
+        row = a.select(i, d)
+        np.testing.assert_allclose(single.x, row.x, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(single.omega, row.omega, rtol=1e-12, atol=1e-12)
+        for k in single.meas:
+            np.testing.assert_allclose(single.meas[k], row.meas[k], rtol=1e-12, atol=1e-12)
 
 
 def test_batched_scenarios_equal_single_runs(veh):

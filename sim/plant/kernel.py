@@ -1,0 +1,147 @@
+"""Integrate N vehicles between two events of the loop: :mod:`sim.plant.equations` compiled, or on numpy rows.
+
+:func:`advance` runs the classical RK4 of :func:`sim.plant.equations.rk4_step` from plant step j0 to
+j1 for every vehicle, with the commanded rotor speeds held (the controller runs between two calls),
+and records the states at the steps strictly between j0 and j1 that fall on the recording grid.
+
+With numba installed the equations are compiled once (``register_jitable``: the very functions of
+:mod:`sim.plant.equations`, inlined into one loop over the vehicles) and cached
+on disk under a folder keyed by the hash of the equations' source, the kernel's source and numba's
+version (``$XDG_CACHE_HOME/aliv3-ident/numba/<key>``, else ``~/.cache/...``), so an edit of the
+equations can never run a stale kernel. Without numba, or when it cannot compile, the same Python
+functions run on numpy rows (all vehicles at once, one ufunc call per operation), with a warning:
+the same trajectories to rounding, slower. ``ALIV3_NO_NUMBA=1`` forces the numpy path.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from sim.plant import equations
+
+__all__ = ["advance", "backend", "compiled_available"]
+
+_STATE: dict = {}
+
+
+def _cache_dir(numba_version: str) -> Path:
+    """Folder of numba's on-disk cache, keyed by the sources it compiles and numba's version."""
+    h = hashlib.sha256()
+    for mod in (equations.__file__, __file__, str(Path(__file__).with_name("_compiled.py"))):
+        h.update(Path(mod).read_bytes())
+    h.update(numba_version.encode())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "aliv3-ident" / "numba" / h.hexdigest()[:16]
+
+
+def _compile():
+    """The compiled kernel, or None (numba missing, disabled or failing), with one warning."""
+    if os.environ.get("ALIV3_NO_NUMBA"):
+        return None
+    from importlib import metadata
+
+    try:
+        d = _cache_dir(metadata.version("numba"))
+        d.mkdir(parents=True, exist_ok=True)
+        os.environ.setdefault("NUMBA_CACHE_DIR", str(d))   # read by numba when it is imported
+    except (metadata.PackageNotFoundError, OSError):
+        pass
+    try:
+        import numba  # noqa: F401
+    except Exception as exc:  # missing or broken installation
+        warnings.warn(f"numba unavailable ({type(exc).__name__}: {exc}); the simulator runs on numpy "
+                      "(same results, slower): pip install numba", RuntimeWarning, stacklevel=3)
+        return None
+    try:
+        from sim.plant import _compiled
+
+        return _compiled.build()
+    except Exception as exc:  # a numba that cannot compile here
+        warnings.warn(f"numba could not compile the plant ({type(exc).__name__}: {exc}); the simulator "
+                      "runs on numpy (same results, slower)", RuntimeWarning, stacklevel=3)
+        return None
+
+
+def _kernel():
+    if "kernel" not in _STATE:
+        _STATE["kernel"] = _compile()
+    return _STATE["kernel"]
+
+
+def compiled_available() -> bool:
+    """True when the compiled kernel is used (numba importable and compiling)."""
+    return _kernel() is not None
+
+
+def backend() -> str:
+    """``'numba'`` or ``'numpy'``: which implementation :func:`advance` uses."""
+    return "numba" if compiled_available() else "numpy"
+
+
+def advance(S, wc, E, prm, n_rot: int, lag: bool, h: float, j0: int, j1: int, n_end, every_rec: int,
+            rec, engine: str = "auto") -> None:
+    """Integrate every vehicle from plant step j0 to j1 (RK4, step h [s]), in place.
+
+    Parameters
+    ----------
+    S : ndarray (B, ns)
+        States (12 rigid-body states, plus the N rotor speeds with ``lag``); updated in place.
+    wc : ndarray (B, N)
+        Commanded rotor speeds [rad/s], held.
+    E : ndarray (B, 6, N)
+        Effectiveness matrices (:mod:`sim.plant.allocation`).
+    prm : ndarray (B, NPRM)
+        Vehicle constants (:data:`sim.plant.equations.PRM_NAMES`).
+    n_rot, lag, h
+        Rotor count N, whether the rotor speeds are states, plant step [s].
+    j0, j1 : int
+        First and end plant step (j1 > j0).
+    n_end : ndarray (B,) int64
+        Last step of each vehicle: at and after it its state is held.
+    every_rec : int
+        Recording interval [steps]; states at steps j0 < j < j1 with j % every_rec == 0 go to
+        ``rec[j // every_rec, b, :12 + N]`` (rigid-body states, then the rotor speeds).
+    rec : ndarray (K, B, 12 + N)
+    engine : {'auto', 'numba', 'numpy'}
+    """
+    if not (S.flags.c_contiguous and rec.flags.c_contiguous):
+        raise ValueError("S and rec must be C-contiguous (they are written in place)")
+    wc, E, prm = (np.ascontiguousarray(a, dtype=float) for a in (wc, E, prm))
+    n_end = np.ascontiguousarray(n_end, dtype=np.int64)
+    n_rot, lag, h, j0, j1, every_rec = int(n_rot), bool(lag), float(h), int(j0), int(j1), int(every_rec)
+    kern = _kernel() if engine in ("auto", "numba") else None
+    if engine == "numba" and kern is None:
+        raise RuntimeError("engine='numba' but numba is unavailable")
+    if kern is not None:
+        kern(S, wc, E, prm, n_rot, lag, h, j0, j1, n_end, every_rec, rec)
+    else:
+        _advance_numpy(S, wc, E, prm, n_rot, lag, h, j0, j1, n_end, every_rec, rec)
+
+
+def _advance_numpy(S, wc, E, prm, n_rot, lag, h, j0, j1, n_end, every_rec, rec):
+    """:func:`advance` on numpy rows: the equations evaluated on (ns, B) arrays."""
+    B, ns = S.shape
+    s = np.ascontiguousarray(S.T)
+    w = np.ascontiguousarray(wc.T)
+    Er = np.ascontiguousarray(np.transpose(E, (1, 2, 0)))
+    pr = np.ascontiguousarray(prm.T)
+    k1, k2, k3, k4, tmp = (np.empty((ns, B)) for _ in range(5))
+    F = np.empty((6, B))
+    for j in range(j0, j1):
+        live = j < n_end
+        if live.all():
+            equations.rk4_step(s, w, Er, pr, n_rot, lag, h, k1, k2, k3, k4, tmp, F)
+        elif live.any():
+            keep = s[:, ~live].copy()
+            equations.rk4_step(s, w, Er, pr, n_rot, lag, h, k1, k2, k3, k4, tmp, F)
+            s[:, ~live] = keep
+        jn = j + 1
+        if jn < j1 and jn % every_rec == 0:
+            r = jn // every_rec
+            rec[r, :, :12] = s[:12].T
+            rec[r, :, 12:] = (s[12:12 + n_rot] if lag else w).T
+    S[:] = s.T
