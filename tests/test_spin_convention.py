@@ -57,7 +57,7 @@ def test_default_campaign_spins_reproduce_eq_2_8_exactly():
 
     w = np.array([500.0, 610.0, 550.0, 640.0])
     x = np.zeros(12)
-    R_dot = dynamics(x, w, stack_vehicles(v).scalar())[5]
+    R_dot = dynamics(x, w, stack_vehicles(v))[5]
     Q = v.K_Q * w ** 2
     assert R_dot * v.inertia[2] == pytest.approx(-Q[0] + Q[1] + Q[2] - Q[3], rel=1e-12)
 
@@ -104,16 +104,16 @@ def test_exports_write_each_consumer_convention_from_the_one_definition():
         ys = [spin_yaw_sign(s) for s in spins]
         assert [r.yaw_sign for r in build_model(p).rotors] == ys
         for kind in ("gazebo", "gz"):
-            sdf = ET.fromstring(files[f"{kind}/aliv3/model.sdf"])
+            sdf = ET.fromstring(files[f"{kind}/thesis_fixture/model.sdf"])
             assert [pl.find("turningDirection").text for pl in sdf.iter("plugin")] == spins
         ns: dict = {}
-        exec(compile(files["rotorpy_aliv3.py"], "rotorpy_aliv3.py", "exec"), ns)
+        exec(compile(files["rotorpy_thesis_fixture.py"], "rotorpy_thesis_fixture.py", "exec"), ns)
         assert list(ns["quad_params"]["rotor_directions"]) == [-y for y in ys]
-        ml = files["aliv3_params.m"]
+        ml = files["thesis_fixture_params.m"]
         assert "aliv3.yaw_sign = [" + " ".join(f"{int(y)}" for y in ys) + "];" in ml
         assert "aliv3.spin = {" + ", ".join(f"'{s}'" for s in spins) + "};" in ml
         import json
-        js = json.loads(files["aliv3.json"])
+        js = json.loads(files["thesis_fixture.json"])
         assert js["provenance"]["export"]["spin"]["yaw_sign"] == {i: int(y) for i, y in zip("1234", ys)}
         assert "SPINS (seen from above, params.yaml): " + ", ".join(
-            f"rotor {i} {s}" for i, s in zip("1234", spins)) in files["urdf/aliv3.urdf"]
+            f"rotor {i} {s}" for i, s in zip("1234", spins)) in files["urdf/thesis_fixture.urdf"]
