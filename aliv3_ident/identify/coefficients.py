@@ -7,7 +7,8 @@ Thesis convention::
     R_e = r C_P / C_T   (the lever arm of the rotor torque: Q = R_e T)
 
 C_P uses the ELECTRICAL power V*I, so K_Q includes the motor and ESC losses (a UIUC C_P is shaft
-power: smaller by the efficiency).
+power: smaller by the efficiency).  :func:`motor_means` and :func:`combine` average the per-point
+coefficients per motor and over the motors.
 """
 
 from __future__ import annotations
@@ -80,6 +81,64 @@ def derived(c: dict, rho: float, r: float) -> dict:
     rel = [x for x in (_rel(cp), _rel(ct)) if x is not None]
     c["R_e"] = {"value": re_, "stderr": re_ * math.sqrt(sum(x * x for x in rel)) if rel else None}
     return c
+
+
+def motor_means(coef, masks) -> dict:
+    """Per-motor mean, std, n and stderr of C_T and C_P over the selected points.
+
+    Parameters
+    ----------
+    coef : pandas.DataFrame
+        motor, pwm_us [us], C_T, C_P [1].
+    masks : dict
+        Column -> boolean mask over ``coef`` rows (:func:`~aliv3_ident.identify.propellers.select_points`).
+    """
+    import numpy as np
+
+    out = {}
+    for mk in sorted(set(coef["motor"]), key=lambda s: int(s) if str(s).isdigit() else 0):
+        d = {}
+        for col in ("C_T", "C_P"):
+            sel = masks[col] & (coef["motor"].to_numpy() == mk)
+            v = coef[col].to_numpy(float)[sel]
+            d[col] = {"mean": float(np.mean(v)) if len(v) else math.nan, "n": int(len(v)),
+                      "std": float(np.std(v, ddof=1)) if len(v) > 1 else math.nan,
+                      "pwm_us": coef["pwm_us"].to_numpy(float)[sel].tolist()}
+            d[col]["stderr"] = d[col]["std"] / math.sqrt(len(v)) if len(v) > 1 else math.nan
+        out[mk] = d
+    return out
+
+
+def combine(means: dict, rho: float, r: float) -> dict:
+    """Means over motors of C_T and C_P, with K_T, K_Q, R_e and standard errors.
+
+    With several motors the stderr is the spread between motors / sqrt(n) (the controller uses one
+    propeller model for four different propellers); with one motor it is that motor's stderr.
+    The between-motor standard deviation is kept as ``sd`` for Monte Carlo.
+
+    Parameters
+    ----------
+    means : dict
+        Motor key -> :func:`motor_means` entry.
+    rho : float
+        Air density [kg/m^3].
+    r : float
+        Propeller radius [m].
+    """
+    import numpy as np
+
+    out = {}
+    for col in ("C_T", "C_P"):
+        v = np.array([m[col]["mean"] for m in means.values()], float)
+        v = v[np.isfinite(v)]
+        if len(v) > 1:
+            sd = float(np.std(v, ddof=1))
+            se = sd / math.sqrt(len(v))
+        else:
+            m0 = next(iter(means.values()))[col]
+            sd, se = m0.get("std", math.nan), m0.get("stderr", math.nan)
+        out[col] = {"value": float(np.mean(v)), "stderr": se, "sd": sd, "n_motors": int(len(v))}
+    return derived(out, rho, r)
 
 
 def _mul(f, v):

@@ -17,7 +17,7 @@ from aliv3_ident.core.lookup import get_path
 from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
 from aliv3_ident.core.units import RPM
 from aliv3_ident.identify import figures_propellers as figs
-from aliv3_ident.identify.coefficients import derived, power_coefficient, thrust_coefficient
+from aliv3_ident.identify.coefficients import combine, motor_means, power_coefficient, thrust_coefficient
 from aliv3_ident.identify.fitting import ols_fit, robust_sigma
 from aliv3_ident.identify.settings import (compare_thesis, motor_key, per_motor, round_sig, setting_float,
                                           setting_range)
@@ -148,65 +148,6 @@ def select_points(coef, region, rule: str, *, k: float = 3.0, exclude=None, incl
             raise InputError("must be 'mad', 'list' or 'none'", file="bench.yaml", column="settings.propellers.outliers")
         out[col] = m
     return out
-
-
-def motor_means(coef, masks) -> dict:
-    """Per-motor mean, std, n and stderr of C_T and C_P over the selected points.
-
-    Parameters
-    ----------
-    coef : pandas.DataFrame
-        motor, pwm_us [us], C_T, C_P [1].
-    masks : dict
-        Column -> boolean mask over ``coef`` rows (:func:`select_points`).
-    """
-    import numpy as np
-
-    out = {}
-    for mk in sorted(set(coef["motor"]), key=lambda s: int(s) if str(s).isdigit() else 0):
-        d = {}
-        for col in ("C_T", "C_P"):
-            sel = masks[col] & (coef["motor"].to_numpy() == mk)
-            v = coef[col].to_numpy(float)[sel]
-            d[col] = {"mean": float(np.mean(v)) if len(v) else math.nan, "n": int(len(v)),
-                      "std": float(np.std(v, ddof=1)) if len(v) > 1 else math.nan,
-                      "pwm_us": coef["pwm_us"].to_numpy(float)[sel].tolist()}
-            d[col]["stderr"] = d[col]["std"] / math.sqrt(len(v)) if len(v) > 1 else math.nan
-        out[mk] = d
-    return out
-
-
-def combine(means: dict, rho: float, r: float) -> dict:
-    """Means over motors of C_T and C_P, with K_T, K_Q, R_e and standard errors.
-
-    With several motors the stderr is the spread between motors / sqrt(n) (the controller uses one
-    propeller model for four different propellers); with one motor it is that motor's stderr.
-    The between-motor standard deviation is kept as ``sd`` for Monte Carlo.
-
-    Parameters
-    ----------
-    means : dict
-        Motor key -> :func:`motor_means` entry.
-    rho : float
-        Air density [kg/m^3].
-    r : float
-        Propeller radius [m].
-    """
-    import numpy as np
-
-    out = {}
-    for col in ("C_T", "C_P"):
-        v = np.array([m[col]["mean"] for m in means.values()], float)
-        v = v[np.isfinite(v)]
-        if len(v) > 1:
-            sd = float(np.std(v, ddof=1))
-            se = sd / math.sqrt(len(v))
-        else:
-            m0 = next(iter(means.values()))[col]
-            sd, se = m0.get("std", math.nan), m0.get("stderr", math.nan)
-        out[col] = {"value": float(np.mean(v)), "stderr": se, "sd": sd, "n_motors": int(len(v))}
-    return derived(out, rho, r)
-
 
 
 def _q(c: dict, unit: str, note: str, n: int = 6, *, assumed: bool = False) -> dict:
