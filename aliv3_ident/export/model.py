@@ -28,8 +28,8 @@ import numpy as np
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.units import RPM  # rad/s per rpm (for the exporters' rpm edges)
-from sim.plant.params import ParamsError, Quantities, Vehicle, noise_power, read_quantities, si_unit, spin_yaw_sign, \
-    uncertainty_sources
+from sim.plant.params import ParamsError, Quantities, Vehicle, noise_power, read_quantities, si_unit, spin_yaw_sign
+from sim.plant.uncertainty import uncertainty_sources
 
 C_FLU = np.diag([1.0, -1.0, -1.0])    # FRD -> FLU (and NED -> north-west-up)
 NOISE_SETS = ("theoretical", "motors_off", "motors_on")
@@ -223,7 +223,7 @@ class Model:
 
     ``vehicle`` is the simulator's :class:`sim.plant.params.Vehicle` of the same file (None when the file
     is too incomplete for the simulator); ``uncertainty`` the relative standard deviations [1] of
-    :func:`sim.plant.params.uncertainty_sources`.
+    :func:`sim.plant.uncertainty.uncertainty_sources`.
 
     Attributes
     ----------

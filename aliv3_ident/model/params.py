@@ -186,6 +186,10 @@ def base_params(bench: dict, campaign: str) -> dict:
                                                  note="sense of rotation seen from above (docs/conventions.md "
                                                       "'Rotor spin'): a ccw rotor's reaction torque is +K_Q w^2 "
                                                       "about body z down")}
+            if r.get("thrust_axis") is not None:
+                p["motors"][rid]["thrust_axis"] = quantity([float(x) for x in r["thrust_axis"]], "1",
+                                                           source="bench.yaml",
+                                                           note="unit thrust direction, body frame (z down)")
     tilt = _tilt_block(bench)
     if tilt and "vehicle" in p:
         p["vehicle"]["tilt"] = tilt

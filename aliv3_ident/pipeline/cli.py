@@ -280,9 +280,12 @@ def _show(out: Path, key: str) -> int:
             # not a params.yaml key: a stage result (tilt.*, montecarlo.controllers, holdout.criteria, ...)
             from aliv3_ident.pipeline.graph import STAGES
 
-            results = _validation(out, [s_.name for s_ in STAGES])
+            names = [s_.name for s_ in STAGES]
+            results = _validation(out, names)
             if head in results:
                 data = results
+            elif head in names:                       # <stage>.<key>: that stage's own results
+                data = {head: _validation(out, [head])}
     try:
         node = get_path(data, key)
     except KeyError as e:

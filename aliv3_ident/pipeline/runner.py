@@ -356,6 +356,7 @@ class Runner:
             k["bench"] = {kk: v for kk, v in self.c.bench.items() if kk not in ("settings", "logs")}
         if sd.role == "model":
             k["params_sha256"] = self.params_sha256()
+            k["compare_thesis"] = bool(self.c.bench.get("compare_thesis", False))   # not in params.yaml
         self._keys[name] = sha256_json(k)
         return self._keys[name]
 

@@ -36,7 +36,13 @@ R_PER_ROTOR = 0.01
 
 
 def input_weight(n_inputs: int) -> np.ndarray:
-    """R = 0.01 I of the thesis's LQR designs for ``n_inputs`` rotor inputs [1/us^2]."""
+    """R = 0.01 I of the thesis's LQR designs [1/us^2].
+
+    Parameters
+    ----------
+    n_inputs : int
+        Number of rotor (PWM) inputs.
+    """
     return R_PER_ROTOR * np.eye(int(n_inputs))
 
 

@@ -30,7 +30,19 @@ NPRM = len(PRM_NAMES)
 
 
 def rotor_wrench(w, E, n, F):
-    """Body wrench F[0:6] = [Fx, Fy, Fz, Mx, My, Mz] [N, N m] = E @ w^2 of N rotor speeds w [rad/s]."""
+    """Body wrench F[0:6] = [Fx, Fy, Fz, Mx, My, Mz] [N, N m] = E @ w^2, written into ``F``.
+
+    Parameters
+    ----------
+    w : array (N[, B])
+        Rotor speeds [rad/s].
+    E : array (6, N[, B])
+        Effectiveness matrix (:mod:`sim.plant.allocation`).
+    n : int
+        Rotor count N.
+    F : array (6[, B])
+        Output.
+    """
     for k in range(6):
         F[k] = E[k, 0] * (w[0] * w[0])
     for i in range(1, n):
@@ -79,10 +91,24 @@ def rigid_body(s, F, prm, out):
 
 
 def deriv(s, wc, E, prm, n, lag, F, out):
-    """Full derivative out[0:ns] of state s with commanded speeds wc[0:n] [rad/s].
+    """Full derivative out[0:ns] of the state with the commanded rotor speeds.
 
-    With ``lag`` the rotor speeds are the states s[12:12+n] (forces from them, out[12:] = (wc - w)/tau);
-    without, the rotors turn at wc. ``F`` (6[, B]) is scratch space for the wrench.
+    Parameters
+    ----------
+    s : array (ns[, B])
+        State: 12 rigid-body states, then with ``lag`` the N rotor speeds [rad/s].
+    wc : array (N[, B])
+        Commanded rotor speeds [rad/s].
+    E, prm : array
+        Effectiveness matrix (6, N[, B]) and constants (NPRM[, B]).
+    n : int
+        Rotor count N.
+    lag : bool
+        Rotor speeds are states (out[12:] = (wc - w) / tau); else the rotors turn at ``wc``.
+    F : array (6[, B])
+        Scratch space for the wrench.
+    out : array (ns[, B])
+        Output.
     """
     if lag:
         rotor_wrench(s[12:12 + n], E, n, F)
@@ -96,9 +122,18 @@ def deriv(s, wc, E, prm, n, lag, F, out):
 
 
 def rk4_step(s, wc, E, prm, n, lag, h, k1, k2, k3, k4, tmp, F):
-    """One classical RK4 step of length h [s] of state s, in place, with wc held over the step.
+    """One classical RK4 step of the state ``s``, in place, with ``wc`` held over the step.
 
-    ``k1`` .. ``k4``, ``tmp`` (ns[, B]) and ``F`` (6[, B]) are scratch arrays.
+    Parameters
+    ----------
+    s, wc, E, prm, n, lag
+        As in :func:`deriv`.
+    h : float
+        Step [s].
+    k1, k2, k3, k4, tmp : array (ns[, B])
+        Scratch arrays (stage derivatives, stage state).
+    F : array (6[, B])
+        Scratch space for the wrench.
     """
     ns = s.shape[0]
     h2 = 0.5 * h

@@ -40,7 +40,13 @@ INPUT_NAMES = ("PWM1", "PWM2", "PWM3", "PWM4")
 
 
 def input_names(vehicle: Vehicle) -> tuple[str, ...]:
-    """``PWM<id>`` for each rotor of ``vehicle`` (:data:`INPUT_NAMES` for the ALIV3)."""
+    """``PWM<id>`` for each rotor (:data:`INPUT_NAMES` for the ALIV3).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Source of the rotor ids.
+    """
     return tuple(f"PWM{i}" for i in vehicle.rotor_ids)
 
 
@@ -185,10 +191,16 @@ def stack_vehicles(vehicles: Vehicle | Sequence[Vehicle]) -> VehicleStack:
 
 # --------------------------------------------------------------------------- right-hand side
 def state_derivative(x, omega, p: VehicleStack):
-    """dx/dt (12, B) of states x (12, B) under rotor speeds omega (n_rot, B) [rad/s] of the stack's rows.
+    """dx/dt (12, B) on numpy rows: the equations of :mod:`sim.plant.equations` (complex allowed).
 
-    The equations of :mod:`sim.plant.equations` on numpy rows (complex allowed). With one vehicle in
-    ``p`` its constants are broadcast over the B columns.
+    Parameters
+    ----------
+    x : array (12, B) or (12,)
+        States (SI), one column per vehicle (or per evaluation point).
+    omega : array (n_rot, B) or (n_rot,)
+        Rotor speeds [rad/s].
+    p : VehicleStack
+        B vehicles, or one whose constants are broadcast over the B columns.
     """
     E, prm = p.rows()
     if p.n == 1:

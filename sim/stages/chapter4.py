@@ -11,7 +11,7 @@ import numpy as np
 
 from sim.stages import thesis as th
 from sim.stages.feasibility import designing, records_design_failure, trim_pwm_range
-from sim.control.lqr import (Q6, Q12, R6, R12, LQRError, dlqr_zoh, initial_response, lqr, lqr_controllable,
+from sim.control.lqr import (Q6, Q12, LQRError, input_weight, dlqr_zoh, initial_response, lqr, lqr_controllable,
                       lqrd, step_metrics)
 from sim.control.linearize import (controllability, kalman_decomposition, linearize, observability,
                         reduce_to_6)
@@ -82,13 +82,16 @@ def linearize_stage(vehicle: Vehicle, compare_thesis: bool = True) -> dict:
             np.abs(getattr(lin, M) - getattr(lin_an, M)).max() for M in "ABCD")),
         "trim": {"omega_rad_s": trim.omega.tolist(), "pwm_us": trim.pwm.tolist(), "Z_m": -1.0,
                  **trim_pwm_range(veh, trim.pwm)},
+        "n_inputs": int(lin.B.shape[1]), "input_names": list(lin.input_names),
         "state_names": list(lin.state_names), "output_names": list(lin.output_names),
         "notes": list(veh.notes),
     }
     checks = _rank_checks(rc, ro) if compare_thesis else []
     checks.append(check("rank with a finite-difference B", rc_fd.rank, th.CTRB_RANK if compare_thesis else None,
-                        "1", "info", "central differences lift the two zero singular values to "
-                        f"{rc_fd.singular_values[-2:].tolist()} > tol {rc_fd.tol:.3g}: never use them here"))
+                        "1", "info", "central differences break the exact dependence of the yaw row: the two "
+                        f"smallest singular values become {rc_fd.singular_values[-2:].tolist()} (exact: "
+                        f"{rc.singular_values[-2:].tolist()}) against tol {rc_fd.tol:.3g}; a rank decided that "
+                        "close to the tolerance is not information (docs/numerics.md): never use them here"))
     if compare_thesis:
         checks += _decomposition_checks(kd)
         checks += _matrix_checks(lin, lin6, veh)
@@ -228,18 +231,20 @@ class _Designs:
         self.lin = linearize(veh)
         self.lin6 = reduce_to_6(self.lin)
         A, B, A6, B6 = self.lin.A, self.lin.B, self.lin6.A, self.lin6.B
+        R = input_weight(B.shape[1])                       # R12 = R6 = 0.01 I, one entry per rotor
         with designing("12-state LQR on the controllable subspace (weights Q12, R12)"):
-            self.r12 = lqr_controllable(A, B, Q12, R12)
+            self.r12 = lqr_controllable(A, B, Q12, R)
         with designing("6-state LQR (weights Q6, R6)"):
-            self.r6 = lqr(A6, B6, Q6, R6)
+            self.r6 = lqr(A6, B6, Q6, R)
         with designing(f"discrete 6-state LQR (lqrd, Ts = {TS_DISCRETE:g} s)"):
-            self.d1 = lqrd(A6, B6, Q6, R6, TS_DISCRETE)
+            self.d1 = lqrd(A6, B6, Q6, R, TS_DISCRETE)
         with designing(f"discrete 6-state LQR (dlqr on the ZOH model, Ts = {TS_DISCRETE:g} s)"):
-            self.d2 = dlqr_zoh(A6, B6, Q6, R6, TS_DISCRETE)
+            self.d2 = dlqr_zoh(A6, B6, Q6, R, TS_DISCRETE)
 
 
 def _plain_care_check(lin) -> dict:
     """What a plain CARE (ours and python-control's) does with the 12-state problem (information)."""
+    R12 = input_weight(lin.B.shape[1])
     try:
         lqr(lin.A, lin.B, Q12, R12)
         plain = "accepted"
@@ -383,8 +388,8 @@ def _control_results(d: _Designs, step: dict, gain_diff: float, gain_diff_c: flo
         "step_definition": {"x0_deviation": _STEP_X0.tolist(), "states": ["W", "P", "Q", "Z", "phi", "theta"],
                             "rise": "0 -> 90 % of the change", "settle": "within 2 % of the change",
                             "model": "linear 6-state closed loop (A - B K)"},
-        "weights": {"Q12": np.diag(Q12).tolist(), "R12": np.diag(R12).tolist(), "Q6": np.diag(Q6).tolist(),
-                    "R6": np.diag(R6).tolist()},
+        "weights": {"Q12": np.diag(Q12).tolist(), "R12": np.diag(input_weight(d.lin.B.shape[1])).tolist(),
+                    "Q6": np.diag(Q6).tolist(), "R6": np.diag(input_weight(d.lin6.B.shape[1])).tolist()},
     }
 
 
@@ -480,7 +485,7 @@ def scenarios_stage(vehicle: Vehicle, seed: int = 0, names=None, compare_thesis:
     runs = run_scenarios(names, veh, seed=seed, measure=False)   # the stage keeps no sensor readings
     results = {n: r.metrics for n, r in runs.items()}
     results["_meta"] = {n: r.meta for n, r in runs.items()}
-    sf = StatesFigure()      # one figure redrawn per run, saved as PNG bytes at once
+    sf = StatesFigure(vehicle.rotor_ids)      # one figure redrawn per run, saved as PNG bytes at once
     figures = {f"{n}": sf.png(r, f"{n} (thesis Figure {r.meta.get('figure', '-')}): "
                                  f"{r.meta.get('description', '')}") for n, r in runs.items()}
     checks = _ic_check(runs) if compare_thesis else []

@@ -156,7 +156,7 @@ class StatesFigure:
               ((6, 7, 8), "position [m]", ("X", "Y", "Z"), 1.0),
               ((9, 10, 11), "angle [deg]", ("phi", "theta", "psi"), 180 / np.pi)]
 
-    def __init__(self):
+    def __init__(self, rotor_ids=("1", "2", "3", "4")):
         fig, axs = new_figure(3, 2, figsize=(10, 8), sharex=True, margins=STATES_MARGINS)
         self.fig, self.axs, self.lines = fig, axs, []
         for ax, (idx, lab, names, k) in zip(axs.flat, self.GROUPS):
@@ -166,9 +166,9 @@ class StatesFigure:
             ax.set_xlabel("t [s]")
             ax.legend(fontsize=8, loc="best")
             ax.grid(alpha=0.3)
-        for j in range(4):
-            self.lines.append(("pwm", j, 1.0, axs[2, 0].plot([], [], label=f"PWM{j + 1}")[0]))
-            self.lines.append(("omega", j, 1.0, axs[2, 1].plot([], [], label=f"omega{j + 1}")[0]))
+        for j, rid in enumerate(rotor_ids):
+            self.lines.append(("pwm", j, 1.0, axs[2, 0].plot([], [], label=f"PWM{rid}")[0]))
+            self.lines.append(("omega", j, 1.0, axs[2, 1].plot([], [], label=f"omega{rid}")[0]))
         axs[2, 0].set_ylabel("PWM command [us]")
         axs[2, 1].set_ylabel("rotor speed [rad/s]")
         for ax in axs[2]:
@@ -204,7 +204,7 @@ def fig_states(res, title):
     title : str
         Figure title (wrapped at 110 characters).
     """
-    return StatesFigure().draw(res, title)
+    return StatesFigure(res.sim.info.get("rotor_ids") or ("1", "2", "3", "4")).draw(res, title)
 
 
 def fig_quantiser(with_q, without_q):

@@ -96,7 +96,27 @@ def _split_settings(settings) -> tuple[dict, dict]:
 
 
 # =========================================================================== draws
-from sim.plant.params import uncertainty_sources  # noqa: E402  (the one reader of params.yaml)
+from sim.plant.uncertainty import uncertainty_sources  # noqa: E402  (reads params.yaml through sim.plant.params)
+
+
+def _draw_lines(nominal: Vehicle, src: Mapping, rho: float, normals, dev: dict):
+    """Drawn RPM/V lines (slope, intercept per rotor) from one pair of standard normals per rotor.
+
+    The intercept's deviation is correlated ``rho`` with the slope's; ``dev`` gets ``slope_<id>`` and
+    ``intercept_<id>`` (relative deviations).
+    """
+    slope, icpt = nominal.rpmv_slope.copy(), nominal.rpmv_intercept.copy()
+    for m, (rid, (z1, z2)) in enumerate(zip(nominal.rotor_ids, normals)):
+        rs, ri = src.get(f"slope_{rid}"), src.get(f"intercept_{rid}")
+        if rs:
+            dev[f"slope_{rid}"] = rs * z1
+            slope[m] *= 1 + dev[f"slope_{rid}"]
+        if ri:
+            zi = rho * z1 + math.sqrt(max(0.0, 1 - rho * rho)) * z2 if rs else z2
+            d_abs = abs(icpt[m]) * ri * zi
+            dev[f"intercept_{rid}"] = d_abs / icpt[m]
+            icpt[m] += d_abs
+    return slope, icpt
 
 
 def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpmv_corr: float = -0.99,
@@ -159,19 +179,7 @@ def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpm
             if k in src:
                 dev[k] = src[k] * z[4 + j]
                 ch[k] = getattr(nominal, k) * (1 + dev[k])
-        slope, icpt = nominal.rpmv_slope.copy(), nominal.rpmv_intercept.copy()
-        for m in range(4):
-            z1, z2 = z[6 + 2 * m], z[7 + 2 * m]
-            rs, ri = src.get(f"slope_{m + 1}"), src.get(f"intercept_{m + 1}")
-            if rs:
-                dev[f"slope_{m + 1}"] = rs * z1
-                slope[m] *= 1 + dev[f"slope_{m + 1}"]
-            if ri:
-                zi = rho * z1 + math.sqrt(max(0.0, 1 - rho * rho)) * z2 if rs else z2
-                d_abs = abs(icpt[m]) * ri * zi
-                dev[f"intercept_{m + 1}"] = d_abs / icpt[m]
-                icpt[m] += d_abs
-        ch["rpmv_slope"], ch["rpmv_intercept"] = slope, icpt
+        normals = [(z[6 + 2 * m], z[7 + 2 * m]) for m in range(min(4, nominal.n_rotors))]
         if tau_rel_sd > 0 and nominal.tau > 0:
             dev["tau"] = max(-0.9, tau_rel_sd * z[14])
             ch["tau"] = nominal.tau * (1 + dev["tau"])
@@ -194,6 +202,9 @@ def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpm
                     cur[sensor] = cur[sensor] * f
         psd[noise] = cur
         ch["noise_psd"] = psd
+        extra = rng.standard_normal(2 * max(0, nominal.n_rotors - 4))   # rotors 5.. after every other draw
+        normals += [(extra[2 * k], extra[2 * k + 1]) for k in range(extra.size // 2)]
+        ch["rpmv_slope"], ch["rpmv_intercept"] = _draw_lines(nominal, src, rho, normals, dev)
         vehicles.append(nominal.replace(**ch))
         devs.append(dev)
         sens.append(sn)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import yaml
 
-from sim.plant.params import ParamsError, Vehicle, load_params, read_quantities, uncertainty_sources
+from sim.plant.params import ParamsError, Vehicle, load_params, read_quantities
+from sim.plant.uncertainty import uncertainty_sources
 
 
 @pytest.fixture()

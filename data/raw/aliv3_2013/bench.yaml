@@ -5,7 +5,6 @@ campaign: aliv3_2013
 description: >
   ALIV3 bench tests transcribed from the thesis's Appendix A (Tables A.1-A.7) as printed.
   Sensor noise logs are SYNTHETIC (the thesis publishes only Tables 3.11-3.15): see make_noise_logs.py.
-compare_thesis: true   # this is the thesis's own vehicle: check every number against the printed one
 
 vehicle:
   name: ALIV3 tilt-quadrotor
@@ -209,3 +208,5 @@ logs:
   - {name: noise_baro_motors_on, kind: baro_noise, format: apm_baro, path: noise_baro_motors_on.log,
      condition: motors_on, synthetic: true, generator: make_noise_logs.py, seed: 6}
   # <<< sensor logs
+
+compare_thesis: true   # this is the thesis's own vehicle: check every number against the printed one
