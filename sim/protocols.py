@@ -75,7 +75,7 @@ class Controller(Protocol):
         Start a run of ``n`` vehicles.
     update(t, x_est, reference) -> command
         ``t`` time [s]; ``x_est`` (N, 6) estimate [m/s, rad/s, rad/s, m, rad, rad]; ``reference`` (6,)
-        or (N, 6) in the same units. Returns the PWM command (N, 4) [us], held until the next call and
+        or (N, 6) in the same units. Returns the PWM command (N, n_rotors) [us], held until the next call and
         passed through the motor chain (saturation, dead zone, quantiser).
     """
 
@@ -101,11 +101,11 @@ class GyroPassThrough:
 
 
 class HoldTrim:
-    """Template :class:`Controller`: always the trim PWM ``u0`` (4,) or (N, 4) [us] (open loop).
+    """Template :class:`Controller`: always the trim PWM ``u0`` (n_rotors,) or (N, n_rotors) [us] (open loop).
 
     Parameters
     ----------
-    u0 : (4,) or (N, 4) array_like
+    u0 : (n_rotors,) or (N, n_rotors) array_like
         Trim PWM [us].
     """
 
@@ -116,4 +116,4 @@ class HoldTrim:
         self.n = int(n)
 
     def update(self, t: float, x_est: np.ndarray, reference) -> np.ndarray:
-        return np.broadcast_to(self.u0, (np.shape(x_est)[0], 4)).copy()
+        return np.broadcast_to(self.u0, (np.shape(x_est)[0], self.u0.shape[-1])).copy()

@@ -115,17 +115,29 @@ def test_hover_per_motor(example):
         assert abs(m["hover_pwm"]["value"] - pwm_true) < tol, (name, mk)
 
 
-@pytest.mark.xfail(reason="needs the N-rotor simulator (sim/plant/params.py Vehicle, trim and loops for any "
-                          "number of rotors)", strict=False)
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(EXAMPLES))
-def test_full_run_gives_a_verdict(name, tmp_path):
+def test_full_run_flies_every_rotor_and_gives_a_verdict(name, tmp_path):
+    """The whole pipeline on the example: N rotors in params.yaml, the linear model and the exports, no tilt."""
+    import json
+
     from aliv3_ident.pipeline.cli import main
 
+    n = EXAMPLES[name]
     out = tmp_path / "out"
     assert main(["run", "--campaign", str(ROOT / "data" / "raw" / name), "--out", str(out), "-q", "-j", "1"]) == 0
     p = yaml.safe_load((out / "params.yaml").read_text())
-    assert len(p["motors"]) == EXAMPLES[name]
-    import json
+    assert len(p["motors"]) == n and "tilt" not in p["vehicle"]
 
-    verdict = json.loads((out / "stages" / "validate" / "result.json").read_text())
-    assert verdict["results"]["verdict"] in ("PASS", "FAIL")
+    def stage(s):
+        return json.loads((out / "stages" / s / "result.json").read_text())
+
+    lin = stage("linearize")["results"]
+    assert lin["n_inputs"] == n and lin["controllability_rank"] == 12      # yaw by the spins: no ALIV3 defect
+    assert stage("tilt").get("skipped", "").startswith("the vehicle has no tilting rotors")
+    assert len(stage("control")["results"]["lqr6"]["K"]) == n
+    assert stage("validate")["results"]["verdict"] == "PASS"
+    assert not any(c.get("thesis") is not None for s in ("linearize", "control", "scenarios", "realistic")
+                   for c in stage(s)["checks"])
+    sdf = (out / "exports" / "gz" / name / "model.sdf").read_text()
+    assert sdf.count("<joint name=\"rotor_") == n and "tilt_" not in sdf and "swivel" not in sdf

@@ -44,6 +44,7 @@ from sim.plant.model import MotorOptions
 from sim.plant.params import Vehicle
 from sim.plant.sensors import ACCEL_MODELS, ROTOR_DRAG_NS_M, SensorOptions, barometric_pressure, with_rotor_drag
 from sim.plant.simulate import simulate_batch
+from sim.protocols import Controller, Estimator, Sensor
 
 __all__ = ["DEFAULTS", "X0_TEST1", "X0_TEST2", "X_REF6", "IDX6", "PLANT_RATE", "merge_settings",
            "TrueStateChannel", "VerticalAccelChannel", "RealisticEstimator", "ClosedLoop",
@@ -303,14 +304,13 @@ class RealisticEstimator:
         return np.column_stack([W, gyro[:, 0], gyro[:, 1], Z, att[:, 0], att[:, 1]])
 
 
-# =========================================================================== controller (sim.protocols.Controller)
 # =========================================================================== composition
 class ClosedLoop:
     """Sensors -> estimator -> controller: the callable ``controller(t, meas, x)`` of the simulator.
 
     At every control step the extra ``sensors`` are measured from the true state ``x`` (N, 12) and
     merged into the simulator's measurements, the ``estimator`` returns X_hat (N, 6) and the
-    ``controller`` the PWM (N, 4) [us] for the reference. Only the sensors see the true state.
+    ``controller`` the PWM (N, n_rotors) [us] for the reference. Only the sensors see the true state.
 
     Parameters
     ----------
@@ -325,10 +325,15 @@ class ClosedLoop:
     ----------
     log : dict
         After a run: ``t`` (K,) [s], ``phi``, ``theta`` [rad], ``W`` [m/s], ``Z`` [m] (N, K) estimates
-        used, ``pwm`` (N, K, 4) [us] (see :meth:`history`).
+        used, ``pwm`` (N, K, n_rotors) [us] (see :meth:`history`).
     """
 
-    def __init__(self, estimator, controller, sensors: Sequence = (), x_ref=X_REF6):
+    def __init__(self, estimator: Estimator, controller: Controller, sensors: Sequence[Sensor] = (), x_ref=X_REF6):
+        for part, proto, what in ((estimator, Estimator, "estimator"), (controller, Controller, "controller"),
+                                  *((s, Sensor, "sensor") for s in sensors)):
+            if not isinstance(part, proto):
+                raise TypeError(f"ClosedLoop: {what} {type(part).__name__} lacks the methods of "
+                                f"sim.protocols.{proto.__name__} (reset, {'measure' if proto is Sensor else 'update'})")
         self.estimator, self.controller = estimator, controller
         self.sensors = list(sensors)
         self.x_ref = x_ref if callable(x_ref) else np.asarray(x_ref, float)

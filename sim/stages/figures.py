@@ -149,6 +149,11 @@ class StatesFigure:
     Axes, lines, legends and labels are made once; :meth:`draw` only replaces the data and the
     title, so matplotlib keeps its tick artists and its text-metrics cache between runs (nine
     scenario figures: 5.9 -> 4.0 CPU-s, pixel-identical to figures built one by one).
+
+    Parameters
+    ----------
+    rotor_ids : sequence of str
+        The vehicle's rotor ids: one PWM and one rotor-speed line each.
     """
 
     GROUPS = [((0, 1, 2), "velocity [m/s]", ("U", "V", "W"), 1.0),
