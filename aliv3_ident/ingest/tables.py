@@ -139,6 +139,11 @@ KINDS: dict[str, KindSpec] = {
     "baro_noise": KindSpec(("time_s",), one_of=(r"^(pressure_Pa|altitude_m)$",), time_increasing=True,
                     min_rows=MIN_SENSOR_SAMPLES,
                            description="static barometer record (pressure_Pa, altitude_m, temperature_K)"),
+    "motor_test": KindSpec(("time_s", "motor", "pwm_us", "gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s"),
+                           time_increasing=True, integer=("motor",), no_missing=("motor", "pwm_us"), whole_pwm=True,
+                           min_rows=20,
+                           description="vehicle free to rotate about its CG, each motor stepped alone: active "
+                                       "motor, its PWM command and the body rates (optional voltage_V)"),
 }
 
 

@@ -55,12 +55,14 @@ STAGES = [
     StageDef("tilt", simulator.tilt, after=("params",), role="model", cost=2.0,
              help="tilt-rotor model, servos, GPS: trims, ranks 12/12, tilt scenarios (thesis future work); "
                   "skipped without vehicle.tilt"),
+    StageDef("motor_test", simulator.motor_test, kinds=("motor_test",), after=("params",), role="model",
+             help="motor test (each motor alone, gyro) against the allocation and inertia: positions, spins, order"),
     StageDef("validate", simulator.validate,
-             after=("holdout", "linearize", "control", "realistic", "montecarlo"), role="model",
+             after=("holdout", "linearize", "control", "realistic", "montecarlo", "motor_test"), role="model",
              help="PASS/FAIL verdict against the criteria"),
     StageDef("report", report_stage,
              after=IDENTIFY + ("holdout", "params", "export", "linearize", "control", "scenarios", "realistic",
-                               "montecarlo", "tilt", "validate"), role="model",
+                               "montecarlo", "tilt", "motor_test", "validate"), role="model",
              help="self-contained report.html"),
 ]
 

@@ -151,6 +151,32 @@ def tilt(inp: StageInput):
     return tilt_stage(_vehicle(inp), settings=inp.settings, compare_thesis=_compare_thesis(inp))
 
 
+@_needs_full_model
+def motor_test(inp: StageInput):
+    """Motor-test criteria: each motor's measured angular acceleration against I^-1 E[3:, i] d(w_i^2).
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input: the ``motor_test`` tables, ``settings.motor_test`` and params.yaml.
+    """
+    from aliv3_ident.identify import motor_test as mt
+
+    v = _vehicle(inp)
+    s = mt.settings(inp.settings)
+    model = {"rotor_ids": v.rotor_ids, "E": v.effectiveness, "inertia": v.inertia, "slope": v.rpmv_slope,
+             "intercept": v.rpmv_intercept, "dead_zone": v.dead_zone, "voltage": v.battery_voltage}
+    per = mt.measure(inp.tables, inp.logs, model, s)
+    synthetic = any(bool((l.meta or {}).get("synthetic")) for l in inp.logs.values())
+    crit = mt.criteria(per, v.rotor_ids, s, synthetic=synthetic)
+    warnings = [f"motor test: {n} failed for motor(s) {', '.join(c['failed_motors'])}" for n, c in crit.items()
+                if c["failed_motors"]]
+    if not inp.tables:
+        warnings.append(mt.TRUST)
+    return {"results": {"motor_test": {"criteria": crit, "steps": per, "settings": s, "synthetic": synthetic}},
+            "warnings": warnings}
+
+
 def _upstream(inp: StageInput) -> tuple[dict, dict, dict]:
     """The merged results of the stages that ran, the skip reasons, and the recorded design failures."""
     results, skipped, failures = {}, {}, {}

@@ -208,5 +208,8 @@ logs:
   - {name: noise_baro_motors_on, kind: baro_noise, format: apm_baro, path: noise_baro_motors_on.log,
      condition: motors_on, synthetic: true, generator: make_noise_logs.py, seed: 6}
   # <<< sensor logs
+  # SYNTHETIC: the thesis records no motor test; make_motor_test_log.py plays one from its printed model
+  - {name: motor_test, kind: motor_test, format: csv, path: motor_test.csv, synthetic: true,
+     generator: make_motor_test_log.py, seed: 7}
 
 compare_thesis: true   # this is the thesis's own vehicle: check every number against the printed one
