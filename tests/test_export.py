@@ -119,7 +119,7 @@ def test_json_of_an_invalid_params_is_reported_by_the_stage(tmp_path, params):
 # ----------------------------------------------------------------------------- frames
 def test_frame_conversion_of_inertia_positions_and_spins():
     """C = diag(1, -1, -1): I_FLU = C I C^T flips Ixy, Ixz and keeps Iyz; positions flip y, z."""
-    from aliv3_ident.export.model import build_model
+    from aliv3_ident.export.reading import build_model
 
     p = yaml.safe_load(FIXTURE.read_text())
     p["vehicle"]["inertia"].update({"Ixy": {"value": 0.001, "unit": "kg*m^2"},
@@ -267,7 +267,7 @@ def test_urdf_element_order_and_properties(params, files):
 
 
 def test_urdf_documents_the_yaw_torque_it_cannot_represent(files):
-    from aliv3_ident.export.model import build_model
+    from aliv3_ident.export.reading import build_model
     from aliv3_ident.export.urdf import GPD_YAW_SIGNS, yaw_mismatch
 
     m = build_model(yaml.safe_load(FIXTURE.read_text()))
@@ -370,7 +370,7 @@ def test_cli_export_writes_the_exports_folder(tmp_path, cli):
 # ----------------------------------------------------------------------------- one reader, SI file
 def test_export_numbers_are_the_simulators(params):
     """build_model takes its numbers from sim.plant.params: the same K_T, gravity, lines as the Vehicle."""
-    from aliv3_ident.export.model import build_model
+    from aliv3_ident.export.reading import build_model
     from sim.plant.params import Vehicle
 
     m = build_model(params)

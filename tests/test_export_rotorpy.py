@@ -184,7 +184,7 @@ def test_synthetic_noise_is_marked_in_the_export(tmp_path):
     """params leaves flagged synthetic -> the module says so (header and IMU_NOISE_SYNTHETIC)."""
     import yaml
 
-    from aliv3_ident.export.model import build_model
+    from aliv3_ident.export.reading import build_model
     from aliv3_ident.export.rotorpy import export_rotorpy
 
     p = yaml.safe_load(FIXTURE.read_text())

@@ -93,7 +93,7 @@ def test_exports_write_each_consumer_convention_from_the_one_definition():
     -spin_yaw_sign; MATLAB yaw_sign = spin_yaw_sign; the JSON lists the yaw signs. For both the campaign's
     spins and a mirrored set."""
     from aliv3_ident.export import build_exports
-    from aliv3_ident.export.model import build_model
+    from aliv3_ident.export.reading import build_model
 
     base = yaml.safe_load(FIXTURE.read_text())
     for spins in (["cw", "ccw", "ccw", "cw"], ["ccw", "cw", "cw", "ccw"]):

@@ -52,7 +52,7 @@ def build_exports(params: dict, fmt: str = "all", settings: dict | None = None, 
         Skipped formats and flagged defaults.
     """
     from aliv3_ident.core.errors import InputError
-    from aliv3_ident.export.model import build_model
+    from aliv3_ident.export.reading import build_model
 
     settings = dict(settings or {})
     if fmt != "all" and fmt not in FORMATS:
