@@ -6,8 +6,8 @@ and records the states at the steps strictly between j0 and j1 that fall on the 
 
 With numba installed the equations are compiled once (``register_jitable``: the very functions of
 :mod:`sim.plant.equations`, inlined into one loop over the vehicles) and cached
-on disk under a folder keyed by the hash of the equations' source, the kernel's source and numba's
-version (``$XDG_CACHE_HOME/aliv3-ident/numba/<key>``, else ``~/.cache/...``), so an edit of the
+on disk under a folder keyed by the hash of the equations' source, the compiled kernel's source and
+numba's version (``$XDG_CACHE_HOME/aliv3-ident/numba/<key>``, else ``~/.cache/...``), so an edit of the
 equations can never run a stale kernel. Without numba, or when it cannot compile, the same Python
 functions run on numpy rows (all vehicles at once, one ufunc call per operation), with a warning:
 the same trajectories to rounding, slower. ``ALIV3_NO_NUMBA=1`` forces the numpy path.
@@ -23,7 +23,7 @@ import numpy as np
 
 from sim.plant import equations
 
-__all__ = ["advance", "backend", "compiled_available"]
+__all__ = ["advance", "backend", "compiled_available", "warm_up"]
 
 _STATE: dict = {}
 
@@ -31,7 +31,7 @@ _STATE: dict = {}
 def _cache_dir(numba_version: str) -> Path:
     """Folder of numba's on-disk cache, keyed by the sources it compiles and numba's version."""
     h = hashlib.sha256()
-    for mod in (equations.__file__, __file__, str(Path(__file__).with_name("_compiled.py"))):
+    for mod in (equations.__file__, str(Path(__file__).with_name("_compiled.py"))):
         h.update(Path(mod).read_bytes())
     h.update(numba_version.encode())
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
@@ -75,6 +75,23 @@ def _kernel():
 def compiled_available() -> bool:
     """True when the compiled kernel is used (numba importable and compiling)."""
     return _kernel() is not None
+
+
+def warm_up() -> str:
+    """Compile (or load from the disk cache) the kernel and run it once on a tiny problem.
+
+    A pipeline worker calls this while the parent reads the logs, so no simulator stage waits for
+    numba. Returns :func:`backend`.
+    """
+    if _kernel() is not None:
+        S = np.zeros((1, 12))
+        S[0, 8] = -1.0
+        prm = np.zeros((1, equations.NPRM))
+        prm[0, :5] = (1.0, 9.81, 1.0, 1.0, 1.0)
+        rec = np.zeros((1, 1, 13))
+        advance(S, np.zeros((1, 1)), np.zeros((1, 6, 1)), prm, 1, False, 1e-3, 0, 1, np.ones(1, np.int64),
+                1000, rec)
+    return backend()
 
 
 def backend() -> str:

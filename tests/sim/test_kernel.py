@@ -1,0 +1,46 @@
+"""The compiled kernel's cache key and the numpy fallback."""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sim.plant import equations, kernel
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_cache_folder_follows_the_equations_source(tmp_path, monkeypatch):
+    """An edit of the equations gives another cache folder: a stale kernel can never be loaded."""
+    before = kernel._cache_dir("0.60.0")
+    copy = tmp_path / "equations.py"
+    shutil.copy(equations.__file__, copy)
+    copy.write_text(copy.read_text() + "\n# an edit\n")
+    monkeypatch.setattr(equations, "__file__", str(copy))
+    assert kernel._cache_dir("0.60.0") != before
+    monkeypatch.undo()
+    assert kernel._cache_dir("0.60.0") == before and kernel._cache_dir("0.61.0") != before
+
+
+def test_without_numba_the_numpy_path_runs_with_a_warning():
+    code = ("import warnings, numpy as np\n"
+            "from sim.plant.params import load_params\n"
+            "from sim.plant.model import hover_trim\n"
+            "from sim.plant.simulate import simulate\n"
+            "v = load_params('tests/fixtures/params_thesis.yaml'); tr = hover_trim(v)\n"
+            "with warnings.catch_warnings(record=True) as w:\n"
+            "    warnings.simplefilter('always')\n"
+            "    r = simulate(v, tr.x, 0.2, pwm=tr.pwm, measure=False)\n"
+            "print(r.info['engine'], any('numba' in str(x.message) for x in w))\n")
+    env = dict(os.environ, ALIV3_NO_NUMBA="1")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["numpy", "False"]      # disabled on purpose: no warning
+
+
+def test_warm_up_reports_the_backend():
+    pytest.importorskip("numba")
+    assert kernel.warm_up() in ("numba", "numpy")
