@@ -62,16 +62,19 @@ def test_jobs_1_runs_in_this_process(tmp_path):
     assert all(o.result.results["pid"] == os.getpid() for o in r.run())
 
 
-def test_an_error_stops_new_stages_but_the_running_one_lands(tmp_path):
+def test_an_error_stops_new_stages_and_leaves_the_previous_outputs(tmp_path):
     stages = [StageDef("slow", _sleepy), StageDef("boom", _boom), StageDef("after_boom", _quick, after=("boom",))]
+    r = _toy_runner(tmp_path, [StageDef("slow", _quick)], jobs=1)
+    r.run()                                    # a previous complete run
+    out = tmp_path / "out"
+    before = {p: p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
     r = _toy_runner(tmp_path, stages)
     with pytest.raises(StageError, match="stage 'boom' failed: ValueError: deliberate failure"):
         r.run()
-    out = tmp_path / "out"
-    manifest = json.loads((out / "manifest.json").read_text())
-    assert "slow" in manifest["stages"] and (out / "stages" / "slow" / "result.json").exists()
-    assert "boom" not in manifest["stages"] and "after_boom" not in manifest["stages"]
-    assert (out / "RUNNING").exists()          # the run did not complete: the folder says so
+    # the running stage finished, but a failed run replaces nothing: every previous output byte-identical
+    assert {p: p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()} == before
+    assert not (out / "RUNNING").exists() and not (out / ".staging").exists()
+    assert json.loads((out / "manifest.json").read_text())["stages"]["slow"]["outputs"]
 
 
 def test_a_figure_drawn_in_a_worker_is_written_as_png(tmp_path):

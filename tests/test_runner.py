@@ -108,7 +108,7 @@ def test_crash_mid_write_keeps_previous_outputs(tmp_path, cli, monkeypatch):
     assert code != 0 and "disk full" in err
     assert (out / "params.yaml").read_bytes() == before          # old complete file kept
     assert not [p for p in out.iterdir() if p.name.startswith(".params.yaml")]  # no temp left behind
-    assert res_before != (out / "stages" / "inertia" / "result.json").read_bytes()  # stage itself finished
+    assert res_before == (out / "stages" / "inertia" / "result.json").read_bytes()  # a failed run replaces nothing
     code, s, _ = cli("run", "--campaign", camp, "--out", out)     # the next run completes the job
     assert code == 0 and _status(s, "params") == "ran"
     assert (out / "params.yaml").read_bytes() != before

@@ -193,7 +193,8 @@ def _paths(args):
 
 
 def main(argv=None) -> int:
-    """Run the command line; returns the exit code (0 ok, 1 internal error, 2 bad input, 3 FAIL under --strict).
+    """Run the command line; returns the exit code (0 ok, 1 a bug, 2 bad input, 3 FAIL under --strict, 4 the
+    system refused a write, 128 + N after signal N; see :mod:`aliv3_ident.pipeline.exits`).
 
     Parameters
     ----------
@@ -205,11 +206,15 @@ def main(argv=None) -> int:
     if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version"):
         argv = ["run"] + argv
     args = parse_args(ap, argv)
+    from aliv3_ident.pipeline.exits import exit_line, interrupt_on_signals, interrupted_line
+
     try:
-        return _dispatch(args)
-    except KeyboardInterrupt:
-        print("interrupted; previous complete outputs are kept", file=sys.stderr)
-        return 130
+        with interrupt_on_signals():           # SIGTERM and SIGHUP like SIGINT
+            return _dispatch(args)
+    except KeyboardInterrupt as e:
+        code, msg = interrupted_line(e)
+        print(msg, file=sys.stderr)
+        return code
     except BrokenPipeError:          # output piped into head/less that closed early: not an error
         try:
             sys.stdout = open(os.devnull, "w")
@@ -217,15 +222,11 @@ def main(argv=None) -> int:
             pass
         return 0
     except Exception as e:  # noqa: BLE001 - one clear line for the user, not a traceback
-        from aliv3_ident.core.errors import InputError, StageError
-
-        if isinstance(e, (InputError, StageError)):
-            print(f"error: {e}", file=sys.stderr)
-            return 2
-        if os.environ.get("ALIV3_DEBUG"):
+        code, msg = exit_line(e)
+        if code == 1 and os.environ.get("ALIV3_DEBUG"):
             raise
-        print(f"error: {type(e).__name__}: {e} (set ALIV3_DEBUG=1 for the traceback)", file=sys.stderr)
-        return 1
+        print(msg, file=sys.stderr)
+        return code
 
 
 def check_out_dir(out: Path, campaign_root: Path) -> None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 import time
 
-from aliv3_ident.core.errors import InputError, StageError
+from aliv3_ident.core.errors import InputError, StageBug, StageError
 from aliv3_ident.core.results import StageResult
 
 __all__ = ["fork_available", "default_jobs", "compute", "preload", "Pool", "start_pool", "run_parallel"]
@@ -58,9 +58,10 @@ def default_jobs() -> int:
 def compute(name: str, func, inp) -> StageResult:
     """Run stage ``name``'s ``func`` on ``inp``; its figures rendered to PNG bytes.
 
-    Top-level, so that a worker process can run it.  Any exception other than bad input
-    (:class:`InputError`) or a stage's own :class:`StageError` becomes a ``StageError`` naming
-    the stage.
+    Top-level, so that a worker process can run it.  Bad input (:class:`InputError`, and the
+    simulator's ``ParamsError`` on an inconsistent params.yaml, which becomes an ``InputError``)
+    and a stage's own :class:`StageError` pass through; any other exception is a bug and becomes a
+    :class:`StageBug` naming the stage.
 
     Parameters
     ----------
@@ -88,13 +89,54 @@ def compute(name: str, func, inp) -> StageResult:
     except (InputError, StageError, KeyboardInterrupt):
         raise
     except Exception as e:   # an error inside a stage is never a skip
-        raise StageError(f"stage '{name}' failed: {type(e).__name__}: {e}") from e
+        from sim.plant.params import ParamsError
+
+        if isinstance(e, ParamsError):
+            raise InputError(f"stage '{name}': {e}", file="params.yaml") from None
+        raise StageBug(f"stage '{name}' failed: {type(e).__name__}: {e}") from e
     return res
 
 
-def preload() -> None:
-    """Import :data:`PRELOAD` (a worker's initialiser; the stage modules come with the fork)."""
+def die_with_parent(parent: int) -> None:
+    """Ask the kernel to kill this (worker) process when its parent dies (Linux ``PR_SET_PDEATHSIG``);
+    exit at once when the parent ``parent`` is already gone.
+
+    Parameters
+    ----------
+    parent : int
+        The pid of the process that forked this one.
+    """
+    import ctypes
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)       # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):                      # pragma: no cover - no prctl
+            pass
+    if os.getppid() != parent:                                 # the parent died before prctl
+        os._exit(1)
+
+
+def preload(parent: int | None = None) -> None:
+    """A worker's initialiser: die with the run (:func:`die_with_parent`), then import
+    :data:`PRELOAD` (the stage modules come with the fork).
+
+    Parameters
+    ----------
+    parent : int, optional
+        The pid of the run's main process.
+    """
     import importlib
+
+    import signal
+
+    if parent is not None:
+        die_with_parent(parent)
+    for sig in (signal.SIGTERM, signal.SIGHUP):     # the run's own handlers are the parent's business
+        signal.signal(sig, signal.SIG_DFL)
 
     import matplotlib
 
@@ -142,7 +184,7 @@ class Pool:
 
         self.jobs = int(jobs)
         self.ex = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("fork"),
-                                      initializer=preload)
+                                      initializer=preload, initargs=(os.getpid(),))
         # with fork, the executor forks all its workers at the first submit (before it starts its
         # own thread): do it now, before the parent starts any thread of its own (no need to wait
         # for the workers' imports)
@@ -162,15 +204,24 @@ class Pool:
         """
         return self.ex.submit(compute, name, func, inp)
 
-    def close(self, cancel: bool = False) -> None:
-        """Stop the workers (``cancel``: drop what has not started).
+    def close(self, cancel: bool = False, terminate: bool = False) -> None:
+        """Stop the workers (``cancel``: drop what has not started; ``terminate``: kill the running
+        ones too, after an error or a signal, whose results would be discarded).
 
         Parameters
         ----------
         cancel : bool
             Cancel queued work instead of waiting for it.
+        terminate : bool
+            Kill the workers (SIGTERM) instead of waiting for their running stages.
         """
-        self.ex.shutdown(wait=True, cancel_futures=cancel)
+        if terminate:
+            for p in list((getattr(self.ex, "_processes", None) or {}).values()):
+                try:
+                    p.terminate()
+                except (OSError, AttributeError):
+                    pass
+        self.ex.shutdown(wait=True, cancel_futures=cancel or terminate)
 
 
 def _rank(runner, names) -> dict:
@@ -191,8 +242,8 @@ def run_parallel(runner, names: list, pool: "Pool | None" = None) -> list:
     chain first; up-to-date stages are taken from the cache as in a serial run.  The parent builds
     each input and writes each result (:meth:`Runner._finish`), so the output folder, the manifest
     and the printed lines are the serial run's (only the order of independent stages may differ).
-    On an error the stages already running still finish and land; nothing new starts; the first
-    error is raised.
+    On an error nothing new starts and the first error is raised once the stages already running
+    have finished (their results stay in the staging area, which the failed run discards).
 
     Parameters
     ----------
@@ -249,7 +300,7 @@ def run_parallel(runner, names: list, pool: "Pool | None" = None) -> list:
             n, t0 = running.pop(f)
             try:
                 res = f.result()
-            except BaseException as e:  # the first error wins; the running stages still land
+            except BaseException as e:  # the first error wins; the running stages still finish
                 error = error or e
                 continue
             outcomes[n] = runner._finish(n, res, t0)

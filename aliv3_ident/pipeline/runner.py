@@ -22,10 +22,15 @@ from typing import Callable
 
 from aliv3_ident import __version__
 from aliv3_ident.ingest.campaign import Campaign
-from aliv3_ident.core.errors import InputError, StageError
+from aliv3_ident.core.errors import InputError, StageError, printable  # noqa: F401 - re-exported
+from aliv3_ident.core.files import require_regular_file
 from aliv3_ident.core.results import StageInput, StageResult
 from aliv3_ident.pipeline.parallel import compute, fork_available, run_parallel, start_pool
 from aliv3_ident.pipeline.progress import Progress
+from aliv3_ident.pipeline.staging import Staging, atomic_write_bytes, atomic_write_text, folder_lock
+
+__all__ = ["StageDef", "Outcome", "Runner", "atomic_write_bytes", "atomic_write_text", "sha256_file",
+           "sha256_json", "code_hash", "missing_needs", "RUNNING"]
 
 PKG_DIRS = [Path(__file__).resolve().parents[1], Path(__file__).resolve().parents[2] / "sim"]
 
@@ -142,48 +147,6 @@ def code_hash() -> str:
     return _CODE_HASH
 
 
-_UMASK = os.umask(0)
-os.umask(_UMASK)
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and an atomic rename.
-
-    Parameters
-    ----------
-    path : Path
-        Destination (parent folders are created).
-    data : bytes
-        The content.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.chmod(tmp, 0o666 & ~_UMASK)
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write UTF-8 ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`).
-
-    Parameters
-    ----------
-    path : Path
-        Destination.
-    text : str
-        The content.
-    """
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
 def missing_needs(sd: "StageDef") -> str | None:
     """The skip reason when an optional package of ``sd`` is not installed, else None.
 
@@ -238,6 +201,7 @@ class Runner:
         self.options = options or {}
         self.echo = echo
         self.manifest_path = self.out / "manifest.json"
+        self._staging = Staging(self.out)
         self.manifest = self._load_manifest()
         self._results: dict[str, StageResult] = {}
         self._keys: dict[str, str] = {}
@@ -275,7 +239,7 @@ class Runner:
     def _save_manifest(self) -> None:
         self.manifest.update({"campaign": self.c.name, "campaign_dir": self.campaign_dir_rel(),
                               "package_version": __version__, "code_hash": code_hash()})
-        atomic_write_text(self.manifest_path, json.dumps(self.manifest, indent=2, sort_keys=True, default=str))
+        atomic_write_text(self._staging.dest("manifest.json"), json.dumps(self.manifest, indent=2, sort_keys=True, default=str))
 
     def campaign_dir_rel(self) -> str:
         """The campaign folder relative to the output folder (reproducible across checkouts)."""
@@ -296,16 +260,23 @@ class Runner:
         if not os.path.isabs(other):
             other = os.path.normpath(os.path.join(self.out.resolve(), other))
         if Path(other).resolve() != self.c.root.resolve():
-            raise InputError(f"holds the outputs of the campaign folder {other} (same campaign name "
-                             f"'{self.c.name}'); give this campaign its own --out or another 'campaign:' name",
-                             file=self.out)
+            theirs = self.manifest.get("campaign", "?")
+            raise InputError(f"holds the outputs of the campaign folder {printable(other)} (campaign name "
+                             f"{str(theirs)!r}; this campaign's folder {printable(self.c.root)} has the same "
+                             f"campaign name {self.c.name!r}); give this campaign its own --out or another "
+                             "'campaign:' name", file=self.out)
 
     # ------------------------------------------------------------------ keys
     def raw_hash(self, log) -> str:
         if log.name not in self._raw_hash:
-            if not log.path.exists():
-                raise InputError("file not found", file=log.path)
-            self._raw_hash[log.name] = sha256_file(log.path)
+            from aliv3_ident.ingest import readers
+
+            # stat first: a FIFO, a device or a folder is never opened, an oversized log never hashed
+            require_regular_file(log.path, readers.MAX_LOG_BYTES, "a log file")
+            try:
+                self._raw_hash[log.name] = sha256_file(log.path)
+            except OSError as e:
+                raise InputError(f"cannot be read ({e.strerror or e})", file=log.path) from None
         return self._raw_hash[log.name]
 
     def logs_for(self, sd: StageDef):
@@ -337,7 +308,7 @@ class Runner:
     def params_sha256(self) -> str:
         """sha256 of the params.yaml now on disk ('' when there is none)."""
         try:
-            return sha256_file(self.out / "params.yaml")
+            return sha256_file(self._staging.find("params.yaml"))
         except FileNotFoundError:
             return ""
 
@@ -367,7 +338,7 @@ class Runner:
         m = self.manifest["stages"].get(self.stage_id(name))
         if not m or m.get("key") != self.key(name):
             return False
-        return all((self.out / o).exists() for o in m.get("outputs", []))
+        return all(self._staging.find(o).exists() for o in m.get("outputs", []))
 
     def status(self) -> list[tuple[str, str, str]]:
         """(stage, 'up to date' | 'needs run', help) for ``list``."""
@@ -385,7 +356,7 @@ class Runner:
         """The result of an up-to-date stage, loaded from disk (tables lazily as DataFrames)."""
         if name in self._results:
             return self._results[name]
-        d = self.out / "stages" / name   # downstream stages read the pipeline's run, never a variant
+        d = self._staging.find(f"stages/{name}")   # downstream stages read the pipeline's run, never a variant
         meta = json.loads((d / "result.json").read_text())
         tables = {}
         if meta.get("tables"):
@@ -400,9 +371,8 @@ class Runner:
 
         out = {}
         for l in self.logs_for(sd):
-            p = self.out / "tables" / f"{l.name}.parquet"
-            df = pd.read_parquet(p)
-            meta = json.loads((self.out / "tables" / f"{l.name}.json").read_text())
+            df = pd.read_parquet(self._staging.find(f"tables/{l.name}.parquet"))
+            meta = json.loads(self._staging.find(f"tables/{l.name}.json").read_text())
             df.attrs = {"source": meta["source"], "headers": meta["headers"]}
             out[l.name] = df
         return out
@@ -411,12 +381,15 @@ class Runner:
     def run(self, targets=None) -> list[Outcome]:
         """Run ``targets`` (default: every stage) and what they need; only what changed re-runs.
 
-        Before the first output is replaced a ``RUNNING`` marker is written into the output folder;
-        it is removed when the run ends, so a killed or failed run leaves the folder visibly
-        incomplete (``show`` and ``list`` say so).  Leftovers of a killed run are cleaned first.
+        Every output goes to the staging area first (:class:`~aliv3_ident.pipeline.staging.Staging`);
+        only when every stage asked for succeeded does it replace the previous outputs, under a
+        ``RUNNING`` marker that is removed once the renames are done.  A stage that raises, bad input
+        or a refused write leave the previous outputs byte-identical.  Leftovers of a killed run
+        are cleaned first.
         """
         names = self.order(targets)
-        with self._lock():
+        self._check_out_link()
+        with folder_lock(self.out, self.echo):
             self.manifest = self._load_manifest()      # another run may have finished while we waited
             self._keys.clear()
             self.check_owner()
@@ -424,70 +397,93 @@ class Runner:
             # we hold the lock, so a marker left in the folder is a killed run's: this run completes
             # what it needs and then clears it (even when every stage turns out to be up to date)
             self._running = (self.out / RUNNING).exists()
-            parallel = self.jobs > 1 and len(names) > 1 and fork_available()
-            pool = None
-            if parallel and not all(self.up_to_date(n) for n in names):
-                # forked before the logs are read, so that the workers import their libraries
-                # while this process ingests (and before the progress bar starts its thread)
-                self.echo(f"{'workers':<14} starting {self.jobs} processes ...")
-                pool = start_pool(self.jobs)
-            echo = self.echo
+            self._staging.begin()
             try:
-                self.ingest([n for n in names])
-                self._progress = Progress({n: self.expected_seconds(n) for n in names}, echo,
-                                          enabled=self.progress)
-                self.echo = self._progress.echo
-                if parallel:
-                    outcomes = run_parallel(self, names, pool)
-                else:
-                    outcomes = [self.run_stage(n) for n in names]
-            finally:
-                if pool is not None:
-                    pool.close(cancel=True)
-                if self._progress is not None:
-                    self._progress.close()
-                self.echo, self._progress = echo, None
-            if self._running:
-                self.manifest["generation"] = int(self.manifest.get("generation", 0)) + 1
-                self._save_manifest()
-                (self.out / RUNNING).unlink(missing_ok=True)
-                self._running = False
+                outcomes = self._run_staged(names)
+            except BaseException:
+                self._staging.discard()
+                self._forget()
+                raise
+            self._commit()
         return outcomes
 
-    def _lock(self):
-        """An exclusive lock on the output folder: a second run waits until the first has finished."""
-        import contextlib
-        import fcntl
+    def _run_staged(self, names: list) -> list[Outcome]:
+        """Ingest and run the stages ``names`` (into the staging area); the outcomes in order."""
+        parallel = self.jobs > 1 and len(names) > 1 and fork_available()
+        pool = None
+        if parallel and not all(self.up_to_date(n) for n in names):
+            # forked before the logs are read, so that the workers import their libraries
+            # while this process ingests (and before the progress bar starts its thread)
+            self.echo(f"{'workers':<14} starting {self.jobs} processes ...")
+            pool = start_pool(self.jobs)
+        echo = self.echo
+        ok = False
+        try:
+            self.ingest(list(names))
+            self._progress = Progress({n: self.expected_seconds(n) for n in names}, echo,
+                                      enabled=self.progress)
+            self.echo = self._progress.echo
+            outcomes = run_parallel(self, names, pool) if parallel else [self.run_stage(n) for n in names]
+            ok = True
+        finally:
+            if pool is not None:
+                pool.close(cancel=True, terminate=not ok)
+            if self._progress is not None:
+                self._progress.close()
+            self.echo, self._progress = echo, None
+        return outcomes
 
-        @contextlib.contextmanager
-        def held():
-            self.out.mkdir(parents=True, exist_ok=True)
-            with open(self.out / ".lock", "a+") as fh:
-                try:
-                    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except BlockingIOError:
-                    self.echo(f"waiting for another run writing {self.out} ...")
-                    fcntl.flock(fh, fcntl.LOCK_EX)
-                try:
-                    yield
-                finally:
-                    fcntl.flock(fh, fcntl.LOCK_UN)
+    def _commit(self) -> None:
+        """Replace the previous outputs by the staged ones under the ``RUNNING`` marker."""
+        from aliv3_ident.pipeline.exits import signals_deferred
 
-        return held()
+        if not (self._staging.has_changes() or self._running):
+            self._staging.discard()
+            return
+        try:
+            self.manifest["generation"] = int(self.manifest.get("generation", 0)) + 1
+            self._save_manifest()       # staged too: a full disk fails here, before anything is replaced
+            with signals_deferred():    # a signal now waits until the outputs are whole again
+                atomic_write_text(self.out / RUNNING, "a run is replacing the outputs of this folder; if no run "
+                                                      "is active it was interrupted: outputs may not belong "
+                                                      "together (run again)\n")
+                self._staging.commit()
+                (self.out / RUNNING).unlink(missing_ok=True)
+                self._running = False
+        except BaseException:
+            self._staging.discard()
+            self._forget()
+            raise
+
+    def _forget(self) -> None:
+        """After a failed run: drop what this run computed (none of it reached the output folder)."""
+        self.manifest = self._load_manifest()
+        self._results.clear()
+        self._keys.clear()
+        self.__dict__.pop("_params_cache", None)
+        self._running = False
+
+    def _check_out_link(self) -> None:
+        """Refuse an output folder that is a symbolic link to nothing (InputError naming ``--out``)."""
+        if self.out.is_symlink() and not self.out.exists():
+            raise InputError(f"is a symbolic link to {printable(os.readlink(self.out))}, which does not exist; "
+                             "create that folder or give another --out", file=self.out, column="--out")
 
     _running = False
 
     def _mark_running(self) -> None:
-        if not self._running:
+        """Outside a staged run (stages run one by one by a caller): mark the folder before writing."""
+        if not self._running and not self._staging.active:
             self.out.mkdir(parents=True, exist_ok=True)
             atomic_write_text(self.out / RUNNING, "a run is writing this folder; if no run is active it was "
                                                   "interrupted: outputs may not belong together (run again)\n")
             self._running = True
 
     def clean_leftovers(self) -> None:
-        """Remove temporary files and folders a killed run left behind (``.*.tmp``, ``stages/.*``)."""
+        """Remove what a killed run left behind: the staging area, ``.*.tmp`` files, ``stages/.*``."""
         if not self.out.exists():
             return
+        Staging(self.out).discard()
         for p in list(self.out.rglob(".*.tmp")):
             p.unlink(missing_ok=True)
         sd = self.out / "stages"
@@ -529,8 +525,8 @@ class Runner:
             df.attrs = {}
             df.to_parquet(buf)
             self._mark_running()
-            atomic_write_bytes(self.out / "tables" / f"{l.name}.parquet", buf.getvalue())
-            atomic_write_text(self.out / "tables" / f"{l.name}.json",
+            atomic_write_bytes(self._staging.dest(f"tables/{l.name}.parquet"), buf.getvalue())
+            atomic_write_text(self._staging.dest(f"tables/{l.name}.json"),
                               json.dumps({"source": self.rel(l.path), "headers": attrs.get("headers", {}),
                                           "kind": l.kind, "format": l.format, "rows": len(df)}, indent=1))
             self._mark_running()
@@ -544,7 +540,7 @@ class Runner:
         if not hasattr(self, "_params_cache"):
             import yaml
 
-            path = self.out / "params.yaml"
+            path = self._staging.find("params.yaml")
             try:
                 raw = path.read_bytes()
             except FileNotFoundError:
@@ -571,12 +567,12 @@ class Runner:
             inp.manifest = json.loads(json.dumps(self.manifest, default=str))
             for name in self.order(sd.after):
                 try:
-                    meta = json.loads((self.out / "stages" / name / "result.json").read_text())
+                    meta = json.loads(self._staging.find(f"stages/{name}/result.json").read_text())
                 except (OSError, ValueError):
                     continue
                 for f in meta.get("figures", []):
-                    if (self.out / f).exists():
-                        inp.figures[f] = (self.out / f).read_bytes()
+                    if self._staging.find(f).exists():
+                        inp.figures[f] = self._staging.find(f).read_bytes()
         return inp
 
     def expected_seconds(self, name: str) -> float:
@@ -657,10 +653,10 @@ class Runner:
         if res.figures:
             for fname, fig in res.figures.items():
                 rel = Path("figures") / f"{name}_{fname}.png"
-                atomic_write_bytes(self.out / rel, fig)   # PNG bytes: compute() rendered them
+                atomic_write_bytes(self._staging.dest(rel), fig)   # PNG bytes: compute() rendered them
                 outputs.append(str(rel))
                 fig_names.append(str(rel))
-        stages_dir = self.out / "stages"
+        stages_dir = self._staging.dest("stages")
         stages_dir.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=stages_dir))
         try:
@@ -691,7 +687,7 @@ class Runner:
             path = self.out / rel
             if not path.resolve().is_relative_to(self.out.resolve()):
                 raise ValueError(f"stage {name} tried to write outside the output folder: {rel}")
-            atomic_write_bytes(path, data.encode("utf-8") if isinstance(data, str) else data)
+            atomic_write_bytes(self._staging.dest(rel), data.encode("utf-8") if isinstance(data, str) else data)
             outputs.append(str(rel))
         return outputs
 
