@@ -75,6 +75,7 @@ from dataclasses import dataclass, field
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.results import StageInput, StageResult
+from aliv3_ident.identify import holdout_limits
 from aliv3_ident.identify.figures_holdout import fig_prediction_vs_fit
 from aliv3_ident.identify.holdout_points import (RPM, _SQ12, _first, _mk, _ok, loo_line, measured_points, print_step,
                                                  rel_rms, repeatability, top_thrusts)
@@ -94,7 +95,8 @@ DEFAULTS = {
     "thrust_resolution_N": GRAM_N,
     "rpm_per_volt_step_rpm_V": None,     # None: inferred from the printed values
     "pwm_resolution_us": None,           # None: bench.yaml actuator.quantization, else 1 us
-    "basis": "fit",                      # or "resolution", "repeatability" (see the module docstring)
+    "basis": "model",                    # or "fit", "resolution", "repeatability" (see the module docstring)
+    **holdout_limits.DEFAULTS,           # stated model tolerances [1] of the basis "model"
 }
 
 
@@ -110,8 +112,8 @@ def _settings(inp: StageInput) -> dict:
         if v is None:
             continue
         if k == "basis":
-            if v not in ("fit", "resolution", "repeatability"):
-                raise InputError(f"'{v}' is not resolution or repeatability", file="bench.yaml",
+            if v not in ("model", "fit", "resolution", "repeatability"):
+                raise InputError(f"'{v}' is not model, fit, resolution or repeatability", file="bench.yaml",
                                  column="settings.holdout.basis")
             out[k] = v
             continue
@@ -212,9 +214,11 @@ def identify_holdout(inp: StageInput) -> StageResult:
     det["rpm_per_volt_loo_points"] = loo_rows
     _speed_other_logs(inp, c, det)
     _coefficient_criteria(c, det, prop)
-    _endurance(inp, c, mot, hov)
+    _endurance(inp, c, mot, hov, prop, n_rot)
     if s["basis"] == "fit":
         _fit_basis(c.crit, c.k)
+    elif s["basis"] == "model":
+        holdout_limits.model_basis(c.crit, det, s)
     out.update(det)
     res.results["holdout"] = out
     if missing:
@@ -430,7 +434,8 @@ def _bec_points(nm: str, df, meta: dict, mk_log, s: dict, lines: dict, other: li
             u_rel = math.hypot(qk * RPM / _SQ12 / ki, fit["slope"] * s["pwm_resolution_us"] / _SQ12 / kline)
             other.append({"log": nm, "column": wc, "time_s": float(ti), "pwm_us": pwm, "motor": mk_log,
                           "voltage_V": float(Vi), "voltage_from": "speed / (RPM/V) of the same row",
-                          "measured_rad_s": float(wi), "predicted_rad_s": float(kline * Vi), "line": int(ln)})
+                          "measured_rad_s": float(wi), "predicted_rad_s": float(kline * Vi), "line": int(ln),
+                          "u_rel": u_rel})
             u2_other.append(u_rel ** 2)
     return None
 
@@ -462,11 +467,11 @@ def _constant_voltage_points(nm: str, df, spec, meta: dict, mk_log, vdoc: float,
         ok = np.isfinite(w) & (pw >= rng[0]) & (pw <= rng[1])
         for pi, wi, ln in zip(pw[ok], w[ok], df.index[ok]):
             kl = fit["slope"] * pi + fit["intercept"]
-            other.append({"log": nm, "column": c, "pwm_us": float(pi), "motor": mk_c, "voltage_V": vdoc,
-                          "voltage_from": "bench.yaml log entry 'voltage'", "measured_rad_s": float(wi),
-                          "predicted_rad_s": float(kl * vdoc), "line": int(ln)})
             u_w = math.hypot(s["speed_resolution_rpm"] * RPM / _SQ12, s["speed_accuracy_rel"] * wi / math.sqrt(3))
             u2_other.append((u_w / wi) ** 2 + (s["voltage_resolution_V"] / _SQ12 / vdoc) ** 2)
+            other.append({"log": nm, "column": c, "pwm_us": float(pi), "motor": mk_c, "voltage_V": vdoc,
+                          "voltage_from": "bench.yaml log entry 'voltage'", "measured_rad_s": float(wi),
+                          "predicted_rad_s": float(kl * vdoc), "line": int(ln), "u_rel": math.sqrt(u2_other[-1])})
 
 
 # b3. K_T w^2 vs thrust, K_Q w^3 vs V I, K_Q_shaft w^2 vs torque --------------------------------
@@ -579,35 +584,29 @@ def _torque_K_Q(c: _Ctx, prop) -> None:
 
 
 # b4. endurance --------------------------------------------------------------------------------
-def _endurance(inp: StageInput, c: _Ctx, mot, hov) -> None:
-    """``endurance`` (information): capacity / current at the endurance log's PWM vs its voltage knee [s]."""
-    why_e = ("battery capacity / total current at the endurance log's PWM (Table A.5's currents) against the knee of "
-             "the logged voltage; limit = half the sampling interval that brackets the knee, over the knee time")
+def _endurance(inp: StageInput, c: _Ctx, mot, hov, prop, n_rot: int) -> None:
+    """``endurance`` (counted): capacity / the model's current at the endurance log's PWM vs its voltage knee [1]."""
+    import numpy as np
+
     e_res = (mot.results.get("endurance") or {}) if _ok(mot) else {}
     ename, edf = _first(inp, "endurance")
+    kq = ((prop.results.get("K_Q") or {}).get("value")) if _ok(prop) else None
+    volt = None
+    if edf is not None and e_res.get("knee_s"):
+        t, v = edf["time_s"].to_numpy(float), edf["voltage_V"].to_numpy(float)
+        sel = np.isfinite(v) & (t <= float(e_res["knee_s"]))
+        volt = float(v[sel].mean()) if sel.any() else None
     if edf is None:
-        c.crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: no endurance log")
-    elif not e_res:
-        c.crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: no endurance analysis (motors "
-                                    + c.missing.get("motors", "has none") + ")")
-    elif not e_res.get("knee_s") or not e_res.get("predicted_endurance_s"):
-        c.crit["endurance"] = _crit(None, None, None, "1", why_e + ". Not evaluated: " +
-                                    ("no voltage knee in the log" if not e_res.get("knee_s")
-                                     else "no current at the log's PWM (needs pwm_us in bench.yaml and Table A.5)"))
-    else:
-        knee, pred = float(e_res["knee_s"]), float(e_res["predicted_endurance_s"])
-        br = e_res.get("knee_bracket_s") or [knee, knee]
-        lim_e = 0.5 * (br[1] - br[0]) / knee
-        val = (pred - knee) / knee
-        inside = br[0] <= pred <= br[1]
-        c.crit["endurance"] = _crit(
-            val, lim_e, None, "1", why_e + f". Information only (pass None): predicted {pred / 60:.2f} min vs knee "
-            f"{knee / 60:.2f} min (bracket {br[0] / 60:g}-{br[1] / 60:g} min, prediction "
-            f"{'inside' if inside else 'outside'}); the usable capacity is the battery's label, not a measurement, "
-            f"and the log does not record its current or how many motors ran",
-            predicted_s=pred, knee_s=knee, knee_bracket_s=br,
-            hover_endurance_s=(hov.results.get("hover_endurance_s") if _ok(hov) else None),
-            hover_note="the hover endurance (hover current) is not comparable: the log ran at its own PWM, not at hover")
+        e_res = {}
+    cr = holdout_limits.endurance(e_res, kq, c.lines, n_rot, volt, c.s)
+    if edf is None:
+        cr["why"] = cr["why"].split(". Not evaluated")[0] + ". Not evaluated: no endurance log"
+    cr["label_capacity_endurance_s"] = e_res.get("predicted_endurance_s")
+    cr["label_capacity_note"] = "capacity / the Table A.5 currents at the log's PWM (measured, not the model)"
+    if _ok(hov) and hov.results.get("hover_current_A"):
+        cr["hover_current_A"] = hov.results.get("hover_current_A")
+        cr["hover_endurance_s"] = hov.results.get("hover_endurance_s")
+    c.crit["endurance"] = cr
 
 
 def _fit_basis(crit: dict, k: float) -> None:

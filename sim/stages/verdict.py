@@ -32,7 +32,7 @@ from typing import Mapping
 
 from sim.util import get_path
 
-__all__ = ["DEFAULT_CRITERIA", "validate_stage", "merge_criteria", "evaluate_vehicle"]
+__all__ = ["DEFAULT_CRITERIA", "validate_stage", "merge_criteria", "evaluate_vehicle", "failed_lines", "BENCH_TEST"]
 
 DEFAULT_CRITERIA = {
     "continuous_poles_max_real": 0.0,   # [rad/s] information only
@@ -47,6 +47,21 @@ DEFAULT_CRITERIA = {
 #: settings.validate keys that are not numeric limits
 TEXT_SETTINGS = {"robust_controller": "lqi"}
 
+#: the bench test behind each criterion (repeated when it fails; the criteria that know the motor or the
+#: ranked parameters name them instead)
+BENCH_TEST = {
+    "thrust_to_weight": "pwm_rpm_per_volt or thrust_stand: thrust at the top of each motor's PWM range; and "
+                        "the weighing of the vehicle (mass)",
+    "hover_pwm_in_measured_range": "pwm_rpm_per_volt or thrust_stand: extend each motor's measured PWM range",
+    "hover_trim": "vehicle.rotors: measure the hub positions from the CG (and record a motor_test)",
+    "controller_design": "vehicle.rotors and motor_test (geometry, spins); inertia_oscillations",
+    "attitude_std": "imu_noise with motors on (the noise the EKF is tuned on); inertia_oscillations",
+    "attitude_max_error": "imu_noise with motors on; inertia_oscillations",
+    "z_settled": "pwm_rpm_per_volt (RPM/V lines, K_T); weighing of the vehicle (mass)",
+    "z_offset": "pwm_rpm_per_volt (RPM/V lines, K_T); weighing of the vehicle (mass)",
+    "montecarlo_success": "the bench tests of the parameters the sensitivity ranking names",
+}
+
 #: what each group of criteria tests (shown in the report)
 GROUPS = {
     "feasibility": "can the measured actuators lift and control this vehicle?",
@@ -54,6 +69,9 @@ GROUPS = {
     "robustness": "do the controller and EKF, designed on the nominal model, fly the vehicles the "
                   "identified uncertainty allows?",
     "nominal": "does the thesis's realistic loop (4.3.2) meet its limits on the nominal model?",
+    "geometry": "does each motor, stepped alone, turn the vehicle the way the model's allocation and inertia "
+                "say (positions, motor order, spins, K_T and inertia)?",
+    "plausibility": "are the identified numbers physically possible for this vehicle and its logs?",
     "information": "reported, never counted",
 }
 
@@ -203,6 +221,11 @@ def validate_stage(results: Mapping, criteria: Mapping | None = None, skipped: M
     _holdout(crit, get_path(results, "holdout.criteria", None), _missing("holdout", skipped))
     _hover_trim(crit, results.get("hover_trim"), results.get("trim"))
     _controller_design(crit, failures)
+    _copy_group(crit, get_path(results, "motor_test.criteria", None), "geometry",
+                _missing("motor_test", skipped, "motor-test"), MOTOR_TEST_NAMES)
+    _copy_group(crit, get_path(results, "plausibility.criteria", None), "plausibility",
+                _missing("plausibility", skipped), ())
+    _bench_tests(crit, results.get("montecarlo"))
     return _verdict(crit, c)
 
 
@@ -355,6 +378,15 @@ def _realistic_height(crit: dict, rl: Mapping | None, c: Mapping, missing: str) 
                                           f"test 2 final Z {zf:.4f} m (mean of the last 2 s) vs -1 m")
 
 
+def _safe_controllers(crit: dict) -> tuple[list, list]:
+    """The controllers shown safe to fly with (Wilson lower end >= the limit) and the others."""
+    safe, unsafe = [], []
+    for name, cr in crit.items():
+        if name.startswith("montecarlo_success_") and cr.get("controller"):
+            (safe if cr.get("pass") else unsafe).append(cr["controller"])
+    return safe, unsafe
+
+
 def _verdict(crit: dict, c: Mapping) -> dict:
     """The stage result from the criteria ``crit``: PASS when something was evaluated and nothing failed."""
     info = [k for k, v in crit.items() if v.get("group") == "information" or v.get("info_only")]
@@ -365,17 +397,29 @@ def _verdict(crit: dict, c: Mapping) -> dict:
     summary = (f"{verdict}: {len(evaluated) - len(failed)}/{len(evaluated)} criteria pass"
                + (f"; failed: {', '.join(failed)}" if failed else "")
                + (f"; not evaluated: {', '.join(skipped)}" if skipped else ""))
+    safe, unsafe = _safe_controllers(crit)
+    req = (crit.get("montecarlo_success") or {}).get("controller")
+    if safe or unsafe:
+        summary += ("; safe to fly with: " + (", ".join(safe) if safe else "no controller")
+                    + (f" (not shown safe: {', '.join(unsafe)})" if unsafe else "")
+                    + (f"; the verdict requires {req}" if req else ""))
+    trust = [k for k, v in crit.items() if v.get("not_checked")]
+    if trust:
+        summary += "; not checked (taken on trust): geometry and spins (no motor_test log)"
     warnings = []
     if verdict == "FAIL":
         warnings.append("validation verdict FAIL: " + "; ".join(
-            f"{k} = {crit[k]['value']} (limit {crit[k]['limit']}): {crit[k]['why']}" for k in failed)
+            f"{k} = {crit[k]['value']} (limit {crit[k]['limit']}; repeat: {crit[k].get('bench_test')}): "
+            f"{crit[k]['why']}" for k in failed)
             if failed else "validation verdict FAIL: no criterion could be evaluated")
     if skipped:
         warnings.append("validation criteria not evaluated: " + ", ".join(skipped))
     checks = [{"name": "validation verdict", "ours": verdict, "thesis": None, "unit": "", "status": "info",
                "reason": summary}]
     return {"results": {"verdict": verdict, "criteria": crit, "verdict_summary": summary,
-                        "validation_limits": c, "groups": GROUPS, "failed": failed, "not_evaluated": skipped},
+                        "validation_limits": c, "groups": GROUPS, "failed": failed, "not_evaluated": skipped,
+                        "safe_to_fly_with": safe, "required_controller": req,
+                        "failed_lines": failed_lines({"failed": failed, "criteria": crit})},
             "tables": {}, "figures": {}, "checks": checks, "warnings": warnings}
 
 
@@ -412,7 +456,11 @@ def _robustness(crit: dict, mc, c: Mapping, controller: str,
                if others else ""))
     crit["montecarlo_success"] = _criterion(sr, lim, None if lim is None else lo >= lim, why, group="robustness",
                                             ci95=[lo, hi], controller=controller, n=n,
-                                            info_only=lim is None)
+                                            info_only=lim is None, bench_test=_ranked_tests(sens))
+    for name, e in ctrls.items():
+        if isinstance(e, Mapping) and e.get("n"):
+            _controller_robustness(crit, name, e, lim, get_path(mc, f"sensitivity.{name}", None) or [],
+                                   name == controller)
 
 
 def _holdout(crit: dict, hc, missing: str = "not evaluated: holdout stage missing") -> None:
@@ -426,6 +474,97 @@ def _holdout(crit: dict, hc, missing: str = "not evaluated: holdout stage missin
         if not isinstance(h, Mapping):
             continue
         group = "feasibility" if name in feas else "prediction"
-        extra = {k: v for k, v in h.items() if k in ("fit_error", "resolution_limit", "unit", "n_points")}
+        extra = {k: v for k, v in h.items() if k in ("fit_error", "resolution_limit", "unit", "n_points", "basis",
+                                                     "motors", "worst_motor", "failed_motors", "bench_test",
+                                                     "model_tolerance")}
         crit[name] = _criterion(_num(h.get("value")), _num(h.get("limit")), h.get("pass"), str(h.get("why", "")),
-                                group=group, info_only=(name == "endurance"), **extra)
+                                group=group, info_only=bool(h.get("info_only")), **extra)
+
+
+MOTOR_TEST_NAMES = ("motor_test_position", "motor_test_magnitude", "motor_test_spin")
+
+
+def _copy_group(crit: dict, src, group: str, missing: str, expected: tuple) -> None:
+    """Copy an upstream stage's criteria (``src``: name -> {value, limit, pass, why, ...}) into group ``group``;
+    without them, the ``expected`` names get ``pass`` None with the reason ``missing``."""
+    if not isinstance(src, Mapping):
+        for name in expected:
+            crit[name] = _criterion(None, None, None, missing + "; the rotor positions, the motor order and the "
+                                    "spins of bench.yaml are taken on trust", group=group, not_checked=True,
+                                    bench_test="motor_test: every motor")
+        return
+    for name, h in src.items():
+        if not isinstance(h, Mapping):
+            continue
+        extra = {k: v for k, v in h.items() if k not in ("value", "limit", "pass", "why", "group")}
+        crit[name] = _criterion(h.get("value") if isinstance(h.get("value"), list) else _num(h.get("value")),
+                                _num(h.get("limit")), h.get("pass"), str(h.get("why", "")), group=group, **extra)
+
+
+def _ranked_tests(sens) -> str:
+    """The bench tests of the three parameters the sensitivity ranking puts first (one per test)."""
+    out = []
+    for e in sens or []:
+        if isinstance(e, Mapping) and e.get("bench_test") and e["bench_test"] not in out:
+            out.append(f"{e['bench_test']} ({e.get('parameter')})")
+        if len(out) == 3:
+            break
+    return ("ranked by the Monte Carlo sensitivity: " + "; ".join(out)) if out else BENCH_TEST["montecarlo_success"]
+
+
+def _controller_robustness(crit: dict, name: str, e: Mapping, lim, sens, required: bool) -> None:
+    """``montecarlo_success_<controller>``: each controller's success rate with its Wilson 95 % interval
+    (counted only through ``montecarlo_success`` for the controller the verdict requires)."""
+    n = int(e.get("n") or 0)
+    k = int(e.get("n_success") if e.get("n_success") is not None else round(_num(e.get("success_rate")) * n))
+    lo, hi = e.get("ci95") or wilson_interval(k, n)
+    safe = None if lim is None else bool(lo >= lim)
+    why = (f"controller '{name}' on {n} drawn vehicles: {k}/{n} succeed, Wilson 95 % [{lo:.3f}, {hi:.3f}]; "
+           + ("safe to fly with" if safe else "NOT shown safe to fly with" if safe is False else "no limit set")
+           + (" (the controller the overall verdict requires: montecarlo_success)" if required
+              else " (reported; settings.validate.robust_controller chooses the one the verdict requires)"))
+    crit[f"montecarlo_success_{name}"] = _criterion(k / n if n else None, lim, safe, why, group="robustness",
+                                                    ci95=[lo, hi], controller=name, n=n, info_only=True,
+                                                    required=required, bench_test=_ranked_tests(sens))
+
+
+def _bench_tests(crit: dict, mc) -> None:
+    """Every criterion without its own ``bench_test`` gets the one of :data:`BENCH_TEST` (nominal-loop
+    criteria: the tests ranked by the Monte Carlo sensitivity of the required controller, when there is one)."""
+    sens = None
+    if isinstance(mc, Mapping):
+        req = (crit.get("montecarlo_success") or {}).get("controller")
+        sens = get_path(mc, f"sensitivity.{req}", None)
+    for name, cr in crit.items():
+        if cr.get("bench_test"):
+            continue
+        if cr.get("group") == "nominal" and sens:
+            cr["bench_test"] = _ranked_tests(sens)
+        elif name in BENCH_TEST:
+            cr["bench_test"] = BENCH_TEST[name]
+        elif cr.get("group") == "information":
+            cr["bench_test"] = None
+
+
+def failed_lines(results: Mapping) -> list[str]:
+    """One line per failed criterion of a validate result: name, value, limit and the bench test to repeat.
+
+    Parameters
+    ----------
+    results : Mapping
+        The validate stage's ``results`` (``criteria``, ``failed``).
+    """
+    def fmt(v):
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        if isinstance(v, list):
+            return "[" + ", ".join(fmt(x) for x in v) + "]"
+        return str(v)
+
+    out = []
+    for name in results.get("failed") or []:
+        cr = (results.get("criteria") or {}).get(name) or {}
+        unit = f" {cr['unit']}" if cr.get("unit") and cr.get("unit") != "1" else ""
+        out.append(f"failed {name}: {fmt(cr.get('value'))}{unit} (limit {fmt(cr.get('limit'))}{unit}); "
+                   f"repeat: {cr.get('bench_test') or 'see the criterion'}")
+    return out
