@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import fnmatch
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -434,12 +435,15 @@ class Vehicle:
             return self.thrust_axes
         return np.tile(np.array([0.0, 0.0, -1.0]), (self.n_rotors, 1))
 
-    @property
+    @functools.cached_property
     def effectiveness(self) -> np.ndarray:
-        """Effectiveness matrix E (6, N): body wrench [N, N m] = E @ omega^2 (:mod:`sim.plant.allocation`)."""
+        """Effectiveness matrix E (6, N): body wrench [N, N m] = E @ omega^2 (:mod:`sim.plant.allocation`).
+
+        Computed once per Vehicle (read-only; :meth:`replace` makes a new one).
+        """
         from sim.plant.allocation import effectiveness
 
-        return effectiveness(self.rotor_positions, self.yaw_sign, self.K_T, self.K_Q, self.thrust_axes)
+        return _ro(effectiveness(self.rotor_positions, self.yaw_sign, self.K_T, self.K_Q, self.thrust_axes))
 
     @property
     def omega_per_pwm(self) -> np.ndarray:
