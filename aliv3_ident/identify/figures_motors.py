@@ -337,8 +337,10 @@ def fig_hover(out, lines):
         w = (fit["slope"] * q + fit["intercept"]) * V
         ax.plot(q, out["K_T"] * w ** 2, "-", color=f"C{i}", label=f"motor {mk}")
         d = out["motors"][mk]
-        ax.errorbar(d["hover_pwm_us"], out["thrust_per_rotor_N"], xerr=d["stderr_us"], fmt="o", color=f"C{i}")
-    ax.axhline(out["thrust_per_rotor_N"], color="0.5", ls=":", label=f"m·g/{out['rotors']} = {out['thrust_per_rotor_N']:.3f} N")
+        ax.errorbar(d["hover_pwm_us"], d.get("hover_thrust_N", out["thrust_per_rotor_N"]), xerr=d["stderr_us"],
+                    fmt="o", color=f"C{i}")
+    ax.axhline(out["thrust_per_rotor_N"], color="0.5", ls=":",
+               label=f"m·g/{out['rotors']} = {out['thrust_per_rotor_N']:.3f} N (each rotor: its own balance)")
     ax.set_xlabel("PWM [µs]")
     ax.set_ylabel(f"thrust at {V:g} V [N]")
     ax.set_title(f"Hover point: ω0 = {out['omega_rad_s']:.1f} rad/s; T/W = {out['thrust_to_weight_model']:.2f}", fontsize=9)

@@ -446,8 +446,8 @@ def _log_summaries(res: StageResult, logs_info: dict, unmeasured: list, syntheti
         else f"Pow = sigma^2/f with f = {rate_mode:g} Hz (settings.noise.rate)")
     if synthetic_logs:
         gens = sorted({f"{logs_info[n]['generator']} (seed {logs_info[n]['seed']})" for n in synthetic_logs})
-        msg = (f"SYNTHETIC noise logs ({', '.join(synthetic_logs)}) made by {', '.join(gens)} from the thesis's "
-               f"Tables 3.11-3.15: the recovered powers are a round trip of the generator, not measurements")
+        msg = (f"SYNTHETIC noise logs ({', '.join(synthetic_logs)}) made by {', '.join(gens)}: the recovered "
+               "powers are a round trip of the generator's noise model, not measurements")
         res.warnings.append(msg)
         res.checks.append(Check("synthetic noise logs", ours=len(synthetic_logs), thesis=None, status="warning",
                                 reason=msg))
