@@ -64,3 +64,47 @@ def test_all_errors_in_one_message_fast():
 
 def test_default_campaign_passes_the_schema():
     load_campaign(ROOT / "data" / "raw" / "aliv3_2013")
+
+
+BLOCK_TYPOS = [
+    ({"propeler": {}}, "propeler", "propeller"),
+    ({"propeller": {"diamter": {"value": 10, "unit": "in"}}}, "propeller.diamter", "diameter"),
+    ({"vehicle": {"mas": 1.0}}, "vehicle.mas", "mass"),
+    ({"conditions": {"temprature": 290}}, "conditions.temprature", "temperature"),
+    ({"battery": {"capacty": 5000}}, "battery.capacty", "capacity"),
+    ({"actuator": {"pwm_mn": 900}}, "actuator.pwm_mn", "pwm_min"),
+    ({"sensors": {"sample_rat": 50}}, "sensors.sample_rat", "sample_rate"),
+    ({"assumptions": {"motor_time_constnt": 0.05}}, "assumptions.motor_time_constnt", "motor_time_constant"),
+    ({"logs": [{"name": "a", "kind": "pwm_rpm", "format": "csv", "path": "a.csv", "motr": 1}]}, "logs[0].motr",
+     "motor"),
+]
+
+
+@pytest.mark.parametrize("bench, key, closest", BLOCK_TYPOS, ids=[k for _, k, _ in BLOCK_TYPOS])
+def test_every_block_is_closed_and_names_the_closest_key(bench, key, closest):
+    with pytest.raises(InputError) as e:
+        check_schema(bench, "bench.yaml")
+    assert e.value.column == key
+    assert f"did you mean '{closest}'" in str(e.value)
+
+
+def test_free_form_metadata_goes_under_meta():
+    check_schema({"meta": {"operator": "A. N. Other", "notes": [1, 2]}, "propeller": {"meta": {"brand": "APC"}},
+                  "logs": [{"name": "a", "kind": "pwm_rpm", "format": "csv", "path": "a.csv",
+                            "meta": {"bench": "left"}}]}, "bench.yaml")
+    with pytest.raises(InputError):
+        check_schema({"operator": "A. N. Other"}, "bench.yaml")
+
+
+@pytest.mark.parametrize("bench_yaml", sorted({*ROOT.glob("data/raw/*/bench.yaml"), *ROOT.glob("tests/fixtures/**/bench.yaml")}),
+                         ids=lambda p: str(p.parent.relative_to(ROOT)))
+def test_every_campaign_of_the_repository_loads(bench_yaml):
+    load_campaign(bench_yaml.parent)
+
+
+def test_schema_file_keeps_its_format():
+    import json
+
+    path = ROOT / "aliv3_ident" / "ingest" / "bench_schema.json"
+    text = path.read_text(encoding="utf-8")
+    assert text == json.dumps(json.loads(text), indent=1) + "\n"
