@@ -83,21 +83,31 @@ def test_default_campaign_is_feasible(default_run):
     assert c["speed_other_logs"]["logs"] == ["bec_on_off"]
     left = res.results["holdout"]["speed_other_logs_left_out"]
     assert set(left) == {"pwm_rpm", "time_rpm_motor3", "battery_vs_supply"}
-    assert c["endurance"]["pass"] is None and c["endurance"]["value"] is not None
+    # endurance is counted: capacity 5000 mAh over the model's current at 1500 us vs the knee (14.3 min)
+    e = c["endurance"]
+    assert e["pass"] is True and abs(e["value"]) <= e["limit"]
+    assert e["predicted_s"] == pytest.approx(5.0 * 3600 / e["current_A"], rel=1e-9)
+    assert 10 < e["current_A"] < 30 and e["knee_s"] == pytest.approx(857, abs=5)
     assert c["torque_K_Q"]["pass"] is None
     assert "prediction_vs_fit" in res.figures
-    # default basis 'fit': each sub-model predicts its held-out points within 3 x its own fit scatter,
-    # while the resolution-only limit (kept for comparison) is far tighter than any real bench repeats
-    for name in ("rpm_per_volt_loo", "speed_other_logs", "thrust_K_T", "electrical_power_K_Q"):
+    # default basis 'model': per motor, limit = stated tolerance + 3 x the resolution uncertainty of that
+    # motor's points (never the fit's own scatter, never pooled over motors)
+    tol = {"rpm_per_volt_loo": 0.045, "speed_other_logs": 0.045, "thrust_K_T": 0.10, "electrical_power_K_Q": 0.25}
+    for name, t in tol.items():
         assert c[name]["pass"] is True, (name, c[name]["value"], c[name]["limit"])
         assert c[name]["resolution_limit"] < c[name]["value"] <= c[name]["limit"], name
+        assert c[name]["model_tolerance"] == t and "never pooled" in c[name]["basis"]
+        for mk, m in c[name]["motors"].items():
+            assert m["limit"] == pytest.approx(t + m["resolution_limit"]), (name, mk)
+    assert set(c["rpm_per_volt_loo"]["motors"]) == {"1", "2", "3", "4"}
+    assert set(c["speed_other_logs"]["motors"]) == {"3"}          # Table A.6 is motor 3's log
 
 
-def test_fit_basis_fails_a_coefficient_used_outside_its_regime(default_run):
+def test_held_out_thrusts_raised_fail_k_t(default_run):
     """The thrusts the propellers stage did not average, raised 30 % (a second regime): FAIL.
 
-    With the measured thrusts the held-out RMS is within 3 x the fit scatter; scaling only the
-    held-out points' thrusts makes the constant C_T predict them far worse than it fits the others.
+    With the measured thrusts the held-out RMS is within each motor's limit; scaling only the held-out
+    points' thrusts makes the constant C_T predict them far worse than the thrust tolerance allows.
     """
     inp, up, res = default_run
     rows = res.results["holdout"]["thrust_K_T_points"]
@@ -111,6 +121,54 @@ def test_fit_basis_fails_a_coefficient_used_outside_its_regime(default_run):
                          upstream=inp.upstream)
     bad = crit(identify_holdout(bad_inp))["thrust_K_T"]
     assert bad["pass"] is False and bad["value"] > bad["limit"]
+
+
+def _a5_with(inp, fn):
+    """The holdout input with Table A.5 changed by ``fn(df)`` (upstream results unchanged)."""
+    name = next(n for n, sp in inp.logs.items() if sp.kind == "pwm_rpm_per_volt")
+    df = inp.tables[name].copy()
+    fn(df)
+    return StageInput(tables={**inp.tables, name: df}, logs=inp.logs, settings=inp.settings, bench=inp.bench,
+                      upstream=inp.upstream)
+
+
+def test_slipped_decimal_in_one_rpm_per_volt_reading_fails_naming_the_motor(tmp_path):
+    """Motor 1 at 1450 us printed 401,3 rpm/V; typed 40,13 the leave-one-out of motor 1 must FAIL (a limit made
+    of the fit's own scatter grows with the bad point and let it pass)."""
+    root = _copy(tmp_path)
+    p = root / "pwm_rpm_per_volt.csv"
+    text = p.read_text(encoding="utf-8")
+    assert text.count("1;1450;401,3;") == 1
+    p.write_text(text.replace("1;1450;401,3;", "1;1450;40,13;"), encoding="utf-8")
+    inp, _ = run_campaign(root)
+    c = crit(identify_holdout(inp))["rpm_per_volt_loo"]
+    assert c["pass"] is False and "1" in c["failed_motors"] and c["worst_motor"] == "1"
+    assert c["motors"]["1"]["value"] > 10 * c["motors"]["1"]["limit"]
+    assert "motor 1" in c["bench_test"]
+
+
+def test_one_motors_thrust_scale_error_fails_per_motor(default_run):
+    """Motor 2's thrusts read 30 % high: one K_T for all motors predicts motor 2's held-out points 20 % low."""
+    inp, _, _ = default_run
+
+    def f(df):
+        df.loc[df["motor"] == 2, "thrust_N"] *= 1.3
+
+    c = crit(identify_holdout(_a5_with(inp, f)))["thrust_K_T"]
+    assert c["pass"] is False and c["failed_motors"] == ["2"], c["motors"]
+
+
+def test_tripled_currents_fail_the_endurance(default_run):
+    """Every current of Table A.5 x3 (K_Q x3): the model's current predicts a third of the measured endurance."""
+    inp, up, _ = default_run
+    assert crit(identify_holdout(inp))["endurance"]["pass"] is True
+    kq = up["propellers"].results["K_Q"]["value"]
+    prop = StageResult(results={**up["propellers"].results, "K_Q": {**up["propellers"].results["K_Q"], "value": 3 * kq}})
+    bad = StageInput(tables=inp.tables, logs=inp.logs, settings=inp.settings, bench=inp.bench,
+                     upstream={**inp.upstream, "propellers": prop})
+    e = crit(identify_holdout(bad))["endurance"]
+    assert e["pass"] is False and e["value"] == pytest.approx((1 + crit(identify_holdout(inp))["endurance"]["value"]) / 3 - 1,
+                                                              rel=1e-6)
 
 
 def _copy(tmp_path):
