@@ -151,3 +151,50 @@ def test_perturbed_parameters_end_in_a_verdict_or_a_bad_input_error(nominal_tree
     except InputError:
         return                                    # a clear bad-input error is an allowed ending
     assert res.skipped or res.results["verdict"] in ("PASS", "FAIL")
+
+
+# ------------------------------------------------------------- corruptions the fit cannot see
+def _swap_rotor_key(key, a, b):
+    def f(bench):
+        r = bench["vehicle"]["rotors"]
+        assert r[a][key] != r[b][key]
+        r[a][key], r[b][key] = r[b][key], r[a][key]
+    return f
+
+
+def _scale_a5(column, factor):
+    def f(camp):
+        path = camp / "pwm_rpm_per_volt.csv"
+        rows = list(csv.reader(path.read_text(encoding="utf-8").splitlines(), delimiter=";"))
+        col = next(i for i, h in enumerate(rows[0]) if h.lower().startswith(column))
+        for r in rows[1:]:
+            if r[col].strip() not in ("", "-"):
+                r[col] = f"{float(r[col].replace(',', '.')) * factor:.4f}".replace(".", ",")
+        path.write_text("\n".join(";".join(r) for r in rows) + "\n", encoding="utf-8")
+    return f
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case, bench_edit, file_edit, criterion, motors", [
+    ("rotors 2 and 4 mirrored", _swap_rotor_key("position", "2", "4"), None, "motor_test_position", ["2", "4"]),
+    ("spins of 1 and 2 exchanged", _swap_rotor_key("spin", "1", "2"), None, "motor_test_spin", ["1", "2"]),
+    ("every current x3 (K_Q x3)", None, _scale_a5("current", 3.0), "endurance", None),
+    ("every thrust x1.3 (K_T x1.3)", None, _scale_a5("thrust", 1.3), "motor_test_magnitude", ["1", "2", "3", "4"]),
+])
+def test_corruption_fails_naming_the_criterion_and_its_bench_test(tmp_path, case, bench_edit, file_edit, criterion,
+                                                                   motors):
+    camp = _fast_copy(tmp_path)
+    if bench_edit:
+        bench = yaml.safe_load((camp / "bench.yaml").read_text(encoding="utf-8"))
+        bench_edit(bench)
+        (camp / "bench.yaml").write_text(yaml.safe_dump(bench, sort_keys=False), encoding="utf-8")
+    if file_edit:
+        file_edit(camp)
+    p, res = _validate(camp, tmp_path / "out")
+    assert p.returncode == 3, p.stderr
+    assert res["verdict"] == "FAIL" and criterion in res["failed"], (case, res["verdict_summary"])
+    c = res["criteria"][criterion]
+    assert c["bench_test"] and abs(c["value"]) > c["limit"]
+    if motors:
+        assert c["failed_motors"] == motors and "motor " + ", ".join(motors) in c["bench_test"]
+    assert any(line.startswith(f"failed {criterion}:") and "repeat:" in line for line in res["failed_lines"])
