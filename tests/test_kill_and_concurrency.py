@@ -114,3 +114,78 @@ def test_two_runs_at_once_do_not_corrupt_the_outputs(campaign, tmp_path):
     after = _tree_hash(out)
     assert {k: v for k, v in after.items() if k != "manifest.json"} == \
         {k: v for k, v in before.items() if k != "manifest.json"}
+
+
+def _children(pid: int) -> list[int]:
+    """The pids of the processes ``pid`` forked (Linux /proc)."""
+    kids = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            kids += [int(k) for k in (task / "children").read_text().split()]
+        except OSError:
+            pass
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _start_with_workers(cmd: list, **kw) -> tuple:
+    """Start ``cmd`` (a ``-j 2`` run) and wait until its two workers are forked: (process, worker pids)."""
+    proc = subprocess.Popen(cmd, cwd=ROOT, **kw)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(_children(proc.pid)) < 2 and proc.poll() is None:
+        time.sleep(0.05)
+    workers = _children(proc.pid)
+    assert len(workers) >= 2 and proc.poll() is None, "the run did not start its workers"
+    return proc, workers
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc and PR_SET_PDEATHSIG are Linux's")
+def test_sigkill_of_the_main_process_frees_the_lock_and_ends_the_workers(campaign, complete, tmp_path):
+    out = tmp_path / "out"
+    _copy_outputs(complete, out)
+    proc, workers = _start_with_workers(_cmd(campaign, out, "--force", "-j", "2"), stdout=subprocess.DEVNULL,
+                                        stderr=subprocess.DEVNULL)
+    time.sleep(0.5)
+    os.kill(proc.pid, signal.SIGKILL)                   # the main process alone, not its group
+    proc.wait()
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.05)
+    assert not any(_alive(w) for w in workers), "a worker outlived its run"
+    # the next run gets the lock at once (an orphan holding it would make it wait)
+    nxt = subprocess.Popen([a for a in _cmd(campaign, out) if a != "-q"], cwd=ROOT, stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True)
+    first = nxt.stdout.readline()
+    rest, _ = nxt.communicate(timeout=600)
+    assert "waiting for another run" not in first + rest, first + rest
+    assert nxt.returncode == 0 and not (out / "RUNNING").exists() and _whole(out)
+    assert not (out / ".staging").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP", "SIGINT"])
+def test_sigterm_and_sighup_are_handled_like_sigint(campaign, complete, tmp_path, sig):
+    out = tmp_path / "out"
+    _copy_outputs(complete, out)
+    before = _tree_hash(out)
+    proc, workers = _start_with_workers(_cmd(campaign, out, "--force", "-j", "2"), stdout=subprocess.DEVNULL,
+                                        stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)
+    signum = getattr(signal, sig)
+    os.kill(proc.pid, signum)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signum, err
+    assert f"interrupted by {sig}; previous complete outputs are kept" in err, err
+    assert _tree_hash(out) == before              # the run was cut before it replaced anything
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.05)
+    assert not any(_alive(w) for w in workers)

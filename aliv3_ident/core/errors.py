@@ -92,7 +92,7 @@ _OS_FIXES = {
     _errno.ENOSPC: ("no space left on the device", "free some space (or give another --out) and run again"),
     _errno.EDQUOT: ("disk quota exceeded", "free some space (or give another --out) and run again"),
     _errno.EFBIG: ("file too large for the file size limit", "raise the limit (ulimit -f) or give another --out"),
-    _errno.EROFS: ("read-only file system", "give an --out folder on a writable file system"),
+    _errno.EROFS: ("read-only file system", "remount it writable or give another --out on a writable file system"),
     _errno.EACCES: ("permission denied", "give this user access to it (or give another --out)"),
     _errno.EPERM: ("operation not permitted", "give this user access to it (or give another --out)"),
     _errno.ELOOP: ("too many levels of symbolic links", "fix the symbolic link or give another --out"),

@@ -331,6 +331,63 @@ def validate_params(p: dict) -> None:
         raise ValueError(f"params.yaml invalid at {'.'.join(map(str, e.absolute_path)) or '<top>'}: {e.message}")
 
 
+def _value(p: dict, path: str):
+    node = p
+    for k in path.split("."):
+        if not isinstance(node, dict) or k not in node:
+            return None, None
+        node = node[k]
+    if isinstance(node, dict) and isinstance(node.get("value"), (int, float)) and not isinstance(node["value"], bool):
+        return float(node["value"]), node
+    return None, None
+
+
+def _implausible(path: str, leaf: dict, why: str) -> InputError:
+    origin = leaf.get("stage") or leaf.get("source") or "bench.yaml"
+    return InputError(f"params.yaml not written: {path} = {leaf['value']:.4g} {leaf.get('unit', '')} {why} "
+                      f"(from {origin})")
+
+
+def check_plausible(p: dict) -> None:
+    """Refuse a params tree (SI) that no physical vehicle has: a principal moment of inertia that is
+    not positive or exceeds the sum of the other two (triangle inequality), a propeller or motor
+    K_T, K_Q, C_T or C_P that is not positive.
+
+    Parameters
+    ----------
+    p : dict
+        The params tree, in SI (:func:`to_si_tree`).
+
+    Raises
+    ------
+    InputError
+        Naming the key, its value and the stage (or bench.yaml source) it came from.
+    """
+    moments = {}
+    for k in ("Ixx", "Iyy", "Izz"):
+        v, leaf = _value(p, f"vehicle.inertia.{k}")
+        if v is None:
+            continue
+        if not v > 0:
+            raise _implausible(f"vehicle.inertia.{k}", leaf, "kg*m^2 is not positive: a moment of inertia must "
+                               "be (e.g. a printed total below the rig's own inertia)")
+        moments[k] = (v, leaf)
+    if len(moments) == 3:
+        total = sum(v for v, _ in moments.values())
+        for k, (v, leaf) in moments.items():
+            if v > (total - v) * (1 + 1e-9):
+                raise _implausible(f"vehicle.inertia.{k}", leaf, "exceeds the sum of the other two principal "
+                                   "moments (no rigid body has such inertias)")
+    coeffs = ("K_T", "K_Q", "C_T", "C_P")
+    paths = [f"propeller.{c}" for c in coeffs]
+    for m in sorted((p.get("motors") or {}) if isinstance(p.get("motors"), dict) else {}):
+        paths += [f"motors.{m}.{c}" for c in coeffs] + [f"motors.{m}.propeller.{c}" for c in coeffs]
+    for path in paths:
+        v, leaf = _value(p, path)
+        if v is not None and not v > 0:
+            raise _implausible(path, leaf, "is not positive: a thrust or torque coefficient must be")
+
+
 HEADER = """# params.yaml — the identified model of campaign {campaign} (aliv3-ident {version}).
 # Every leaf is {{value, unit, stderr?, ci95?, stage|source, assumed?, derived?, synthetic?, note?}}
 # (derived: chosen so that a printed thesis number comes out, not measured).
@@ -423,7 +480,11 @@ def params_stage(inp):
     p["provenance"] = {"stages": used, "bench": "bench.yaml",
                        "skipped": {n: r.skipped for n, r in inp.upstream.items() if r.skipped}}
     p = to_si_tree(prune(p))
-    validate_params(p)
+    check_plausible(p)
+    try:
+        validate_params(p)
+    except ValueError as e:     # the tree is built from bench.yaml and the stages' results: bad input
+        raise InputError(f"params.yaml not written: {e}", file="bench.yaml") from None
     res = StageResult(params=p, results={"stages_used": used})
     res.files["params.yaml"] = dump(p)
     return res

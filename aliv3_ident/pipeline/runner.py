@@ -260,10 +260,11 @@ class Runner:
         if not os.path.isabs(other):
             other = os.path.normpath(os.path.join(self.out.resolve(), other))
         if Path(other).resolve() != self.c.root.resolve():
-            theirs = self.manifest.get("campaign", "?")
-            raise InputError(f"holds the outputs of the campaign folder {printable(other)} (campaign name "
-                             f"{str(theirs)!r}; this campaign's folder {printable(self.c.root)} has the same "
-                             f"campaign name {self.c.name!r}); give this campaign its own --out or another "
+            theirs = str(self.manifest.get("campaign", "?"))
+            names = (f"same campaign name {theirs!r}" if theirs == self.c.name
+                     else f"campaign names {theirs!r} there, {self.c.name!r} here")
+            raise InputError(f"holds the outputs of the campaign folder {printable(other)}, not of "
+                             f"{printable(self.c.root)} ({names}); give this campaign its own --out or another "
                              "'campaign:' name", file=self.out)
 
     # ------------------------------------------------------------------ keys
