@@ -84,3 +84,60 @@ def test_report_has_the_tilt_section(report):
     for name in ("yaw_step", "forward", "position_hold"):
         assert f"<td>{name}</td>" in sec
     assert sec.count("<img") >= 3
+
+
+# ---- build_report on hand-made stage records (no run needed) ----------------------------------------
+
+def _stand_only_stages():
+    skipped = {n: {"skipped": f"no data for {n}", "checks": [], "warnings": []}
+               for n in ("inertia", "hover", "sensors", "noise", "linearize", "control", "scenarios", "realistic",
+                         "montecarlo", "tilt", "validate")}
+    ran = {"motors": {"results": {}, "checks": [{"name": "slope", "ours": 0.40, "thesis": None, "unit": "rad/s",
+                                                 "status": "info", "reason": "no printed value"}], "warnings": []},
+           "propellers": {"results": {}, "checks": [], "warnings": ["C_T outside 0.002..0.03"]},
+           "export": {"results": {"exports": {"files": ["exports/my_stand.json", "exports/my_stand_params.m"]}},
+                      "checks": [], "warnings": []}}
+    return {**ran, **skipped}
+
+
+PNG = b"\x89PNG\r\n\x1a\n" + bytes(8) + (640).to_bytes(4, "big") + bytes(20)
+PARAMS = {"campaign": "my_stand", "propeller": {"C_T": {"value": 0.0418, "unit": "1", "stderr": 0.0005,
+                                                        "stage": "propellers"}}}
+
+
+def test_stand_only_report_has_no_empty_sections_and_starts_with_the_answer():
+    from aliv3_ident.report.html import build_report
+
+    text = build_report("my_stand", _stand_only_stages(), {"propellers": [("propellers_stand_ct_cp.png", PNG)]}, {},
+                        PARAMS, None, compare_thesis=False)
+    assert "Skipped —" not in text
+    assert re.findall(r"<section id='(s[^']+)'>", text) == ["s3.2", "sX"]   # motors+propellers, exports
+    i_summary, i_toc = text.index("<section id=summary>"), text.index("<nav id=toc>")
+    assert i_summary < i_toc < text.index("<section id='s")
+    box = text[i_summary:i_toc]
+    assert "propeller.C_T" in box and "0.0418 ± 0.0005" in box and "no verdict" in box
+    for anchor in re.findall(r"href='#([^']+)'", text):
+        assert f"id='{anchor}'" in text or f"id={anchor}>" in text, anchor
+    assert "<th>thesis</th>" not in text and "ours vs the thesis" not in text
+    assert "exports/my_stand.json" in text and "exports/my_stand_params.m" in text
+    assert "inertia: no data for inertia" in text     # the skipped stages, listed once
+
+
+def test_thesis_column_only_when_comparing_with_the_thesis():
+    from aliv3_ident.report.html import build_report
+
+    stages = _stand_only_stages()
+    assert "<th>thesis</th>" in build_report("c", stages, {}, {}, PARAMS, None, compare_thesis=True)
+    assert "<th>thesis</th>" not in build_report("c", stages, {}, {}, PARAMS, None, compare_thesis=False)
+
+
+def test_summary_box_names_each_failed_criterion():
+    from aliv3_ident.report.html import build_report
+
+    stages = _stand_only_stages()
+    stages["validate"] = {"results": {"verdict": "FAIL", "failed": ["thrust_to_weight"], "criteria": {
+        "thrust_to_weight": {"value": 0.734, "limit": 1.3, "pass": False, "group": "feasibility", "unit": "1"}}},
+        "checks": [], "warnings": []}
+    text = build_report("c", stages, {}, {}, PARAMS, "FAIL")
+    box = text[text.index("<section id=summary>"):text.index("<nav id=toc>")]
+    assert "verdict FAIL" in box and "thrust_to_weight: 0.734 (limit 1.3)" in box

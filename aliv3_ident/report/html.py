@@ -1,11 +1,14 @@
 """Campaign report: one self-contained HTML page (figures embedded as PNG data, no external links).
 
-Sections follow the thesis (3.1, 3.2, 3.3, held-out prediction, 4.1, 4.2-4.3, validation, Monte Carlo).  Each shows its
-figures, then every thesis-vs-ours check with the difference and a status; the validation section
-lists each criterion of the verdict by group (value, limit, pass/fail, why), the Monte Carlo section
-the per-controller success rates (Wilson 95 % intervals) and the sensitivity ranking when present,
-the held-out section the prediction error beside the fit error.  The report only
-assembles what the stages produced; `build_report` is pure, `report_stage` gathers the files.
+It starts with the answer: a summary box (verdict, each failed criterion with value and limit, the key
+identified values, links to the figures), then a table of contents, the assumptions and warnings, and
+a section per group of stages that ran (thesis order: 3.1, 3.2, 3.3, held-out prediction, 4.1,
+4.2-4.3, validation, Monte Carlo, tilt, exports); skipped stages are listed once, not as empty sections.
+Each section shows its figures, then its checks (with the thesis column only when bench.yaml's
+``compare_thesis`` is true); the validation section lists each criterion by group, the Monte Carlo
+section the per-controller success rates (Wilson 95 % intervals) and the sensitivity ranking, the
+held-out section the prediction error beside the fit error, the exports section the files written.
+`build_report` is pure, `report_stage` gathers the files.
 """
 
 from __future__ import annotations
@@ -60,6 +63,11 @@ CAPTIONS = {
     "tilt_tilt_yaw_step": "Tilt-rotor — 30 deg yaw step achieved by tilting the swivel arms",
     "tilt_tilt_forward": "Tilt-rotor — 1 m/s forward flight with a level body",
     "tilt_tilt_position_hold": "Tilt-rotor — position hold with sensor noise (GPS included)",
+    "propellers_stand_ct_cp": "Thrust stand — C_T and C_P per step against speed (hollow: steps not used)",
+    "propellers_catalogue_comparison": "Propeller catalogue — C_T and C_P against speed (with the stand's steps)",
+    "holdout_prediction_vs_fit": "Held-out prediction error beside the fit error, per criterion",
+    "hover_hover_point": "Hover point — model thrust against PWM per motor at the nominal voltage, with each "
+                         "rotor's hover thrust",
 }
 
 CSS = """
@@ -80,6 +88,8 @@ th{background:#eef1f6} td.num{text-align:right;font-family:ui-monospace,Menlo,mo
 .warning{color:#c0392b;font-weight:600}.info{color:#555}
 .skipped{color:#777;font-style:italic} ul.warn li{color:#8a4b00;font-size:13px}
 .small{font-size:12px;color:#555}
+#summary{border:2px solid #1d2b4f} nav#toc{padding:0 20px} nav#toc ol{columns:2;font-size:13px}
+ul.figlinks{columns:2;font-size:12.5px}
 """
 
 
@@ -113,6 +123,9 @@ def _caption(fname: str) -> str:
     stem = fname[:-4] if fname.endswith(".png") else fname
     if stem in CAPTIONS:
         return CAPTIONS[stem]
+    m = re.fullmatch(r"motors_stand_(.+)_plateaus", stem)
+    if m:
+        return f"Thrust-stand log {m.group(1)} — ESC command, speed and thrust with the plateaus found"
     if "_psd_" in stem or "_allan_" in stem:
         kind, sensor = stem.split("_", 2)[1:]
         return f"{'Welch PSD' if kind == 'psd' else 'Allan deviation'} — {sensor}, motors off vs on, datasheet level"
@@ -134,28 +147,90 @@ def _display_width(png: bytes) -> int:
     return max(300, int(width * 0.8))
 
 
-def checks_table(checks: list) -> str:
-    """HTML table of a stage's checks (name, ours, thesis, unit, status, reason).
+def checks_table(checks: list, thesis: bool = True) -> str:
+    """HTML table of a stage's checks (name, ours, thesis, unit, difference, status, reason).
 
     Parameters
     ----------
     checks : list of dict
         :meth:`Check.to_dict` records.
+    thesis : bool, optional
+        Show the thesis and difference columns (False when the campaign does not compare with the thesis).
     """
     if not checks:
         return ""
-    rows = ["<tr><th>quantity</th><th>ours</th><th>thesis</th><th>unit</th><th>difference</th>"
-            "<th>status</th><th>reason</th></tr>"]
+    head = ["quantity", "ours"] + (["thesis"] if thesis else []) + ["unit"] + (["difference"] if thesis else []) \
+        + ["status", "reason"]
+    rows = ["<tr>" + "".join(f"<th>{h}</th>" for h in head) + "</tr>"]
     for c in checks:
         st = c.get("status", "info")
+        th = f"<td class=num>{html.escape(_fmt(c.get('thesis')))}</td>" if thesis else ""
+        diff = f"<td class=num>{html.escape(_diff(c.get('ours'), c.get('thesis')))}</td>" if thesis else ""
         rows.append("<tr>" + f"<td>{html.escape(str(c.get('name', '')))}</td>"
-                    f"<td class=num>{html.escape(_fmt(c.get('ours')))}</td>"
-                    f"<td class=num>{html.escape(_fmt(c.get('thesis')))}</td>"
-                    f"<td>{html.escape(str(c.get('unit', '')))}</td>"
-                    f"<td class=num>{html.escape(_diff(c.get('ours'), c.get('thesis')))}</td>"
+                    f"<td class=num>{html.escape(_fmt(c.get('ours')))}</td>{th}"
+                    f"<td>{html.escape(str(c.get('unit', '')))}</td>{diff}"
                     f"<td class='{html.escape(st)}'>{html.escape(st)}</td>"
                     f"<td>{html.escape(str(c.get('reason', '')))}</td></tr>")
     return "<table>" + "".join(rows) + "</table>"
+
+
+def summary_html(summary: dict, figure_links: list) -> str:
+    """The answer first: verdict, each failed criterion (value, limit), the key identified values and
+    links to the figures.
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`aliv3_ident.report.summary.summarise` of the run.
+    figure_links : list of (anchor, caption)
+        The report's figures, in page order.
+    """
+    from aliv3_ident.report.summary import fmt_entry, fmt_failed
+
+    v = summary.get("verdict")
+    parts = ["<section id=summary><h2>Summary</h2>",
+             f"<p>Verdict: <span class='verdict {html.escape(v or 'NONE')}'>{html.escape(v or 'no verdict')}</span> "
+             + html.escape(summary.get("verdict_summary") or (
+                 f"validate skipped: {summary['skipped']['validate']}" if "validate" in summary.get("skipped", {})
+                 else "")) + "</p>"]
+    if summary.get("failed"):
+        parts.append("<p class=warning>Failed criteria:</p><ul class=failed>" + "".join(
+            f"<li>{html.escape(fmt_failed(f))}</li>" for f in summary["failed"]) + "</ul>")
+    ident = summary.get("identified") or []
+    if ident:
+        parts.append("<h3>Key identified values</h3><table class=key_values><tr><th>key</th><th>value ± stderr "
+                     "(or 95 % interval), unit</th></tr>" + "".join(
+                         f"<tr><td>{html.escape(e['key'])}</td><td class=num>{html.escape(fmt_entry(e))}</td></tr>"
+                         for e in ident) + "</table>")
+        more = summary.get("n_identified", 0) - len(ident)
+        if more > 0:
+            parts.append(f"<p class=small>{more} more identified values in <a href='#params'>the parameter "
+                         "table</a>.</p>")
+    else:
+        parts.append("<p class=warning>Nothing was identified: every identification stage was skipped or found "
+                     "no data (see the skipped stages below).</p>")
+    if figure_links:
+        parts.append("<h3>Figures</h3><ul class=figlinks>" + "".join(
+            f"<li><a href='#{html.escape(a)}'>{html.escape(c)}</a></li>" for a, c in figure_links) + "</ul>")
+    parts.append("</section>")
+    return "".join(parts)
+
+
+def exports_html(res: dict) -> str:
+    """The export files written (named after the campaign).
+
+    Parameters
+    ----------
+    res : dict
+        The export stage's results (``exports``).
+    """
+    files = (res.get("exports") or {}).get("files") or []
+    skipped = (res.get("exports") or {}).get("skipped_formats") or []
+    if not files and not skipped:
+        return ""
+    return ("<h3>Files written</h3><ul class=exports>" + "".join(f"<li>{html.escape(str(f))}</li>" for f in files)
+            + "</ul>" + (f"<p class=small>Formats not written (see the warnings): {html.escape(', '.join(skipped))}"
+                         "</p>" if skipped else ""))
 
 
 def _flat_quantities(p: dict, prefix=""):
@@ -331,46 +406,17 @@ def tilt_html(res: dict) -> str:
     return "".join(parts)
 
 
-_EXTRA = {"validate": validation_html, "montecarlo": montecarlo_html, "holdout": holdout_html, "tilt": tilt_html}
+_EXTRA = {"validate": validation_html, "montecarlo": montecarlo_html, "holdout": holdout_html, "tilt": tilt_html,
+          "export": exports_html}
 
 
-def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, params: dict | None,
-                 verdict: str | None) -> str:
-    """The HTML text of report.html.
-
-    Parameters
-    ----------
-    campaign : str
-        Campaign name.
-    stages : dict
-        Stage name -> its result.json dict.
-    figures : dict
-        Stage name -> ``[(file name, PNG bytes)]``.
-    manifest : dict
-        The run manifest (inputs and their sha256).
-    params : dict or None
-        The parsed params.yaml.
-    verdict : str or None
-        The validate stage's verdict (None: no verdict).
-    """
-    v = verdict or "NONE"
-    inputs = manifest.get("ingest", {})
-    hashes = "".join(f"<tr><td>{html.escape(n)}</td><td>{html.escape(Path(m.get('raw', '')).name)}</td>"
-                     f"<td>{html.escape(m.get('kind', ''))}</td><td class=num>{m.get('rows', '')}</td>"
-                     f"<td class=small>{html.escape(m.get('sha256', ''))}</td></tr>" for n, m in sorted(inputs.items()))
-    parts = [f"<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>aliv3-ident report — "
-             f"{html.escape(campaign)}</title><style>{CSS}</style></head><body>",
-             f"<header><h1>aliv3-ident report: {html.escape(campaign)} <span class='verdict {v}' id=verdict>"
-             f"{html.escape(verdict or 'no verdict')}</span></h1>"
-             f"<div class=meta>package version {html.escape(__version__)} · code "
-             f"{html.escape(str(manifest.get('code_hash', ''))[:12])} · campaign folder "
-             f"{html.escape(str(manifest.get('campaign_dir', '')))}</div></header><main>"]
-    # assumptions and warnings first: what a reader must know before trusting the numbers
+def _assumptions_html(stages: dict, params: dict | None) -> str:
+    """Assumed, derived and synthetic values, the stages' warnings and the skipped stages (one line each)."""
     assumed = [(k, q) for k, q in _flat_quantities(params or {}) if q.get("assumed") or q.get("synthetic")]
     derived = [(k, q) for k, q in _flat_quantities(params or {}) if q.get("derived")]
     warn = [(n, w) for n, r in stages.items() for w in (r.get("warnings") or [])]
     skipped = [(n, r.get("skipped")) for n, r in stages.items() if r.get("skipped")]
-    parts.append("<section id=assumptions><h2>Assumptions, synthetic inputs and warnings</h2>")
+    parts = ["<section id=assumptions><h2>Assumptions, synthetic inputs and warnings</h2>"]
     only_assumed = [(k, q) for k, q in assumed if q.get("assumed")]
     synthetic = [k for k, q in assumed if q.get("synthetic") and not q.get("assumed")]
     if only_assumed:
@@ -396,27 +442,89 @@ def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, par
     if skipped:
         parts.append("<h3>Skipped stages</h3><ul>" + "".join(
             f"<li class=skipped>{html.escape(n)}: {html.escape(str(s))}</li>" for n, s in skipped) + "</ul>")
-    parts.append("</section>")
+    return "".join(parts) + "</section>"
+
+
+def _fig_id(fname: str) -> str:
+    return "fig-" + re.sub(r"[^A-Za-z0-9_-]", "_", fname[:-4] if fname.endswith(".png") else fname)
+
+
+def _stage_sections(stages: dict, figures: dict, thesis: bool) -> tuple[list, list, list]:
+    """(HTML of each section that has a stage which ran, its (anchor, title) for the contents, the
+    figures' (anchor, caption))."""
+    parts, toc, figlinks = [], [], []
     for num, title, names in SECTIONS:
         present = [n for n in names if n in stages and not stages[n].get("skipped")]
-        parts.append(f"<section id='s{html.escape(num)}'><h2>{html.escape(num)} {html.escape(title)}</h2>")
         if not present:
-            why = "; ".join(f"{n}: {stages[n].get('skipped')}" for n in names if n in stages) or "stage not run"
-            parts.append(f"<p class=skipped>Skipped — {html.escape(why)}.</p></section>")
-            continue
+            continue                          # listed under "Skipped stages", no empty section
+        anchor = f"s{num}"
+        toc.append((anchor, f"{num} {title}"))
+        parts.append(f"<section id='{html.escape(anchor)}'><h2>{html.escape(num)} {html.escape(title)}</h2>")
         for n in present:
             r = stages[n]
             figs = sorted(figures.get(n, []), key=lambda f: _natural(f[0]))
             if figs:
+                figlinks += [(_fig_id(f), _caption(f)) for f, _ in figs]
                 parts.append("<div class=figs>" + "".join(
-                    f"<figure style='flex-basis:{_display_width(png)}px'>{_img(png, fname)}"
+                    f"<figure id='{_fig_id(fname)}' style='flex-basis:{_display_width(png)}px'>{_img(png, fname)}"
                     f"<figcaption>{html.escape(_caption(fname))}</figcaption></figure>"
                     for fname, png in figs) + "</div>")
             if n in _EXTRA:
                 parts.append(_EXTRA[n](r.get("results") or {}))
             if r.get("checks"):
-                parts.append(f"<h3>{html.escape(n)}: ours vs the thesis</h3>" + checks_table(r["checks"]))
+                head = f"{n}: ours vs the thesis" if thesis else f"{n}: checks"
+                parts.append(f"<h3>{html.escape(head)}</h3>" + checks_table(r["checks"], thesis))
         parts.append("</section>")
+    return parts, toc, figlinks
+
+
+def build_report(campaign: str, stages: dict, figures: dict, manifest: dict, params: dict | None,
+                 verdict: str | None, compare_thesis: bool = True) -> str:
+    """The HTML text of report.html: the answer first (summary box), contents, then a section per
+    group of stages that ran.
+
+    Parameters
+    ----------
+    campaign : str
+        Campaign name.
+    stages : dict
+        Stage name -> its result.json dict.
+    figures : dict
+        Stage name -> ``[(file name, PNG bytes)]``.
+    manifest : dict
+        The run manifest (inputs and their sha256).
+    params : dict or None
+        The parsed params.yaml.
+    verdict : str or None
+        The validate stage's verdict (None: no verdict).
+    compare_thesis : bool, optional
+        bench.yaml's top-level ``compare_thesis``: without it the checks show no thesis column.
+    """
+    from aliv3_ident.report.summary import summarise
+
+    v = verdict or "NONE"
+    inputs = manifest.get("ingest", {})
+    hashes = "".join(f"<tr><td>{html.escape(n)}</td><td>{html.escape(Path(m.get('raw', '')).name)}</td>"
+                     f"<td>{html.escape(m.get('kind', ''))}</td><td class=num>{m.get('rows', '')}</td>"
+                     f"<td class=small>{html.escape(m.get('sha256', ''))}</td></tr>" for n, m in sorted(inputs.items()))
+    parts = [f"<!DOCTYPE html><html lang=en><head><meta charset=utf-8><title>aliv3-ident report — "
+             f"{html.escape(campaign)}</title><style>{CSS}</style></head><body>",
+             f"<header><h1>aliv3-ident report: {html.escape(campaign)} <span class='verdict {v}' id=verdict>"
+             f"{html.escape(verdict or 'no verdict')}</span></h1>"
+             f"<div class=meta>package version {html.escape(__version__)} · code "
+             f"{html.escape(str(manifest.get('code_hash', ''))[:12])} · campaign folder "
+             f"{html.escape(str(manifest.get('campaign_dir', '')))}</div></header><main>"]
+    sections, toc, figlinks = _stage_sections(stages, figures, compare_thesis)
+    summary = summarise(params or {}, stages, campaign)
+    parts.append(summary_html(summary, figlinks))
+    toc = [("assumptions", "Assumptions, synthetic inputs and warnings")] + toc
+    if params:
+        toc.append(("params", "The identified model (params.yaml)"))
+    toc.append(("inputs", "Inputs"))
+    parts.append("<nav id=toc><h2>Contents</h2><ol>" + "".join(
+        f"<li><a href='#{html.escape(a)}'>{html.escape(t)}</a></li>" for a, t in toc) + "</ol></nav>")
+    parts.append(_assumptions_html(stages, params))
+    parts += sections
     if params:
         parts.append("<section id=params><h2>The identified model (params.yaml)</h2>" + params_table(params) + "</section>")
     parts.append(f"<section id=inputs><h2>Inputs</h2><table><tr><th>log</th><th>file</th><th>kind</th><th>rows</th>"
@@ -448,5 +556,6 @@ def report_stage(inp):
         stages[name] = d
         figures[name] = [(Path(f).name, inp.figures[f]) for f in figs]
     verdict = (stages.get("validate", {}).get("results") or {}).get("verdict")
-    text = build_report(inp.campaign, stages, figures, inp.manifest, inp.params, verdict)
+    thesis = bool((inp.bench or {}).get("compare_thesis", False))
+    text = build_report(inp.campaign, stages, figures, inp.manifest, inp.params, verdict, compare_thesis=thesis)
     return StageResult(files={"report.html": text}, results={"report": {"path": "report.html", "bytes": len(text)}})

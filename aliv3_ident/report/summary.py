@@ -70,7 +70,7 @@ def _results(out: Path, stage: str) -> dict:
 
 
 def collect_summary(out: Path, stages=None) -> dict:
-    """The run's answer, read from its output folder.
+    """The run's answer, read from its output folder (see :func:`summarise`).
 
     Parameters
     ----------
@@ -78,14 +78,6 @@ def collect_summary(out: Path, stages=None) -> dict:
         The output folder.
     stages : iterable of str, optional
         Stages whose skips and warnings are counted (default: every ``stages/<name>/result.json``).
-
-    Returns
-    -------
-    dict
-        ``campaign``, ``identified`` (headline quantity leaves: key, value, unit, stderr/ci95, flags),
-        ``n_identified`` (leaves computed by a stage), ``verdict`` (or None), ``failed``
-        ([{name, value, limit, unit, group}]), ``not_evaluated``, ``skipped`` {stage: reason},
-        ``warnings`` {stage: count}, ``outputs`` {what: path}.
     """
     import yaml
 
@@ -93,6 +85,43 @@ def collect_summary(out: Path, stages=None) -> dict:
     params = {}
     if (out / "params.yaml").exists():
         params = yaml.safe_load((out / "params.yaml").read_text(encoding="utf-8")) or {}
+    names = sorted(p.parent.name for p in (out / "stages").glob("*/result.json")) if stages is None else list(stages)
+    results = {n: _results(out, n) for n in names}
+    if "validate" not in results:
+        results["validate"] = _results(out, "validate")
+    s = summarise(params, results, campaign=out.name)
+    s["skipped"] = {n: r for n, r in s["skipped"].items() if n in names}
+    s["warnings"] = {n: k for n, k in s["warnings"].items() if n in names}
+    outputs = {"folder": str(out)}
+    for what, rel in (("params", "params.yaml"), ("report", "report.html"), ("exports", "exports"),
+                      ("figures", "figures")):
+        if (out / rel).exists():
+            outputs[what] = str(out / rel)
+    s["outputs"] = outputs
+    return s
+
+
+def summarise(params: dict, stages: dict, campaign: str = "") -> dict:
+    """The run's answer from params.yaml and the stages' result records (pure).
+
+    Parameters
+    ----------
+    params : dict
+        The parsed params.yaml ({} when there is none).
+    stages : dict
+        Stage name -> its result.json record (``results``, ``skipped``, ``warnings``).
+    campaign : str, optional
+        Name used when params.yaml has none.
+
+    Returns
+    -------
+    dict
+        ``campaign``, ``identified`` (headline quantity leaves: key, value, unit, stderr/ci95, flags),
+        ``n_identified`` (leaves computed by a stage), ``verdict`` (or None), ``verdict_summary``,
+        ``failed`` ([{name, value, limit, unit, group}]), ``not_evaluated``, ``skipped`` {stage: reason},
+        ``warnings`` {stage: count}.
+    """
+    params = params or {}
     seen, identified = set(), []
     for pat in HEADLINE:
         for key, q in _match(params, pat):
@@ -100,28 +129,16 @@ def collect_summary(out: Path, stages=None) -> dict:
                 seen.add(key)
                 identified.append(_entry(key, q))
     n_ident = sum(1 for _, q in _leaves(params) if q.get("stage"))
-    names = sorted(p.parent.name for p in (out / "stages").glob("*/result.json")) if stages is None else list(stages)
-    skipped, warnings = {}, {}
-    for n in names:
-        r = _results(out, n)
-        if r.get("skipped"):
-            skipped[n] = r["skipped"]
-        if r.get("warnings"):
-            warnings[n] = len(r["warnings"])
-    val = _results(out, "validate").get("results") or {}
+    skipped = {n: r["skipped"] for n, r in stages.items() if (r or {}).get("skipped")}
+    warnings = {n: len(r["warnings"]) for n, r in stages.items() if (r or {}).get("warnings")}
+    val = (stages.get("validate") or {}).get("results") or {}
     crit = val.get("criteria") or {}
     failed = [{"name": n, "value": crit.get(n, {}).get("value"), "limit": crit.get(n, {}).get("limit"),
                "unit": crit.get(n, {}).get("unit"), "group": crit.get(n, {}).get("group")}
               for n in (val.get("failed") or [])]
-    outputs = {"folder": str(out)}
-    for what, rel in (("params", "params.yaml"), ("report", "report.html"), ("exports", "exports"),
-                      ("figures", "figures")):
-        if (out / rel).exists():
-            outputs[what] = str(out / rel)
-    return {"campaign": params.get("campaign") or out.name, "identified": identified, "n_identified": n_ident,
+    return {"campaign": params.get("campaign") or campaign, "identified": identified, "n_identified": n_ident,
             "verdict": val.get("verdict"), "verdict_summary": val.get("verdict_summary"), "failed": failed,
-            "not_evaluated": list(val.get("not_evaluated") or []), "skipped": skipped, "warnings": warnings,
-            "outputs": outputs}
+            "not_evaluated": list(val.get("not_evaluated") or []), "skipped": skipped, "warnings": warnings}
 
 
 def fmt_number(v, digits: int = 4) -> str:
@@ -182,8 +199,10 @@ def _grouped(identified: list) -> list:
             sensor, _, cond, axis = k.split(".")[1:5]
             groups.setdefault((sensor, cond), []).append((axis, e))
     for (sensor, cond), es in groups.items():
-        lines.append(f"{sensor} noise power {cond}: " + ", ".join(f"{a} {fmt_entry(e, False)}" for a, e in es)
-                     + f" {es[0][1]['unit']}")
+        flags = sorted({f for _, e in es for f in e.get("flags", [])})
+        lines.append(f"{sensor} noise power {cond}: "
+                     + ", ".join(f"{a} {fmt_entry(dict(e, flags=None), False)}" for a, e in es)
+                     + f" {es[0][1]['unit']}" + (f" [{', '.join(flags)}]" if flags else ""))
     return lines
 
 
