@@ -127,14 +127,16 @@ def export_stage(inp):
         from aliv3_ident.model.params import validate_params
         try:
             validate_params(json.loads(files[json_file]))
-            checks.append(Check("exports.json.schema", "valid", "valid", status="matches"))
+            checks.append(Check("exports.json.schema", "valid", None, status="info",
+                                reason="the JSON export satisfies params.schema.json (no thesis number)"))
         except ValueError as e:
-            checks.append(Check("exports.json.schema", str(e), "valid", status="differs",
+            checks.append(Check("exports.json.schema", str(e), None, status="differs",
                                 reason="the JSON export does not satisfy params.schema.json"))
     for key, unit in (("mass", "kg"), ("K_T", "N*s^2/rad^2"), ("K_Q", "N*m*s^2/rad^2"), ("tau", "s")):
         if key in m.vals:
-            checks.append(Check(f"exports.{key}", m.v(key), m.v(key), unit, "info",
-                                f"{m.vals[key].status}: {m.vals[key].source}"))
+            checks.append(Check(f"exports.{key}", m.v(key), None, unit, "info",
+                                f"the value the exports carry (no thesis number): {m.vals[key].status}: "
+                                f"{m.vals[key].source}"))
     for r in m.rotors:
         if r.omega_max is not None:
             checks.append(Check(f"exports.motors.{r.id}.omega_max", r.omega_max.value, None, "rad/s", "info",

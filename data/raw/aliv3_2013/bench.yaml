@@ -174,14 +174,14 @@ settings:
     chunk_size: 50              # vehicles per batch: fixes the computation (reproducible for any workers)
     rpmv_corr: -0.99            # corr(slope, intercept) of the RPM/V fits (OLS over PWM 1150-1750 us)
     noise_rel_sd: 0.10          # relative spread of the noise powers when params.yaml has no stderr
-  validate:                     # PASS/FAIL criteria (sim/validation.py DEFAULT_CRITERIA)
+  validate:                     # PASS/FAIL criteria (sim/stages/verdict.py DEFAULT_CRITERIA; docs/verdict.md)
     continuous_poles_max_real: 0.0    # rad/s
     discrete_poles_max_abs: 1.0
     attitude_std_max_deg: 2.0         # realistic loop, test 1
     attitude_max_err_max_deg: 5.0     # realistic loop, test 1
     z_settle_max_s: 10.0              # realistic loop, test 2 (2 % band of the final value)
     z_offset_max_m: 0.25              # realistic loop, test 2: |final Z - (-1 m)|
-    # montecarlo_success_min: 0.8     # uncomment to make the Monte Carlo part of the verdict
+    # counted by default: montecarlo_success_min 0.90 (Wilson 95 % lower end) for robust_controller lqi
   # <<< validation settings
 
 logs:
