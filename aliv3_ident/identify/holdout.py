@@ -28,7 +28,8 @@ electrical_power_K_Q / torque_K_Q
     K_Q w^3 against V I (the thesis's electrical convention) at the PWMs not averaged into C_P; and
     K_Q_shaft w^2 against a torque column when a thrust stand has one.
 endurance
-    Capacity / current at the endurance log's PWM vs its voltage knee; information (pass None).
+    Capacity / the model's current (K_Q w^3 / V per motor) at the endurance log's PWM vs its voltage
+    knee; counted (:mod:`aliv3_ident.identify.holdout_limits`).
 
 Limits (``settings.holdout``; defaults and their basis)
 -------------------------------------------------------
@@ -51,8 +52,11 @@ rpm_per_volt_step_rpm_V : inferred
     The print step of the RPM/V columns (0.1 rpm/V in A.5, 1 rpm/V in A.6), inferred from the values.
 pwm_resolution_us : bench.yaml actuator.quantization (1 us)
     The command is an integer number of microseconds.
-basis : fit
-    ``fit`` (default): the limit of a held-out error is the larger of the resolution limit and
+basis : model
+    ``model`` (default): per motor, a stated model tolerance plus ``k_sigma`` x the resolution
+    uncertainty of that motor's points (:mod:`aliv3_ident.identify.holdout_limits`, tolerances
+    ``rpm_per_volt_tol_rel``, ``thrust_tol_rel``, ``power_tol_rel``, ``endurance_tol_rel``).
+    ``fit``: the limit of a held-out error is the larger of the resolution limit and
     ``k_sigma`` x the RMS error of the same sub-model on the points it was fitted on: a sub-model
     passes when it predicts unseen bench points about as well as its own residual scatter says
     (bench repeatability and model error included), and fails when held-out points are predicted

@@ -11,19 +11,28 @@ every one reports ``value``, ``limit``, ``pass``, ``group`` and ``why`` (what it
   zone and ``pwm_max`` (``linearize``); ``controller_design`` — present when a stage could not design
   an LQR (it then names the stage and the design).
 - ``prediction`` (``holdout``): each identified sub-model predicts bench points it was not fitted on
-  (RPM/V leave-one-out, other logs' speeds, K_T ω² vs thrust, K_Q ω³ vs electrical power).
-- ``robustness`` (``montecarlo``): the controller named by ``robust_controller`` (default the LQR
-  with integral action, ``lqi``), designed on the nominal model and flown on vehicles drawn from
-  the identified uncertainty; PASS when the lower end of the Wilson 95 % interval of its success
-  rate is at least ``montecarlo_success_min``.  The sensitivity ranking names the parameters that
-  drive the failures.
+  (RPM/V leave-one-out, other logs' speeds, K_T ω² vs thrust, K_Q ω³ vs electrical power), per motor
+  against a stated model tolerance plus the instruments' resolution; ``endurance``: capacity over
+  the model's current at the endurance log's PWM vs the measured voltage knee.
+- ``geometry`` (``motor_test``): each motor stepped alone, measured angular acceleration vs
+  I^-1 E[3:, i] d(ω_i²) (positions and motor order, magnitude, spin); without a motor-test log
+  "not checked" (geometry and spins taken on trust).
+- ``plausibility`` (a ``plausibility`` stage, when the graph has one): copied like the others.
+- ``robustness`` (``montecarlo``): ``montecarlo_success`` for the controller named by
+  ``robust_controller`` (default the LQR with integral action, ``lqi``), designed on the nominal
+  model and flown on vehicles drawn from the identified uncertainty; PASS when the lower end of the
+  Wilson 95 % interval of its success rate is at least ``montecarlo_success_min``.  Every flown
+  controller also gets ``montecarlo_success_<name>`` (reported) and the summary says which ones the
+  model is safe to fly with.  The sensitivity ranking names the parameters that drive the failures.
 - ``nominal`` (``realistic``): the thesis's realistic loop (4.3.2) on the nominal model: attitude
   std and max error (test 1), Z settling and offset (test 2).
 - ``information`` (never counted): the closed-loop poles.  An LQR's closed loop is stable by
   construction, so these cannot fail for a correct implementation and are no evidence.
 
 A criterion whose input is missing (stage skipped) has ``pass: null`` and is listed as not
-evaluated; the verdict is PASS only when something was evaluated and nothing failed.
+evaluated; the verdict is PASS only when something was evaluated and nothing failed.  Every criterion
+carries ``bench_test``: the bench test to repeat when it fails (its own, naming the motor, or
+:data:`BENCH_TEST`; the nominal and robustness criteria: ranked by the Monte Carlo sensitivity).
 """
 from __future__ import annotations
 
