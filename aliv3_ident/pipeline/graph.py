@@ -57,12 +57,15 @@ STAGES = [
                   "skipped without vehicle.tilt"),
     StageDef("motor_test", simulator.motor_test, kinds=("motor_test",), after=("params",), role="model",
              help="motor test (each motor alone, gyro) against the allocation and inertia: positions, spins, order"),
+    StageDef("plausibility", simulator.plausibility, kinds=("endurance", "pwm_rpm"), after=("params",), role="model",
+             help="physical plausibility: inertia triangle and bound, battery cells, dead zone, motors-on noise"),
     StageDef("validate", simulator.validate,
-             after=("holdout", "linearize", "control", "realistic", "montecarlo", "motor_test"), role="model",
+             after=("holdout", "linearize", "control", "realistic", "montecarlo", "motor_test", "plausibility"),
+             role="model",
              help="PASS/FAIL verdict against the criteria"),
     StageDef("report", report_stage,
              after=IDENTIFY + ("holdout", "params", "export", "linearize", "control", "scenarios", "realistic",
-                               "montecarlo", "tilt", "motor_test", "validate"), role="model",
+                               "montecarlo", "tilt", "motor_test", "plausibility", "validate"), role="model",
              help="self-contained report.html"),
 ]
 

@@ -177,6 +177,36 @@ def motor_test(inp: StageInput):
             "warnings": warnings}
 
 
+@_needs_full_model
+def plausibility(inp: StageInput):
+    """Physical plausibility of params.yaml and the logs (inertia triangle and bound, cells, dead zone, noise).
+
+    Parameters
+    ----------
+    inp : StageInput
+        The runner's input: params.yaml, bench.yaml (battery.cells) and the endurance and PWM-RPM tables.
+    """
+    import numpy as np
+
+    from aliv3_ident.identify.plausibility import criteria
+
+    v = _vehicle(inp)
+    radius = ((inp.params.get("propeller") or {}).get("radius") or {}).get("value")
+    volts = [t["voltage_V"].to_numpy(float) for n, t in inp.tables.items()
+             if inp.logs[n].kind == "endurance" and "voltage_V" in t]
+    pts = []
+    for n, t in inp.tables.items():
+        if inp.logs[n].kind == "pwm_rpm":
+            for c in [c for c in t.columns if c.startswith("speed_motor_")]:
+                pts += [(p, w) for p, w in zip(t["pwm_us"].to_numpy(float), t[c].to_numpy(float)) if np.isfinite(w)]
+    cells = (inp.bench.get("battery") or {}).get("cells")
+    crit = criteria(v.mass, v.inertia, v.arm_length, radius, cells, np.concatenate(volts) if volts else None, pts,
+                    v.dead_zone, v.noise_psd)
+    warnings = [f"plausibility: {n}: {c['why']}" for n, c in crit.items() if c["pass"] is False
+                or (c.get("info_only") and c["value"])]
+    return {"results": {"plausibility": {"criteria": crit}}, "warnings": warnings}
+
+
 def _upstream(inp: StageInput) -> tuple[dict, dict, dict]:
     """The merged results of the stages that ran, the skip reasons, and the recorded design failures."""
     results, skipped, failures = {}, {}, {}

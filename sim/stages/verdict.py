@@ -507,7 +507,8 @@ def _copy_group(crit: dict, src, group: str, missing: str, expected: tuple) -> N
             continue
         extra = {k: v for k, v in h.items() if k not in ("value", "limit", "pass", "why", "group")}
         crit[name] = _criterion(h.get("value") if isinstance(h.get("value"), list) else _num(h.get("value")),
-                                _num(h.get("limit")), h.get("pass"), str(h.get("why", "")), group=group, **extra)
+                                h.get("limit") if isinstance(h.get("limit"), list) else _num(h.get("limit")),
+                                h.get("pass"), str(h.get("why", "")), group=group, **extra)
 
 
 def _ranked_tests(sens) -> str:
