@@ -34,7 +34,7 @@ from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.units import column_name, slug, split_header, to_si
 from aliv3_ident.ingest.readers.csv_tidy import read_text
 
-MISSING = {"", "nan", "NaN", "NA", "-", "inf", "-inf"}
+MISSING = {"", "nan", "NaN", "NA", "-"}      # "inf" is refused like 1e999: not finite, not missing
 
 # slug of the header name -> (output column, SI token expected, role)
 _ESSENTIAL = {
