@@ -124,7 +124,7 @@ def test_same_record_as_two_conditions_is_refused():
 
 def test_allan_n_not_identifiable_from_a_short_record():
     rng = np.random.default_rng(3)
-    al = NS.allan_parameters(0.1 * rng.standard_normal(300), 50.0)       # 6 s: tau = 1 s needs 10 s
+    al = NS.allan_parameters(0.1 * rng.standard_normal(100), 50.0)       # 2 s: tau = 1 s needs 2 s + 1 sample
     assert al["N"] is None and al["N_reason"].startswith("not identifiable from this record")
     assert al["B"] is None and al["K"] is None
     al10 = NS.allan_parameters(0.1 * rng.standard_normal(1000), 50.0)    # 20 s: inside
@@ -132,11 +132,11 @@ def test_allan_n_not_identifiable_from_a_short_record():
 
 
 def test_short_record_leaves_no_allan_leaf_and_says_why():
-    # the extract alone: 500 samples at 50 Hz = 10 s, split nowhere; Allan at 1 s needs 10 s of record
+    # the extract alone: 500 samples at 50 Hz = 10 s, split nowhere; the octave taus stop below 1 s at
+    # allan_tau_max_fraction 0.05, yet the record holds a 1 s cluster: N comes with its uncertainty
     r = run({"x": ("imu_record_extract.csv", "imu_noise", "motors_off")}, settings={"allan_tau_max_fraction": 0.05})
     g = leaf(r.params, "sensors.gyroscope")
-    assert "allan" not in g
-    assert "not identifiable from this record" in g["spectral_power"]["motors_off"]["x"]["note"]
+    assert "allan" in g
     assert "simulator and the exports use this value" in g["spectral_power"]["motors_off"]["x"]["note"]
 
 
@@ -195,3 +195,28 @@ def test_coloured_noise_carries_both_densities_and_says_which_is_used():
     assert "NOT WHITE" in sp["note"] and "simulator and the exports use this value" in sp["note"]
     assert "not used by the simulator" in wp["note"]
     assert not any(c.name.startswith("Table 3.1") for c in r.checks)        # foreign data: no thesis tables
+
+
+@pytest.mark.parametrize("seconds", [3.0, 6.0])
+def test_allan_n_at_one_second_from_a_short_record(seconds):
+    """A record of a few seconds (under 1/allan_tau_max_fraction s) still gives N at tau = 1 s, with its
+    uncertainty; white noise of sigma at f_s has N = sigma / sqrt(f_s)."""
+    import numpy as np
+
+    from aliv3_ident.identify.noise_stats import allan_parameters
+
+    rate, sigma = 50.0, 0.1
+    x = np.random.default_rng(3).normal(0.0, sigma, int(seconds * rate))
+    r = allan_parameters(x, rate)
+    truth = sigma / np.sqrt(rate)
+    assert r["N"] is not None and abs(r["N"] / truth - 1) < 3 * r["N_rel_err"]
+    assert "tau = 1 s" in r["N_note"]
+
+
+def test_allan_n_needs_two_seconds():
+    import numpy as np
+
+    from aliv3_ident.identify.noise_stats import allan_parameters
+
+    r = allan_parameters(np.random.default_rng(4).normal(0.0, 0.1, 75), 50.0)
+    assert r["N"] is None and "at least 2 s" in r["N_reason"]

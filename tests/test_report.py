@@ -75,7 +75,7 @@ def test_report_has_the_tilt_section(report):
     """Ranks 10 -> 12 and observability 8 -> 12, the trim table against the thesis's closed forms,
     the three scenarios with their limits and figures."""
     text = report.read_text(encoding="utf-8")
-    i = text.index("Tilt-rotor: tilting rotors")
+    i = text.index("<section id='sT'>")            # the section, not its line in the contents
     sec = text[i:text.index("</section>", i)]
     ranks = sec[sec.index("tilt_ranks"):sec.index("</table>", sec.index("tilt_ranks"))]
     assert "<td class=num>10</td><td class=num>12</td>" in ranks

@@ -524,15 +524,23 @@ def allan_parameters(x, rate: float, *, tau_max_fraction: float = 0.1) -> dict:
     rel = 1.0 / np.sqrt(2.0 * np.maximum(edf, 1.0))
     lt, la = np.log(taus), np.log(adev)
     out["N_rel_err"] = float(np.exp(np.interp(0.0, lt, np.log(rel))))
+    m1 = int(round(rate))                      # the 1 s cluster, when the octave taus do not reach it
     if taus[0] <= 1.0 <= taus[-1]:
         out["N"] = float(np.exp(np.interp(0.0, lt, la)))
         out["N_note"] = "Allan deviation at tau = 1 s"
+    elif m1 >= 1 and n >= 2 * m1 + 1 and taus[-1] < 1.0:
+        t1, a1, _ = oadev(x, rate, [m1])
+        out["N"] = float(a1[0] * math.sqrt(t1[0]))   # white scaling of the m1 / rate ~ 1 s cluster to 1 s
+        out["N_rel_err"] = float(1.0 / math.sqrt(2.0 * max(edf_white(n, m1), 1.0)))
+        out["N_note"] = (f"Allan deviation at tau = {t1[0]:.4g} s (one cluster of {m1} samples, scaled to 1 s "
+                         f"as white noise): the {T:.3g} s record is shorter than 1/tau_max_fraction s, so the "
+                         f"value is uncertain by about {100 * out['N_rel_err']:.0f} %")
     else:
         out["N"] = None
         out["N_note"] = out["N_reason"] = (
             f"not identifiable from this record: tau = 1 s is outside the computed taus "
-            f"{taus[0]:.3g}-{taus[-1]:.3g} s ({T:.3g} s record; 1 s needs at least {1 / tau_max_fraction:.3g} s "
-            f"and a rate above 1 Hz)")
+            f"{taus[0]:.3g}-{taus[-1]:.3g} s ({T:.3g} s record; 1 s needs a contiguous record of at least "
+            f"2 s plus one sample and a rate of at least 1 Hz)")
     white0 = adev[0] * math.sqrt(taus[0])          # white line through the shortest tau
     ratio = adev / (white0 / np.sqrt(taus))
     excess = ratio > 1.0 + 3.0 * rel
