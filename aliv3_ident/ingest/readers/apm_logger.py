@@ -31,6 +31,11 @@ Conversion (IMU, compass field): the log entry must carry ``datasheet:`` (the be
 the thesis's ``a = S g`` convention, eq. 2.100), ``zero: datasheet`` (``zero_output`` volts) or a
 mapping ``{gyro_x: counts, ...}``.  ``signs: {gyro_x: -1, ...}`` flips axes.  The temperature and
 pitot channels stay in counts.
+
+Sanity: a capture holding a NUL byte (damaged on the serial line or the card) is refused naming the
+line and the byte offset; with ``zero: datasheet`` an IMU capture (taken at rest) must average about
+1 g on the accelerometer and about 0 rad/s on the gyros, else the ``channels`` order or the
+datasheet's units are wrong.
 """
 
 from __future__ import annotations
@@ -98,6 +103,11 @@ def scan(path: Path, logger: str, n_fields: int, spec=None):
     raw = Path(path).read_bytes()
     if not raw.strip():
         raise InputError("file is empty", file=path)
+    nul = raw.find(b"\x00")
+    if nul >= 0:                       # a capture damaged on the serial line or the card: never guess
+        n_nul = raw.count(b"\x00")
+        raise InputError(f"record damaged by a NUL byte at byte offset {nul} ({n_nul} NUL byte(s) in "
+                         "the file); the sketches print text only", file=path, row=raw.count(b"\n", 0, nul) + 1)
     text = raw.decode("utf-8", errors="replace")
     meta = _meta(spec)
     tunit = _time_unit(meta, path)
@@ -299,6 +309,10 @@ def read_imu(path: Path, spec=None):
     out["skipped_lines"] = np.array([r[2] for r in records], dtype="int64")
     headers.update(temperature_counts="temp (ADC counts)", pitot_counts="pitot (ADC counts)",
                    skipped_lines="lines skipped before this record (echo/startup/garbled)")
+    from aliv3_ident.ingest.readers.flightlogs import check_imu_at_rest
+
+    if zero_mode == "datasheet":       # absolute readings ('estimate' reads 1 g by construction; a mapping of
+        check_imu_at_rest(out, headers, path, gravity)   # counts may have taken gravity out)
     df = _frame(out, lines, headers, path)
     df.attrs.update(skipped={k: info[k] for k in ("startup", "echo", "garbled")}, zero_counts=zero,
                     resolution=res, header_line=info["header_line"])

@@ -18,10 +18,19 @@ Bench.yaml extras of the log entry: ``instance`` (0: the first IMU/MAG/BARO; Dat
 the message; ``end`` may be null).  Time is the log's clock in seconds.  Accelerometers log the specific
 force (z about -g at rest), as the autopilots do.  Rows are indexed by the message's 1-based sequence
 number among the selected messages.
+
+Sanity, before anything is computed from a log: a sample that is NaN or infinite is refused (exit 2
+naming its row and field; a noise statistic over a gap would be wrong, so rows are not dropped); an
+``imu_noise`` record is taken at rest, so its accelerometer must average about 1 g and its gyro about
+zero (otherwise fields are swapped or in other units: refused naming the message and field).
+Whatever pymavlink prints while decoding is captured and summarised in one line
+(``df.attrs["decoder_output"]``, and in the message when the log cannot be decoded).
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 from pathlib import Path
 
 from aliv3_ident.core.errors import InputError
@@ -66,7 +75,82 @@ def _window(t, meta, path):
     return (t >= lo) & (t <= hi)
 
 
-def _finish(cols: dict, index, headers: dict, path, meta, what: str):
+#: standard gravity [m/s^2]; an IMU at rest reads between AT_REST_G[0] and AT_REST_G[1] of it
+G0 = 9.80665
+AT_REST_G = (0.8, 1.2)
+#: largest mean rotation rate of a gyro at rest [rad/s] (bias of a hobby MEMS gyro: < 0.1 rad/s)
+AT_REST_GYRO_RAD_S = 0.3
+
+
+def check_finite(cols: dict, index, headers: dict, path) -> None:
+    """Refuse a NaN or infinite sample, naming its row (1-based message number) and field.
+
+    Parameters
+    ----------
+    cols : dict
+        Column name -> values (SI).
+    index : array-like
+        Row numbers of the samples.
+    headers : dict
+        Column name -> field as named in the log.
+    path : Path
+        The log.
+    """
+    import numpy as np
+
+    for c, v in cols.items():
+        v = np.asarray(v, float)
+        bad = np.flatnonzero(~np.isfinite(v))
+        if len(bad):
+            rows = ", ".join(str(int(index[i])) for i in bad[:5]) + (" ..." if len(bad) > 5 else "")
+            raise InputError(f"{v[bad[0]]} is not a finite number; {len(bad)} sample(s) of this field are not "
+                             f"finite (rows {rows})", file=path, row=int(index[bad[0]]), column=headers.get(c, c))
+
+
+def check_imu_at_rest(cols: dict, headers: dict, path, gravity: float = G0) -> None:
+    """Refuse an IMU record (taken at rest) whose accelerometer does not average about 1 g or whose
+    gyro does not average about zero: fields swapped or units wrong.
+
+    Parameters
+    ----------
+    cols : dict
+        ``acc_{x,y,z}_m_s2`` [m/s^2] and ``gyro_{x,y,z}_rad_s`` [rad/s] values.
+    headers : dict
+        Column name -> field as named in the log.
+    path : Path
+        The log.
+    gravity : float
+        Local gravity [m/s^2].
+    """
+    import numpy as np
+
+    def mean_vec(prefix, unit):
+        names = [f"{prefix}_{a}_{unit}" for a in "xyz"]
+        if any(n not in cols for n in names):
+            return None, names
+        return np.array([float(np.mean(cols[n])) for n in names]), names
+
+    acc, names = mean_vec("acc", "m_s2")
+    if acc is not None:
+        norm = float(np.linalg.norm(acc))
+        if not AT_REST_G[0] * gravity <= norm <= AT_REST_G[1] * gravity:
+            field = headers.get(names[int(np.argmax(np.abs(acc)))], names[0])
+            raise InputError(f"an IMU at rest reads about 1 g ({gravity:.2f} m/s^2) on its accelerometer; this one "
+                             f"averages {norm:.4g} m/s^2: fields swapped (gyro for accelerometer?) or in other units "
+                             "(g or mg instead of m/s^2?); give window_s where the vehicle rests", file=path,
+                             column=field)
+    gyr, names = mean_vec("gyro", "rad_s")
+    if gyr is not None:
+        norm = float(np.linalg.norm(gyr))
+        if not norm <= AT_REST_GYRO_RAD_S:
+            field = headers.get(names[int(np.argmax(np.abs(gyr)))], names[0])
+            raise InputError(f"a gyro at rest reads about 0 rad/s; this one averages {norm:.4g} rad/s (at most "
+                             f"{AT_REST_GYRO_RAD_S:g} accepted): fields swapped (accelerometer for gyro?) or in other "
+                             "units (deg/s instead of rad/s?); give window_s where the vehicle rests", file=path,
+                             column=field)
+
+
+def _finish(cols: dict, index, headers: dict, path, meta, what: str, kind: str | None = None):
     import numpy as np
     import pandas as pd
 
@@ -76,6 +160,9 @@ def _finish(cols: dict, index, headers: dict, path, meta, what: str):
         raise InputError(f"no {what} samples inside window_s {meta.get('window_s')}", file=path, column="window_s")
     cols = {k: np.asarray(v)[keep] for k, v in cols.items()}
     index = np.asarray(index)[keep]
+    check_finite(cols, index, headers, path)
+    if kind == "imu_noise":
+        check_imu_at_rest(cols, headers, path)
     # exact duplicate records (same time and values) are dropped; other time faults are left to validation
     df = pd.DataFrame(cols, index=pd.Index(index.astype("int64"), name="line"))
     dup = df.duplicated(keep="first").to_numpy()
@@ -119,29 +206,59 @@ def read_dataflash(path: Path, spec=None):
     mavutil = _need("pymavlink.mavutil", path, "ArduPilot DataFlash logs")
     base, fields, optional = _DF[kind]
     inst = int(meta.get("instance", 0))
+    said = io.StringIO()
     try:
-        mlog = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            mlog = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
     except Exception as e:  # pymavlink raises bare Exceptions on junk
-        raise InputError(f"not a DataFlash log ({e})", file=path) from None
+        raise InputError(f"not a DataFlash log ({e}){_said(said)}", file=path) from None
     names = [base, f"{base}{inst + 1}"] if inst > 0 else [base]
     rows, seen_types = [], set()
     try:
-        while True:
-            m = mlog.recv_match(type=names)
-            if m is None:
-                break
-            d = m.to_dict()
-            seen_types.add(m.get_type())
-            if "I" in d:
-                if int(d["I"]) != inst:
-                    continue
-            elif inst > 0 and m.get_type() == base:
-                continue
-            rows.append(d)
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            rows = _dataflash_rows(mlog, names, base, inst, seen_types)
     except Exception as e:
-        raise InputError(f"DataFlash log could not be decoded ({type(e).__name__}: {e})", file=path) from None
+        raise InputError(f"DataFlash log could not be decoded ({type(e).__name__}: {e}){_said(said)}",
+                         file=path) from None
     if not rows:
-        raise InputError(f"no {base} messages (instance {inst}) in the log", file=path, column=base)
+        raise InputError(f"no {base} messages (instance {inst}) in the log{_said(said)}", file=path, column=base)
+    df = _dataflash_frame(rows, base, fields, optional, kind, path, meta)
+    if said.getvalue().strip():
+        df.attrs["decoder_output"] = _said(said).strip(" ;")
+    return df
+
+
+def _said(buf) -> str:
+    """One line summarising what pymavlink printed ('' when it printed nothing)."""
+    lines = [ln.strip() for ln in buf.getvalue().splitlines() if ln.strip()]
+    if not lines:
+        return ""
+    first = lines[0] if len(lines[0]) <= 80 else lines[0][:77] + "..."
+    return f"; pymavlink printed {len(lines)} line(s), first: {first!r}"
+
+
+def _dataflash_rows(mlog, names, base, inst, seen_types) -> list:
+    """The messages ``names`` of instance ``inst`` as dicts, in log order."""
+    rows = []
+    while True:
+        m = mlog.recv_match(type=names)
+        if m is None:
+            break
+        d = m.to_dict()
+        seen_types.add(m.get_type())
+        if "I" in d:
+            if int(d["I"]) != inst:
+                continue
+        elif inst > 0 and m.get_type() == base:
+            continue
+        rows.append(d)
+    return rows
+
+
+def _dataflash_frame(rows, base, fields, optional, kind, path, meta):
+    """The table of DataFlash messages ``rows`` (dicts) in SI."""
+    import numpy as np
+
     tkey = "TimeUS" if "TimeUS" in rows[0] else "TimeMS" if "TimeMS" in rows[0] else None
     if tkey is None:
         raise InputError(f"{base} messages have no TimeUS/TimeMS field", file=path, column=base)
@@ -162,7 +279,7 @@ def read_dataflash(path: Path, spec=None):
         headers[c] = f"{base}.{f}"
     if kind == "compass_noise" and all(np.all(cols[c] == 0) for c in ("mag_x_T", "mag_y_T", "mag_z_T")):
         raise InputError("every MAG message is zero: the compass was not logged", file=path, column="MAG")
-    return _finish(cols, np.arange(1, len(rows) + 1), headers, path, meta, base)
+    return _finish(cols, np.arange(1, len(rows) + 1), headers, path, meta, base, kind)
 
 
 # ----------------------------------------------------------------------------------- ULog
@@ -266,7 +383,7 @@ def read_ulog(path: Path, spec=None):
         headers["time_s"] = f"{topic}.timestamp (us)"
         idx = np.flatnonzero(keep) + 1
         cols = {"time_s": cols.pop("time_s"), **{k: cols[k] for k in sorted(cols, key=lambda c: (c[:3] != "gyr", c))}}
-        return _finish(cols, idx, headers, path, meta, topic)
+        return _finish(cols, idx, headers, path, meta, topic, kind)
     raise InputError(f"no valid {kind.split('_')[0]} samples in topics {', '.join(topics)} (instance {inst})",
                      file=path)
 
