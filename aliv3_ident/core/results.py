@@ -251,3 +251,34 @@ def _jsonable(v):
     if isinstance(v, dict):
         return {str(k): _jsonable(x) for k, x in v.items()}
     return v
+
+
+def flag_synthetic(node, logs) -> list[str]:
+    """Flag every quantity leaf of the params tree ``node`` ``synthetic: true`` when a log behind it is.
+
+    Parameters
+    ----------
+    node : dict
+        A stage's partial params tree (quantity leaves ``{value, unit, ...}``), changed in place.
+    logs : Mapping
+        The stage's ``StageInput.logs`` {name: LogSpec}; a log is synthetic when its bench.yaml entry
+        says ``synthetic: true``.
+
+    Returns
+    -------
+    list of str
+        The synthetic logs' names (empty: nothing flagged).
+    """
+    names = sorted(n for n, spec in logs.items() if (getattr(spec, "meta", None) or {}).get("synthetic"))
+    if names:
+        _flag_leaves(node)
+    return names
+
+
+def _flag_leaves(node) -> None:
+    for v in node.values():
+        if isinstance(v, dict) and "value" in v:
+            v["synthetic"] = True
+        elif isinstance(v, dict):
+            _flag_leaves(v)
+

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 from aliv3_ident.core.errors import InputError, StageError
 from aliv3_ident.core.figures import new_figure
-from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
+from aliv3_ident.core.results import Check, StageInput, StageResult, compare, flag_synthetic, quantity
 from aliv3_ident.identify.settings import compare_thesis
 
 if TYPE_CHECKING:  # numpy is imported where it is used, to keep the stage graph light
@@ -248,6 +248,7 @@ def identify_inertia(inp: StageInput) -> StageResult:
         [{"setup": names[r], "A0_rad": m[0], "A1_rad": m[1], "T_s": m[2], "gamma_1_s": decay_rate(*m),
           "I_recomputed_kg_m2": out["total"][r],
           "I_printed_kg_m2": (printed.get(r) or {}).get("I")} for r, m in meas.items()])
+    flag_synthetic(res.params, inp.logs)
     return res
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 from aliv3_ident.core.errors import InputError
-from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
+from aliv3_ident.core.results import Check, StageInput, StageResult, compare, flag_synthetic, quantity
 from aliv3_ident.core.units import RPM
 from aliv3_ident.identify import figures_motors as figs
 from aliv3_ident.identify.fitting import ols_fit, scale_fit
@@ -177,6 +177,7 @@ def identify_motors(inp: StageInput) -> StageResult:
     _endurance_step(run, a5)
     if run.skipped:
         res.warnings.append("skipped: " + "; ".join(run.skipped))
+    flag_synthetic(res.params, inp.logs)
     return res
 
 

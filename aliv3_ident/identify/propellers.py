@@ -14,7 +14,7 @@ import math
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.lookup import get_path
-from aliv3_ident.core.results import Check, StageInput, StageResult, compare, quantity
+from aliv3_ident.core.results import Check, StageInput, StageResult, compare, flag_synthetic, quantity
 from aliv3_ident.core.units import RPM
 from aliv3_ident.identify import figures_propellers as figs
 from aliv3_ident.identify.coefficients import combine, motor_means, power_coefficient, thrust_coefficient
@@ -267,6 +267,7 @@ def identify_propellers(inp: StageInput) -> StageResult:
         _a5_result(res, combined, stand, bool(a5s))
     if skipped:
         res.warnings.append("skipped: " + "; ".join(skipped))
+    flag_synthetic(res.params, inp.logs)
     return res
 
 
