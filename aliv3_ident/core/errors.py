@@ -113,7 +113,8 @@ def os_error_message(e: OSError) -> str:
     -------
     str
     """
-    what, fix = _OS_FIXES.get(e.errno, (e.strerror or str(e), "check the path and run again"))
+    what, fix = _OS_FIXES.get(e.errno, (e.strerror or (e.args[0] if e.args else type(e).__name__),
+                                        "check the path and run again"))
     name = _errno.errorcode.get(e.errno, "")
     path = e.filename if e.filename is not None else "(unknown path)"
     return f"{printable(path)}: {what}{f' ({name})' if name else ''}; {fix}"

@@ -50,7 +50,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     except BaseException as e:
         if os.path.exists(tmp):
             os.unlink(tmp)
-        if isinstance(e, OSError) and e.filename is None:      # a failed write names no file: name it
+        if isinstance(e, OSError) and e.filename is None and e.errno is not None:   # name the file
             raise OSError(e.errno, e.strerror, str(path)) from e
         raise
 
