@@ -166,7 +166,15 @@ def build_parser() -> argparse.ArgumentParser:
 def parse_args(ap: argparse.ArgumentParser, argv: list):
     """Parse ``argv``; an unknown option is reported by its own sub-command's usage, with the closest
     valid option (``simulate --scenaro`` -> "did you mean --scenario?"), exit 2; an unknown command
-    names the closest one."""
+    names the closest one.
+
+    Parameters
+    ----------
+    ap : argparse.ArgumentParser
+        The program's parser (with its sub-commands).
+    argv : list of str
+        The command line without the program name.
+    """
     subs = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
     if argv and not argv[0].startswith("-") and argv[0] not in subs.choices:
         close = difflib.get_close_matches(argv[0], list(subs.choices), n=1, cutoff=0.6)

@@ -118,7 +118,7 @@ def summarise(params: dict, stages: dict, campaign: str = "") -> dict:
     dict
         ``campaign``, ``identified`` (headline quantity leaves: key, value, unit, stderr/ci95, flags),
         ``n_identified`` (leaves computed by a stage), ``verdict`` (or None), ``verdict_summary``,
-        ``failed`` ([{name, value, limit, unit, group}]), ``not_evaluated``, ``skipped`` {stage: reason},
+        ``failed`` ([{name, value, limit, unit, group, bench_test}]), ``not_evaluated``, ``skipped`` {stage: reason},
         ``warnings`` {stage: count}.
     """
     params = params or {}
@@ -134,7 +134,8 @@ def summarise(params: dict, stages: dict, campaign: str = "") -> dict:
     val = (stages.get("validate") or {}).get("results") or {}
     crit = val.get("criteria") or {}
     failed = [{"name": n, "value": crit.get(n, {}).get("value"), "limit": crit.get(n, {}).get("limit"),
-               "unit": crit.get(n, {}).get("unit"), "group": crit.get(n, {}).get("group")}
+               "unit": crit.get(n, {}).get("unit"), "group": crit.get(n, {}).get("group"),
+               "bench_test": crit.get(n, {}).get("bench_test")}
               for n in (val.get("failed") or [])]
     return {"campaign": params.get("campaign") or campaign, "identified": identified, "n_identified": n_ident,
             "verdict": val.get("verdict"), "verdict_summary": val.get("verdict_summary"), "failed": failed,
@@ -142,7 +143,15 @@ def summarise(params: dict, stages: dict, campaign: str = "") -> dict:
 
 
 def fmt_number(v, digits: int = 4) -> str:
-    """A number in ``digits`` significant digits (lists element-wise)."""
+    """A number in ``digits`` significant digits (lists element-wise).
+
+    Parameters
+    ----------
+    v : float, int, list or None
+        The value.
+    digits : int
+        Significant digits.
+    """
     if isinstance(v, bool) or v is None:
         return str(v)
     if isinstance(v, (list, tuple)):
@@ -153,7 +162,15 @@ def fmt_number(v, digits: int = 4) -> str:
 
 
 def fmt_entry(e: dict, unit: bool = True) -> str:
-    """``value ± stderr unit`` (or ``value (95 % [lo, hi])``), with its flags."""
+    """``value ± stderr unit`` (or ``value (95 % [lo, hi])``), with its flags.
+
+    Parameters
+    ----------
+    e : dict
+        An ``identified`` entry of :func:`collect_summary` (value, stderr or ci95, unit, flags).
+    unit : bool
+        Append the unit.
+    """
     text = fmt_number(e["value"])
     if e.get("stderr") is not None:
         text += f" ± {fmt_number(e['stderr'], 2)}"
@@ -167,9 +184,16 @@ def fmt_entry(e: dict, unit: bool = True) -> str:
 
 
 def fmt_failed(f: dict) -> str:
-    """``name: value (limit L unit)`` of a failed criterion."""
+    """``name: value (limit L unit); repeat: bench test`` of a failed criterion.
+
+    Parameters
+    ----------
+    f : dict
+        An entry of :func:`collect_summary`'s ``failed`` (name, value, limit, unit, bench_test).
+    """
     unit = f" {f['unit']}" if f.get("unit") and f["unit"] != "1" else ""
-    return f"{f['name']}: {fmt_number(f.get('value'))}{unit} (limit {fmt_number(f.get('limit'))}{unit})"
+    text = f"{f['name']}: {fmt_number(f.get('value'))}{unit} (limit {fmt_number(f.get('limit'))}{unit})"
+    return text + (f"; repeat: {f['bench_test']}" if f.get("bench_test") else "")
 
 
 def _grouped(identified: list) -> list:
@@ -207,7 +231,13 @@ def _grouped(identified: list) -> list:
 
 
 def format_summary(s: dict) -> str:
-    """The summary as terminal lines (see :func:`collect_summary`)."""
+    """The summary as terminal lines.
+
+    Parameters
+    ----------
+    s : dict
+        :func:`collect_summary`'s result.
+    """
     lines = [f"summary of {s['campaign']}:"]
     if s["identified"]:
         lines.append("  identified (value ± stderr, or its 95 % interval):")
