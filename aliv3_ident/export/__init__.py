@@ -18,6 +18,8 @@ derived, defaulted) of its values, and carries the sha256 of the params.yaml it 
 Settings (bench.yaml ``settings.export``, all optional): ``name`` (model name, default ``aliv3``),
 ``noise_set`` (IMU noise for single-set consumers, default ``motors_on``), ``rotor_mass_kg``
 (Gazebo rotor links, default 0.010), ``rotor_velocity_slowdown`` (Gazebo, default 10).
+A campaign without a ``vehicle`` block in params.yaml (stand-only, IMU-only) gets only the JSON and
+MATLAB files of what was identified, with one warning saying there is no vehicle to export.
 See docs/exports.md.
 """
 
@@ -63,6 +65,9 @@ def build_exports(params: dict, fmt: str = "all", settings: dict | None = None, 
                          file="bench.yaml", column="settings.export.name")
     m = build_model(params, sha256=sha256, name=name, noise_set=str(settings.get("noise_set", "motors_on")))
     want = FORMATS if fmt == "all" else (fmt,)
+    if m.stand_only:   # no vehicle: the simulator formats would only say what it lacks (one warning says so)
+        from aliv3_ident.export.model import NO_VEHICLE_FORMATS
+        want = tuple(f for f in want if f in NO_VEHICLE_FORMATS)
     files: dict = {}
     warnings = list(m.warnings)
     for f in want:

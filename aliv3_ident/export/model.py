@@ -35,6 +35,8 @@ if TYPE_CHECKING:
 C_FLU = np.diag([1.0, -1.0, -1.0])    # FRD -> FLU (and NED -> north-west-up)
 NOISE_SETS = ("theoretical", "motors_off", "motors_on")
 STATUSES = ("identified", "given", "assumed", "derived", "defaulted")
+#: Formats written for a campaign without a vehicle (the others describe a vehicle to fly).
+NO_VEHICLE_FORMATS = ("json", "matlab")
 
 
 @dataclass
@@ -254,6 +256,9 @@ class Model:
         Relative standard deviations [1].
     tilt : Tilt or None
         Swivel arms (None: the tilting rotors are not in motors).
+    stand_only : bool
+        params.yaml has no ``vehicle`` block (a stand-only or IMU-only campaign): nothing to fly, so
+        only the formats of :data:`NO_VEHICLE_FORMATS` are written.
     """
 
     name: str
@@ -269,6 +274,7 @@ class Model:
     vehicle: Vehicle | None = None
     uncertainty: dict = field(default_factory=dict)
     tilt: Tilt | None = None                         # swivel arms (None: the tilting rotors are not in motors)
+    stand_only: bool = False                         # no vehicle block: only NO_VEHICLE_FORMATS are written
 
     def get(self, key: str) -> Val | None:
         return self.vals.get(key)

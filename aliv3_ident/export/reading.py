@@ -16,7 +16,12 @@ from aliv3_ident.export.model import DEFAULT_STALL_TORQUE, NOISE_SETS, SERVO_KEY
 from sim.plant.params import ParamsError, Quantities, Vehicle, noise_power, read_quantities, si_unit, spin_yaw_sign
 from sim.plant.uncertainty import uncertainty_sources
 
-__all__ = ["build_model", "params_sha256"]
+__all__ = ["STAND_ONLY_NOTE", "build_model", "params_sha256"]
+
+#: The one export warning of a campaign without a vehicle (a stand-only or IMU-only campaign).
+STAND_ONLY_NOTE = ("no vehicle in params.yaml (a stand-only or IMU-only campaign): no vehicle to export; "
+                   "only what was identified is exported (JSON, MATLAB struct); the simulator formats "
+                   "(rotorpy, gazebo, gz, urdf, px4) are not written")
 
 
 def _node(p: dict, key: str):
@@ -97,11 +102,14 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
     except ParamsError as e:
         raise InputError(str(e).removeprefix("params.yaml: "), file="params.yaml", column=e.key or None) from None
     m = Model(name=name, campaign=str(p.get("campaign", "")), package_version=str(p.get("package_version", "")),
-              params_sha256=sha256)
+              params_sha256=sha256, stand_only=not isinstance(p.get("vehicle"), dict))
     try:
         m.vehicle = Vehicle.from_quantities(q, source="params.yaml")
     except ParamsError as e:
-        m.warnings.append(f"the simulator (sim.plant.params) cannot load this params.yaml: {e}")
+        if not m.stand_only:
+            m.warnings.append(f"the simulator (sim.plant.params) cannot load this params.yaml: {e}")
+    if m.stand_only:
+        m.warnings.append(STAND_ONLY_NOTE)
     m.uncertainty = uncertainty_sources(p, noise=noise_set)
     vals = m.vals
 
@@ -109,7 +117,7 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
         x = _val(q, p, key)
         if x is None:
             m.missing.append(key)
-            if need:
+            if need and not m.stand_only:
                 m.warnings.append(f"params.yaml has no '{key}'")
             return None
         vals[out or key.split(".")[-1]] = x
@@ -146,13 +154,14 @@ def build_model(p: dict, *, sha256: str = "", name: str = "aliv3", noise_set: st
             vals[k] = d
     else:
         m.missing.append("vehicle.inertia")
-        m.warnings.append("params.yaml has no complete 'vehicle.inertia' (Ixx, Iyy, Izz)")
+        if not m.stand_only:
+            m.warnings.append("params.yaml has no complete 'vehicle.inertia' (Ixx, Iyy, Izz)")
     # thrust and torque constants (sim.plant.params derives them from C_T, C_P when the file lacks them)
     for k in ("K_T", "K_Q"):
         key = f"propeller.{k}"
         if key in q.derived:
             vals[k] = Val(q.get(key), si_unit(key), "derived", q.derived[key])
-        elif take(key, k) is None:
+        elif take(key, k) is None and not m.stand_only:
             m.warnings.append(f"params.yaml has no 'propeller.{k}' (nor C_T/C_P to derive it)")
     # actuator
     tau = take("actuator.time_constant", "tau")
@@ -188,8 +197,9 @@ def _read_rotors(q: Quantities, p: dict, m: Model) -> None:
         spin = str(q.get(f"{base}.spin", "")).strip().lower()
         if pos is None and not spin:
             # e.g. a thrust-stand campaign without vehicle.rotors in bench.yaml: no layout to export
-            m.warnings.append(f"params.yaml '{base}' has no position [x, y, z] and spin cw|ccw "
-                              f"(set vehicle.rotors in bench.yaml): rotor left out of the exports")
+            if not m.stand_only:
+                m.warnings.append(f"params.yaml '{base}' has no position [x, y, z] and spin cw|ccw "
+                                  f"(set vehicle.rotors in bench.yaml): rotor left out of the exports")
             continue
         if pos is None or np.shape(pos.value) != (3,) or spin not in ("cw", "ccw"):
             raise InputError("each motor needs position [x, y, z] (m) and spin cw|ccw",
@@ -216,8 +226,9 @@ def _read_rotors(q: Quantities, p: dict, m: Model) -> None:
         m.rotors.append(r)
     if not ids:
         m.missing.append("motors")
-        m.warnings.append("params.yaml has no 'motors'")
-    elif any(r.omega_max is None for r in m.rotors):
+        if not m.stand_only:
+            m.warnings.append("params.yaml has no 'motors'")
+    elif m.rotors and any(r.omega_max is None for r in m.rotors):
         m.warnings.append("no RPM/V lines (motors.<i>.rpm_per_volt) or pwm_max: rotor top speeds unknown")
 
 
