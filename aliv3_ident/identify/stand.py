@@ -16,6 +16,19 @@ from aliv3_ident.ingest.bench_values import bench_value
 
 #: A motor-off thrust smaller than this (N, half a gram-force: below a stand's resolution) is not subtracted.
 TARE_MIN_N = 0.5e-3 * 9.80665
+#: A row at rotor speed 0 is motor-off (a tare row) only if its current is at most this (A): a stopped
+#: ESC draws its standby current, about 0.02-0.1 A; more means the motor was turning (speed not read yet).
+TARE_MAX_CURRENT_A = 0.15
+#: A torque column whose correlation with the rotor speed squared (with the thrust without a speed) is
+#: below this in magnitude is noise: the torque cell did not measure the rotor (not used).
+TORQUE_MIN_CORRELATION = 0.5
+#: Two logs of one motor whose RPM/V lines differ by more than this many combined standard errors
+#: and this relative amount at a common PWM disagree (a warning; each log's own line is kept).
+LINES_DISAGREE_K = 3.0
+LINES_DISAGREE_REL = 0.02
+#: The reader's rotor-speed columns and the headers they have in an RCbenchmark log.
+SPEED_COLUMNS = {"motor_electrical_speed_rad_s": "Motor Electrical Speed (RPM)",
+                 "motor_optical_speed_rad_s": "Motor Optical Speed (RPM)"}
 STAND_QUANTITIES = ("speed_rad_s", "thrust_N", "torque_N_m", "voltage_V", "current_A")
 
 
@@ -110,7 +123,12 @@ def stand_steps(df, meta: dict | None = None, st: dict | None = None, name: str 
     if flipped:
         info["warnings"].append(f"{name}: thrust is negative at high throttle (stand mounted upside down?); "
                                 f"its sign was flipped (set thrust_sign: 1 to keep it)")
+    no_speed = _speed_missing(df, d, name, info)
+    if no_speed:
+        d = d.drop(columns=["speed_rad_s"], errors="ignore")
     tsgn = 1.0
+    if "torque_N_m" in d and _torque_is_noise(df, d, name, info):
+        d = d.drop(columns=["torque_N_m"])
     if "torque_N_m" in d:
         tsgn, tfl = sign_setting(meta.get("torque_sign", st.get("torque_sign")), d["torque_N_m"].to_numpy(float),
                           f"{key}.torque_sign")
@@ -164,14 +182,69 @@ def stand_steps(df, meta: dict | None = None, st: dict | None = None, name: str 
     steps = pd.DataFrame(rows)
     _mark_used(steps, st, info, name)
     info["n_steps"] = int(len(steps))
-    if "speed_rad_s" not in steps:
-        info["warnings"].append(f"{name}: no rotor-speed column; speed-based fits skipped")
     return steps, info
+
+
+def _speed_missing(df, d, name: str, info: dict) -> bool:
+    """True (with a warning naming the columns) when the log has no rotor speed: no speed column, or
+    every speed column reads 0 (or nothing) on every row.  Without a speed nothing of this log can be
+    identified (no RPM/V line, no K_T, K_Q, C_T, C_P)."""
+    import numpy as np
+
+    heads = df.attrs.get("headers") or {}
+    present = [c for c in SPEED_COLUMNS if c in df]
+    if "speed_rad_s" in d and not present:
+        present = ["speed_rad_s"]
+    if present:
+        finite = {c: d[c].to_numpy(float)[np.isfinite(d[c].to_numpy(float))] for c in present}
+        if any(np.any(np.abs(v) > 0) for v in finite.values()):
+            return False
+        cols = " and ".join(f"'{heads.get(c, SPEED_COLUMNS.get(c, c))}'" for c in present)
+        what = (f"{cols} {'read' if len(present) > 1 else 'reads'} 0 (or nothing) on every one of its "
+                f"{len(d)} rows: the rotor speed was not logged (phase or optical probe not connected, "
+                f"or the pole count not set)")
+        info["speed_columns_empty"] = [heads.get(c, SPEED_COLUMNS.get(c, c)) for c in present]
+    else:
+        what = ("has no rotor-speed column ('Motor Electrical Speed (RPM)' or 'Motor Optical Speed (RPM)')")
+        info["speed_columns_missing"] = list(SPEED_COLUMNS.values())
+    info["warnings"].append(f"{name}: {what}; nothing that needs the rotor speed can be identified from this "
+                            f"log (no RPM/V line, no K_T, K_Q, C_T, C_P)")
+    return True
+
+
+def _torque_is_noise(df, d, name: str, info: dict) -> bool:
+    """True (with a warning naming the column) when the torque does not follow the rotor speed squared
+    (or, without a speed, the thrust): ``|r| < TORQUE_MIN_CORRELATION`` over the rows where both are
+    read.  Such a column is the torque cell's noise, not the rotor's torque, and its sign means nothing."""
+    import numpy as np
+
+    q = d["torque_N_m"].to_numpy(float)
+    if "speed_rad_s" in d:
+        x, against = d["speed_rad_s"].to_numpy(float) ** 2, "the rotor speed squared"
+        ok = np.isfinite(q) & np.isfinite(x) & (x > 0)
+    else:
+        x, against = np.abs(d["thrust_N"].to_numpy(float)), "the thrust"
+        ok = np.isfinite(q) & np.isfinite(x)
+    if ok.sum() < 5 or np.std(x[ok]) == 0:
+        return False
+    r = 0.0 if np.std(q[ok]) == 0 else float(np.corrcoef(q[ok], x[ok])[0, 1])
+    info["torque_correlation"] = r
+    if abs(r) >= TORQUE_MIN_CORRELATION:
+        return False
+    head = (df.attrs.get("headers") or {}).get("torque_N_m", "torque_N_m")
+    info["torque_noise"] = {"column": head, "r": r, "rows": int(ok.sum())}
+    info["warnings"].append(f"{name}: column '{head}' is noise, not the rotor's torque: no correlation with "
+                            f"{against} (r = {r:+.2f} over {int(ok.sum())} rows, |r| < {TORQUE_MIN_CORRELATION:g}); "
+                            f"not used (no K_Q_shaft, no efficiency; its sign is not judged): check the torque "
+                            f"cell's wiring and calibration")
+    return True
 
 
 def _tare(d, vals: dict, st: dict, meta: dict, info: dict, name: str) -> None:
     """Subtract the load cells' zero (thrust, torque) read with the motor stopped (``tare``: auto |
-    none | a thrust in N).  Motor-off rows: the rotor-speed column reads 0 while it reads more elsewhere."""
+    none | a thrust in N).  Motor-off rows: the rotor-speed column reads 0 while it reads more elsewhere,
+    and the current (when logged) is a stopped ESC's standby, at most ``TARE_MAX_CURRENT_A``; a motor-off
+    thrust below ``TARE_MIN_N`` is not subtracted."""
     import numpy as np
 
     mode = meta.get("tare", st.get("tare", "auto"))
@@ -191,8 +264,10 @@ def _tare(d, vals: dict, st: dict, meta: dict, info: dict, name: str) -> None:
         return
     w = vals["speed_rad_s"]
     off = np.isfinite(w) & (np.abs(w) < 1e-9)
+    if "current_A" in vals:
+        off = _standby_only(d, vals, off, info, name)
     if off.sum() < 1 or not (np.nan_to_num(w) > 0).any():
-        info["tare"]["note"] = "no motor-off row (rotor speed 0): no tare"
+        info["tare"]["note"] = info["tare"].get("note") or "no motor-off row (rotor speed 0): no tare"
         return
     out = {"rows": int(off.sum()), "lines": [int(d.index[i]) for i in np.flatnonzero(off)[:3]]}
     for q in ("thrust_N", "torque_N_m"):
@@ -214,6 +289,30 @@ def _tare(d, vals: dict, st: dict, meta: dict, info: dict, name: str) -> None:
     info["warnings"].append(f"{name}: tare from {out['rows']} motor-off row(s) subtracted: thrust "
                             f"{out.get('thrust_N', 0.0):+.4g} N" + (f", torque {out['torque_N_m']:+.3g} N*m"
                                                                    if "torque_N_m" in out else ""))
+
+
+def _standby_only(d, vals: dict, off, info: dict, name: str):
+    """The rows of ``off`` (rotor speed 0) whose current is a stopped ESC's standby
+    (<= ``TARE_MAX_CURRENT_A``); the others are named in a warning and not taken as motor-off."""
+    import numpy as np
+
+    i = vals["current_A"]
+    busy = off & np.isfinite(i) & (i > TARE_MAX_CURRENT_A)
+    if not busy.any():
+        return off
+    lines = [int(d.index[k]) for k in np.flatnonzero(busy)]
+    k0 = int(np.flatnonzero(busy)[0])
+    t0 = vals["thrust_N"][k0]
+    info["tare"]["not_motor_off_lines"] = lines[:10]
+    shown = ", ".join(map(str, lines[:5])) + (" ..." if len(lines) > 5 else "")
+    info["warnings"].append(
+        f"{name}: line(s) {shown} read rotor speed 0 but draw {i[k0]:.2f} A (thrust {t0:+.3g} N at line "
+        f"{lines[0]}), more than a stopped ESC's standby current (<= {TARE_MAX_CURRENT_A:g} A): the motor was "
+        f"turning (speed not read yet); not taken as motor-off rows for the tare")
+    if not (off & ~busy).any():
+        info["tare"]["note"] = (f"no motor-off row: the rows at rotor speed 0 draw more than {TARE_MAX_CURRENT_A:g} A "
+                                f"(motor turning); no tare")
+    return off & ~busy
 
 
 def _mark_used(steps, st: dict, info: dict, name: str) -> None:
@@ -282,7 +381,74 @@ def stand_tables(inp: StageInput, st: dict) -> tuple:
         infos[name] = info
     if not frames:
         return None, {}
-    return pd.concat(frames, ignore_index=True), infos
+    steps = pd.concat(frames, ignore_index=True)
+    _compare_log_lines(steps, infos)
+    return steps, infos
+
+
+def _log_lines(d, frac: float = 0.05) -> dict:
+    """Each log's own RPM/V line (OLS of w/V on PWM over its used, turning steps) of one motor's steps."""
+    import numpy as np
+
+    out = {}
+    if "speed_rad_s" not in d or "voltage_V" not in d:
+        return out
+    if "used" in d:
+        d = d[d["used"].astype(bool)]
+    wmax = np.nanmax(d["speed_rad_s"].to_numpy(float)) if len(d) else math.nan
+    for lg, g in d.groupby("log"):
+        w, v, x = g["speed_rad_s"].to_numpy(float), g["voltage_V"].to_numpy(float), g["pwm_us"].to_numpy(float)
+        ok = np.isfinite(w) & np.isfinite(v) & (v > 0) & (w > frac * wmax)
+        if ok.sum() >= 3:
+            fit = ols_fit(x[ok], w[ok] / v[ok])
+            fit["voltage_mean_V"] = float(np.mean(v[ok]))
+            fit["fit_range_us"] = [float(x[ok].min()), float(x[ok].max())]
+            out[str(lg)] = fit
+    return out
+
+
+def _line_at(fit: dict, x: float) -> tuple[float, float]:
+    """(value, standard error) of an OLS line at ``x`` (se inf without a residual degree of freedom)."""
+    val = fit["slope"] * x + fit["intercept"]
+    cov = fit.get("cov")
+    if cov is None:
+        return val, math.inf
+    var = cov[0][0] + 2 * x * cov[0][1] + x * x * cov[1][1]
+    return val, math.sqrt(max(var, 0.0))
+
+
+def _compare_log_lines(steps, infos: dict) -> None:
+    """Two or more logs of one motor: each log's own RPM/V line into its info (``rpm_per_volt_line``),
+    and a warning when two lines differ at a common PWM by more than ``LINES_DISAGREE_K`` combined
+    standard errors and ``LINES_DISAGREE_REL`` (e.g. one motor on 2S and on 3S: RPM/V is not independent
+    of the voltage there; the pooled line would hide it)."""
+    for mk, d in steps.groupby("motor"):
+        lines = _log_lines(d)
+        for lg, fit in lines.items():
+            infos[lg]["rpm_per_volt_line"] = {k: fit[k] for k in ("slope", "intercept", "slope_stderr",
+                                                                  "intercept_stderr", "n", "fit_range_us",
+                                                                  "voltage_mean_V")}
+        names = sorted(lines)
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                fa, fb = lines[a], lines[b]
+                lo = max(fa["fit_range_us"][0], fb["fit_range_us"][0])
+                hi = min(fa["fit_range_us"][1], fb["fit_range_us"][1])
+                x0 = 0.5 * (lo + hi) if lo <= hi else 0.25 * sum(fa["fit_range_us"] + fb["fit_range_us"])
+                va, sa = _line_at(fa, x0)
+                vb, sb = _line_at(fb, x0)
+                rel = abs(va - vb) / (0.5 * abs(va + vb)) if va + vb else math.inf
+                z = abs(va - vb) / math.hypot(sa, sb) if math.isfinite(math.hypot(sa, sb)) else 0.0
+                rec = {"motor": mk, "logs": [a, b], "pwm_us": x0, "rel_diff": rel, "sigmas": z,
+                       "rpm_per_volt_rad_s_V": [va, vb], "voltage_mean_V": [fa["voltage_mean_V"], fb["voltage_mean_V"]]}
+                infos[b].setdefault("line_comparisons", []).append(rec)
+                if z > LINES_DISAGREE_K and rel > LINES_DISAGREE_REL:
+                    infos[b]["warnings"].append(
+                        f"motor {mk}: the RPM/V lines of logs {a} ({fa['voltage_mean_V']:.1f} V) and {b} "
+                        f"({fb['voltage_mean_V']:.1f} V) disagree by {100 * rel:.0f} % at {x0:.0f} us ({z:.0f} x their "
+                        f"combined standard error): RPM/V depends on the voltage for this motor; each log's own line is "
+                        f"kept (motors results: stand.<log>.rpm_per_volt_line, rpm_per_volt.lines.{mk}.per_log), "
+                        f"params.yaml's line pools them")
 
 
 def stand_lines(steps, st: dict) -> dict:
@@ -317,6 +483,10 @@ def stand_lines(steps, st: dict) -> dict:
         fit["pwm_us"] = x[ok].tolist()
         fit["source"] = "thrust_stand"
         fit["speed_line"] = {k: ols_fit(x[ok], w[ok])[k] for k in ("slope", "intercept", "r2")}
+        per_log = _log_lines(d, frac)
+        if len(per_log) > 1:   # each log's own line, for a holdout of one log's speeds by the others' line
+            fit["per_log"] = {lg: {k: f[k] for k in ("slope", "intercept", "slope_stderr", "intercept_stderr", "cov", "n",
+                                                      "fit_range_us", "voltage_mean_V")} for lg, f in per_log.items()}
         out[mk] = fit
     return out
 

@@ -105,31 +105,85 @@ def bench_value(bench: dict, dotted: str, unit: str | None = None, default=None,
 ISA_AIR_DENSITY = 1.225
 #: Specific gas constant of dry air (J/(kg K)) for rho = p / (R T).
 R_AIR = 287.05
-_PROP_SIZE = re.compile(r"^\s*(?P<d>[0-9]+(?:\.[0-9]+)?)\s*[xX×*]\s*(?P<p>[0-9]+(?:\.[0-9]+)?)\s*(?:in|\")?\s*$")
+_PROP_SIZE = re.compile(r"^\s*(?P<d>[0-9]+(?:\.[0-9]+)?)\s*[xX×*]\s*(?P<p>[0-9]+(?:\.[0-9]+)?)\s*"
+                        r"(?P<u>in|\"|mm)?\s*$")
+#: A propeller "diameter" above this many inches in a size or file name is taken as millimetres
+#: (UIUC's ``ef_130x70_...``: 130 mm; no multirotor propeller in these catalogues is 30 in or more).
+MAX_PROP_INCHES = 30.0
+#: A size in a UIUC file name: ``apcsf_10x4.7_static_kt0835.txt``, ``ef_130x70_static_...``.
+_NAME_SIZE = re.compile(r"(?:^|_)(?P<d>\d+(?:\.\d+)?)x(?P<p>\d+(?:\.\d+)?)(?:_|$)")
 
 
 def parse_prop_size(text) -> tuple[float, float] | None:
     """``"10x4.7"`` (diameter x pitch, inches, as propellers are sold) -> (diameter m, pitch m).
 
+    ``"130x70mm"`` is in millimetres.  A bare size whose diameter is over :data:`MAX_PROP_INCHES`
+    is refused (ambiguous: millimetres written without ``mm``?).
+
     Parameters
     ----------
     text : str
-        The size as sold, ``DxP`` in inches (``x``, ``X``, ``×`` or ``*``; an ``in`` or ``"`` suffix allowed).
+        The size as sold, ``DxP`` in inches (``x``, ``X``, ``×`` or ``*``; an ``in``, ``"`` or ``mm`` suffix allowed).
 
     Returns
     -------
     tuple of float or None
         (diameter, pitch) in m, or None when ``text`` is not a size.
+
+    Raises
+    ------
+    InputError
+        A bare size over :data:`MAX_PROP_INCHES` (naming ``propeller.size``).
     """
     m = _PROP_SIZE.match(str(text))
     if not m:
         return None
-    return float(m.group("d")) * 0.0254, float(m.group("p")) * 0.0254
+    d, p = float(m.group("d")), float(m.group("p"))
+    if m.group("u") == "mm":
+        return d * 1e-3, p * 1e-3
+    if m.group("u") is None and d > MAX_PROP_INCHES:
+        raise InputError(f"'{text}': a {d:g} in diameter is not a multirotor propeller; if the size is in "
+                         f"millimetres write size: \"{m.group('d')}x{m.group('p')}mm\" (or diameter: "
+                         f"{{value: {m.group('d')}, unit: mm}})", file=BENCH_FILE, column="propeller.size")
+    return d * 0.0254, p * 0.0254
+
+
+def size_from_file_name(name: str) -> tuple[float, str] | None:
+    """The propeller diameter [m] in a UIUC file name and how it was read, or None.
+
+    ``apcsf_10x4.7_static_kt0835.txt`` -> 10 in; ``ef_130x70_static_...`` -> 130 mm (a diameter
+    over :data:`MAX_PROP_INCHES` is millimetres).
+
+    Parameters
+    ----------
+    name : str
+        The file name.
+    """
+    m = _NAME_SIZE.search(str(name).rsplit("/", 1)[-1])
+    if not m:
+        return None
+    d = float(m.group("d"))
+    if d > MAX_PROP_INCHES:
+        return d * 1e-3, (f"size {m.group('d')}x{m.group('p')} in the file name, millimetres "
+                          f"(a diameter over {MAX_PROP_INCHES:g} in is mm)")
+    return d * 0.0254, f"size {m.group('d')}x{m.group('p')} in the file name, inches"
+
+
+def _catalogue_radius(bench: dict) -> tuple[float | None, str | None]:
+    """(radius m, source) from the file name of the first ``propeller_catalogue`` log, else (None, None)."""
+    logs = bench.get("logs") or []
+    for i, lg in enumerate(logs if isinstance(logs, list) else []):
+        if isinstance(lg, dict) and lg.get("kind") == "propeller_catalogue" and lg.get("path"):
+            got = size_from_file_name(lg["path"])
+            if got is not None:
+                return got[0] / 2, f"logs[{i}].path ({lg.get('name', i)}): {got[1]}, / 2"
+    return None, None
 
 
 def propeller_radius(bench: dict, file: str = BENCH_FILE) -> tuple[float | None, str | None]:
     """(radius m, where it came from) from ``propeller.radius``, ``propeller.diameter`` (radius =
-    diameter / 2) or ``propeller.size`` ("10x4.7": diameter x pitch in inches); (None, None) if none.
+    diameter / 2) or ``propeller.size`` ("10x4.7": diameter x pitch in inches), else from the size
+    in a UIUC catalogue log's file name (:func:`size_from_file_name`); (None, None) if none.
 
     Parameters
     ----------
@@ -158,16 +212,20 @@ def propeller_radius(bench: dict, file: str = BENCH_FILE) -> tuple[float | None,
     size = prop.get("size")
     ds = None
     if size is not None:
-        got = parse_prop_size(size)
+        try:
+            got = parse_prop_size(size)
+        except InputError as e:
+            raise InputError(e.message, file=file, column="propeller.size") from None
         if got is None:
             raise InputError(f"'{size}' is not a propeller size 'DxP' (diameter x pitch in inches, e.g. 10x4.7)",
                              file=file, column="propeller.size")
         ds = got[0]
+    unit = "mm" if ds is not None and str(size).strip().endswith("mm") else "inches"
     cands = [(v, k) for v, k in ((r, "propeller.radius"), (None if d is None else d / 2, "propeller.diameter / 2"),
-                                 (None if ds is None else ds / 2, f"propeller.size {size} (inches) / 2"))
+                                 (None if ds is None else ds / 2, f"propeller.size {size} ({unit}) / 2"))
              if v is not None]
     if not cands:
-        return None, None
+        return _catalogue_radius(bench)
     for v, k in cands[1:]:
         if abs(v - cands[0][0]) > 0.01 * cands[0][0]:
             raise InputError(f"{k} = {v:.4g} m disagrees with {cands[0][1]} = {cands[0][0]:.4g} m; give one",
