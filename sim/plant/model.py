@@ -249,7 +249,7 @@ def rotor_forces(omega, vehicle: Vehicle):
         Source of the effectiveness matrix (:attr:`Vehicle.effectiveness`).
     """
     omega = np.asarray(omega, dtype=float)
-    T = vehicle.K_T * omega ** 2
+    T = rotor_thrust_constants(vehicle) * omega ** 2
     M = (omega ** 2) @ vehicle.effectiveness[3:].T
     return T, M
 
@@ -310,6 +310,12 @@ def motor_command(pwm, vehicle: Vehicle | VehicleStack, options: MotorOptions = 
 
 
 # --------------------------------------------------------------------------- trim
+def rotor_thrust_constants(vehicle: Vehicle) -> np.ndarray:
+    """K_T of each rotor (N,) [N s^2/rad^2]: K_T x ``rotor_thrust_scale`` (K_T for all when it is None)."""
+    f = vehicle.rotor_thrust_scale
+    return np.full(vehicle.n_rotors, vehicle.K_T) if f is None else vehicle.K_T * np.asarray(f, float)
+
+
 def hover_trim(vehicle: Vehicle, z: float = -1.0) -> Trim:
     """Hover equilibrium at NED height ``z`` [m] (default -1 m, thesis X0).
 
@@ -332,14 +338,15 @@ def hover_trim(vehicle: Vehicle, z: float = -1.0) -> Trim:
         ``x`` (12,), ``omega`` (N,) [rad/s], ``pwm`` (N,) [us], ``thrust`` (N,) [N].
     """
     v = vehicle
-    sol = hover_thrusts(v.effectiveness, v.K_T, v.mass * v.gravity)
+    kt = rotor_thrust_constants(v)
+    sol = hover_thrusts(v.effectiveness, kt, v.mass * v.gravity)
     if not sol.balanced or not sol.positive:
         bad = [i for i, T in zip(v.rotor_ids, sol.thrust) if T <= 0]
         why = (f"rotor(s) {', '.join(bad)} would have to pull" if sol.balanced else
                "the rotors cannot balance the weight without a moment")
         raise TrimError(f"no hover trim with positive thrusts for this rotor layout ({why})")
     T = sol.thrust
-    omega = np.sqrt(T / v.K_T)
+    omega = np.sqrt(T / kt)
     pwm = (omega / v.battery_voltage - v.rpmv_intercept) / v.rpmv_slope
     x = np.zeros(12)
     x[8] = z

@@ -349,6 +349,8 @@ class Vehicle:
         Tilt servo from ``vehicle.tilt.servo`` (None: :data:`sim.plant.servo.FUTABA_S3003` is used).
     tilt_assumed : tuple of str
         ``vehicle.tilt`` keys the file marks ``assumed: true``.
+    rotor_thrust_scale, rotor_torque_scale : ndarray (N,) or None
+        Per-rotor factors [1] on K_T and K_Q in :attr:`effectiveness` (None: every rotor has K_T, K_Q).
     """
 
     mass: float
@@ -384,21 +386,24 @@ class Vehicle:
     tilt_assumed: tuple = ()
     rotor_ids: tuple = ()
     thrust_axes: Any = None
+    rotor_thrust_scale: Any = None
+    rotor_torque_scale: Any = None
 
     def __post_init__(self):
         for name in ("inertia", "rotor_positions", "rpmv_slope", "rpmv_intercept",
                      "accel_position", "gyro_position", "drag"):
             object.__setattr__(self, name, _ro(getattr(self, name)))
-        if self.hover_pwm is not None:
-            object.__setattr__(self, "hover_pwm", _ro(self.hover_pwm))
+        for name in ("hover_pwm", "rotor_thrust_scale", "rotor_torque_scale"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _ro(getattr(self, name)))
         n = self.rotor_positions.shape[0] if self.rotor_positions.ndim == 2 else 0
         if n < 1 or self.rotor_positions.shape != (n, 3):
             raise ParamsError(f"rotor_positions must be (N, 3), got {self.rotor_positions.shape}")
         if not self.rotor_ids:
             object.__setattr__(self, "rotor_ids", tuple(str(i + 1) for i in range(n)))
-        for name, arr in (("spin", self.spin), ("rotor_ids", self.rotor_ids), ("rpmv_slope", self.rpmv_slope),
-                          ("rpmv_intercept", self.rpmv_intercept)) + ((("hover_pwm", self.hover_pwm),)
-                                                                      if self.hover_pwm is not None else ()):
+        opt = [(k, getattr(self, k)) for k in ("hover_pwm", "rotor_thrust_scale", "rotor_torque_scale")]
+        for name, arr in [("spin", self.spin), ("rotor_ids", self.rotor_ids), ("rpmv_slope", self.rpmv_slope),
+                          ("rpmv_intercept", self.rpmv_intercept)] + [(k, a) for k, a in opt if a is not None]:
             if len(arr) != n:
                 raise ParamsError(f"{name} has {len(arr)} entries for {n} rotors")
         if self.thrust_axes is not None:
@@ -409,8 +414,9 @@ class Vehicle:
             object.__setattr__(self, "thrust_axes", _ro(ax / norm[:, None]))
         for s in self.spin:
             spin_yaw_sign(s)                                   # raises on anything but ccw / cw
-        if self.mass <= 0 or np.any(self.inertia <= 0) or self.K_T <= 0 or self.K_Q <= 0:
-            raise ParamsError("mass, inertia, K_T and K_Q must be positive")
+        if self.mass <= 0 or np.any(self.inertia <= 0) or min([self.K_T, self.K_Q] + [
+                a.min() for _, a in opt[1:] if a is not None]) <= 0:
+            raise ParamsError("mass, inertia, K_T, K_Q and their per-rotor scales must be positive")
         if not self.pwm_min < self.pwm_max:
             raise ParamsError("pwm_min must be below pwm_max")
         if self.tau < 0 or self.quantization < 0:
@@ -443,7 +449,8 @@ class Vehicle:
         """
         from sim.plant.allocation import effectiveness
 
-        return _ro(effectiveness(self.rotor_positions, self.yaw_sign, self.K_T, self.K_Q, self.thrust_axes))
+        kt, kq = (1.0 if f is None else f for f in (self.rotor_thrust_scale, self.rotor_torque_scale))
+        return _ro(effectiveness(self.rotor_positions, self.yaw_sign, self.K_T * kt, self.K_Q * kq, self.thrust_axes))
 
     @property
     def omega_per_pwm(self) -> np.ndarray:
@@ -486,12 +493,10 @@ class Vehicle:
         inertia = [q.need(f"vehicle.inertia.{k}") for k in ("Ixx", "Iyy", "Izz")]
         drag = np.broadcast_to(np.asarray(q.get("vehicle.drag_coefficients", np.zeros(3)), float), (3,)).copy()
         volt = q.need("battery.nominal_voltage")
-        if "propeller.K_T" not in q:
-            q.need("propeller.radius")
-            q.need("propeller.C_T")
-        if "propeller.K_Q" not in q:
-            q.need("propeller.radius")
-            q.need("propeller.C_P")
+        for k, coef in (("K_T", "C_T"), ("K_Q", "C_P")):
+            if f"propeller.{k}" not in q:
+                q.need("propeller.radius")
+                q.need(f"propeller.{coef}")
         K_T, K_Q = q.need("propeller.K_T"), q.need("propeller.K_Q")
         tau = q.need("actuator.time_constant")
         tau_assumed = "actuator.time_constant" in q.assumed
