@@ -176,7 +176,7 @@ CASES = [
      ["'vehicle.rotors.1.spin'"]),
     ("rotor_id_not_a_number", "inertia", sub(B, R1, '"one": {position: [0.30, 0.0, 0.0], spin: ccw}'), B,
      ["'vehicle.rotors.one'"]),
-    ("rotors_not_a_mapping", "inertia", sub(B, "  rotors:  ", "  rotors: 4\n  rotors_old:"), B,
+    ("rotors_not_a_mapping", "inertia", sub(B, "  rotors:  ", "  rotors: 4\n  meta:\n   rotors_old:"), B,
      ["'vehicle.rotors'"]),
     ("pwm_min_above_pwm_max", "inertia", sub(B, "pwm_min: {value: 900", "pwm_min: {value: 2200"), B,
      ["'actuator.pwm_min'"]),

@@ -215,3 +215,21 @@ def test_the_collision_message_names_both_campaigns(tmp_path, capsys, good_param
     assert len(err) == 1 and "holds the outputs of the campaign folder" in m, err
     assert "'aliv3_2013'" in m and "'other_aliv3_2013'" in m and str(other) in m, m
     assert _tree_hash(out) == before
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev_zero"])
+def test_bench_yaml_that_is_not_a_regular_file_is_refused_without_opening(tmp_path, kind):
+    """A named pipe would block open() forever and /dev/zero would be read without end: both exit 2."""
+    camp = tmp_path / "camp"
+    shutil.copytree(THESIS_CAMPAIGN, camp)
+    bench = camp / "bench.yaml"
+    bench.unlink()
+    if kind == "fifo":
+        os.mkfifo(bench)
+    else:
+        bench.symlink_to("/dev/zero")
+    out = subprocess.run([sys.executable, str(ROOT / "pipeline.py"), "params", "--campaign", str(camp), "--out",
+                          str(tmp_path / "out"), "-q"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out.stderr
+    assert "bench.yaml" in out.stderr and ("named pipe" in out.stderr or "character device" in out.stderr)
+    assert not (tmp_path / "out" / "params.yaml").exists()

@@ -126,12 +126,12 @@ def test_changing_a_measured_period_changes_the_inertia(thesis_campaign, tmp_pat
     text = csv.read_text()
     row = "x;33,75;18,25;0,739;3,89;4,63;0,1328;0,1208"
     assert row in text
-    csv.write_text(text.replace(row, "x;33,75;18,25;0,739;3,89;8,93;0,1328;0,1208"))
+    csv.write_text(text.replace(row, "x;33,75;18,25;0,739;3,89;4,90;0,1328;0,1208"))   # Ixx < Iyy + Izz still
     out = tmp_path / "out"
     code, _, err = cli("params", "--campaign", thesis_campaign, "--out", out)
     assert code == 0, err
     ixx = yaml.safe_load((out / "params.yaml").read_text())["vehicle"]["inertia"]["Ixx"]
-    expect = _inertia_x({**RAW, "x": (33.75, 18.25, 8.93)})
+    expect = _inertia_x({**RAW, "x": (33.75, 18.25, 4.90)})
     assert ixx["value"] == pytest.approx(expect, abs=1e-6)
     assert abs(ixx["value"] - 0.0367) > 0.01 and not ixx.get("derived")
 

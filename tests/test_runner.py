@@ -32,7 +32,10 @@ def test_second_run_is_up_to_date(tmp_path, cli):
     assert code == 0 and _status(s1, "inertia") == "ran" and _status(s1, "params") == "ran"
     code, s2, _ = cli("run", "--campaign", camp, "--out", out)
     assert code == 0
-    for line in s2.splitlines()[:-1]:
+    lines = s2.splitlines()
+    end = next(i for i, line in enumerate(lines) if line.startswith("summary of "))   # the run's summary follows
+    assert end > 0
+    for line in lines[:end]:
         assert "up to date" in line, line
     code, s3, _ = cli("list", "--campaign", camp, "--out", out)
     assert all("up to date" in l for l in s3.splitlines()), s3

@@ -12,6 +12,7 @@ import re
 from pathlib import Path
 
 from aliv3_ident.core.errors import InputError
+from aliv3_ident.core.files import require_regular_file
 
 __all__ = ["MAX_BENCH_BYTES", "MAX_YAML_DEPTH", "MAX_YAML_NODES", "load_yaml"]
 
@@ -161,6 +162,7 @@ def _yaml_load(path: Path):
 
     if path.is_dir():
         raise InputError("is a folder, expected the file bench.yaml", file=path)
+    require_regular_file(path, None, "the file bench.yaml")     # a FIFO or /dev/zero: never opened
     try:
         size = path.stat().st_size
     except FileNotFoundError:
