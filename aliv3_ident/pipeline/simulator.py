@@ -132,7 +132,24 @@ def montecarlo(inp: StageInput):
     return montecarlo_stage(_vehicle(inp), inp.params or {}, n=int(opts.get("n", settings.pop("n", 200))),
                             workers=opts.get("workers", settings.pop("workers", None)),
                             dask=opts.get("dask"), seed=int(opts.get("seed", settings.pop("seed", 0))),
-                            settings=settings)
+                            settings=settings, evidence=_model_form_evidence(inp))
+
+
+def _model_form_evidence(inp: StageInput) -> dict:
+    """What the Monte Carlo's model-form draws read beside params.yaml: the holdout stage's results and
+    the endurance log's voltages [V] over time [s] with the motors stage's knee [s]."""
+    out = {}
+    hold = inp.upstream.get("holdout")
+    if hold is not None and not hold.skipped:
+        out["holdout"] = (hold.results or {}).get("holdout") or {}
+    mot = inp.upstream.get("motors")
+    knee = ((mot.results or {}).get("endurance") or {}).get("knee_s") if mot is not None and not mot.skipped else None
+    for name, t in inp.tables.items():
+        if inp.logs[name].kind == "endurance" and {"time_s", "voltage_V"} <= set(t.columns):
+            out["endurance"] = {"time_s": t["time_s"].tolist(), "voltage_V": t["voltage_V"].tolist(),
+                                "knee_s": knee, "log": name}
+            break
+    return out
 
 
 @_needs_full_model

@@ -40,7 +40,7 @@ import numpy as np
 
 from sim.control.controllers import CONTROLLERS, CTRL_RATE, LQI_CLAMP_US, QI_LQI, Q_REALISTIC, R_REALISTIC, StateFeedbackLQR
 from sim.estimation.ekf import VARIANTS, AttitudeEKF, HeightKF, HighPassVelocity, attitude_tuning
-from sim.plant.model import MotorOptions
+from sim.plant.model import MotorOptions, hover_trim, motor_command
 from sim.plant.params import Vehicle
 from sim.plant.sensors import ACCEL_MODELS, ROTOR_DRAG_NS_M, SensorOptions, barometric_pressure, with_rotor_drag
 from sim.plant.simulate import simulate_batch
@@ -502,6 +502,21 @@ def noise_sigmas(vehicle: Vehicle, noise: str, z: float = -1.0) -> tuple[float, 
     return sig_p / abs(dpdz), math.sqrt(float(np.asarray(psd["accel"])[2]) * fs)
 
 
+def _initial_speeds(vehicles: Sequence[Vehicle], u0, motors: MotorOptions, design_vehicle: Vehicle):
+    """Rotor speeds at t = 0 [rad/s] (N, n_rotors): each vehicle's hover trim, but for a vehicle with
+    per-rotor K_T / K_Q factors or rotors moved from the design vehicle's positions, the speeds of the
+    design trim PWM ``u0`` [us] through its own motor chain (its rotors' torque-to-thrust ratios or lever
+    arms differ, so a layout without independent yaw has no level trim); None when no vehicle is such
+    (the simulator's default, the trim)."""
+    scaled = [v.rotor_thrust_scale is not None or v.rotor_torque_scale is not None
+              or not np.array_equal(v.rotor_positions, design_vehicle.rotor_positions) for v in vehicles]
+    if not any(scaled):
+        return None
+    static = MotorOptions(saturation=motors.saturation, dead_zone=motors.dead_zone, quantizer=motors.quantizer, lag=False)
+    return np.array([motor_command(np.asarray(u0, float), v, static) if s else hover_trim(v).omega
+                     for v, s in zip(vehicles, scaled)])
+
+
 def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, seeds: Sequence,
               rows: Sequence[dict], settings: dict, design_vehicle: Vehicle | None = None,
               full_rows: bool = False, *, estimator=None, controller=None, sensors=None):
@@ -584,5 +599,5 @@ def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, 
     with np.errstate(all="ignore"):
         sim = simulate_batch(list(vehicles), X0, duration, loop, plant_rate=float(settings.get("plant_rate_hz", PLANT_RATE)),
                              control_rate=CTRL_RATE, sensor_rate=CTRL_RATE, motors=motors, sensors=sens, seed=ss,
-                             record_rate=CTRL_RATE)
+                             record_rate=CTRL_RATE, omega0=_initial_speeds(vehicles, design["u0"], motors, dv))
     return sim, loop.history()

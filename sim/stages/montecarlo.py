@@ -48,6 +48,7 @@ from sim.stages.feasibility import designing, records_design_failure
 from sim.stages.figures import fig_montecarlo_distributions, fig_sensitivity
 from sim.analysis.metrics import (BENCH_TESTS, SENSITIVITY_METHOD, hover_metrics, ic_metrics, offset_decomposition,
                          sensitivity_ranking, wilson_interval)
+from sim.plant.model_form import MODEL_FORM_DEFAULTS, MODEL_FORM_SOURCES, draw_model_form, model_form_sources
 from sim.plant.params import Vehicle
 from sim.util import jsonable
 from sim.stages.verdict import evaluate_vehicle, merge_criteria
@@ -64,6 +65,10 @@ MC_DEFAULTS = {
     "rpmv_corr": -0.99,
     "noise_rel_sd": 0.10,
     "tau_rel_sd": 0.0,
+    "model_form": list(MODEL_FORM_SOURCES),   # model-form sources drawn when the data supports them
+    "position_tol_m": MODEL_FORM_DEFAULTS["position_tol_m"],   # rotor hub tolerance, +- uniform [m] (assumed)
+    "tau_range_rel": MODEL_FORM_DEFAULTS["tau_range_rel"],     # tau / tau_nominal, log-uniform (assumed)
+    "holdout_rotors": MODEL_FORM_DEFAULTS["holdout_rotors"],   # held-out error: common | independent per rotor
     "criteria": {},           # overrides of sim.stages.verdict.DEFAULT_CRITERIA for the per-vehicle verdict
     "tests": ["hover", "ic"],
 }
@@ -92,11 +97,14 @@ def _split_settings(settings) -> tuple[dict, dict]:
     if not ctrls or any(c not in CONTROLLERS for c in ctrls) or len(set(ctrls)) != len(ctrls):
         raise ValueError(f"montecarlo: controllers must be distinct names from {list(CONTROLLERS)}")
     mc["controllers"] = ctrls
+    if isinstance(mc["model_form"], str) or not all(isinstance(x, str) for x in mc["model_form"]):
+        raise ValueError(f"montecarlo: model_form must be a list of source names from {list(MODEL_FORM_SOURCES)}")
+    mc["model_form"] = list(mc["model_form"])
     return mc, merge_settings(loop)
 
 
 # =========================================================================== draws
-from sim.plant.uncertainty import uncertainty_sources  # noqa: E402  (reads params.yaml through sim.plant.params)
+from sim.plant.uncertainty import uncertainty_sources, uncertainty_table  # noqa: E402  (reads params.yaml)
 
 
 def _draw_lines(nominal: Vehicle, src: Mapping, rho: float, normals, dev: dict):
@@ -120,7 +128,8 @@ def _draw_lines(nominal: Vehicle, src: Mapping, rho: float, normals, dev: dict):
 
 
 def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpmv_corr: float = -0.99,
-                  noise: str = "motors_on", noise_rel_sd: float = 0.10, tau_rel_sd: float = 0.0):
+                  noise: str = "motors_on", noise_rel_sd: float = 0.10, tau_rel_sd: float = 0.0,
+                  model_form: Mapping | None = None):
     """Draw ``n`` vehicles around ``nominal`` from the uncertainties of ``tree`` (params.yaml mapping).
 
     Vehicle i uses ``SeedSequence(seed).spawn(n)[i]`` (split into parameter and sensor streams), so it
@@ -145,6 +154,9 @@ def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpm
         Relative sd [1] of a noise power without a ``stderr``.
     tau_rel_sd : float
         Relative sd [1] of the motor time constant (0: not drawn; deviations clipped at -0.9).
+    model_form : Mapping, optional
+        ``drawn`` of :func:`sim.plant.model_form.model_form_sources` (None: none), drawn from the same
+        stream AFTER every other draw (:func:`sim.plant.model_form.draw_model_form`), so the others do not move.
 
     Returns
     -------
@@ -205,6 +217,8 @@ def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpm
         extra = rng.standard_normal(2 * max(0, nominal.n_rotors - 4))   # rotors 5.. after every other draw
         normals += [(extra[2 * k], extra[2 * k + 1]) for k in range(extra.size // 2)]
         ch["rpmv_slope"], ch["rpmv_intercept"] = _draw_lines(nominal, src, rho, normals, dev)
+        if model_form:
+            draw_model_form(nominal, model_form, rng, dev, ch)
         vehicles.append(nominal.replace(**ch))
         devs.append(dev)
         sens.append(sn)
@@ -449,7 +463,7 @@ def _summarise(metrics, devs, derived, mc, crit, crits) -> dict:
 
 @records_design_failure("montecarlo")
 def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None, dask=None, seed: int = 0,
-                     settings=None) -> dict:
+                     settings=None, evidence: Mapping | None = None) -> dict:
     """Stage: N realistic closed loops over the identified uncertainty, per controller.
 
     Parameters
@@ -471,6 +485,9 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
     settings : mapping, optional
         :data:`MC_DEFAULTS` keys and realistic-loop keys (``sim.analysis.closedloop.DEFAULTS``, except the
         per-stage ones such as ``n_seeds``).
+    evidence : mapping, optional
+        What the model-form draws read beside params.yaml (:func:`sim.plant.model_form.model_form_sources`):
+        ``holdout`` (the holdout stage's results) and ``endurance`` (the endurance log's voltages and knee).
 
     Returns
     -------
@@ -493,9 +510,14 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
     design, dl = _design(nominal, loop)
     if float(mc["tau_rel_sd"]) > 0 and not loop["motor_lag"]:
         raise ValueError("montecarlo: tau_rel_sd > 0 needs motor_lag: true")
+    mf = model_form_sources(tree, nominal, evidence, sources=mc["model_form"],
+                            position_tol_m=float(mc["position_tol_m"]), tau_range_rel=mc["tau_range_rel"],
+                            motor_lag=bool(loop["motor_lag"]), holdout_rotors=str(mc["holdout_rotors"]))
     vehicles, devs, seeds, src = draw_vehicles(
         nominal, tree, n, seed, rpmv_corr=float(mc["rpmv_corr"]), noise=loop["noise"],
-        noise_rel_sd=float(mc["noise_rel_sd"]), tau_rel_sd=float(mc["tau_rel_sd"]))
+        noise_rel_sd=float(mc["noise_rel_sd"]), tau_rel_sd=float(mc["tau_rel_sd"]), model_form=mf["drawn"])
+    table = uncertainty_table(src, tree, mf, rpmv_corr=float(mc["rpmv_corr"]), noise=loop["noise"],
+                              noise_rel_sd=float(mc["noise_rel_sd"]), tau_rel_sd=float(mc["tau_rel_sd"]))
     derived = _trim_imbalance(vehicles, design["u0"], bool(loop["quantizer"]))
     cs = _chunk_size(mc, n, workers, dask)
     design_p = {"K": design["K"], "u0": design["u0"]}
@@ -511,13 +533,13 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
     targets = _offset_targets(mc, crit)
     offsets = {c: offset_decomposition(devs, [m[c] for m in metrics], targets)[:8] for c in ctrls}
     head = "thesis_lqr" if "thesis_lqr" in summ else ctrls[0]
-    run = {"n": n, "seed": int(seed), "chunk_size": cs, "backend": backend, "src": src}
+    run = {"n": n, "seed": int(seed), "chunk_size": cs, "backend": backend, "src": src, "uncertainty": table}
     R = _results(summ, sens, offsets, head, run, mc, loop, crit)
     if "lqi" in ctrls:
         R["controllers"]["lqi"]["design"] = _lqi_design_json(dl)
     return {"results": {"montecarlo": jsonable(R)}, "tables": _tables(summ, sens, head, ctrls),
             "figures": _figures(summ, sens, head, ctrls, crit, n),
-            "checks": _checks(summ, sens, ctrls, crits, n, seed), "warnings": _warnings(src)}
+            "checks": _checks(summ, sens, ctrls, crits, n, seed), "warnings": _warnings(src, mf)}
 
 
 def _design(nominal: Vehicle, loop: dict) -> tuple[dict, dict]:
@@ -558,7 +580,7 @@ def _results(summ: dict, sens: dict, offsets: dict, head: str, run: dict, mc: di
             "worst": H["worst"], "distributions": H["distributions"], "headline_controller": head,
             "seed": run["seed"], "chunk_size": run["chunk_size"], "backend": run["backend"],
             "duration_s": float(mc["duration_s"]), "tests": mc["tests"], "criteria": crit,
-            "uncertainty_rel_sd": run["src"], "rpmv_corr": float(mc["rpmv_corr"]),
+            "uncertainty_rel_sd": run["src"], "uncertainty": run["uncertainty"], "rpmv_corr": float(mc["rpmv_corr"]),
             "design": "controllers and EKF designed once on the nominal params.yaml",
             "loop": {k: loop[k] for k in ("ekf_variant", "ekf_model", "w_input", "height", "motor_lag", "quantizer",
                                           "noise", "accelerometer")},
@@ -596,9 +618,10 @@ def _checks(summ: dict, sens: dict, ctrls: list, crits: list, n: int, seed) -> l
     return checks
 
 
-def _warnings(src: dict) -> list:
-    """Warnings on the uncertainties params.yaml does not give (not drawn)."""
-    warnings = []
+def _warnings(src: dict, mf: dict | None = None) -> list:
+    """Warnings on the uncertainties params.yaml (or the evidence of the model form) does not give (not drawn)."""
+    warnings = [f"model-form source {k} not drawn: {why}" for k, why in ((mf or {}).get("not_drawn") or {}).items()
+                if not why.startswith(("switched off", "the loop flies no motor lag", "position_tol_m is 0"))]
     missing = [k for k in ("Ixx", "K_T", "slope_1") if k not in src]
     if missing:
         warnings.append(f"no uncertainty in params.yaml for {missing}: not drawn")
