@@ -149,3 +149,25 @@ def test_without_workers_a_stage_that_must_run_runs_in_this_process(tmp_path):
     out = {o.name: o for o in run_parallel(r, ["a", "b"], None)}
     assert out["a"].status == "ran" and out["a"].result.results["pid"] == os.getpid()
     assert json.loads((tmp_path / "out" / "manifest.json").read_text())["stages"].keys() >= {"a", "b"}
+
+
+def test_only_the_first_worker_warms_the_plant(monkeypatch):
+    """The shared flag lets one worker compile the plant while the others stay free for stages."""
+    import multiprocessing as mp
+    import signal
+
+    from aliv3_ident.pipeline import parallel
+
+    calls = []
+    monkeypatch.setattr(parallel, "_warm_plant", lambda: calls.append(1))
+    saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        flag = mp.get_context("fork").Value("b", 1)
+        parallel.preload(None, flag)
+        parallel.preload(None, flag)
+        assert calls == [1] and flag.value == 0
+        parallel.preload(None, mp.get_context("fork").Value("b", 0))
+        assert calls == [1]
+    finally:
+        for s, h in saved.items():
+            signal.signal(s, h)

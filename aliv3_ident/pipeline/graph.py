@@ -53,7 +53,7 @@ STAGES = [
     StageDef("montecarlo", simulator.montecarlo, kinds=("endurance",), after=("params", "motors", "holdout"),
              role="model", cost=10.0, simulates=True,
              defaults=(("n", 200), ("seed", 0)), help="robustness over the identified uncertainty"),
-    StageDef("tilt", simulator.tilt, after=("params",), role="model", cost=2.0, simulates=True,
+    StageDef("tilt", simulator.tilt, after=("params",), role="model", cost=2.0,
              help="tilt-rotor model, servos, GPS: trims, ranks 12/12, tilt scenarios (thesis future work); "
                   "skipped without vehicle.tilt"),
     StageDef("motor_test", simulator.motor_test, kinds=("motor_test",), after=("params",), role="model",

@@ -120,7 +120,7 @@ def die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def preload(parent: int | None = None) -> None:
+def preload(parent: int | None = None, warm_plant=None) -> None:
     """A worker's initialiser: die with the run (:func:`die_with_parent`), then import
     :data:`PRELOAD` (the stage modules come with the fork).
 
@@ -128,6 +128,10 @@ def preload(parent: int | None = None) -> None:
     ----------
     parent : int, optional
         The pid of the run's main process.
+    warm_plant : multiprocessing.Value, optional
+        Shared flag: the first worker to find it set clears it and compiles (or loads from the disk
+        cache) the simulator's plant (:func:`sim.plant.kernel.warm_up`) while the parent reads the
+        logs, so that no simulator stage waits for numba.
     """
     import importlib
 
@@ -146,13 +150,32 @@ def preload(parent: int | None = None) -> None:
             importlib.import_module(m)
         except ImportError:     # an optional library: the stage that needs it says so
             pass
+    if warm_plant is not None:
+        with warm_plant.get_lock():
+            mine, warm_plant.value = bool(warm_plant.value), 0
+        if mine:
+            _warm_plant()
+
+
+def _warm_plant() -> None:
+    """Compile or load the plant now; any failure is left to the stage that simulates (it warns)."""
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            from sim.plant.kernel import warm_up
+
+            warm_up()
+    except Exception:  # noqa: BLE001 - the simulating stage reports what is wrong
+        pass
 
 
 def _noop() -> int:
     return os.getpid()
 
 
-def start_pool(jobs: int) -> "Pool":
+def start_pool(jobs: int, warm_plant: bool = False) -> "Pool":
     """Fork ``jobs`` workers now, before the logs are read: each imports :data:`PRELOAD` (~1 s)
     while the parent ingests, instead of the parent importing it between ingest and the first
     stage.  numpy and pandas, which the parent needs anyway, are imported first and inherited.
@@ -161,11 +184,13 @@ def start_pool(jobs: int) -> "Pool":
     ----------
     jobs : int
         Worker processes.
+    warm_plant : bool
+        One worker compiles or loads the simulator's plant meanwhile (a simulating stage will run).
     """
     import numpy  # noqa: F401
     import pandas  # noqa: F401
 
-    return Pool(jobs)
+    return Pool(jobs, warm_plant)
 
 
 class Pool:
@@ -176,15 +201,18 @@ class Pool:
     ----------
     jobs : int
         Worker processes; each runs :func:`preload` when it starts.
+    warm_plant : bool
+        The first worker also warms the simulator's plant (:func:`preload`).
     """
 
-    def __init__(self, jobs: int):
+    def __init__(self, jobs: int, warm_plant: bool = False):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
         self.jobs = int(jobs)
         self.ex = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("fork"),
-                                      initializer=preload, initargs=(os.getpid(),))
+                                      initializer=preload,
+                                      initargs=(os.getpid(), mp.get_context("fork").Value("b", int(warm_plant))))
         # with fork, the executor forks all its workers at the first submit (before it starts its
         # own thread): do it now, before the parent starts any thread of its own (no need to wait
         # for the workers' imports)

@@ -66,6 +66,8 @@ class StageDef:
     cost : float
         Expected seconds on the reference machine; with ``--jobs`` > 1 the ready stage heading
         the longest expected chain starts first (the last run's seconds are used when known).
+    simulates : bool
+        It flies the compiled plant: a parallel run that will run it warms the plant in a worker first.
     """
 
     name: str
@@ -77,6 +79,7 @@ class StageDef:
     needs: tuple = ()
     defaults: tuple = ()        # (option, value) pairs of the pipeline's own run of this stage
     cost: float = 1.0           # expected seconds (reference machine): long chains start first
+    simulates: bool = False
 
 
 @dataclass
@@ -416,7 +419,8 @@ class Runner:
             # forked before the logs are read, so that the workers import their libraries
             # while this process ingests (and before the progress bar starts its thread)
             self.echo(f"{'workers':<14} starting {self.jobs} processes ...")
-            pool = start_pool(self.jobs)
+            pool = start_pool(self.jobs, warm_plant=any(self.stages[n].simulates and not self.up_to_date(n)
+                                                         for n in names))
         echo = self.echo
         ok = False
         try:
