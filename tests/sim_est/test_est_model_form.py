@@ -128,3 +128,17 @@ def test_per_rotor_K_T_reaches_the_plant(veh):
     assert t1.omega[0] == pytest.approx(t0.omega[0] / np.sqrt(0.9))   # T = 0.9 K_T w^2
     assert t1.omega[1:] == pytest.approx(t0.omega[1:])
     assert t1.pwm[0] > t0.pwm[0] + 10
+
+
+def test_the_stage_lists_every_drawn_quantity(veh, tree):
+    from sim.stages.montecarlo import montecarlo_stage
+
+    tiny = {"chunk_size": 2, "duration_s": 3.0, "stats_from_s": 1.0, "progress": False, "motor_lag": True}
+    r = montecarlo_stage(veh, tree, n=2, seed=1, settings=tiny, evidence={"holdout": HOLDOUT, "endurance": ENDURANCE})
+    u = r["results"]["montecarlo"]["uncertainty"]
+    for name in ("rotor_spread", "holdout_error", "battery_voltage", "motor_tau", "geometry", "inertia",
+                 "K_T_K_Q", "rpm_per_volt_lines", "noise_gyro_x", "noise_baro"):
+        assert {"distribution", "parameters", "source", "basis"} <= set(u[name]), name
+        assert u[name]["source"] in ("identified", "assumed")
+    assert u["noise_baro"]["source"] == "assumed"     # the fixture's barometer power has no stderr
+    assert u["not_drawn"] == {}
