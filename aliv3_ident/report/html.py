@@ -324,6 +324,7 @@ def montecarlo_html(res: dict) -> str:
                          f"<td class=num>{html.escape(_fmt(c.get('success_rate')))}</td>"
                          f"<td class=num>{html.escape(_fmt(c.get('ci95')))}</td></tr>")
         parts.append("</table>")
+    parts.append(_uncertainty_table(mc.get("uncertainty")))
     sens = mc.get("sensitivity")
     if isinstance(sens, dict) and sens:
         parts.append("<h3>Sensitivity ranking</h3>")
@@ -338,6 +339,31 @@ def montecarlo_html(res: dict) -> str:
                              f"<td>{html.escape(_fmt(e.get('bench_test')))}</td></tr>"
                              for i, e in enumerate(rank, 1) if isinstance(e, dict)) + "</table>")
     return "".join(parts)
+
+
+def _uncertainty_table(unc) -> str:
+    """The drawn quantities of the Monte Carlo (``montecarlo.uncertainty``): distribution, parameters, source."""
+    if not isinstance(unc, dict) or not unc:
+        return ""
+    def par(v):
+        if isinstance(v, dict):
+            return ", ".join(f"{k} {par(x)}" for k, x in v.items())
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(par(x) for x in v) + "]"
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+    rows = [(k, e) for k, e in unc.items() if k != "not_drawn" and isinstance(e, dict)]
+    out = ("<h3>Drawn uncertainty</h3><table class=mc_uncertainty><tr><th>name</th><th>kind</th><th>quantity</th>"
+           "<th>distribution</th><th>parameters</th><th>source</th><th>basis</th></tr>" + "".join(
+               f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(str(e.get('kind', '')))}</td>"
+               f"<td>{html.escape(str(e.get('quantity', '')))}</td><td>{html.escape(str(e.get('distribution', '')))}</td>"
+               f"<td class=small>{html.escape(par(e.get('parameters')))}</td><td>{html.escape(str(e.get('source', '')))}</td>"
+               f"<td class=small>{html.escape(str(e.get('basis', '')))}</td></tr>" for k, e in rows) + "</table>")
+    skipped = unc.get("not_drawn") or {}
+    if skipped:
+        out += "<p class=small>Not drawn: " + "; ".join(
+            f"{html.escape(str(k))} ({html.escape(str(v))})" for k, v in skipped.items()) + "</p>"
+    return out
 
 
 def holdout_html(res: dict) -> str:

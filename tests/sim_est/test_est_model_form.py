@@ -142,3 +142,13 @@ def test_the_stage_lists_every_drawn_quantity(veh, tree):
         assert u[name]["source"] in ("identified", "assumed")
     assert u["noise_baro"]["source"] == "assumed"     # the fixture's barometer power has no stderr
     assert u["not_drawn"] == {}
+
+
+def test_the_report_shows_the_drawn_uncertainty():
+    from aliv3_ident.report.html import montecarlo_html
+
+    unc = {"geometry": {"kind": "model_form", "quantity": "rotor hub position", "distribution": "uniform, per axis",
+                        "parameters": {"half_width_m": 0.003}, "source": "assumed", "basis": "stated"},
+           "not_drawn": {"motor_tau": "the loop flies no motor lag"}}
+    h = montecarlo_html({"montecarlo": {"uncertainty": unc}})
+    assert "Drawn uncertainty" in h and "half_width_m 0.003" in h and "assumed" in h and "motor_tau" in h
