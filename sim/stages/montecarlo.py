@@ -16,7 +16,9 @@ Draws (seeded, :func:`draw_vehicles`; vehicle i depends only on (seed, i), not o
 - noise powers (gyro, accelerometer per axis, barometer) of the set used: Pow * chi2(nu)/nu with
   nu = 2 / rel^2, rel = ``stderr``/value if given, else ``noise_rel_sd`` (default 0.10, the
   spread of a power estimated from ~200 independent spectral averages);
-- the motor lag tau (assumed): not drawn unless ``tau_rel_sd`` > 0 (and ``motor_lag`` true).
+- the motor lag tau (assumed): not drawn unless ``tau_rel_sd`` > 0 (and ``motor_lag`` true);
+- model form (``model_form``, :mod:`sim.plant.model_form`), after every draw above: per-rotor K_T / K_Q
+  spread, held-out prediction errors, battery voltage over the endurance curve, tau range, rotor positions.
 
 Controllers: the thesis's proportional LQR (``thesis_lqr``, eqs. 4.24-4.25) and the LQR with integral
 action on Z, phi, theta (``lqi``, :func:`sim.control.controllers.design_lqi`) fly the same vehicles with the same
