@@ -1,6 +1,7 @@
 """Command line: ``python pipeline.py [COMMAND] [options]`` (also installed as ``aliv3-ident``).
 
-Commands: ``run`` (default) runs every stage; ``list`` shows the stages and whether each is up to
+Commands: ``run`` (default) runs every stage; ``init DIR`` writes a bench.yaml draft for the logs
+in DIR; ``list`` shows the stages and whether each is up to
 date; ``show [KEY]`` prints params.yaml or one dotted key (``validation.*`` keys read the model
 stages' results); ``simulate`` runs one scenario; any stage name runs that stage and what it needs.
 """
@@ -133,6 +134,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mc-n", type=int, default=None, metavar="N", help="Monte Carlo vehicles (default 200)")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes for Monte Carlo")
     p.add_argument("--dask", metavar="ADDRESS", help="send Monte Carlo batches to this Dask scheduler")
+    p = sub.add_parser("init", help="write a commented bench.yaml draft for the logs in DIR (never overwrites one)")
+    p.add_argument("folder", metavar="DIR", help="folder holding the logs (RCbenchmark/Tyto CSV, UIUC .txt, "
+                                                 "ULog, DataFlash .BIN, tidy or sensor CSV)")
     p = sub.add_parser("list", help="list the stages and whether each is up to date")
     _common(p)
     p = sub.add_parser("show", help="print params.yaml, or one dotted KEY (quantities print their SI value)")
@@ -267,6 +271,9 @@ def check_out_dir(out: Path, campaign_root: Path) -> None:
 def _dispatch(args) -> int:
     from aliv3_ident.ingest.campaign import load_campaign
 
+    if args.command == "init":    # no campaign yet: aliv3_ident/pipeline/init.py writes its bench.yaml
+        from aliv3_ident.pipeline.init import init_command
+        return init_command(args, run_hint=_run_hint())
     camp_dir = _paths(args)
     campaign = load_campaign(camp_dir)
     out = Path(args.out) if args.out else project_root() / "data" / "processed" / campaign.name
