@@ -311,7 +311,13 @@ def motor_command(pwm, vehicle: Vehicle | VehicleStack, options: MotorOptions = 
 
 # --------------------------------------------------------------------------- trim
 def rotor_thrust_constants(vehicle: Vehicle) -> np.ndarray:
-    """K_T of each rotor (N,) [N s^2/rad^2]: K_T x ``rotor_thrust_scale`` (K_T for all when it is None)."""
+    """K_T of each rotor (N,) [N s^2/rad^2]: K_T x ``rotor_thrust_scale`` (K_T for all when it is None).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Source of K_T [N s^2/rad^2] and the per-rotor factors [1].
+    """
     f = vehicle.rotor_thrust_scale
     return np.full(vehicle.n_rotors, vehicle.K_T) if f is None else vehicle.K_T * np.asarray(f, float)
 

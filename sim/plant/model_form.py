@@ -41,7 +41,7 @@ import numpy as np
 
 from sim.plant.params import Vehicle, _node, motor_ids
 
-__all__ = ["MODEL_FORM_SOURCES", "MODEL_FORM_DEFAULTS", "model_form_sources", "draw_model_form", "block_size"]
+__all__ = ["MODEL_FORM_SOURCES", "MODEL_FORM_DEFAULTS", "model_form_sources", "draw_model_form"]
 
 #: the model-form sources, in the order of their slots in each vehicle's block
 MODEL_FORM_SOURCES = ("rotor_spread", "holdout_error", "battery_voltage", "motor_tau", "geometry")
@@ -205,11 +205,6 @@ def _entry(s, tree, nominal, evidence, tol, tau_range, motor_lag, holdout_rotors
             "parameters": {"half_width_m": float(tol)}, "source": "assumed",
             "basis": "not identified (a motor_test checks direction, not mm); stated tolerance "
                      "settings.montecarlo.position_tol_m of a hand-built frame's motor mounts"}, ""
-
-
-def block_size(n_rotors: int) -> int:
-    """Numbers each vehicle draws for the model form: 4 N normals, then 2 + 3 N uniforms."""
-    return 4 * n_rotors + 2 + 3 * n_rotors
 
 
 def draw_model_form(nominal: Vehicle, mf: Mapping, rng: np.random.Generator, dev: dict, ch: dict) -> None:
