@@ -243,13 +243,25 @@ class Pool:
         terminate : bool
             Kill the workers (SIGTERM) instead of waiting for their running stages.
         """
+        procs = list((getattr(self.ex, "_processes", None) or {}).values())
         if terminate:
-            for p in list((getattr(self.ex, "_processes", None) or {}).values()):
+            for p in procs:
                 try:
                     p.terminate()
                 except (OSError, AttributeError):
                     pass
-        self.ex.shutdown(wait=True, cancel_futures=cancel or terminate)
+        # never wait without a bound: a worker forked while another thread of this process held a
+        # lock can hang for ever in its initialiser; it is killed after the grace period
+        self.ex.shutdown(wait=False, cancel_futures=cancel or terminate)
+        deadline = time.monotonic() + (5.0 if terminate else 60.0)
+        for p in procs:
+            try:
+                p.join(max(0.1, deadline - time.monotonic()))
+                if p.is_alive():
+                    p.kill()
+                    p.join(5.0)
+            except (OSError, AttributeError, AssertionError, ValueError):
+                pass
 
 
 def _rank(runner, names) -> dict:
