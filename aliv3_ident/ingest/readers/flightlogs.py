@@ -56,7 +56,8 @@ def _meta(spec) -> dict:
 def _kind(spec, path) -> str:
     kind = getattr(spec, "kind", None)
     if kind not in ("imu_noise", "compass_noise", "baro_noise"):
-        raise InputError(f"flight logs are read for kinds imu_noise, compass_noise, baro_noise (not '{kind}')",
+        raise InputError(f"flight logs are read for kinds imu_noise, compass_noise, baro_noise, motor_test "
+                         f"(not '{kind}')",
                          file=path, column="kind")
     return kind
 
@@ -195,12 +196,17 @@ def read_dataflash(path: Path, spec=None):
     path : Path
         The DataFlash ``.bin`` file.
     spec : LogSpec
-        The log's bench.yaml entry: its ``kind`` (imu_noise, compass_noise or baro_noise) picks the
+        The log's bench.yaml entry: its ``kind`` (imu_noise, compass_noise or baro_noise; motor_test is
+        read by :mod:`aliv3_ident.ingest.readers.motor_test_logs`) picks the
         messages; ``meta`` may give ``instance`` (sensor index, default 0) and ``window_s``
         ([start, end] in s after the first sample).
     """
     import numpy as np
 
+    if getattr(spec, "kind", None) == "motor_test":
+        from aliv3_ident.ingest.readers.motor_test_logs import read_dataflash_motor_test
+
+        return read_dataflash_motor_test(path, spec)
     meta = _meta(spec)
     kind = _kind(spec, path)
     mavutil = _need("pymavlink.mavutil", path, "ArduPilot DataFlash logs")
@@ -309,12 +315,17 @@ def read_ulog(path: Path, spec=None):
     path : Path
         The ULog ``.ulg`` file.
     spec : LogSpec
-        The log's bench.yaml entry: its ``kind`` (imu_noise, compass_noise or baro_noise) picks the
+        The log's bench.yaml entry: its ``kind`` (imu_noise, compass_noise or baro_noise; motor_test is
+        read by :mod:`aliv3_ident.ingest.readers.motor_test_logs`) picks the
         messages; ``meta`` may give ``instance`` (sensor index, default 0) and ``window_s``
         ([start, end] in s after the first sample).
     """
     import numpy as np
 
+    if getattr(spec, "kind", None) == "motor_test":
+        from aliv3_ident.ingest.readers.motor_test_logs import read_ulog_motor_test
+
+        return read_ulog_motor_test(path, spec)
     meta = _meta(spec)
     kind = _kind(spec, path)
     pyulog = _need("pyulog", path, "PX4 ULog logs")
