@@ -148,3 +148,33 @@ def test_two_logs_that_agree_give_no_warning():
     inp = SimpleNamespace(of_kind=lambda kind: tabs, logs={n: SimpleNamespace(meta={"motor": 1}) for n in tabs})
     _, infos = stand_tables(inp, {})
     assert not any("disagree" in w for i in infos.values() for w in i["warnings"])
+
+
+@pytest.mark.parametrize("second, fails", [("motor1_3s.csv", True), ("motor1_2s.csv", False)])
+def test_speed_other_logs_predicts_one_stand_log_by_the_others_line(tmp_path, cli, second, fails):
+    """Two stand logs of motor 1: each log's speeds against the other log's RPM/V line times its voltage.
+
+    2S and 3S lines 11 % apart fail the criterion (limit: the 4.5 % line tolerance and the resolution);
+    the same log given twice predicts itself (to its own scatter) and passes.
+    """
+    import json
+
+    camp = tmp_path / "two"
+    camp.mkdir()
+    shutil.copy(FIX / "motor1_2s.csv", camp / "a.csv")
+    shutil.copy(FIX / second, camp / "b.csv")
+    (camp / "bench.yaml").write_text(
+        "schema: aliv3-ident/bench/1\ncampaign: two\npropeller:\n  size: \"10x4.5\"\nlogs:\n"
+        "  - {name: a, kind: thrust_stand, format: rcbenchmark, path: a.csv, motor: 1}\n"
+        "  - {name: b, kind: thrust_stand, format: rcbenchmark, path: b.csv, motor: 1}\n")
+    code, _, err = cli("holdout", "--campaign", camp, "--out", tmp_path / "out")
+    assert code == 0, err
+    h = json.loads((tmp_path / "out" / "stages" / "holdout" / "result.json").read_text())["results"]["holdout"]
+    c = h["criteria"]["speed_other_logs"]
+    assert c["logs"] == ["a", "b"] and c["pass"] is (not fails)
+    pts = h["speed_other_logs_points"]
+    assert {p["line_from"] for p in pts} == {"a", "b"}
+    if fails:
+        assert 0.09 < c["value"] < 0.14
+    else:
+        assert c["value"] < 0.01          # the line's own scatter about its steps

@@ -383,6 +383,7 @@ def _speed_other_logs(inp: StageInput, c: _Ctx, det: dict) -> None:
                                 f"speeds would not be held out")
             continue
         _constant_voltage_points(nm, df, spec, meta, mk_log, vdoc, s, lines, other, u2_other)
+    _stand_log_points(inp.upstream.get("motors"), s, lines, other, u2_other, skipped_logs)
     why_o = (f"the RPM/V line times a known voltage against the measured speeds of the logs the line was not fitted "
              f"on; limit = {k:g} x {c.basis} of the ratio (printed RPM/V step, tachometer "
              f"{s['speed_resolution_rpm']:g} rpm, voltage {s['voltage_resolution_V']:g} V, PWM {s['pwm_resolution_us']:g} us)")
@@ -401,6 +402,41 @@ def _speed_other_logs(inp: StageInput, c: _Ctx, det: dict) -> None:
         if not lines:
             reason = "no RPM/V lines (motors " + c.missing.get("motors", "has none") + ")"
         c.crit["speed_other_logs"] = _crit(None, None, None, "1", why_o + ". Not evaluated: " + reason)
+
+
+def _stand_log_points(mot, s: dict, lines: dict, other: list, u2_other: list, skipped_logs: dict) -> None:
+    """Each thrust-stand log's steps against the RPM/V line of another log of the same motor.
+
+    The motors stage keeps each stand log's own line (``lines.<motor>.per_log``) and every averaged step
+    (its ``stand_steps`` table: log, motor, PWM [us], speed [rad/s], voltage [V]); a log's speeds are
+    predicted by the other log's line times the step's own measured voltage, inside that line's fit
+    range. Points and squared relative uncertainties go into ``other`` and ``u2_other``.
+    """
+    steps = (getattr(mot, "tables", None) or {}).get("stand_steps") if _ok(mot) else None
+    if steps is None or not len(steps) or not {"log", "motor", "pwm_us", "speed_rad_s", "voltage_V"} <= set(steps):
+        return
+    for mk, fit in sorted(lines.items()):
+        per = fit.get("per_log") or {}
+        for lg in sorted(per):
+            for ref in sorted(o for o in per if o != lg):
+                line = per[ref]
+                rng = line.get("fit_range_us") or [-math.inf, math.inf]
+                d = steps[(steps["log"].astype(str) == lg) & (steps["motor"].astype(str) == str(mk))]
+                if "used" in d:
+                    d = d[d["used"].astype(bool)]
+                d = d[(d["pwm_us"] >= rng[0]) & (d["pwm_us"] <= rng[1]) & (d["speed_rad_s"] > 0)]
+                if not len(d):
+                    skipped_logs[f"{lg} (by {ref}'s line)"] = "no step inside the other log's fit range"
+                    continue
+                for pi, wi, vi in zip(d["pwm_us"].to_numpy(float), d["speed_rad_s"].to_numpy(float),
+                                      d["voltage_V"].to_numpy(float)):
+                    u_w = math.hypot(s["speed_resolution_rpm"] * RPM / _SQ12, s["speed_accuracy_rel"] * wi / math.sqrt(3))
+                    u2_other.append((u_w / wi) ** 2 + (s["voltage_resolution_V"] / _SQ12 / vi) ** 2)
+                    other.append({"log": lg, "column": "speed_rad_s", "pwm_us": float(pi), "motor": str(mk),
+                                  "voltage_V": float(vi), "voltage_from": f"the step's measured voltage ({lg})",
+                                  "line_from": ref, "measured_rad_s": float(wi),
+                                  "predicted_rad_s": float((line["slope"] * pi + line["intercept"]) * vi),
+                                  "u_rel": math.sqrt(u2_other[-1])})
 
 
 def _bec_points(nm: str, df, meta: dict, mk_log, s: dict, lines: dict, other: list, u2_other: list):
