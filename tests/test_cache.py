@@ -84,6 +84,10 @@ def test_an_edit_that_leaves_params_identical_reruns_no_simulator_stage(warm, cl
     st = _statuses(s)
     assert code == 0 and st["motors"] == "ran", s
     assert (out / "params.yaml").read_bytes() == params_before
-    assert all(st[n] == "up to date" for n in SIM), {n: st[n] for n in SIM}
+    # the Monte Carlo also reads the motors and holdout results (the endurance voltage curve, the held-out
+    # errors it draws): it re-runs with them; every other simulator stage reads params.yaml only
+    others = [n for n in SIM if n != "montecarlo"]
+    assert all(st[n] == "up to date" for n in others), {n: st[n] for n in others}
+    assert st["montecarlo"] == ("ran" if "ran" in (st["motors"], st["holdout"]) else "up to date")
     # the verdict reads the holdout stage, which reads the motors results: it re-judges only if they changed
     assert st["validate"] == ("ran" if st["holdout"] == "ran" else "up to date")
