@@ -278,6 +278,11 @@ BENCH_TESTS = {
     "noise_accel": "static IMU noise record with motors on (accelerometer {ax})",
     "noise_baro": "static barometer noise record with motors on",
     "tau": "motor step-response test (lag time constant)",
+    "tau_model": "motor step-response test (lag time constant)",
+    "K_T_m": "thrust stand / RPM-per-volt test of motor {m} (its thrust vs speed)",
+    "K_Q_m": "thrust stand / RPM-per-volt test of motor {m} (its V*I or torque vs speed)",
+    "battery_voltage": "endurance test (battery voltage over a flight) and the battery's state of charge",
+    "pos": "measurement of the rotor hub positions (rotor {m}, {ax}) and a motor test",
 }
 
 #: how :func:`sensitivity_ranking` scores a parameter
@@ -306,6 +311,12 @@ def bench_test(parameter: str) -> str:
             return BENCH_TESTS[key].format(ax=parameter[len(key) + 1:] or "all axes")
     if parameter.startswith("noise_baro"):
         return BENCH_TESTS["noise_baro"]
+    for key in ("K_T", "K_Q"):                          # per-rotor model-form factors: K_T_<rotor id>
+        if parameter.startswith(key + "_") and parameter[len(key) + 1:]:
+            return BENCH_TESTS[key + "_m"].format(m=parameter[len(key) + 1:])
+    parts = parameter.split("_")
+    if parts[0] == "pos" and len(parts) == 3:          # pos_<axis>_<rotor id>
+        return BENCH_TESTS["pos"].format(ax=parts[1], m=parts[2])
     return "the bench test that identifies " + parameter
 
 

@@ -152,3 +152,14 @@ def test_the_report_shows_the_drawn_uncertainty():
            "not_drawn": {"motor_tau": "the loop flies no motor lag"}}
     h = montecarlo_html({"montecarlo": {"uncertainty": unc}})
     assert "Drawn uncertainty" in h and "half_width_m 0.003" in h and "assumed" in h and "motor_tau" in h
+
+
+def test_every_model_form_draw_names_the_bench_test_that_identifies_it():
+    from sim.analysis.metrics import bench_test
+
+    assert "motor 4" in bench_test("K_T_4") and "thrust" in bench_test("K_T_4")
+    assert "motor 2" in bench_test("K_Q_2")
+    assert "endurance" in bench_test("battery_voltage")
+    assert "rotor 3" in bench_test("pos_x_3") and "x" in bench_test("pos_x_3")
+    assert "step-response" in bench_test("tau_model")
+    assert bench_test("something_new").startswith("the bench test that identifies")
