@@ -35,18 +35,8 @@ from pathlib import Path
 
 from aliv3_ident.core.errors import InputError
 
-EXTRA_HINT = "pip install 'aliv3-ident[logs]'"
-
-
-def _need(module: str, path, what: str):
-    """Import an optional dependency or raise an InputError naming the extra to install."""
-    import importlib
-
-    try:
-        return importlib.import_module(module)
-    except ImportError:
-        raise InputError(f"reading {what} needs the optional package '{module.split('.')[0]}': {EXTRA_HINT}",
-                         file=path) from None
+from aliv3_ident.ingest.readers.flightlog_io import EXTRA_HINT  # noqa: F401  (named in messages)
+from aliv3_ident.ingest.readers.flightlog_io import need as _need, said as _said, ulog_topic as _ulog_topic
 
 
 def _meta(spec) -> dict:
@@ -234,15 +224,6 @@ def read_dataflash(path: Path, spec=None):
     return df
 
 
-def _said(buf) -> str:
-    """One line summarising what pymavlink printed ('' when it printed nothing)."""
-    lines = [ln.strip() for ln in buf.getvalue().splitlines() if ln.strip()]
-    if not lines:
-        return ""
-    first = lines[0] if len(lines[0]) <= 80 else lines[0][:77] + "..."
-    return f"; pymavlink printed {len(lines)} line(s), first: {first!r}"
-
-
 def _dataflash_rows(mlog, names, base, inst, seen_types) -> list:
     """The messages ``names`` of instance ``inst`` as dicts, in log order."""
     rows = []
@@ -291,13 +272,6 @@ def _dataflash_frame(rows, base, fields, optional, kind, path, meta):
 # ----------------------------------------------------------------------------------- ULog
 
 _INVALID_REL = 2147483647
-
-
-def _ulog_topic(ulog, name, inst):
-    for d in ulog.data_list:
-        if d.name == name and d.multi_id == inst:
-            return d.data
-    return None
 
 
 def _arr(data, *names):

@@ -136,7 +136,7 @@ def read_ulog_motor_test(path: Path, spec=None):
     """
     import numpy as np
 
-    from aliv3_ident.ingest.readers.flightlogs import _need, _ulog_topic
+    from aliv3_ident.ingest.readers.flightlog_io import need as _need, ulog_topic as _ulog_topic
 
     meta = _meta(spec)
     pyulog = _need("pyulog", path, "PX4 ULog logs")
@@ -179,7 +179,7 @@ def read_dataflash_motor_test(path: Path, spec=None):
     """
     import numpy as np
 
-    from aliv3_ident.ingest.readers.flightlogs import _need, _said
+    from aliv3_ident.ingest.readers.flightlog_io import need as _need, said as _said
 
     meta = _meta(spec)
     mavutil = _need("pymavlink.mavutil", path, "ArduPilot DataFlash logs")
