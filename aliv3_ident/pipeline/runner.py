@@ -276,7 +276,7 @@ class Runner:
             from aliv3_ident.ingest import readers
 
             # stat first: a FIFO, a device or a folder is never opened, an oversized log never hashed
-            require_regular_file(log.path, readers.MAX_LOG_BYTES, "a log file")
+            require_regular_file(log.path, readers.max_log_bytes(log), "a log file")
             try:
                 self._raw_hash[log.name] = sha256_file(log.path)
             except OSError as e:

@@ -10,8 +10,21 @@ from __future__ import annotations
 
 import importlib
 
-#: Largest log file accepted (bytes): 200 MB, far above any bench or sensor log of this project.
+#: Largest log file accepted by default (bytes): 200 MB, far above any bench or sensor log of this project;
+#: a log entry's ``max_mb`` raises it for that log (:func:`max_log_bytes`).
 MAX_LOG_BYTES = 200_000_000
+
+
+def max_log_bytes(spec) -> int:
+    """The size limit [bytes] of one log: its bench.yaml entry's ``max_mb`` [MB], else :data:`MAX_LOG_BYTES`.
+
+    Parameters
+    ----------
+    spec : LogSpec
+        The log.
+    """
+    mb = (getattr(spec, "meta", None) or {}).get("max_mb")
+    return MAX_LOG_BYTES if mb is None else int(float(mb) * 1e6)
 
 # format name -> "module:function"; modules are imported only when a log of that format is read.
 FORMATS = {
@@ -63,8 +76,10 @@ def read_log(spec):
     if not path.is_file():
         raise InputError("is not a regular file", file=path)
     size = path.stat().st_size
-    if size > MAX_LOG_BYTES:
-        raise InputError(f"file is {size} bytes; a log may be at most {MAX_LOG_BYTES} bytes", file=path)
+    limit = max_log_bytes(spec)
+    if size > limit:
+        raise InputError(f"file is {size} bytes; a log may be at most {limit} bytes (its entry's max_mb raises "
+                         "the limit)", file=path)
     try:
         df = get_reader(spec.format)(path, spec)
     except InputError:

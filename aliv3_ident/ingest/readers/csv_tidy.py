@@ -125,6 +125,121 @@ def read_rows(path: Path):
     return headers, rows, delim
 
 
+#: Files at least this large [bytes] go through :func:`fast_frame` first (smaller ones: the row parser).
+FAST_MIN_BYTES = 4_000_000
+
+
+def header_row(path: Path):
+    """(headers, delimiter) from the first line alone (the file is not read further).
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file.
+    """
+    with open(path, "rb") as fh:
+        first = fh.readline(1 << 20)
+    try:
+        line = first.decode("utf-8-sig").rstrip("\r\n")
+    except UnicodeDecodeError:
+        return None, None
+    delim = sniff_delimiter(line)
+    cells = next(csv.reader([line], delimiter=delim), [])
+    return [c.strip() for c in cells], delim
+
+
+def _plain_file(path: Path) -> bool:
+    """True when the file is ASCII without quotes, blank lines or lone carriage returns (the layout
+    :func:`fast_frame` can number without the row parser), scanned in 16 MB blocks."""
+    tail = b""
+    with open(path, "rb") as fh:
+        while True:
+            block = fh.read(1 << 24)
+            if not block:
+                return True
+            b = tail + block
+            if not b.isascii() or b'"' in b or b"\n\n" in b or b"\n\r\n" in b or b"\r" in b.replace(b"\r\n", b""):
+                return False
+            tail = block[-2:]
+
+
+def fast_frame(path: Path, headers: list, cols: list, conv: list, delim: str, *, first: str | None = None):
+    """The table of :func:`frame_from_rows` read in blocks by pyarrow's CSV reader and checked column by
+    column with vectorised string tests, for large plain files; None when the file is not plain or any
+    block holds something the row parser would refuse or treat apart (then it runs and names the file,
+    row and column). Rows are numbered by their line (no blank lines: line = row + 2).
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file (at least :data:`FAST_MIN_BYTES`; ASCII, no quotes, no blank lines).
+    headers, cols, conv, delim, first
+        As :func:`frame_from_rows`.
+    """
+    import numpy as np
+    import pandas as pd
+    import pyarrow as pa
+    from pyarrow import csv as pacsv
+
+    if len(set(cols)) != len(cols) or not _plain_file(path):
+        return None
+    names = [f"c{k}" for k in range(len(headers))]
+    parts: dict = {c: [] for c in cols}
+    n = 0
+    try:
+        reader = pacsv.open_csv(
+            path, read_options=pacsv.ReadOptions(skip_rows=1, column_names=names, block_size=1 << 24),
+            parse_options=pacsv.ParseOptions(delimiter=delim, quote_char=False),
+            convert_options=pacsv.ConvertOptions(column_types={c: pa.string() for c in names},
+                                                 strings_can_be_null=False, quoted_strings_can_be_null=False))
+        for batch in reader:
+            for k, (c, cv) in enumerate(zip(cols, conv)):
+                col = _fast_column(batch.column(k), cv, delim != ",")
+                if col is None:
+                    return None
+                parts[c].append(col)
+            n += batch.num_rows
+    except (pa.ArrowInvalid, pa.ArrowTypeError, ValueError, OSError):
+        return None          # a row of another length, an unexpected byte: the row parser says where
+    if n == 0:
+        return None
+    order = ([first] if first in parts else []) + [c for c in cols if c != first]
+    data = {c: (np.concatenate(parts[c]) if conv[cols.index(c)] is not None
+                else [v for p in parts[c] for v in p]) for c in order}
+    df = pd.DataFrame(data, index=pd.Index(np.arange(2, n + 2), name="line"))
+    df.attrs["headers"] = {c: headers[cols.index(c)] for c in order}
+    df.attrs["source"] = str(path)
+    return df
+
+
+def _fast_column(arr, cv, decimal_comma: bool):
+    """One block's column (a pyarrow string array): floats in SI, or text with None for missing; None
+    when a cell needs the row parser (the checks of :func:`parse_number`, vectorised)."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    s = pc.utf8_trim_whitespace(arr)
+    miss = pc.is_in(s, value_set=pa.array(sorted(MISSING))).to_numpy(zero_copy_only=False)
+    if cv is None:
+        return [None if m else v for v, m in zip(s.to_pylist(), miss)]
+    vals = pc.filter(s, pa.array(~miss))
+    if decimal_comma:
+        if pc.any(pc.match_substring(vals, ".")).as_py() or pc.any(pc.greater(pc.count_substring(vals, ","), 1)).as_py():
+            return None
+        vals = pc.replace_substring(vals, ",", ".")
+    elif pc.any(pc.match_substring(vals, ",")).as_py():
+        return None
+    if len(vals) and not pc.all(pc.match_substring_regex(vals, _PLAIN.pattern)).as_py():
+        return None
+    f = pc.cast(vals, pa.float64()).to_numpy(zero_copy_only=False)
+    if np.isinf(f).any():
+        return None
+    out = np.full(len(s), np.nan)
+    out[~miss] = f * cv[0] + cv[1]
+    return out
+
+
 def si_column(path: Path, header: str, name: str, unit: str | None):
     """(SI column name, (factor, offset) or None for a text column) of one header; InputError
     naming the header for an unknown unit.
@@ -159,7 +274,11 @@ def read(path: Path, spec=None):
     spec : LogSpec, optional
         The log's bench.yaml entry (the common reader signature; not used).
     """
-    headers, rows, delim = read_rows(path)
+    big = Path(path).stat().st_size >= FAST_MIN_BYTES
+    headers, delim = header_row(path) if big else (None, None)
+    rows = None
+    if headers is None:
+        headers, rows, delim = read_rows(path)
     if not headers or not any(headers):
         raise InputError("no header row", file=path, row=1)
     while headers and headers[-1] == "":
@@ -171,6 +290,11 @@ def read(path: Path, spec=None):
         col, cv = si_column(path, h, *split_header(h))
         cols.append(col)
         conv.append(cv)
+    if rows is None:
+        df = fast_frame(path, headers, cols, conv, delim)
+        if df is not None:
+            return df
+        _, rows, delim = read_rows(path)      # the row parser names what the fast path refused
     return frame_from_rows(path, headers, cols, conv, rows, delim)
 
 

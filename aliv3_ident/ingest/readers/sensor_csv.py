@@ -18,7 +18,7 @@ from pathlib import Path
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.units import slug, split_header
-from aliv3_ident.ingest.readers.csv_tidy import frame_from_rows, read_rows, si_column
+from aliv3_ident.ingest.readers.csv_tidy import FAST_MIN_BYTES, fast_frame, frame_from_rows, header_row, read_rows, si_column
 
 # name suffix (lower-case slug) -> unit as understood by units.to_si; longest first
 _SUFFIX = [("_rad_s", "rad/s"), ("_deg_s", "deg/s"), ("_dps", "deg/s"), ("_m_s2", "m/s^2"), ("_m_s_s", "m/s^2"),
@@ -69,7 +69,11 @@ def read(path: Path, spec=None):
     spec : LogSpec, optional
         The log's bench.yaml entry (the common reader signature; not used).
     """
-    headers, rows, delim = read_rows(path)
+    big = Path(path).stat().st_size >= FAST_MIN_BYTES
+    headers, delim = header_row(path) if big else (None, None)
+    rows = None
+    if headers is None:
+        headers, rows, delim = read_rows(path)
     while headers and headers[-1] == "":
         headers.pop()
     if not headers:
@@ -92,4 +96,9 @@ def read(path: Path, spec=None):
         conv.append(cv)
     if "time_s" not in cols:
         raise InputError("a sensor CSV needs a time column (t_s, time [s], timestamp_us, ...)", file=path, row=1)
+    if rows is None:
+        df = fast_frame(path, headers, cols, conv, delim, first="time_s")
+        if df is not None:
+            return df
+        _, rows, delim = read_rows(path)      # the row parser names what the fast path refused
     return frame_from_rows(path, headers, cols, conv, rows, delim, pad_short_rows=False, first="time_s")
