@@ -80,3 +80,26 @@ def test_inf_in_a_thrust_stand_log_is_refused_like_1e999(tmp_path, cell):
     with pytest.raises(InputError) as e:
         rcbenchmark.read(p, stand_spec(p))
     assert e.value.row == 3 and "not a finite number" in str(e.value) and "Thrust" in str(e.value.column)
+
+
+def test_pymavlink_chatter_on_a_damaged_log_is_one_line_not_hundreds(tmp_path, capfd):
+    """A block of garbage in a .bin makes pymavlink print a line per bad byte (from compiled code too):
+    the reader keeps them out of the terminal and summarises them in one line."""
+    pytest.importorskip("pymavlink")
+    from test_sensor_readers import spec, write_dataflash
+
+    from aliv3_ident.ingest.readers import get_reader
+
+    p = tmp_path / "junk.bin"
+    write_dataflash(p)
+    b = bytearray(p.read_bytes())
+    b[3000:3000] = b"\xa3\x95\x99" + bytes(range(200)) * 3
+    p.write_bytes(bytes(b))
+    capfd.readouterr()
+    df = get_reader("dataflash")(p, spec(p, "imu_noise"))
+    out, err = capfd.readouterr()
+    assert "bad header" not in out + err and "Skipped" not in out + err
+    assert len(df) == 200
+    summary = df.attrs["decoder_output"]
+    assert "pymavlink printed" in summary and "\n" not in summary
+    assert int(summary.split("printed ")[1].split(" ")[0]) > 100

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+import sys
+import tempfile
+
 from aliv3_ident.core.errors import InputError
 
-__all__ = ["EXTRA_HINT", "need", "said", "ulog_topic"]
+__all__ = ["EXTRA_HINT", "need", "said", "ulog_topic", "captured"]
 
 EXTRA_HINT = "pip install 'aliv3-ident[logs]'"
 
@@ -61,3 +67,41 @@ def ulog_topic(ulog, name, inst):
         if d.name == name and d.multi_id == inst:
             return d.data
     return None
+
+
+@contextlib.contextmanager
+def captured(buf: io.StringIO):
+    """Collect into ``buf`` everything written meanwhile to standard output and error, by Python code
+    and by compiled code writing to file descriptors 1 and 2 (pymavlink prints a line per bad byte).
+
+    Parameters
+    ----------
+    buf : io.StringIO
+        Receives the text when the block ends (also when it raises).
+    """
+    import ctypes
+
+    def flush_c():
+        try:
+            ctypes.CDLL(None).fflush(None)
+        except (OSError, AttributeError):      # pragma: no cover - no C library to flush
+            pass
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    with tempfile.TemporaryFile() as tmp:
+        saved = [os.dup(1), os.dup(2)]
+        try:
+            os.dup2(tmp.fileno(), 1)
+            os.dup2(tmp.fileno(), 2)
+            with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
+                yield buf
+        finally:
+            flush_c()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            buf.write(tmp.read().decode("utf-8", errors="replace"))
+

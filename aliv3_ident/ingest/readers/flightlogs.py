@@ -29,14 +29,13 @@ Whatever pymavlink prints while decoding is captured and summarised in one line
 
 from __future__ import annotations
 
-import contextlib
 import io
 from pathlib import Path
 
 from aliv3_ident.core.errors import InputError
 
 from aliv3_ident.ingest.readers.flightlog_io import EXTRA_HINT  # noqa: F401  (named in messages)
-from aliv3_ident.ingest.readers.flightlog_io import need as _need, said as _said, ulog_topic as _ulog_topic
+from aliv3_ident.ingest.readers.flightlog_io import captured, need as _need, said as _said, ulog_topic as _ulog_topic
 
 
 def _meta(spec) -> dict:
@@ -204,14 +203,14 @@ def read_dataflash(path: Path, spec=None):
     inst = int(meta.get("instance", 0))
     said = io.StringIO()
     try:
-        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+        with captured(said):
             mlog = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
     except Exception as e:  # pymavlink raises bare Exceptions on junk
         raise InputError(f"not a DataFlash log ({e}){_said(said)}", file=path) from None
     names = [base, f"{base}{inst + 1}"] if inst > 0 else [base]
     rows, seen_types = [], set()
     try:
-        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+        with captured(said):
             rows = _dataflash_rows(mlog, names, base, inst, seen_types)
     except Exception as e:
         raise InputError(f"DataFlash log could not be decoded ({type(e).__name__}: {e}){_said(said)}",

@@ -17,7 +17,6 @@ stepped at once is refused: a motor test steps one motor at a time.
 """
 from __future__ import annotations
 
-import contextlib
 import io
 from pathlib import Path
 
@@ -179,14 +178,14 @@ def read_dataflash_motor_test(path: Path, spec=None):
     """
     import numpy as np
 
-    from aliv3_ident.ingest.readers.flightlog_io import need as _need, said as _said
+    from aliv3_ident.ingest.readers.flightlog_io import captured, need as _need, said as _said
 
     meta = _meta(spec)
     mavutil = _need("pymavlink.mavutil", path, "ArduPilot DataFlash logs")
     said = io.StringIO()
     rows: dict = {"IMU": [], "RCOU": [], "BAT": []}
     try:
-        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+        with captured(said):
             mlog = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
             while True:
                 m = mlog.recv_match(type=list(rows))
