@@ -243,3 +243,21 @@ def test_a_tilted_thrust_axis_turns_the_rotor_frames(tmp_path):
     assert any(w.startswith("rotorpy export skipped: rotor(s) 2 have a thrust axis off body z") for w in warnings)
     assert np.allclose(_matlab_matrix(files[f"{STEM}_params.m"], "thrust_axis")[:, 1],
                        [0.0, math.sin(a), -math.cos(a)], rtol=1e-15, atol=0)   # normalised: to rounding
+
+
+def test_per_rotor_hover_speeds_follow_the_moment_balance(tmp_path):
+    """A '+' quad with rotor 1 at 0.27 m (rotor 3 at 0.30 m): MATLAB and RotorPy get per-rotor hover speeds
+    with w1^2 / w3^2 = 0.30 / 0.27 (the moment balance), beside the equal-thrust scalar."""
+    p = layout_params([0.0, 90.0, 180.0, 270.0], ["cw", "ccw", "cw", "ccw"])
+    p["motors"]["1"]["position"]["value"] = [0.27, 0.0, 0.0]
+    files, m, _ = build_exports(p, "all")
+    ns: dict = {}
+    name = next(f for f in files if f.startswith("rotorpy_") and f.endswith(".py"))
+    exec(compile(files[name], name, "exec"), ns)
+    w = np.array(ns["HOVER_ROTOR_SPEEDS"])
+    assert (w[0] / w[2]) ** 2 == pytest.approx(0.30 / 0.27, rel=1e-9) and w[1] == pytest.approx(w[3], rel=1e-9)
+    kt = m.v("K_T")
+    assert kt * (w ** 2).sum() == pytest.approx(m.v("mass") * m.v("gravity"), rel=1e-9)
+    ml = files[next(f for f in files if f.endswith("_params.m"))]
+    row = re.search(r"omega_hover_rotors = \[([^\]]*)\]", ml).group(1)
+    np.testing.assert_allclose([float(x) for x in row.replace(",", " ").split()], w, rtol=1e-6)

@@ -12,7 +12,7 @@ import re
 
 import numpy as np
 
-from aliv3_ident.export.model import NOISE_SETS, RPM, Model, Val, header_lines, hover_speed
+from aliv3_ident.export.model import NOISE_SETS, RPM, Model, Val, header_lines, hover_speed, hover_speeds
 
 RAD_S_TO_RPM = 1.0 / RPM   # rpm per rad/s: the rpmv_* fields are in rpm, as the thesis prints them
 
@@ -164,6 +164,10 @@ def export_matlab(m: Model) -> dict[str, str]:
             s.set(field, arr, unit, what, st, f"{st}: motors.<i>.{attr}")
         if m.has("mass", "K_T", "gravity"):
             s.set("omega_hover", hover_speed(m), "rad/s", "equal-thrust hover speed sqrt(m*g/(n*K_T))", "derived")
+            ws = hover_speeds(m)
+            if ws is not None:
+                s.set("omega_hover_rotors", np.array(ws), "rad/s",
+                      "per-rotor hover speeds from the force and moment balance (any layout)", "derived")
     s.val("tau", m.get("tau"), "s", "first-order motor time constant")
     s.val("battery_voltage", m.get("battery_voltage"), "V", "nominal battery voltage used by the motor lines")
     s.comment("--- PWM chain: saturation -> dead zone -> quantiser -> RPM/V line -> lag")

@@ -381,6 +381,25 @@ def hover_speed(m: Model) -> float:
     return math.sqrt(m.v("mass") * m.v("gravity") / (len(m.rotors) * m.v("K_T")))
 
 
+def hover_speeds(m: Model):
+    """Per-rotor hover speeds [rad/s] from the balance of forces and moments (the simulator's trim, any
+    layout; equal for a symmetric one), or None when the model has no simulator vehicle or no level trim.
+
+    Parameters
+    ----------
+    m : Model
+        The model (its ``vehicle``).
+    """
+    if m.vehicle is None:
+        return None
+    from sim.plant.model import TrimError, hover_trim
+
+    try:
+        return [float(w) for w in hover_trim(m.vehicle).omega]
+    except TrimError:
+        return None
+
+
 def require(m: Model, fmt: str, *, speeds: bool = True) -> list[str]:
     """Keys a dynamic-simulator export ``fmt`` needs that the model lacks (empty when complete).
 

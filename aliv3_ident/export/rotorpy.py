@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aliv3_ident.export.model import NOISE_SETS, C_FLU, Model, header_lines, hover_speed, require, rotorpy_density
+from aliv3_ident.export.model import NOISE_SETS, C_FLU, Model, header_lines, hover_speed, hover_speeds, require, rotorpy_density
 
 
 
@@ -381,6 +381,9 @@ def export_rotorpy(m: Model) -> tuple[dict[str, str], list[str]]:
     L.append("ROTOR_SPEED_MAX_PER_ROTOR = " + _py([r.omega_max.value for r in m.rotors])
              + "  # rad/s, rotor 1..n (DERIVED from the RPM/V lines)")
     L.append(f"HOVER_ROTOR_SPEED = {_py(hover_speed(m))}  # rad/s, sqrt(m g / (n k_eta)) (DERIVED)")
+    ws = hover_speeds(m)
+    if ws is not None:
+        L.append(f"HOVER_ROTOR_SPEEDS = {_py(ws)}  # rad/s per rotor, from the force and moment balance (DERIVED)")
     L.append("GRAVITY = " + _py(m.v("gravity")) + "  # m/s^2 of params.yaml (RotorPy uses 9.81)")
     if m.tilt is not None:
         L.append("TILT_MODELLED = False  # RotorPy cannot tilt rotors: the swivel arms stay at theta = phi = 0")
