@@ -90,6 +90,13 @@ def vehicle_inertias(meas: dict, i_prism: float) -> dict:
     return {"k": k, "total": total, "vehicle": veh}
 
 
+def _shifted(meas: dict, setup: str, j: int, d: float) -> dict:
+    """``meas`` with reading ``j`` (A0, A1, T) of ``setup`` moved by ``d`` (for central differences)."""
+    out = dict(meas)
+    out[setup] = tuple(v + (d if i == j else 0.0) for i, v in enumerate(meas[setup]))
+    return out
+
+
 def propagate(meas: dict, i_prism: float, sd: dict, *, totals: bool = False) -> dict:
     """Standard error of each vehicle inertia by linear propagation of independent reading errors.
 
@@ -115,10 +122,8 @@ def propagate(meas: dict, i_prism: float, sd: dict, *, totals: bool = False) -> 
     for setup, vals in meas.items():
         for j, s in enumerate((sd["A"], sd["A"], sd["T"])):
             h = max(abs(vals[j]) * 1e-6, 1e-9)
-            up = dict(meas); up[setup] = tuple(v + (h if i == j else 0.0) for i, v in enumerate(vals))
-            dn = dict(meas); dn[setup] = tuple(v - (h if i == j else 0.0) for i, v in enumerate(vals))
-            vu = vehicle_inertias(up, i_prism)
-            vd = vehicle_inertias(dn, i_prism)
+            vu = vehicle_inertias(_shifted(meas, setup, j, h), i_prism)
+            vd = vehicle_inertias(_shifted(meas, setup, j, -h), i_prism)
             for key in base:
                 var[key] += ((vu[key[0]][key[1]] - vd[key[0]][key[1]]) / (2 * h) * s) ** 2
     se = {"vehicle": {}, "total": {}}
