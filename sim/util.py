@@ -12,7 +12,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["jsonable", "check", "new_figure", "inch_margins", "png_bytes", "INCHES", "PNG_DPI", "get_path", "STYLE"]
+__all__ = ["jsonable", "check", "new_figure", "inch_margins", "png_bytes", "INCHES", "PNG_DPI", "get_path", "STYLE",
+           "wilson_interval"]
 
 #: resolution of every saved figure [dots per inch]
 PNG_DPI = 110
@@ -193,3 +194,28 @@ def png_bytes(fig, *, release: bool = True) -> bytes:
     if release and plt is not None:        # pyplot-managed figures are released through pyplot
         plt.close(fig)
     return buf.getvalue()
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k/n (default 95 %).
+
+    Parameters
+    ----------
+    k, n : int
+        Successes and trials.
+    z : float
+        Standard-normal quantile (1.959964 for 95 %).
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bounds [-]; (nan, nan) for n = 0.
+    """
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = k / n
+    z2 = z * z
+    den = 1.0 + z2 / n
+    mid = (p + z2 / (2 * n)) / den
+    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))

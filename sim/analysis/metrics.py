@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from sim.analysis.closedloop import X0_TEST2, X_REF6
+from sim.util import wilson_interval  # noqa: F401  (part of this module's statistics API)
 
 __all__ = ["DIVERGED_DEG", "noisy_step_metrics", "diverged", "hover_metrics", "ic_metrics", "spread_stats",
            "finite_or_none", "wilson_interval", "average_ranks", "auc", "bench_test", "BENCH_TESTS", "SENSITIVITY_METHOD",
@@ -204,31 +205,6 @@ def spread_stats(values) -> dict:
 
 
 # =========================================================================== Monte Carlo statistics
-def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k/n (default 95 %).
-
-    Parameters
-    ----------
-    k, n : int
-        Successes and trials.
-    z : float
-        Standard-normal quantile (1.959964 for 95 %).
-
-    Returns
-    -------
-    (float, float)
-        Lower and upper bounds [-]; (nan, nan) for n = 0.
-    """
-    if n <= 0:
-        return (math.nan, math.nan)
-    p = k / n
-    z2 = z * z
-    den = 1.0 + z2 / n
-    mid = (p + z2 / (2 * n)) / den
-    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n)) / den
-    return (max(0.0, mid - half), min(1.0, mid + half))
-
-
 def average_ranks(x) -> np.ndarray:
     """1-based ranks of ``x`` with ties given their average rank (``scipy.stats.rankdata``'s
     'average' method; written out because importing scipy.stats costs ~1 s per process and the

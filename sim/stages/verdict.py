@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from typing import Mapping
 
-from sim.util import get_path
+from sim.util import get_path, wilson_interval
 
 __all__ = ["DEFAULT_CRITERIA", "validate_stage", "merge_criteria", "evaluate_vehicle", "failed_lines", "BENCH_TEST"]
 
@@ -169,25 +169,6 @@ def evaluate_vehicle(metrics: Mapping, criteria: Mapping) -> dict:
 def _criterion(value, limit, ok, why, group="nominal", **extra):
     return {"value": value, "limit": limit, "pass": None if ok is None else bool(ok), "why": why,
             "group": group, **extra}
-
-
-def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k/n (default 95 %); (nan, nan) for n = 0.
-
-    Parameters
-    ----------
-    k, n : int
-        Successes and trials.
-    z : float
-        Normal quantile of the confidence level (1.96: 95 %).
-    """
-    if n <= 0:
-        return (math.nan, math.nan)
-    ph = k / n
-    den = 1.0 + z * z / n
-    mid = (ph + z * z / (2 * n)) / den
-    half = z * math.sqrt(ph * (1 - ph) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, mid - half), min(1.0, mid + half))
 
 
 def validate_stage(results: Mapping, criteria: Mapping | None = None, skipped: Mapping | None = None) -> dict:
