@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import textwrap
 from pathlib import Path
 
@@ -27,3 +28,10 @@ def write_campaign(root: Path, logs: list[dict], files: dict[str, str], extra: s
         lines.append("  - {" + ", ".join(f"{k}: {v}" for k, v in l.items()) + "}")
     (root / "bench.yaml").write_text("\n".join(lines) + "\n" + textwrap.dedent(extra), encoding="utf-8")
     return root
+
+
+def tree_hash(root: Path) -> dict:
+    """{relative path: sha256 of the file (or 'dir')} of everything under ``root``: outputs kept byte-identical."""
+    return {str(p.relative_to(root)): (hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir")
+            for p in sorted(root.rglob("*"))}
+

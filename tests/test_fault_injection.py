@@ -8,21 +8,14 @@ bench.yaml key, leave the campaign folder byte-identical and the previous output
 
 from __future__ import annotations
 
-import hashlib
 import shutil
 import time
-from pathlib import Path
 
 import pytest
 
-from campaign_helpers import THESIS_CAMPAIGN
+from campaign_helpers import THESIS_CAMPAIGN, tree_hash
 
 CAMP = "aliv3_2013"      # same folder layout for the good run and every case (outputs know their campaign)
-
-
-def _tree_hash(root: Path) -> dict:
-    return {str(p.relative_to(root)): (hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir")
-            for p in sorted(root.rglob("*"))}
 
 
 def _run(args, capsys):
@@ -305,7 +298,7 @@ def test_malformed_campaign_is_refused(tmp_path, capsys, good_run, case, stage, 
     out = tmp_path / "out"
     shutil.copytree(good_run, out)
     mutate(camp)
-    raw_before, out_before = _tree_hash(camp), _tree_hash(out)
+    raw_before, out_before = tree_hash(camp), tree_hash(out)
     rc, _, err = _run([stage, "--campaign", camp, "--out", out], capsys)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert rc == 2, err
@@ -313,8 +306,8 @@ def test_malformed_campaign_is_refused(tmp_path, capsys, good_run, case, stage, 
     assert fname in lines[0], lines[0]
     for f in frags:
         assert f in lines[0], (f, lines[0])
-    assert _tree_hash(camp) == raw_before, "the campaign folder was modified"
-    assert _tree_hash(out) == out_before, "previous outputs were modified"
+    assert tree_hash(camp) == raw_before, "the campaign folder was modified"
+    assert tree_hash(out) == out_before, "previous outputs were modified"
 
 
 def test_log_larger_than_the_limit_is_refused(tmp_path, capsys, good_run, monkeypatch):
@@ -325,11 +318,11 @@ def test_log_larger_than_the_limit_is_refused(tmp_path, capsys, good_run, monkey
     out = tmp_path / "out"
     shutil.copytree(good_run, out)
     monkeypatch.setattr(readers, "MAX_LOG_BYTES", 50_000)
-    before = _tree_hash(out)
+    before = tree_hash(out)
     rc, _, err = _run(["noise", "--campaign", camp, "--out", out], capsys)
     assert rc == 2 and len(err.strip().splitlines()) == 1
     assert ".log" in err and "at most 50000 bytes" in err
-    assert _tree_hash(out) == before
+    assert tree_hash(out) == before
 
 
 @pytest.mark.parametrize("where", ["campaign", "inside", "contains", "file", "under_file"])
@@ -339,11 +332,11 @@ def test_bad_out_folder_is_refused(tmp_path, capsys, where):
     out = {"campaign": camp, "inside": camp / "out", "contains": tmp_path / "c",
            "file": tmp_path / "out.txt", "under_file": tmp_path / "out.txt" / "sub"}[where]
     (tmp_path / "out.txt").write_text("keep me")
-    before = _tree_hash(tmp_path)
+    before = tree_hash(tmp_path)
     rc, _, err = _run(["inertia", "--campaign", camp, "--out", out], capsys)
     assert rc == 2, err
     assert len(err.strip().splitlines()) == 1 and "'--out'" in err and str(out) in err
-    assert _tree_hash(tmp_path) == before
+    assert tree_hash(tmp_path) == before
 
 
 def test_alias_bomb_is_refused_fast(tmp_path, capsys):

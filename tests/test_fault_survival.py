@@ -8,7 +8,6 @@ run's output folder, except those that need a process of their own (a file size 
 from __future__ import annotations
 
 import errno
-import hashlib
 import os
 import shutil
 import subprocess
@@ -17,14 +16,9 @@ from pathlib import Path
 
 import pytest
 
-from campaign_helpers import ROOT, THESIS_CAMPAIGN
+from campaign_helpers import ROOT, THESIS_CAMPAIGN, tree_hash
 
 CAMP = "aliv3_2013"
-
-
-def _tree_hash(root: Path) -> dict:
-    return {str(p.relative_to(root)): (hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir")
-            for p in sorted(root.rglob("*"))}
 
 
 def _run(args, capsys):
@@ -70,11 +64,11 @@ def _edit(path: Path, old: str, new: str) -> None:
 def test_a_typo_that_fails_params_leaves_every_output(case, capsys):
     camp, out = case
     _edit(camp / "bench.yaml", "\nvehicle:\n", "\nvehicel:\n")
-    before = _tree_hash(out)
+    before = tree_hash(out)
     rc, _, err = _run(["params", "--campaign", camp, "--out", out, "-q", "-j", "1"], capsys)
     assert rc == 2, err
     assert len(err) == 1 and "bench.yaml" in err[0] and "vehicle" in err[0], err
-    assert _tree_hash(out) == before          # stages/hover/result.json, manifest.json: untouched; no RUNNING
+    assert tree_hash(out) == before          # stages/hover/result.json, manifest.json: untouched; no RUNNING
 
 
 def test_a_printed_inertia_below_the_rigs_is_refused_before_params_yaml(case, capsys):
@@ -82,11 +76,11 @@ def test_a_printed_inertia_below_the_rigs_is_refused_before_params_yaml(case, ca
     _edit(camp / "bench.yaml", "    prism_inertia_kg_m2: 0.0051\n",
           "    prism_inertia_kg_m2: 0.0051\n    total_from: printed\n")
     _edit(camp / "inertia_oscillations.csv", "4,63;0,1328;0,1208", "4,63;0,1328;0,05")
-    before = _tree_hash(out)
+    before = tree_hash(out)
     rc, _, err = _run(["params", "--campaign", camp, "--out", out, "-q", "-j", "1"], capsys)
     assert rc == 2, err
     assert len(err) == 1 and "vehicle.inertia.Ixx" in err[0] and "-0.0341" in err[0], err
-    assert _tree_hash(out) == before
+    assert tree_hash(out) == before
 
 
 def _raise_bug(inp):
@@ -101,11 +95,11 @@ def test_a_bug_in_a_stage_is_exit_1_with_the_advice_to_report_it(case, capsys, m
     camp, out = case
     monkeypatch.setattr(graph, "STAGES", [dataclasses.replace(s, func=_raise_bug) if s.name == "inertia" else s
                                           for s in graph.STAGES])
-    before = _tree_hash(out)
+    before = tree_hash(out)
     rc, _, err = _run(["inertia", "--campaign", camp, "--out", out, "-q", "--force", "-j", "1"], capsys)
     assert rc == 1, err
     assert len(err) == 1 and "stage 'inertia' failed: ZeroDivisionError" in err[0] and "report" in err[0], err
-    assert _tree_hash(out) == before
+    assert tree_hash(out) == before
 
 
 # ------------------------------------------------------------------ the world refuses a write: exit 4
@@ -123,17 +117,17 @@ def test_a_refused_write_is_exit_4_naming_the_path_and_the_fix(case, capsys, mon
         return real(path, data)
 
     monkeypatch.setattr(runner, "atomic_write_bytes", refuse)
-    before = _tree_hash(out)
+    before = tree_hash(out)
     rc, _, err = _run(["inertia", "--campaign", camp, "--out", out, "-q", "--force", "-j", "1"], capsys)
     assert rc == 4, err
     assert len(err) == 1 and words in err[0] and "inertia" in err[0] and str(out) in err[0], err
     assert "another --out" in err[0], err
-    assert _tree_hash(out) == before
+    assert tree_hash(out) == before
 
 
 def test_the_file_size_limit_is_exit_4_and_keeps_the_outputs(case):
     camp, out = case
-    before = _tree_hash(out)
+    before = tree_hash(out)
     code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_FSIZE, (4000, 4000)); "
             "from aliv3_ident.pipeline.cli import main; "
             f"sys.exit(main(['inertia', '--campaign', {str(camp)!r}, '--out', {str(out)!r}, '-q', '--force', "
@@ -142,7 +136,7 @@ def test_the_file_size_limit_is_exit_4_and_keeps_the_outputs(case):
     err = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert p.returncode == 4, p.stderr
     assert len(err) == 1 and "file too large" in err[0] and "EFBIG" in err[0] and str(out) in err[0], err
-    assert _tree_hash(out) == before
+    assert tree_hash(out) == before
 
 
 def test_a_dangling_out_symlink_is_refused_naming_it(tmp_path, capsys):
@@ -173,24 +167,24 @@ def test_a_log_that_is_not_a_regular_file_is_refused_without_opening_it(case, ca
             pytest.skip(f"cannot create a device node here ({e.strerror})")
     else:
         log.mkdir()
-    before = _tree_hash(out)
+    before = tree_hash(out)
     rc, _, err = _run(["motors", "--campaign", camp, "--out", out, "-q", "-j", "1"], capsys)
     assert rc == 2, err
     what = {"fifo": "named pipe", "device": "character device", "folder": "folder"}[kind]
     assert len(err) == 1 and "pwm_rpm.csv" in err[0], err
     assert what in err[0] or "not a regular file" in err[0], err
-    assert _tree_hash(out) == before
+    assert tree_hash(out) == before
 
 
 def test_a_lock_of_the_wrong_type_is_refused_naming_it(case, capsys):
     camp, out = case
     (out / ".lock").unlink()
     (out / ".lock").mkdir()
-    before = _tree_hash(out)
+    before = tree_hash(out)
     rc, _, err = _run(["inertia", "--campaign", camp, "--out", out, "-q", "--force"], capsys)
     assert rc == 2, err
     assert len(err) == 1 and str(out / ".lock") in err[0] and "folder" in err[0], err
-    assert _tree_hash(out) == before
+    assert tree_hash(out) == before
 
 
 # ------------------------------------------------------------------ messages stay on one line
@@ -208,13 +202,13 @@ def test_the_collision_message_names_both_campaigns(tmp_path, capsys, good_param
     _edit(other / "bench.yaml", "\ncampaign: ", "\ncampaign: other_")
     out = tmp_path / "out"
     shutil.copytree(good_params, out)
-    before = _tree_hash(out)
+    before = tree_hash(out)
     rc, _, err = _run(["inertia", "--campaign", other, "--out", out, "-q"], capsys)
     assert rc == 2, err
     m = err[0]
     assert len(err) == 1 and "holds the outputs of the campaign folder" in m, err
     assert "'aliv3_2013'" in m and "'other_aliv3_2013'" in m and str(other) in m, m
-    assert _tree_hash(out) == before
+    assert tree_hash(out) == before
 
 
 @pytest.mark.parametrize("kind", ["fifo", "dev_zero"])
