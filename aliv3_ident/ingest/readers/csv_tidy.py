@@ -67,6 +67,29 @@ def parse_number(cell: str, *, decimal_comma: bool) -> float:
     return v
 
 
+def finite_float(cell: str, path, row: int, column: str) -> float:
+    """``float(cell)``, refusing text and infinities / NaN with an InputError naming file, row and column.
+
+    Parameters
+    ----------
+    cell : str
+        The cell text (stripped).
+    path : Path
+        The file, for the error.
+    row : int
+        Its line number.
+    column : str
+        Its header.
+    """
+    try:
+        v = float(cell)
+    except ValueError:
+        raise InputError(f"'{cell}' is not a number", file=path, row=row, column=column) from None
+    if not math.isfinite(v):
+        raise InputError(f"'{cell}' is not a finite number", file=path, row=row, column=column)
+    return v
+
+
 def read_text(path: Path, *, fallback=None) -> str:
     """File text as UTF-8 (BOM stripped); InputError for empty or non-UTF-8 files.
 

@@ -32,7 +32,7 @@ from pathlib import Path
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.units import column_name, slug, split_header, to_si
-from aliv3_ident.ingest.readers.csv_tidy import read_text
+from aliv3_ident.ingest.readers.csv_tidy import finite_float, read_text
 
 MISSING = {"", "nan", "NaN", "NA", "-"}      # "inf" is refused like 1e999: not finite, not missing
 
@@ -220,13 +220,7 @@ def _cell(cell: str, cv, path: Path, lineno: int, h: str):
         return None if cell == "" else cell
     if cell in MISSING:
         return math.nan
-    try:
-        v = float(cell)
-    except ValueError:
-        raise InputError(f"'{cell}' is not a number", file=path, row=lineno, column=h) from None
-    if not math.isfinite(v):
-        raise InputError(f"'{cell}' is not a finite number", file=path, row=lineno, column=h)
-    return v * cv[0] + cv[1]
+    return finite_float(cell, path, lineno, h) * cv[0] + cv[1]
 
 
 def _speed_column(df, path: Path, spec):

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from aliv3_ident.core.errors import InputError
 from aliv3_ident.core.units import RPM
+from aliv3_ident.ingest.readers.csv_tidy import finite_float
 
 CT_FACTOR = 4.0 / math.pi ** 3   # UIUC CT -> thesis C_T
 CP_FACTOR = 4.0 / math.pi ** 4   # UIUC CP -> thesis C_P
@@ -62,15 +63,7 @@ def read(path: Path, spec=None):
         cells = line.split()
         if len(cells) != 3:
             raise InputError(f"{len(cells)} values, expected 3 (RPM CT CP)", file=path, row=i)
-        vals = []
-        for h, c in zip(header, cells):
-            try:
-                v = float(c)
-            except ValueError:
-                raise InputError(f"'{c}' is not a number", file=path, row=i, column=h) from None
-            if not math.isfinite(v):
-                raise InputError(f"'{c}' is not a finite number", file=path, row=i, column=h)
-            vals.append(v)
+        vals = [finite_float(c, path, i, h) for h, c in zip(header, cells)]
         if vals[0] <= 0:
             raise InputError("RPM must be positive", file=path, row=i, column=header[0])
         rows.append(vals)
