@@ -183,11 +183,11 @@ class TiltModel:
 
     def f(self, x, omega, tilt) -> np.ndarray:
         """dx/dt (..., 12) for states x (..., 12), rotor speeds [rad/s] (..., N), tilts [rad] (..., 4)."""
-        x = np.asarray(x)
-        F, M = rotor_wrench(omega, tilt, self.vehicle, self.geom, self.tilt_reaction, self.sign)
-        wrench = [F[..., k] for k in range(3)] + [M[..., k] for k in range(3)]
+        x, omega, tilt = np.asarray(x), np.asarray(omega), np.asarray(tilt)
+        F, M = _wrench([omega[..., i] for i in range(omega.shape[-1])], [tilt[..., k] for k in range(4)],
+                       self._c, np.sin, np.cos)
         out = [None] * 12
-        rigid_body([x[..., k] for k in range(12)], wrench, self._prm, out)
+        rigid_body([x[..., k] for k in range(12)], F + M, self._prm, out)
         return np.stack(np.broadcast_arrays(*out), axis=-1)
 
     def f_scalar(self, x, omega, tilt) -> list:
