@@ -59,7 +59,9 @@ def _compile():
     try:
         from sim.plant import _compiled
 
-        return _compiled.build()
+        kern = _compiled.build()
+        _tiny_run(kern)            # numba compiles (or loads) at the first call: fail here, not in a stage
+        return kern
     except Exception as exc:  # a numba that cannot compile here
         warnings.warn(f"numba could not compile the plant ({type(exc).__name__}: {exc}); the simulator "
                       "runs on numpy (same results, slower)", RuntimeWarning, stacklevel=3)
@@ -77,20 +79,24 @@ def compiled_available() -> bool:
     return _kernel() is not None
 
 
+def _tiny_run(kern) -> None:
+    """One step of one rotorless vehicle through ``kern`` with the argument types :func:`advance` passes
+    (so the one compiled signature is built, or loaded from the cache)."""
+    S = np.zeros((1, 12))
+    S[0, 8] = -1.0
+    prm = np.zeros((1, equations.NPRM))
+    prm[0, :5] = (1.0, 9.81, 1.0, 1.0, 1.0)
+    kern(S, np.zeros((1, 1)), np.zeros((1, 6, 1)), prm, 1, False, 1e-3, 0, 1, np.ones(1, np.int64), 1000,
+         np.zeros((1, 1, 13)))
+
+
 def warm_up() -> str:
-    """Compile (or load from the disk cache) the kernel and run it once on a tiny problem.
+    """Compile (or load from the disk cache) the kernel now.
 
     A pipeline worker calls this while the parent reads the logs, so no simulator stage waits for
     numba. Returns :func:`backend`.
     """
-    if _kernel() is not None:
-        S = np.zeros((1, 12))
-        S[0, 8] = -1.0
-        prm = np.zeros((1, equations.NPRM))
-        prm[0, :5] = (1.0, 9.81, 1.0, 1.0, 1.0)
-        rec = np.zeros((1, 1, 13))
-        advance(S, np.zeros((1, 1)), np.zeros((1, 6, 1)), prm, 1, False, 1e-3, 0, 1, np.ones(1, np.int64),
-                1000, rec)
+    _kernel()
     return backend()
 
 

@@ -44,3 +44,17 @@ def test_without_numba_the_numpy_path_runs_with_a_warning():
 def test_warm_up_reports_the_backend():
     pytest.importorskip("numba")
     assert kernel.warm_up() in ("numba", "numpy")
+
+
+def test_a_kernel_that_fails_at_its_first_call_falls_back_to_numpy(monkeypatch):
+    """numba compiles lazily: a failure there must become the numpy path with a warning, never a crash."""
+    pytest.importorskip("numba")
+    from sim.plant import _compiled
+
+    def broken(*args):
+        raise TypeError("cannot compile")
+
+    monkeypatch.setattr(_compiled, "build", lambda: broken)
+    monkeypatch.setattr(kernel, "_STATE", {})
+    with pytest.warns(RuntimeWarning, match="could not compile"):
+        assert kernel.backend() == "numpy"
