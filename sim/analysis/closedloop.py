@@ -354,6 +354,7 @@ class ClosedLoop:
         self.controller.reset(n)
         self.log = {k: [] for k in ("t", "phi", "theta", "W", "Z", "pwm")}
         self._last = None
+        self._history = None
 
     def __call__(self, t, meas, x):
         m = dict(meas)
@@ -371,8 +372,14 @@ class ClosedLoop:
         lg["pwm"].append(pwm)
         return pwm
 
+    def set_history(self, hist: dict) -> None:
+        """Store the history of a run flown outside :meth:`__call__` (the compiled loop), as arrays."""
+        self._history = dict(hist)
+
     def history(self) -> dict:
         """The log as arrays: ``t`` (K,) [s], ``phi``, ``theta``, ``W``, ``Z`` (N, K), ``pwm`` (N, K, 4)."""
+        if getattr(self, "_history", None) is not None:
+            return dict(self._history)
         n = self.n or 0
         out = {"t": np.asarray(self.log["t"], float)}
         for k in ("phi", "theta", "W", "Z"):
@@ -519,7 +526,8 @@ def _initial_speeds(vehicles: Sequence[Vehicle], u0, motors: MotorOptions, desig
 
 def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, seeds: Sequence,
               rows: Sequence[dict], settings: dict, design_vehicle: Vehicle | None = None,
-              full_rows: bool = False, *, estimator=None, controller=None, sensors=None):
+              full_rows: bool = False, *, estimator=None, controller=None, sensors=None,
+              keep_meas: bool = True, threads: int | None = None, engine: str = "auto"):
     """Fly N realistic closed loops in one batch.
 
     Parameters
@@ -554,6 +562,13 @@ def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, 
     sensors : sequence of sim.protocols.Sensor, optional
         Channels from the true state (default :class:`TrueStateChannel`, plus
         :class:`VerticalAccelChannel` when the estimator uses the HeightKF or is a user's one).
+    keep_meas : bool
+        Keep the sensor samples in ``SimResult.meas`` (False saves memory in large compiled batches).
+    threads : int, optional
+        Threads of the compiled loop (:mod:`sim.analysis.fastloop`; default ``$ALIV3_THREADS`` or 1).
+    engine : {'auto', 'numba', 'numpy'}
+        'numpy' flies the event loop of :mod:`sim.plant.simulate` on numpy rows; 'auto' the compiled
+        closed loop when numba is there and the loop is one it knows.
 
     Returns
     -------
@@ -596,8 +611,11 @@ def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, 
     sens = SensorOptions(noise=settings["noise"], gyro_bias=bool(settings["gyro_bias"]), accel_model=am)
     x0 = np.atleast_2d(np.asarray(x0_6, float))
     X0 = np.array([x0_12(r) for r in x0])
+    from sim.analysis.fastloop import simulate_batch as fly_batch   # imports this module
+
     with np.errstate(all="ignore"):
-        sim = simulate_batch(list(vehicles), X0, duration, loop, plant_rate=float(settings.get("plant_rate_hz", PLANT_RATE)),
-                             control_rate=CTRL_RATE, sensor_rate=CTRL_RATE, motors=motors, sensors=sens, seed=ss,
-                             record_rate=CTRL_RATE, omega0=_initial_speeds(vehicles, design["u0"], motors, dv))
+        sim = fly_batch(list(vehicles), X0, duration, loop, plant_rate=float(settings.get("plant_rate_hz", PLANT_RATE)),
+                        control_rate=CTRL_RATE, sensor_rate=CTRL_RATE, motors=motors, sensors=sens, seed=ss,
+                        record_rate=CTRL_RATE, omega0=_initial_speeds(vehicles, design["u0"], motors, dv),
+                        keep_meas=keep_meas, threads=threads, engine=engine)
     return sim, loop.history()

@@ -34,6 +34,7 @@ from typing import Callable
 
 import numpy as np
 
+from sim.control.laws import feedback_rows
 from sim.control.lqr import (Q6, Q12, STATES6_INDEX, input_weight, LQRController, lqr, lqr_controllable, lqrd,
                       step_metrics)
 from sim.control.linearize import linearize, reduce_to_6
@@ -295,9 +296,9 @@ class _RowControllers:
 
     Called at the plant rate; each group of rows with the same law and rate recomputes only on its
     own clock and holds its output in between (zero-order hold), so row i receives exactly what
-    ``specs[i].controller()`` would give at ``specs[i].control_rate``. The state-feedback product is
-    a stacked matmul ((n, 1, m) @ (n, m, 4)), which evaluates each row as the single-row product
-    ``e @ K.T`` of :class:`sim.control.lqr.LQRController` does.
+    ``specs[i].controller()`` would give at ``specs[i].control_rate``. The state feedback is
+    :func:`sim.control.laws.feedback_rows` with one gain per row, the sums of
+    :class:`sim.control.lqr.LQRController` in the same order.
 
     Parameters
     ----------
@@ -324,7 +325,7 @@ class _RowControllers:
                 g["idx"] = idx
                 g["ix"] = np.ix_(g["rows"], idx)
                 g["psi"] = np.flatnonzero(idx == 11)
-                g["KT"] = np.stack([np.asarray(sp.K, float) for sp in sps]).transpose(0, 2, 1)
+                g["K"] = np.stack([np.asarray(sp.K, float) for sp in sps])
                 g["refs"] = [_DEFAULT_REF if sp.ref is None else sp.ref for sp in sps]
                 g["timed"] = any(callable(r) for r in g["refs"])
                 if not g["timed"]:  # fixed references: their controlled entries once
@@ -347,7 +348,7 @@ class _RowControllers:
             e = x[g["ix"]] - ref
             if g["psi"].size:
                 e[:, g["psi"]] = (e[:, g["psi"]] + np.pi) % (2 * np.pi) - np.pi
-            self.out[rows] = g["u0"] - (e[:, None, :] @ g["KT"])[:, 0]
+            self.out[rows] = feedback_rows(e, g["K"], g["u0"])
         return self.out.copy()
 
 

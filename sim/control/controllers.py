@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim.control.laws import feedback_rows, integrate_clamped
 from sim.control.lqr import lqi_design, lqr, lqrd
 from sim.control.linearize import linearize, reduce_to_6
 from sim.plant.model import hover_trim
@@ -131,7 +132,7 @@ class StateFeedbackLQR:
         """PWM (N, 4) [us] for the estimate ``x_est`` (N, 6) and ``reference`` (6,) (same units)."""
         e = x_est - reference
         e = np.where(np.isfinite(e), e, 0.0)
-        return self.u0 - e @ self.K.T
+        return feedback_rows(e, self.K, self.u0)
 
 
 class IntegralLQR:
@@ -177,8 +178,10 @@ class IntegralLQR:
         e = np.where(np.isfinite(e), e, 0.0)
         if self.xi is None or self.xi.shape[0] != e.shape[0]:
             self.reset(e.shape[0])
-        u = self.u0 - e @ self.Kx.T - self.xi @ self.Ki.T
-        self.xi = np.clip(self.xi + self.Ts * e[:, list(LQI_ROWS)], -self.xi_max, self.xi_max)
+        u = feedback_rows(np.hstack([e, self.xi]), np.hstack([self.Kx, self.Ki]), self.u0)
+        xi = self.xi.T.copy()
+        integrate_clamped(xi, e.T, LQI_ROWS, self.Ts, self.xi_max, len(LQI_ROWS))
+        self.xi = np.ascontiguousarray(xi.T)
         return u
 
 

@@ -25,6 +25,7 @@ from typing import Sequence
 import numpy as np
 import scipy.linalg as sla
 
+from sim.control.laws import feedback_rows
 from sim.plant.model import STATE_NAMES
 
 __all__ = ["Q12", "R12", "Q6", "R6", "input_weight", "R_PER_ROTOR", "LQRResult", "LQRError", "lqr", "lqr_controllable",
@@ -523,4 +524,4 @@ class LQRController:
         e = x[:, self.idx] - self.reference(t)[..., self.idx]
         if self._psi.size:
             e[:, self._psi] = (e[:, self._psi] + np.pi) % (2 * np.pi) - np.pi
-        return self.u0 - e @ self.K.T
+        return feedback_rows(e, self.K, self.u0)

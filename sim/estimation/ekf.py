@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.estimation.equations import ekf_linear_step, highpass_step
+
 __all__ = ["THESIS_QK", "THESIS_RK_PRINTED", "HP_TAU", "EKFTuning", "attitude_tuning", "AttitudeEKF",
            "HighPassVelocity", "HeightKF", "steady_state_covariance", "VARIANTS"]
 
@@ -225,6 +227,8 @@ class AttitudeEKF:
             raise ValueError("Rd must be positive")
         self.Rd = np.zeros((N, 4, 4))
         self.Rd[:, range(4), range(4)] = r
+        self._qd_rows = np.ascontiguousarray(q[:, :2].T)          # (2, N) diagonal of Q_d
+        self._rd_rows = np.ascontiguousarray(r[:, :2].T)          # (2, N) accelerometer rows of R_d
         self.A_lin = np.eye(self.nx)
         if estimate_bias:
             self.A_lin[0, 2] = self.A_lin[1, 3] = -T
@@ -292,6 +296,8 @@ class AttitudeEKF:
         if self.estimate_bias:
             p, q = p - x[:, 2], q - x[:, 3]
         N, nx = self.n, self.nx
+        if self.model == "linear" and not self.full_rows and not self.estimate_bias:
+            return self._step_linear(p, q, accel)
         if self.model == "linear":
             xm = x.copy()
             xm[:, 0] += T * p
@@ -357,6 +363,20 @@ class AttitudeEKF:
             P = Pm - K0[:, :, None] * cp0[:, None, :] - K1[:, :, None] * cp1[:, None, :]
         self.P = 0.5 * (P + np.swapaxes(P, 1, 2))
         self.innovation, self.S = nu, S
+        return self.x[:, :2]
+
+    def _step_linear(self, p, q, accel) -> np.ndarray:
+        """:meth:`step` of the linear filter on the accelerometer rows: :func:`sim.estimation.equations.ekf_linear_step`
+        on the rows of all vehicles."""
+        N = self.n
+        x = np.array(self.x.T)                         # (2, N)
+        P = self.P.reshape(N, 4).T.copy()              # (4, N)
+        nu, S = np.zeros((4, N)), np.empty((4, N))
+        ekf_linear_step(x, P, self._qd_rows, self._rd_rows, p, q, accel[:, 0], accel[:, 1], self.dt, self.g, nu, S)
+        self.x = np.ascontiguousarray(x.T)
+        self.P = np.ascontiguousarray(P.T).reshape(N, 2, 2)
+        self.innovation = np.ascontiguousarray(nu.T)
+        self.S = np.ascontiguousarray(S.T).reshape(N, 2, 2)
         return self.x[:, :2]
 
     def run(self, gyro, accel) -> dict:
@@ -456,7 +476,7 @@ class HighPassVelocity:
         u = np.asarray(u, float)
         if self.u_prev is None:
             self.u_prev = u.copy()
-        y = self.b0 * u + self.b1 * self.u_prev - self.a1 * self.y
+        y = highpass_step(u, self.u_prev, self.y, self.b0, self.b1, self.a1)
         self.u_prev = u.copy()
         self.y = y
         return self.sign * y

@@ -23,25 +23,38 @@ import numpy as np
 
 from sim.plant import equations
 
-__all__ = ["advance", "backend", "compiled_available", "warm_up"]
+__all__ = ["advance", "backend", "compiled_available", "numba_ready", "warm_up", "COMPILED_SOURCES"]
 
 _STATE: dict = {}
 
 
-def _cache_dir(numba_version: str) -> Path:
-    """Folder of numba's on-disk cache, keyed by the sources it compiles and numba's version."""
+#: Every source numba compiles, relative to the ``sim`` package: the disk cache is keyed by their hash.
+COMPILED_SOURCES = ("plant/equations.py", "plant/_compiled.py", "plant/sensor_equations.py",
+                    "estimation/equations.py", "control/laws.py", "analysis/_fastloop_compiled.py")
+
+
+def compiled_source_files() -> list[Path]:
+    """The files of :data:`COMPILED_SOURCES`."""
+    root = Path(__file__).resolve().parents[1]
+    return [root / rel for rel in COMPILED_SOURCES]
+
+
+def _cache_dir(numba_version: str, sources=None) -> Path:
+    """Folder of numba's on-disk cache, keyed by the sources it compiles (default
+    :func:`compiled_source_files`) and numba's version."""
     h = hashlib.sha256()
-    for mod in (equations.__file__, str(Path(__file__).with_name("_compiled.py"))):
-        h.update(Path(mod).read_bytes())
+    for f in sources or compiled_source_files():
+        h.update(Path(f).read_bytes())
     h.update(numba_version.encode())
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return base / "aliv3-ident" / "numba" / h.hexdigest()[:16]
 
 
-def _compile():
-    """The compiled kernel, or None (numba missing, disabled or failing), with one warning."""
+def _import_numba() -> bool:
+    """Point numba's cache at :func:`_cache_dir` and import it; False (one warning) when it is missing,
+    broken or disabled (``ALIV3_NO_NUMBA``)."""
     if os.environ.get("ALIV3_NO_NUMBA"):
-        return None
+        return False
     from importlib import metadata
 
     try:
@@ -54,7 +67,21 @@ def _compile():
         import numba  # noqa: F401
     except Exception as exc:  # missing or broken installation
         warnings.warn(f"numba unavailable ({type(exc).__name__}: {exc}); the simulator runs on numpy "
-                      "(same results, slower): pip install numba", RuntimeWarning, stacklevel=3)
+                      "(same results, slower): pip install numba", RuntimeWarning, stacklevel=4)
+        return False
+    return True
+
+
+def numba_ready() -> bool:
+    """True when numba imports (with its cache folder set); decided once per process."""
+    if "numba" not in _STATE:
+        _STATE["numba"] = _import_numba()
+    return _STATE["numba"]
+
+
+def _compile():
+    """The compiled kernel, or None (numba missing, disabled or failing), with one warning."""
+    if not numba_ready():
         return None
     try:
         from sim.plant import _compiled

@@ -31,6 +31,7 @@ import numpy as np
 
 from sim.plant.model import VehicleStack
 from sim.plant.params import NOISE_SETS
+from sim.plant.sensor_equations import BARO_EXP, BARO_H0, N_MEAS, measure_row
 
 __all__ = ["SensorOptions", "SensorSuite", "measure", "sensor_streams", "barometric_pressure",
            "barometric_altitude", "with_rotor_drag", "STREAMS", "ACCEL_MODELS", "ROTOR_DRAG_NS_M"]
@@ -42,8 +43,6 @@ ACCEL_MODELS = ("thesis", "specific_force")
 #: rotor with RotorPy's AscTec Hummingbird value k_d,rotor = 1.19e-4 kg/rad: 4 x 1.19e-4 x 577 rad/s
 #: (the ALIV3's hover speed) = 0.27 N s/m, rounded to 0.3.
 ROTOR_DRAG_NS_M = 0.3
-BARO_H0 = 44330.0
-BARO_EXP = 5.255
 
 
 @dataclass(frozen=True)
@@ -149,33 +148,17 @@ def measure(x, xdot, r_s, g, p0=101325.0, accel_model: str = "thesis") -> dict:
     x = np.asarray(x)
     xdot = np.asarray(xdot)
     r_s = np.asarray(r_s)
-    rx, ry, rz = r_s[..., 0], r_s[..., 1], r_s[..., 2]
-    P, Q, R = x[..., 3], x[..., 4], x[..., 5]
-    dP, dQ, dR = xdot[..., 3], xdot[..., 4], xdot[..., 5]
-    ph, th, ps = x[..., 9], x[..., 10], x[..., 11]
-    sf, cf, st, ct, sp, cp = np.sin(ph), np.cos(ph), np.sin(th), np.cos(th), np.sin(ps), np.cos(ps)
-    # tangential dOmega x r and centripetal Omega x (Omega x r)
-    cx, cy, cz = Q * rz - R * ry, R * rx - P * rz, P * ry - Q * rx
-    lx = dQ * rz - dR * ry + Q * cz - R * cy
-    ly = dR * rx - dP * rz + R * cx - P * cz
-    lz = dP * ry - dQ * rx + P * cy - Q * cx
-    ax = -g * st - lx
-    ay = g * ct * sf - ly
-    az = g * ct * cf - lz
     sf_rows = accel_model if not isinstance(accel_model, str) else accel_model == "specific_force"
-    if np.any(sf_rows):
-        U, V, W = x[..., 0], x[..., 1], x[..., 2]
-        ax = np.where(sf_rows, ax - (xdot[..., 0] + Q * W - R * V), ax)
-        ay = np.where(sf_rows, ay - (xdot[..., 1] + R * U - P * W), ay)
-        az = np.where(sf_rows, az - (xdot[..., 2] + P * V - Q * U), az)
-    mag = [ct * cp, cp * sf * st - cf * sp, cp * cf * st + sf * sp]
-    bp = barometric_pressure(x[..., 8], p0)
+    out = [None] * N_MEAS
+    measure_row(np.moveaxis(x, -1, 0), np.moveaxis(xdot, -1, 0), np.moveaxis(r_s, -1, 0), g, p0,
+                np.asarray(sf_rows, dtype=float), out)
+    P, Q, R, ax, ay, az, m0, m1, m2, bp, bz = out
     return {
         "gyro": np.stack(np.broadcast_arrays(P, Q, R), axis=-1),
         "accel": np.stack(np.broadcast_arrays(ax, ay, az), axis=-1),
-        "mag": np.stack(np.broadcast_arrays(*mag), axis=-1),
+        "mag": np.stack(np.broadcast_arrays(m0, m1, m2), axis=-1),
         "baro_p": bp,
-        "baro_z": barometric_altitude(bp, p0),
+        "baro_z": bz,
     }
 
 

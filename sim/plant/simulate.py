@@ -28,7 +28,7 @@ from sim.plant.model import STATE_COLUMNS, MotorOptions, hover_trim, motor_comma
 from sim.plant.params import Vehicle
 from sim.plant.sensors import SensorOptions, SensorSuite
 
-__all__ = ["simulate", "simulate_batch", "SimResult", "OpenLoop"]
+__all__ = ["simulate", "simulate_batch", "prepare_batch", "run_batch", "batch_result", "Batch", "SimResult", "OpenLoop"]
 
 
 class OpenLoop:
@@ -206,6 +206,49 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float | 
     -------
     SimResult
     """
+    return run_batch(prepare_batch(vehicles, x0, duration, controller, pwm=pwm, plant_rate=plant_rate,
+                                   control_rate=control_rate, sensor_rate=sensor_rate, motors=motors,
+                                   sensors=sensors, seed=seed, record_rate=record_rate, omega0=omega0,
+                                   impulses=impulses, engine=engine, measure=measure))
+
+
+@dataclass
+class Batch:
+    """Everything :func:`simulate_batch` prepared for a run (validated arguments, the stacked vehicles,
+    seeds, the sensor suite with its noise drawn, initial speeds); run it with :func:`run_batch` or a
+    compiled loop (:mod:`sim.analysis.fastloop`)."""
+
+    stack: object
+    vehicles: list
+    x0: np.ndarray
+    omega0: np.ndarray
+    controller: Callable
+    suite: object
+    mlist: list
+    lags: list
+    impulses: list
+    n_row: list
+    dt: float
+    every_ctrl: int
+    every_sens: int
+    every_rec: int
+    engine: str
+    seeds: list
+    rates: tuple
+    motors: object
+    sensors: object
+
+    @property
+    def n_steps(self) -> int:
+        return max(self.n_row)
+
+
+def prepare_batch(vehicles, x0, duration, controller=None, *, pwm=None, plant_rate: float = 500.0,
+                  control_rate: float = 50.0, sensor_rate: float | None = None,
+                  motors=MotorOptions(), sensors: SensorOptions = SensorOptions(), seed=0,
+                  record_rate: float | None = None, omega0=None, impulses: Sequence = (),
+                  engine: str = "auto", measure: bool = True) -> Batch:
+    """Validate the arguments of :func:`simulate_batch` and prepare its run (resets the controller)."""
     x0 = np.atleast_2d(np.asarray(x0, dtype=float))
     if x0.shape[1] != 12:
         raise ValueError("x0 must have 12 states")
@@ -258,16 +301,34 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float | 
         o = np.array([hover_trim(v).omega for v in vehicles])
     else:
         o = np.broadcast_to(np.asarray(omega0, float), (N, stack.n_rot))
+    return Batch(stack=stack, vehicles=vehicles, x0=x0, omega0=np.ascontiguousarray(o, dtype=float),
+                 controller=controller, suite=suite, mlist=mlist, lags=lags, impulses=imp, n_row=n_row, dt=dt,
+                 every_ctrl=every_ctrl, every_sens=every_sens, every_rec=every_rec, engine=engine, seeds=seeds,
+                 rates=(plant_rate, control_rate, sensor_rate), motors=motors, sensors=sensors)
+
+
+def run_batch(batch: Batch) -> SimResult:
+    """Fly a prepared batch with the event loop of this module (any controller)."""
     t_rec, rec_x, rec_pwm, t_meas, meas_rec = _run(
-        stack, x0, np.ascontiguousarray(o, dtype=float), controller, suite, mlist, lags, imp, n_row, dt,
-        every_ctrl, every_sens, every_rec, engine)
+        batch.stack, batch.x0, batch.omega0, batch.controller, batch.suite, batch.mlist, batch.lags,
+        batch.impulses, batch.n_row, batch.dt, batch.every_ctrl, batch.every_sens, batch.every_rec, batch.engine)
     meas_out = {k: np.stack(v, axis=1) for k, v in meas_rec.items()}  # (N, M, ...); {} unmeasured
+    return batch_result(batch, t_rec, rec_x, rec_pwm, np.array(t_meas), meas_out,
+                        batch.engine if batch.engine != "auto" else _backend())
+
+
+def batch_result(batch: Batch, t_rec, rec_x, rec_pwm, t_meas, meas: dict, engine: str) -> SimResult:
+    """The :class:`SimResult` of a run of ``batch``: records (N, K, 12 + n_rotors), PWM (N, K, n_rotors)."""
+    plant_rate, control_rate, sensor_rate = batch.rates
+    lags = batch.lags
     info = dict(plant_rate=plant_rate, control_rate=control_rate, sensor_rate=sensor_rate,
-                motors=motors, sensors=sensors, lag=lags[0] if len(set(lags)) == 1 else lags, rotor_ids=list(vehicles[0].rotor_ids),
-                n_vehicles=N, engine=engine if engine != "auto" else _backend(),
-                seeds=[getattr(sd, "entropy", sd) for sd in seeds])
+                motors=batch.motors, sensors=batch.sensors, lag=lags[0] if len(set(lags)) == 1 else lags,
+                rotor_ids=list(batch.vehicles[0].rotor_ids), n_vehicles=len(batch.vehicles), engine=engine,
+                seeds=[getattr(sd, "entropy", sd) for sd in batch.seeds])
     return SimResult(t=t_rec, x=rec_x[:, :, :12], omega=rec_x[:, :, 12:], pwm=rec_pwm,
-                     t_meas=np.array(t_meas), meas=meas_out, info=info)
+                     t_meas=t_meas, meas=meas, info=info)
+
+
 
 
 def _sample(suite, stack, k, xa, w_rows, t, meas_rec, t_meas):

@@ -7,20 +7,22 @@ from pathlib import Path
 
 import pytest
 
-from sim.plant import equations, kernel
+from sim.plant import kernel
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_cache_folder_follows_the_equations_source(tmp_path, monkeypatch):
-    """An edit of the equations gives another cache folder: a stale kernel can never be loaded."""
+def test_cache_folder_follows_every_compiled_source(tmp_path):
+    """An edit of any compiled source gives another cache folder: a stale kernel can never be loaded."""
+    files = kernel.compiled_source_files()
+    assert {f.name for f in files} >= {"equations.py", "sensor_equations.py", "laws.py", "_fastloop_compiled.py"}
     before = kernel._cache_dir("0.60.0")
-    copy = tmp_path / "equations.py"
-    shutil.copy(equations.__file__, copy)
-    copy.write_text(copy.read_text() + "\n# an edit\n")
-    monkeypatch.setattr(equations, "__file__", str(copy))
-    assert kernel._cache_dir("0.60.0") != before
-    monkeypatch.undo()
+    for i, f in enumerate(files):
+        copy = tmp_path / f"{i}_{f.name}"
+        shutil.copy(f, copy)
+        copy.write_text(copy.read_text() + "\n# an edit\n")
+        edited = files[:i] + [copy] + files[i + 1:]
+        assert kernel._cache_dir("0.60.0", edited) != before, f.name
     assert kernel._cache_dir("0.60.0") == before and kernel._cache_dir("0.61.0") != before
 
 

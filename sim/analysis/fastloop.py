@@ -1,0 +1,291 @@
+"""The closed loop compiled whole: plant, sensors, estimator and controller in one numba kernel.
+
+:func:`simulate_batch` takes the arguments of :func:`sim.plant.simulate.simulate_batch` and flies the
+batch in the compiled kernel of :mod:`sim.analysis._fastloop_compiled` when every part of the loop is
+one it knows:
+
+- the controller is :class:`sim.control.lqr.LQRController` on the true state (fixed reference), or a
+  :class:`sim.analysis.closedloop.ClosedLoop` of :class:`~sim.analysis.closedloop.TrueStateChannel`,
+  a :class:`~sim.analysis.closedloop.RealisticEstimator` with the linear EKF (no bias states), W from
+  the high-pass of the true or barometric Z or the true W, the true Z, and a
+  :class:`~sim.control.controllers.StateFeedbackLQR`, :class:`~sim.control.controllers.IntegralLQR`
+  or a :class:`~sim.control.controllers.RowSplitController` of them;
+- sensors sampled at the control rate (or no sensors), one motor-chain setting for all rows, no
+  impulses, a run length that is a whole number of control periods.
+
+Anything else, a missing numba, or ``ALIV3_NO_NUMBA=1`` runs the event loop of
+:mod:`sim.plant.simulate` (any controller, same equations, slower). Both paths evaluate the same
+functions (:mod:`sim.plant.equations`, :mod:`sim.plant.sensor_equations`,
+:mod:`sim.estimation.equations`, :mod:`sim.control.laws`) operation for operation and draw the same
+noise, so they agree to rounding (tested).
+
+Rows are independent; ``threads`` > 1 (default ``$ALIV3_THREADS`` or 1) flies slices of rows in
+parallel threads (the kernel releases the GIL). The pipeline's parallelism is its worker processes,
+hence the default of one thread.
+"""
+from __future__ import annotations
+
+import os
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from sim.analysis.closedloop import ClosedLoop, RealisticEstimator, TrueStateChannel
+from sim.control.controllers import LQI_ROWS, IntegralLQR, RowSplitController, StateFeedbackLQR
+from sim.control.lqr import LQRController
+from sim.plant import kernel
+from sim.plant.simulate import Batch, batch_result, prepare_batch, run_batch
+
+__all__ = ["simulate_batch", "compiled_spec", "fly", "available", "warm_up"]
+
+_STATE: dict = {}
+_W_SOURCES = {"ideal_z": 0, "baro": 1, "ideal": 2}
+
+
+def _compile():
+    if not kernel.numba_ready():
+        return None
+    try:
+        from sim.analysis import _fastloop_compiled
+
+        kern = _fastloop_compiled.build()
+        _tiny_run(kern)
+        return kern
+    except Exception as exc:  # a numba that cannot compile here
+        warnings.warn(f"numba could not compile the closed loop ({type(exc).__name__}: {exc}); it runs "
+                      "the event loop on numpy (same results, slower)", RuntimeWarning, stacklevel=3)
+        return None
+
+
+def _kernel():
+    if "kernel" not in _STATE:
+        _STATE["kernel"] = _compile()
+    return _STATE["kernel"]
+
+
+def available() -> bool:
+    """True when the compiled closed loop can run (numba importable and compiling)."""
+    return _kernel() is not None
+
+
+def warm_up() -> str:
+    """Compile (or load from the disk cache) the closed-loop kernel now; ``'numba'`` or ``'numpy'``."""
+    return "numba" if available() else "numpy"
+
+
+# --------------------------------------------------------------------------- what the kernel can fly
+def _gains(ctrl, rows: np.ndarray, spec: dict) -> bool:
+    """Write the gains of ``ctrl`` for ``rows`` into ``spec``; False when it is not a known law."""
+    n = spec["K"].shape[1]
+    if type(ctrl) is StateFeedbackLQR:
+        K = np.asarray(ctrl.K, float)
+        spec["K"][rows, :, :K.shape[1]] = K
+        spec["ctype"][rows] = 0
+    elif type(ctrl) is IntegralLQR:
+        K = np.hstack([ctrl.Kx, ctrl.Ki])
+        spec["K"][rows, :, :K.shape[1]] = K
+        spec["ctype"][rows] = 1
+        spec["xi_max"][rows] = np.broadcast_to(np.asarray(ctrl.xi_max, float), (3,))
+        if spec.setdefault("Ts", ctrl.Ts) != ctrl.Ts:
+            return False
+    else:
+        return False
+    if K.shape[0] != n:
+        return False
+    u0 = np.asarray(ctrl.u0, float)
+    spec["u0"][rows] = u0 if u0.ndim == 1 else u0
+    return True
+
+
+def _realistic_spec(loop: ClosedLoop, batch: Batch, spec: dict) -> bool:
+    est = loop.estimator
+    if type(est) is not RealisticEstimator or est.kf is not None or est.ekf_model != "linear" or est.estimate_bias:
+        return False
+    if len(loop.sensors) != 1 or type(loop.sensors[0]) is not TrueStateChannel or callable(loop.x_ref):
+        return False
+    if batch.suite is None or np.any(est.z_source != "ideal") or not set(est.w_source) <= set(_W_SOURCES):
+        return False
+    ekf, hp = est.ekf, est.hp_true
+    if np.any(ekf.x != 0.0) or (hp.b0, hp.b1, hp.a1, hp.sign) != (est.hp_baro.b0, est.hp_baro.b1, est.hp_baro.a1,
+                                                                    est.hp_baro.sign):
+        return False
+    N = batch.stack.n
+    spec.update(est_kind=np.ones(N, np.int64), idx=np.arange(6, dtype=np.int64), wrap=np.zeros(6, bool),
+                qd=np.ascontiguousarray(ekf._qd_rows.T), rd=np.ascontiguousarray(ekf._rd_rows.T),
+                P0=np.ascontiguousarray(ekf.P.reshape(N, 4)), T=float(ekf.dt), g_ekf=np.full(N, float(ekf.g)),
+                hp=np.array([hp.b0, hp.b1, hp.a1, hp.sign]),
+                wsrc=np.array([_W_SOURCES[w] for w in est.w_source], np.int64),
+                ref=np.tile(np.asarray(loop.reference(0.0), float), (N, 1)))
+    ctrl = loop.controller
+    parts = ctrl.parts if type(ctrl) is RowSplitController else [(slice(0, N), ctrl)]
+    for rows, c in parts:
+        if not _gains(c, np.arange(N)[rows], spec):
+            return False
+    return bool(np.all(spec["ctype"] >= 0))
+
+
+def _lqr_spec(ctrl: LQRController, batch: Batch, spec: dict) -> bool:
+    if callable(ctrl.x_ref):
+        return False
+    N = batch.stack.n
+    idx = np.asarray(ctrl.idx, np.int64)
+    ref = np.asarray(ctrl.x_ref, float)
+    if ref.ndim != 1 or ctrl.K.shape[0] != batch.stack.n_rot:
+        return False
+    spec["K"] = np.zeros((N, batch.stack.n_rot, idx.size + 3))
+    spec["K"][:, :, :idx.size] = ctrl.K
+    u0 = np.asarray(ctrl.u0, float)
+    spec["u0"][:] = u0
+    spec.update(est_kind=np.zeros(N, np.int64), idx=idx, wrap=idx == 11, ctype=np.zeros(N, np.int64),
+                ref=np.tile(ref[idx], (N, 1)))
+    return True
+
+
+def compiled_spec(batch: Batch) -> dict | None:
+    """The kernel's per-row arrays for ``batch``, or None when some part of its loop is not compilable."""
+    if batch.engine == "numpy" or batch.impulses or len(set(batch.mlist)) != 1:
+        return None
+    if batch.suite is not None and batch.every_sens != batch.every_ctrl:
+        return None
+    if batch.n_steps % batch.every_ctrl or batch.every_ctrl % batch.every_rec:
+        return None
+    N, n = batch.stack.n, batch.stack.n_rot
+    spec = {"K": np.zeros((N, n, 9)), "ctype": np.full(N, -1, np.int64), "u0": np.zeros((N, n)),
+            "xi_max": np.zeros((N, 3)), "est_kind": np.zeros(N, np.int64), "qd": np.ones((N, 2)),
+            "rd": np.ones((N, 2)), "P0": np.zeros((N, 4)), "T": 1.0, "g_ekf": np.zeros(N),
+            "hp": np.array([0.0, 0.0, 0.0, 1.0]), "wsrc": np.zeros(N, np.int64)}
+    c = batch.controller
+    if type(c) is LQRController:
+        ok = _lqr_spec(c, batch, spec)
+    elif type(c) is ClosedLoop:
+        ok = _realistic_spec(c, batch, spec)
+    else:
+        ok = False
+    if not ok:
+        return None
+    spec.setdefault("Ts", 1.0)
+    return spec
+
+
+# --------------------------------------------------------------------------- running it
+def _noise(batch: Batch, n_ev: int) -> np.ndarray:
+    """(N, n_ev, 13) [gyro noise, gyro bias, accel, mag (3 each), baro] of the sensor suite (zeros if ideal)."""
+    N = batch.stack.n
+    nz = batch.suite.noise if batch.suite is not None else None
+    if nz is None:
+        return np.zeros((N, n_ev if batch.suite is not None else 1, 13))
+    parts = [nz["gyro"], nz["gyro_bias"], nz["accel"], nz["mag"], nz["baro"][:, :, None]]
+    return np.ascontiguousarray(np.transpose(np.concatenate(parts, axis=2), (1, 0, 2)))
+
+
+def _motor_table(stack) -> np.ndarray:
+    N, n = stack.n, stack.n_rot
+    cols = [stack.pwm_min, stack.pwm_max, stack.dead, stack.quant, stack.slope, stack.icpt, stack.volt]
+    return np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(c, float), (N, n)) for c in cols], axis=2))
+
+
+def fly(batch: Batch, spec: dict, *, keep_meas: bool = True, threads: int | None = None):
+    """Run ``batch`` in the compiled kernel with the arrays of :func:`compiled_spec`.
+
+    Returns
+    -------
+    (SimResult, dict or None)
+        The simulation and, for a :class:`ClosedLoop`, its estimate history (also stored in the loop,
+        see :meth:`ClosedLoop.history`).
+    """
+    kern = _kernel()
+    if kern is None:
+        raise RuntimeError("the compiled closed loop is unavailable (numba missing or failing)")
+    st = batch.stack
+    N, n = st.n, st.n_rot
+    n_steps, ec, er = batch.n_steps, batch.every_ctrl, batch.every_rec
+    n_ev = n_steps // ec + 1
+    S = np.empty((N, 12 + n))
+    S[:, :12] = batch.x0
+    S[:, 12:] = batch.omega0
+    m0 = batch.mlist[0]
+    sens_on = batch.suite is not None
+    suite = batch.suite
+    if sens_on:
+        rs, gs, p0 = np.ascontiguousarray(suite.r_s, float), np.asarray(suite.g, float) * np.ones(N), suite.p0
+        am = suite.accel_rows
+        spec_rows = (np.full(N, float(am == "specific_force")) if isinstance(am, str) else np.asarray(am, float))
+        mag_bias = np.broadcast_to(np.asarray(suite.mag_bias, float), (3,)).copy()
+    else:
+        rs, gs, p0, spec_rows, mag_bias = np.zeros((N, 3)), np.zeros(N), np.ones(N), np.zeros(N), np.zeros(3)
+    noise = _noise(batch, n_ev)
+    R = n_steps // er + 1
+    rec = np.empty((N, R, 12 + n))
+    rec_pwm = np.empty((N, R, n))
+    est_on = bool(np.any(spec["est_kind"] == 1))
+    rec_est = np.empty((N, n_ev if est_on else 1, 4))
+    keep = bool(keep_meas and sens_on)
+    rec_meas = np.empty((N, n_ev if keep else 1, 14))
+    args = (S, np.ascontiguousarray(st.E, float), np.ascontiguousarray(st.prm, float), np.asarray(batch.lags, bool),
+            n, batch.dt, ec, er, n_ev, np.asarray(batch.n_row, np.int64), _motor_table(st),
+            bool(m0.saturation), bool(m0.dead_zone), bool(m0.quantizer), sens_on, rs, np.ascontiguousarray(gs),
+            np.ascontiguousarray(p0, float), np.ascontiguousarray(spec_rows), noise, mag_bias,
+            spec["est_kind"], spec["idx"], spec["wrap"], spec["qd"], spec["rd"], spec["P0"], float(spec["T"]),
+            spec["g_ekf"], spec["hp"], spec["wsrc"], spec["ctype"], np.ascontiguousarray(spec["K"]),
+            np.ascontiguousarray(spec["u0"]), np.ascontiguousarray(spec["ref"], float), spec["xi_max"],
+            np.asarray(LQI_ROWS, np.int64), float(spec["Ts"]), rec, rec_pwm, rec_est, keep, rec_meas)
+    k = max(1, min(int(threads or os.environ.get("ALIV3_THREADS") or 1), N))
+    if k == 1:
+        kern(0, N, *args)
+    else:
+        cuts = np.linspace(0, N, k + 1).astype(int)
+        with ThreadPoolExecutor(k) as ex:
+            for f in [ex.submit(kern, int(a), int(b), *args) for a, b in zip(cuts[:-1], cuts[1:])]:
+                f.result()
+    dt = batch.dt
+    meas = {}
+    if keep:
+        meas = {"gyro": rec_meas[:, :, 0:3], "accel": rec_meas[:, :, 3:6], "mag": rec_meas[:, :, 6:9],
+                "baro_p": rec_meas[:, :, 9], "baro_z": rec_meas[:, :, 10]}
+        if suite.noise is not None:
+            meas["gyro_bias"] = rec_meas[:, :, 11:14]
+    t_meas = np.arange(n_ev) * ec * dt if sens_on else np.zeros(0)
+    sim = batch_result(batch, np.arange(R) * er * dt, rec, rec_pwm, t_meas, meas, "numba-loop")
+    hist = None
+    if est_on:
+        hist = {"t": np.arange(n_ev) * ec * dt, "phi": rec_est[:, :, 0], "theta": rec_est[:, :, 1],
+                "W": rec_est[:, :, 2], "Z": rec_est[:, :, 3], "pwm": rec_pwm[:, ::ec // er]}
+        batch.controller.set_history(hist)
+    return sim, hist
+
+
+def simulate_batch(vehicles, x0, duration, controller=None, *, keep_meas: bool = True, threads: int | None = None,
+                   **kwargs):
+    """:func:`sim.plant.simulate.simulate_batch`, compiled whole when its loop allows (see the module).
+
+    Parameters
+    ----------
+    keep_meas : bool
+        Record the sensor samples (``SimResult.meas``); False saves memory in large batches (compiled
+        path only; the event loop always records them).
+    threads : int, optional
+        Threads of the compiled path (default ``$ALIV3_THREADS`` or 1).
+    Other parameters as :func:`sim.plant.simulate.simulate_batch`.
+    """
+    batch = prepare_batch(vehicles, x0, duration, controller, **kwargs)
+    spec = compiled_spec(batch) if kernel.numba_ready() else None
+    if spec is not None and available():
+        return fly(batch, spec, keep_meas=keep_meas, threads=threads)[0]
+    return run_batch(batch)
+
+
+def _tiny_run(kern) -> None:
+    """A 2-step flight of one rotorless vehicle, so the one compiled signature is built or loaded now."""
+    from sim.plant.equations import NPRM
+
+    z1, z3 = np.zeros(1), np.zeros((1, 3))
+    prm = np.zeros((1, NPRM))
+    prm[0, :5] = (1.0, 9.81, 1.0, 1.0, 1.0)
+    i1 = np.zeros(1, np.int64)
+    kern(0, 1, np.zeros((1, 13)), np.zeros((1, 6, 1)), prm, np.zeros(1, bool), 1, 1e-3, 1, 1, 2,
+         np.full(1, 1, np.int64), np.zeros((1, 1, 7)), True, True, True, True, z3, z1 + 9.81, z1 + 1e5, z1,
+         np.zeros((1, 2, 13)), np.zeros(3), i1 + 1, np.arange(6, dtype=np.int64), np.zeros(6, bool),
+         np.ones((1, 2)), np.ones((1, 2)), np.zeros((1, 4)), 0.02, z1 + 9.81, np.array([0.0, 0.0, 0.0, 1.0]),
+         i1, i1, np.zeros((1, 1, 9)), np.zeros((1, 1)), np.zeros((1, 6)), z3, np.arange(3, 6, dtype=np.int64), 0.02,
+         np.zeros((1, 2, 13)), np.zeros((1, 2, 1)), np.zeros((1, 2, 4)), True, np.zeros((1, 2, 14)))
