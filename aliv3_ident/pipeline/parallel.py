@@ -158,15 +158,18 @@ def preload(parent: int | None = None, warm_plant=None) -> None:
 
 
 def _warm_plant() -> None:
-    """Compile or load the plant now; any failure is left to the stage that simulates (it warns)."""
+    """Compile or load the plant and the closed loop now; any failure is left to the stage that
+    simulates (it warns)."""
     import warnings
 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            from sim.analysis import fastloop
             from sim.plant.kernel import warm_up
 
             warm_up()
+            fastloop.warm_up()
     except Exception:  # noqa: BLE001 - the simulating stage reports what is wrong
         pass
 
