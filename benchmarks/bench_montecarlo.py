@@ -1,11 +1,14 @@
 #!/usr/bin/env python3
-"""Benchmark (not a test): the realistic closed loop (EKF + high-pass W + 50 Hz LQR, 200 Hz RK4 plant)
-for 1000 vehicles x 10 s in ONE vectorised batch must take <= 10 s on this 2-core machine; printed
-next to the same vehicles flown one at a time (``--single`` of them, timed and scaled to 1000).
+"""Benchmark (not a test) of the Monte Carlo's closed loop (EKF + high-pass W + 50 Hz LQR, RK4 plant).
 
-Then the pipeline's path: ``montecarlo_stage`` with both controllers (thesis LQR and LQI), both tests,
-``--stage-n`` vehicles, serial and with ``--stage-workers`` processes in the same run (speed-up printed,
-results checked identical).
+1. Kernel target: 1000 vehicles x 10 s with the EKF in the compiled closed loop
+   (``sim.analysis.fastloop``), kernel time <= 1 s on 2 threads (2 cores); timed at the Monte Carlo's
+   plant rate (200 Hz) and at the thesis's 500 Hz, on 1 and 2 threads, with the time of a bare
+   ``python -c "import numpy"`` start-up measured in the same run as the load gauge.
+2. The pipeline's chunk (``run_chunk``: both controllers, all set-up and metrics) for the same vehicles,
+   next to the same vehicles flown one at a time (``--single`` of them, scaled).
+3. The pipeline's path: ``montecarlo_stage`` with both controllers and tests, ``--stage-n`` vehicles,
+   serial and with ``--stage-workers`` processes (speed-up printed, results checked identical).
 
 Usage: python benchmarks/bench_montecarlo.py [--params PATH] [-n 1000] [--duration 10] [--single 20]
        [--workers 2] [--stage-n 200] [--stage-workers 2] [--skip-batch]
@@ -21,6 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 TARGET_S = 10.0
+KERNEL_TARGET_S = 1.0
 
 
 def main() -> int:
@@ -56,6 +60,7 @@ def main() -> int:
         return {"vehicles": vehicles[i:j], "seeds": seeds[i:j], "design": d, "nominal": nominal, "loop": loop,
                 "mc": mc, "index": i}
 
+    kernel_ok = kernel_bench(nominal, design, vehicles, seeds, loop, a.duration)
     run_chunk(payload(0, 2))  # warm-up (imports, caches)
     t0 = time.perf_counter()
     out = run_chunk(payload(0, a.n))
@@ -82,7 +87,52 @@ def main() -> int:
         t_w = time.perf_counter() - t0
         print(f"batch split over {a.workers} processes (incl. start-up): {t_w:7.2f} s")
     rc = stage_bench(a)
-    return rc or (0 if t_batch <= TARGET_S else 1)
+    return rc or (0 if t_batch <= TARGET_S and kernel_ok else 1)
+
+
+def kernel_bench(nominal, design, vehicles, seeds, loop, duration) -> bool:
+    """Time ``fastloop.fly`` (the kernel alone) for the vehicles with the thesis LQR; True if the target holds."""
+    import subprocess
+
+    import numpy as np
+
+    from sim.analysis import closedloop as cl
+    from sim.analysis import fastloop
+
+    t0 = time.perf_counter()
+    print(f"compiled closed loop: {fastloop.warm_up()} (compile or cache load {time.perf_counter() - t0:.2f} s)")
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import numpy"], check=True)
+    print(f"baseline python -c 'import numpy': {time.perf_counter() - t0:.3f} s")
+    fly, spent = fastloop.fly, {}
+
+    def timed(batch, spec, **kw):
+        t1 = time.perf_counter()
+        out = fly(batch, spec, **kw)
+        spent["s"] = time.perf_counter() - t1
+        return out
+    n = len(vehicles)
+    rows = [{"variant": loop["ekf_variant"], "w": loop["w_input"], "z": loop["height"]}] * n
+    ok = True
+    fastloop.fly = timed
+    try:
+        for rate in (float(loop["plant_rate_hz"]), 500.0):
+            for th in (1, 2):
+                ss = [np.random.SeedSequence(q.entropy, spawn_key=q.spawn_key) for q in seeds]
+                sim, _ = cl.run_loops(vehicles, design, [cl.X0_TEST1] * n, duration, ss, rows,
+                                      dict(loop, plant_rate_hz=rate), design_vehicle=nominal, keep_meas=False,
+                                      threads=th)
+                steps = n * duration * rate
+                line = (f"kernel {n} vehicles x {duration:g} s, EKF, plant {rate:.0f} Hz, {th} thread(s): "
+                        f"{spent['s']:6.3f} s ({spent['s'] / steps * 1e9:.0f} ns per vehicle-step)")
+                if th == 2 and rate == float(loop["plant_rate_hz"]):
+                    good = spent["s"] <= KERNEL_TARGET_S
+                    ok = ok and good
+                    line += f"   target <= {KERNEL_TARGET_S:g} s: {'PASS' if good else 'FAIL'}"
+                print(line)
+    finally:
+        fastloop.fly = fly
+    return ok
 
 
 def stage_bench(a) -> int:

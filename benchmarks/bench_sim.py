@@ -4,13 +4,14 @@
 
 1. A 10 s closed-loop hover of the ALIV3: plant RK4 at 500 Hz, 6-state lqrd controller at 50 Hz
    (zero-order hold), full motor chain (saturation, dead zone, quantiser, RPM/V lines, assumed lag),
-   all sensors on (motors-on noise).
+   all sensors on (motors-on noise): in the compiled closed loop (``sim.analysis.fastloop``) and in the
+   event loop of ``sim.plant.simulate`` (Python controller between compiled plant steps).
 2. The same 10 s hover in RotorPy (``pip install rotorpy``, the project's optional ``interop``
    extra), when it imports: the same vehicle (mass, inertia, rotor layout and spin, K_T, K_Q,
    tau), ``aero=False`` (the thesis has no drag), sim_rate 500 Hz, its default IMU, and the same
    LQR + motor chain wrapped as a RotorPy controller (held at 50 Hz). RotorPy's own SE3Control
    cannot fly this vehicle (yaw is not controllable by rotor speeds: its mixer is singular). The
-   ratio RotorPy time / our time is measured in the same run.
+   ratio RotorPy time / our (compiled) time is measured in the same run: target >= 500x, PASS/FAIL.
 3. Throughput of ``simulate_batch`` in vehicle-steps per second (plant steps x vehicles / wall
    time) for N = 1, 100, 1000.
 """
@@ -31,9 +32,11 @@ from sim.control.linearize import linearize, reduce_to_6  # noqa: E402
 from sim.plant.model import MotorOptions, hover_trim, motor_command  # noqa: E402
 from sim.plant.params import load_params  # noqa: E402
 from sim.plant.sensors import SensorOptions  # noqa: E402
-from sim.plant.simulate import simulate, simulate_batch  # noqa: E402
+from sim.analysis import fastloop  # noqa: E402
+from sim.plant.simulate import simulate_batch  # noqa: E402
 
 PLANT_HZ, CTRL_HZ, DURATION = 500.0, 50.0, 10.0
+TARGET_RATIO = 500.0
 
 
 def _controller(veh):
@@ -51,16 +54,19 @@ def _best(fn, repeat):
     return min(times), out
 
 
-def bench_ours(veh, repeat):
+def bench_ours(veh, repeat, compiled: bool = True):
+    """Best time [s] of the 10 s hover: the compiled closed loop (``compiled``) or the event loop."""
     ctrl = _controller(veh)
     x0 = hover_trim(veh).x
+    fly = fastloop.simulate_batch if compiled else simulate_batch
+    kw = dict(seed=[1], plant_rate=PLANT_HZ, control_rate=CTRL_HZ, motors=MotorOptions(), sensors=SensorOptions())
 
     def run():
-        return simulate(veh, x0, DURATION, ctrl, seed=1, plant_rate=PLANT_HZ, control_rate=CTRL_HZ,
-                        motors=MotorOptions(), sensors=SensorOptions())
+        return fly([veh], x0[None], DURATION, ctrl, **kw)
+    run()                                   # compile / load once, outside the timing
     t, res = _best(run, repeat)
     x = res.x[0, -1]
-    return t, float(np.linalg.norm(x[6:9] - x0[6:9])), float(np.degrees(np.abs(x[9:11]).max()))
+    return t, float(np.linalg.norm(x[6:9] - x0[6:9])), float(np.degrees(np.abs(x[9:11]).max())), res.info["engine"]
 
 
 def bench_rotorpy(veh, repeat):
@@ -145,7 +151,7 @@ def bench_batch(veh, Ns, duration):
         X0 = np.repeat(x0[None], N, axis=0)
         X0[:, 9] = np.linspace(-0.05, 0.05, N)
         t0 = time.perf_counter()
-        simulate_batch(vs, X0, duration, ctrl, seed=list(range(N)), plant_rate=PLANT_HZ, control_rate=CTRL_HZ,
+        fastloop.simulate_batch(vs, X0, duration, ctrl, seed=list(range(N)), plant_rate=PLANT_HZ, control_rate=CTRL_HZ,
                        motors=MotorOptions(), sensors=SensorOptions(), record_rate=CTRL_HZ)
         dt = time.perf_counter() - t0
         out[N] = N * duration * PLANT_HZ / dt
@@ -160,9 +166,12 @@ def main(argv=None):
     a = ap.parse_args(argv)
     veh = load_params(a.params)
     print(f"params: {a.params}")
-    t_ours, dpos, datt = bench_ours(veh, a.repeat)
-    print(f"ours    10 s closed-loop hover (500 Hz plant, 50 Hz LQR, sensors on): {t_ours:.3f} s "
-          f"(best of {a.repeat}); final position error {dpos:.3f} m, attitude {datt:.3f} deg")
+    t_ev, *_ = bench_ours(veh, a.repeat, compiled=False)
+    t_ours, dpos, datt, eng = bench_ours(veh, max(a.repeat, 5))
+    print(f"event loop 10 s closed-loop hover (500 Hz plant, 50 Hz LQR, sensors on): {t_ev:.4f} s (best of {a.repeat})")
+    print(f"ours [{eng}] 10 s closed-loop hover, same: {t_ours:.4f} s; final position error {dpos:.3f} m, "
+          f"attitude {datt:.3f} deg; {t_ev / t_ours:.0f}x the event loop")
+    rc = 0
     if a.no_rotorpy:
         print("rotorpy skipped (--no-rotorpy)")
     else:
@@ -170,12 +179,16 @@ def main(argv=None):
         if t_rp is None:
             print(f"rotorpy {msg}")
         else:
+            ratio = t_rp / t_ours
+            ok = ratio >= TARGET_RATIO
+            rc = 0 if ok else 1
             print(f"rotorpy 10 s hover, same vehicle and controller, sim_rate 500 Hz: {t_rp:.3f} s; {msg}")
-            print(f"ratio rotorpy / ours = {t_rp / t_ours:.1f}x (target >= 20x)")
+            print(f"ratio rotorpy / ours = {ratio:.0f}x (target >= {TARGET_RATIO:g}x): {'PASS' if ok else 'FAIL'}")
     rates = bench_batch(veh, (1, 100, 1000), duration=2.0)
     for N, r in rates.items():
         print(f"simulate_batch N = {N:5d}: {r:,.0f} vehicle-steps/s ({r / PLANT_HZ:,.1f} vehicle-seconds/s)")
+    return rc
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

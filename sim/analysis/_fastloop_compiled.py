@@ -21,7 +21,7 @@ from sim.plant import equations, sensor_equations
 
 for _mod, _names in ((equations, ("rotor_wrench", "rigid_body", "deriv", "rk4_step")),
                      (sensor_equations, ("measure_row", "motor_speed")),
-                     (est_eq, ("ekf_linear_step", "highpass_step")),
+                     (est_eq, ("ekf_linear_step", "highpass_step", "height_kf_step")),
                      (laws, ("state_feedback", "integrate_clamped"))):
     for _name in _names:
         register_jitable(getattr(_mod, _name))
@@ -33,6 +33,7 @@ _measure_row = sensor_equations.measure_row
 _motor_speed = sensor_equations.motor_speed
 _ekf_step = est_eq.ekf_linear_step
 _hp_step = est_eq.highpass_step
+_kf_step = est_eq.height_kf_step
 _feedback = laws.state_feedback
 _integrate = laws.integrate_clamped
 
@@ -42,6 +43,7 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
          mot, sat, dead, quant,
          sens_on, rs, gs, p0, spec, noise, mag_bias,
          est_kind, idx, wrap, qd, rd, P0, T, g_ekf, hp, wsrc,
+         zsrc, kf_on, kf_sz2, kf_sa2, kf_bq, kf_P0, acc_noise, acc_sigma, acc_bias, acc_dt,
          ctype, K, u0, ref, xi_max, lqi_rows, Ts,
          rec, rec_pwm, rec_est, keep_meas, rec_meas):
     ns = S.shape[1]
@@ -63,6 +65,8 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
     nu = np.empty(2)
     Se = np.empty(4)
     gyro = np.empty(3)
+    xk = np.empty(3)
+    Pk = np.empty(9)
     for b in range(b0, b1):
         s = S[b]
         lg = lag[b]
@@ -79,6 +83,7 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
         hp_y = 0.0
         hb_u = 0.0
         hb_y = 0.0
+        zd_prev = 0.0
         n_in = nx + 3 if ctype[b] == 1 else nx
         for kc in range(n_ev):
             j = kc * every_ctrl
@@ -123,7 +128,26 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
                 hb_u = baro_z
                 src = wsrc[b]
                 W = hp[3] * hp_y if src == 0 else (hp[3] * hb_y if src == 1 else s[2])
-                xh = (W, gyro[0], gyro[1], zt, xe[0], xe[1])
+                Z = zt
+                if kf_on[b]:
+                    # vertical accelerometer channel: change of the true dZ/dt over the period
+                    ph, th = s[9], s[10]
+                    zd = -np.sin(th) * s[0] + np.sin(ph) * np.cos(th) * s[1] + np.cos(ph) * np.cos(th) * s[2]
+                    acc = 0.0 if kc == 0 else (zd - zd_prev) / acc_dt
+                    zd_prev = zd
+                    a_z = acc + acc_bias[b] + acc_sigma[b] * acc_noise[b, kc]
+                    if kc == 0:
+                        xk[0] = baro_z
+                        xk[1] = 0.0
+                        xk[2] = 0.0
+                        for k in range(9):
+                            Pk[k] = kf_P0[k]
+                    _kf_step(xk, Pk, kf_sz2[b], kf_sa2[b], kf_bq, T, baro_z, a_z)
+                    if src == 3:
+                        W = xk[1]
+                    if zsrc[b] == 1:
+                        Z = xk[0]
+                xh = (W, gyro[0], gyro[1], Z, xe[0], xe[1])
                 for a in range(6):
                     v = xh[a] - ref[b, a]
                     e[a] = v if np.isfinite(v) else 0.0
@@ -131,7 +155,7 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
                 re[0] = xe[0]
                 re[1] = xe[1]
                 re[2] = W
-                re[3] = zt
+                re[3] = Z
             # ---------------------------------------------------------------- controller, motors
             if ctype[b] == 1:
                 for a in range(3):

@@ -43,7 +43,6 @@ from sim.estimation.ekf import VARIANTS, AttitudeEKF, HeightKF, HighPassVelocity
 from sim.plant.model import MotorOptions, hover_trim, motor_command
 from sim.plant.params import Vehicle
 from sim.plant.sensors import ACCEL_MODELS, ROTOR_DRAG_NS_M, SensorOptions, barometric_pressure, with_rotor_drag
-from sim.plant.simulate import simulate_batch
 from sim.protocols import Controller, Estimator, Sensor
 
 __all__ = ["DEFAULTS", "X0_TEST1", "X0_TEST2", "X_REF6", "IDX6", "PLANT_RATE", "merge_settings",
@@ -137,6 +136,9 @@ class TrueStateChannel:
     implements :class:`sim.protocols.Sensor`.
     """
 
+    #: compiled by :mod:`sim.analysis.fastloop` (its own class only, not subclasses)
+    KERNEL = "true_state"
+
     def reset(self, n: int | None = None) -> None:
         """Nothing to reset (no noise, no memory)."""
 
@@ -164,6 +166,9 @@ class VerticalAccelChannel:
     bias : float or (N,)
         Constant bias [m/s^2].
     """
+
+    #: compiled by :mod:`sim.analysis.fastloop` (its own class only, not subclasses)
+    KERNEL = "vertical_accel"
 
     def __init__(self, sigma, seeds: Sequence, dt: float, bias=0.0):
         self.sigma = np.asarray(sigma, float)
@@ -248,6 +253,9 @@ class RealisticEstimator:
         EKF with all four rows of Y (see :class:`sim.estimation.ekf.AttitudeEKF`).
     """
 
+    #: compiled by :mod:`sim.analysis.fastloop` (its own class only, not subclasses)
+    KERNEL = "realistic_estimator"
+
     def __init__(self, dt: float, Qd, Rd, *, w_source, z_source, g: float = 9.81, ekf_model: str = "linear",
                  estimate_bias: bool = False, hp_tau: float = 0.005, hp_method: str = "tustin",
                  height_sigma_z=None, height_sigma_a=None, accel_bias_rw: float = 1e-3, full_rows: bool = False):
@@ -327,6 +335,9 @@ class ClosedLoop:
         After a run: ``t`` (K,) [s], ``phi``, ``theta`` [rad], ``W`` [m/s], ``Z`` [m] (N, K) estimates
         used, ``pwm`` (N, K, n_rotors) [us] (see :meth:`history`).
     """
+
+    #: compiled by :mod:`sim.analysis.fastloop` (its own class only, not subclasses)
+    KERNEL = "closed_loop"
 
     def __init__(self, estimator: Estimator, controller: Controller, sensors: Sequence[Sensor] = (), x_ref=X_REF6):
         for part, proto, what in ((estimator, Estimator, "estimator"), (controller, Controller, "controller"),
@@ -414,6 +425,9 @@ class EstimatedStateController(ClosedLoop):
     x_ref : (6,)
         Reference [W, P, Q, Z, phi, theta] [m/s, rad/s, rad/s, m, rad, rad].
     """
+
+    #: compiled by :mod:`sim.analysis.fastloop` (its own class only, not subclasses)
+    KERNEL = "closed_loop"
 
     def __init__(self, K, u0, dt: float, Qd, Rd, *, w_source, z_source, g: float = 9.81,
                  ekf_model: str = "linear", estimate_bias: bool = False, hp_tau: float = 0.005,

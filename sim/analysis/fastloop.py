@@ -2,14 +2,17 @@
 
 :func:`simulate_batch` takes the arguments of :func:`sim.plant.simulate.simulate_batch` and flies the
 batch in the compiled kernel of :mod:`sim.analysis._fastloop_compiled` when every part of the loop is
-one it knows:
+one it knows (each such part declares itself with a class attribute ``KERNEL``, see :func:`kind`, so
+this module imports none of their classes):
 
 - the controller is :class:`sim.control.lqr.LQRController` on the true state (fixed reference), or a
-  :class:`sim.analysis.closedloop.ClosedLoop` of :class:`~sim.analysis.closedloop.TrueStateChannel`,
-  a :class:`~sim.analysis.closedloop.RealisticEstimator` with the linear EKF (no bias states), W from
-  the high-pass of the true or barometric Z or the true W, the true Z, and a
-  :class:`~sim.control.controllers.StateFeedbackLQR`, :class:`~sim.control.controllers.IntegralLQR`
-  or a :class:`~sim.control.controllers.RowSplitController` of them;
+  :class:`sim.analysis.closedloop.ClosedLoop` of :class:`~sim.analysis.closedloop.TrueStateChannel`
+  (and the :class:`~sim.analysis.closedloop.VerticalAccelChannel` of the height filter), a
+  :class:`~sim.analysis.closedloop.RealisticEstimator` with the linear EKF (no bias states), W from
+  the high-pass of the true or barometric Z, the true W or the height filter, Z true or from the
+  height filter, and a :class:`~sim.control.controllers.StateFeedbackLQR`,
+  :class:`~sim.control.controllers.IntegralLQR` or a
+  :class:`~sim.control.controllers.RowSplitController` of them;
 - sensors sampled at the control rate (or no sensors), one motor-chain setting for all rows, no
   impulses, a run length that is a whole number of control periods.
 
@@ -31,16 +34,28 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from sim.analysis.closedloop import ClosedLoop, RealisticEstimator, TrueStateChannel
-from sim.control.controllers import LQI_ROWS, IntegralLQR, RowSplitController, StateFeedbackLQR
-from sim.control.lqr import LQRController
+from sim.control.controllers import LQI_ROWS
 from sim.plant import kernel
 from sim.plant.simulate import Batch, batch_result, prepare_batch, run_batch
 
-__all__ = ["simulate_batch", "compiled_spec", "fly", "available", "warm_up"]
+__all__ = ["simulate_batch", "compiled_spec", "fly", "available", "warm_up", "kind"]
 
 _STATE: dict = {}
-_W_SOURCES = {"ideal_z": 0, "baro": 1, "ideal": 2}
+
+
+def kind(obj) -> str | None:
+    """The part of the loop ``obj`` is, as its class declares it (``KERNEL = "..."``, e.g. 'lqi'), or None.
+
+    Only the class's own declaration counts: a subclass (which may change the behaviour) is not compiled
+    unless it declares itself too.
+
+    Parameters
+    ----------
+    obj : object
+        A controller, estimator or sensor channel.
+    """
+    return type(obj).__dict__.get("KERNEL")
+_W_SOURCES = {"ideal_z": 0, "baro": 1, "ideal": 2, "estimator": 3}
 
 
 def _compile():
@@ -78,11 +93,11 @@ def warm_up() -> str:
 def _gains(ctrl, rows: np.ndarray, spec: dict) -> bool:
     """Write the gains of ``ctrl`` for ``rows`` into ``spec``; False when it is not a known law."""
     n = spec["K"].shape[1]
-    if type(ctrl) is StateFeedbackLQR:
+    if kind(ctrl) == "state_feedback":
         K = np.asarray(ctrl.K, float)
         spec["K"][rows, :, :K.shape[1]] = K
         spec["ctype"][rows] = 0
-    elif type(ctrl) is IntegralLQR:
+    elif kind(ctrl) == "lqi":
         K = np.hstack([ctrl.Kx, ctrl.Ki])
         spec["K"][rows, :, :K.shape[1]] = K
         spec["ctype"][rows] = 1
@@ -98,13 +113,16 @@ def _gains(ctrl, rows: np.ndarray, spec: dict) -> bool:
     return True
 
 
-def _realistic_spec(loop: ClosedLoop, batch: Batch, spec: dict) -> bool:
+def _realistic_spec(loop, batch: Batch, spec: dict) -> bool:
     est = loop.estimator
-    if type(est) is not RealisticEstimator or est.kf is not None or est.ekf_model != "linear" or est.estimate_bias:
+    if kind(est) != "realistic_estimator" or est.ekf_model != "linear" or est.estimate_bias:
         return False
-    if len(loop.sensors) != 1 or type(loop.sensors[0]) is not TrueStateChannel or callable(loop.x_ref):
+    kinds = [kind(c) for c in loop.sensors]
+    if kinds not in (["true_state"], ["true_state", "vertical_accel"]) or callable(loop.x_ref):
         return False
-    if batch.suite is None or np.any(est.z_source != "ideal") or not set(est.w_source) <= set(_W_SOURCES):
+    if batch.suite is None or not set(est.z_source) <= {"ideal", "estimator"} or not set(est.w_source) <= set(_W_SOURCES):
+        return False
+    if (est.kf is not None) != (len(kinds) == 2):
         return False
     ekf, hp = est.ekf, est.hp_true
     if np.any(ekf.x != 0.0) or (hp.b0, hp.b1, hp.a1, hp.sign) != (est.hp_baro.b0, est.hp_baro.b1, est.hp_baro.a1,
@@ -116,16 +134,27 @@ def _realistic_spec(loop: ClosedLoop, batch: Batch, spec: dict) -> bool:
                 P0=np.ascontiguousarray(ekf.P.reshape(N, 4)), T=float(ekf.dt), g_ekf=np.full(N, float(ekf.g)),
                 hp=np.array([hp.b0, hp.b1, hp.a1, hp.sign]),
                 wsrc=np.array([_W_SOURCES[w] for w in est.w_source], np.int64),
+                zsrc=np.array([z == "estimator" for z in est.z_source], np.int64),
                 ref=np.tile(np.asarray(loop.reference(0.0), float), (N, 1)))
+    if est.kf is not None:
+        kf, ch = est.kf, loop.sensors[1]
+        if kf._z0 is not None or ch.dt != float(ekf.dt) or kf.dt != float(ekf.dt):
+            return False
+        n_ev = batch.n_steps // batch.every_ctrl + 1
+        spec.update(kf_on=(spec["wsrc"] == 3) | (spec["zsrc"] == 1), kf_sz2=kf.sigma_z ** 2, kf_sa2=kf.sigma_a ** 2,
+                    kf_bq=float(kf.bias_q), kf_P0=np.diag(kf._P0).ravel().copy(),
+                    acc_noise=np.array([r.standard_normal(n_ev) for r in ch.rngs]).reshape(N, n_ev),
+                    acc_sigma=np.broadcast_to(ch.sigma, (N,)).copy(), acc_bias=np.broadcast_to(ch.bias, (N,)).copy(),
+                    acc_dt=float(ch.dt))
     ctrl = loop.controller
-    parts = ctrl.parts if type(ctrl) is RowSplitController else [(slice(0, N), ctrl)]
+    parts = ctrl.parts if kind(ctrl) == "row_split" else [(slice(0, N), ctrl)]
     for rows, c in parts:
         if not _gains(c, np.arange(N)[rows], spec):
             return False
     return bool(np.all(spec["ctype"] >= 0))
 
 
-def _lqr_spec(ctrl: LQRController, batch: Batch, spec: dict) -> bool:
+def _lqr_spec(ctrl, batch: Batch, spec: dict) -> bool:
     if callable(ctrl.x_ref):
         return False
     N = batch.stack.n
@@ -143,7 +172,13 @@ def _lqr_spec(ctrl: LQRController, batch: Batch, spec: dict) -> bool:
 
 
 def compiled_spec(batch: Batch) -> dict | None:
-    """The kernel's per-row arrays for ``batch``, or None when some part of its loop is not compilable."""
+    """The kernel's per-row arrays for ``batch``, or None when some part of its loop is not compilable.
+
+    Parameters
+    ----------
+    batch : sim.plant.simulate.Batch
+        A prepared run (:func:`sim.plant.simulate.prepare_batch`).
+    """
     if batch.engine == "numpy" or batch.impulses or len(set(batch.mlist)) != 1:
         return None
     if batch.suite is not None and batch.every_sens != batch.every_ctrl:
@@ -154,11 +189,14 @@ def compiled_spec(batch: Batch) -> dict | None:
     spec = {"K": np.zeros((N, n, 9)), "ctype": np.full(N, -1, np.int64), "u0": np.zeros((N, n)),
             "xi_max": np.zeros((N, 3)), "est_kind": np.zeros(N, np.int64), "qd": np.ones((N, 2)),
             "rd": np.ones((N, 2)), "P0": np.zeros((N, 4)), "T": 1.0, "g_ekf": np.zeros(N),
-            "hp": np.array([0.0, 0.0, 0.0, 1.0]), "wsrc": np.zeros(N, np.int64)}
+            "hp": np.array([0.0, 0.0, 0.0, 1.0]), "wsrc": np.zeros(N, np.int64), "zsrc": np.zeros(N, np.int64),
+            "kf_on": np.zeros(N, bool), "kf_sz2": np.ones(N), "kf_sa2": np.ones(N), "kf_bq": 0.0,
+            "kf_P0": np.eye(3).ravel(), "acc_noise": np.zeros((N, 1)), "acc_sigma": np.zeros(N),
+            "acc_bias": np.zeros(N), "acc_dt": 1.0}
     c = batch.controller
-    if type(c) is LQRController:
+    if kind(c) == "true_state_lqr":
         ok = _lqr_spec(c, batch, spec)
-    elif type(c) is ClosedLoop:
+    elif kind(c) == "closed_loop":
         ok = _realistic_spec(c, batch, spec)
     else:
         ok = False
@@ -188,11 +226,22 @@ def _motor_table(stack) -> np.ndarray:
 def fly(batch: Batch, spec: dict, *, keep_meas: bool = True, threads: int | None = None):
     """Run ``batch`` in the compiled kernel with the arrays of :func:`compiled_spec`.
 
+    Parameters
+    ----------
+    batch : sim.plant.simulate.Batch
+        A prepared run.
+    spec : dict
+        From :func:`compiled_spec` (gains [us per state unit], trims [us], filter constants).
+    keep_meas : bool
+        Record the sensor samples.
+    threads : int, optional
+        Threads flying slices of rows (default ``$ALIV3_THREADS`` or 1).
+
     Returns
     -------
     (SimResult, dict or None)
-        The simulation and, for a :class:`ClosedLoop`, its estimate history (also stored in the loop,
-        see :meth:`ClosedLoop.history`).
+        The simulation and, for a closed loop with an estimator, its estimate history (also stored in the
+        loop, see :meth:`sim.analysis.closedloop.ClosedLoop.history`).
     """
     kern = _kernel()
     if kern is None:
@@ -227,7 +276,10 @@ def fly(batch: Batch, spec: dict, *, keep_meas: bool = True, threads: int | None
             bool(m0.saturation), bool(m0.dead_zone), bool(m0.quantizer), sens_on, rs, np.ascontiguousarray(gs),
             np.ascontiguousarray(p0, float), np.ascontiguousarray(spec_rows), noise, mag_bias,
             spec["est_kind"], spec["idx"], spec["wrap"], spec["qd"], spec["rd"], spec["P0"], float(spec["T"]),
-            spec["g_ekf"], spec["hp"], spec["wsrc"], spec["ctype"], np.ascontiguousarray(spec["K"]),
+            spec["g_ekf"], spec["hp"], spec["wsrc"], spec["zsrc"], np.asarray(spec["kf_on"], bool),
+            np.ascontiguousarray(spec["kf_sz2"], float), np.ascontiguousarray(spec["kf_sa2"], float), float(spec["kf_bq"]),
+            spec["kf_P0"], np.ascontiguousarray(spec["acc_noise"], float), spec["acc_sigma"], spec["acc_bias"],
+            float(spec["acc_dt"]), spec["ctype"], np.ascontiguousarray(spec["K"]),
             np.ascontiguousarray(spec["u0"]), np.ascontiguousarray(spec["ref"], float), spec["xi_max"],
             np.asarray(LQI_ROWS, np.int64), float(spec["Ts"]), rec, rec_pwm, rec_est, keep, rec_meas)
     k = max(1, min(int(threads or os.environ.get("ALIV3_THREADS") or 1), N))
@@ -261,6 +313,8 @@ def simulate_batch(vehicles, x0, duration, controller=None, *, keep_meas: bool =
 
     Parameters
     ----------
+    vehicles, x0, duration, controller
+        As in :func:`sim.plant.simulate.simulate_batch` (x0 SI, duration [s]).
     keep_meas : bool
         Record the sensor samples (``SimResult.meas``); False saves memory in large batches (compiled
         path only; the event loop always records them).
@@ -287,5 +341,6 @@ def _tiny_run(kern) -> None:
          np.full(1, 1, np.int64), np.zeros((1, 1, 7)), True, True, True, True, z3, z1 + 9.81, z1 + 1e5, z1,
          np.zeros((1, 2, 13)), np.zeros(3), i1 + 1, np.arange(6, dtype=np.int64), np.zeros(6, bool),
          np.ones((1, 2)), np.ones((1, 2)), np.zeros((1, 4)), 0.02, z1 + 9.81, np.array([0.0, 0.0, 0.0, 1.0]),
-         i1, i1, np.zeros((1, 1, 9)), np.zeros((1, 1)), np.zeros((1, 6)), z3, np.arange(3, 6, dtype=np.int64), 0.02,
+         i1, i1, np.zeros(1, bool), z1 + 1.0, z1 + 1.0, 0.0, np.eye(3).ravel(), np.zeros((1, 2)), z1, z1, 0.02,
+         i1, np.zeros((1, 1, 9)), np.zeros((1, 1)), np.zeros((1, 6)), z3, np.arange(3, 6, dtype=np.int64), 0.02,
          np.zeros((1, 2, 13)), np.zeros((1, 2, 1)), np.zeros((1, 2, 4)), True, np.zeros((1, 2, 14)))

@@ -121,6 +121,9 @@ class StateFeedbackLQR:
         Trim PWM [us] (of the design vehicle).
     """
 
+    #: compiled by :mod:`sim.analysis.fastloop` (its own class only, not subclasses)
+    KERNEL = "state_feedback"
+
     def __init__(self, K, u0):
         self.K = np.asarray(K, float)
         self.u0 = np.asarray(u0, float)
@@ -155,6 +158,9 @@ class IntegralLQR:
     xi_max : (3,)
         Clamp of the integrals [m s, rad s, rad s].
     """
+
+    #: compiled by :mod:`sim.analysis.fastloop` (its own class only, not subclasses)
+    KERNEL = "lqi"
 
     def __init__(self, Kx, Ki, u0, Ts: float, xi_max):
         self.Kx, self.Ki = np.asarray(Kx, float), np.asarray(Ki, float)
@@ -197,6 +203,9 @@ class RowSplitController:
     parts : sequence of (index array or slice, Controller)
         Disjoint row sets covering all N rows.
     """
+
+    #: compiled by :mod:`sim.analysis.fastloop` (its own class only, not subclasses)
+    KERNEL = "row_split"
 
     def __init__(self, parts):
         self.parts = [(p if isinstance(p, slice) else np.asarray(p, int), c) for p, c in parts]

@@ -12,8 +12,17 @@ __all__ = ["state_feedback", "feedback_rows", "integrate_clamped"]
 
 
 def feedback_rows(e, K, u0):
-    """:func:`state_feedback` on numpy rows: PWM (N, n_out) [us] for errors ``e`` (N, n_in), gains K
-    (n_out, n_in) or one per row (N, n_out, n_in), trims u0 (n_out,) or (N, n_out)."""
+    """:func:`state_feedback` on numpy rows: PWM (N, n_out) [us].
+
+    Parameters
+    ----------
+    e : array (N, n_in)
+        Errors from the reference (state units).
+    K : array (n_out, n_in) or (N, n_out, n_in)
+        Gain [us per state unit], shared or one per row.
+    u0 : array (n_out,) or (N, n_out)
+        Trim [us].
+    """
     u0 = np.asarray(u0, float)
     K = np.asarray(K, float)
     Kr = np.transpose(K, (1, 2, 0)) if K.ndim == 3 else K
@@ -33,7 +42,10 @@ def state_feedback(e, K, u0, n_out, n_in, out):
         Gain [us per state unit].
     u0 : array (n_out[, N])
         Trim [us].
+    n_out, n_in : int
+        Outputs (rotors) and inputs (error entries).
     out : array (n_out[, N])
+        Written: PWM [us].
     """
     for i in range(n_out):
         acc = K[i, 0] * e[0]
@@ -43,7 +55,23 @@ def state_feedback(e, K, u0, n_out, n_in, out):
 
 
 def integrate_clamped(xi, e, rows, Ts, xi_max, n):
-    """xi[k] = clip(xi[k] + Ts e[rows[k]], -xi_max[k], xi_max[k]) for k < n, in place (anti-windup)."""
+    """xi[k] = clip(xi[k] + Ts e[rows[k]], -xi_max[k], xi_max[k]) for k < n, in place (anti-windup).
+
+    Parameters
+    ----------
+    xi : array (n[, N])
+        Integrals [state unit s], updated.
+    e : array (>= max(rows) + 1[, N])
+        Errors (state units).
+    rows : sequence of int
+        Entries of ``e`` integrated.
+    Ts : float
+        Controller period [s].
+    xi_max : array (n,)
+        Clamps [state unit s].
+    n : int
+        Number of integrals.
+    """
     for k in range(n):
         lim = xi_max[k]
         xi[k] = np.minimum(np.maximum(xi[k] + Ts * e[rows[k]], -lim), lim)

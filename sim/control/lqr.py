@@ -505,6 +505,9 @@ class LQRController:
         Reference (default the hover point, Z = -1 m).
     """
 
+    #: compiled by :mod:`sim.analysis.fastloop` (its own class only, not subclasses)
+    KERNEL = "true_state_lqr"
+
     def __init__(self, K, u0, states: Sequence[int] | None = None, x_ref=None):
         self.K = np.asarray(K, float)
         self.u0 = np.asarray(u0, float)

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.estimation.equations import ekf_linear_step, highpass_step
+from sim.estimation.equations import ekf_linear_step, height_kf_step, highpass_step
 
 __all__ = ["THESIS_QK", "THESIS_RK_PRINTED", "HP_TAU", "EKFTuning", "attitude_tuning", "AttitudeEKF",
            "HighPassVelocity", "HeightKF", "steady_state_covariance", "VARIANTS"]
@@ -548,21 +548,12 @@ class HeightKF:
         if not self.started:
             self.x[:, 0] = z
             self.started = True
-        T, A, G = self.dt, self.A, self.G
-        x = self.x
-        ab = a - x[:, 2]
-        xm = np.empty_like(x)
-        xm[:, 0] = x[:, 0] + T * x[:, 1] + 0.5 * T * T * ab
-        xm[:, 1] = x[:, 1] + T * ab
-        xm[:, 2] = x[:, 2]
-        Q = np.outer(G, G)[None] * self.sigma_a[:, None, None] ** 2
-        Q[:, 2, 2] += self.bias_q
-        Pm = A @ self.P @ A.T + Q
-        S = Pm[:, 0, 0] + self.sigma_z ** 2
-        K = Pm[:, :, 0] / S[:, None]
-        nu = z - xm[:, 0]
-        self.x = xm + K * nu[:, None]
-        P = Pm - K[:, :, None] * Pm[:, 0, :][:, None, :]
-        self.P = 0.5 * (P + np.swapaxes(P, 1, 2))
+        N = self.n
+        x = np.array(self.x.T)                          # (3, N)
+        P = self.P.reshape(N, 9).T.copy()               # (9, N)
+        nu, S = height_kf_step(x, P, self.sigma_z ** 2, self.sigma_a ** 2, self.bias_q, self.dt,
+                               np.broadcast_to(z, (N,)), np.broadcast_to(a, (N,)))
+        self.x = np.ascontiguousarray(x.T)
+        self.P = np.ascontiguousarray(P.T).reshape(N, 3, 3)
         self.innovation, self.S = nu, S
         return self.x[:, 0].copy(), self.x[:, 1].copy()

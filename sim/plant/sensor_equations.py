@@ -65,6 +65,19 @@ def motor_speed(u, lo, hi, dz, q, slope, icpt, volt, saturation, dead_zone, quan
     Saturation to [lo, hi], dead zone (below ``dz`` us the rotor does not turn), quantiser (round half
     up to a multiple of ``q`` us when q > 0), RPM/V line ``volt (slope u + icpt)`` clipped at 0.
     Scalars only (the numpy form is :func:`sim.plant.model.motor_command`).
+
+    Parameters
+    ----------
+    u : float
+        PWM command [us].
+    lo, hi, dz, q : float
+        PWM limits, dead zone and quantisation step [us].
+    slope, icpt : float
+        RPM/V line: speed per volt [rad/s/(V us)] and intercept [rad/s/V].
+    volt : float
+        Battery voltage [V].
+    saturation, dead_zone, quantizer : bool
+        Which elements of the chain act.
     """
     if saturation:
         u = min(max(u, lo), hi)

@@ -216,7 +216,37 @@ def simulate_batch(vehicles: Vehicle | Sequence[Vehicle], x0, duration: float | 
 class Batch:
     """Everything :func:`simulate_batch` prepared for a run (validated arguments, the stacked vehicles,
     seeds, the sensor suite with its noise drawn, initial speeds); run it with :func:`run_batch` or a
-    compiled loop (:mod:`sim.analysis.fastloop`)."""
+    compiled loop (:mod:`sim.analysis.fastloop`).
+
+    Attributes
+    ----------
+    stack, vehicles : VehicleStack, list of Vehicle
+        The N vehicles.
+    x0, omega0 : ndarray (N, 12), (N, n_rotors)
+        Initial states (SI) and rotor speeds [rad/s].
+    controller : callable
+        ``controller(t, meas, x)`` (reset for N vehicles).
+    suite : SensorSuite or None
+        Sensors with their noise drawn (None: unmeasured).
+    mlist, lags : list
+        Motor options and motor-lag switch per vehicle.
+    impulses : list
+        (time [s], dx (N, 12)) state jumps.
+    n_row : list of int
+        Plant steps of each vehicle.
+    dt : float
+        Plant step [s].
+    every_ctrl, every_sens, every_rec : int
+        Control, sensor and recording intervals [plant steps].
+    engine : str
+        'auto', 'numba' or 'numpy'.
+    seeds : list
+        One seed per vehicle.
+    rates : tuple
+        (plant, control, sensor) rates [Hz].
+    motors, sensors : MotorOptions (or sequence), SensorOptions
+        As given.
+    """
 
     stack: object
     vehicles: list
@@ -248,7 +278,13 @@ def prepare_batch(vehicles, x0, duration, controller=None, *, pwm=None, plant_ra
                   motors=MotorOptions(), sensors: SensorOptions = SensorOptions(), seed=0,
                   record_rate: float | None = None, omega0=None, impulses: Sequence = (),
                   engine: str = "auto", measure: bool = True) -> Batch:
-    """Validate the arguments of :func:`simulate_batch` and prepare its run (resets the controller)."""
+    """Validate the arguments of :func:`simulate_batch` and prepare its run (resets the controller).
+
+    Parameters
+    ----------
+    vehicles, x0, duration, controller, pwm, plant_rate, control_rate, sensor_rate, motors, sensors, seed, record_rate, omega0, impulses, engine, measure
+        As in :func:`simulate_batch` (x0 SI, duration [s], rates [Hz], pwm [us], omega0 [rad/s]).
+    """
     x0 = np.atleast_2d(np.asarray(x0, dtype=float))
     if x0.shape[1] != 12:
         raise ValueError("x0 must have 12 states")
@@ -308,7 +344,13 @@ def prepare_batch(vehicles, x0, duration, controller=None, *, pwm=None, plant_ra
 
 
 def run_batch(batch: Batch) -> SimResult:
-    """Fly a prepared batch with the event loop of this module (any controller)."""
+    """Fly a prepared batch with the event loop of this module (any controller).
+
+    Parameters
+    ----------
+    batch : Batch
+        From :func:`prepare_batch`.
+    """
     t_rec, rec_x, rec_pwm, t_meas, meas_rec = _run(
         batch.stack, batch.x0, batch.omega0, batch.controller, batch.suite, batch.mlist, batch.lags,
         batch.impulses, batch.n_row, batch.dt, batch.every_ctrl, batch.every_sens, batch.every_rec, batch.engine)
@@ -318,7 +360,25 @@ def run_batch(batch: Batch) -> SimResult:
 
 
 def batch_result(batch: Batch, t_rec, rec_x, rec_pwm, t_meas, meas: dict, engine: str) -> SimResult:
-    """The :class:`SimResult` of a run of ``batch``: records (N, K, 12 + n_rotors), PWM (N, K, n_rotors)."""
+    """The :class:`SimResult` of a run of ``batch``.
+
+    Parameters
+    ----------
+    batch : Batch
+        The run.
+    t_rec : ndarray (K,)
+        Recorded times [s].
+    rec_x : ndarray (N, K, 12 + n_rotors)
+        States (SI) then rotor speeds [rad/s].
+    rec_pwm : ndarray (N, K, n_rotors)
+        PWM held [us].
+    t_meas : ndarray (M,)
+        Sensor sample times [s].
+    meas : dict
+        ``{name: (N, M, ...)}`` sensor samples.
+    engine : str
+        What flew it ('numba', 'numpy', 'numba-loop').
+    """
     plant_rate, control_rate, sensor_rate = batch.rates
     lags = batch.lags
     info = dict(plant_rate=plant_rate, control_rate=control_rate, sensor_rate=sensor_rate,

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from sim.analysis import closedloop as cl
 from sim.analysis import fastloop
@@ -77,6 +76,22 @@ def test_realistic_loop_lqr_and_lqi_match_the_event_loop(veh):
 
 
 @needs_numba
+def test_height_filter_rows_match(veh):
+    """Rows with W and Z from the height filter (barometer + vertical accelerometer channel) beside rows without."""
+    s = _settings()
+    d = design_realistic(veh, s["Q_lqr"], s["R_lqr"])
+    rows = [{"variant": "consistent", "w": w, "z": z}
+            for w, z in [("estimator", "estimator"), ("ideal_z", "ideal"), ("estimator", "ideal"), ("baro", "estimator")]]
+    fast, est_f = _fly([veh] * 4, d, rows, s, "auto")
+    ref, est_r = _fly([veh] * 4, d, rows, s, "numpy")
+    assert fast.info["engine"] == "numba-loop"
+    _same(fast, ref)
+    for k in ("W", "Z", "phi"):
+        _close(est_f[k], est_r[k], k)
+    assert np.abs(est_f["Z"][0] - fast.x[0, :, 8]).max() > 1e-4      # the filter's Z, not the true one
+
+
+@needs_numba
 def test_motor_lag_and_quantizer_off_rows_match(veh):
     s = _settings(motor_lag=True, quantizer=False)
     d = design_realistic(veh, s["Q_lqr"], s["R_lqr"])
@@ -127,16 +142,16 @@ def test_threads_give_the_same_rows(veh):
 
 
 def test_loops_it_does_not_know_run_the_event_loop(veh):
-    """Impulses, a HeightKF row, a time-varying reference: the event loop flies them (no error)."""
+    """Impulses, the nonlinear EKF: the event loop flies them (no error)."""
     ctrl = _lqr6(veh)
     x0 = hover_trim(veh).x
     dx = np.zeros(12)
     dx[9] = 0.05
     r = fastloop.simulate_batch(veh, x0, 1.0, ctrl, seed=[1], impulses=[(0.5, dx)])
     assert r.info["engine"] in ("numba", "numpy")
-    s = _settings(height="estimator")
+    s = _settings(ekf_model="nonlinear")
     d = design_realistic(veh, s["Q_lqr"], s["R_lqr"])
-    sim, _ = _fly([veh], d, [{"variant": "consistent", "w": "estimator", "z": "estimator"}], s, "auto")
+    sim, _ = _fly([veh], d, [{"variant": "consistent", "w": "ideal_z", "z": "ideal"}], s, "auto")
     assert sim.info["engine"] in ("numba", "numpy")
 
 
