@@ -43,6 +43,7 @@ from sim.estimation.ekf import VARIANTS, AttitudeEKF, HeightKF, HighPassVelocity
 from sim.plant.model import MotorOptions, hover_trim, motor_command
 from sim.plant.params import Vehicle
 from sim.plant.sensors import ACCEL_MODELS, ROTOR_DRAG_NS_M, SensorOptions, barometric_pressure, with_rotor_drag
+from sim.plant.simulate import per_vehicle
 from sim.protocols import Controller, Estimator, Sensor
 
 __all__ = ["DEFAULTS", "X0_TEST1", "X0_TEST2", "X_REF6", "IDX6", "PLANT_RATE", "merge_settings",
@@ -529,13 +530,15 @@ def _initial_speeds(vehicles: Sequence[Vehicle], u0, motors: MotorOptions, desig
     design trim PWM ``u0`` [us] through its own motor chain (its rotors' torque-to-thrust ratios or lever
     arms differ, so a layout without independent yaw has no level trim); None when no vehicle is such
     (the simulator's default, the trim)."""
-    scaled = [v.rotor_thrust_scale is not None or v.rotor_torque_scale is not None
-              or not np.array_equal(v.rotor_positions, design_vehicle.rotor_positions) for v in vehicles]
-    if not any(scaled):
+    def scaled(v):
+        return (v.rotor_thrust_scale is not None or v.rotor_torque_scale is not None
+                or not np.array_equal(v.rotor_positions, design_vehicle.rotor_positions))
+
+    if not any(per_vehicle(vehicles, scaled)):
         return None
     static = MotorOptions(saturation=motors.saturation, dead_zone=motors.dead_zone, quantizer=motors.quantizer, lag=False)
-    return np.array([motor_command(np.asarray(u0, float), v, static) if s else hover_trim(v).omega
-                     for v, s in zip(vehicles, scaled)])
+    return np.array(per_vehicle(vehicles, lambda v: motor_command(np.asarray(u0, float), v, static) if scaled(v)
+                                else hover_trim(v).omega))
 
 
 def run_loops(vehicles: Sequence[Vehicle], design: dict, x0_6, duration: float, seeds: Sequence,

@@ -210,11 +210,10 @@ def compiled_spec(batch: Batch) -> dict | None:
 def _noise(batch: Batch, n_ev: int) -> np.ndarray:
     """(N, n_ev, 13) [gyro noise, gyro bias, accel, mag (3 each), baro] of the sensor suite (zeros if ideal)."""
     N = batch.stack.n
-    nz = batch.suite.noise if batch.suite is not None else None
-    if nz is None:
+    rows = batch.suite.noise_rows if batch.suite is not None else None
+    if rows is None:
         return np.zeros((N, n_ev if batch.suite is not None else 1, 13))
-    parts = [nz["gyro"], nz["gyro_bias"], nz["accel"], nz["mag"], nz["baro"][:, :, None]]
-    return np.ascontiguousarray(np.transpose(np.concatenate(parts, axis=2), (1, 0, 2)))
+    return rows
 
 
 def _motor_table(stack) -> np.ndarray:

@@ -37,6 +37,10 @@ __all__ = ["SensorOptions", "SensorSuite", "measure", "sensor_streams", "baromet
            "barometric_altitude", "with_rotor_drag", "STREAMS", "ACCEL_MODELS", "ROTOR_DRAG_NS_M"]
 
 STREAMS = ("gyro", "gyro_bias", "accel", "mag", "baro")
+#: columns of :attr:`SensorSuite.noise_rows`: gyro noise, gyro bias, accelerometer, compass (3 each), barometer
+NOISE_COLUMNS = ("gyro_x", "gyro_y", "gyro_z", "gyro_bias_x", "gyro_bias_y", "gyro_bias_z", "accel_x", "accel_y",
+                 "accel_z", "mag_x", "mag_y", "mag_z", "baro")
+NOISE_COLUMNS_OF = {"gyro": slice(0, 3), "gyro_bias": slice(3, 6), "accel": slice(6, 9), "mag": slice(9, 12), "baro": 12}
 ACCEL_MODELS = ("thesis", "specific_force")
 #: ASSUMED linear rotor drag of the whole vehicle in body x/y [N s/m] (not identified; no bench test of
 #: the thesis measures it). Order of magnitude from the rotor-drag model F = -k_d,rotor omega v_perp per
@@ -189,7 +193,9 @@ class SensorSuite:
     """All sensors of N vehicles, sampled ``n_samples`` times at ``rate`` Hz.
 
     The noise of the whole run is drawn at construction (one call per vehicle and stream), so a
-    batch of N vehicles costs no more Python calls per sample than one vehicle.
+    batch of N vehicles costs no more Python calls per sample than one vehicle. It is stored per
+    vehicle in ``noise_rows`` (N, n_samples, 13) (columns :data:`NOISE_COLUMNS`, the layout the
+    compiled loop reads); ``noise`` holds (n_samples, N, ...) views of it by sensor.
 
     Parameters
     ----------
@@ -212,12 +218,13 @@ class SensorSuite:
         self.p0 = np.array([v.sea_level_pressure for v in vs])        # (N,)
         K, N = int(n_samples), self.n
         self.noise = None
+        self.noise_rows = None
         if not options.ideal:
             if len(seeds) != N:
                 raise ValueError(f"need one seed per vehicle ({N}), got {len(seeds)}")
-            out = {k: np.empty((K, N, 3)) for k in ("gyro", "accel", "mag")}
-            out["baro"] = np.empty((K, N))
-            bias = np.empty((K, N, 3))
+            rows = np.empty((N, K, len(NOISE_COLUMNS)))     # one contiguous block per vehicle
+            out = {k: np.swapaxes(rows[:, :, c], 0, 1) for k, c in NOISE_COLUMNS_OF.items()}
+            bias = out["gyro_bias"]
             dt = 1.0 / self.rate
             b0 = np.broadcast_to(np.asarray(options.gyro_bias0, float), (3,))
             # rows with the same vehicle and the same seed state draw the same noise (the Monte
@@ -229,8 +236,7 @@ class SensorSuite:
                 if j is not None:
                     if isinstance(sd, np.random.SeedSequence):
                         sd.spawn(len(STREAMS))       # advanced as if drawn (as sensor_streams does)
-                    for arr in (out["gyro"], out["accel"], out["mag"], out["baro"], bias):
-                        arr[:, i] = arr[:, j]
+                    rows[i] = rows[j]
                     continue
                 done[key] = i
                 rng = sensor_streams(sd)
@@ -246,8 +252,8 @@ class SensorSuite:
                     bias[:, i] = b0 + np.cumsum(steps, axis=0)
                 else:
                     bias[:, i] = b0
-            out["gyro_bias"] = bias
             self.noise = out
+            self.noise_rows = rows
         self.mag_bias = np.asarray(options.mag_bias, float)
         am = options.accel_model
         if isinstance(am, str):

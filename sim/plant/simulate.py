@@ -133,6 +133,27 @@ class SimResult:
         return pd.DataFrame(cols)
 
 
+def per_vehicle(vehicles: Sequence, fn: Callable) -> list:
+    """``[fn(v) for v in vehicles]`` with ``fn`` evaluated once per distinct vehicle object (a Monte Carlo
+    batch flies each vehicle in several rows).
+
+    Parameters
+    ----------
+    vehicles : sequence of Vehicle
+        The rows' vehicles (the same object may repeat).
+    fn : callable
+        ``fn(vehicle)``; its result is shared by the rows of one vehicle (do not mutate it).
+    """
+    done: dict = {}
+    out = []
+    for v in vehicles:
+        k = id(v)
+        if k not in done:
+            done[k] = fn(v)
+        out.append(done[k])
+    return out
+
+
 def _ratio(a: float, b: float, what: str) -> int:
     r = a / b
     k = int(round(r))
@@ -334,7 +355,7 @@ def prepare_batch(vehicles, x0, duration, controller=None, *, pwm=None, plant_ra
     imp = sorted(((float(t), np.broadcast_to(np.asarray(d, float), (N, 12))) for t, d in impulses),
                  key=lambda e: e[0])
     if omega0 is None:
-        o = np.array([hover_trim(v).omega for v in vehicles])
+        o = np.array(per_vehicle(vehicles, lambda v: hover_trim(v).omega))
     else:
         o = np.broadcast_to(np.asarray(omega0, float), (N, stack.n_rot))
     return Batch(stack=stack, vehicles=vehicles, x0=x0, omega0=np.ascontiguousarray(o, dtype=float),
