@@ -106,14 +106,13 @@ def deriv(s, wc, E, prm, n, lag, F, out):
     lag : bool
         Rotor speeds are states (out[12:] = (wc - w) / tau); else the rotors turn at ``wc``.
     F : array (6[, B])
-        Scratch space for the wrench.
+        The wrench: computed here with ``lag``; without it, it must already hold the wrench of ``wc``
+        (:func:`rk4_step` computes it once per step, ``wc`` being held).
     out : array (ns[, B])
         Output.
     """
     if lag:
         rotor_wrench(s[12:12 + n], E, n, F)
-    else:
-        rotor_wrench(wc, E, n, F)
     rigid_body(s, F, prm, out)
     if lag:
         it = prm[8]
@@ -138,6 +137,8 @@ def rk4_step(s, wc, E, prm, n, lag, h, k1, k2, k3, k4, tmp, F):
     ns = s.shape[0]
     h2 = 0.5 * h
     h6 = h / 6.0
+    if not lag:
+        rotor_wrench(wc, E, n, F)      # the same at every stage: the rotors turn at the held wc
     deriv(s, wc, E, prm, n, lag, F, k1)
     for k in range(ns):
         tmp[k] = s[k] + h2 * k1[k]
