@@ -29,7 +29,8 @@ from sim.control.lqr import c2d_zoh, lqrd
 from sim.plant.gps import NEO6, GPSModel, GPSReceiver
 from sim.plant.model import MotorOptions, motor_command, stack_vehicles
 from sim.plant.params import Vehicle
-from sim.plant.sensors import BARO_EXP, BARO_H0, SensorOptions, SensorSuite
+from sim.plant.sensor_equations import BARO_EXP, BARO_H0, N_MEAS, measure_row
+from sim.plant.sensors import SensorOptions, SensorSuite
 from sim.plant.servo import ServoModel, servo_command
 from sim.tilt.model import TiltGeometry, TiltModel, geometry_of, linearize_tilt, servo_of
 
@@ -310,22 +311,14 @@ def run_tilt_scenario(design: TiltDesign, name: str, seed: int = 0, duration: fl
 
 
 def _imu_sample(suite: SensorSuite, k: int, x, xdot, v: Vehicle) -> np.ndarray:
-    """[accel, gyro, mag, baro Z] of sample k: :func:`sim.plant.sensors.measure` (thesis accelerometer)
-    for one vehicle in plain floats, plus the noise the suite drew at construction."""
-    P, Q, R = float(x[3]), float(x[4]), float(x[5])
-    dP, dQ, dR = xdot[3], xdot[4], xdot[5]
-    ph, th, ps = float(x[9]), float(x[10]), float(x[11])
-    sf, cf, st, ct, sp, cp = math.sin(ph), math.cos(ph), math.sin(th), math.cos(th), math.sin(ps), math.cos(ps)
-    rx, ry, rz = (float(c) for c in v.accel_position)
-    cx, cy, cz = Q * rz - R * ry, R * rx - P * rz, P * ry - Q * rx
-    g = v.gravity
-    out = np.array([
-        -g * st - (dQ * rz - dR * ry + Q * cz - R * cy),
-        g * ct * sf - (dR * rx - dP * rz + R * cx - P * cz),
-        g * ct * cf - (dP * ry - dQ * rx + P * cy - Q * cx),
-        P, Q, R, ct * cp, cp * sf * st - cf * sp, cp * cf * st + sf * sp, 0.0])
+    """[accel, gyro, mag, baro Z] of sample k: :func:`sim.plant.sensor_equations.measure_row` (thesis
+    accelerometer) for one vehicle in plain floats, plus the noise the suite drew at construction."""
+    m = [0.0] * N_MEAS
+    measure_row([float(c) for c in x], [float(c) for c in xdot], [float(c) for c in v.accel_position],
+                v.gravity, v.sea_level_pressure, 0.0, m)
+    out = np.array(m[3:6] + m[0:3] + m[6:9] + [0.0])
     p0 = v.sea_level_pressure
-    p = p0 * (1.0 + float(x[8]) / BARO_H0) ** BARO_EXP
+    p = m[9]
     nz = suite.noise
     if nz is not None:
         out[0:3] += nz["accel"][k, 0]
