@@ -27,11 +27,12 @@ the drawn parameters by how well |deviation| separates its failures from its suc
 (:func:`sim.analysis.metrics.sensitivity_ranking`), with the bench test to repeat for each parameter.
 
 Execution: all controllers, tests and vehicles of a chunk fly in ONE vectorised batch
-(:func:`sim.analysis.closedloop.run_loops`); by default the chunk is the whole batch (serial) or n / ``workers``
-vehicles. Every row of a batch is computed independently of the others, so the results are identical
-for any chunking, any ``workers`` and for Dask. Chunks run in a ``ProcessPoolExecutor`` (``workers`` > 1)
-or on a Dask cluster (``dask`` = scheduler address or a ``distributed.Client``); in-process, all chunks
-fly together as one batch (the per-step Python cost is then paid once, not once per chunk).
+(:func:`sim.analysis.closedloop.run_loops`), which has a fixed cost per batch and control step; by default
+(:func:`_chunk_size`) a chunk is n / (parallel workers) vehicles, or a multiple of the workers within the
+memory cap :data:`CHUNK_BYTES`. Every row of a batch is computed independently of the others, so the
+results are identical for any chunking, any ``workers`` and for Dask. Chunks run in spawned processes
+(``workers`` > 1) or on a Dask cluster (``dask`` = scheduler address or a ``distributed.Client``; its worker
+threads are the workers); in-process, consecutive chunks fly as one batch up to the memory cap.
 A tqdm progress bar on stderr shows the vehicles done (only on a terminal; ``progress: false``
 switches it off).
 """
@@ -39,13 +40,15 @@ from __future__ import annotations
 
 import math
 import sys
+from contextlib import contextmanager, nullcontext
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from sim.analysis.closedloop import DEFAULTS as REALISTIC_DEFAULTS
 from sim.analysis.closedloop import X0_TEST1, X0_TEST2, merge_settings, run_loops
-from sim.control.controllers import CONTROLLERS, RowSplitController, design_lqi, design_realistic, make_controller
+from sim.control.controllers import (CONTROLLERS, CTRL_RATE, RowSplitController, design_lqi, design_realistic,
+                                     make_controller)
 from sim.stages.feasibility import designing, records_design_failure
 from sim.stages.figures import fig_montecarlo_distributions, fig_sensitivity
 from sim.analysis.metrics import (BENCH_TESTS, SENSITIVITY_METHOD, hover_metrics, ic_metrics, offset_decomposition,
@@ -59,8 +62,8 @@ __all__ = ["MC_DEFAULTS", "draw_vehicles", "run_chunk", "montecarlo_stage", "unc
 
 MC_DEFAULTS = {
     "duration_s": 15.0,       # both tests [s]; test 2 must leave time to settle (<= 10 s + hold)
-    "chunk_size": None,       # vehicles per vectorised batch (None: all in one, or n / workers; results
-                              # do not depend on it: every row of a batch is computed independently)
+    "chunk_size": None,       # vehicles per vectorised batch (None: n / workers, memory-capped, see
+                              # _chunk_size; results do not depend on it: every row is computed independently)
     "controllers": list(CONTROLLERS),  # flown on the same vehicles and noise: thesis_lqr, lqi
     "progress": True,
     "worst": 5,               # worst cases reported
@@ -74,6 +77,9 @@ MC_DEFAULTS = {
     "criteria": {},           # overrides of sim.stages.verdict.DEFAULT_CRITERIA for the per-vehicle verdict
     "tests": ["hover", "ic"],
 }
+#: peak memory per simulated row and 50 Hz step [B]: records, estimates, metric temporaries (measured 290-390)
+ROW_STEP_BYTES = 400
+CHUNK_BYTES = 512 * 2 ** 20   #: memory cap of one default chunk [B] (an explicit ``chunk_size`` may exceed it)
 #: realistic-loop settings that make no sense per Monte Carlo vehicle
 _NOT_MC = {"n_seeds", "compare_variants", "compare_height", "duration_s", "ic_duration_s", "seed", "controller"}
 
@@ -177,8 +183,7 @@ def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpm
     for kid in kids:
         par, sn = kid.spawn(2)
         rng = np.random.default_rng(par)
-        dev = {}
-        ch = {}
+        dev, ch = {}, {}
         z = rng.standard_normal(32)  # fixed layout: every source has its own slot
         if "mass" in src:
             dev["mass"] = src["mass"] * z[0]
@@ -214,8 +219,7 @@ def draw_vehicles(nominal: Vehicle, tree: Mapping, n: int, seed: int = 0, *, rpm
                     cur[sensor][j] *= f
                 else:
                     cur[sensor] = cur[sensor] * f
-        psd[noise] = cur
-        ch["noise_psd"] = psd
+        ch["noise_psd"] = {**psd, noise: cur}
         extra = rng.standard_normal(2 * max(0, nominal.n_rotors - 4))   # rotors 5.. after every other draw
         normals += [(extra[2 * k], extra[2 * k + 1]) for k in range(extra.size // 2)]
         ch["rpmv_slope"], ch["rpmv_intercept"] = _draw_lines(nominal, src, rho, normals, dev)
@@ -288,7 +292,7 @@ def run_chunk(payload: Mapping) -> list[dict]:
                 S.append(np.random.SeedSequence(q.entropy, spawn_key=q.spawn_key))
     ctrl = parts[0][1] if len(parts) == 1 else RowSplitController(parts)
     sim, est = run_loops(V, payload["design"], X0, float(mc["duration_s"]), S, rows, loop,
-                         design_vehicle=payload["nominal"], controller=ctrl)
+                         design_vehicle=payload["nominal"], controller=ctrl, keep_meas=False)
     out = [{"index": payload["index"] + i, **{c: {} for c in ctrls}} for i in range(n)]
     for a, c in enumerate(ctrls):
         for k, test in enumerate(tests):
@@ -319,7 +323,36 @@ def _merge_payloads(payloads: list) -> dict:
     return out
 
 
-def _execute(payloads: list, workers, dask, progress: bool) -> tuple[list, str]:
+def _batches(payloads: list, batch_max: int) -> list[list[int]]:
+    """Consecutive payload indices in groups of <= ``batch_max`` vehicles (>= 1 payload each), one batch each."""
+    groups, size = [], 0
+    for k, p in enumerate(payloads):
+        if not groups or size + len(p["vehicles"]) > batch_max:
+            groups, size = groups + [[]], 0
+        groups[-1].append(k)
+        size += len(p["vehicles"])
+    return groups
+
+
+@contextmanager
+def _dask_client(dask):
+    """``(client, label)`` for ``dask``: a scheduler address (its client closed on exit) or a ``distributed.Client``."""
+    from distributed import Client
+
+    own = not isinstance(dask, Client)
+    client = Client(dask) if own else dask
+    try:
+        yield client, f"dask ({dask if own else 'client'})"
+    finally:
+        if own:
+            client.close()
+
+
+def _execute(payloads: list, workers, client, progress: bool, batch_max: int | None = None,
+             label: str | None = None) -> tuple[list, str]:
+    """Fly the chunks ``payloads``: on the Dask ``client`` (``label`` names it), else in ``workers``
+    spawned processes (at most one per chunk), else in-process with consecutive chunks merged into
+    batches of at most ``batch_max`` vehicles (None: one). Returns the per-vehicle metrics and the backend."""
     total = sum(len(p["vehicles"]) for p in payloads)
     bar = _progress(total, progress)
     results = [None] * len(payloads)
@@ -330,37 +363,32 @@ def _execute(payloads: list, workers, dask, progress: bool) -> tuple[list, str]:
             bar.update(len(r))
 
     try:
-        if dask:
-            from distributed import Client, as_completed
+        if client is not None:
+            from distributed import as_completed
 
-            own = not isinstance(dask, Client)
-            client = Client(dask) if own else dask
-            try:
-                futs = client.map(run_chunk, payloads, pure=False)
-                index = {f.key: k for k, f in enumerate(futs)}
-                for f in as_completed(futs):
-                    done(index[f.key], f.result())
-            finally:
-                if own:
-                    client.close()
-            backend = f"dask ({dask if own else 'client'})"
+            futs = client.map(run_chunk, client.scatter(payloads, hash=False), pure=False)   # data, not graph
+            index = {f.key: k for k, f in enumerate(futs)}
+            for f in as_completed(futs):
+                done(index[f.key], f.result())
+            backend = label or "dask"
         elif workers and int(workers) > 1 and len(payloads) > 1:
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
 
-            with ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context("spawn")) as ex:
+            with ProcessPoolExecutor(max_workers=min(int(workers), len(payloads)),
+                                     mp_context=mp.get_context("spawn")) as ex:
                 futs = {ex.submit(run_chunk, p): k for k, p in enumerate(payloads)}
                 for f in cf_completed(futs):
                     done(futs[f], f.result())
             backend = f"processes ({int(workers)})"
         else:
-            # in-process: the chunks fly as ONE batch (a row does not depend on the others, so this
-            # is the per-chunk computation with the per-step cost paid once instead of per chunk)
-            merged = run_chunk(_merge_payloads(payloads)) if payloads else []
-            k0 = 0
-            for k, p in enumerate(payloads):
-                done(k, merged[k0:k0 + len(p["vehicles"])])
-                k0 += len(p["vehicles"])
+            # in-process: consecutive chunks fly as one batch of <= batch_max vehicles (rows are independent:
+            # the per-chunk results, with the per-batch cost paid once per batch instead of once per chunk)
+            for group in _batches(payloads, batch_max or total):
+                merged = run_chunk(_merge_payloads([payloads[k] for k in group]))
+                for k in group:
+                    done(k, merged[:len(payloads[k]["vehicles"])])
+                    merged = merged[len(payloads[k]["vehicles"]):]
             backend = "serial"
     finally:
         if bar is not None:
@@ -371,19 +399,21 @@ def _execute(payloads: list, workers, dask, progress: bool) -> tuple[list, str]:
 def _trim_imbalance(vehicles: Sequence[Vehicle], u0, quantizer: bool) -> list[dict]:
     """Forces of each drawn vehicle at the NOMINAL trim PWM: what the proportional LQR must hold.
 
+    All vehicles in one vectorised motor chain (the same operations per vehicle as one at a time).
+
     Returns per vehicle ``trim_Mx_Nm``, ``trim_My_Nm`` (roll/pitch moments [N m]) and
     ``trim_thrust_excess_N`` (sum of thrusts - m g [N]).
     """
-    from sim.plant.model import MotorOptions, motor_command, rotor_forces
+    from sim.plant.model import MotorOptions, motor_command, rotor_thrust_constants, stack_vehicles
 
-    out = []
     opts = MotorOptions(saturation=True, dead_zone=True, quantizer=quantizer, lag=False)
-    for v in vehicles:
-        w = motor_command(np.asarray(u0, float), v, opts)
-        T, M = rotor_forces(w, v)
-        out.append({"trim_Mx_Nm": float(M[0]), "trim_My_Nm": float(M[1]),
-                    "trim_thrust_excess_N": float(T.sum() - v.mass * v.gravity)})
-    return out
+    stack = stack_vehicles(vehicles)
+    w2 = motor_command(np.broadcast_to(np.asarray(u0, float), stack.slope.shape), stack, opts) ** 2
+    T = np.array([rotor_thrust_constants(v) for v in vehicles]) * w2
+    M = np.matmul(w2[:, None, :], np.transpose(stack.E[:, 3:5], (0, 2, 1)))[:, 0]   # (N, 2): Mx, My
+    excess = T.sum(axis=1) - np.array([v.mass * v.gravity for v in vehicles])
+    return [{"trim_Mx_Nm": float(mx), "trim_My_Nm": float(my), "trim_thrust_excess_N": float(e)}
+            for (mx, my), e in zip(M.tolist(), excess.tolist())]
 
 
 # =========================================================================== stage
@@ -479,7 +509,7 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
         Number of vehicles (default 200).
     workers : int, optional
         Local worker processes (None/1: in-process); the vehicles are split into ``workers`` vectorised
-        chunks (same results as serial).
+        chunks, or a multiple of ``workers`` within the memory cap (same results as serial).
     dask : str or distributed.Client, optional
         Dask scheduler address (e.g. 'tcp://host:8786') or a client; takes precedence over ``workers``.
     seed : int
@@ -521,13 +551,17 @@ def montecarlo_stage(vehicle: Vehicle, tree: Mapping, n: int = 200, workers=None
     table = uncertainty_table(src, tree, mf, rpmv_corr=float(mc["rpmv_corr"]), noise=loop["noise"],
                               noise_rel_sd=float(mc["noise_rel_sd"]), tau_rel_sd=float(mc["tau_rel_sd"]))
     derived = _trim_imbalance(vehicles, design["u0"], bool(loop["quantizer"]))
-    cs = _chunk_size(mc, n, workers, dask)
     design_p = {"K": design["K"], "u0": design["u0"]}
-    payloads = [{"vehicles": vehicles[i:i + cs], "seeds": seeds[i:i + cs], "design": design_p, "design_lqi": dl,
-                 "controllers": ctrls, "nominal": nominal, "loop": loop, "mc": mc, "index": i}
-                for i in range(0, n, cs)]
-    with designing("a vehicle drawn from the identified uncertainty", trim="drawn trim"):
-        metrics, backend = _execute(payloads, workers, dask, bool(mc["progress"]))
+    rows = len(ctrls) * len(mc["tests"])    # simulated rows per vehicle
+    with _dask_client(dask) if dask else nullcontext((None, None)) as (client, label):
+        local = int(workers or 1) if client is None else 1
+        slots = max(1, sum(client.nthreads().values())) if client is not None else local   # Dask: worker threads
+        cs = _chunk_size(mc, n, slots, rows)
+        payloads = [{"vehicles": vehicles[i:i + cs], "seeds": seeds[i:i + cs], "design": design_p,
+                     "design_lqi": dl, "controllers": ctrls, "nominal": nominal, "loop": loop, "mc": mc, "index": i}
+                    for i in range(0, n, cs)]
+        with designing("a vehicle drawn from the identified uncertainty", trim="drawn trim"):
+            metrics, backend = _execute(payloads, local, client, bool(mc["progress"]), _chunk_cap(mc, rows), label)
     metrics.sort(key=lambda m: m["index"])
     crits = _criteria_list(mc, crit)
     summ = {c: _summarise([m[c] for m in metrics], devs, derived, mc, crit, crits) for c in ctrls}
@@ -553,13 +587,26 @@ def _design(nominal: Vehicle, loop: dict) -> tuple[dict, dict]:
     return design, dl
 
 
-def _chunk_size(mc: dict, n: int, workers, dask) -> int:
-    """Vehicles per vectorised batch: ``chunk_size``, else 50 on Dask, else n / ``workers``."""
+def _chunk_cap(mc: dict, rows: int) -> int:
+    """Most vehicles per batch within :data:`CHUNK_BYTES`: a batch of c vehicles of ``rows`` simulated rows
+    each (controllers x tests) peaks at c x rows x (duration x 50 Hz + 1) x :data:`ROW_STEP_BYTES`."""
+    steps = int(round(float(mc["duration_s"]) * CTRL_RATE)) + 1
+    return max(1, CHUNK_BYTES // (max(1, rows) * steps * ROW_STEP_BYTES))
+
+
+def _chunk_size(mc: dict, n: int, slots: int, rows: int) -> int:
+    """Vehicles per vectorised batch (chunk) of ``n`` vehicles run on ``slots`` parallel workers (1: in-process).
+
+    An explicit ``chunk_size`` wins. Otherwise the fewest chunks, a multiple of ``slots``, within the memory
+    cap :func:`_chunk_cap` (~450 vehicles of 2 controllers x 2 tests x 15 s): each batch has a fixed set-up and
+    per-step cost (chunks of 50 took 1.7-2x the CPU time of large ones). In-process: n, or the cap.
+    """
     if mc["chunk_size"]:
         return max(1, int(mc["chunk_size"]))
-    if dask:
-        return 50
-    return -(-n // max(1, int(workers or 1)))
+    slots = max(1, int(slots))
+    k = -(-n // _chunk_cap(mc, rows))         # chunks the memory cap needs
+    k = min(n, slots * -(-k // slots))        # ... rounded up to fill every slot
+    return -(-n // k)
 
 
 def _offset_targets(mc: dict, crit: dict) -> dict:
