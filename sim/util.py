@@ -164,6 +164,114 @@ def get_path(tree: Mapping, dotted: str, default: Any = KeyError) -> Any:
     return node
 
 
+#: most entries of each of :func:`_text_canvas`'s process-wide caches (text metrics, glyph layouts);
+#: a run of the default campaign holds ~2000 distinct strings
+TEXT_CACHE_MAX = 20000
+
+
+def _text_canvas():
+    """The Agg canvas class of :func:`png_bytes`: ``FigureCanvasAgg`` whose renderer remembers, for
+    the whole process, the size and the glyph layout of every plain-text string it has drawn.
+
+    Matplotlib caches text metrics per renderer, i.e. per figure, so every figure of a run measured
+    and shaped its tick labels, legend entries and titles again (~10 % of the figures' CPU).  Both
+    are functions of the string, the font files, the size [pt], the dpi and the hinting only, so the
+    pixels are unchanged.  Mathtext is not cached.  The layout cache needs matplotlib >= 3.11 (whose
+    Agg text drawing calls ``FT2Font._layout``); older versions get the metrics cache only.
+    """
+    global _TEXT_CANVAS
+    if _TEXT_CANVAS is not None:
+        return _TEXT_CANVAS
+    from matplotlib.backends import backend_agg
+    from matplotlib.font_manager import fontManager, get_font
+    from matplotlib.ft2font import FT2Font
+
+    metrics: dict = {}
+    layouts: dict = {}
+    with_layout = hasattr(FT2Font, "_layout")
+
+    def memo(cache: dict, key, make):
+        """``cache[key]``, made by ``make()`` the first time."""
+        hit = cache.get(key)
+        if hit is None:
+            if len(cache) >= TEXT_CACHE_MAX:
+                cache.clear()
+            hit = cache[key] = make()
+        return hit
+
+    class Font:
+        """An ``FT2Font`` whose ``_layout`` results are remembered (any other attribute is the font's)."""
+
+        __slots__ = ("font", "key")
+
+        def __init__(self, font, key):
+            self.font, self.key = font, key
+
+        def __getattr__(self, name):
+            return getattr(self.font, name)
+
+        def _layout(self, s, flags, features=None, language=None):
+            # per font object, kept in the entry: its glyph items point into that font (a font that
+            # matplotlib's LRU let go and made again is another key, so no item outlives its font)
+            return memo(layouts, (id(self.font), self.key, s, flags, features, language),
+                        lambda: (self.font, self.font._layout(s, flags=flags, features=features,
+                                                              language=language)))[1]
+
+    class Renderer(backend_agg.RendererAgg):
+        def _font_key(self, prop):
+            files = fontManager._find_fonts_by_props(prop)
+            return files, (tuple(files), prop.get_size_in_points(), self.dpi, backend_agg.get_hinting_flag())
+
+        def _prepare_font(self, font_prop):
+            font = super()._prepare_font(font_prop)
+            return Font(font, self._font_key(font_prop)[1]) if with_layout else font
+
+        def _get_font_height_metrics(self, prop):
+            """(ascent, descent, line gap) [px] of the font of ``prop``, as ``Text._get_layout``
+            computes them from the OS/2 or hhea table when the renderer does not say."""
+            files, key = self._font_key(prop)
+
+            def make():
+                font = get_font(files)
+                for table, gap, up, down in (("OS/2", "sTypoLineGap", "sTypoAscender", "sTypoDescender"),
+                                             ("hhea", "lineGap", "ascent", "descent")):
+                    t = font.get_sfnt_table(table)
+                    if t is not None:
+                        scale = 1 / font.get_sfnt_table("head")["unitsPerEm"] * key[1] * self.dpi / 72  # as matplotlib
+                        return t[up] * scale, -t[down] * scale, t[gap] * scale
+                return None, None, None
+            return memo(metrics, (key, None), make)
+
+        def get_text_width_height_descent(self, s, prop, ismath):
+            if ismath:
+                return super().get_text_width_height_descent(s, prop, ismath)
+            files, key = self._font_key(prop)
+
+            def make():
+                font = get_font(files)
+                font.clear()
+                font.set_size(key[1], self.dpi)
+                font.set_text(s, 0.0, flags=key[3])
+                w, h = font.get_width_height()      # [1/64 px]
+                return w / 64.0, h / 64.0, font.get_descent() / 64.0
+            return memo(metrics, (key, s), make)
+
+    class Canvas(backend_agg.FigureCanvasAgg):
+        def get_renderer(self):
+            key = (*self.get_width_height(physical=True), self.figure.dpi)
+            if self._lastKey != key:
+                self.renderer = Renderer(*key)
+                self._lastKey = key
+            return self.renderer
+
+    _TEXT_CANVAS = Canvas
+    return Canvas
+
+
+#: the class :func:`_text_canvas` made (None: not yet; set back to None, the caches start empty)
+_TEXT_CANVAS = None
+
+
 def png_bytes(fig, *, release: bool = True) -> bytes:
     """The PNG file [bytes] of a matplotlib figure at :data:`PNG_DPI`.
 
@@ -171,7 +279,8 @@ def png_bytes(fig, *, release: bool = True) -> bytes:
     layout engine twice (a dry pass, then the real one); the canvas draws it once with the same
     layout (pixel-identical PNGs on every figure of a run, ~10 % less CPU).  A canvas the figure
     already has at that resolution is reused (with its text-metrics cache: a figure redrawn with
-    new data, as :class:`sim.stages.figures.StatesFigure`, costs a third less).
+    new data, as :class:`sim.stages.figures.StatesFigure`, costs a third less); the canvas is
+    :func:`_text_canvas`'s, whose text metrics and layouts outlive the figure.
 
     Parameters
     ----------
@@ -183,11 +292,10 @@ def png_bytes(fig, *, release: bool = True) -> bytes:
     import io
     import sys
 
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    if not isinstance(fig.canvas, FigureCanvasAgg) or fig.dpi != PNG_DPI:
+    canvas = _text_canvas()
+    if not isinstance(fig.canvas, canvas) or fig.dpi != PNG_DPI:
         fig.set_dpi(PNG_DPI)
-        FigureCanvasAgg(fig)
+        canvas(fig)
     buf = io.BytesIO()
     fig.canvas.print_png(buf, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     plt = sys.modules.get("matplotlib.pyplot")

@@ -22,7 +22,8 @@ __all__ = ["fork_available", "default_jobs", "compute", "preload", "Pool", "star
 #: libraries every worker imports when it starts, because nearly every stage needs them; the ones
 #: only some stages need (statsmodels for the fits, python-control for the linear analyses, ~1 s
 #: each) are imported by the worker that first runs such a stage
-PRELOAD = ("numpy", "pandas", "scipy.linalg", "matplotlib.figure", "matplotlib.backends.backend_agg", "yaml")
+PRELOAD = ("numpy", "pandas", "scipy.linalg", "matplotlib.figure", "matplotlib.backends.backend_agg",
+           "PIL.PngImagePlugin", "yaml")
 
 
 def fork_available() -> bool:
@@ -122,7 +123,8 @@ def die_with_parent(parent: int) -> None:
 
 def preload(parent: int | None = None, warm_plant=None) -> None:
     """A worker's initialiser: die with the run (:func:`die_with_parent`), then import
-    :data:`PRELOAD` (the stage modules come with the fork).
+    :data:`PRELOAD` (the stage modules come with the fork) and freeze it out of the garbage
+    collector (``gc.freeze``: collections during the stages skip the libraries).
 
     Parameters
     ----------
@@ -133,8 +135,8 @@ def preload(parent: int | None = None, warm_plant=None) -> None:
         cache) the simulator's plant (:func:`sim.plant.kernel.warm_up`) while the parent reads the
         logs, so that no simulator stage waits for numba.
     """
+    import gc
     import importlib
-
     import signal
 
     if parent is not None:
@@ -155,6 +157,9 @@ def preload(parent: int | None = None, warm_plant=None) -> None:
             mine, warm_plant.value = bool(warm_plant.value), 0
         if mine:
             _warm_plant()
+    # the libraries (and the plant) live as long as the worker: out of every later collection
+    # (each full collection would walk them again: ~2 CPU-s of a cold run's workers)
+    gc.freeze()
 
 
 def _warm_plant() -> None:
@@ -181,7 +186,9 @@ def _noop() -> int:
 def start_pool(jobs: int, warm_plant: bool = False) -> "Pool":
     """Fork ``jobs`` workers now, before the logs are read: each imports :data:`PRELOAD` (~1 s)
     while the parent ingests, instead of the parent importing it between ingest and the first
-    stage.  numpy and pandas, which the parent needs anyway, are imported first and inherited.
+    stage.  numpy and pandas, which the parent needs anyway, are imported first and inherited,
+    frozen out of the workers' garbage collector (``gc.freeze`` while they are forked; the workers
+    freeze what they preload too).
 
     Parameters
     ----------
@@ -190,10 +197,18 @@ def start_pool(jobs: int, warm_plant: bool = False) -> "Pool":
     warm_plant : bool
         One worker compiles or loads the simulator's plant meanwhile (a simulating stage will run).
     """
+    import gc
+
     import numpy  # noqa: F401
     import pandas  # noqa: F401
 
-    return Pool(jobs, warm_plant)
+    # what the workers inherit is never collected in them (nor touched: no copy-on-write of it);
+    # this process collects as before once they are forked
+    gc.freeze()
+    try:
+        return Pool(jobs, warm_plant)
+    finally:
+        gc.unfreeze()
 
 
 class Pool:

@@ -133,7 +133,7 @@ def fig_step6(t, xs, step):
     fig, ax = new_figure(figsize=(6.4, 4), inches={})
     for name, i in (("Z", 3), ("phi", 4), ("theta", 5)):
         s = 1 - xs[:, i] / xs[0, i]
-        ax.plot(t, s, label=f"{name}: rise {step[name]['rise_s']:.2f} s, settle {step[name]['settle_s']:.2f} s")
+        ax.plot(*thin(t, s), label=f"{name}: rise {step[name]['rise_s']:.2f} s, settle {step[name]['settle_s']:.2f} s")
     ax.axhline(0.9, color="k", ls=":", lw=0.8)
     ax.axhspan(0.98, 1.02, color="0.9")
     ax.set_xlabel("t [s]")
