@@ -158,7 +158,7 @@ def preload(parent: int | None = None, warm_plant=None) -> None:
         if mine:
             _warm_plant()
     # the libraries (and the plant) live as long as the worker: out of every later collection
-    # (each full collection would walk them again: ~2 CPU-s of a cold run's workers)
+    # (each full collection would walk them again)
     gc.freeze()
 
 
