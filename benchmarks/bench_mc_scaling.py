@@ -3,8 +3,9 @@
 of as many worker processes when dask.distributed is installed), timed in the same run at each ``-n``.
 
 Both controllers (thesis LQR, LQI) fly both tests of ``--duration`` s with the default chunking
-(``sim.stages.montecarlo._chunk_size``). Prints per run the wall time [s], the chunk size and the peak
-resident memory [MB] of this process and of the largest worker process (psutil), then the speed-ups and
+(``sim.stages.montecarlo._chunk_size``). Prints per run the wall time [s], the CPU time [s] of
+this process and its workers (CPU / wall: the cores it got), the chunk size and the peak resident memory
+[MB] of this process and of the largest worker process (psutil, sampled), then the speed-ups and
 PASS/FAIL for: the workers beat serial at the smallest n, they reach ``--target`` (1.7x) at the largest n,
 and every backend gives the serial tables and results. The machine may be shared: before each run it
 prints the load average and the cores free for the workers (two pure-Python loads at once against one). The Dask
@@ -39,23 +40,39 @@ def _rss_mb(procs) -> float:
     return total
 
 
+def _cpu_s(procs) -> dict:
+    """{pid: user + system CPU time [s]} of the processes ``procs`` still running."""
+    out = {}
+    for p in procs:
+        try:
+            t = p.cpu_times()
+            out[p.pid] = t.user + t.system
+        except Exception:   # noqa: BLE001  (ended meanwhile)
+            pass
+    return out
+
+
 def _timed(label: str, fn, exclude=()):
-    """``fn()``, its wall time [s] and the peak resident memory [MB] of this process and of its largest
-    child process (sampled every 0.5 s; children whose pid is in ``exclude`` not counted); prints a line
-    every 30 s while it runs."""
+    """``fn()``, its wall time [s], the peak resident memory [MB] of this process and of its largest child
+    process, and the CPU time [s] they used (sampled every 0.5 s; children whose pid is in ``exclude`` not
+    counted); prints a line every 30 s while it runs."""
     import psutil
 
     me = psutil.Process()
-    peak = [0.0, 0.0]
+    peak = [0.0, 0.0, 0.0]
+    procs = lambda: [me] + [c for c in me.children(recursive=True) if c.pid not in exclude]   # noqa: E731
+    base = _cpu_s(procs())
+    seen = dict(base)
     stop = threading.Event()
     t0 = time.perf_counter()
 
     def watch():
         last = t0
         while not stop.wait(0.5):
-            kids = [c for c in me.children(recursive=True) if c.pid not in exclude]
+            ps = procs()
             peak[0] = max(peak[0], _rss_mb([me]))
-            peak[1] = max([peak[1]] + [_rss_mb([c]) for c in kids])
+            peak[1] = max([peak[1]] + [_rss_mb([c]) for c in ps[1:]])
+            seen.update(_cpu_s(ps))
             if time.perf_counter() - last >= 30.0:
                 last = time.perf_counter()
                 print(f"    ... {label}: {last - t0:6.0f} s", flush=True)
@@ -67,6 +84,8 @@ def _timed(label: str, fn, exclude=()):
     finally:
         stop.set()
         th.join()
+    seen.update(_cpu_s(procs()))
+    peak[2] = sum(v - base.get(pid, 0.0) for pid, v in seen.items())
     return out, time.perf_counter() - t0, peak
 
 
@@ -155,8 +174,9 @@ def main() -> int:
                 res[name], times[name] = r, t
                 R = r["results"]["montecarlo"]
                 ok = ", ".join(f"{c} {e['n_success']}/{e['n']}" for c, e in R["controllers"].items())
-                print(f"n={n:6d} {name:32s} {t:8.1f} s  chunk {R['chunk_size']:5d}  peak RSS {mem[0]:6.0f} MB, "
-                      f"largest worker {mem[1]:6.0f} MB  [{ok}]", flush=True)
+                print(f"n={n:6d} {name:32s} {t:8.1f} s  CPU {mem[2]:7.1f} s ({mem[2] / t:4.2f} cores)  chunk "
+                      f"{R['chunk_size']:5d}  peak RSS {mem[0]:5.0f} MB, largest worker {mem[1]:5.0f} MB  [{ok}]",
+                      flush=True)
             for name in times:
                 if name != "serial":
                     same = _same(res["serial"], res[name])
