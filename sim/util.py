@@ -292,12 +292,21 @@ def png_bytes(fig, *, release: bool = True) -> bytes:
     import io
     import sys
 
+    global _TEXT_CANVAS
     canvas = _text_canvas()
     if not isinstance(fig.canvas, canvas) or fig.dpi != PNG_DPI:
         fig.set_dpi(PNG_DPI)
         canvas(fig)
     buf = io.BytesIO()
-    fig.canvas.print_png(buf, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+    try:
+        fig.canvas.print_png(buf, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+    except Exception:  # noqa: BLE001 - the caching canvas leans on matplotlib internals: plain Agg from now on
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        _TEXT_CANVAS = FigureCanvasAgg
+        FigureCanvasAgg(fig)
+        buf = io.BytesIO()
+        fig.canvas.print_png(buf, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     plt = sys.modules.get("matplotlib.pyplot")
     if release and plt is not None:        # pyplot-managed figures are released through pyplot
         plt.close(fig)
