@@ -171,7 +171,6 @@ settings:
     motor_lag: false            # thesis motor chain (Figure 2.19); true adds the ASSUMED tau
   montecarlo:                   # robustness over the identified uncertainty (n, workers: CLI)
     duration_s: 15.0            # each of the two tests [s]
-    chunk_size: 50              # vehicles per batch: fixes the computation (reproducible for any workers)
     rpmv_corr: -0.99            # corr(slope, intercept) of the RPM/V fits (OLS over PWM 1150-1750 us)
     noise_rel_sd: 0.10          # relative spread of the noise powers when params.yaml has no stderr
   validate:                     # PASS/FAIL criteria (sim/stages/verdict.py DEFAULT_CRITERIA; docs/verdict.md)
