@@ -231,8 +231,25 @@ def rank_info(M: np.ndarray, tol: float | None = None) -> RankInfo:
     return RankInfo(rank=r, singular_values=sv, tol=float(tol), gap=float(gap))
 
 
+def ctrb(A, B) -> np.ndarray:
+    """Controllability matrix [B, AB, ..., A^(n-1) B] (n, n m), as ``control.ctrb`` computes it.
+
+    Written here because importing python-control costs ~2 s of a stage that needs only this product.
+
+    Parameters
+    ----------
+    A, B : (n, n) and (n, m) arrays
+        Plant.
+    """
+    A, B = np.asarray(A, float), np.atleast_2d(np.asarray(B, float))
+    cols = [B]
+    for _ in range(A.shape[0] - 1):
+        cols.append(A @ cols[-1])
+    return np.hstack(cols)
+
+
 def controllability(A, B, tol: float | None = None) -> RankInfo:
-    """Rank of [B, AB, ..., A^(n-1) B] (``control.ctrb``), eq. 4.10.
+    """Rank of [B, AB, ..., A^(n-1) B] (:func:`ctrb`), eq. 4.10.
 
     Parameters
     ----------
@@ -241,9 +258,7 @@ def controllability(A, B, tol: float | None = None) -> RankInfo:
     tol : float, optional
         As in :func:`rank_info`.
     """
-    import control
-
-    return rank_info(control.ctrb(A, B), tol)
+    return rank_info(ctrb(A, B), tol)
 
 
 def observability(A, C, tol: float | None = None) -> RankInfo:

@@ -211,13 +211,11 @@ def lqr_controllable(A, B, Q, R, tol: float | None = None) -> LQRResult:
         ``info`` holds ``rank``, ``tol``, ``singular_values``, ``care_residual`` and
         ``poles_controllable``/``poles_uncontrollable``.
     """
-    import control
-
-    from sim.control.linearize import rank_info
+    from sim.control.linearize import ctrb, rank_info
 
     A, B, Q, R = (np.asarray(M, float) for M in (A, B, Q, R))
     n = A.shape[0]
-    Cm = control.ctrb(A, B)
+    Cm = ctrb(A, B)
     ri = rank_info(Cm, tol)
     U, _, _ = np.linalg.svd(Cm)
     Tc, Tu = U[:, :ri.rank], U[:, ri.rank:]

@@ -127,3 +127,14 @@ def test_kalman_decomposition(lin, veh):
     np.testing.assert_allclose(kd.uncontrollable, w, atol=1e-9)
     # T is orthonormal and block-triangularises A
     np.testing.assert_allclose(kd.T.T @ kd.T, np.eye(12), atol=1e-10)
+
+
+def test_ctrb_is_python_controls(lin):
+    """Our controllability matrix is python-control's (it is written here only to spare the import)."""
+    import control
+
+    from sim.control.linearize import ctrb
+
+    np.testing.assert_allclose(ctrb(lin.A, lin.B), control.ctrb(lin.A, lin.B), rtol=1e-12, atol=0)
+    A = np.array([[0.0, 1.0], [-2.0, -3.0]])
+    np.testing.assert_array_equal(ctrb(A, [[0.0], [1.0]]), control.ctrb(A, [[0.0], [1.0]]))
