@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark: a cold ``python pipeline.py run`` (empty output folder) <= 20 s, a warm one <= 1 s.
+"""Benchmark: a cold ``python pipeline.py run`` (empty output folder, numba cache warm) <= 8 s and <= 55 x
+the baseline, a warm one (nothing changed) <= 0.5 s.
 
 Times, in subprocesses and in the same run: a baseline (a bare ``python -c "import numpy"``
 start-up), one cold run into a fresh folder, its per-stage seconds (read from manifest.json), and
@@ -27,8 +28,9 @@ except ImportError:  # pragma: no cover - not Unix: no CPU times
     resource = None
 
 ROOT = Path(__file__).resolve().parent.parent
-COLD_TARGET_S = 20.0
-WARM_TARGET_S = 1.0
+COLD_TARGET_S = 8.0        #: with the numba cache warm (a first run that compiles: benchmarks/bench_compile.py)
+COLD_TARGET_X = 55.0       #: the same target as a multiple of the baseline (machines differ)
+WARM_TARGET_S = 0.5
 
 
 def timed(cmd, cpu: bool = False):
@@ -73,8 +75,8 @@ def main() -> int:
     if serial is not None:
         print(f"cold run, --jobs 1                {serial:7.2f} s   (side by side: {serial / cold:.2f} x faster)")
     print(f"warm run (median of {a.n})           {w:7.3f} s   ({w / b:.1f} x baseline)")
-    ok_c, ok_w = cold <= COLD_TARGET_S, w <= WARM_TARGET_S
-    print(f"cold target <= {COLD_TARGET_S:g} s: {'PASS' if ok_c else 'FAIL'}; "
+    ok_c, ok_w = cold <= COLD_TARGET_S and cold / b <= COLD_TARGET_X, w <= WARM_TARGET_S
+    print(f"cold target <= {COLD_TARGET_S:g} s and <= {COLD_TARGET_X:g} x baseline: {'PASS' if ok_c else 'FAIL'}; "
           f"warm target <= {WARM_TARGET_S:g} s: {'PASS' if ok_w else 'FAIL'}")
     return 0 if ok_c and ok_w else 1
 
