@@ -39,15 +39,16 @@ _integrate = laws.integrate_clamped
 
 
 @njit(cache=True, nogil=True)
-def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
-         mot, sat, dead, quant,
+def _fly(b0, b1, S, E, prm, lag, n_rot, h, ec_rows, every_rec, n_steps, n_end,
+         mot, mflags, imp_step, imp_dx,
          sens_on, rs, gs, p0, spec, noise, mag_bias,
          est_kind, idx, wrap, qd, rd, P0, T, g_ekf, hp, wsrc,
          zsrc, kf_on, kf_sz2, kf_sa2, kf_bq, kf_P0, acc_noise, acc_sigma, acc_bias, acc_dt,
-         ctype, K, u0, ref, xi_max, lqi_rows, Ts,
+         ctype, K, u0, ref, ref_timed, xi_max, lqi_rows, Ts,
          rec, rec_pwm, rec_est, keep_meas, rec_meas):
     ns = S.shape[1]
-    nx = idx.shape[0]
+    nx = idx.shape[1]
+    n_imp = imp_step.shape[1]
     k1 = np.empty(ns)
     k2 = np.empty(ns)
     k3 = np.empty(ns)
@@ -84,9 +85,17 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
         hb_u = 0.0
         hb_y = 0.0
         zd_prev = 0.0
+        every_ctrl = ec_rows[b]
+        n_ev = n_steps // every_ctrl + 1
+        sat, dead, quant = mflags[b, 0], mflags[b, 1], mflags[b, 2]
         n_in = nx + 3 if ctype[b] == 1 else nx
+        rb = ref[b]
         for kc in range(n_ev):
             j = kc * every_ctrl
+            for q in range(n_imp):
+                if imp_step[b, q] == j:
+                    for k in range(12):
+                        s[k] += imp_dx[b, q, k]
             # ---------------------------------------------------------------- sensors
             baro_z = 0.0
             if sens_on:
@@ -108,10 +117,11 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
                     rm[9] = baro_p
                     rm[10] = baro_z
             # ---------------------------------------------------------------- estimator
+            rk = rb[kc] if ref_timed else rb[0]
             if est_kind[b] == 0:
                 for a in range(nx):
-                    v = s[idx[a]] - ref[b, a]
-                    if wrap[a]:
+                    v = s[idx[b, a]] - rk[a]
+                    if wrap[b, a]:
                         v = (v + np.pi) % (2 * np.pi) - np.pi
                     e[a] = v
             else:
@@ -149,7 +159,7 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
                         Z = xk[0]
                 xh = (W, gyro[0], gyro[1], Z, xe[0], xe[1])
                 for a in range(6):
-                    v = xh[a] - ref[b, a]
+                    v = xh[a] - rk[a]
                     e[a] = v if np.isfinite(v) else 0.0
                 re = rec_est[b, kc]
                 re[0] = xe[0]
@@ -160,7 +170,11 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
             if ctype[b] == 1:
                 for a in range(3):
                     e[nx + a] = xi[a]
-            _feedback(e, K[b], u0[b], n_rot, n_in, pwm)
+            if ctype[b] == 2:                 # open loop: the trim held
+                for i in range(n_rot):
+                    pwm[i] = u0[b, i]
+            else:
+                _feedback(e, K[b], u0[b], n_rot, n_in, pwm)
             if ctype[b] == 1:
                 _integrate(xi, e, lqi_rows, Ts, xi_max[b], 3)
             mb = mot[b]
@@ -181,6 +195,11 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, every_ctrl, every_rec, n_ev, n_end,
                 if jj < n_end[b]:
                     _rk4_step(sv, wcmd, Eb, pb, n_rot, lg, h, k1, k2, k3, k4, tmp, F)
                 jn = jj + 1
+                if jn < j + every_ctrl:
+                    for q in range(n_imp):
+                        if imp_step[b, q] == jn:
+                            for k in range(12):
+                                s[k] += imp_dx[b, q, k]
                 if jn < j + every_ctrl and jn % every_rec == 0:
                     r = jn // every_rec
                     for k in range(12 + n_rot):

@@ -36,7 +36,7 @@ import numpy as np
 
 from sim.control.controllers import LQI_ROWS
 from sim.plant import kernel
-from sim.plant.simulate import Batch, batch_result, prepare_batch, run_batch
+from sim.plant.simulate import Batch, _impulse_steps, batch_result, prepare_batch, run_batch
 
 __all__ = ["simulate_batch", "compiled_spec", "fly", "available", "warm_up", "kind"]
 
@@ -129,13 +129,14 @@ def _realistic_spec(loop, batch: Batch, spec: dict) -> bool:
                                                                     est.hp_baro.sign):
         return False
     N = batch.stack.n
-    spec.update(est_kind=np.ones(N, np.int64), idx=np.arange(6, dtype=np.int64), wrap=np.zeros(6, bool),
+    spec.update(est_kind=np.ones(N, np.int64), idx=np.tile(np.arange(6, dtype=np.int64), (N, 1)),
+                wrap=np.zeros((N, 6), bool),
                 qd=np.ascontiguousarray(ekf._qd_rows.T), rd=np.ascontiguousarray(ekf._rd_rows.T),
                 P0=np.ascontiguousarray(ekf.P.reshape(N, 4)), T=float(ekf.dt), g_ekf=np.full(N, float(ekf.g)),
                 hp=np.array([hp.b0, hp.b1, hp.a1, hp.sign]),
                 wsrc=np.array([_W_SOURCES[w] for w in est.w_source], np.int64),
                 zsrc=np.array([z == "estimator" for z in est.z_source], np.int64),
-                ref=np.tile(np.asarray(loop.reference(0.0), float), (N, 1)))
+                ref=np.tile(np.asarray(loop.reference(0.0), float), (N, 1, 1)))
     if est.kf is not None:
         kf, ch = est.kf, loop.sensors[1]
         if kf._z0 is not None or ch.dt != float(ekf.dt) or kf.dt != float(ekf.dt):
@@ -164,11 +165,54 @@ def _lqr_spec(ctrl, batch: Batch, spec: dict) -> bool:
         return False
     spec["K"] = np.zeros((N, batch.stack.n_rot, idx.size + 3))
     spec["K"][:, :, :idx.size] = ctrl.K
-    u0 = np.asarray(ctrl.u0, float)
-    spec["u0"][:] = u0
-    spec.update(est_kind=np.zeros(N, np.int64), idx=idx, wrap=idx == 11, ctype=np.zeros(N, np.int64),
-                ref=np.tile(ref[idx], (N, 1)))
+    spec["u0"][:] = np.asarray(ctrl.u0, float)
+    spec.update(est_kind=np.zeros(N, np.int64), idx=np.tile(idx, (N, 1)), wrap=np.tile(idx == 11, (N, 1)),
+                ctype=np.zeros(N, np.int64), ref=np.tile(ref[idx], (N, 1, 1)))
     return True
+
+
+def _row_controllers_spec(ctrl, batch: Batch, spec: dict) -> bool:
+    """The groups of :class:`sim.analysis.scenarios._RowControllers`: per-row clocks, gains, references."""
+    N, n, dt = batch.stack.n, batch.stack.n_rot, batch.dt
+    if batch.every_ctrl != 1 or abs(ctrl.plant_rate * dt - 1.0) > 1e-9:
+        return False
+    nx = max((g["idx"].size for g in ctrl.groups if not g["open"]), default=1)
+    timed = any(g.get("timed") for g in ctrl.groups)
+    n_ref = batch.n_steps + 1 if timed else 1
+    spec.update(K=np.zeros((N, n, nx + 3)), idx=np.zeros((N, nx), np.int64), wrap=np.zeros((N, nx), bool),
+                ref=np.zeros((N, n_ref, nx)), ref_timed=timed, est_kind=np.zeros(N, np.int64))
+    for g in ctrl.groups:
+        rows, every = g["rows"], int(g["every"])
+        spec["ec_rows"][rows] = every
+        spec["u0"][rows] = g["u0"]
+        if g["open"]:
+            spec["ctype"][rows] = 2
+            continue
+        idx = g["idx"]
+        m = idx.size
+        spec["ctype"][rows] = 0
+        spec["K"][rows, :, :m] = g["K"]
+        spec["idx"][rows, :m] = idx
+        spec["wrap"][rows, :m] = idx == 11
+        for r, ref in zip(rows, g["refs"]):
+            if callable(ref):
+                ts = np.arange(batch.n_steps // every + 1) * every * dt
+                spec["ref"][r, :ts.size, :m] = np.array([np.asarray(ref(t), float)[idx] for t in ts])
+            else:
+                spec["ref"][r, :, :m] = np.asarray(ref, float)[idx]
+    return True
+
+
+def _impulse_table(batch: Batch):
+    """(steps (N, n_imp) int64, dx (N, n_imp, 12)) of the batch's impulses (all rows: zero rows add nothing)."""
+    N = batch.stack.n
+    kicks = _impulse_steps(batch.impulses, batch.dt, batch.n_steps)
+    steps = np.full((N, max(1, len(kicks))), -1, np.int64)
+    dx = np.zeros((N, steps.shape[1], 12))
+    for q, (j, d) in enumerate(kicks):
+        steps[:, q] = j
+        dx[:, q] = d
+    return steps, dx
 
 
 def compiled_spec(batch: Batch) -> dict | None:
@@ -179,11 +223,7 @@ def compiled_spec(batch: Batch) -> dict | None:
     batch : sim.plant.simulate.Batch
         A prepared run (:func:`sim.plant.simulate.prepare_batch`).
     """
-    if batch.engine == "numpy" or batch.impulses or len(set(batch.mlist)) != 1:
-        return None
-    if batch.suite is not None and batch.every_sens != batch.every_ctrl:
-        return None
-    if batch.n_steps % batch.every_ctrl or batch.every_ctrl % batch.every_rec:
+    if batch.engine == "numpy":
         return None
     N, n = batch.stack.n, batch.stack.n_rot
     spec = {"K": np.zeros((N, n, 9)), "ctype": np.full(N, -1, np.int64), "u0": np.zeros((N, n)),
@@ -192,16 +232,29 @@ def compiled_spec(batch: Batch) -> dict | None:
             "hp": np.array([0.0, 0.0, 0.0, 1.0]), "wsrc": np.zeros(N, np.int64), "zsrc": np.zeros(N, np.int64),
             "kf_on": np.zeros(N, bool), "kf_sz2": np.ones(N), "kf_sa2": np.ones(N), "kf_bq": 0.0,
             "kf_P0": np.eye(3).ravel(), "acc_noise": np.zeros((N, 1)), "acc_sigma": np.zeros(N),
-            "acc_bias": np.zeros(N), "acc_dt": 1.0}
+            "acc_bias": np.zeros(N), "acc_dt": 1.0, "ec_rows": np.full(N, batch.every_ctrl, np.int64),
+            "ref_timed": False}
     c = batch.controller
-    if kind(c) == "true_state_lqr":
+    k = kind(c)
+    if k == "true_state_lqr":
         ok = _lqr_spec(c, batch, spec)
-    elif kind(c) == "closed_loop":
+    elif k == "closed_loop":
         ok = _realistic_spec(c, batch, spec)
+    elif k == "row_controllers":
+        ok = _row_controllers_spec(c, batch, spec)
     else:
         ok = False
-    if not ok:
+    if not ok or np.any(spec["ctype"] < 0):
         return None
+    ec = spec["ec_rows"]
+    if np.any(batch.n_steps % ec) or np.any(ec % batch.every_rec):
+        return None
+    if batch.suite is not None and np.any(ec != batch.every_sens):
+        return None
+    if k == "closed_loop" and batch.impulses:
+        return None      # the estimators' history is kept per control event; impulses are the scenarios'
+    spec["imp_step"], spec["imp_dx"] = _impulse_table(batch)
+    spec["mflags"] = np.array([[m.saturation, m.dead_zone, m.quantizer] for m in batch.mlist], bool)
     spec.setdefault("Ts", 1.0)
     return spec
 
@@ -248,11 +301,10 @@ def fly(batch: Batch, spec: dict, *, keep_meas: bool = True, threads: int | None
     st = batch.stack
     N, n = st.n, st.n_rot
     n_steps, ec, er = batch.n_steps, batch.every_ctrl, batch.every_rec
-    n_ev = n_steps // ec + 1
+    n_ev = n_steps // int(spec["ec_rows"].min()) + 1        # events of the fastest row
     S = np.empty((N, 12 + n))
     S[:, :12] = batch.x0
     S[:, 12:] = batch.omega0
-    m0 = batch.mlist[0]
     sens_on = batch.suite is not None
     suite = batch.suite
     if sens_on:
@@ -271,15 +323,16 @@ def fly(batch: Batch, spec: dict, *, keep_meas: bool = True, threads: int | None
     keep = bool(keep_meas and sens_on)
     rec_meas = np.empty((N, n_ev if keep else 1, 14))
     args = (S, np.ascontiguousarray(st.E, float), np.ascontiguousarray(st.prm, float), np.asarray(batch.lags, bool),
-            n, batch.dt, ec, er, n_ev, np.asarray(batch.n_row, np.int64), _motor_table(st),
-            bool(m0.saturation), bool(m0.dead_zone), bool(m0.quantizer), sens_on, rs, np.ascontiguousarray(gs),
+            n, batch.dt, spec["ec_rows"], er, n_steps, np.asarray(batch.n_row, np.int64), _motor_table(st),
+            spec["mflags"], spec["imp_step"], spec["imp_dx"], sens_on, rs, np.ascontiguousarray(gs),
             np.ascontiguousarray(p0, float), np.ascontiguousarray(spec_rows), noise, mag_bias,
             spec["est_kind"], spec["idx"], spec["wrap"], spec["qd"], spec["rd"], spec["P0"], float(spec["T"]),
             spec["g_ekf"], spec["hp"], spec["wsrc"], spec["zsrc"], np.asarray(spec["kf_on"], bool),
             np.ascontiguousarray(spec["kf_sz2"], float), np.ascontiguousarray(spec["kf_sa2"], float), float(spec["kf_bq"]),
             spec["kf_P0"], np.ascontiguousarray(spec["acc_noise"], float), spec["acc_sigma"], spec["acc_bias"],
             float(spec["acc_dt"]), spec["ctype"], np.ascontiguousarray(spec["K"]),
-            np.ascontiguousarray(spec["u0"]), np.ascontiguousarray(spec["ref"], float), spec["xi_max"],
+            np.ascontiguousarray(spec["u0"]), np.ascontiguousarray(spec["ref"], float), bool(spec["ref_timed"]),
+            spec["xi_max"],
             np.asarray(LQI_ROWS, np.int64), float(spec["Ts"]), rec, rec_pwm, rec_est, keep, rec_meas)
     k = max(1, min(int(threads or os.environ.get("ALIV3_THREADS") or 1), N))
     if k == 1:
@@ -336,10 +389,11 @@ def _tiny_run(kern) -> None:
     prm = np.zeros((1, NPRM))
     prm[0, :5] = (1.0, 9.81, 1.0, 1.0, 1.0)
     i1 = np.zeros(1, np.int64)
-    kern(0, 1, np.zeros((1, 13)), np.zeros((1, 6, 1)), prm, np.zeros(1, bool), 1, 1e-3, 1, 1, 2,
-         np.full(1, 1, np.int64), np.zeros((1, 1, 7)), True, True, True, True, z3, z1 + 9.81, z1 + 1e5, z1,
-         np.zeros((1, 2, 13)), np.zeros(3), i1 + 1, np.arange(6, dtype=np.int64), np.zeros(6, bool),
+    kern(0, 1, np.zeros((1, 13)), np.zeros((1, 6, 1)), prm, np.zeros(1, bool), 1, 1e-3, i1 + 1, 1, 1,
+         np.full(1, 1, np.int64), np.zeros((1, 1, 7)), np.ones((1, 3), bool), np.full((1, 1), -1, np.int64),
+         np.zeros((1, 1, 12)), True, z3, z1 + 9.81, z1 + 1e5, z1,
+         np.zeros((1, 2, 13)), np.zeros(3), i1 + 1, np.tile(np.arange(6, dtype=np.int64), (1, 1)), np.zeros((1, 6), bool),
          np.ones((1, 2)), np.ones((1, 2)), np.zeros((1, 4)), 0.02, z1 + 9.81, np.array([0.0, 0.0, 0.0, 1.0]),
          i1, i1, np.zeros(1, bool), z1 + 1.0, z1 + 1.0, 0.0, np.eye(3).ravel(), np.zeros((1, 2)), z1, z1, 0.02,
-         i1, np.zeros((1, 1, 9)), np.zeros((1, 1)), np.zeros((1, 6)), z3, np.arange(3, 6, dtype=np.int64), 0.02,
-         np.zeros((1, 2, 13)), np.zeros((1, 2, 1)), np.zeros((1, 2, 4)), True, np.zeros((1, 2, 14)))
+         i1, np.zeros((1, 1, 9)), np.zeros((1, 1)), np.zeros((1, 1, 6)), False, z3, np.arange(3, 6, dtype=np.int64),
+         0.02, np.zeros((1, 2, 13)), np.zeros((1, 2, 1)), np.zeros((1, 2, 4)), True, np.zeros((1, 2, 14)))

@@ -34,6 +34,7 @@ from typing import Callable
 
 import numpy as np
 
+from sim.analysis import fastloop
 from sim.control.laws import feedback_rows
 from sim.control.lqr import (Q6, Q12, STATES6_INDEX, input_weight, LQRController, lqr, lqr_controllable, lqrd,
                       step_metrics)
@@ -41,7 +42,7 @@ from sim.control.linearize import linearize, reduce_to_6
 from sim.plant.model import MotorOptions, hover_trim
 from sim.plant.params import Vehicle
 from sim.plant.sensors import SensorOptions
-from sim.plant.simulate import OpenLoop, SimResult, simulate, simulate_batch
+from sim.plant.simulate import OpenLoop, SimResult, simulate
 
 __all__ = ["ScenarioResult", "SCENARIOS", "STANDARD", "run_scenario", "run_scenarios", "attitude_stats", "design"]
 
@@ -307,6 +308,9 @@ class _RowControllers:
         Rate of the calls [Hz].
     """
 
+    #: compiled by :mod:`sim.analysis.fastloop` (per-row clocks, gains and references)
+    KERNEL = "row_controllers"
+
     def __init__(self, specs, plant_rate: float):
         self.plant_rate = float(plant_rate)
         self.out = np.zeros((len(specs), len(np.atleast_1d(specs[0].pwm0))))
@@ -408,8 +412,8 @@ def run_scenarios(names, vehicle: Vehicle, seed: int = 0, duration: float | None
     :func:`run_scenario` one by one.
 
     The gains are designed once; the rows are integrated together, each for its own duration,
-    by :func:`sim.plant.simulate.simulate_batch`, each with its own motor chain
-    and controller (one stacked feedback product per controller group and tick).
+    by :func:`sim.analysis.fastloop.simulate_batch` (compiled whole when the sensors are off, else
+    the event loop), each with its own motor chain, controller, clock and reference.
 
     Parameters
     ----------
@@ -449,10 +453,10 @@ def run_scenarios(names, vehicle: Vehicle, seed: int = 0, duration: float | None
             D = np.zeros((N, 12))
             D[i] = dx
             impulses.append((ti, D))
-    sim = simulate_batch([vehicle] * N, np.array([sp.x0 for sp in specs]), [sp.duration for sp in specs],
-                         _RowControllers(specs, PLANT_RATE), seed=[seed] * N, plant_rate=PLANT_RATE,
-                         control_rate=PLANT_RATE, motors=[sp.motors for sp in specs],
-                         sensors=SensorOptions(), impulses=impulses, measure=measure)
+    sim = fastloop.simulate_batch([vehicle] * N, np.array([sp.x0 for sp in specs]), [sp.duration for sp in specs],
+                                  _RowControllers(specs, PLANT_RATE), seed=[seed] * N, plant_rate=PLANT_RATE,
+                                  control_rate=PLANT_RATE, motors=[sp.motors for sp in specs],
+                                  sensors=SensorOptions(), impulses=impulses, measure=measure)
     out = {}
     for i, (name, sp) in enumerate(zip(names, specs)):
         r = sim.select(i, sp.duration)

@@ -141,13 +141,24 @@ def test_threads_give_the_same_rows(veh):
     assert np.array_equal(one.x, two.x) and np.array_equal(one.meas["gyro"], two.meas["gyro"])
 
 
-def test_loops_it_does_not_know_run_the_event_loop(veh):
-    """Impulses, the nonlinear EKF: the event loop flies them (no error)."""
+@needs_numba
+def test_impulses_between_and_on_control_events_match(veh):
+    """State jumps at a control instant and between two (the plant-rate record shows the kicked state)."""
     ctrl = _lqr6(veh)
-    x0 = hover_trim(veh).x
-    dx = np.zeros(12)
-    dx[9] = 0.05
-    r = fastloop.simulate_batch(veh, x0, 1.0, ctrl, seed=[1], impulses=[(0.5, dx)])
+    x0 = np.tile(hover_trim(veh).x, (2, 1))
+    dx = np.zeros((2, 12))
+    dx[0, 9], dx[1, 10] = 0.05, -0.03
+    kw = dict(seed=[1, 2], impulses=[(0.5, dx), (0.513, dx[::-1])], motors=MotorOptions(lag=False))
+    fast = fastloop.simulate_batch(veh, x0, 1.5, ctrl, **kw)
+    ref = event_loop(veh, x0, 1.5, ctrl, engine="numpy", **kw)
+    assert fast.info["engine"] == "numba-loop"
+    _same(fast, ref)
+
+
+def test_loops_it_does_not_know_run_the_event_loop(veh):
+    """The nonlinear EKF, a sensor rate other than the control rate: the event loop flies them (no error)."""
+    ctrl = _lqr6(veh)
+    r = fastloop.simulate_batch(veh, hover_trim(veh).x, 1.0, ctrl, seed=[1], control_rate=100.0, sensor_rate=50.0)
     assert r.info["engine"] in ("numba", "numpy")
     s = _settings(ekf_model="nonlinear")
     d = design_realistic(veh, s["Q_lqr"], s["R_lqr"])
@@ -170,3 +181,32 @@ def test_without_numba_the_loop_falls_back_with_a_warning():
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["numpy", "False"]
+
+
+@needs_numba
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")   # 3 s runs: the statistics after 5 s are empty
+def test_scenario_batch_flies_compiled_and_equals_each_scenario_alone(veh):
+    """The chapter-4 scenarios unmeasured in one compiled batch (per-row clocks at 500 and 50 Hz, the
+    timed steps of the 12-state LQR, an impulse, open loop, per-row motor chains) against each one flown
+    alone by the event loop."""
+    from sim.analysis import scenarios as sc
+
+    names = list(sc.SCENARIOS)
+    seen = {}
+    fly = fastloop.fly
+
+    def spy(batch, spec, **kw):
+        seen["rows"] = batch.stack.n
+        return fly(batch, spec, **kw)
+    fastloop.fly = spy
+    try:
+        batch = sc.run_scenarios(names, veh, seed=2, duration=3.0, measure=False)
+    finally:
+        fastloop.fly = fly
+    assert seen["rows"] == len(names)
+    for n in names:
+        one = sc.run_scenario(n, veh, duration=3.0, seed=2)
+        assert one.sim.info["engine"] != "numba-loop"
+        np.testing.assert_allclose(batch[n].sim.x, one.sim.x, rtol=1e-9, atol=1e-9, err_msg=n)
+        np.testing.assert_allclose(batch[n].sim.pwm, one.sim.pwm, rtol=1e-9, atol=1e-9, err_msg=n)
+        assert repr(batch[n].metrics) == repr(one.metrics), n
