@@ -29,7 +29,6 @@ hence the default of one thread.
 from __future__ import annotations
 
 import os
-import warnings
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -39,9 +38,6 @@ from sim.plant import kernel
 from sim.plant.simulate import Batch, _impulse_steps, batch_result, prepare_batch, run_batch
 
 __all__ = ["simulate_batch", "compiled_spec", "fly", "available", "warm_up", "kind"]
-
-_STATE: dict = {}
-
 
 def kind(obj) -> str | None:
     """The part of the loop ``obj`` is, as its class declares it (``KERNEL = "..."``, e.g. 'lqi'), or None.
@@ -58,25 +54,14 @@ def kind(obj) -> str | None:
 _W_SOURCES = {"ideal_z": 0, "baro": 1, "ideal": 2, "estimator": 3}
 
 
-def _compile():
-    if not kernel.numba_ready():
-        return None
-    try:
-        from sim.analysis import _fastloop_compiled
+def _build():
+    from sim.analysis import _fastloop_compiled
 
-        kern = _fastloop_compiled.build()
-        _tiny_run(kern)
-        return kern
-    except Exception as exc:  # a numba that cannot compile here
-        warnings.warn(f"numba could not compile the closed loop ({type(exc).__name__}: {exc}); it runs "
-                      "the event loop on numpy (same results, slower)", RuntimeWarning, stacklevel=3)
-        return None
+    return _fastloop_compiled.build()
 
 
 def _kernel():
-    if "kernel" not in _STATE:
-        _STATE["kernel"] = _compile()
-    return _STATE["kernel"]
+    return kernel.load_kernel("closed_loop", _build, _tiny_run, "the closed loop", "it runs the event loop")
 
 
 def available() -> bool:

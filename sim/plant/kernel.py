@@ -23,7 +23,7 @@ import numpy as np
 
 from sim.plant import equations
 
-__all__ = ["advance", "backend", "compiled_available", "numba_ready", "warm_up", "COMPILED_SOURCES"]
+__all__ = ["advance", "backend", "compiled_available", "numba_ready", "load_kernel", "warm_up", "COMPILED_SOURCES"]
 
 _STATE: dict = {}
 
@@ -79,26 +79,44 @@ def numba_ready() -> bool:
     return _STATE["numba"]
 
 
-def _compile():
-    """The compiled kernel, or None (numba missing, disabled or failing), with one warning."""
-    if not numba_ready():
-        return None
-    try:
-        from sim.plant import _compiled
+def load_kernel(name: str, build, probe, what: str, fallback: str):
+    """The compiled function ``build()`` once ``probe(kern)`` has run it (numba compiles, or loads from
+    the cache, at the first call: a failure shows here, not in a stage), or None (numba missing,
+    disabled or failing: one warning). Decided once per process and ``name``.
 
-        kern = _compiled.build()
-        _tiny_run(kern)            # numba compiles (or loads) at the first call: fail here, not in a stage
-        return kern
-    except Exception as exc:  # a numba that cannot compile here
-        warnings.warn(f"numba could not compile the plant ({type(exc).__name__}: {exc}); the simulator "
-                      "runs on numpy (same results, slower)", RuntimeWarning, stacklevel=3)
-        return None
+    Parameters
+    ----------
+    name : str
+        Key of the kernel in this process.
+    build, probe : callable
+        ``build() -> kernel`` (imports the numba module), ``probe(kernel)`` a tiny call with the real
+        argument types.
+    what, fallback : str
+        For the warning: what could not be compiled, and what runs instead.
+    """
+    key = "kernel:" + name
+    if key not in _STATE:
+        kern = None
+        if numba_ready():
+            try:
+                kern = build()
+                probe(kern)
+            except Exception as exc:  # a numba that cannot compile here
+                kern = None
+                warnings.warn(f"numba could not compile {what} ({type(exc).__name__}: {exc}); {fallback} "
+                              "(same results, slower)", RuntimeWarning, stacklevel=3)
+        _STATE[key] = kern
+    return _STATE[key]
+
+
+def _build_plant():
+    from sim.plant import _compiled
+
+    return _compiled.build()
 
 
 def _kernel():
-    if "kernel" not in _STATE:
-        _STATE["kernel"] = _compile()
-    return _STATE["kernel"]
+    return load_kernel("plant", _build_plant, _tiny_run, "the plant", "the simulator runs on numpy")
 
 
 def compiled_available() -> bool:

@@ -210,3 +210,19 @@ def test_scenario_batch_flies_compiled_and_equals_each_scenario_alone(veh):
         np.testing.assert_allclose(batch[n].sim.x, one.sim.x, rtol=1e-9, atol=1e-9, err_msg=n)
         np.testing.assert_allclose(batch[n].sim.pwm, one.sim.pwm, rtol=1e-9, atol=1e-9, err_msg=n)
         assert repr(batch[n].metrics) == repr(one.metrics), n
+
+
+def test_a_closed_loop_that_fails_to_compile_falls_back_to_the_event_loop(veh, monkeypatch):
+    """A kernel failing at its first call: one warning, then the event loop flies (never a crash)."""
+    pytest.importorskip("numba")
+    from sim.analysis import _fastloop_compiled
+    from sim.plant import kernel
+
+    def broken(*args):
+        raise TypeError("cannot compile")
+
+    monkeypatch.setattr(_fastloop_compiled, "build", lambda: broken)
+    monkeypatch.setattr(kernel, "_STATE", {})
+    with pytest.warns(RuntimeWarning, match="could not compile the closed loop"):
+        r = fastloop.simulate_batch(veh, hover_trim(veh).x, 0.2, _lqr6(veh), seed=[1])
+    assert r.info["engine"] in ("numba", "numpy") and np.all(np.isfinite(r.x))
