@@ -84,7 +84,9 @@ def collect_summary(out: Path, stages=None) -> dict:
     out = Path(out)
     params = {}
     if (out / "params.yaml").exists():
-        params = yaml.safe_load((out / "params.yaml").read_text(encoding="utf-8")) or {}
+        # libyaml where present (as the runner reads params.yaml): the pure-Python loader took ~0.3 s of a warm run
+        params = yaml.load((out / "params.yaml").read_text(encoding="utf-8"),
+                           Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader)) or {}
     names = sorted(p.parent.name for p in (out / "stages").glob("*/result.json")) if stages is None else list(stages)
     results = {n: _results(out, n) for n in names}
     if "validate" not in results:
