@@ -408,8 +408,9 @@ def dump(p: dict) -> str:
     """
     import yaml
 
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)   # libyaml where present: the same text, ~6 x faster
     return HEADER.format(campaign=p.get("campaign"), version=p.get("package_version")) + \
-        yaml.safe_dump(p, sort_keys=False, allow_unicode=True, width=100)
+        yaml.dump(p, Dumper=dumper, sort_keys=False, allow_unicode=True, width=100)
 
 
 def format_node(node) -> str:
