@@ -23,7 +23,7 @@ __all__ = ["fork_available", "default_jobs", "compute", "preload", "Pool", "star
 #: only some stages need (statsmodels for the fits, python-control for the linear analyses, ~1 s
 #: each) are imported by the worker that first runs such a stage
 PRELOAD = ("numpy", "pandas", "scipy.linalg", "matplotlib.figure", "matplotlib.backends.backend_agg",
-           "PIL.PngImagePlugin", "yaml", "control")
+           "PIL.PngImagePlugin", "yaml", "control", "statsmodels.regression.linear_model")
 
 
 def fork_available() -> bool:
