@@ -127,6 +127,16 @@ def _children(pid: int) -> list[int]:
     return kids
 
 
+def _descendants(pid: int) -> list[int]:
+    """The pids of ``pid``'s children, their children, ... (the run forks a zygote that forks the workers)."""
+    out, todo = [], _children(pid)
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        todo += _children(p)
+    return out
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
@@ -139,10 +149,10 @@ def _start_with_workers(cmd: list, **kw) -> tuple:
     """Start ``cmd`` (a ``-j 2`` run) and wait until its two workers are forked: (process, worker pids)."""
     proc = subprocess.Popen(cmd, cwd=ROOT, **kw)
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and len(_children(proc.pid)) < 2 and proc.poll() is None:
+    while time.monotonic() < deadline and len(_descendants(proc.pid)) < 3 and proc.poll() is None:
         time.sleep(0.05)
-    workers = _children(proc.pid)
-    assert len(workers) >= 2 and proc.poll() is None, "the run did not start its workers"
+    workers = _descendants(proc.pid)             # the zygote and the 2 workers it forked
+    assert len(workers) >= 3 and proc.poll() is None, "the run did not start its workers"
     return proc, workers
 
 

@@ -151,23 +151,116 @@ def test_without_workers_a_stage_that_must_run_runs_in_this_process(tmp_path):
     assert json.loads((tmp_path / "out" / "manifest.json").read_text())["stages"].keys() >= {"a", "b"}
 
 
-def test_only_the_first_worker_warms_the_plant(monkeypatch):
-    """The shared flag lets one worker compile the plant while the others stay free for stages."""
-    import multiprocessing as mp
-    import signal
+def _warm_marker(folder):
+    """A stand-in for ``parallel._warm_plant`` that leaves a file named after the process."""
+    def warm():
+        (folder / f"warm_{os.getpid()}").write_text("")
+    return warm
 
+
+def _pid_and_modules(inp):
+    import sys
+
+    return {"results": {"pid": os.getpid(), "ppid": os.getppid(), "matplotlib": "matplotlib.figure" in sys.modules}}
+
+
+def _die(inp):
+    os._exit(9)
+
+
+def _raise_value_error(inp):
+    raise ValueError("deliberate failure in a worker")
+
+
+def _run_on_every_worker(pool, func, jobs=2):
+    """Results of ``func`` submitted ``jobs`` times at once (each worker takes one: they are busy 0.3 s)."""
+    futs = [pool.submit(f"s{i}", _sleep_then(func), None) for i in range(jobs)]
+    return [f.result(timeout=60).results for f in futs]
+
+
+class _sleep_then:
+    def __init__(self, func):
+        self.func = func
+
+    def __call__(self, inp):
+        time.sleep(0.3)
+        return self.func(inp)
+
+
+def test_workers_fork_from_one_zygote_and_only_the_first_warms_the_plant(monkeypatch, tmp_path):
+    """The libraries are imported once (in the zygote, which forks every worker), and one worker
+    compiles/loads the plant while the others stay free for stages."""
     from aliv3_ident.pipeline import parallel
+    from aliv3_ident.pipeline.workers import start_pool
 
-    calls = []
-    monkeypatch.setattr(parallel, "_warm_plant", lambda: calls.append(1))
-    saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
+    monkeypatch.setattr(parallel, "_warm_plant", _warm_marker(tmp_path))
+    pool = start_pool(2, warm_plant=True)
     try:
-        flag = mp.get_context("fork").Value("b", 1)
-        parallel.preload(None, flag)
-        parallel.preload(None, flag)
-        assert calls == [1] and flag.value == 0
-        parallel.preload(None, mp.get_context("fork").Value("b", 0))
-        assert calls == [1]
+        res = _run_on_every_worker(pool, _pid_and_modules)
     finally:
-        for s, h in saved.items():
-            signal.signal(s, h)
+        pool.close()
+    assert len({r["pid"] for r in res}) == 2 and os.getpid() not in {r["pid"] for r in res}
+    zygote = {r["ppid"] for r in res}
+    assert len(zygote) == 1 and os.getpid() not in zygote      # both forked by the same non-run process
+    assert all(r["matplotlib"] for r in res)                   # what the zygote preloaded
+    warmed = [int(p.name[5:]) for p in tmp_path.glob("warm_*")]
+    assert len(warmed) == 1 and warmed[0] in {r["pid"] for r in res}   # one worker warmed, not the zygote
+    pool2 = start_pool(2, warm_plant=False)
+    pool2.close()
+    assert len(list(tmp_path.glob("warm_*"))) == 1             # no warm-up asked: none
+
+
+def test_a_worker_that_dies_fails_its_stage_and_an_error_carries_the_workers_traceback():
+    from aliv3_ident.core.errors import StageBug
+    from aliv3_ident.pipeline.workers import RemoteTraceback, start_pool
+
+    pool = start_pool(2)
+    try:
+        f = pool.submit("dies", _die, None)
+        with pytest.raises(StageBug, match="stage 'dies': its worker process died"):
+            f.result(timeout=60)
+        g = pool.submit("boom", _raise_value_error, None)      # the other worker still serves
+        with pytest.raises(StageBug, match="deliberate failure in a worker") as e:
+            g.result(timeout=60)
+        assert isinstance(e.value.__cause__, RemoteTraceback) and "_raise_value_error" in str(e.value.__cause__)
+    finally:
+        t0 = time.monotonic()
+        pool.close()
+        assert time.monotonic() - t0 < 10
+
+
+def _slow_figures(inp):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    class Slow(Figure):
+        def draw(self, renderer):
+            time.sleep(1.0)
+            return super().draw(renderer)
+
+    fig = Slow()
+    fig.subplots().plot([0, 1], [0, 1])
+    return {"figures": {"slow": fig}, "results": {"t_result": time.time(), "x": 5}}
+
+
+def _needs_slow(inp):
+    return {"results": {"t0": time.time(), "x": inp.upstream["slow"].results["x"] + 1}}
+
+
+def test_a_dependant_starts_while_its_upstream_still_renders_figures_and_the_report_waits(tmp_path):
+    stages = [StageDef("slow", _slow_figures), StageDef("dep", _needs_slow, after=("slow",)),
+              StageDef("report", _needs_slow, after=("slow",))]
+    r = _toy_runner(tmp_path, stages)
+    out = {o.name: o for o in r.run()}
+    dep = out["dep"].result.results
+    assert dep["x"] == 6                                            # the upstream result reached it
+    assert dep["t0"] - out["slow"].result.results["t_result"] < 0.9, "the dependant waited for the figures"
+    png = tmp_path / "out" / "figures" / "slow_slow.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"              # the figure still landed, whole
+    assert out["report"].result.results["t0"] - dep["t0"] > 0.5, "the report did not wait for the figures"
+    m = json.loads((tmp_path / "out" / "manifest.json").read_text())["stages"]
+    assert m["slow"]["seconds"] >= 1.0                              # its time counts the rendering
+    assert json.loads((tmp_path / "out" / "stages" / "slow" / "result.json").read_text())["figures"] == \
+        ["figures/slow_slow.png"]

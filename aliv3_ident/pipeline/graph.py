@@ -1,6 +1,9 @@
 """The stage graph of a campaign run, in thesis order (3.1 -> 3.2 -> 3.3 -> params -> 4 -> report).
 
-Each entry names the stage function itself; ``needs`` lists the optional packages it imports.
+Each entry names the stage function itself; ``needs`` lists the optional packages it imports;
+``cost`` is the stage's seconds in a cold run of the default campaign with two workers on the
+2-core reference machine (a parallel run starts the longest chains first; once a folder has a
+manifest, its last run's seconds are used instead).
 """
 
 from __future__ import annotations
@@ -21,50 +24,49 @@ from aliv3_ident.report.html import report_stage
 IDENTIFY = ("inertia", "motors", "propellers", "hover", "sensors", "noise")
 
 STAGES = [
-    StageDef("inertia", identify_inertia, kinds=("inertia_oscillations", "inertia_trace"),
+    StageDef("inertia", identify_inertia, cost=0.1, kinds=("inertia_oscillations", "inertia_trace"),
              help="3.1.2 moments of inertia"),
-    StageDef("motors", identify_motors,
+    StageDef("motors", identify_motors, cost=1.7,
              kinds=("pwm_rpm", "time_rpm", "battery_vs_supply", "pwm_rpm_per_volt", "bec", "endurance", "thrust_stand"),
-             cost=5.0, help="3.2.3-3.2.7 PWM-RPM, Time-RPM, RPM/V lines, BEC, endurance"),
-    StageDef("propellers", identify_propellers,
+             help="3.2.3-3.2.7 PWM-RPM, Time-RPM, RPM/V lines, BEC, endurance"),
+    StageDef("propellers", identify_propellers, cost=0.25,
              kinds=("pwm_rpm_per_volt", "thrust_stand", "propeller_catalogue"), after=("motors",),
              help="3.2.8 C_T, C_P, K_T, K_Q, R_e"),
-    StageDef("hover", identify_hover, kinds=("pwm_rpm_per_volt", "endurance", "thrust_stand"),
+    StageDef("hover", identify_hover, cost=0.1, kinds=("pwm_rpm_per_volt", "endurance", "thrust_stand"),
              after=("motors", "propellers"), help="hover PWM per motor, thrust/weight, hover current"),
-    StageDef("holdout", identify_holdout,
+    StageDef("holdout", identify_holdout, cost=0.2,
              kinds=("pwm_rpm", "time_rpm", "battery_vs_supply", "bec", "endurance", "pwm_rpm_per_volt", "thrust_stand"),
              after=("motors", "propellers", "hover"),
              help="feasibility (thrust/weight, hover margin) and held-out prediction errors of the actuators"),
-    StageDef("sensors", identify_datasheet, help="3.3.1 sensor resolutions and theoretical noise powers"),
-    StageDef("noise", identify_noise, kinds=("imu_noise", "compass_noise", "baro_noise"),
-             after=("sensors",), cost=8.0, help="3.3.2 noise powers, Welch PSD, Allan deviation"),
-    StageDef("params", params_stage, after=IDENTIFY, role="params",
+    StageDef("sensors", identify_datasheet, cost=0.05, help="3.3.1 sensor resolutions and theoretical noise powers"),
+    StageDef("noise", identify_noise, cost=1.5, kinds=("imu_noise", "compass_noise", "baro_noise"),
+             after=("sensors",), help="3.3.2 noise powers, Welch PSD, Allan deviation"),
+    StageDef("params", params_stage, cost=0.05, after=IDENTIFY, role="params",
              help="assemble and validate params.yaml"),
-    StageDef("export", export_stage, after=("params",), role="model", defaults=(("format", "all"),),
+    StageDef("export", export_stage, cost=0.15, after=("params",), role="model", defaults=(("format", "all"),),
              help="parameter files for MATLAB, RotorPy, Gazebo, URDF"),
-    StageDef("linearize", simulator.linearize, after=("params",), role="model",
+    StageDef("linearize", simulator.linearize, cost=0.25, after=("params",), role="model",
              help="A, B, C, D at hover; controllability/observability"),
-    StageDef("control", simulator.control, after=("params",), role="model",
+    StageDef("control", simulator.control, cost=0.3, after=("params",), role="model",
              help="4.1/4.3.1 LQR 12- and 6-state, continuous and discrete"),
-    StageDef("scenarios", simulator.scenarios, after=("params",), role="model", cost=12.0, simulates=True,
+    StageDef("scenarios", simulator.scenarios, cost=3.0, after=("params",), role="model", simulates=True,
              help="standard ideal-sensor scenarios (Figures 4.1-4.12)"),
-    StageDef("realistic", simulator.realistic, after=("params",), role="model", cost=6.0, simulates=True,
+    StageDef("realistic", simulator.realistic, cost=0.9, after=("params",), role="model", simulates=True,
              help="4.3.2 closed loop with EKF and noisy sensors"),
-    StageDef("montecarlo", simulator.montecarlo, kinds=("endurance",), after=("params", "motors", "holdout"),
-             role="model", cost=10.0, simulates=True,
+    StageDef("montecarlo", simulator.montecarlo, cost=2.6, kinds=("endurance",), after=("params", "motors", "holdout"),
+             role="model", simulates=True,
              defaults=(("n", 200), ("seed", 0)), help="robustness over the identified uncertainty"),
-    StageDef("tilt", simulator.tilt, after=("params",), role="model", cost=2.0,
-             help="tilt-rotor model, servos, GPS: trims, ranks 12/12, tilt scenarios (thesis future work); "
+    StageDef("tilt", simulator.tilt, cost=0.9, after=("params",), role="model", help="tilt-rotor model, servos, GPS: trims, ranks 12/12, tilt scenarios (thesis future work); "
                   "skipped without vehicle.tilt"),
-    StageDef("motor_test", simulator.motor_test, kinds=("motor_test",), after=("params",), role="model",
+    StageDef("motor_test", simulator.motor_test, cost=0.05, kinds=("motor_test",), after=("params",), role="model",
              help="motor test (each motor alone, gyro) against the allocation and inertia: positions, spins, order"),
-    StageDef("plausibility", simulator.plausibility, kinds=("endurance", "pwm_rpm"), after=("params",), role="model",
+    StageDef("plausibility", simulator.plausibility, cost=0.02, kinds=("endurance", "pwm_rpm"), after=("params",), role="model",
              help="physical plausibility: inertia triangle and bound, battery cells, dead zone, motors-on noise"),
-    StageDef("validate", simulator.validate,
+    StageDef("validate", simulator.validate, cost=0.02,
              after=("holdout", "linearize", "control", "realistic", "montecarlo", "motor_test", "plausibility"),
              role="model",
              help="PASS/FAIL verdict against the criteria"),
-    StageDef("report", report_stage,
+    StageDef("report", report_stage, cost=0.1,
              after=IDENTIFY + ("holdout", "params", "export", "linearize", "control", "scenarios", "realistic",
                                "montecarlo", "tilt", "motor_test", "plausibility", "validate"), role="model",
              help="self-contained report.html"),

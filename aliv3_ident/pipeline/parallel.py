@@ -5,8 +5,8 @@ whose upstream stages have finished may run while others run.  Only the parent p
 runner) reads and writes the output folder: it builds each input, a worker computes the result
 and renders its figures to PNG bytes, and the parent writes the outputs atomically and updates
 the manifest, one stage at a time.  Workers are forked once per run, before the logs are read
-(:func:`start_pool`): they inherit numpy and pandas and import the rest of :data:`PRELOAD` while the
-parent ingests (a fork is copy-on-write; Linux).  ``--jobs 1`` runs every stage in the parent.
+(:func:`aliv3_ident.pipeline.workers.start_pool`) from one process that imports the rest of :data:`PRELOAD` once while the
+parent ingests (:mod:`aliv3_ident.pipeline.workers`; a fork is copy-on-write; Linux).  ``--jobs 1`` runs every stage in the parent.
 """
 
 from __future__ import annotations
@@ -17,13 +17,14 @@ import time
 from aliv3_ident.core.errors import InputError, StageBug, StageError
 from aliv3_ident.core.results import StageResult
 
-__all__ = ["fork_available", "default_jobs", "compute", "preload", "Pool", "start_pool", "run_parallel"]
+__all__ = ["fork_available", "default_jobs", "compute", "preload", "run_parallel"]
 
-#: libraries every worker imports when it starts, because nearly every stage needs them; the ones
-#: only some stages need (statsmodels for the fits, python-control for the linear analyses, ~1 s
-#: each) are imported by the worker that first runs such a stage
+#: libraries the workers' zygote imports once for all of them: what nearly every stage needs.  The
+#: ones few stages need (statsmodels for the actuator fits, ~0.7 s; python-control for one check of
+#: the control stage, ~0.4 s more) are imported by the worker that runs such a stage: preloaded they
+#: would delay every worker, the noise stage's too, which heads the other chain of the graph
 PRELOAD = ("numpy", "pandas", "scipy.linalg", "matplotlib.figure", "matplotlib.backends.backend_agg",
-           "PIL.PngImagePlugin", "yaml", "control", "statsmodels.regression.linear_model")
+           "PIL.PngImagePlugin", "yaml")
 
 
 def fork_available() -> bool:
@@ -56,7 +57,7 @@ def default_jobs() -> int:
     return max(1, min(4, n))
 
 
-def compute(name: str, func, inp) -> StageResult:
+def compute(name: str, func, inp, on_result=None) -> StageResult:
     """Run stage ``name``'s ``func`` on ``inp``; its figures rendered to PNG bytes.
 
     Top-level, so that a worker process can run it.  Bad input (:class:`InputError`, and the
@@ -72,6 +73,9 @@ def compute(name: str, func, inp) -> StageResult:
         ``func(StageInput) -> StageResult`` (or a dict).
     inp : StageInput
         Its input.
+    on_result : callable, optional
+        Called with the result before its figures are rendered (its ``figures`` empty for the call):
+        a worker sends it to the parent, whose scheduler can start the dependants meanwhile.
 
     Returns
     -------
@@ -83,6 +87,12 @@ def compute(name: str, func, inp) -> StageResult:
     matplotlib.use("Agg")
     try:
         res = StageResult.coerce(func(inp))
+        if on_result is not None:
+            figures, res.figures = res.figures, {}
+            try:
+                on_result(res)
+            finally:
+                res.figures = figures
         if any(not isinstance(f, bytes) for f in res.figures.values()):
             from sim.util import png_bytes
 
@@ -121,19 +131,16 @@ def die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def preload(parent: int | None = None, warm_plant=None) -> None:
-    """A worker's initialiser: die with the run (:func:`die_with_parent`), then import
-    :data:`PRELOAD` (the stage modules come with the fork) and freeze it out of the garbage
-    collector (``gc.freeze``: collections during the stages skip the libraries).
+def preload(parent: int | None = None) -> None:
+    """The workers' zygote's start (:mod:`aliv3_ident.pipeline.workers`): die with the run
+    (:func:`die_with_parent`), then import :data:`PRELOAD` (the stage modules come with the fork)
+    and freeze it out of the garbage collector (``gc.freeze``: collections during the stages skip
+    the libraries).
 
     Parameters
     ----------
     parent : int, optional
         The pid of the run's main process.
-    warm_plant : multiprocessing.Value, optional
-        Shared flag: the first worker to find it set clears it and compiles (or loads from the disk
-        cache) the simulator's plant (:func:`sim.plant.kernel.warm_up`) while the parent reads the
-        logs, so that no simulator stage waits for numba.
     """
     import gc
     import importlib
@@ -152,19 +159,15 @@ def preload(parent: int | None = None, warm_plant=None) -> None:
             importlib.import_module(m)
         except ImportError:     # an optional library: the stage that needs it says so
             pass
-    if warm_plant is not None:
-        with warm_plant.get_lock():
-            mine, warm_plant.value = bool(warm_plant.value), 0
-        if mine:
-            _warm_plant()
-    # the libraries (and the plant) live as long as the worker: out of every later collection
-    # (each full collection would walk them again)
+    # the libraries live as long as the workers: out of every later collection (each full
+    # collection would walk them again)
     gc.freeze()
 
 
 def _warm_plant() -> None:
-    """Compile or load the plant and the closed loop now; any failure is left to the stage that
-    simulates (it warns)."""
+    """Compile or load the plant and the closed loop now (the first worker, before it takes a
+    stage, while the parent reads the logs: no simulating stage waits for numba); any failure is
+    left to the stage that simulates (it warns)."""
     import warnings
 
     try:
@@ -179,109 +182,6 @@ def _warm_plant() -> None:
         pass
 
 
-def _noop() -> int:
-    return os.getpid()
-
-
-def start_pool(jobs: int, warm_plant: bool = False) -> "Pool":
-    """Fork ``jobs`` workers now, before the logs are read: each imports :data:`PRELOAD` (~1 s)
-    while the parent ingests, instead of the parent importing it between ingest and the first
-    stage.  numpy and pandas, which the parent needs anyway, are imported first and inherited,
-    frozen out of the workers' garbage collector (``gc.freeze`` while they are forked; the workers
-    freeze what they preload too).
-
-    Parameters
-    ----------
-    jobs : int
-        Worker processes.
-    warm_plant : bool
-        One worker compiles or loads the simulator's plant meanwhile (a simulating stage will run).
-    """
-    import gc
-
-    import numpy  # noqa: F401
-    import pandas  # noqa: F401
-
-    # what the workers inherit is never collected in them (nor touched: no copy-on-write of it);
-    # this process collects as before once they are forked
-    gc.freeze()
-    try:
-        return Pool(jobs, warm_plant)
-    finally:
-        gc.unfreeze()
-
-
-class Pool:
-    """``jobs`` forked worker processes (a ``concurrent.futures.ProcessPoolExecutor``; only where
-    :func:`fork_available`).
-
-    Parameters
-    ----------
-    jobs : int
-        Worker processes; each runs :func:`preload` when it starts.
-    warm_plant : bool
-        The first worker also warms the simulator's plant (:func:`preload`).
-    """
-
-    def __init__(self, jobs: int, warm_plant: bool = False):
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
-
-        self.jobs = int(jobs)
-        self.ex = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("fork"),
-                                      initializer=preload,
-                                      initargs=(os.getpid(), mp.get_context("fork").Value("b", int(warm_plant))))
-        # with fork, the executor forks all its workers at the first submit (before it starts its
-        # own thread): do it now, before the parent starts any thread of its own (no need to wait
-        # for the workers' imports)
-        self.ex.submit(_noop)
-
-    def submit(self, name: str, func, inp):
-        """A future of :func:`compute` (``name``, ``func``, ``inp``) in a worker.
-
-        Parameters
-        ----------
-        name : str
-            The stage.
-        func : callable
-            Its function.
-        inp : StageInput
-            Its input.
-        """
-        return self.ex.submit(compute, name, func, inp)
-
-    def close(self, cancel: bool = False, terminate: bool = False) -> None:
-        """Stop the workers (``cancel``: drop what has not started; ``terminate``: kill the running
-        ones too, after an error or a signal, whose results would be discarded).
-
-        Parameters
-        ----------
-        cancel : bool
-            Cancel queued work instead of waiting for it.
-        terminate : bool
-            Kill the workers (SIGTERM) instead of waiting for their running stages.
-        """
-        procs = list((getattr(self.ex, "_processes", None) or {}).values())
-        if terminate:
-            for p in procs:
-                try:
-                    p.terminate()
-                except (OSError, AttributeError):
-                    pass
-        # never wait without a bound: a worker forked while another thread of this process held a
-        # lock can hang for ever in its initialiser; it is killed after the grace period
-        self.ex.shutdown(wait=False, cancel_futures=cancel or terminate)
-        deadline = time.monotonic() + (5.0 if terminate else 60.0)
-        for p in procs:
-            try:
-                p.join(max(0.1, deadline - time.monotonic()))
-                if p.is_alive():
-                    p.kill()
-                    p.join(5.0)
-            except (OSError, AttributeError, AssertionError, ValueError):
-                pass
-
-
 def _rank(runner, names) -> dict:
     """Per stage of ``names``: the expected seconds of it and of its longest chain of dependants
     (the last run's seconds from the manifest, else the graph's estimate), to start long chains first."""
@@ -293,15 +193,24 @@ def _rank(runner, names) -> dict:
     return rank
 
 
-def run_parallel(runner, names: list, pool: "Pool | None" = None) -> list:
+def _early_ok(runner, name: str) -> bool:
+    """Whether the dependants of stage ``name`` may start on its result before its outputs are
+    written: not for the params stage (its dependants read params.yaml from the folder)."""
+    return runner.stages[name].role != "params"
+
+
+def run_parallel(runner, names: list, pool=None) -> list:
     """Run the stages ``names`` (in dependency order) of ``runner`` with up to ``runner.jobs`` at a time.
 
-    A stage starts when every stage it needs has finished, the one heading the longest expected
-    chain first; up-to-date stages are taken from the cache as in a serial run.  The parent builds
-    each input and writes each result (:meth:`Runner._finish`), so the output folder, the manifest
-    and the printed lines are the serial run's (only the order of independent stages may differ).
-    On an error nothing new starts and the first error is raised once the stages already running
-    have finished (their results stay in the staging area, which the failed run discards).
+    A stage starts when every stage it needs has returned its result, the one heading the longest
+    expected chain first; up-to-date stages are taken from the cache as in a serial run.  A worker
+    sends a stage's result before it renders the stage's figures (a third of a run's CPU), so the
+    dependants start meanwhile; only the report, which embeds every figure, and the stages after
+    params (which read params.yaml) wait for outputs on disk.  The parent builds each input and
+    writes each result (:meth:`Runner._finish`), so the output folder, the manifest and the printed
+    lines are the serial run's (only the order of independent stages may differ).  On an error
+    nothing new starts and the first error is raised once the stages already running have finished
+    (their results stay in the staging area, which the failed run discards).
 
     Parameters
     ----------
@@ -309,8 +218,8 @@ def run_parallel(runner, names: list, pool: "Pool | None" = None) -> list:
         The runner (holds the folder lock).
     names : list of str
         Stages in dependency order.
-    pool : Pool or None
-        The workers (:func:`start_pool`; the caller closes them).  None when every stage was up
+    pool : aliv3_ident.pipeline.workers.Pool or None
+        The workers (:func:`aliv3_ident.pipeline.workers.start_pool`; the caller closes them).  None when every stage was up
         to date at the start of the run: a stage that must run after all runs in this process.
 
     Returns
@@ -322,16 +231,21 @@ def run_parallel(runner, names: list, pool: "Pool | None" = None) -> list:
 
     inside = set(names)
     rank = _rank(runner, names)
-    pending, done, running, outcomes = list(names), set(), {}, {}
+    pending, done, released, outcomes = list(names), set(), set(), {}
+    running: dict = {}           # future -> (stage, t0, "result" | "done")
+    partial: dict = {}           # stage -> its result, figures still rendering
     error = None
+
+    def ready_for(n: str) -> bool:
+        whole = n == "report"    # it embeds the upstream figures: outputs on disk
+        return all(a in done or a not in inside or (a in released and not whole) for a in runner.stages[n].after)
+
     while pending or running:
-        ready = sorted((n for n in pending
-                        if all(a in done or a not in inside for a in runner.stages[n].after)),
-                       key=lambda n: -rank[n])
+        ready = sorted((n for n in pending if ready_for(n)), key=lambda n: -rank[n])
         for n in ready if error is None else ():
             o = runner._up_to_date_outcome(n)
             if o is None:
-                if len(running) >= runner.jobs:
+                if len({v[0] for v in running.values()}) >= runner.jobs:
                     continue
                 sd = runner.stages[n]
                 reason = runner.skip_reason(n)
@@ -343,7 +257,12 @@ def run_parallel(runner, names: list, pool: "Pool | None" = None) -> list:
                 else:
                     runner.starting(n)
                     t0 = time.perf_counter()
-                    running[pool.submit(n, sd.func, runner._input(sd))] = (n, t0)
+                    if _early_ok(runner, n):
+                        first, last = pool.submit_early(n, sd.func, runner._input(sd))
+                        running[first] = (n, t0, "result")
+                    else:
+                        last = pool.submit(n, sd.func, runner._input(sd))
+                    running[last] = (n, t0, "done")
                     pending.remove(n)
                     continue
             outcomes[n] = o
@@ -354,13 +273,21 @@ def run_parallel(runner, names: list, pool: "Pool | None" = None) -> list:
                 break
             continue
         finished, _ = wait(running, return_when=FIRST_COMPLETED)
-        for f in finished:
-            n, t0 = running.pop(f)
+        for f in sorted(finished, key=lambda f: running[f][2] == "done"):    # results before outputs
+            n, t0, kind = running.pop(f)
             try:
                 res = f.result()
             except BaseException as e:  # the first error wins; the running stages still finish
-                error = error or e
+                error = error or e                      # (a failed result fails its "done" future too)
                 continue
+            if kind == "result":
+                partial[n] = res
+                runner.release(n, res)
+                released.add(n)
+                continue
+            if n in partial:
+                figures, res = res, partial.pop(n)
+                res.figures = figures
             outcomes[n] = runner._finish(n, res, t0)
             done.add(n)
     if error is not None:

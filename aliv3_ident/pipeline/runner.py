@@ -25,14 +25,15 @@ from aliv3_ident.ingest.campaign import Campaign
 from aliv3_ident.core.errors import InputError, StageError, printable  # noqa: F401 - re-exported
 from aliv3_ident.core.files import require_regular_file
 from aliv3_ident.core.results import StageInput, StageResult
-from aliv3_ident.pipeline.parallel import compute, fork_available, run_parallel, start_pool
+from aliv3_ident.pipeline.parallel import compute, fork_available, run_parallel
+from aliv3_ident.pipeline.workers import start_pool
+from aliv3_ident.pipeline.hashing import code_hash, sha256_file, sha256_json  # noqa: F401 - re-exported
 from aliv3_ident.pipeline.progress import Progress
 from aliv3_ident.pipeline.staging import Staging, atomic_write_bytes, atomic_write_text, folder_lock
 
 __all__ = ["StageDef", "Outcome", "Runner", "atomic_write_bytes", "atomic_write_text", "sha256_file",
            "sha256_json", "code_hash", "missing_needs", "RUNNING"]
 
-PKG_DIRS = [Path(__file__).resolve().parents[1], Path(__file__).resolve().parents[2] / "sim"]
 
 
 @dataclass(frozen=True)
@@ -105,49 +106,6 @@ class Outcome:
     seconds: float = 0.0
     message: str = ""
     result: StageResult | None = None
-
-
-def sha256_file(path: Path) -> str:
-    """Hex sha256 of a file's bytes (read in 1 MiB chunks).
-
-    Parameters
-    ----------
-    path : Path
-        The file.
-    """
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def sha256_json(obj) -> str:
-    """Hex sha256 of a canonical JSON dump of ``obj`` (sorted keys).
-
-    Parameters
-    ----------
-    obj : Any
-        JSON-able object (others via ``str``).
-    """
-    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
-
-
-_CODE_HASH = None
-
-
-def code_hash() -> str:
-    """Hash of the package's (and sim's) source files: any code change re-runs the stages."""
-    global _CODE_HASH
-    if _CODE_HASH is None:
-        h = hashlib.sha256(__version__.encode())
-        for d in PKG_DIRS:
-            for p in sorted(d.rglob("*")):
-                if p.suffix in (".py", ".json") and "__pycache__" not in p.parts:
-                    h.update(str(p.relative_to(d)).encode())
-                    h.update(p.read_bytes())
-        _CODE_HASH = h.hexdigest()
-    return _CODE_HASH
 
 
 def missing_needs(sd: "StageDef") -> str | None:
@@ -618,6 +576,12 @@ class Runner:
         reason = self.skip_reason(name)
         res = StageResult(skipped=reason) if reason else compute(name, sd.func, self._input(sd))
         return self._finish(name, res, t0)
+
+    def release(self, name: str, res: StageResult) -> None:
+        """Stage ``name``'s result before its outputs are written (a worker still renders its
+        figures): the stages that need it may start (:func:`~aliv3_ident.pipeline.parallel.run_parallel`)."""
+        if self.stage_id(name) == name:
+            self._results[name] = res
 
     def _finish(self, name: str, res: StageResult, t0: float) -> Outcome:
         """Write the result of stage ``name`` (started at ``perf_counter()`` ``t0``), its manifest entry."""
