@@ -171,7 +171,8 @@ TEXT_CACHE_MAX = 20000
 
 def _text_canvas():
     """The Agg canvas class of :func:`png_bytes`: ``FigureCanvasAgg`` whose renderer remembers, for
-    the whole process, the size and the glyph layout of every plain-text string it has drawn.
+    the whole process, the size and the glyph layout of every plain-text string it has drawn, and
+    every glyph bitmap it has rendered (by the position's fraction of a pixel).
 
     Matplotlib caches text metrics per renderer, i.e. per figure, so every figure of a run measured
     and shaped its tick labels, legend entries and titles again (~10 % of the figures' CPU).  Both
@@ -188,7 +189,9 @@ def _text_canvas():
 
     metrics: dict = {}
     layouts: dict = {}
+    glyphs: dict = {}
     with_layout = hasattr(FT2Font, "_layout")
+    with_glyphs = with_layout and hasattr(FT2Font, "_render_glyph") and hasattr(FT2Font, "_set_transform")
 
     def memo(cache: dict, key, make):
         """``cache[key]``, made by ``make()`` the first time."""
@@ -241,6 +244,48 @@ def _text_canvas():
                         return t[up] * scale, -t[down] * scale, t[gap] * scale
                 return None, None, None
             return memo(metrics, (key, None), make)
+
+        def _draw_text_glyphs_and_boxes(self, gc, x, y, angle, items, boxes):
+            """Agg's glyph-by-glyph text drawing, each glyph's bitmap remembered.
+
+            Agg renders every glyph at its position to 1/64 pixel (``FT2Font._set_transform``);
+            the bitmap depends on the font, size, dpi, glyph, angle and the position's fraction of
+            a pixel only, and moves with the position's whole pixels: rendered once per fraction
+            and drawn shifted, the pixels are Agg's (tested on every figure of a run).
+            """
+            boxes = list(boxes)
+            if boxes or not with_glyphs:
+                return super()._draw_text_glyphs_and_boxes(gc, x, y, angle, items, boxes)
+            from matplotlib import rcParams
+            from matplotlib.ft2font import RenderMode
+
+            cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+            flags = backend_agg.get_hinting_flag()
+            aa = bool(gc.get_antialiased())
+            height = self.height
+            matrices: dict = {}
+            for font, size, index, slant, extend, dx, dy in items:  # dy is upwards
+                X = round(0x40 * (x + dx * cos - dy * sin))
+                Y = round(0x40 * (height - y + dx * sin + dy * cos))           # FreeType's y is upwards
+                key = (font.fname, getattr(font, "face_index", 0), rcParams["text.hinting_factor"], size,
+                       self.dpi, index, slant, extend, angle, X & 63, Y & 63, flags, aa)
+                hit = glyphs.get(key)
+                if hit is None:
+                    m = matrices.get((slant, extend))
+                    if m is None:
+                        m = matrices[slant, extend] = (0x10000 * np.array([[cos, -sin], [sin, cos]])
+                                                       @ [[extend, extend * slant], [0, 1]]).round().astype(int)
+                    font.set_size(size, self.dpi)
+                    font._set_transform(m, [X & 63, Y & 63])
+                    bitmap = font._render_glyph(index, flags, RenderMode.NORMAL if aa else RenderMode.MONO)
+                    buffer = np.array(bitmap.buffer)
+                    if not aa:
+                        buffer *= 0xff
+                    hit = memo(glyphs, key, lambda: (buffer, bitmap.left, bitmap.top))
+                buffer, left, top = hit
+                # draw_text_image's y is downwards & the bitmap's bottom side
+                self._renderer.draw_text_image(buffer, left + (X >> 6),
+                                               int(height) - (top + (Y >> 6)) + buffer.shape[0], 0, gc)
 
         def get_text_width_height_descent(self, s, prop, ismath):
             if ismath:
