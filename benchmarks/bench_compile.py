@@ -4,8 +4,9 @@
 In the same run, in subprocesses:
 
 1. a baseline, a bare ``python -c "import numpy"`` start-up (the load gauge);
-2. compiling the two kernels (the plant of the event loop, ``sim.plant.kernel``, and the whole closed
-   loop, ``sim.analysis.fastloop``) into an empty cache folder, each timed;
+2. compiling the three kernels (the plant of the event loop, ``sim.plant.kernel``, the whole closed
+   loop, ``sim.analysis.fastloop``, and the tilt-rotor plant, ``sim.tilt.plant``) into an empty
+   cache folder, each timed;
 3. loading them from that cache in a fresh process;
 4. unless ``--no-run``: ``python pipeline.py run`` on the default campaign into a fresh folder with an
    empty numba cache (the first run on a new machine: it compiles in a worker while the logs are
@@ -38,7 +39,12 @@ from sim.analysis import fastloop
 t3 = time.perf_counter()
 fastloop.warm_up()
 t4 = time.perf_counter()
-print(json.dumps({"numba_import": t1 - t0, "plant": t2 - t1, "loop": t4 - t3, "backend": kernel.backend()}))
+from sim.tilt import plant as tilt_plant
+t5 = time.perf_counter()
+tilt_plant.warm_up()
+t6 = time.perf_counter()
+print(json.dumps({"numba_import": t1 - t0, "plant": t2 - t1, "loop": t4 - t3, "tilt": t6 - t5,
+                  "backend": kernel.backend()}))
 """
 
 
@@ -61,10 +67,11 @@ def main() -> int:
     rc = 0
     with tempfile.TemporaryDirectory() as cache:
         c = _probe(cache)
-        print(f"compile into an empty cache: plant {c['plant']:.2f} s, closed loop {c['loop']:.2f} s "
-              f"(numba import {c['numba_import']:.2f} s; backend {c['backend']})")
+        print(f"compile into an empty cache: plant {c['plant']:.2f} s, closed loop {c['loop']:.2f} s, "
+              f"tilt-rotor plant {c['tilt']:.2f} s (numba import {c['numba_import']:.2f} s; backend {c['backend']})")
         w = _probe(cache)
-        print(f"load from the cache:         plant {w['plant']:.2f} s, closed loop {w['loop']:.2f} s")
+        print(f"load from the cache:         plant {w['plant']:.2f} s, closed loop {w['loop']:.2f} s, "
+              f"tilt-rotor plant {w['tilt']:.2f} s")
     if not a.no_run:
         with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
             env = dict(os.environ, XDG_CACHE_HOME=cache)

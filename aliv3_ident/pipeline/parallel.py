@@ -165,7 +165,7 @@ def preload(parent: int | None = None) -> None:
 
 
 def _warm_plant() -> None:
-    """Compile or load the plant and the closed loop now (the first worker, before it takes a
+    """Compile or load the plant, the closed loop and the tilt-rotor plant now (the first worker, before it takes a
     stage, while the parent reads the logs: no simulating stage waits for numba); any failure is
     left to the stage that simulates (it warns)."""
     import warnings
@@ -175,9 +175,11 @@ def _warm_plant() -> None:
             warnings.simplefilter("ignore")
             from sim.analysis import fastloop
             from sim.plant.kernel import warm_up
+            from sim.tilt import plant as tilt_plant
 
             warm_up()
             fastloop.warm_up()
+            tilt_plant.warm_up()
     except Exception:  # noqa: BLE001 - the simulating stage reports what is wrong
         pass
 

@@ -330,7 +330,7 @@ def start_pool(jobs: int, warm_plant: bool = False):
     """
     import gc
 
-    import numpy  # noqa: F401
+    import numpy  # noqa: F401 - inherited by the zygote and the workers
     import pandas  # noqa: F401
 
     # what the children inherit is never collected in them (nor touched: no copy-on-write of it);

@@ -19,7 +19,7 @@ from sim.control import laws
 from sim.estimation import equations as est_eq
 from sim.plant import equations, sensor_equations
 
-for _mod, _names in ((equations, ("rotor_wrench", "rigid_body", "deriv", "rk4_step")),
+for _mod, _names in ((equations, ("rotor_wrench", "rigid_body", "deriv", "rk4_step", "rk4_scratch")),
                      (sensor_equations, ("measure_row", "motor_speed")),
                      (est_eq, ("ekf_linear_step", "highpass_step", "height_kf_step")),
                      (laws, ("state_feedback", "integrate_clamped"))):
@@ -27,6 +27,7 @@ for _mod, _names in ((equations, ("rotor_wrench", "rigid_body", "deriv", "rk4_st
         register_jitable(getattr(_mod, _name))
 
 _rk4_step = equations.rk4_step
+_scratch = equations.rk4_scratch
 _rotor_wrench = equations.rotor_wrench
 _rigid_body = equations.rigid_body
 _measure_row = sensor_equations.measure_row
@@ -49,12 +50,7 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, ec_rows, every_rec, n_steps, n_end,
     ns = S.shape[1]
     nx = idx.shape[1]
     n_imp = imp_step.shape[1]
-    k1 = np.empty(ns)
-    k2 = np.empty(ns)
-    k3 = np.empty(ns)
-    k4 = np.empty(ns)
-    tmp = np.empty(ns)
-    F = np.empty(6)
+    k1, k2, k3, k4, tmp, F = _scratch(ns)
     xd = np.empty(12)
     m = np.empty(sensor_equations.N_MEAS)
     wcmd = np.empty(n_rot)

@@ -9,28 +9,23 @@ pipeline already runs stages in worker processes. Hand-written loops only here, 
 """
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
 from sim.plant import equations
 
-for _name in ("rotor_wrench", "rigid_body", "deriv", "rk4_step"):
+for _name in ("rotor_wrench", "rigid_body", "deriv", "rk4_step", "rk4_scratch"):
     register_jitable(getattr(equations, _name))
 
 _rk4_step = equations.rk4_step
+_scratch = equations.rk4_scratch
 
 
 @njit(cache=True)
 def _advance(S, wc, E, prm, n_rot, lag, h, j0, j1, n_end, every_rec, rec):
     B, ns = S.shape
     for b in range(B):
-        k1 = np.empty(ns)
-        k2 = np.empty(ns)
-        k3 = np.empty(ns)
-        k4 = np.empty(ns)
-        tmp = np.empty(ns)
-        F = np.empty(6)
+        k1, k2, k3, k4, tmp, F = _scratch(ns)
         s = S[b]
         w = wc[b]
         Eb = E[b]

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["PRM_NAMES", "NPRM", "rotor_wrench", "rigid_body", "deriv", "rk4_step"]
+__all__ = ["PRM_NAMES", "NPRM", "rotor_wrench", "rigid_body", "deriv", "rk4_step", "rk4_scratch"]
 
 PRM_NAMES = ("inv_m", "g", "Ixx", "Iyy", "Izz", "drag_x", "drag_y", "drag_z", "inv_tau")
 NPRM = len(PRM_NAMES)
@@ -151,3 +151,8 @@ def rk4_step(s, wc, E, prm, n, lag, h, k1, k2, k3, k4, tmp, F):
     deriv(tmp, wc, E, prm, n, lag, F, k4)
     for k in range(ns):
         s[k] = s[k] + h6 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
+
+
+def rk4_scratch(ns):
+    """Scratch space of an RK4 step of ``ns`` states: ``k1, k2, k3, k4, tmp`` (ns,) and the wrench ``F`` (6,)."""
+    return np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(6)

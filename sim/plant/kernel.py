@@ -30,7 +30,8 @@ _STATE: dict = {}
 
 #: Every source numba compiles, relative to the ``sim`` package: the disk cache is keyed by their hash.
 COMPILED_SOURCES = ("plant/equations.py", "plant/_compiled.py", "plant/sensor_equations.py",
-                    "estimation/equations.py", "control/laws.py", "analysis/_fastloop_compiled.py")
+                    "estimation/equations.py", "control/laws.py", "analysis/_fastloop_compiled.py",
+                    "tilt/equations.py", "tilt/_compiled.py")
 
 
 def compiled_source_files() -> list[Path]:

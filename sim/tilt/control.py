@@ -12,7 +12,8 @@ accelerometer, gyroscope, compass, barometer (every sample, noise from params.ya
 
 Plant: the nonlinear tilt model (:class:`sim.tilt.model.TiltModel`) with the motor chain of
 :func:`sim.plant.model.motor_command` and its first-order lag (``Vehicle.tau``, assumed), and the tilt
-servos of :mod:`sim.plant.servo` (range, quantiser, lag, rate limit), integrated by RK4.
+servos of :mod:`sim.plant.servo` (range, quantiser, lag, rate limit), integrated by RK4
+(:mod:`sim.tilt.equations`, compiled: :mod:`sim.tilt.plant`).
 
 Position and velocity errors are fed back in the heading frame (rotated by psi), so the gains of
 the hover linearisation hold at any heading.
@@ -33,6 +34,7 @@ from sim.plant.sensor_equations import BARO_EXP, BARO_H0, N_MEAS, measure_row
 from sim.plant.sensors import SensorOptions, SensorSuite
 from sim.plant.servo import ServoModel, servo_command
 from sim.tilt.model import TiltGeometry, TiltModel, geometry_of, linearize_tilt, servo_of
+from sim.tilt.plant import advance
 
 __all__ = ["TiltLoopSettings", "TiltDesign", "design_tilt", "TiltKF", "SCENARIOS", "run_tilt_scenario",
            "Q_TILT", "R_TILT"]
@@ -269,23 +271,23 @@ def run_tilt_scenario(design: TiltDesign, name: str, seed: int = 0, duration: fl
     stack = stack_vehicles(v)
     lo, hi = design.geom.lower(), design.geom.upper()
     tau = v.tau if s.motor.lag else 0.0
-    x = x0.copy()
+    nr = v.n_rotors
+    state = np.concatenate([x0, design.lin.omega0, np.zeros(4)])    # [x, w, a], stepped in place
+    x, w, a = state[:12], state[12:12 + nr], state[12 + nr:]
     for k_, d_ in offset.items():
         x[k_] += d_
-    w = design.lin.omega0.copy()
-    a = np.zeros(4)
     kf = TiltKF(design) if noisy else None
     suite = SensorSuite(stack, SensorOptions(noise=s.noise), [np.random.SeedSequence(seed)], n, 1.0 / s.Ts) \
         if noisy else None
     gps = GPSReceiver(design.gps, np.random.SeedSequence([seed, 1])) if noisy else None
     gps_every = max(1, int(round(1.0 / (design.gps.rate * s.Ts))))
-    nr = v.n_rotors
     X, XH, Uc, A_, W_ = (np.empty((n, 12)), np.empty((n, 12)), np.empty((n, nr + 4)), np.empty((n, 4)),
                          np.empty((n, nr)))
     u_prev = design.lin.u0.copy()
     xhat = x.copy() if not noisy else x0.copy()
     y = np.zeros(16)
     rate, tau_s = servo.rate_limit, (servo.tau if servo.tau > 0 else 1e-3)
+    prm = np.asarray(model._prm, dtype=float)
     for k in range(n):
         if noisy:
             xdot = model.f_scalar(x.tolist(), w.tolist(), a.tolist())
@@ -303,9 +305,8 @@ def run_tilt_scenario(design: TiltDesign, name: str, seed: int = 0, duration: fl
         u_prev = np.concatenate([u[:nr], acmd])
         if k == n - 1:
             break
-        wl, al = wcmd.tolist(), acmd.tolist()
-        for _ in range(sub):
-            x, w, a = _rk4(model, x, w, a, wl, al, h, tau, tau_s, rate)
+        advance(state, np.ascontiguousarray(wcmd, float), np.ascontiguousarray(acmd, float), model._c, prm, nr,
+                tau, tau_s, rate, h, sub)
     return {"t": t, "x": X, "x_ref": xr, "x_hat": XH if noisy else None, "u": Uc, "tilt": A_, "omega": W_,
             "name": name, "params": dict(par)}
 
@@ -327,25 +328,3 @@ def _imu_sample(suite: SensorSuite, k: int, x, xdot, v: Vehicle) -> np.ndarray:
         p += nz["baro"][k, 0]
     out[9] = -BARO_H0 * (1.0 - (p / p0) ** (1.0 / BARO_EXP))
     return out
-
-
-def _rk4(model, x, w, a, wcmd, acmd, h, tau, tau_s, rate):
-    """One RK4 step of [x, omega, tilt] (motor lag ``tau``, servo lag ``tau_s`` with rate limit)."""
-    def f(x_, w_, a_):
-        dx = model.f_scalar(x_, w_, a_)
-        dw = [(c - wi) / tau for c, wi in zip(wcmd, w_)] if tau > 0 else [0.0] * len(w_)
-        da = [max(-rate, min(rate, (c - ai) / tau_s)) for c, ai in zip(acmd, a_)]
-        return dx, dw, da
-
-    if tau <= 0:
-        w = np.asarray(wcmd, float)
-    x0, w0, a0 = x.tolist(), w.tolist(), a.tolist()
-    k1 = f(x0, w0, a0)
-    k2 = f(*[[p + 0.5 * h * q for p, q in zip(P, K)] for P, K in zip((x0, w0, a0), k1)])
-    k3 = f(*[[p + 0.5 * h * q for p, q in zip(P, K)] for P, K in zip((x0, w0, a0), k2)])
-    k4 = f(*[[p + h * q for p, q in zip(P, K)] for P, K in zip((x0, w0, a0), k3)])
-    out = []
-    for j, P in enumerate((x0, w0, a0)):
-        out.append(np.array([p + h / 6 * (q1 + 2 * q2 + 2 * q3 + q4)
-                             for p, q1, q2, q3, q4 in zip(P, k1[j], k2[j], k3[j], k4[j])]))
-    return out[0], out[1], out[2]

@@ -41,9 +41,10 @@ from sim.plant.model import STATE_NAMES, hover_trim, input_names, omega_line, st
 from sim.plant.params import Vehicle
 from sim.plant.sensors import measure
 from sim.plant.swivel import TiltGeometry
+from sim.tilt.equations import tilt_wrench
 
 __all__ = ["TiltGeometry", "geometry_of", "servo_of", "TILT_NAMES", "TILT_INPUT_NAMES", "TILT_OUTPUT_NAMES",
-           "TiltModel",
+           "TiltModel", "tilt_constants",
            "tilt_dynamics", "rotor_wrench", "TiltTrim", "solve_trim", "linearize_tilt", "levelled_trims",
            "TRIM_DEFAULTS"]
 
@@ -84,47 +85,34 @@ def servo_of(vehicle: Vehicle, servo=None):
     return servo or getattr(vehicle, "servo", None) or FUTABA_S3003
 
 
-def _wrench(w, a, c, sin, cos):
-    """Body force [N] and moment [N m] (two lists of 3) of the N rotors, tilt included.
+def tilt_constants(vehicle: Vehicle, geom: TiltGeometry, tilt_reaction: bool = True, sign: float = 1.0) -> tuple:
+    """The constants of :func:`sim.tilt.equations.tilt_wrench`: ``(pos (N, 3) [m], ys (N,) [N m s^2],
+    KT [N s^2], hub (3,) [m], slot (N,) int, reaction, sgn)`` (that module's docstring).
 
-    ``w``: N rotor speeds [rad/s], ``a``: the 4 tilts [theta, phi of the first tilted rotor, theta, phi
-    of the second] [rad] (floats, numpy arrays or complex: the one source of :func:`rotor_wrench` and
-    :meth:`TiltModel.f_scalar`); ``c``: :func:`_consts`; ``sin``/``cos``: math's or numpy's.
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Rotor positions, spins, K_T, K_Q.
+    geom : TiltGeometry
+        Which rotors tilt, and the hub offset [m].
+    tilt_reaction, sign
+        As in :func:`rotor_wrench`.
     """
-    pos, ys, KT, h, tilted, reaction, sgn = c
-    F = [0.0, 0.0, 0.0]
-    M = [0.0, 0.0, 0.0]
-    for i in range(len(pos)):
-        Ti, Qi = KT * w[i] * w[i], ys[i] * w[i] * w[i]                 # T_i, s_i Q_i
-        px, py, pz = pos[i]
-        if i in tilted:
-            k = tilted.index(i)
-            th, ph = sgn * a[2 * k], sgn * a[2 * k + 1]
-            st, ct, sf, cf = sin(th), cos(th), sin(ph), cos(ph)
-            d = (-st * cf, sf, -ct * cf)
-            # hub r = p + R h with R = Ry(th) Rx(ph)
-            r = (px + ct * h[0] + st * sf * h[1] + st * cf * h[2],
-                 py + cf * h[1] - sf * h[2],
-                 pz - st * h[0] + ct * sf * h[1] + ct * cf * h[2])
-            q = d if reaction else (0.0, 0.0, -1.0)
-        else:
-            d = (0.0, 0.0, -1.0)
-            r = (px, py, pz)
-            q = d
-        f = (Ti * d[0], Ti * d[1], Ti * d[2])
-        F = [F[0] + f[0], F[1] + f[1], F[2] + f[2]]
-        M = [M[0] + r[1] * f[2] - r[2] * f[1] - Qi * q[0],
-             M[1] + r[2] * f[0] - r[0] * f[2] - Qi * q[1],
-             M[2] + r[0] * f[1] - r[1] * f[0] - Qi * q[2]]
-    return F, M
+    pos = np.asarray(vehicle.rotor_positions, dtype=float).reshape(-1, 3)
+    ys = np.array([float(s) * vehicle.K_Q for s in vehicle.yaw_sign])
+    slot = np.full(len(ys), -1, dtype=np.int64)
+    for k, i in enumerate(geom.tilted):
+        slot[i] = k
+    return (pos, ys, float(vehicle.K_T), np.asarray(geom.hub_offset, dtype=float), slot, bool(tilt_reaction),
+            float(sign))
 
 
-def _consts(vehicle: Vehicle, geom: TiltGeometry, tilt_reaction: bool = True, sign: float = 1.0) -> tuple:
-    """The constants :func:`_wrench` reads, as Python floats."""
-    pos = [tuple(float(v) for v in p) for p in vehicle.rotor_positions]
-    ys = [float(s) * vehicle.K_Q for s in vehicle.yaw_sign]
-    return (pos, ys, float(vehicle.K_T), tuple(float(v) for v in geom.hub_offset), tuple(geom.tilted),
-            bool(tilt_reaction), float(sign))
+def _wrench(omega, tilt, c):
+    """``(F, M)`` (two lists of 3) of :func:`sim.tilt.equations.tilt_wrench` on the last axis of
+    ``omega`` (..., N) and ``tilt`` (..., 4) (numpy or complex arrays)."""
+    out = [0.0] * 6
+    tilt_wrench([omega[..., i] for i in range(omega.shape[-1])], [tilt[..., k] for k in range(4)], *c, out)
+    return out[:3], out[3:]
 
 
 def rotor_wrench(omega, tilt, vehicle: Vehicle, geom: TiltGeometry | None = None,
@@ -149,10 +137,7 @@ def rotor_wrench(omega, tilt, vehicle: Vehicle, geom: TiltGeometry | None = None
     F, M : ndarray (..., 3)
     """
     geom = geometry_of(vehicle, geom)
-    omega = np.asarray(omega)
-    tilt = np.asarray(tilt)
-    F, M = _wrench([omega[..., i] for i in range(omega.shape[-1])], [tilt[..., k] for k in range(4)],
-                   _consts(vehicle, geom, tilt_reaction, sign), np.sin, np.cos)
+    F, M = _wrench(np.asarray(omega), np.asarray(tilt), tilt_constants(vehicle, geom, tilt_reaction, sign))
     F = np.stack(np.broadcast_arrays(*F), axis=-1)
     M = np.stack(np.broadcast_arrays(*M), axis=-1)
     return F, M
@@ -176,7 +161,7 @@ class TiltModel:
         self.geom = geometry_of(vehicle, geom)
         self.tilt_reaction = tilt_reaction
         self.sign = sign
-        self._c = _consts(vehicle, self.geom, tilt_reaction, sign)
+        self._c = tilt_constants(vehicle, self.geom, tilt_reaction, sign)
         p = stack_vehicles(vehicle)
         self._prm = p.prm[0]
         self._prm_list = [float(v) for v in p.prm[0]]
@@ -184,17 +169,17 @@ class TiltModel:
     def f(self, x, omega, tilt) -> np.ndarray:
         """dx/dt (..., 12) for states x (..., 12), rotor speeds [rad/s] (..., N), tilts [rad] (..., 4)."""
         x, omega, tilt = np.asarray(x), np.asarray(omega), np.asarray(tilt)
-        F, M = _wrench([omega[..., i] for i in range(omega.shape[-1])], [tilt[..., k] for k in range(4)],
-                       self._c, np.sin, np.cos)
+        F, M = _wrench(omega, tilt, self._c)
         out = [None] * 12
         rigid_body([x[..., k] for k in range(12)], F + M, self._prm, out)
         return np.stack(np.broadcast_arrays(*out), axis=-1)
 
     def f_scalar(self, x, omega, tilt) -> list:
-        """dx/dt of one state on Python floats: the same functions as :meth:`f` (``math`` trig)."""
-        F, M = _wrench(omega, tilt, self._c, math.sin, math.cos)
+        """dx/dt of one state on Python floats: the same functions as :meth:`f`."""
+        FM = [0.0] * 6
+        tilt_wrench(omega, tilt, *self._c, FM)
         out = [0.0] * 12
-        rigid_body(x, F + M, self._prm_list, out)
+        rigid_body(x, FM, self._prm_list, out)
         return [float(v) for v in out]
 
 

@@ -26,6 +26,24 @@ def test_cache_folder_follows_every_compiled_source(tmp_path):
     assert kernel._cache_dir("0.60.0") == before and kernel._cache_dir("0.61.0") != before
 
 
+def test_every_compiled_module_and_the_sim_modules_it_compiles_are_in_the_cache_key():
+    """A module that compiles with numba, and every sim module it imports (whose functions it
+    registers), is hashed into the cache folder's name."""
+    import ast
+
+    keyed = {f.resolve() for f in kernel.compiled_source_files()}
+    compiled = [f for f in (ROOT / "sim").rglob("*.py") if "from numba import njit" in f.read_text()]
+    assert len(compiled) >= 3
+    for f in compiled:
+        assert f.resolve() in keyed, f
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("sim"):
+                for alias in node.names:
+                    p = ROOT / (node.module.replace(".", "/") + "/" + alias.name + ".py")
+                    if p.exists():
+                        assert p.resolve() in keyed, f"{f.name} compiles {p}, which is not in COMPILED_SOURCES"
+
+
 def test_without_numba_the_numpy_path_runs_with_a_warning():
     code = ("import warnings, numpy as np\n"
             "from sim.plant.params import load_params\n"
