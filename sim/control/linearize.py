@@ -248,6 +248,24 @@ def ctrb(A, B) -> np.ndarray:
     return np.hstack(cols)
 
 
+def obsv(A, C) -> np.ndarray:
+    """Observability matrix [C; CA; ...; C A^(n-1)] (n p, n), as ``control.obsv`` computes it (each
+    block the previous one times A), written here for the reason :func:`ctrb` is.
+
+    Parameters
+    ----------
+    A, C : (n, n) and (p, n) arrays
+        Plant and output matrix.
+    """
+    A, C = np.asarray(A, float), np.atleast_2d(np.asarray(C, float))
+    n, p = A.shape[0], C.shape[0]
+    O = np.zeros((n * p, n))
+    O[:p, :] = C
+    for k in range(1, n):
+        O[k * p:(k + 1) * p, :] = np.dot(O[(k - 1) * p:k * p, :], A)
+    return O
+
+
 def controllability(A, B, tol: float | None = None) -> RankInfo:
     """Rank of [B, AB, ..., A^(n-1) B] (:func:`ctrb`), eq. 4.10.
 
@@ -262,7 +280,7 @@ def controllability(A, B, tol: float | None = None) -> RankInfo:
 
 
 def observability(A, C, tol: float | None = None) -> RankInfo:
-    """Rank of [C; CA; ...; C A^(n-1)] (``control.obsv``), eq. 4.11.
+    """Rank of [C; CA; ...; C A^(n-1)] (:func:`obsv`), eq. 4.11.
 
     Parameters
     ----------
@@ -271,9 +289,7 @@ def observability(A, C, tol: float | None = None) -> RankInfo:
     tol : float, optional
         As in :func:`rank_info`.
     """
-    import control
-
-    return rank_info(control.obsv(A, C), tol)
+    return rank_info(obsv(A, C), tol)
 
 
 @dataclass
@@ -347,11 +363,9 @@ def kalman_decomposition(A, B, C, tol: float | None = None, names=STATE_NAMES) -
     names : sequence of n str
         State names used in the texts describing the uncontrollable and unobservable directions.
     """
-    import control
-
     n = A.shape[0]
-    Cm = control.ctrb(A, B)
-    Om = control.obsv(A, C)
+    Cm = ctrb(A, B)
+    Om = obsv(A, C)
     rc = rank_info(Cm, tol).rank
     ro = rank_info(Om, tol).rank
     Uc, _, _ = np.linalg.svd(Cm)

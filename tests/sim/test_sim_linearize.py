@@ -2,11 +2,15 @@
 
 Expected numbers are the thesis's printed ones, typed here from Appendix C.
 """
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from sim.control.linearize import (controllability, kalman_decomposition, linearize, observability, rank_info,
                            reduce_to_6)
+
+ROOT = Path(__file__).resolve().parents[2]
 
 # Appendix C, 6-state model, as printed (row, PWM column 1..4)
 B6_PRINTED = {("W", 1): "-0.00521", ("W", 2): "-0.00494", ("W", 3): "-0.00512", ("W", 4): "-0.00518",
@@ -138,3 +142,31 @@ def test_ctrb_is_python_controls(lin):
     np.testing.assert_allclose(ctrb(lin.A, lin.B), control.ctrb(lin.A, lin.B), rtol=1e-12, atol=0)
     A = np.array([[0.0, 1.0], [-2.0, -3.0]])
     np.testing.assert_array_equal(ctrb(A, [[0.0], [1.0]]), control.ctrb(A, [[0.0], [1.0]]))
+
+
+def test_obsv_is_python_controls(lin):
+    """Our observability matrix is python-control's, bit for bit (same recursion, written here only
+    to spare the import in the linearize and tilt stages)."""
+    import control
+
+    from sim.control.linearize import obsv
+
+    np.testing.assert_array_equal(obsv(lin.A, lin.C), control.obsv(lin.A, lin.C))
+    A = np.array([[0.0, 1.0], [-2.0, -3.0]])
+    np.testing.assert_array_equal(obsv(A, [[1.0, 0.0]]), [[1.0, 0.0], [0.0, 1.0]])
+
+
+def test_linearize_and_tilt_stages_do_not_import_python_control():
+    """python-control (with scipy.signal, ~0.8 s per process) is left to the control stage."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from sim.plant.params import load_params\n"
+            "from sim.stages.chapter4 import linearize_stage\n"
+            "from sim.stages.tilt import tilt_stage\n"
+            "v = load_params('tests/fixtures/params_thesis.yaml')\n"
+            "linearize_stage(v); tilt_stage(v)\n"
+            "print('control' in sys.modules, 'scipy.signal' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"], out.stdout + out.stderr
