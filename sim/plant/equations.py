@@ -154,5 +154,11 @@ def rk4_step(s, wc, E, prm, n, lag, h, k1, k2, k3, k4, tmp, F):
 
 
 def rk4_scratch(ns):
-    """Scratch space of an RK4 step of ``ns`` states: ``k1, k2, k3, k4, tmp`` (ns,) and the wrench ``F`` (6,)."""
+    """Scratch space of an RK4 step: ``k1, k2, k3, k4, tmp`` (ns,) and the wrench ``F`` (6,).
+
+    Parameters
+    ----------
+    ns : int
+        States.
+    """
     return np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(ns), np.empty(6)
