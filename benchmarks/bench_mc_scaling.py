@@ -3,7 +3,7 @@
 of as many worker processes when dask.distributed is installed), timed in the same run at each ``-n``.
 
 Both controllers (thesis LQR, LQI) fly both tests of ``--duration`` s with the default chunking
-(``sim.stages.montecarlo._chunk_size``). Prints per run the wall time [s], the CPU time [s] of
+(``sim.stages.mc_execution._chunk_size``). Prints per run the wall time [s], the CPU time [s] of
 this process and its workers (CPU / wall: the cores it got), the chunk size and the peak resident memory
 [MB] of this process and of the largest worker process (psutil, sampled), then the speed-ups and
 PASS/FAIL for: the workers beat serial at the smallest n, they reach ``--target`` (1.7x) at the largest n,

@@ -78,7 +78,7 @@ def main() -> int:
     print(f"{a.n} single runs (scaled):                 {t_single * a.n:7.1f} s   ratio single/batch = "
           f"{t_single * a.n / t_batch:5.1f}x")
     if a.workers and a.workers > 1:
-        from sim.stages.montecarlo import _execute
+        from sim.stages.mc_execution import _execute
 
         half = (a.n + a.workers - 1) // a.workers
         pls = [payload(i, min(a.n, i + half)) for i in range(0, a.n, half)]

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import yaml
 
+from sim.stages import mc_execution as mce
 from sim.stages import montecarlo as mcs
 from sim.stages.montecarlo import montecarlo_stage
 
@@ -32,31 +33,31 @@ def _same(a, b):
 
 def test_chunk_size_from_n_workers_and_memory():
     mc = {"chunk_size": None, "duration_s": 15.0}
-    cap = mcs._chunk_cap(mc, 4)
+    cap = mce._chunk_cap(mc, 4)
     steps = 15 * 50 + 1
-    assert cap == mcs.CHUNK_BYTES // (4 * steps * mcs.ROW_STEP_BYTES)
+    assert cap == mce.CHUNK_BYTES // (4 * steps * mce.ROW_STEP_BYTES)
     assert 300 <= cap <= 600          # ~450 vehicles of 2 controllers x 2 tests x 15 s
-    assert mcs._chunk_cap(mc, 2) == pytest.approx(2 * cap, abs=1)       # half the rows: twice the vehicles
-    assert mcs._chunk_cap({**mc, "duration_s": 3.0}, 4) > 4 * cap
-    assert mcs._chunk_size(mc, 100, 1, 4) == 100                         # serial: one batch while it fits
-    assert mcs._chunk_size(mc, 100, 2, 4) == 50                          # n / workers
-    assert mcs._chunk_size(mc, 101, 2, 4) == 51
-    assert mcs._chunk_size(mc, 3, 4, 4) == 1                             # never more chunks than vehicles
+    assert mce._chunk_cap(mc, 2) == pytest.approx(2 * cap, abs=1)       # half the rows: twice the vehicles
+    assert mce._chunk_cap({**mc, "duration_s": 3.0}, 4) > 4 * cap
+    assert mce._chunk_size(mc, 100, 1, 4) == 100                         # serial: one batch while it fits
+    assert mce._chunk_size(mc, 100, 2, 4) == 50                          # n / workers
+    assert mce._chunk_size(mc, 101, 2, 4) == 51
+    assert mce._chunk_size(mc, 3, 4, 4) == 1                             # never more chunks than vehicles
     for n, slots in ((2000, 1), (2000, 2), (20000, 2), (20000, 3), (5000, 8)):
-        cs = mcs._chunk_size(mc, n, slots, 4)
+        cs = mce._chunk_size(mc, n, slots, 4)
         k = -(-n // cs)
         assert cs <= cap and k % slots == 0 and k // slots == -(-(-(-n // cap)) // slots), (n, slots, cs)
         assert cs > cap // 2                                             # not smaller than needed
-    assert mcs._chunk_size({**mc, "chunk_size": 7}, 2000, 2, 4) == 7     # an explicit setting wins
-    assert mcs._chunk_size({**mc, "chunk_size": 5000}, 20000, 2, 4) == 5000
+    assert mce._chunk_size({**mc, "chunk_size": 7}, 2000, 2, 4) == 7     # an explicit setting wins
+    assert mce._chunk_size({**mc, "chunk_size": 5000}, 20000, 2, 4) == 5000
 
 
 def test_serial_batches_group_consecutive_chunks_within_the_cap():
     pl = [{"vehicles": [0] * m} for m in (3, 3, 3, 5, 1, 9, 2)]
-    assert mcs._batches(pl, 6) == [[0, 1], [2], [3, 4], [5], [6]]
-    assert mcs._batches(pl, 100) == [list(range(7))]
-    assert mcs._batches(pl, 1) == [[k] for k in range(7)]
-    assert mcs._batches([], 5) == []
+    assert mce._batches(pl, 6) == [[0, 1], [2], [3, 4], [5], [6]]
+    assert mce._batches(pl, 100) == [list(range(7))]
+    assert mce._batches(pl, 1) == [[k] for k in range(7)]
+    assert mce._batches([], 5) == []
 
 
 @pytest.mark.parametrize("chunk", [2, 4, None])
@@ -68,10 +69,10 @@ def test_serial_chunkings_give_identical_tables(veh, tree, reference, chunk):
 
 def test_memory_cap_splits_the_serial_batch(veh, tree, reference, monkeypatch):
     # a cap of 2 vehicles (x 4 rows x 151 steps): the default chunks and the serial batches are split
-    monkeypatch.setattr(mcs, "CHUNK_BYTES", 2 * 4 * 151 * mcs.ROW_STEP_BYTES)
+    monkeypatch.setattr(mce, "CHUNK_BYTES", 2 * 4 * 151 * mce.ROW_STEP_BYTES)
     flown = []
-    real = mcs.run_chunk
-    monkeypatch.setattr(mcs, "run_chunk", lambda p: flown.append(len(p["vehicles"])) or real(p))
+    real = mce.run_chunk
+    monkeypatch.setattr(mce, "run_chunk", lambda p: flown.append(len(p["vehicles"])) or real(p))
     r = montecarlo_stage(veh, tree, n=N, seed=11, settings=SMALL)
     assert r["results"]["montecarlo"]["chunk_size"] == 2 and flown == [2, 2, 2]
     _same(r, reference)
