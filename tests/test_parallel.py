@@ -264,3 +264,30 @@ def test_a_dependant_starts_while_its_upstream_still_renders_figures_and_the_rep
     assert m["slow"]["seconds"] >= 1.0                              # its time counts the rendering
     assert json.loads((tmp_path / "out" / "stages" / "slow" / "result.json").read_text())["figures"] == \
         ["figures/slow_slow.png"]
+
+
+def _raise_on_load():
+    raise RuntimeError("this object cannot be loaded in the parent")
+
+
+class _Unloadable:
+    def __reduce__(self):
+        return (_raise_on_load, ())
+
+
+def _unloadable_result(inp):
+    return {"results": {"x": _Unloadable()}}
+
+
+def test_a_reply_the_parent_cannot_read_fails_its_stage_and_the_pool_goes_on():
+    from aliv3_ident.core.errors import StageBug
+    from aliv3_ident.pipeline.workers import start_pool
+
+    pool = start_pool(2)
+    try:
+        f = pool.submit("bad", _unloadable_result, None)
+        with pytest.raises(StageBug, match="could not be read: RuntimeError: this object cannot be loaded"):
+            f.result(timeout=60)
+        assert pool.submit("next", _quick, None).result(timeout=60).results["x"] == 3
+    finally:
+        pool.close()

@@ -201,53 +201,68 @@ class Pool:
                 self._busy[i] = (fut, early, task[0])
 
     def _read(self) -> None:
-        """The reader thread: complete futures from the workers' replies; a worker that dies fails its stage."""
+        """The reader thread: complete futures from the workers' replies; a worker that dies fails its
+        stage; anything unexpected here fails every pending stage (a run never waits for ever)."""
         from multiprocessing.connection import wait
 
         from aliv3_ident.core.errors import StageBug
 
-        while True:
-            live = [c for c in self._conns if c is not None]
-            if not live:
-                break
-            for c in wait(live):
-                i = self._conns.index(c)
-                try:
-                    msg = c.recv()
-                except (EOFError, OSError):
-                    msg = None
-                with self._lock:
-                    if msg is None:                      # the worker (or the zygote before it) died
-                        self._conns[i] = None
-                        _close_all([c])
-                        fut, early, name = self._busy.pop(i, (None, None, None))
-                        if fut is not None:
-                            why = "its worker process died (killed, or out of memory)" if not self._closing \
-                                else "stopped"
-                            self._fail(fut, early, StageBug(f"stage '{name}': {why}"))
-                        if not any(x is not None for x in self._conns):
-                            while self._queue:
-                                f, e, task = self._queue.popleft()
-                                if f.set_running_or_notify_cancel():
-                                    self._fail(f, e, StageBug(f"stage '{task[0]}': no worker process left"))
-                        continue
-                    if msg[0] == "ready":
-                        self._pids[i], self._ready[i] = msg[1], True
-                    elif msg[0] == "result":
-                        fut, early, name = self._busy[i]
-                        early.set_result(msg[1])
-                        continue                         # the worker is still rendering
-                    else:
-                        fut, early, _ = self._busy.pop(i)
-                        if msg[0] == "done":
-                            fut.set_result(msg[1])
-                        else:
-                            exc = msg[1]
-                            if msg[2]:
-                                exc.__cause__ = RemoteTraceback(msg[2])
-                            self._fail(fut, early, exc)
-                    if not self._closing:
-                        self._dispatch()
+        try:
+            while any(c is not None for c in self._conns):
+                for c in wait([c for c in self._conns if c is not None]):
+                    i = self._conns.index(c)
+                    try:
+                        msg = c.recv()
+                    except (EOFError, OSError):
+                        msg = None
+                    except Exception as e:  # noqa: BLE001 - a reply that does not unpickle in this process
+                        msg = ("error", StageBug(f"a worker's reply could not be read: {type(e).__name__}: {e}"), "")
+                    with self._lock:
+                        self._handle(i, c, msg)
+        except BaseException as e:  # noqa: BLE001 - fail what waits rather than leave it waiting
+            with self._lock:
+                bug = StageBug(f"the worker pool failed: {type(e).__name__}: {e}")
+                for fut, early, _ in list(self._busy.values()):
+                    self._fail(fut, early, bug)
+                self._busy.clear()
+                while self._queue:
+                    f, early, _ = self._queue.popleft()
+                    if f.set_running_or_notify_cancel():
+                        self._fail(f, early, bug)
+
+    def _handle(self, i: int, c, msg) -> None:
+        """One reply ``msg`` of worker ``i`` (None: its pipe closed), under the lock."""
+        from aliv3_ident.core.errors import StageBug
+
+        if msg is None:                      # the worker (or the zygote before it) died
+            self._conns[i] = None
+            _close_all([c])
+            fut, early, name = self._busy.pop(i, (None, None, None))
+            if fut is not None:
+                why = "its worker process died (killed, or out of memory)" if not self._closing else "stopped"
+                self._fail(fut, early, StageBug(f"stage '{name}': {why}"))
+            if not any(x is not None for x in self._conns):
+                while self._queue:
+                    f, e, task = self._queue.popleft()
+                    if f.set_running_or_notify_cancel():
+                        self._fail(f, e, StageBug(f"stage '{task[0]}': no worker process left"))
+            return
+        if msg[0] == "ready":
+            self._pids[i], self._ready[i] = msg[1], True
+        elif msg[0] == "result" and i in self._busy:
+            self._busy[i][1].set_result(msg[1])
+            return                                 # the worker is still rendering
+        elif i in self._busy:
+            fut, early, _ = self._busy.pop(i)
+            if msg[0] == "done":
+                fut.set_result(msg[1])
+            else:
+                exc = msg[1]
+                if msg[2]:
+                    exc.__cause__ = RemoteTraceback(msg[2])
+                self._fail(fut, early, exc)
+        if not self._closing:
+            self._dispatch()
 
     @staticmethod
     def _fail(fut: Future, early, exc: BaseException) -> None:
