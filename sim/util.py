@@ -12,13 +12,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["jsonable", "check", "new_figure", "inch_margins", "png_bytes", "INCHES", "PNG_DPI", "get_path", "STYLE",
-           "wilson_interval"]
+__all__ = ["jsonable", "check", "new_figure", "inch_margins", "png_bytes", "encode_png", "INCHES", "PNG_DPI",
+           "get_path", "STYLE", "wilson_interval"]
 
 #: resolution of every saved figure [dots per inch]
 PNG_DPI = 110
-#: zlib level of the PNG files: on 11 of the run's figures level 1 encodes 1.6x faster than the
-#: default 6 for files 8 % larger (encoding is ~5-10 % of saving a figure)
+#: zlib level of the PNG files (:func:`encode_png`): on 11 of the run's figures level 1 encodes 1.6x
+#: faster than the default 6 for files 8 % larger
 PNG_COMPRESS_LEVEL = 1
 
 #: bins of the linear axes' tick locators (``MaxNLocator(nbins=...)``: about 5 ticks)
@@ -317,15 +317,57 @@ def _text_canvas():
 _TEXT_CANVAS = None
 
 
+def encode_png(rgba, dpi: float) -> bytes:
+    """The PNG file [bytes] of an Agg buffer ``rgba`` (h, w, 4) uint8 at ``dpi`` [1/inch].
+
+    Written here because Pillow's encoder spends most of its time choosing a prediction filter for
+    every row (34 ms of a 1100 x 880 figure; 13 ms here): rows are stored unfiltered and deflated at
+    :data:`PNG_COMPRESS_LEVEL`, as RGB when every pixel is opaque (smaller files than Pillow's RGBA
+    for plots), RGBA otherwise.  Lossless: the decoded pixels are the buffer's (tested); the
+    ``Software`` text and the resolution chunk are those matplotlib writes.
+
+    Parameters
+    ----------
+    rgba : array_like (h, w, 4) of uint8
+        The image, top row first.
+    dpi : float
+        Resolution, written as pixels per metre.
+    """
+    import zlib
+
+    import matplotlib
+
+    img = np.asarray(rgba, dtype=np.uint8)
+    h, w = img.shape[:2]
+    opaque = bool((img[..., 3] == 255).all())
+    ch = 3 if opaque else 4
+    rows = np.empty((h, 1 + w * ch), np.uint8)
+    rows[:, 0] = 0                                           # filter type None
+    rows[:, 1:] = (img[..., :3] if opaque else img).reshape(h, w * ch)
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return len(data).to_bytes(4, "big") + kind + data + zlib.crc32(kind + data).to_bytes(4, "big")
+
+    ppm = int(dpi / 0.0254 + 0.5).to_bytes(4, "big")
+    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/".encode("latin-1")
+    return b"".join((b"\x89PNG\r\n\x1a\n",
+                     chunk(b"IHDR", w.to_bytes(4, "big") + h.to_bytes(4, "big") + bytes((8, 2 if opaque else 6, 0, 0, 0))),
+                     chunk(b"tEXt", b"Software\x00" + software),
+                     chunk(b"pHYs", ppm + ppm + b"\x01"),
+                     chunk(b"IDAT", zlib.compress(rows.tobytes(), PNG_COMPRESS_LEVEL)),
+                     chunk(b"IEND", b"")))
+
+
 def png_bytes(fig, *, release: bool = True) -> bytes:
     """The PNG file [bytes] of a matplotlib figure at :data:`PNG_DPI`.
 
-    Printed by the Agg canvas itself rather than ``Figure.savefig``: savefig draws a figure with a
+    Drawn by the Agg canvas itself rather than ``Figure.savefig``: savefig draws a figure with a
     layout engine twice (a dry pass, then the real one); the canvas draws it once with the same
     layout (pixel-identical PNGs on every figure of a run, ~10 % less CPU).  A canvas the figure
     already has at that resolution is reused (with its text-metrics cache: a figure redrawn with
     new data, as :class:`sim.stages.figures.StatesFigure`, costs a third less); the canvas is
-    :func:`_text_canvas`'s, whose text metrics and layouts outlive the figure.
+    :func:`_text_canvas`'s, whose text metrics and layouts outlive the figure.  The pixels are
+    written by :func:`encode_png`.
 
     Parameters
     ----------
@@ -334,7 +376,6 @@ def png_bytes(fig, *, release: bool = True) -> bytes:
     release : bool
         Close a pyplot-managed figure afterwards.
     """
-    import io
     import sys
 
     global _TEXT_CANVAS
@@ -342,20 +383,19 @@ def png_bytes(fig, *, release: bool = True) -> bytes:
     if not isinstance(fig.canvas, canvas) or fig.dpi != PNG_DPI:
         fig.set_dpi(PNG_DPI)
         canvas(fig)
-    buf = io.BytesIO()
     try:
-        fig.canvas.print_png(buf, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+        fig.canvas.draw()
     except Exception:  # noqa: BLE001 - the caching canvas leans on matplotlib internals: plain Agg from now on
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
         _TEXT_CANVAS = FigureCanvasAgg
         FigureCanvasAgg(fig)
-        buf = io.BytesIO()
-        fig.canvas.print_png(buf, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+        fig.canvas.draw()
+    out = encode_png(fig.canvas.buffer_rgba(), fig.dpi)
     plt = sys.modules.get("matplotlib.pyplot")
     if release and plt is not None:        # pyplot-managed figures are released through pyplot
         plt.close(fig)
-    return buf.getvalue()
+    return out
 
 
 def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:

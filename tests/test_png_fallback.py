@@ -16,26 +16,59 @@ def _fig():
     return fig
 
 
+def _pixels(png: bytes):
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGBA"))
+
+
 def test_a_failing_caching_canvas_gives_the_plain_canvas_png(monkeypatch):
+    import io
+
+    import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     plain = _fig()
     FigureCanvasAgg(plain)
     plain.set_dpi(util.PNG_DPI)
-    import io
-
     buf = io.BytesIO()
-    plain.canvas.print_png(buf, pil_kwargs={"compress_level": util.PNG_COMPRESS_LEVEL})
+    plain.canvas.print_png(buf)
 
     class Broken(FigureCanvasAgg):
-        def print_png(self, *a, **k):
+        def draw(self, *a, **k):
             raise AttributeError("an internal matplotlib changed")
 
     monkeypatch.setattr(util, "_TEXT_CANVAS", None)
     monkeypatch.setattr(util, "_text_canvas", lambda: Broken)
     out = util.png_bytes(_fig())
-    assert out == buf.getvalue()
+    assert np.array_equal(_pixels(out), _pixels(buf.getvalue()))
     assert util._TEXT_CANVAS is FigureCanvasAgg
+
+
+def test_encode_png_is_lossless_with_matplotlibs_metadata():
+    """The hand-written encoder: the decoded pixels are the buffer's (opaque: RGB, else RGBA), and
+    the resolution and Software text are those matplotlib writes through Pillow."""
+    import io
+
+    import matplotlib
+    import numpy as np
+    from PIL import Image
+
+    rng = np.random.default_rng(1)
+    img = rng.integers(0, 256, (37, 53, 4), dtype=np.uint8)
+    img[..., 3] = 255
+    png = util.encode_png(img, 110)
+    im = Image.open(io.BytesIO(png))
+    assert im.mode == "RGB" and np.array_equal(np.asarray(im), img[..., :3])
+    assert round(im.info["dpi"][0]) == 110 and im.info["Software"].startswith(f"Matplotlib version{matplotlib.__version__}")
+    img[3, 5, 3] = 17                                          # one translucent pixel: RGBA
+    png = util.encode_png(img, 72)
+    Image.open(io.BytesIO(png)).verify()                       # chunk CRCs and structure
+    im = Image.open(io.BytesIO(png))
+    assert im.mode == "RGBA" and np.array_equal(np.asarray(im), img)
 
 
 def _text_heavy_figure(shift: float):
@@ -70,7 +103,7 @@ def test_the_caching_canvas_draws_plain_aggs_pixels(monkeypatch):
         FigureCanvasAgg(fig)
         fig.set_dpi(util.PNG_DPI)
         buf = io.BytesIO()
-        fig.canvas.print_png(buf, pil_kwargs={"compress_level": util.PNG_COMPRESS_LEVEL})
+        fig.canvas.print_png(buf)
         return buf.getvalue()
 
     monkeypatch.setattr(util, "_TEXT_CANVAS", None)           # caches start empty
