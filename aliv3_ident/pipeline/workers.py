@@ -1,11 +1,12 @@
 """Worker processes of a run, forked from one process that imported their libraries once.
 
 ``concurrent.futures.ProcessPoolExecutor`` forks its workers from the parent, so each worker
-imports the stages' libraries itself (~1.4 CPU-s each: scipy, matplotlib, statsmodels,
-python-control) while the parent reads the logs.  Here the parent forks one *zygote*, which
-imports them (:func:`aliv3_ident.pipeline.parallel.preload`) and then forks the ``jobs`` workers:
-the libraries are imported once per run whatever the number of workers, and every worker is ready
-as soon as the zygote is (measured on the 2-core reference machine: ~1.4 CPU-s less per run).
+imports the stages' common libraries itself (matplotlib, PIL, scipy.linalg) while the parent reads
+the logs.  Here the parent forks one *zygote*, which imports them
+(:func:`aliv3_ident.pipeline.parallel.preload`) and then forks the ``jobs`` workers: the libraries
+are imported once per run whatever the number of workers, and every worker is ready as soon as the
+zygote is (measured on the 2-core reference machine, with the preload of that time: ~1.2 CPU-s
+less per cold run).
 
 Each worker talks to the parent over its own pipe: the parent sends ``(name, func, input, early)``,
 the worker sends back ``("done", result)`` or ``("error", exception, traceback text)``; with
@@ -327,8 +328,8 @@ class Pool:
 
 def start_pool(jobs: int, warm_plant: bool = False):
     """Start ``jobs`` workers now, before the logs are read: one zygote process imports
-    :data:`~aliv3_ident.pipeline.parallel.PRELOAD` (~0.6 s) while the parent ingests, then forks the workers, which share what it
-    imported (:class:`Pool`).  numpy and pandas, which the parent needs
+    :data:`~aliv3_ident.pipeline.parallel.PRELOAD` (~0.6 s) while the parent ingests, then forks the
+    workers, which share what it imported (:class:`Pool`).  numpy and pandas, which the parent needs
     anyway, are imported first and inherited, frozen out of the children's garbage collector
     (``gc.freeze`` while they are forked; the zygote freezes what it preloads too).
 
