@@ -1,6 +1,7 @@
 """LQR design and step metrics (thesis 4.1.1-4.1.3, 4.3.1).
 
-python-control is used for ``ctrb``, ``step_info`` and the linear responses. The Riccati gains are
+python-control is used for the linear responses (its ``step_info`` is written out in
+:func:`step_metrics`, tested equal to it). The Riccati gains are
 scipy's solvers called as python-control calls them without slycot (``care``/``dare`` with
 ``method='scipy'``: the same operations, the same numbers; tested against ``control.lqr`` and
 ``control.dlqr``), written out so that the stages that need only a gain (the realistic loop, the
@@ -422,9 +423,13 @@ def step_metrics(t, y, y0: float | None = None, y_final: float | None = None,
                  rise_limits=(0.0, 0.9), settle: float = 0.02) -> dict:
     """Rise and settling time of a response going from ``y0`` to ``y_final``.
 
-    The response is normalised, s = (y - y0)/(y_final - y0), and passed to ``control.step_info``
-    with ``RiseTimeLimits=rise_limits`` (thesis: 0 -> 90 %) and ``SettlingTimeThreshold=settle``
-    (2 % of the change).
+    The response is normalised, s = (y - y0)/(y_final - y0), and measured as ``control.step_info``
+    measures it with ``yfinal=1``, ``RiseTimeLimits=rise_limits`` (thesis: 0 -> 90 %) and
+    ``SettlingTimeThreshold=settle`` (2 % of the change): rise = time from the first sample at or
+    above the lower limit to the first at or above the upper one; settling = the sample after the
+    last one outside the band; overshoot = 100 (max s - 1) when positive.  Written out (the same
+    operations; tested equal to python-control's) because importing python-control with
+    scipy.signal costs ~0.8 s of the scenarios stage, which needs nothing else from it.
 
     Parameters
     ----------
@@ -444,8 +449,6 @@ def step_metrics(t, y, y0: float | None = None, y_final: float | None = None,
         ``rise_s``, ``settle_s`` [s], ``overshoot_pct`` [%]; NaN when the response never reaches
         the upper rise limit.
     """
-    import control
-
     t = np.asarray(t, float)
     y = np.asarray(y, float)
     y0 = y[0] if y0 is None else y0
@@ -455,10 +458,14 @@ def step_metrics(t, y, y0: float | None = None, y_final: float | None = None,
     s = (y - y0) / (y_final - y0)
     if not np.any(s >= rise_limits[1]):  # never reaches the upper rise limit: undefined
         return {"rise_s": float("nan"), "settle_s": float("nan"), "overshoot_pct": float("nan")}
-    info = control.step_info(s, t - t[0], yfinal=1.0, SettlingTimeThreshold=settle,
-                             RiseTimeLimits=tuple(rise_limits))
-    return {"rise_s": float(info["RiseTime"]), "settle_s": float(info["SettlingTime"]),
-            "overshoot_pct": float(info["Overshoot"])}
+    T = t - t[0]
+    lo = np.nonzero(s - rise_limits[0] >= 0)[0][0]
+    hi = np.nonzero(s - rise_limits[1] >= 0)[0][0]
+    outside = np.nonzero(np.abs(s - 1) >= settle)[0]
+    settled = 0 if outside.size == 0 else outside[-1] + 1
+    dy = abs(s.max()) - 1.0
+    return {"rise_s": float(T[hi] - T[lo]), "settle_s": float(T[settled]) if settled < len(T) else np.nan,
+            "overshoot_pct": float(abs(100.0 * dy)) if dy > 0 else 0.0}
 
 
 def initial_response(A, B, K, x0, t):

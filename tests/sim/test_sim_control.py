@@ -102,6 +102,31 @@ def test_step_metrics_first_order():
     assert m2["rise_s"] == pytest.approx(m["rise_s"], abs=2e-4)
 
 
+def test_step_metrics_measure_as_python_controls_step_info():
+    """The written-out measurement equals control.step_info on the normalised response, bit for bit:
+    overshooting, undershooting, noisy, never-settling and decaying responses, offset time axes."""
+    control = pytest.importorskip("control")
+    rng = np.random.default_rng(4)
+    t = np.linspace(2.0, 12.0, 5001)
+    tt = t - t[0]
+    cases = [1 - np.exp(-tt / 0.7),
+             1 - np.exp(-tt / 0.4) * np.cos(6 * tt),                         # overshoot
+             1 - np.exp(-tt / 0.5) * (1 + 3 * tt) + 0.004 * rng.standard_normal(tt.size),
+             np.minimum(tt / 3, 0.92) + 0.05 * np.sin(9 * tt),               # never settles in the band
+             -0.3 * np.sin(tt) * np.exp(-tt) + 1 - np.exp(-tt / 0.9)]        # undershoot first
+    seen = set()
+    for y in cases:
+        for limits, band in (((0.0, 0.9), 0.02), ((0.1, 0.9), 0.05)):
+            m = step_metrics(t, y, y0=y[0], y_final=1.0, rise_limits=limits, settle=band)
+            s = (y - y[0]) / (1.0 - y[0])
+            ref = control.step_info(s, t - t[0], yfinal=1.0, SettlingTimeThreshold=band, RiseTimeLimits=limits)
+            for ours, theirs in (("rise_s", "RiseTime"), ("settle_s", "SettlingTime"), ("overshoot_pct", "Overshoot")):
+                a, b = m[ours], float(ref[theirs])
+                assert (math.isnan(a) and math.isnan(b)) or a == b, (ours, a, b)
+            seen |= {"overshoot" if m["overshoot_pct"] > 0 else "none", "unsettled" if math.isnan(m["settle_s"]) else "settled"}
+    assert seen == {"overshoot", "none", "unsettled", "settled"}
+
+
 def test_table_4_2_step_metrics(lin6):
     K = lqr(lin6.A, lin6.B, Q6, R6).K
     t = np.linspace(0, 12, 12001)

@@ -156,17 +156,17 @@ def test_obsv_is_python_controls(lin):
     np.testing.assert_array_equal(obsv(A, [[1.0, 0.0]]), [[1.0, 0.0], [0.0, 1.0]])
 
 
-def test_linearize_and_tilt_stages_do_not_import_python_control():
+def test_linearize_scenarios_and_tilt_stages_do_not_import_python_control():
     """python-control (with scipy.signal, ~0.8 s per process) is left to the control stage."""
     import subprocess
     import sys
 
     code = ("import sys\n"
             "from sim.plant.params import load_params\n"
-            "from sim.stages.chapter4 import linearize_stage\n"
+            "from sim.stages.chapter4 import linearize_stage, scenarios_stage\n"
             "from sim.stages.tilt import tilt_stage\n"
             "v = load_params('tests/fixtures/params_thesis.yaml')\n"
-            "linearize_stage(v); tilt_stage(v)\n"
+            "linearize_stage(v); tilt_stage(v); scenarios_stage(v, seed=0)\n"
             "print('control' in sys.modules, 'scipy.signal' in sys.modules)\n")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"], out.stdout + out.stderr
