@@ -226,7 +226,7 @@ def tilt_stage(vehicle: Vehicle, settings: dict | None = None, compare_thesis: b
         "scenarios": scen, "trim": rows,
         "lqr_poles_discrete": [complex(p) for p in design.poles],
         "geometry": geom.as_dict(), "servo": servo.as_dict(), "gps": gps.as_dict(),
-        "loop": {"Ts_s": loop.Ts, "plant_step_s": loop.dt, "Q": list(loop.Q), "R": list(loop.R),
+        "loop": {"Ts_s": loop.Ts, "plant_step_s": loop.dt, "Q": list(loop.Q), "R": list(design.settings.R),
                  "kf_process": list(loop.kf_process), "noise": loop.noise,
                  "feedback": {n: ("Kalman filter (IMU, compass, barometer, GPS), sensor noise on"
                                   if SCENARIOS[n][2] else "true state (noise-free)") for n in SCENARIOS}},

@@ -20,6 +20,7 @@ the hover linearisation hold at any heading.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -37,12 +38,25 @@ from sim.tilt.model import TiltGeometry, TiltModel, geometry_of, linearize_tilt,
 from sim.tilt.plant import advance
 
 __all__ = ["TiltLoopSettings", "TiltDesign", "design_tilt", "TiltKF", "SCENARIOS", "run_tilt_scenario",
-           "Q_TILT", "R_TILT"]
+           "Q_TILT", "R_TILT", "tilt_input_weights"]
 
 #: state weights [U, V, W, P, Q, R, X, Y, Z, phi, theta, psi]
 Q_TILT = (20.0, 20.0, 10.0, 5.0, 5.0, 5.0, 4.0, 4.0, 30.0, 5000.0, 5000.0, 300.0)
-#: input weights [PWM1..4 (1/us^2), theta2, phi2, theta4, phi4 (1/rad^2)]
+#: input weights of the ALIV3 [PWM1..4 (1/us^2), theta2, phi2, theta4, phi4 (1/rad^2)]
+#: (:func:`tilt_input_weights` of 4 rotors)
 R_TILT = (0.01, 0.01, 0.01, 0.01, 20.0, 20.0, 20.0, 20.0)
+
+
+def tilt_input_weights(n_rotors: int) -> tuple:
+    """LQR input weights of the rotors' PWM inputs (0.01 1/us^2 each, as the untilted designs) and the
+    four tilt angles (20 1/rad^2 each).
+
+    Parameters
+    ----------
+    n_rotors : int
+        Rotor count N (the first N weights).
+    """
+    return (0.01,) * int(n_rotors) + (20.0,) * 4
 
 #: measurement rows of the linear model used by the filter (all but the W pseudo-output)
 KF_ROWS = tuple(range(10)) + tuple(range(11, 17))
@@ -59,7 +73,7 @@ class TiltLoopSettings:
     dt : float
         Plant RK4 step [s]; must divide ``Ts``.
     Q, R : tuple
-        LQR weights (:data:`Q_TILT`, :data:`R_TILT`).
+        LQR weights (:data:`Q_TILT`; R None: :func:`tilt_input_weights` of the vehicle's rotors).
     kf_process : tuple of 4 floats
         Continuous process-noise densities of the filter for velocities [(m/s^2)^2 s], rates
         [(rad/s^2)^2 s], positions [m^2/s] and angles [rad^2/s].
@@ -72,7 +86,7 @@ class TiltLoopSettings:
     Ts: float = 0.02
     dt: float = 0.02
     Q: tuple = Q_TILT
-    R: tuple = R_TILT
+    R: tuple | None = None
     kf_process: tuple = (0.05, 0.05, 1e-6, 1e-6)
     noise: str = "motors_on"
     motor: MotorOptions = field(default_factory=MotorOptions)
@@ -139,6 +153,8 @@ def design_tilt(vehicle: Vehicle, geom: TiltGeometry | None = None, servo: Servo
     geom = geometry_of(vehicle, geom)
     servo = servo_of(vehicle, servo)
     s = settings or TiltLoopSettings()
+    if s.R is None:
+        s = dataclasses.replace(s, R=tilt_input_weights(vehicle.n_rotors))
     model = model or TiltModel(vehicle, geom)
     lin = linearize_tilt(vehicle, geom, model=model)
     res = lqrd(lin.A, lin.B, np.diag(s.Q), np.diag(s.R), s.Ts)    # the Van Loan lqrd of the 6-state design

@@ -6,12 +6,10 @@ sim.plant.equations: the simulator's trajectories must agree with it to 1e-9.
 """
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
 import pytest
-import yaml
 
 from sim.control.linearize import controllability, linearize
 from sim.control.lqr import STATES6_INDEX, LQRController, input_weight, lqr
@@ -22,35 +20,7 @@ from sim.plant.params import Vehicle
 from sim.plant.simulate import OpenLoop, simulate
 from sim.plant.sensors import SensorOptions
 
-FIXTURE = "tests/fixtures/params_thesis.yaml"
-
-
-def _tree():
-    with open(FIXTURE, encoding="utf-8") as fh:
-        return yaml.safe_load(fh)
-
-
-def _vehicle(positions, spins, axes=None) -> Vehicle:
-    """The fixture's vehicle with other rotors (motor 1's lines copied to the new ones)."""
-    tree = _tree()
-    m1 = tree["motors"]["1"]
-    tree["motors"] = {}
-    for i, (p, s) in enumerate(zip(positions, spins)):
-        m = copy.deepcopy(m1)
-        m["position"] = {"value": list(map(float, p)), "unit": "m"}
-        m["spin"] = {"value": s, "unit": ""}
-        m.pop("hover_pwm", None)
-        if axes is not None:
-            m["thrust_axis"] = {"value": list(map(float, axes[i])), "unit": "1"}
-        tree["motors"][str(i + 1)] = m
-    tree["vehicle"].pop("tilt", None)
-    return Vehicle.from_dict(tree)
-
-
-def ring(n, radius, phase_deg=0.0):
-    """n rotors evenly on a circle [m], starting at ``phase_deg`` from body x, clockwise seen from above."""
-    a = np.radians(phase_deg + 360.0 / n * np.arange(n))
-    return np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(n)], axis=1)
+from vehicle_helpers import multirotor as _vehicle, ring, thesis_tree as _tree
 
 
 # --------------------------------------------------------------------------- the oracle

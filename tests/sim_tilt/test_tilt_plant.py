@@ -74,3 +74,22 @@ def test_level_hover_trim_stays_put(veh, design):
     plant.advance(y, design.lin.omega0.copy(), np.zeros(4), model._c, np.asarray(model._prm, float), n, 0.05,
                   0.08, 2.0, 2e-3, 50)
     np.testing.assert_allclose(y, y0, rtol=0, atol=1e-9)
+
+
+def test_a_hexacopter_with_two_tilting_rotors_designs_and_flies_its_tilt_loop(monkeypatch):
+    """The tilt loop is sized by the vehicle: 6 PWM + 4 tilt inputs, its LQR stable, and a forward
+    scenario flown compiled and on Python floats alike."""
+    from vehicle_helpers import multirotor, ring
+    from sim.plant.swivel import TiltGeometry
+
+    hexa = multirotor(ring(6, 0.3), ["cw", "ccw"] * 3)
+    d = design_tilt(hexa, TiltGeometry(tilted=(1, 4)))
+    assert d.K.shape == (6 + 4, 12) and d.settings.R == (0.01,) * 6 + (20.0,) * 4
+    assert np.abs(d.poles).max() < 1.0
+    fast = run_tilt_scenario(d, "forward", duration=3.0)
+    assert fast["omega"].shape[1] == 6 and np.isfinite(fast["x"]).all()
+    assert fast["x"][-1, 6] > 0.05                                  # it moved forward
+    if plant.backend() == "numba":
+        monkeypatch.setattr(plant, "_kernel", lambda: None)
+        slow = run_tilt_scenario(d, "forward", duration=3.0)
+        np.testing.assert_allclose(fast["x"], slow["x"], rtol=0, atol=1e-9)
