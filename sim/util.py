@@ -183,15 +183,21 @@ def _text_canvas():
     global _TEXT_CANVAS
     if _TEXT_CANVAS is not None:
         return _TEXT_CANVAS
+    from matplotlib import rcParams
     from matplotlib.backends import backend_agg
     from matplotlib.font_manager import fontManager, get_font
     from matplotlib.ft2font import FT2Font
 
+    try:
+        from matplotlib.ft2font import RenderMode
+    except ImportError:         # older matplotlib: it has no glyph-by-glyph drawing to cache either
+        RenderMode = None
     metrics: dict = {}
     layouts: dict = {}
     glyphs: dict = {}
     with_layout = hasattr(FT2Font, "_layout")
-    with_glyphs = with_layout and hasattr(FT2Font, "_render_glyph") and hasattr(FT2Font, "_set_transform")
+    with_glyphs = (with_layout and RenderMode is not None and hasattr(FT2Font, "_render_glyph")
+                   and hasattr(FT2Font, "_set_transform"))
 
     def memo(cache: dict, key, make):
         """``cache[key]``, made by ``make()`` the first time."""
@@ -256,18 +262,16 @@ def _text_canvas():
             boxes = list(boxes)
             if boxes or not with_glyphs:
                 return super()._draw_text_glyphs_and_boxes(gc, x, y, angle, items, boxes)
-            from matplotlib import rcParams
-            from matplotlib.ft2font import RenderMode
-
             cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
             flags = backend_agg.get_hinting_flag()
+            hinting_factor = rcParams["text.hinting_factor"]
             aa = bool(gc.get_antialiased())
             height = self.height
             matrices: dict = {}
             for font, size, index, slant, extend, dx, dy in items:  # dy is upwards
                 X = round(0x40 * (x + dx * cos - dy * sin))
                 Y = round(0x40 * (height - y + dx * sin + dy * cos))           # FreeType's y is upwards
-                key = (font.fname, getattr(font, "face_index", 0), rcParams["text.hinting_factor"], size,
+                key = (font.fname, getattr(font, "face_index", 0), hinting_factor, size,
                        self.dpi, index, slant, extend, angle, X & 63, Y & 63, flags, aa)
                 hit = glyphs.get(key)
                 if hit is None:

@@ -105,7 +105,7 @@ class _VersionAction(argparse.Action):
 
     def __call__(self, parser, namespace, values, option_string=None):
         from aliv3_ident import __version__
-        from aliv3_ident.pipeline.runner import code_hash
+        from aliv3_ident.pipeline.hashing import code_hash
 
         print(f"{parser.prog} {__version__} (code {code_hash()[:12]})")
         parser.exit()

@@ -5,8 +5,9 @@ whose upstream stages have finished may run while others run.  Only the parent p
 runner) reads and writes the output folder: it builds each input, a worker computes the result
 and renders its figures to PNG bytes, and the parent writes the outputs atomically and updates
 the manifest, one stage at a time.  Workers are forked once per run, before the logs are read
-(:func:`aliv3_ident.pipeline.workers.start_pool`) from one process that imports the rest of :data:`PRELOAD` once while the
-parent ingests (:mod:`aliv3_ident.pipeline.workers`; a fork is copy-on-write; Linux).  ``--jobs 1`` runs every stage in the parent.
+(:func:`aliv3_ident.pipeline.workers.start_pool`), from one process that imports the rest of
+:data:`PRELOAD` once while the parent ingests (a fork is copy-on-write; Linux).  ``--jobs 1`` runs
+every stage in the parent.
 """
 
 from __future__ import annotations
@@ -165,9 +166,9 @@ def preload(parent: int | None = None) -> None:
 
 
 def _warm_plant() -> None:
-    """Compile or load the plant, the closed loop and the tilt-rotor plant now (the first worker, before it takes a
-    stage, while the parent reads the logs: no simulating stage waits for numba); any failure is
-    left to the stage that simulates (it warns)."""
+    """Compile or load the plant, the closed loop and the tilt-rotor plant now (the first worker,
+    before it takes a stage, while the parent reads the logs: no simulating stage waits for numba);
+    any failure is left to the stage that simulates (it warns)."""
     import warnings
 
     try:
@@ -221,8 +222,9 @@ def run_parallel(runner, names: list, pool=None) -> list:
     names : list of str
         Stages in dependency order.
     pool : aliv3_ident.pipeline.workers.Pool or None
-        The workers (:func:`aliv3_ident.pipeline.workers.start_pool`; the caller closes them).  None when every stage was up
-        to date at the start of the run: a stage that must run after all runs in this process.
+        The workers (:func:`aliv3_ident.pipeline.workers.start_pool`; the caller closes them).  None
+        when every stage was up to date at the start of the run: a stage that must run after all
+        runs in this process.
 
     Returns
     -------
@@ -233,14 +235,14 @@ def run_parallel(runner, names: list, pool=None) -> list:
 
     inside = set(names)
     rank = _rank(runner, names)
-    pending, done, released, outcomes = list(names), set(), set(), {}
+    pending, done, outcomes = list(names), set(), {}
     running: dict = {}           # future -> (stage, t0, "result" | "done")
     partial: dict = {}           # stage -> its result, figures still rendering
     error = None
 
     def ready_for(n: str) -> bool:
         whole = n == "report"    # it embeds the upstream figures: outputs on disk
-        return all(a in done or a not in inside or (a in released and not whole) for a in runner.stages[n].after)
+        return all(a in done or a not in inside or (a in partial and not whole) for a in runner.stages[n].after)
 
     while pending or running:
         ready = sorted((n for n in pending if ready_for(n)), key=lambda n: -rank[n])
@@ -285,7 +287,6 @@ def run_parallel(runner, names: list, pool=None) -> list:
             if kind == "result":
                 partial[n] = res
                 runner.release(n, res)
-                released.add(n)
                 continue
             if n in partial:
                 figures, res = res, partial.pop(n)

@@ -27,7 +27,7 @@ from aliv3_ident.core.files import require_regular_file
 from aliv3_ident.core.results import StageInput, StageResult
 from aliv3_ident.pipeline.parallel import compute, fork_available, run_parallel
 from aliv3_ident.pipeline.workers import start_pool
-from aliv3_ident.pipeline.hashing import code_hash, sha256_file, sha256_json  # noqa: F401 - re-exported
+from aliv3_ident.pipeline.hashing import code_hash, sha256_file, sha256_json
 from aliv3_ident.pipeline.progress import Progress
 from aliv3_ident.pipeline.staging import Staging, atomic_write_bytes, atomic_write_text, folder_lock
 

@@ -142,7 +142,7 @@ class Pool:
         self._conns = [a for a, _ in pipes]
         self._pids: list = [None] * self.jobs
         self._ready = [False] * self.jobs
-        self._busy: dict = {}                          # worker index -> (future, name)
+        self._busy: dict = {}                          # worker index -> (future, early future, stage)
         self._queue: deque = deque()
         self._lock = threading.Lock()
         self._closing = False
@@ -185,21 +185,20 @@ class Pool:
 
     def _dispatch(self) -> None:
         """Send queued work to idle ready workers (under the lock)."""
-        for i in range(self.jobs):
-            if not self._queue:
-                return
-            if self._ready[i] and i not in self._busy and self._conns[i] is not None:
-                fut, early, task = self._queue.popleft()
-                if not fut.set_running_or_notify_cancel():
-                    continue
-                if early is not None:
-                    early.set_running_or_notify_cancel()
-                try:
-                    self._conns[i].send(task)
-                except Exception as e:  # noqa: BLE001 - unpicklable input, or the worker is gone
-                    self._fail(fut, early, e)
-                    continue
-                self._busy[i] = (fut, early, task[0])
+        idle = [i for i in range(self.jobs) if self._ready[i] and i not in self._busy and self._conns[i] is not None]
+        while idle and self._queue:
+            fut, early, task = self._queue.popleft()
+            if not fut.set_running_or_notify_cancel():         # cancelled while queued: the worker stays idle
+                continue
+            if early is not None:
+                early.set_running_or_notify_cancel()
+            i = idle.pop(0)
+            try:
+                self._conns[i].send(task)
+            except Exception as e:  # noqa: BLE001 - unpicklable input, or the worker is gone
+                self._fail(fut, early, e)
+                continue
+            self._busy[i] = (fut, early, task[0])
 
     def _read(self) -> None:
         """The reader thread: complete futures from the workers' replies; a worker that dies fails its

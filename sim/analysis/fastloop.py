@@ -39,6 +39,7 @@ from sim.plant.simulate import Batch, _impulse_steps, batch_result, prepare_batc
 
 __all__ = ["simulate_batch", "compiled_spec", "fly", "available", "warm_up", "kind"]
 
+
 def kind(obj) -> str | None:
     """The part of the loop ``obj`` is, as its class declares it (``KERNEL = "..."``, e.g. 'lqi'), or None.
 
@@ -51,6 +52,8 @@ def kind(obj) -> str | None:
         A controller, estimator or sensor channel.
     """
     return type(obj).__dict__.get("KERNEL")
+
+
 _W_SOURCES = {"ideal_z": 0, "baro": 1, "ideal": 2, "estimator": 3}
 
 
@@ -93,8 +96,7 @@ def _gains(ctrl, rows: np.ndarray, spec: dict) -> bool:
         return False
     if K.shape[0] != n:
         return False
-    u0 = np.asarray(ctrl.u0, float)
-    spec["u0"][rows] = u0 if u0.ndim == 1 else u0
+    spec["u0"][rows] = np.asarray(ctrl.u0, float)
     return True
 
 
