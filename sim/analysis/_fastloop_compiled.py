@@ -20,7 +20,7 @@ from sim.estimation import equations as est_eq
 from sim.plant import equations, sensor_equations
 
 for _mod, _names in ((equations, ("rotor_wrench", "rigid_body", "deriv", "rk4_step", "rk4_scratch")),
-                     (sensor_equations, ("measure_row", "motor_speed")),
+                     (sensor_equations, ("measure_row", "motor_speed", "baro_pressure", "baro_altitude")),
                      (est_eq, ("ekf_linear_step", "highpass_step", "height_kf_step")),
                      (laws, ("state_feedback", "integrate_clamped"))):
     for _name in _names:
@@ -32,6 +32,7 @@ _rotor_wrench = equations.rotor_wrench
 _rigid_body = equations.rigid_body
 _measure_row = sensor_equations.measure_row
 _motor_speed = sensor_equations.motor_speed
+_baro_altitude = sensor_equations.baro_altitude
 _ekf_step = est_eq.ekf_linear_step
 _hp_step = est_eq.highpass_step
 _kf_step = est_eq.height_kf_step
@@ -102,7 +103,7 @@ def _fly(b0, b1, S, E, prm, lag, n_rot, h, ec_rows, every_rec, n_steps, n_end,
                 for a in range(3):
                     gyro[a] = m[a] + nz[a] + nz[3 + a]
                 baro_p = m[9] + nz[12]
-                baro_z = -sensor_equations.BARO_H0 * (1.0 - (baro_p / p0[b]) ** (1.0 / sensor_equations.BARO_EXP))
+                baro_z = _baro_altitude(baro_p, p0[b])
                 if keep_meas:
                     rm = rec_meas[b, kc]
                     for a in range(3):

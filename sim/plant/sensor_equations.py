@@ -9,12 +9,38 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["BARO_H0", "BARO_EXP", "N_MEAS", "measure_row", "motor_speed"]
+__all__ = ["BARO_H0", "BARO_EXP", "N_MEAS", "measure_row", "motor_speed", "baro_pressure", "baro_altitude"]
 
 BARO_H0 = 44330.0
 BARO_EXP = 5.255
 #: Entries written by :func:`measure_row`: gyro (3), accel (3), mag (3), baro_p, baro_z.
 N_MEAS = 11
+
+
+def baro_pressure(Z, p0):
+    """Static pressure [Pa] at NED height ``Z`` [m] over sea-level pressure ``p0`` [Pa] (inverse of eq. 2.105).
+
+    Parameters
+    ----------
+    Z : float or array
+        NED height (negative up) [m].
+    p0 : float or array
+        Sea-level pressure [Pa].
+    """
+    return p0 * (1.0 + Z / BARO_H0) ** BARO_EXP
+
+
+def baro_altitude(p, p0):
+    """NED Z [m] from static pressure ``p`` [Pa], eq. 2.105: Z = -44330 (1 - (p/p0)^(1/5.255)).
+
+    Parameters
+    ----------
+    p : float or array
+        Static pressure [Pa].
+    p0 : float or array
+        Sea-level pressure [Pa].
+    """
+    return -BARO_H0 * (1.0 - (p / p0) ** (1.0 / BARO_EXP))
 
 
 def measure_row(x, xd, rs, g, p0, specific, out):
@@ -54,9 +80,9 @@ def measure_row(x, xd, rs, g, p0, specific, out):
     out[6] = ct * cp
     out[7] = cp * sf * st - cf * sp
     out[8] = cp * cf * st + sf * sp
-    bp = p0 * (1.0 + x[8] / BARO_H0) ** BARO_EXP
+    bp = baro_pressure(x[8], p0)
     out[9] = bp
-    out[10] = -BARO_H0 * (1.0 - (bp / p0) ** (1.0 / BARO_EXP))
+    out[10] = baro_altitude(bp, p0)
 
 
 def motor_speed(u, lo, hi, dz, q, slope, icpt, volt, saturation, dead_zone, quantizer):

@@ -31,7 +31,7 @@ import numpy as np
 
 from sim.plant.model import VehicleStack
 from sim.plant.params import NOISE_SETS
-from sim.plant.sensor_equations import BARO_EXP, BARO_H0, N_MEAS, measure_row
+from sim.plant.sensor_equations import N_MEAS, baro_altitude, baro_pressure, measure_row
 
 __all__ = ["SensorOptions", "SensorSuite", "measure", "sensor_streams", "barometric_pressure",
            "barometric_altitude", "with_rotor_drag", "STREAMS", "ACCEL_MODELS", "ROTOR_DRAG_NS_M"]
@@ -111,7 +111,7 @@ def barometric_pressure(Z, p0=101325.0):
     p0 : float
         Sea-level pressure [Pa].
     """
-    return p0 * (1.0 + np.asarray(Z) / BARO_H0) ** BARO_EXP
+    return baro_pressure(np.asarray(Z), p0)
 
 
 def barometric_altitude(p, p0=101325.0):
@@ -124,7 +124,7 @@ def barometric_altitude(p, p0=101325.0):
     p0 : float
         Sea-level pressure [Pa].
     """
-    return -BARO_H0 * (1.0 - (np.asarray(p) / p0) ** (1.0 / BARO_EXP))
+    return baro_altitude(np.asarray(p), p0)
 
 
 def measure(x, xdot, r_s, g, p0=101325.0, accel_model: str = "thesis") -> dict:

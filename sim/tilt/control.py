@@ -31,7 +31,7 @@ from sim.control.lqr import c2d_zoh, lqrd
 from sim.plant.gps import NEO6, GPSModel, GPSReceiver
 from sim.plant.model import MotorOptions, motor_command, stack_vehicles
 from sim.plant.params import Vehicle
-from sim.plant.sensor_equations import BARO_EXP, BARO_H0, N_MEAS, measure_row
+from sim.plant.sensor_equations import BARO_EXP, BARO_H0, N_MEAS, baro_altitude, measure_row
 from sim.plant.sensors import SensorOptions, SensorSuite
 from sim.plant.servo import ServoModel, servo_command
 from sim.tilt.model import TiltGeometry, TiltModel, geometry_of, linearize_tilt, servo_of
@@ -342,5 +342,5 @@ def _imu_sample(suite: SensorSuite, k: int, x, xdot, v: Vehicle) -> np.ndarray:
         out[3:6] += nz["gyro"][k, 0] + nz["gyro_bias"][k, 0]
         out[6:9] += nz["mag"][k, 0] + suite.mag_bias
         p += nz["baro"][k, 0]
-    out[9] = -BARO_H0 * (1.0 - (p / p0) ** (1.0 / BARO_EXP))
+    out[9] = baro_altitude(p, p0)
     return out
