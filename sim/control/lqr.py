@@ -469,7 +469,12 @@ def step_metrics(t, y, y0: float | None = None, y_final: float | None = None,
 
 
 def initial_response(A, B, K, x0, t):
-    """Linear closed-loop response x' = (A - B K) x from ``x0`` (``control.initial_response``).
+    """Linear closed-loop response x' = (A - B K) x from ``x0`` at the times ``t``.
+
+    ``control.initial_response``'s algorithm for a continuous system without input, written out
+    (x[k] = expm((A - B K) dt) x[k - 1], then the identity output map): the control stage then
+    needs no python-control, whose import cost ~0.7 s of every cold run.  Equal to
+    python-control's result to the bit (tested).
 
     Parameters
     ----------
@@ -480,17 +485,26 @@ def initial_response(A, B, K, x0, t):
     x0 : (n,) array_like
         Initial state (deviation from the operating point, state units).
     t : array_like
-        Times [s].
+        Equally spaced times [s] (at least two).
 
     Returns the states, shape (len(t), n).
     """
-    import control
+    from scipy.linalg import expm
 
     Acl = np.asarray(A) - np.asarray(B) @ np.asarray(K)
     n = Acl.shape[0]
-    sys = control.ss(Acl, np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)))
-    r = control.initial_response(sys, np.asarray(t, float), np.asarray(x0, float))
-    return np.asarray(r.outputs).T
+    t = np.asarray(t, float)
+    if t.ndim != 1 or len(t) < 2:
+        raise ValueError("initial_response: t must hold at least two times")
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    if not np.allclose(np.diff(t), dt):
+        raise ValueError("initial_response: the times must be equally spaced")
+    step = expm(Acl * dt)
+    x = np.zeros((n, len(t)))
+    x[:, 0] = np.asarray(x0, float)
+    for i in range(1, len(t)):
+        x[:, i] = step @ x[:, i - 1]
+    return (np.eye(n) @ x).T
 
 
 # --------------------------------------------------------------------------- controller

@@ -243,24 +243,27 @@ class _Designs:
 
 
 def _plain_care_check(lin) -> dict:
-    """What a plain CARE (ours and python-control's) does with the 12-state problem (information)."""
+    """What a plain CARE (ours, and the solver python-control's ``lqr`` calls without slycot:
+    ``scipy.linalg.solve_continuous_are``) does with the 12-state problem (information).  scipy's
+    solver is called directly: importing python-control for this row cost ~0.7 s of every cold run."""
+    from scipy.linalg import solve_continuous_are
+
     R12 = input_weight(lin.B.shape[1])
     try:
         lqr(lin.A, lin.B, Q12, R12)
         plain = "accepted"
     except LQRError as exc:
         plain = str(exc)
-    import control as ct
-
     try:  # what a plain call does (raises or returns a wrong solution depending on rounding)
-        K_raw, S_raw, _ = ct.lqr(lin.A, lin.B, Q12, R12)
+        S_raw = solve_continuous_are(lin.A, lin.B, Q12, R12)
         res_raw = float(np.abs(lin.A.T @ S_raw + S_raw @ lin.A
                                - S_raw @ lin.B @ np.linalg.solve(R12, lin.B.T @ S_raw) + Q12).max())
-        raw = f"control.lqr returned silently with CARE residual {res_raw:.3g}"
+        raw = f"scipy.linalg.solve_continuous_are returned silently with CARE residual {res_raw:.3g}"
     except Exception as exc:  # noqa: BLE001 - report whatever the backend raises
-        raw = f"control.lqr raised {type(exc).__name__}: {exc}"
+        raw = f"scipy.linalg.solve_continuous_are raised {type(exc).__name__}: {exc}"
     return check("plain CARE on the 12-state problem", plain, None, "", "info",
-                 f"{raw}; the LQR is solved on the controllable subspace instead")
+                 f"{raw} (python-control's lqr solves with it when slycot is not installed); "
+                 "the LQR is solved on the controllable subspace instead")
 
 
 def _table_4_1_checks(r12) -> list:

@@ -127,6 +127,50 @@ def test_step_metrics_measure_as_python_controls_step_info():
     assert seen == {"overshoot", "none", "unsettled", "settled"}
 
 
+def test_initial_response_equals_python_controls(lin6):
+    """The written-out linear response is control.initial_response's, bit for bit (the 6-state
+    design, an oscillating and a random stable closed loop, an offset time axis); bad times are refused."""
+    control = pytest.importorskip("control")
+    rng = np.random.default_rng(7)
+    K6 = lqr(lin6.A, lin6.B, Q6, R6).K
+    A2, B2 = np.array([[0.0, 1.0], [-4.0, -0.3]]), np.zeros((2, 1))
+    M = rng.normal(size=(5, 5))
+    A5 = M - (np.abs(np.linalg.eigvals(M)).max() + 0.5) * np.eye(5)
+    for A, B, K, x0, t in ((lin6.A, lin6.B, K6, [0, 0, 0, -1.0, 0.2, 0.2], np.linspace(0, 12, 2401)),
+                           (A2, B2, np.zeros((1, 2)), [1.0, 0.0], np.linspace(3.0, 9.0, 601)),
+                           (A5, np.zeros((5, 2)), np.zeros((2, 5)), rng.normal(size=5), np.linspace(0, 4, 97))):
+        ours = initial_response(A, B, K, x0, t)
+        n = A.shape[0]
+        sys = control.ss(np.asarray(A) - np.asarray(B) @ K, np.zeros((n, 1)), np.eye(n), np.zeros((n, 1)))
+        ref = np.asarray(control.initial_response(sys, t, np.asarray(x0, float)).outputs).T
+        assert ours.shape == (len(t), n)
+        assert np.array_equal(ours, ref)
+    assert np.any(initial_response(A2, B2, np.zeros((1, 2)), [1.0, 0.0], np.linspace(0, 9, 901))[:, 0] < -0.5)
+    with pytest.raises(ValueError, match="equally spaced"):
+        initial_response(A2, B2, np.zeros((1, 2)), [1.0, 0.0], [0.0, 0.1, 0.3])
+    with pytest.raises(ValueError, match="two times"):
+        initial_response(A2, B2, np.zeros((1, 2)), [1.0, 0.0], [0.0])
+
+
+def test_plain_care_check_reports_what_python_controls_lqr_does(lin):
+    """The control stage's information row calls scipy's CARE solver directly; python-control's lqr
+    (without slycot) fails on the 12-state problem with the same exception."""
+    control = pytest.importorskip("control")
+    from sim.stages.chapter4 import _plain_care_check
+
+    row = _plain_care_check(lin)
+    assert row["status"] == "info" and "not stabilisable" in row["ours"]
+    try:
+        control.lqr(lin.A, lin.B, Q12, R12)
+        theirs = "returned"
+    except Exception as exc:  # noqa: BLE001 - whatever it raises
+        theirs = f"raised {type(exc).__name__}: {exc}"
+    if theirs == "returned":
+        assert "returned silently" in row["reason"]
+    else:
+        assert f"solve_continuous_are {theirs}" in row["reason"]
+
+
 def test_table_4_2_step_metrics(lin6):
     K = lqr(lin6.A, lin6.B, Q6, R6).K
     t = np.linspace(0, 12, 12001)
