@@ -172,7 +172,9 @@ TEXT_CACHE_MAX = 20000
 def _text_canvas():
     """The Agg canvas class of :func:`png_bytes`: ``FigureCanvasAgg`` whose renderer remembers, for
     the whole process, the size and the glyph layout of every plain-text string it has drawn, and
-    every glyph bitmap it has rendered (by the position's fraction of a pixel).
+    every glyph bitmap it has rendered (by the position's fraction of a pixel), and which draws
+    under :func:`sim.draw_shortcuts.lighter_draw` (no tick artists out of view, one search per
+    ``loc="best"`` legend).
 
     Matplotlib caches text metrics per renderer, i.e. per figure, so every figure of a run measured
     and shaped its tick labels, legend entries and titles again (~10 % of the figures' CPU).  Both
@@ -312,6 +314,12 @@ def _text_canvas():
                 self.renderer = Renderer(*key)
                 self._lastKey = key
             return self.renderer
+
+        def draw(self):
+            from sim.draw_shortcuts import lighter_draw
+
+            with lighter_draw(self.figure):       # ticks out of view, legends placed twice: left out
+                super().draw()
 
     _TEXT_CANVAS = Canvas
     return Canvas

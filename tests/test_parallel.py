@@ -187,9 +187,16 @@ class _sleep_then:
         return self.func(inp)
 
 
-def test_workers_fork_from_one_zygote_and_only_the_first_warms_the_plant(monkeypatch, tmp_path):
-    """The libraries are imported once (in the zygote, which forks every worker), and one worker
-    compiles/loads the plant while the others stay free for stages."""
+def _timed_pid(inp):
+    t0 = time.time()
+    time.sleep(0.3)
+    return {"results": {"pid": os.getpid(), "t0": t0, "t1": time.time()}}
+
+
+def test_workers_fork_from_one_zygote_which_warms_the_plant_for_the_simulating_ones(monkeypatch, tmp_path):
+    """The libraries are imported once (in the zygote, which forks every worker); with a warm-up
+    asked, the zygote loads the plant once after forking the first worker and forks ``jobs`` more:
+    simulating work runs on those only, other work prefers the first, never more than ``jobs`` at once."""
     from aliv3_ident.pipeline import parallel
     from aliv3_ident.pipeline.workers import start_pool
 
@@ -197,16 +204,28 @@ def test_workers_fork_from_one_zygote_and_only_the_first_warms_the_plant(monkeyp
     pool = start_pool(2, warm_plant=True)
     try:
         res = _run_on_every_worker(pool, _pid_and_modules)
+        sims = [pool.submit(f"sim{i}", _timed_pid, None, simulates=True) for i in range(3)]
+        sims = [f.result(timeout=60).results for f in sims]
+        plain = pool.submit("plain", _timed_pid, None).result(timeout=60).results
+        warm = {p for p, w in zip(pool._pids, pool._warm) if w}
+        cold = {p for p, w in zip(pool._pids, pool._warm) if not w}
     finally:
         pool.close()
-    assert len({r["pid"] for r in res}) == 2 and os.getpid() not in {r["pid"] for r in res}
+    assert len(warm) == 2 and len(cold) == 1 and os.getpid() not in warm | cold
     zygote = {r["ppid"] for r in res}
-    assert len(zygote) == 1 and os.getpid() not in zygote      # both forked by the same non-run process
+    assert len(zygote) == 1 and os.getpid() not in zygote      # forked by the same non-run process
     assert all(r["matplotlib"] for r in res)                   # what the zygote preloaded
     warmed = [int(p.name[5:]) for p in tmp_path.glob("warm_*")]
-    assert len(warmed) == 1 and warmed[0] in {r["pid"] for r in res}   # one worker warmed, not the zygote
+    assert warmed == list(zygote)                              # loaded once, by the zygote, for its forks
+    assert {r["pid"] for r in sims} <= warm                    # simulating work: warm workers only
+    assert plain["pid"] in cold                                # other work: the first worker when idle
+    spans = sorted((r["t0"], r["t1"]) for r in sims)
+    assert spans[2][0] >= min(spans[0][1], spans[1][1]) - 0.05  # never 3 at once with jobs = 2
     pool2 = start_pool(2, warm_plant=False)
-    pool2.close()
+    try:
+        assert len(pool2._pids) == 2 and not any(pool2._warm)
+    finally:
+        pool2.close()
     assert len(list(tmp_path.glob("warm_*"))) == 1             # no warm-up asked: none
 
 

@@ -114,3 +114,56 @@ def test_the_caching_canvas_draws_plain_aggs_pixels(monkeypatch):
         a, b = (np.asarray(Image.open(io.BytesIO(x)).convert("RGBA")) for x in (png, plain_png(_text_heavy_figure(s))))
         assert a.shape == b.shape and np.array_equal(a, b), f"phase {s}: pixels differ from plain Agg"
     assert cached[0] != cached[2]                             # the figures do differ
+
+
+def _ticky_figure(k: int):
+    """Linear, log and symlog axes whose locators return locations outside the view, with
+    ``loc="best"`` legends on the axes and a fixed one on the figure."""
+    import numpy as np
+
+    fig = Figure(figsize=(6.0, 3.6))
+    axs = fig.subplots(2, 2)
+    x = np.linspace(0.05, 9.7 + k, 80)
+    axs[0, 0].plot(x, np.sin(x) * 0.37, label="sin")
+    axs[0, 0].plot(x, np.cos(x) * 0.29, label="cos")
+    axs[0, 1].loglog(x, 3e-4 * x ** 2.3 + 1e-5, label="power")
+    axs[0, 1].set_xlim(0.07, 8.3)
+    axs[1, 0].semilogy(x, np.exp(-x) + 1e-6, label="decay")
+    axs[1, 0].axhline(2e-3, ls=":", label="floor")
+    axs[1, 1].plot(x, 1e5 * (x - 3), label="large")          # offset / exponent of the formatter
+    axs[1, 1].set_yscale("symlog", linthresh=1e4)
+    axs[1, 1].set_xlim(0.3, 9.1)
+    for ax in axs.flat:
+        ax.legend(loc="best")
+    fig.legend(["one"], loc="upper center")                    # not "best": left alone
+    return fig
+
+
+def test_lighter_draw_changes_no_pixel_and_makes_fewer_tick_artists(monkeypatch):
+    """Ticks out of view left out and one search per 'best' legend: plain Agg's pixels, fewer
+    tick artists, and the figure's locators and legend offsets are its own again after the draw."""
+    import io
+
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    monkeypatch.setattr(util, "_TEXT_CANVAS", None)
+    for k in range(3):
+        plain = _ticky_figure(k)
+        FigureCanvasAgg(plain)
+        plain.set_dpi(util.PNG_DPI)
+        buf = io.BytesIO()
+        plain.canvas.print_png(buf)
+        ours = _ticky_figure(k)
+        locators = [(a.major.locator, a.minor.locator) for ax in ours.axes for a in (ax.xaxis, ax.yaxis)]
+        offsets = [ax.legend_._legend_box._offset for ax in ours.axes]
+        png = util.png_bytes(ours)
+        a, b = (np.asarray(Image.open(io.BytesIO(x)).convert("RGBA")) for x in (png, buf.getvalue()))
+        assert a.shape == b.shape and np.array_equal(a, b), f"figure {k}: pixels differ from plain Agg"
+        n_plain = sum(len(a.majorTicks) + len(a.minorTicks) for ax in plain.axes for a in (ax.xaxis, ax.yaxis))
+        n_ours = sum(len(a.majorTicks) + len(a.minorTicks) for ax in ours.axes for a in (ax.xaxis, ax.yaxis))
+        assert n_ours < 0.9 * n_plain, (n_ours, n_plain)
+        assert locators == [(a.major.locator, a.minor.locator) for ax in ours.axes for a in (ax.xaxis, ax.yaxis)]
+        assert offsets == [ax.legend_._legend_box._offset for ax in ours.axes]
+        assert util.png_bytes(ours) == png                       # drawn again: the same PNG

@@ -56,7 +56,7 @@ STAGES = [
     StageDef("montecarlo", simulator.montecarlo, cost=2.6, kinds=("endurance",), after=("params", "motors", "holdout"),
              role="model", simulates=True,
              defaults=(("n", 200), ("seed", 0)), help="robustness over the identified uncertainty"),
-    StageDef("tilt", simulator.tilt, cost=0.9, after=("params",), role="model", help="tilt-rotor model, servos, GPS: trims, ranks 12/12, tilt scenarios (thesis future work); "
+    StageDef("tilt", simulator.tilt, cost=0.9, after=("params",), role="model", simulates=True, help="tilt-rotor model, servos, GPS: trims, ranks 12/12, tilt scenarios (thesis future work); "
                   "skipped without vehicle.tilt"),
     StageDef("motor_test", simulator.motor_test, cost=0.05, kinds=("motor_test",), after=("params",), role="model",
              help="motor test (each motor alone, gyro) against the allocation and inertia: positions, spins, order"),

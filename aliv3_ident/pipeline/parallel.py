@@ -262,10 +262,10 @@ def run_parallel(runner, names: list, pool=None) -> list:
                     runner.starting(n)
                     t0 = time.perf_counter()
                     if _early_ok(runner, n):
-                        first, last = pool.submit_early(n, sd.func, runner._input(sd))
+                        first, last = pool.submit_early(n, sd.func, runner._input(sd), sd.simulates)
                         running[first] = (n, t0, "result")
                     else:
-                        last = pool.submit(n, sd.func, runner._input(sd))
+                        last = pool.submit(n, sd.func, runner._input(sd), sd.simulates)
                     running[last] = (n, t0, "done")
                     pending.remove(n)
                     continue

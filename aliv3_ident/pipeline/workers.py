@@ -75,7 +75,11 @@ def _serve(conn) -> None:
 
 
 def _zygote(run_pid: int, ends: list, warm_plant: bool) -> None:
-    """The zygote: import the libraries once, fork one worker per pipe end, wait for them."""
+    """The zygote: import the libraries once, fork one worker per pipe end, wait for them.
+
+    With ``warm_plant`` the first worker is forked at once (it takes the first stage) and the
+    others after the zygote has loaded the compiled plant: they inherit it, so no simulating stage
+    pays numba's start-up (the pool sends those stages to them)."""
     import gc
 
     from aliv3_ident.pipeline.parallel import die_with_parent, preload
@@ -84,6 +88,11 @@ def _zygote(run_pid: int, ends: list, warm_plant: bool) -> None:
     zygote = os.getpid()
     pids = []
     for i, end in enumerate(ends):
+        if warm_plant and i == 1:
+            from aliv3_ident.pipeline.parallel import _warm_plant
+
+            _warm_plant()
+            gc.freeze()
         pid = os.fork()
         if pid == 0:
             code = 1
@@ -91,18 +100,13 @@ def _zygote(run_pid: int, ends: list, warm_plant: bool) -> None:
                 _close_all(e for j, e in enumerate(ends) if j != i)
                 die_with_parent(zygote)
                 signal.signal(signal.SIGINT, signal.default_int_handler)
-                if warm_plant and i == 0:
-                    from aliv3_ident.pipeline.parallel import _warm_plant
-
-                    _warm_plant()
-                    gc.freeze()
-                end.send(("ready", os.getpid()))
+                end.send(("ready", os.getpid(), bool(warm_plant and i > 0)))
                 _serve(end)
                 code = 0
             finally:
                 os._exit(code)
         pids.append(pid)
-    _close_all(ends)
+        ends[i].close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the run and the workers handle Ctrl-C
     for pid in pids:
         try:
@@ -112,36 +116,47 @@ def _zygote(run_pid: int, ends: list, warm_plant: bool) -> None:
 
 
 class Pool:
-    """``jobs`` worker processes forked from one zygote (Linux; see the module docstring).
+    """Worker processes forked from one zygote, at most ``jobs`` busy at a time (Linux; see the
+    module docstring).
+
+    With ``warm_plant`` (and ``jobs`` > 1) there are ``jobs + 1`` processes: one forked before the
+    zygote loads the compiled plant, which starts the first stages ~0.4 s sooner, and ``jobs``
+    forked after, which inherit the loaded plant.  Work submitted with ``simulates`` goes to those
+    (one is idle whenever fewer than ``jobs`` are busy), other work to the first one when it is
+    idle: no simulating stage loads numba again (~0.6 CPU-s of a cold run on the worker that had
+    not, measured), and the run never has more than ``jobs`` stages running.
 
     Parameters
     ----------
     jobs : int
-        Worker processes.
+        Stages running at a time.
     warm_plant : bool
-        The first worker compiles or loads the simulator's plant before it takes a stage.
+        Fork workers that have the simulator's plant loaded (compiled on a first run) too.
     """
 
     def __init__(self, jobs: int, warm_plant: bool = False):
         import multiprocessing as mp
 
         self.jobs = int(jobs)
-        pipes = [mp.Pipe(duplex=True) for _ in range(self.jobs)]
+        warm_plant = bool(warm_plant) and self.jobs > 1
+        n = self.jobs + 1 if warm_plant else self.jobs
+        pipes = [mp.Pipe(duplex=True) for _ in range(n)]
         run_pid = os.getpid()
         pid = os.fork()
         if pid == 0:                                    # the zygote
             code = 1
             try:
                 _close_all(a for a, _ in pipes)
-                _zygote(run_pid, [b for _, b in pipes], bool(warm_plant))
+                _zygote(run_pid, [b for _, b in pipes], warm_plant)
                 code = 0
             finally:
                 os._exit(code)
         self._zygote = pid
         _close_all(b for _, b in pipes)
         self._conns = [a for a, _ in pipes]
-        self._pids: list = [None] * self.jobs
-        self._ready = [False] * self.jobs
+        self._pids: list = [None] * n
+        self._ready = [False] * n
+        self._warm = [warm_plant and i > 0 for i in range(n)]    # what each worker will have loaded
         self._busy: dict = {}                          # worker index -> (future, early future, stage)
         self._queue: deque = deque()
         self._lock = threading.Lock()
@@ -150,7 +165,7 @@ class Pool:
         self._reader.start()
 
     # ------------------------------------------------------------------ parent side
-    def submit(self, name: str, func, inp) -> Future:
+    def submit(self, name: str, func, inp, simulates: bool = False) -> Future:
         """A future of :func:`~aliv3_ident.pipeline.parallel.compute` (``name``, ``func``, ``inp``) in a worker.
 
         Parameters
@@ -161,10 +176,12 @@ class Pool:
             Its function (module level: it is pickled).
         inp : StageInput
             Its input.
+        simulates : bool
+            It flies the compiled plant: a worker that has it loaded takes it, if the pool has such workers.
         """
-        return self._submit((name, func, inp, False), None)
+        return self._submit((name, func, inp, False), None, simulates)
 
-    def submit_early(self, name: str, func, inp) -> tuple:
+    def submit_early(self, name: str, func, inp, simulates: bool = False) -> tuple:
         """Like :meth:`submit`, with the result first: ``(result future, figures future)``.
 
         The first future's result is the :class:`~aliv3_ident.core.results.StageResult` without
@@ -172,33 +189,50 @@ class Pool:
         (name -> PNG bytes) once rendered.  An error fails whichever is not done yet.
         """
         early: Future = Future()
-        return early, self._submit((name, func, inp, True), early)
+        return early, self._submit((name, func, inp, True), early, simulates)
 
-    def _submit(self, task: tuple, early) -> Future:
+    def _submit(self, task: tuple, early, simulates: bool = False) -> Future:
         fut: Future = Future()
         with self._lock:
             if self._closing:
                 raise RuntimeError("the worker pool is closed")
-            self._queue.append((fut, early, task))
+            self._queue.append((fut, early, task, bool(simulates)))
             self._dispatch()
         return fut
 
+    def _pick(self, simulates: bool, idle: list):
+        """The idle worker for a task, or None to keep it queued: simulating work waits for a warm
+        worker while one is alive; other work prefers a worker that is not warm."""
+        alive_warm = [i for i in range(len(self._conns)) if self._warm[i] and self._conns[i] is not None]
+        if simulates and alive_warm:
+            return next((i for i in idle if self._warm[i]), None)
+        return next((i for i in idle if not self._warm[i]), idle[0] if idle else None)
+
     def _dispatch(self) -> None:
-        """Send queued work to idle ready workers (under the lock)."""
-        idle = [i for i in range(self.jobs) if self._ready[i] and i not in self._busy and self._conns[i] is not None]
-        while idle and self._queue:
-            fut, early, task = self._queue.popleft()
-            if not fut.set_running_or_notify_cancel():         # cancelled while queued: the worker stays idle
+        """Send queued work, in order, to idle ready workers while fewer than ``jobs`` are busy (under the lock)."""
+        idle = [i for i in range(len(self._conns))
+                if self._ready[i] and i not in self._busy and self._conns[i] is not None]
+        waiting: deque = deque()
+        while idle and self._queue and len(self._busy) < self.jobs:
+            fut, early, task, simulates = item = self._queue.popleft()
+            if fut.cancelled():                                # cancelled while queued
+                continue
+            i = self._pick(simulates, idle)
+            if i is None:                                      # its worker is not ready yet: later
+                waiting.append(item)
+                continue
+            if not fut.set_running_or_notify_cancel():
                 continue
             if early is not None:
                 early.set_running_or_notify_cancel()
-            i = idle.pop(0)
+            idle.remove(i)
             try:
                 self._conns[i].send(task)
             except Exception as e:  # noqa: BLE001 - unpicklable input, or the worker is gone
                 self._fail(fut, early, e)
                 continue
             self._busy[i] = (fut, early, task[0])
+        self._queue.extendleft(reversed(waiting))
 
     def _read(self) -> None:
         """The reader thread: complete futures from the workers' replies; a worker that dies fails its
@@ -226,7 +260,7 @@ class Pool:
                     self._fail(fut, early, bug)
                 self._busy.clear()
                 while self._queue:
-                    f, early, _ = self._queue.popleft()
+                    f, early = self._queue.popleft()[:2]
                     if f.set_running_or_notify_cancel():
                         self._fail(f, early, bug)
 
@@ -243,9 +277,11 @@ class Pool:
                 self._fail(fut, early, StageBug(f"stage '{name}': {why}"))
             if not any(x is not None for x in self._conns):
                 while self._queue:
-                    f, e, task = self._queue.popleft()
+                    f, e, task = self._queue.popleft()[:3]
                     if f.set_running_or_notify_cancel():
                         self._fail(f, e, StageBug(f"stage '{task[0]}': no worker process left"))
+            elif not self._closing:
+                self._dispatch()          # queued simulating work may now go to a worker that is not warm
             return
         if msg[0] == "ready":
             self._pids[i], self._ready[i] = msg[1], True
