@@ -8,7 +8,11 @@ N warm runs (nothing changed).  The targets are for the 2-core reference machine
 says how loaded this machine is (compare ratios between machines, not seconds).
 With ``--serial`` a second cold run with ``--jobs 1`` (every stage in one process) is timed in the
 same run, so the gain of running stages side by side is measured on the same machine state.
-Usage: python benchmarks/bench_cold_run.py [--campaign DIR] [-n N] [--serial]
+With ``--bytecode`` a third cold run is timed with Python's bytecode cache (written by an untimed
+run first, into a temporary ``PYTHONPYCACHEPREFIX``), for machines that set
+``PYTHONDONTWRITEBYTECODE=1``, where every process compiles the package's sources: information,
+the targets are judged on the run as the environment has it.
+Usage: python benchmarks/bench_cold_run.py [--campaign DIR] [-n N] [--serial] [--bytecode]
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ COLD_TARGET_X = 55.0       #: the same target as a multiple of the baseline (mac
 WARM_TARGET_S = 0.5
 
 
-def timed(cmd, cpu: bool = False):
+def timed(cmd, cpu: bool = False, env=None):
     """Wall seconds of one subprocess run (output discarded; a failure raises); with ``cpu``
     ``(wall, CPU seconds of the run and its worker processes)`` (less sensitive to the load)."""
     def spent():
@@ -43,7 +47,7 @@ def timed(cmd, cpu: bool = False):
         return r.ru_utime + r.ru_stime
 
     c0, t0 = spent(), time.perf_counter()
-    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     wall = time.perf_counter() - t0
     return (wall, spent() - c0) if cpu else wall
 
@@ -54,6 +58,8 @@ def main() -> int:
     ap.add_argument("--campaign", default=str(ROOT / "data" / "raw" / "aliv3_2013"))
     ap.add_argument("-n", type=int, default=5, help="warm runs and baseline repetitions")
     ap.add_argument("--serial", action="store_true", help="also time a cold run with --jobs 1")
+    ap.add_argument("--bytecode", action="store_true",
+                    help="also time a cold run with Python's bytecode cache (information)")
     a = ap.parse_args()
     base = [timed([sys.executable, "-c", "import numpy"]) for _ in range(a.n)]
     out = Path(tempfile.mkdtemp(prefix="aliv3-cold-")) / "out"
@@ -66,6 +72,16 @@ def main() -> int:
         out1 = Path(tempfile.mkdtemp(prefix="aliv3-cold-serial-")) / "out"
         serial = timed([sys.executable, str(ROOT / "pipeline.py"), "run", "--campaign", a.campaign,
                         "--out", str(out1), "-q", "--jobs", "1"])
+    byte = None
+    if a.bytecode:
+        import os
+
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        env["PYTHONPYCACHEPREFIX"] = tempfile.mkdtemp(prefix="aliv3-pyc-")
+        folder = Path(tempfile.mkdtemp(prefix="aliv3-cold-bytecode-"))
+        cmd = [sys.executable, str(ROOT / "pipeline.py"), "run", "--campaign", a.campaign, "-q", "--out"]
+        timed(cmd + [str(folder / "first")], env=env)            # writes the bytecode
+        byte = timed(cmd + [str(folder / "out")], cpu=True, env=env)
     b, w = statistics.median(base), statistics.median(warm)
     print(f"baseline: python + numpy start-up {b:7.3f} s (median of {a.n})")
     print(f"cold run                          {cold:7.2f} s   ({cold / b:.0f} x baseline; "
@@ -74,6 +90,9 @@ def main() -> int:
         print(f"  {name:<28} {float(m.get('seconds', 0)):7.2f} s")
     if serial is not None:
         print(f"cold run, --jobs 1                {serial:7.2f} s   (side by side: {serial / cold:.2f} x faster)")
+    if byte is not None:
+        print(f"cold run, bytecode cached         {byte[0]:7.2f} s   ({byte[0] / b:.0f} x baseline; "
+              f"{byte[1]:.1f} CPU-s; information: the targets use the run above)")
     print(f"warm run (median of {a.n})           {w:7.3f} s   ({w / b:.1f} x baseline)")
     ok_c, ok_w = cold <= COLD_TARGET_S and cold / b <= COLD_TARGET_X, w <= WARM_TARGET_S
     print(f"cold target <= {COLD_TARGET_S:g} s and <= {COLD_TARGET_X:g} x baseline: {'PASS' if ok_c else 'FAIL'}; "

@@ -16,6 +16,9 @@ undone afterwards, so the figure is the caller's again (a figure redrawn with ne
 - **Legends placed twice.**  A ``loc="best"`` legend searches for its place once when its extent
   is measured and again when it is drawn, in the same draw with the same data; the second search
   returns the first one's result.
+- **Legend boxes measured again and again.**  The packers of a legend (its columns, rows and text
+  areas) compute their sizes from their children's on every extent query and draw, ~3 times per
+  draw at each level; within one draw the sizes cannot change, so each box's first answer is kept.
 """
 
 from __future__ import annotations
@@ -65,6 +68,34 @@ def _memo_offset(find):
     return offset
 
 
+def _memo_boxes(box, undo) -> None:
+    """Remember, for the draw, the size computations of ``box`` and of the offset boxes under it."""
+    from matplotlib.offsetbox import OffsetBox
+
+    stack = [box]
+    while stack:
+        node = stack.pop()
+        if not isinstance(node, OffsetBox):
+            continue
+        for name in ("_get_bbox_and_child_offsets", "get_bbox"):
+            if getattr(type(node), name) is not getattr(OffsetBox, name) and name not in vars(node):
+                setattr(node, name, _memo_renderer_call(getattr(node, name)))
+                undo.append((node, "method", name))
+        stack.extend(node.get_children())
+
+
+def _memo_renderer_call(method):
+    """``method(renderer)`` remembered per renderer for the draw."""
+    seen: dict = {}
+
+    def call(renderer):
+        key = id(renderer)
+        if key not in seen:
+            seen[key] = method(renderer)
+        return seen[key]
+    return call
+
+
 @contextmanager
 def lighter_draw(fig):
     """Within the block, ``fig``'s axes create tick artists for the drawn ticks only and its
@@ -95,10 +126,14 @@ def lighter_draw(fig):
             if getattr(leg, "_loc", None) == 0 and box is not None and hasattr(leg, "_findoffset"):
                 box.set_offset(_memo_offset(leg._findoffset))
                 undo.append((box, "offset", leg._findoffset))
+            if box is not None:
+                _memo_boxes(box, undo)
         yield
     finally:
         for obj, what, old in reversed(undo):
             if what == "locator":
                 obj.locator = old
+            elif what == "method":
+                delattr(obj, old)
             else:
                 obj.set_offset(old)

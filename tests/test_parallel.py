@@ -164,6 +164,28 @@ def _pid_and_modules(inp):
     return {"results": {"pid": os.getpid(), "ppid": os.getppid(), "matplotlib": "matplotlib.figure" in sys.modules}}
 
 
+def _gc_threshold(inp):
+    import gc
+
+    return {"results": {"threshold": gc.get_threshold()[0]}}
+
+
+def test_workers_collect_garbage_less_often_than_the_run():
+    import gc
+
+    from aliv3_ident.pipeline.parallel import WORKER_GC_THRESHOLD
+    from aliv3_ident.pipeline.workers import start_pool
+
+    before = gc.get_threshold()
+    pool = start_pool(2)
+    try:
+        got = pool.submit("gc", _gc_threshold, None).result(timeout=60).results["threshold"]
+    finally:
+        pool.close()
+    assert got == WORKER_GC_THRESHOLD > before[0]
+    assert gc.get_threshold() == before                      # the run's own collector is unchanged
+
+
 def _die(inp):
     os._exit(9)
 

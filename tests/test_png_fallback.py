@@ -140,8 +140,9 @@ def _ticky_figure(k: int):
 
 
 def test_lighter_draw_changes_no_pixel_and_makes_fewer_tick_artists(monkeypatch):
-    """Ticks out of view left out and one search per 'best' legend: plain Agg's pixels, fewer
-    tick artists, and the figure's locators and legend offsets are its own again after the draw."""
+    """Ticks out of view left out, one search per 'best' legend and legend sizes kept for the draw:
+    plain Agg's pixels, fewer tick artists, and the figure's locators, legend offsets and box
+    methods are its own again after the draw."""
     import io
 
     import numpy as np
@@ -166,4 +167,9 @@ def test_lighter_draw_changes_no_pixel_and_makes_fewer_tick_artists(monkeypatch)
         assert n_ours < 0.9 * n_plain, (n_ours, n_plain)
         assert locators == [(a.major.locator, a.minor.locator) for ax in ours.axes for a in (ax.xaxis, ax.yaxis)]
         assert offsets == [ax.legend_._legend_box._offset for ax in ours.axes]
+        boxes = [ax.legend_._legend_box for ax in ours.axes]
+        while boxes:                                             # no remembered size left behind
+            box = boxes.pop()
+            assert not {"get_bbox", "_get_bbox_and_child_offsets"} & set(vars(box)), type(box)
+            boxes.extend(c for c in box.get_children() if hasattr(c, "get_children") and hasattr(c, "get_bbox"))
         assert util.png_bytes(ours) == png                       # drawn again: the same PNG

@@ -26,6 +26,8 @@ __all__ = ["fork_available", "default_jobs", "compute", "preload", "run_parallel
 #: would delay every worker, the noise stage's too, which heads the other chain of the graph
 PRELOAD = ("numpy", "pandas", "scipy.linalg", "matplotlib.figure", "matplotlib.backends.backend_agg",
            "PIL.PngImagePlugin", "yaml")
+#: the workers' first-generation garbage-collection threshold (allocations; Python's default 700)
+WORKER_GC_THRESHOLD = 50_000
 
 
 def fork_available() -> bool:
@@ -163,6 +165,10 @@ def preload(parent: int | None = None) -> None:
     # the libraries live as long as the workers: out of every later collection (each full
     # collection would walk them again)
     gc.freeze()
+    # a worker lives for one run and allocates mostly figures' artists: collecting the youngest
+    # generation every WORKER_GC_THRESHOLD allocations instead of 700 takes a third of the time
+    # (measured: 0.24 -> 0.08 CPU-s per cold run in the workers); the same garbage is freed, later
+    gc.set_threshold(WORKER_GC_THRESHOLD, *gc.get_threshold()[1:])
 
 
 def _warm_plant() -> None:
