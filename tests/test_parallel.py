@@ -332,3 +332,37 @@ def test_a_reply_the_parent_cannot_read_fails_its_stage_and_the_pool_goes_on():
         assert pool.submit("next", _quick, None).result(timeout=60).results["x"] == 3
     finally:
         pool.close()
+
+
+def _n_from_settings(inp):
+    return {"results": {"n": inp.settings.get("n", 2)}}
+
+
+def _twice_upstream(inp):
+    return {"results": {"n2": 2 * inp.upstream["a"].results["n"]}}
+
+
+def test_settings_of_a_run_make_the_pipelines_own_run_of_a_stage(tmp_path):
+    """What ``run --mc-n`` passes: settings over bench.yaml's are the pipeline's run of the stage,
+    not a variant kept apart (its dependants read it, in workers and serially), and a run without
+    them recomputes it (they are keyed like bench.yaml settings)."""
+    stages = [StageDef("a", _n_from_settings, defaults=(("n", 2),)), StageDef("b", _twice_upstream, after=("a",))]
+    for jobs in (1, 2):
+        camp = load_campaign(write_campaign(tmp_path / f"camp{jobs}", [], {}))
+        out = tmp_path / f"out{jobs}"
+        r = Runner(camp, out, stages, settings={"a": {"n": 7}}, jobs=jobs, echo=lambda *a: None)
+        res = {o.name: o for o in r.run()}
+        assert r.stage_id("a") == "a" and res["b"].result.results["n2"] == 14
+        assert json.loads((out / "stages" / "a" / "result.json").read_text())["results"]["n"] == 7
+        assert json.loads((out / "manifest.json").read_text())["stages"]["a"]["settings"]["n"] == 7
+        plain = Runner(camp, out, stages, jobs=jobs, echo=lambda *a: None)
+        assert not plain.up_to_date("a")
+        assert {o.name: o for o in plain.run()}["b"].result.results["n2"] == 4
+
+
+def test_run_mc_n_must_be_a_positive_count(capsys):
+    from aliv3_ident.pipeline.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["run", "--mc-n", "0"])
+    assert e.value.code == 2 and "--mc-n" in capsys.readouterr().err

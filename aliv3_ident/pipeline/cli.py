@@ -131,7 +131,9 @@ def build_parser() -> argparse.ArgumentParser:
     _json_flag(p)
     p.add_argument("--strict", action="store_true",
                    help="exit 3 when the validation verdict is not PASS or nothing was identified")
-    p.add_argument("--mc-n", type=int, default=None, metavar="N", help="Monte Carlo vehicles (default 200)")
+    p.add_argument("--mc-n", type=_positive, default=None, metavar="N",
+                   help="Monte Carlo vehicles of this run, the verdict's and the report's (default: "
+                        "settings.montecarlo.n of bench.yaml, else 200)")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes for Monte Carlo")
     p.add_argument("--dask", metavar="ADDRESS", help="send Monte Carlo batches to this Dask scheduler")
     p = sub.add_parser("init", help="write a commented bench.yaml draft for the logs in DIR (never overwrites one)")
@@ -290,18 +292,21 @@ def _dispatch(args) -> int:
     if getattr(args, "format", None):
         options["export"] = {"format": args.format}
     mc = {}
-    for k, a in (("n", "n"), ("n", "mc_n"), ("workers", "workers"), ("dask", "dask"), ("seed", "seed")):
+    for k, a in (("n", "n"), ("workers", "workers"), ("dask", "dask"), ("seed", "seed")):
         v = getattr(args, a, None)
         if v is not None and args.command in ("run", "montecarlo"):
             mc[k] = v
     if mc:
         options["montecarlo"] = mc
+    # run --mc-n sets the pipeline's own Monte Carlo (the verdict and the report use it), as
+    # settings.montecarlo.n in bench.yaml would; montecarlo --n makes a variant kept apart
+    settings = {"montecarlo": {"n": args.mc_n}} if getattr(args, "mc_n", None) is not None else {}
     echo = _echo(args)
     from aliv3_ident.pipeline.parallel import default_jobs
 
     jobs = getattr(args, "jobs", None) or default_jobs()
-    runner = Runner(campaign, out, STAGES, force=getattr(args, "force", False), options=options, echo=echo,
-                    jobs=jobs, progress=not getattr(args, "quiet", False))
+    runner = Runner(campaign, out, STAGES, force=getattr(args, "force", False), options=options, settings=settings,
+                    echo=echo, jobs=jobs, progress=not getattr(args, "quiet", False))
     if args.command == "list":
         for name, status, help_ in runner.status():
             print(f"{name:<12} {status:<11} {help_}")

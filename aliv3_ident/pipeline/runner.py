@@ -141,7 +141,11 @@ class Runner:
     force : bool
         Rerun stages even when up to date.
     options : dict, optional
-        Stage name -> command-line options of that stage.
+        Stage name -> command-line options of that stage (an option that changes the result makes
+        an ad-hoc variant, kept apart from the pipeline's run: :meth:`variant`).
+    settings : dict, optional
+        Stage name -> settings of this run over bench.yaml's ``settings`` of that stage (``run
+        --mc-n``): the pipeline's run itself, keyed and recorded like bench.yaml settings.
     echo : callable
         Where progress lines go (default ``print``).
     jobs : int
@@ -151,8 +155,9 @@ class Runner:
     """
 
     def __init__(self, campaign: Campaign, out: Path, stages, *, force: bool = False, options: dict | None = None,
-                 echo=print, jobs: int = 1, progress: bool = False):
+                 settings: dict | None = None, echo=print, jobs: int = 1, progress: bool = False):
         self.c = campaign
+        self.settings_override = {k: dict(v) for k, v in (settings or {}).items()}
         self.jobs = max(1, int(jobs))
         self.progress = progress
         self._progress = None
@@ -245,7 +250,9 @@ class Runner:
         return [l for l in self.c.logs.values() if l.kind in sd.kinds]
 
     def settings_for(self, sd: StageDef) -> dict:
-        return self.c.settings(sd.name)
+        """Stage ``sd``'s settings: bench.yaml's, under this run's overrides (``settings``)."""
+        over = self.settings_override.get(sd.name)
+        return {**self.c.settings(sd.name), **over} if over else self.c.settings(sd.name)
 
     def variant(self, name: str) -> dict:
         """The options of this run that change what stage ``name`` computes.
