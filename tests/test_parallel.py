@@ -366,3 +366,15 @@ def test_run_mc_n_must_be_a_positive_count(capsys):
     with pytest.raises(SystemExit) as e:
         main(["run", "--mc-n", "0"])
     assert e.value.code == 2 and "--mc-n" in capsys.readouterr().err
+
+
+def test_a_missing_upstream_result_is_a_clear_bug_not_a_missing_file(tmp_path):
+    """A dependant whose upstream ran only as a variant (kept apart) names the stage it lacks."""
+    from aliv3_ident.core.errors import StageBug
+
+    stages = [StageDef("a", _n_from_settings, defaults=(("n", 2),)), StageDef("b", _twice_upstream, after=("a",))]
+    camp = load_campaign(write_campaign(tmp_path / "camp", [], {}))
+    r = Runner(camp, tmp_path / "out", stages, options={"a": {"n": 5}}, jobs=1, echo=lambda *a: None)
+    assert r.stage_id("a") == "a.n-5"
+    with pytest.raises(StageBug, match="stage 'a': its result is needed but this run neither made it"):
+        r.run()

@@ -326,7 +326,13 @@ class Runner:
         if name in self._results:
             return self._results[name]
         d = self._staging.find(f"stages/{name}")   # downstream stages read the pipeline's run, never a variant
-        meta = json.loads((d / "result.json").read_text())
+        try:
+            meta = json.loads((d / "result.json").read_text())
+        except FileNotFoundError:
+            from aliv3_ident.core.errors import StageBug
+
+            raise StageBug(f"stage '{name}': its result is needed but this run neither made it nor found it "
+                           f"in {self.out} (only a variant of it ran?)") from None
         tables = {}
         if meta.get("tables"):
             import pandas as pd
