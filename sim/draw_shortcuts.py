@@ -48,7 +48,24 @@ def _in_view_locator(inner, axis, contains):
                     pass
             return locs[keep]
 
-        def __getattr__(self, name):            # nonsingular, view_limits, tick_values, ...
+        # the rest of the Locator API is the wrapped locator's own (Locator's defaults would
+        # differ, e.g. LogLocator's limits of a flat or non-positive line); other attributes too
+        def tick_values(self, vmin, vmax):
+            return inner.tick_values(vmin, vmax)
+
+        def nonsingular(self, v0, v1):
+            return inner.nonsingular(v0, v1)
+
+        def view_limits(self, vmin, vmax):
+            return inner.view_limits(vmin, vmax)
+
+        def set_params(self, **kwargs):
+            return inner.set_params(**kwargs)
+
+        def raise_if_exceeds(self, locs):
+            return inner.raise_if_exceeds(locs)
+
+        def __getattr__(self, name):
             return getattr(inner, name)
 
     out = InView()

@@ -133,6 +133,12 @@ def _ticky_figure(k: int):
     axs[1, 1].plot(x, 1e5 * (x - 3), label="large")          # offset / exponent of the formatter
     axs[1, 1].set_yscale("symlog", linthresh=1e4)
     axs[1, 1].set_xlim(0.3, 9.1)
+    if k == 1:                        # degenerate limits: the locators' own nonsingular() decides them
+        axs[0, 1].cla()
+        axs[0, 1].loglog(x, np.full_like(x, 3e-3), label="flat")
+        axs[1, 0].cla()
+        axs[1, 0].semilogy(x, np.where(x < 2, 0.0, x), label="zeros")
+        axs[0, 0].plot(x, np.full_like(x, 2.5), label="flat linear")
     for ax in axs.flat:
         ax.legend(loc="best")
     fig.legend(["one"], loc="upper center")                    # not "best": left alone
