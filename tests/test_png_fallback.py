@@ -139,6 +139,10 @@ def _ticky_figure(k: int):
         axs[1, 0].cla()
         axs[1, 0].semilogy(x, np.where(x < 2, 0.0, x), label="zeros")
         axs[0, 0].plot(x, np.full_like(x, 2.5), label="flat linear")
+    if k == 2:                        # a twin axis and a colorbar (its own locator) drawn under the shortcuts
+        axs[0, 0].twinx().plot(x, 40 * x, color="k")
+        sc = axs[1, 1].scatter(x, 1e5 * (x - 3), c=x, s=4)
+        fig.colorbar(sc, ax=axs[1, 1])
     for ax in axs.flat:
         ax.legend(loc="best")
     fig.legend(["one"], loc="upper center")                    # not "best": left alone
@@ -164,7 +168,7 @@ def test_lighter_draw_changes_no_pixel_and_makes_fewer_tick_artists(monkeypatch)
         plain.canvas.print_png(buf)
         ours = _ticky_figure(k)
         locators = [(a.major.locator, a.minor.locator) for ax in ours.axes for a in (ax.xaxis, ax.yaxis)]
-        offsets = [ax.legend_._legend_box._offset for ax in ours.axes]
+        offsets = [ax.legend_._legend_box._offset for ax in ours.axes if ax.legend_ is not None]
         png = util.png_bytes(ours)
         a, b = (np.asarray(Image.open(io.BytesIO(x)).convert("RGBA")) for x in (png, buf.getvalue()))
         assert a.shape == b.shape and np.array_equal(a, b), f"figure {k}: pixels differ from plain Agg"
@@ -172,8 +176,8 @@ def test_lighter_draw_changes_no_pixel_and_makes_fewer_tick_artists(monkeypatch)
         n_ours = sum(len(a.majorTicks) + len(a.minorTicks) for ax in ours.axes for a in (ax.xaxis, ax.yaxis))
         assert n_ours < 0.9 * n_plain, (n_ours, n_plain)
         assert locators == [(a.major.locator, a.minor.locator) for ax in ours.axes for a in (ax.xaxis, ax.yaxis)]
-        assert offsets == [ax.legend_._legend_box._offset for ax in ours.axes]
-        boxes = [ax.legend_._legend_box for ax in ours.axes]
+        assert offsets == [ax.legend_._legend_box._offset for ax in ours.axes if ax.legend_ is not None]
+        boxes = [ax.legend_._legend_box for ax in ours.axes if ax.legend_ is not None]
         while boxes:                                             # no remembered size left behind
             box = boxes.pop()
             assert not {"get_bbox", "_get_bbox_and_child_offsets"} & set(vars(box)), type(box)
