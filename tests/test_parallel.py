@@ -378,3 +378,20 @@ def test_a_missing_upstream_result_is_a_clear_bug_not_a_missing_file(tmp_path):
     assert r.stage_id("a") == "a.n-5"
     with pytest.raises(StageBug, match="stage 'a': its result is needed but this run neither made it"):
         r.run()
+
+
+def test_a_pool_closed_without_waiting_is_joined_later():
+    """close(wait=False) only tells the workers to stop (a run commits meanwhile); join() reaps them."""
+    from aliv3_ident.pipeline.workers import start_pool
+
+    pool = start_pool(2)
+    assert pool.submit("q", _quick, None).result(timeout=60).results["x"] == 3
+    pids = [p for p in pool._pids if p] + [pool._zygote]
+    pool.close(cancel=True, wait=False)
+    pool.join()
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pool._zygote, os.WNOHANG)               # the zygote was reaped by join
+    time.sleep(0.2)
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)

@@ -170,6 +170,7 @@ class Runner:
         self._staging = Staging(self.out)
         self.manifest = self._load_manifest()
         self._results: dict[str, StageResult] = {}
+        self._exiting_pool = None           # the workers of the last run, exiting (run() joins them)
         self._keys: dict[str, str] = {}
         self._raw_hash: dict[str, str] = {}
 
@@ -376,11 +377,21 @@ class Runner:
             try:
                 outcomes = self._run_staged(names)
             except BaseException:
+                self._join_workers()
                 self._staging.discard()
                 self._forget()
                 raise
-            self._commit()
+            try:
+                self._commit()          # while the workers of a successful run exit
+            finally:
+                self._join_workers()
         return outcomes
+
+    def _join_workers(self) -> None:
+        """Wait for the exiting workers of the last run, if any."""
+        pool, self._exiting_pool = self._exiting_pool, None
+        if pool is not None:
+            pool.join()
 
     def _run_staged(self, names: list) -> list[Outcome]:
         """Ingest and run the stages ``names`` (into the staging area); the outcomes in order."""
@@ -403,7 +414,9 @@ class Runner:
             ok = True
         finally:
             if pool is not None:
-                pool.close(cancel=True, terminate=not ok)
+                # after a success the processes exit while the outputs are committed (run joins them)
+                pool.close(cancel=True, terminate=not ok, wait=not ok)
+                self._exiting_pool = None if not ok else pool
             if self._progress is not None:
                 self._progress.close()
             self.echo, self._progress = echo, None

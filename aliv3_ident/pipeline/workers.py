@@ -307,7 +307,7 @@ class Pool:
             if f is not None and not f.done():
                 f.set_exception(exc)
 
-    def close(self, cancel: bool = False, terminate: bool = False) -> None:
+    def close(self, cancel: bool = False, terminate: bool = False, wait: bool = True) -> None:
         """Stop the workers (``cancel``: drop what has not started; ``terminate``: kill the running
         ones too, after an error or a signal, whose results would be discarded).
 
@@ -317,9 +317,13 @@ class Pool:
             Cancel queued work instead of running it.
         terminate : bool
             Kill the workers (SIGTERM) instead of waiting for their running stages.
+        wait : bool
+            Wait for the processes to end (else :meth:`join` does: a run commits its outputs
+            while the workers exit, ~60 ms of a cold run).
         """
         with self._lock:
             self._closing = True
+            self._terminating = terminate
             while self._queue and (cancel or terminate):
                 for f in self._queue.popleft()[:2]:
                     if f is not None:
@@ -332,8 +336,13 @@ class Pool:
                         pass
         if terminate:
             self._signal(signal.SIGTERM)
-        # never wait without a bound: a worker stuck for ever is killed after the grace period
-        deadline = time.monotonic() + (5.0 if terminate else 60.0)
+        if wait:
+            self.join()
+
+    def join(self) -> None:
+        """Wait for the processes of a closed pool to end; a worker stuck for ever is killed after a
+        grace period (5 s after ``terminate``, else 60 s): never a wait without a bound."""
+        deadline = time.monotonic() + (5.0 if getattr(self, "_terminating", False) else 60.0)
         if not self._reap(deadline):
             self._signal(signal.SIGKILL)
             self._reap(time.monotonic() + 5.0)
