@@ -216,8 +216,8 @@ def _timed_pid(inp):
 
 
 def test_workers_fork_from_one_zygote_which_warms_the_plant_for_the_simulating_ones(monkeypatch, tmp_path):
-    """The libraries are imported once (in the zygote, which forks every worker); with a warm-up
-    asked, the zygote loads the plant once after forking the first worker and forks ``jobs`` more:
+    """The libraries are imported once (in the zygote, which forks the first worker); with a warm-up
+    asked, a process forked from the zygote loads the plant once and forks ``jobs`` more workers:
     simulating work runs on those only, other work prefers the first, never more than ``jobs`` at once."""
     from aliv3_ident.pipeline import parallel
     from aliv3_ident.pipeline.workers import start_pool
@@ -234,11 +234,13 @@ def test_workers_fork_from_one_zygote_which_warms_the_plant_for_the_simulating_o
     finally:
         pool.close()
     assert len(warm) == 2 and len(cold) == 1 and os.getpid() not in warm | cold
-    zygote = {r["ppid"] for r in res}
-    assert len(zygote) == 1 and os.getpid() not in zygote      # forked by the same non-run process
+    parents = {r["pid"]: r["ppid"] for r in res}
+    assert parents[next(iter(cold))] == pool._zygote != os.getpid()    # the first worker: the zygote's
+    loader = {pp for p, pp in parents.items() if p in warm}
+    assert len(loader) == 1 and loader.isdisjoint({os.getpid(), pool._zygote})
     assert all(r["matplotlib"] for r in res)                   # what the zygote preloaded
     warmed = [int(p.name[5:]) for p in tmp_path.glob("warm_*")]
-    assert warmed == list(zygote)                              # loaded once, by the zygote, for its forks
+    assert warmed == list(loader)                              # loaded once, for the workers forked after
     assert {r["pid"] for r in sims} <= warm                    # simulating work: warm workers only
     assert plain["pid"] in cold                                # other work: the first worker when idle
     spans = sorted((r["t0"], r["t1"]) for r in sims)
@@ -395,3 +397,26 @@ def test_a_pool_closed_without_waiting_is_joined_later():
     for pid in pids:
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def _crash():
+    os.kill(os.getpid(), 9)                # as a segfault in numba would end the process
+
+
+def test_a_crash_while_loading_the_plant_leaves_the_first_worker_serving(monkeypatch):
+    """Loading the compiled plant runs in its own process: if it dies, the warm workers are never
+    forked and every stage, simulating or not, runs on the first worker."""
+    from aliv3_ident.pipeline import parallel
+    from aliv3_ident.pipeline.workers import start_pool
+
+    monkeypatch.setattr(parallel, "_warm_plant", _crash)
+    pool = start_pool(2, warm_plant=True)
+    try:
+        sim = pool.submit("sim", _pid_and_modules, None, simulates=True).result(timeout=60).results
+        plain = pool.submit("plain", _pid_and_modules, None).result(timeout=60).results
+        cold = [p for p, w in zip(pool._pids, pool._warm) if not w]
+    finally:
+        t0 = time.monotonic()
+        pool.close()
+        assert time.monotonic() - t0 < 10
+    assert sim["pid"] == plain["pid"] == cold[0]

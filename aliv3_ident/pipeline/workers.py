@@ -74,45 +74,77 @@ def _serve(conn) -> None:
                                          f"{type(e).__name__}: {e}"), ""))
 
 
-def _zygote(run_pid: int, ends: list, warm_plant: bool) -> None:
-    """The zygote: import the libraries once, fork one worker per pipe end, wait for them.
+def _fork_worker(i: int, ends: list, parent: int, warm: bool) -> int:
+    """Fork the worker that serves pipe end ``i`` (it dies with ``parent``); its pid."""
+    from aliv3_ident.pipeline.parallel import die_with_parent
 
-    With ``warm_plant`` the first worker is forked at once (it takes the first stage) and the
-    others after the zygote has loaded the compiled plant: they inherit it, so no simulating stage
-    pays numba's start-up (the pool sends those stages to them)."""
-    import gc
+    pid = os.fork()
+    if pid == 0:
+        code = 1
+        try:
+            _close_all(e for j, e in enumerate(ends) if j != i)
+            die_with_parent(parent)
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            ends[i].send(("ready", os.getpid(), warm))
+            _serve(ends[i])
+            code = 0
+        finally:
+            os._exit(code)
+    return pid
 
-    from aliv3_ident.pipeline.parallel import die_with_parent, preload
 
-    preload(run_pid)                   # dies with the run; imports PRELOAD; gc.freeze
-    zygote = os.getpid()
-    pids = []
-    for i, end in enumerate(ends):
-        if warm_plant and i == 1:
-            from aliv3_ident.pipeline.parallel import _warm_plant
-
-            _warm_plant()
-            gc.freeze()
-        pid = os.fork()
-        if pid == 0:
-            code = 1
-            try:
-                _close_all(e for j, e in enumerate(ends) if j != i)
-                die_with_parent(zygote)
-                signal.signal(signal.SIGINT, signal.default_int_handler)
-                end.send(("ready", os.getpid(), bool(warm_plant and i > 0)))
-                _serve(end)
-                code = 0
-            finally:
-                os._exit(code)
-        pids.append(pid)
-        ends[i].close()
+def _wait_all(pids) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the run and the workers handle Ctrl-C
     for pid in pids:
         try:
             os.waitpid(pid, 0)
         except ChildProcessError:
             pass
+
+
+def _zygote(run_pid: int, ends: list, warm_plant: bool) -> None:
+    """The zygote: import the libraries once, fork one worker per pipe end, wait for them.
+
+    With ``warm_plant`` the first worker is forked at once (it takes the first stage); a second
+    process forked from the zygote then loads the compiled plant and forks the other workers, which
+    inherit it, so no simulating stage pays numba's start-up (the pool sends those stages to them).
+    Should loading the plant crash that process, only the workers it would have forked are missing:
+    the first worker runs every stage, the simulating ones on the numpy reference or compiling."""
+    import gc
+
+    from aliv3_ident.pipeline.parallel import die_with_parent, preload
+
+    preload(run_pid)                   # dies with the run; imports PRELOAD; gc.freeze
+    zygote = os.getpid()
+    pids = [_fork_worker(0, ends, zygote, False)]
+    ends[0].close()
+    rest = range(1, len(ends))
+    if warm_plant and len(ends) > 1:
+        pid = os.fork()
+        if pid == 0:                                 # loads the plant, forks the warm workers
+            code = 1
+            try:
+                ends[0].close()
+                die_with_parent(zygote)
+                from aliv3_ident.pipeline.parallel import _warm_plant
+
+                _warm_plant()
+                gc.freeze()
+                here = os.getpid()
+                mine = []
+                for i in rest:
+                    mine.append(_fork_worker(i, ends, here, True))
+                    ends[i].close()
+                _wait_all(mine)
+                code = 0
+            finally:
+                os._exit(code)
+        pids.append(pid)
+    else:
+        for i in rest:
+            pids.append(_fork_worker(i, ends, zygote, False))
+    _close_all(ends)
+    _wait_all(pids)
 
 
 class Pool:
