@@ -4,11 +4,100 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["ols_fit", "scale_fit", "robust_sigma", "origin_fit"]
+__all__ = ["ols_fit", "scale_fit", "robust_sigma", "origin_fit", "least_squares"]
+
+
+class _Fit:
+    """What :func:`least_squares` returns: the attributes of statsmodels' regression results that
+    the fits here use (``params``, ``bse``, ``conf_int()``, ``cov_params()``, ``rsquared``,
+    ``scale``, ``df_resid``)."""
+
+    def __init__(self, params, bse, cov, ci95, rsquared, scale, df_resid):
+        self.params, self.bse, self._cov, self._ci95 = params, bse, cov, ci95
+        self.rsquared, self.scale, self.df_resid = rsquared, scale, df_resid
+
+    def conf_int(self):
+        """The 95 % intervals, one ``[lower, upper]`` row per parameter."""
+        return self._ci95
+
+    def cov_params(self):
+        return self._cov
+
+
+def _pinv_extended(x, rcond=1e-15):
+    """statsmodels' ``pinv_extended``: the pseudo-inverse of ``x`` by SVD and its singular values."""
+    import numpy as np
+
+    u, s, vt = np.linalg.svd(x, False)
+    s_orig = np.copy(s)
+    cutoff = rcond * np.maximum.reduce(s)
+    for i in range(min(u.shape[0], vt.shape[1])):
+        s[i] = 1.0 / s[i] if s[i] > cutoff else 0.0
+    return np.dot(np.transpose(vt), np.multiply(s[:, np.newaxis], np.transpose(u))), s_orig
+
+
+def _has_constant(X) -> bool:
+    """Whether the design ``X`` holds a constant, explicit (a constant non-zero column) or implicit
+    (adding a column of ones leaves its rank), as statsmodels decides it."""
+    import numpy as np
+
+    const = np.where(np.max(X, axis=0) == np.min(X, axis=0))[0]
+    if any(X[:, j].mean() != 0 for j in const):
+        return True
+    augmented = np.column_stack((np.ones(X.shape[0], X.dtype), X))
+    return bool(np.linalg.matrix_rank(X) == np.linalg.matrix_rank(augmented))
+
+
+def least_squares(y, X, weights=None) -> _Fit:
+    """OLS (or WLS with ``weights``) of ``y`` on the design ``X``, computed as statsmodels'
+    ``OLS(y, X).fit()`` / ``WLS(y, X, weights=w).fit()`` compute it (pseudo-inverse, non-robust
+    covariance, Student-t 95 % intervals, R^2 centred when the design holds a constant): the same
+    operations in the same order, so the same bits (tested against statsmodels).  Written out
+    because importing statsmodels' regression module (with scipy.stats) cost ~0.7 s in each worker
+    process of a run that fits; scipy.special's ``stdtrit`` is statsmodels' t quantile.
+
+    Parameters
+    ----------
+    y : (n,) array
+        Observations.
+    X : (n, k) array
+        Design matrix (its columns' units give the parameters' units).
+    weights : (n,) array, optional
+        WLS weights (1 / variance of each observation, up to a common factor).
+    """
+    import numpy as np
+    from scipy.special import stdtrit
+
+    y = np.asarray(y, float)
+    X = np.asarray(X, float)
+    n = X.shape[0]
+    if weights is None:
+        w = np.repeat(np.array(1.0), n)
+        wy, wX = y, X
+    else:
+        w = np.asarray(weights, float)
+        wy, wX = y * np.sqrt(w), np.sqrt(w)[:, None] * X
+    pinv, sv = _pinv_extended(wX)
+    normalized_cov = np.dot(pinv, np.transpose(pinv))
+    rank = np.linalg.matrix_rank(np.diag(sv))
+    beta = np.dot(pinv, wy)
+    df_resid = float(n) - rank
+    wresid = wy - np.dot(wX, beta)
+    ssr = np.dot(wresid, wresid)
+    scale = ssr / df_resid
+    cov = normalized_cov * scale
+    bse = np.sqrt(np.diag(cov))
+    q = stdtrit(df_resid, 1 - 0.05 / 2)
+    ci = np.asarray(list(zip(beta - q * bse, beta + q * bse)))
+    if _has_constant(X):
+        tss = np.sum(w * (y - np.average(y, weights=w)) ** 2)
+    else:
+        tss = np.dot(wy, wy)
+    return _Fit(beta, bse, cov, ci, 1 - ssr / tss, scale, df_resid)
 
 
 def ols_fit(x, y, *, through_origin: bool = False) -> dict:
-    """Ordinary least squares ``y = slope * x + intercept`` (statsmodels), SI in, SI out.
+    """Ordinary least squares ``y = slope * x + intercept`` (statsmodels' OLS, :func:`least_squares`), SI in, SI out.
 
     Returns slope, intercept, their standard errors and 95 % confidence intervals, R^2 (uncentered
     when ``through_origin``), the residual standard error ``rse``, ``n``, residual degrees of freedom
@@ -23,9 +112,6 @@ def ols_fit(x, y, *, through_origin: bool = False) -> dict:
         Fit ``y = slope * x`` (intercept 0).
     """
     import numpy as np
-    # the regression module alone: statsmodels.api also loads the formula, graphics and time
-    # series packages (~0.5 s more on every cold run)
-    from statsmodels.regression.linear_model import OLS
 
     x = np.asarray(x, float)
     y = np.asarray(y, float)
@@ -40,8 +126,8 @@ def ols_fit(x, y, *, through_origin: bool = False) -> dict:
         return {"slope": float(slope), "intercept": float(icpt), "slope_stderr": None, "intercept_stderr": None,
                 "slope_ci95": None, "intercept_ci95": None, "r2": 1.0, "rse": None, "n": n, "dof": 0,
                 "cov": None, "through_origin": through_origin}
-    r = OLS(y, X).fit()
-    ci = np.asarray(r.conf_int(0.05))
+    r = least_squares(y, X)
+    ci = np.asarray(r.conf_int())
     cov = np.asarray(r.cov_params())
     if through_origin:
         out = {"slope": r.params[0], "intercept": 0.0, "slope_stderr": r.bse[0], "intercept_stderr": 0.0,
@@ -103,7 +189,7 @@ def origin_fit(x, y, sx=None, sy=None) -> dict:
     With per-point standard errors of both variables (``sx``, ``sy``: plateau std / sqrt(n)) the fit
     is weighted least squares with the effective variance ``sy^2 + K^2 sx^2`` (errors in the rotor
     speed matter as much as in the thrust), iterated on K, and the interval is scaled by the
-    residuals (statsmodels WLS); otherwise ordinary least squares.
+    residuals (statsmodels' WLS, :func:`least_squares`); otherwise ordinary least squares.
 
     Parameters
     ----------
@@ -113,7 +199,6 @@ def origin_fit(x, y, sx=None, sy=None) -> dict:
         Standard errors of each ``x`` and ``y`` (their units).
     """
     import numpy as np
-    from statsmodels.regression.linear_model import WLS
 
     x, y = np.asarray(x, float), np.asarray(y, float)
     f = ols_fit(x, y, through_origin=True)
@@ -126,9 +211,9 @@ def origin_fit(x, y, sx=None, sy=None) -> dict:
     K = f["slope"]
     for _ in range(4):
         wts = 1.0 / (sy ** 2 + (K * sx) ** 2)
-        rr = WLS(y, x[:, None], weights=wts).fit()
+        rr = least_squares(y, x[:, None], weights=wts)
         K = float(rr.params[0])
-    ci = np.asarray(rr.conf_int(0.05))[0]
+    ci = np.asarray(rr.conf_int())[0]
     return {"slope": K, "intercept": 0.0, "slope_stderr": float(rr.bse[0]), "intercept_stderr": 0.0,
             "slope_ci95": [float(ci[0]), float(ci[1])], "intercept_ci95": [0.0, 0.0], "r2": float(rr.rsquared),
             "rse": float(math.sqrt(rr.scale)), "n": int(len(x)), "dof": int(rr.df_resid), "through_origin": True,

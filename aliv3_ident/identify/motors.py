@@ -3,8 +3,8 @@
 Stage :func:`identify_motors` — from Tables A.2-A.7 (kinds ``pwm_rpm``, ``time_rpm``, ``battery_vs_supply``,
 ``pwm_rpm_per_volt``, ``bec``, ``endurance``) and/or thrust-stand logs (``thrust_stand``, averaged
 per steady-state plateau by :func:`aliv3_ident.identify.stand.stand_steps`).  The model kept in
-params.yaml is the thesis's eq. 3.x line per motor, ``RPM/V = slope * PWM + intercept`` (OLS,
-statsmodels), i.e. ``omega = (slope * PWM + intercept) * V``.
+params.yaml is the thesis's eq. 3.x line per motor, ``RPM/V = slope * PWM + intercept`` (OLS as
+statsmodels computes it, :func:`aliv3_ident.identify.fitting.least_squares`), i.e. ``omega = (slope * PWM + intercept) * V``.
 The per-table analyses and the thesis's printed numbers are in
 :mod:`aliv3_ident.identify.motor_analyses`.
 

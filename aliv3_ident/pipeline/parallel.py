@@ -20,10 +20,8 @@ from aliv3_ident.core.results import StageResult
 
 __all__ = ["fork_available", "default_jobs", "compute", "preload", "run_parallel"]
 
-#: libraries the workers' zygote imports once for all of them: what nearly every stage needs.  The
-#: ones few stages need (statsmodels for the actuator fits, ~0.7 s; python-control for one check of
-#: the control stage, ~0.4 s more) are imported by the worker that runs such a stage: preloaded they
-#: would delay every worker, the noise stage's too, which heads the other chain of the graph
+#: libraries the workers' zygote imports once for all of them: what nearly every stage needs (the
+#: heavy ones few stages used, statsmodels and python-control, are no longer imported by any stage)
 PRELOAD = ("numpy", "pandas", "scipy.linalg", "matplotlib.figure", "matplotlib.backends.backend_agg",
            "PIL.PngImagePlugin", "yaml")
 #: the workers' first-generation garbage-collection threshold (allocations; Python's default 700)
