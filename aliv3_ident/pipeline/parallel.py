@@ -169,10 +169,21 @@ def preload(parent: int | None = None) -> None:
     gc.set_threshold(WORKER_GC_THRESHOLD, *gc.get_threshold()[1:])
 
 
+#: the simulator's stage modules, imported with the plant for the workers that simulate: once in
+#: the process that forks them rather than in each (where Python writes no bytecode, as on the
+#: reference VM, every process compiles each module it imports from source: ~0.2 CPU-s less per
+#: cold run, measured)
+SIM_STAGE_MODULES = ("aliv3_ident.pipeline.simulator", "sim.stages.chapter4", "sim.stages.realistic",
+                     "sim.stages.montecarlo", "sim.stages.mc_execution", "sim.stages.tilt", "sim.stages.figures",
+                     "sim.stages.verdict", "sim.stages.feasibility")
+
+
 def _warm_plant() -> None:
-    """Compile or load the plant, the closed loop and the tilt-rotor plant now (the first worker,
-    before it takes a stage, while the parent reads the logs: no simulating stage waits for numba);
-    any failure is left to the stage that simulates (it warns)."""
+    """Compile or load the plant, the closed loop and the tilt-rotor plant now, and import
+    :data:`SIM_STAGE_MODULES` (in the process that forks the warm workers, while the first worker
+    identifies: no simulating stage waits for numba); any failure is left to the stage that
+    simulates (it warns)."""
+    import importlib
     import warnings
 
     try:
@@ -185,6 +196,8 @@ def _warm_plant() -> None:
             warm_up()
             fastloop.warm_up()
             tilt_plant.warm_up()
+            for m in SIM_STAGE_MODULES:
+                importlib.import_module(m)
     except Exception:  # noqa: BLE001 - the simulating stage reports what is wrong
         pass
 
