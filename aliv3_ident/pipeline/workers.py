@@ -151,9 +151,9 @@ class Pool:
     """Worker processes forked from one zygote, at most ``jobs`` busy at a time (Linux; see the
     module docstring).
 
-    With ``warm_plant`` (and ``jobs`` > 1) there are ``jobs + 1`` processes: one forked before the
-    zygote loads the compiled plant, which starts the first stages ~0.4 s sooner, and ``jobs``
-    forked after, which inherit the loaded plant.  Work submitted with ``simulates`` goes to those
+    With ``warm_plant`` (and ``jobs`` > 1) there are ``jobs + 1`` workers: one forked by the zygote
+    at once, which starts the first stages ~0.4 s sooner, and ``jobs`` forked by a process that
+    loaded the compiled plant first, which inherit it.  Work submitted with ``simulates`` goes to those
     (one is idle whenever fewer than ``jobs`` are busy), other work to the first one when it is
     idle: no simulating stage loads numba again (~0.6 CPU-s of a cold run on the worker that had
     not, measured), and the run never has more than ``jobs`` stages running.
