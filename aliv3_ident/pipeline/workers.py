@@ -6,15 +6,17 @@ the logs.  Here the parent forks one *zygote*, which imports them
 (:func:`aliv3_ident.pipeline.parallel.preload`) and then forks the ``jobs`` workers: the libraries
 are imported once per run whatever the number of workers, and every worker is ready as soon as the
 zygote is (measured on the 2-core reference machine, with the preload of that time: ~1.2 CPU-s
-less per cold run).
+less per cold run).  When the run will simulate, the zygote forks the first worker and a *loader*
+that loads the compiled plant and forks the others (:class:`Pool`).
 
 Each worker talks to the parent over its own pipe: the parent sends ``(name, func, input, early)``,
 the worker sends back ``("done", result)`` or ``("error", exception, traceback text)``; with
 ``early`` it first sends ``("result", result without figures)`` and then ``("done", figures)``
 once it has rendered them, so that the stages that need the result start meanwhile.  A thread of
 the parent reads the pipes and completes ``concurrent.futures.Future`` objects, so the scheduler
-waits on futures exactly as with an executor.  Workers die with the zygote and the zygote with the
-run (``PR_SET_PDEATHSIG``): a killed run leaves no process behind.  Linux (fork) only, as before.
+waits on futures exactly as with an executor.  Workers die with the process that forked them (the
+zygote or the loader), the loader with the zygote and the zygote with the run
+(``PR_SET_PDEATHSIG``): a killed run leaves no process behind.  Linux (fork) only, as before.
 """
 
 from __future__ import annotations
