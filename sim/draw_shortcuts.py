@@ -73,16 +73,17 @@ def _in_view_locator(inner, axis, contains):
     return out
 
 
-def _memo_offset(find):
-    """``find(width, height, xdescent, ydescent, renderer)`` remembered for the draw."""
+def _memo_for_draw(func):
+    """``func`` remembered for the draw, by its arguments: numbers by value, anything else (the
+    renderer) by identity."""
     seen: dict = {}
 
-    def offset(width, height, xdescent, ydescent, renderer):
-        key = (width, height, xdescent, ydescent, id(renderer))
+    def call(*args):
+        key = tuple(a if isinstance(a, (int, float)) else id(a) for a in args)
         if key not in seen:
-            seen[key] = find(width, height, xdescent, ydescent, renderer)
+            seen[key] = func(*args)
         return seen[key]
-    return offset
+    return call
 
 
 def _memo_boxes(box, undo) -> None:
@@ -96,32 +97,21 @@ def _memo_boxes(box, undo) -> None:
             continue
         for name in ("_get_bbox_and_child_offsets", "get_bbox"):
             if getattr(type(node), name) is not getattr(OffsetBox, name) and name not in vars(node):
-                setattr(node, name, _memo_renderer_call(getattr(node, name)))
+                setattr(node, name, _memo_for_draw(getattr(node, name)))
                 undo.append((node, "method", name))
         stack.extend(node.get_children())
 
 
-def _memo_renderer_call(method):
-    """``method(renderer)`` remembered per renderer for the draw."""
-    seen: dict = {}
-
-    def call(renderer):
-        key = id(renderer)
-        if key not in seen:
-            seen[key] = method(renderer)
-        return seen[key]
-    return call
-
-
 @contextmanager
 def lighter_draw(fig):
-    """Within the block, ``fig``'s axes create tick artists for the drawn ticks only and its
-    ``loc="best"`` legends search for their place once (see the module docstring).
+    """Within the block, ``fig``'s axes create tick artists for the drawn ticks only, its
+    ``loc="best"`` legends search for their place once and its legend boxes compute their sizes
+    once (see the module docstring).
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
-        The figure about to be drawn; its locators and legend offsets are restored on exit.
+        The figure about to be drawn; its locators, legend offsets and box methods are restored on exit.
     """
     from matplotlib import ticker
     from matplotlib import transforms
@@ -141,7 +131,7 @@ def lighter_draw(fig):
         for leg in legends:
             box = getattr(leg, "_legend_box", None)
             if getattr(leg, "_loc", None) == 0 and box is not None and hasattr(leg, "_findoffset"):
-                box.set_offset(_memo_offset(leg._findoffset))
+                box.set_offset(_memo_for_draw(leg._findoffset))
                 undo.append((box, "offset", leg._findoffset))
             if box is not None:
                 _memo_boxes(box, undo)

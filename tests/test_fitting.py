@@ -26,8 +26,8 @@ def test_least_squares_equals_statsmodels_bit_for_bit():
         ref = (lm.OLS(y, X) if w is None else lm.WLS(y, X, weights=w)).fit()
         for name in ("params", "bse"):
             assert np.array_equal(getattr(ours, name), getattr(ref, name), equal_nan=True), name
-        assert np.array_equal(ours.conf_int(), np.asarray(ref.conf_int(0.05)), equal_nan=True)
-        assert np.array_equal(ours.cov_params(), np.asarray(ref.cov_params()), equal_nan=True)
+        assert np.array_equal(ours.ci95, np.asarray(ref.conf_int(0.05)), equal_nan=True)
+        assert np.array_equal(ours.cov, np.asarray(ref.cov_params()), equal_nan=True)
         for name in ("rsquared", "scale", "df_resid"):
             a, b = float(getattr(ours, name)), float(getattr(ref, name))
             assert a == b or (np.isnan(a) and np.isnan(b)), (name, a, b)

@@ -3,25 +3,40 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
-__all__ = ["ols_fit", "scale_fit", "robust_sigma", "origin_fit", "least_squares"]
+__all__ = ["ols_fit", "scale_fit", "robust_sigma", "origin_fit", "least_squares", "LeastSquares"]
 
 
-class _Fit:
-    """What :func:`least_squares` returns: the attributes of statsmodels' regression results that
-    the fits here use (``params``, ``bse``, ``conf_int()``, ``cov_params()``, ``rsquared``,
-    ``scale``, ``df_resid``)."""
+@dataclass(frozen=True)
+class LeastSquares:
+    """What :func:`least_squares` returns (units: those of ``y`` per unit of each design column).
 
-    def __init__(self, params, bse, cov, ci95, rsquared, scale, df_resid):
-        self.params, self.bse, self._cov, self._ci95 = params, bse, cov, ci95
-        self.rsquared, self.scale, self.df_resid = rsquared, scale, df_resid
+    Parameters
+    ----------
+    params : (k,) array
+        Estimates.
+    bse : (k,) array
+        Their standard errors.
+    cov : (k, k) array
+        Their covariance.
+    ci95 : (k, 2) array
+        95 % intervals, ``[lower, upper]`` per parameter.
+    rsquared : float
+        R^2 [-] (centred when the design holds a constant).
+    scale : float
+        Residual variance (weighted with WLS).
+    df_resid : float
+        Residual degrees of freedom.
+    """
 
-    def conf_int(self):
-        """The 95 % intervals, one ``[lower, upper]`` row per parameter."""
-        return self._ci95
-
-    def cov_params(self):
-        return self._cov
+    params: object
+    bse: object
+    cov: object
+    ci95: object
+    rsquared: float
+    scale: float
+    df_resid: float
 
 
 def _pinv_extended(x, rcond=1e-15):
@@ -48,7 +63,7 @@ def _has_constant(X) -> bool:
     return bool(np.linalg.matrix_rank(X) == np.linalg.matrix_rank(augmented))
 
 
-def least_squares(y, X, weights=None) -> _Fit:
+def least_squares(y, X, weights=None) -> LeastSquares:
     """OLS (or WLS with ``weights``) of ``y`` on the design ``X``, computed as statsmodels'
     ``OLS(y, X).fit()`` / ``WLS(y, X, weights=w).fit()`` compute it (pseudo-inverse, non-robust
     covariance, Student-t 95 % intervals, R^2 centred when the design holds a constant): the same
@@ -93,7 +108,7 @@ def least_squares(y, X, weights=None) -> _Fit:
         tss = np.sum(w * (y - np.average(y, weights=w)) ** 2)
     else:
         tss = np.dot(wy, wy)
-    return _Fit(beta, bse, cov, ci, 1 - ssr / tss, scale, df_resid)
+    return LeastSquares(beta, bse, cov, ci, 1 - ssr / tss, scale, df_resid)
 
 
 def ols_fit(x, y, *, through_origin: bool = False) -> dict:
@@ -127,8 +142,7 @@ def ols_fit(x, y, *, through_origin: bool = False) -> dict:
                 "slope_ci95": None, "intercept_ci95": None, "r2": 1.0, "rse": None, "n": n, "dof": 0,
                 "cov": None, "through_origin": through_origin}
     r = least_squares(y, X)
-    ci = np.asarray(r.conf_int())
-    cov = np.asarray(r.cov_params())
+    ci, cov = r.ci95, r.cov
     if through_origin:
         out = {"slope": r.params[0], "intercept": 0.0, "slope_stderr": r.bse[0], "intercept_stderr": 0.0,
                "slope_ci95": ci[0].tolist(), "intercept_ci95": [0.0, 0.0],
@@ -213,7 +227,7 @@ def origin_fit(x, y, sx=None, sy=None) -> dict:
         wts = 1.0 / (sy ** 2 + (K * sx) ** 2)
         rr = least_squares(y, x[:, None], weights=wts)
         K = float(rr.params[0])
-    ci = np.asarray(rr.conf_int())[0]
+    ci = rr.ci95[0]
     return {"slope": K, "intercept": 0.0, "slope_stderr": float(rr.bse[0]), "intercept_stderr": 0.0,
             "slope_ci95": [float(ci[0]), float(ci[1])], "intercept_ci95": [0.0, 0.0], "r2": float(rr.rsquared),
             "rse": float(math.sqrt(rr.scale)), "n": int(len(x)), "dof": int(rr.df_resid), "through_origin": True,

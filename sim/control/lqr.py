@@ -1,7 +1,7 @@
 """LQR design and step metrics (thesis 4.1.1-4.1.3, 4.3.1).
 
-python-control is used for the linear responses (its ``step_info`` is written out in
-:func:`step_metrics`, tested equal to it). The Riccati gains are
+python-control's ``initial_response`` and ``step_info`` are written out (:func:`initial_response`,
+:func:`step_metrics`; tested equal to python-control's). The Riccati gains are
 scipy's solvers called as python-control calls them without slycot (``care``/``dare`` with
 ``method='scipy'``: the same operations, the same numbers; tested against ``control.lqr`` and
 ``control.dlqr``), written out so that the stages that need only a gain (the realistic loop, the

@@ -1,5 +1,4 @@
 """The tilt-rotor plant steps: compiled and on Python floats the same equations, and the physics right."""
-import dataclasses
 
 import numpy as np
 import pytest
