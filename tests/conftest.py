@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -10,6 +11,30 @@ import pytest
 from campaign_helpers import FIXTURES, THESIS_CAMPAIGN
 
 PARAMS_THESIS = FIXTURES / "params_thesis.yaml"
+
+#: the test process (each xdist worker imports this file itself)
+_TEST_PID = os.getpid()
+
+
+def _forked_copy_guard(item) -> None:
+    """A process forked by a test (the run's zygote, loader and workers) must never go on running
+    or reporting tests: if one comes back into pytest, it says so on stderr and exits at once,
+    so that the test process's reports are the only ones (xdist stops the session on a report
+    it did not expect, 'list.remove(x): x not in list')."""
+    if os.getpid() != _TEST_PID:
+        os.write(2, f"\n[conftest] forked process {os.getpid()} (of {_TEST_PID}) came back into pytest "
+                    f"at {item.nodeid}: exiting it\n".encode())
+        os._exit(70)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_protocol(item, nextitem):
+    _forked_copy_guard(item)
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_makereport(item, call):
+    _forked_copy_guard(item)
 
 
 @pytest.fixture
