@@ -3,7 +3,7 @@
 One function flies rows ``b0 .. b1`` of a batch through the whole closed loop: RK4 plant
 (:mod:`sim.plant.equations`), sensors and static motor chain (:mod:`sim.plant.sensor_equations`),
 estimator (true state, or the linear attitude EKF + high-pass W of :mod:`sim.estimation.equations`) and
-LQR / LQI (:mod:`sim.control.laws`), all registered with ``register_jitable`` (they stay the plain
+LQR / LQI (:mod:`sim.control.laws`), all registered with numba by :func:`sim.plant._jitable.register` (they stay the plain
 Python functions the numpy classes call on rows). Rows are independent: the wrapper runs slices of
 rows in threads (``nogil``), so no numba parallel runtime has to be compiled or started.
 Hand-written loops only here, because per-call overhead of numpy is what a loop of one or a few
@@ -13,18 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from numba.extending import register_jitable
 
 from sim.control import laws
 from sim.estimation import equations as est_eq
 from sim.plant import equations, sensor_equations
+from sim.plant._jitable import register
 
-for _mod, _names in ((equations, ("rotor_wrench", "rigid_body", "deriv", "rk4_step", "rk4_scratch")),
-                     (sensor_equations, ("measure_row", "motor_speed", "baro_pressure", "baro_altitude")),
-                     (est_eq, ("ekf_linear_step", "highpass_step", "height_kf_step")),
-                     (laws, ("state_feedback", "integrate_clamped"))):
-    for _name in _names:
-        register_jitable(getattr(_mod, _name))
+register(est_eq, ("ekf_linear_step", "highpass_step", "height_kf_step"))
+register(laws, ("state_feedback", "integrate_clamped"))
 
 _rk4_step = equations.rk4_step
 _scratch = equations.rk4_scratch

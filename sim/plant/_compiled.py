@@ -1,7 +1,7 @@
 """The numba kernel of :func:`sim.plant.kernel.advance` (imported only when numba is installed).
 
-The equations are those of :mod:`sim.plant.equations`, registered with ``register_jitable`` (they stay
-plain Python functions for every other caller) and compiled into :func:`_advance`, one loop over
+The equations are those of :mod:`sim.plant.equations`, registered with numba by :mod:`sim.plant._jitable`
+(they stay plain Python functions for every other caller) and compiled into :func:`_advance`, one loop over
 vehicles. The loop is serial: with numba's parallel loop a call cost ~1.6 ms of thread start-up on
 this 2-core machine against ~20 us of work for a dozen vehicles and two steps (measured), and the
 pipeline already runs stages in worker processes. Hand-written loops only here, because numpy's per-call overhead
@@ -10,12 +10,9 @@ pipeline already runs stages in worker processes. Hand-written loops only here, 
 from __future__ import annotations
 
 from numba import njit
-from numba.extending import register_jitable
 
+from sim.plant import _jitable  # noqa: F401 - registers the equations with numba
 from sim.plant import equations
-
-for _name in ("rotor_wrench", "rigid_body", "deriv", "rk4_step", "rk4_scratch"):
-    register_jitable(getattr(equations, _name))
 
 _rk4_step = equations.rk4_step
 _scratch = equations.rk4_scratch

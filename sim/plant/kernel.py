@@ -29,7 +29,7 @@ _STATE: dict = {}
 
 
 #: Every source numba compiles, relative to the ``sim`` package: the disk cache is keyed by their hash.
-COMPILED_SOURCES = ("plant/equations.py", "plant/_compiled.py", "plant/sensor_equations.py",
+COMPILED_SOURCES = ("plant/equations.py", "plant/_jitable.py", "plant/_compiled.py", "plant/sensor_equations.py",
                     "estimation/equations.py", "control/laws.py", "analysis/_fastloop_compiled.py",
                     "tilt/equations.py", "tilt/_compiled.py")
 

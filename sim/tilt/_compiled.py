@@ -1,22 +1,20 @@
 """The numba kernel of :func:`sim.tilt.plant.advance` (imported only when numba is installed).
 
 The equations are those of :mod:`sim.tilt.equations` (and the rigid body of
-:mod:`sim.plant.equations`), registered with ``register_jitable``: they stay the plain Python
-functions the batched model and the fallback call.  One vehicle, ``n_sub`` RK4 steps per call (the
+:mod:`sim.plant.equations`), registered with numba by :func:`sim.plant._jitable.register` (the
+derivative inlined into the RK4 step): they stay the plain Python functions the batched model and
+the fallback call.  One vehicle, ``n_sub`` RK4 steps per call (the
 plant sub-steps of one 50 Hz control period): Python's per-operation cost is what these loops paid.
 """
 from __future__ import annotations
 
 from numba import njit
-from numba.extending import register_jitable
 
 from sim.plant import equations
+from sim.plant._jitable import register
 from sim.tilt import equations as tilt_eq
 
-for _name in ("rigid_body", "rk4_scratch"):
-    register_jitable(getattr(equations, _name))
-for _name in ("tilt_wrench", "tilt_deriv", "tilt_rk4_step"):
-    register_jitable(getattr(tilt_eq, _name))
+register(tilt_eq, ("tilt_wrench", "tilt_deriv", "tilt_rk4_step"), inline=("tilt_deriv",))
 
 _step = tilt_eq.tilt_rk4_step
 _scratch = equations.rk4_scratch
