@@ -15,7 +15,13 @@ undone afterwards, so the figure is the caller's again (a figure redrawn with ne
   (the tests compare the pixels).
 - **Legends placed twice.**  A ``loc="best"`` legend searches for its place once when its extent
   is measured and again when it is drawn, in the same draw with the same data; the second search
-  returns the first one's result.
+  returns the first one's result when the box it is placed in and the view are those of the first
+  (a layout engine moves the axes between the two: then it searches again).
+- **Ticks updated again and again.**  An axis computes its ticks (locations, labels, which to
+  draw) and its tick labels' extents when it is drawn, when the layout measures it and once more
+  for each axis it shares its labels' position with (a figure of six stacked subplots: up to six
+  times per draw).  Within one draw, for the same view and data limits and the same axes box, the
+  answer is the same: it is computed once per such state (a third of the updates of a run).
 - **Legend boxes measured again and again.**  The packers of a legend (its columns, rows and text
   areas) compute their sizes from their children's on every extent query and draw, ~3 times per
   draw at each level; within one draw the sizes cannot change, so each box's first answer is kept.
@@ -73,17 +79,54 @@ def _in_view_locator(inner, axis, contains):
     return out
 
 
-def _memo_for_draw(func):
+def _memo_for_draw(func, state=None):
     """``func`` remembered for the draw, by its arguments: numbers by value, anything else (the
-    renderer) by identity."""
+    renderer) by identity; with ``state`` by ``state()`` too (what else the answer depends on)."""
     seen: dict = {}
 
     def call(*args):
         key = tuple(a if isinstance(a, (int, float)) else id(a) for a in args)
+        if state is not None:
+            key += tuple(state())
         if key not in seen:
             seen[key] = func(*args)
         return seen[key]
     return call
+
+
+def _legend_state(leg):
+    """What a ``loc="best"`` legend's place depends on besides its size: the box it is placed in
+    and, in an axes, the view limits (where the data it avoids lie) [px, data units]."""
+    parent = getattr(leg, "parent", None)
+    view = tuple(parent.viewLim.bounds) if hasattr(parent, "viewLim") else ()
+    return (*leg.get_bbox_to_anchor().bounds, *view)
+
+
+def _tick_state(axis):
+    """What an axis' ticks depend on within one draw: its view and data limits and its axes' box [px]."""
+    return (*axis.get_view_interval(), *axis.get_data_interval(), *axis.axes.bbox.bounds)
+
+
+def _memo_ticks(axis, undo) -> None:
+    """Remember, for the draw, ``axis``' tick update and tick label extents per :func:`_tick_state`."""
+    update, boxes = axis._update_ticks, axis._get_ticklabel_bboxes
+    seen: dict = {}
+
+    def _update_ticks():
+        key = ("ticks", _tick_state(axis))
+        if key not in seen:
+            seen[key] = update()
+        return seen[key]
+
+    def _get_ticklabel_bboxes(ticks, renderer):
+        key = ("boxes", _tick_state(axis), id(ticks), id(renderer))
+        if key not in seen:
+            seen[key] = (ticks, boxes(ticks, renderer))     # the list is kept: its id stays unique
+        return seen[key][1]
+
+    axis._update_ticks, axis._get_ticklabel_bboxes = _update_ticks, _get_ticklabel_bboxes
+    undo.append((axis, "method", "_update_ticks"))
+    undo.append((axis, "method", "_get_ticklabel_bboxes"))
 
 
 def _memo_boxes(box, undo) -> None:
@@ -104,14 +147,15 @@ def _memo_boxes(box, undo) -> None:
 
 @contextmanager
 def lighter_draw(fig):
-    """Within the block, ``fig``'s axes create tick artists for the drawn ticks only, its
-    ``loc="best"`` legends search for their place once and its legend boxes compute their sizes
-    once (see the module docstring).
+    """Within the block, ``fig``'s axes create tick artists for the drawn ticks only and update
+    them once per state, its ``loc="best"`` legends search for their place once and its legend
+    boxes compute their sizes once (see the module docstring).
 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
-        The figure about to be drawn; its locators, legend offsets and box methods are restored on exit.
+        The figure about to be drawn; its locators, axis and box methods and legend offsets are
+        restored on exit.
     """
     from matplotlib import ticker
     from matplotlib import transforms
@@ -127,11 +171,13 @@ def lighter_draw(fig):
                         continue
                     group.locator = _in_view_locator(loc, axis, contains)
                     undo.append((group, "locator", loc))
+                if "_update_ticks" not in vars(axis):
+                    _memo_ticks(axis, undo)
         legends = list(fig.legends) + [ax.legend_ for ax in fig.get_axes() if ax.legend_ is not None]
         for leg in legends:
             box = getattr(leg, "_legend_box", None)
             if getattr(leg, "_loc", None) == 0 and box is not None and hasattr(leg, "_findoffset"):
-                box.set_offset(_memo_for_draw(leg._findoffset))
+                box.set_offset(_memo_for_draw(leg._findoffset, lambda leg=leg: _legend_state(leg)))
                 undo.append((box, "offset", leg._findoffset))
             if box is not None:
                 _memo_boxes(box, undo)

@@ -420,3 +420,60 @@ def test_a_crash_while_loading_the_plant_leaves_the_first_worker_serving(monkeyp
         pool.close()
         assert time.monotonic() - t0 < 10
     assert sim["pid"] == plain["pid"] == cold[0]
+
+
+def _warm_plant_with_stand_ins(monkeypatch, tmp_path, empty: bool) -> list:
+    """Run ``parallel._warm_plant`` with the three kernels' warm-ups replaced by stand-ins that log
+    ``(kernel, pid)``; the cache reported ``empty`` or not.  The log's lines."""
+    from aliv3_ident.pipeline import parallel
+    from sim.analysis import fastloop
+    from sim.plant import kernel
+    from sim.tilt import plant as tilt_plant
+
+    log = tmp_path / "log"
+
+    def mark(name):
+        def warm():
+            with open(log, "a") as fh:
+                fh.write(f"{name} {os.getpid()}\n")
+            time.sleep(0.2)        # the child's compilations overlap the closed loop's
+            return "numba"
+        return warm
+
+    monkeypatch.setattr(kernel, "numba_ready", lambda: True)
+    monkeypatch.setattr(kernel, "compiled_cache_empty", lambda: empty)
+    monkeypatch.setattr(kernel, "warm_up", mark("plant"))
+    monkeypatch.setattr(tilt_plant, "warm_up", mark("tilt"))
+    monkeypatch.setattr(fastloop, "warm_up", mark("closed_loop"))
+    monkeypatch.setattr(parallel, "SIM_STAGE_MODULES", ())
+    parallel._warm_plant()
+    return [tuple(line.split()) for line in log.read_text().splitlines()]
+
+
+def test_a_first_run_compiles_the_plants_in_a_child_beside_the_closed_loop(monkeypatch, tmp_path):
+    """Empty numba cache: a forked child compiles the plant and the tilt-rotor plant while this
+    process compiles the closed loop; this process then loads all three (from the cache)."""
+    rows = _warm_plant_with_stand_ins(monkeypatch, tmp_path, empty=True)
+    me = str(os.getpid())
+    child = {name for name, pid in rows if pid != me}
+    assert child == {"plant", "tilt"}
+    assert sorted(name for name, pid in rows if pid == me) == ["closed_loop", "plant", "tilt"]
+    assert rows[-2:] == [("plant", me), ("tilt", me)]       # loaded after the child has finished
+
+
+def test_a_warm_cache_loads_the_kernels_in_this_process_only(monkeypatch, tmp_path):
+    rows = _warm_plant_with_stand_ins(monkeypatch, tmp_path, empty=False)
+    assert rows == [(name, str(os.getpid())) for name in ("closed_loop", "plant", "tilt")]
+
+
+def test_the_cache_is_empty_until_numba_has_written_an_index(monkeypatch, tmp_path):
+    from sim.plant import kernel
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    assert kernel.compiled_cache_empty()
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    (tmp_path / "plant_0123").mkdir()
+    (tmp_path / "plant_0123" / "notes.txt").write_text("")
+    assert kernel.compiled_cache_empty()
+    (tmp_path / "plant_0123" / "_compiled._advance-21.py311.nbi").write_bytes(b"")
+    assert not kernel.compiled_cache_empty()

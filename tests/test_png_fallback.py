@@ -143,6 +143,15 @@ def _ticky_figure(k: int):
         axs[0, 0].twinx().plot(x, 40 * x, color="k")
         sc = axs[1, 1].scatter(x, 1e5 * (x - 3), c=x, s=4)
         fig.colorbar(sc, ax=axs[1, 1])
+    if k == 3:                        # stacked axes sharing x, labels aligned, a layout engine: each
+        fig = Figure(figsize=(5.0, 6.0), layout="constrained")     # axis' ticks asked for by its siblings
+        axs = fig.subplots(4, 1, sharex=True)
+        for i, ax in enumerate(axs):
+            ax.plot(x, (10.0 ** (2 * i)) * np.sin(x * (i + 1)), label=f"state {i}")
+            ax.set_ylabel(f"x{i} [unit]")
+        axs[-1].set_xlabel("t [s]")
+        fig.align_ylabels(axs)
+        axs = np.asarray(axs).reshape(2, 2)
     for ax in axs.flat:
         ax.legend(loc="best")
     fig.legend(["one"], loc="upper center")                    # not "best": left alone
@@ -150,9 +159,9 @@ def _ticky_figure(k: int):
 
 
 def test_lighter_draw_changes_no_pixel_and_makes_fewer_tick_artists(monkeypatch):
-    """Ticks out of view left out, one search per 'best' legend and legend sizes kept for the draw:
-    plain Agg's pixels, fewer tick artists, and the figure's locators, legend offsets and box
-    methods are its own again after the draw."""
+    """Ticks out of view left out and updated once per state, one search per 'best' legend and
+    legend sizes kept for the draw: plain Agg's pixels, fewer tick artists, and the figure's
+    locators, axis methods, legend offsets and box methods are its own again after the draw."""
     import io
 
     import numpy as np
@@ -160,7 +169,7 @@ def test_lighter_draw_changes_no_pixel_and_makes_fewer_tick_artists(monkeypatch)
     from PIL import Image
 
     monkeypatch.setattr(util, "_TEXT_CANVAS", None)
-    for k in range(3):
+    for k in range(4):
         plain = _ticky_figure(k)
         FigureCanvasAgg(plain)
         plain.set_dpi(util.PNG_DPI)
@@ -177,6 +186,8 @@ def test_lighter_draw_changes_no_pixel_and_makes_fewer_tick_artists(monkeypatch)
         assert n_ours < 0.9 * n_plain, (n_ours, n_plain)
         assert locators == [(a.major.locator, a.minor.locator) for ax in ours.axes for a in (ax.xaxis, ax.yaxis)]
         assert offsets == [ax.legend_._legend_box._offset for ax in ours.axes if ax.legend_ is not None]
+        assert not any({"_update_ticks", "_get_ticklabel_bboxes"} & set(vars(a))
+                       for ax in ours.axes for a in (ax.xaxis, ax.yaxis))      # the axes' own methods again
         boxes = [ax.legend_._legend_box for ax in ours.axes if ax.legend_ is not None]
         while boxes:                                             # no remembered size left behind
             box = boxes.pop()

@@ -182,7 +182,12 @@ def _warm_plant() -> None:
     """Compile or load the plant, the closed loop and the tilt-rotor plant now, and import
     :data:`SIM_STAGE_MODULES` (in the process that forks the warm workers, while the first worker
     identifies: no simulating stage waits for numba); any failure is left to the stage that
-    simulates (it warns)."""
+    simulates (it warns).
+
+    On an empty numba cache (a first run) a forked child compiles the plant and the tilt-rotor
+    plant into the cache while this process compiles the closed loop, then loads them from it:
+    the compilations run on two cores (the first run's wall time less by ~their 4-5 s; a child
+    that fails only leaves this process compiling them itself)."""
     import importlib
     import warnings
 
@@ -190,16 +195,39 @@ def _warm_plant() -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             from sim.analysis import fastloop
-            from sim.plant.kernel import warm_up
+            from sim.plant.kernel import compiled_cache_empty, numba_ready, warm_up
             from sim.tilt import plant as tilt_plant
 
-            warm_up()
+            child = _fork_compiler(lambda: (warm_up(), tilt_plant.warm_up())) \
+                if numba_ready() and compiled_cache_empty() else None
             fastloop.warm_up()
+            if child is not None:
+                os.waitpid(child, 0)
+            warm_up()
             tilt_plant.warm_up()
             for m in SIM_STAGE_MODULES:
                 importlib.import_module(m)
     except Exception:  # noqa: BLE001 - the simulating stage reports what is wrong
         pass
+
+
+def _fork_compiler(work):
+    """Fork a child that runs ``work()`` (compiling into numba's disk cache) and exits; its pid, or
+    None where it cannot fork.  It dies with this process."""
+    parent = os.getpid()
+    try:
+        pid = os.fork()
+    except OSError:
+        return None
+    if pid == 0:
+        code = 1
+        try:
+            die_with_parent(parent)
+            work()
+            code = 0
+        finally:
+            os._exit(code)
+    return pid
 
 
 def _rank(runner, names) -> dict:

@@ -23,7 +23,8 @@ import numpy as np
 
 from sim.plant import equations
 
-__all__ = ["advance", "backend", "compiled_available", "numba_ready", "load_kernel", "warm_up", "COMPILED_SOURCES"]
+__all__ = ["advance", "backend", "compiled_available", "compiled_cache_empty", "numba_ready", "load_kernel", "warm_up",
+           "COMPILED_SOURCES"]
 
 _STATE: dict = {}
 
@@ -78,6 +79,18 @@ def numba_ready() -> bool:
     if "numba" not in _STATE:
         _STATE["numba"] = _import_numba()
     return _STATE["numba"]
+
+
+def compiled_cache_empty() -> bool:
+    """True when numba's cache folder (``NUMBA_CACHE_DIR``, set by :func:`numba_ready`) holds no
+    compiled kernel yet: the kernels will compile (a first run, or the sources changed)."""
+    d = os.environ.get("NUMBA_CACHE_DIR")
+    if not d:
+        return True
+    try:
+        return next(Path(d).rglob("*.nbi"), None) is None
+    except OSError:
+        return True
 
 
 def load_kernel(name: str, build, probe, what: str, fallback: str):
