@@ -1,9 +1,7 @@
 #!/usr/bin/env python3
 """aliv3-ident entry point: ``python pipeline.py --help``."""
 
-import sys
-
-from aliv3_ident.pipeline.cli import main
+from aliv3_ident.pipeline.cli import console
 
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

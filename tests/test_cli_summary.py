@@ -13,6 +13,7 @@ import yaml
 from campaign_helpers import FIXTURES
 
 STAND = FIXTURES / "stand_campaign"
+ROOT = Path(__file__).resolve().parents[1]
 #: the synthetic stand log's truth (tests/fixtures/stand_campaign/bench.yaml header)
 TRUE_C_T = 0.0135
 
@@ -171,3 +172,24 @@ def test_every_scenario_is_described(cli):
     assert set(SCENARIOS) <= set(lines) and len(lines) >= 12
     assert not any(d.strip() in ("", "Chapter 4 scenario") for d in lines.values())
     assert len(set(lines.values())) == len(lines)
+
+
+def test_the_program_exits_with_mains_code_after_flushing_and_atexit(tmp_path):
+    """``pipeline.py`` (cli.console) skips Python's teardown: its exit code is main's, a pipe gets
+    every line, and the atexit handlers still run."""
+    import subprocess
+    import sys
+
+    code = ("import atexit\n"
+            "from aliv3_ident.pipeline import cli\n"
+            "atexit.register(lambda: print('atexit ran', flush=True))\n"
+            f"cli.console(['list', '--campaign', {str(STAND)!r}, '--out', {str(tmp_path / 'out')!r}])\n"
+            "print('not reached')\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[-1] == "atexit ran" and "not reached" not in out.stdout
+    assert any(line.startswith("motors") for line in lines)
+    bad = subprocess.run([sys.executable, str(ROOT / "pipeline.py"), "list", "--campaign", str(tmp_path / "none")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "none" in bad.stderr

@@ -243,6 +243,33 @@ def main(argv=None) -> int:
         return code
 
 
+def console(argv=None) -> None:
+    """The command line as a program (``pipeline.py``, ``aliv3-ident``): :func:`main`, then exit
+    without Python's teardown.
+
+    Once :func:`main` has returned, every output is committed and every file closed; what is left
+    is the interpreter freeing each object of pandas, pyarrow and the run one by one (0.1-0.2 s of
+    a run, measured), which nothing needs: the standard streams are flushed and the ``atexit``
+    handlers run, then the process exits with :func:`main`'s code.  An exception that escapes
+    :func:`main` (``SystemExit`` of ``--help`` or of a usage error) exits the ordinary way.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        As for :func:`main`.
+    """
+    import atexit
+
+    code = main(argv)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):     # a closed pipe: nothing more can reach it
+            pass
+    atexit._run_exitfuncs()
+    os._exit(code)
+
+
 def check_out_dir(out: Path, campaign_root: Path) -> None:
     """Refuse an output folder that is, is inside or contains the campaign folder (which is never
     written), or that is a file or lies under one (InputError naming ``--out``).
