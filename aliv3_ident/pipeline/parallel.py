@@ -153,13 +153,21 @@ def preload(parent: int | None = None) -> None:
         signal.signal(sig, signal.SIG_DFL)
 
     import matplotlib
+    from matplotlib import artist
 
     matplotlib.use("Agg")
-    for m in PRELOAD:
-        try:
-            importlib.import_module(m)
-        except ImportError:     # an optional library: the stage that needs it says so
-            pass
+    # matplotlib writes, as each Artist class is created, its set() docstring: a table of the
+    # class's properties parsed from every setter's docstring (~0.07 CPU-s of importing
+    # matplotlib.figure, on the way to the first stage); no worker ever shows a docstring
+    kwdoc, artist.kwdoc = artist.kwdoc, lambda cls: ""
+    try:
+        for m in PRELOAD:
+            try:
+                importlib.import_module(m)
+            except ImportError:     # an optional library: the stage that needs it says so
+                pass
+    finally:
+        artist.kwdoc = kwdoc
     # the libraries live as long as the workers: out of every later collection (each full
     # collection would walk them again)
     gc.freeze()
@@ -178,9 +186,15 @@ SIM_STAGE_MODULES = ("aliv3_ident.pipeline.simulator", "sim.stages.chapter4", "s
                      "sim.stages.verdict", "sim.stages.feasibility")
 
 
+#: libraries the simulating stages import (the tilt-rotor's trims) and the identification stages
+#: that land on a warm worker (the noise fits): once in the process that forks the warm workers,
+#: not in each (scipy.optimize brings special, sparse and spatial: ~0.17 CPU-s per process, measured)
+SIM_LIBRARIES = ("scipy.optimize",)
+
+
 def _warm_plant() -> None:
     """Compile or load the plant, the closed loop and the tilt-rotor plant now, and import
-    :data:`SIM_STAGE_MODULES` (in the process that forks the warm workers, while the first worker
+    :data:`SIM_STAGE_MODULES` and :data:`SIM_LIBRARIES` (in the process that forks the warm workers, while the first worker
     identifies: no simulating stage waits for numba); any failure is left to the stage that
     simulates (it warns).
 
@@ -205,7 +219,7 @@ def _warm_plant() -> None:
                 os.waitpid(child, 0)
             warm_up()
             tilt_plant.warm_up()
-            for m in SIM_STAGE_MODULES:
+            for m in SIM_STAGE_MODULES + SIM_LIBRARIES:
                 importlib.import_module(m)
     except Exception:  # noqa: BLE001 - the simulating stage reports what is wrong
         pass
