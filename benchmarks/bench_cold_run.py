@@ -2,11 +2,12 @@
 """Benchmark: a cold ``python pipeline.py run`` (empty output folder, numba cache warm) <= 8 s and <= 55 x
 the baseline, a warm one (nothing changed) <= 0.5 s.
 
-Times, in subprocesses and in the same run: ``--cold`` pairs of a baseline (the median of three bare
-``python -c "import numpy"`` start-ups) followed at once by a cold run into a fresh folder (the
-ratio of each pair is taken, so a change of this shared machine's load between pairs cancels);
-the medians of the cold runs and of the ratios are judged; the stages' seconds of the last cold run
-(read from manifest.json), and N warm runs (nothing changed).  The targets are for the 2-core
+Times, in subprocesses and in the same run: ``--cold`` pairs of three bare ``python -c "import numpy"``
+start-ups (the baseline) followed at once by a cold run into a fresh folder, the stages' seconds
+of the last cold run (read from manifest.json), and N warm runs (nothing changed).  Judged: the
+median cold run, and its ratio to the median of every baseline start-up of the run (the pairs'
+own ratios are printed too: on this shared machine the load changes within seconds, and a pair's
+ratio swings with it).  The targets are for the 2-core
 reference machine; the baseline says how loaded this machine is (compare ratios between machines,
 not seconds).
 
@@ -88,17 +89,19 @@ def source_copy() -> Path:
     return dest
 
 
-def cold_pairs(run_in, k: int, env=None, cwd=ROOT) -> tuple[list, list, list, Path]:
-    """``k`` pairs (baseline, cold run): cold seconds, ratios, CPU seconds, the last output folder."""
-    cold, ratio, cpu, out = [], [], [], None
+def cold_pairs(run_in, k: int, env=None, cwd=ROOT) -> tuple[list, list, list, Path, list]:
+    """``k`` pairs (three baseline start-ups, cold run): cold seconds, the pairs' ratios, CPU
+    seconds, the last output folder, every baseline sample."""
+    cold, ratio, cpu, out, base = [], [], [], None, []
     for _ in range(k):
-        b = statistics.median(timed([sys.executable, "-c", "import numpy"], env=env) for _ in range(3))
+        b = [timed([sys.executable, "-c", "import numpy"], env=env) for _ in range(3)]
+        base += b
         out = Path(tempfile.mkdtemp(prefix="aliv3-cold-")) / "out"
         wall, c = timed(run_in(out), cpu=True, env=env, cwd=cwd)
         cold.append(wall)
-        ratio.append(wall / b)
+        ratio.append(wall / statistics.median(b))
         cpu.append(c)
-    return cold, ratio, cpu, out
+    return cold, ratio, cpu, out, base
 
 
 def main() -> int:
@@ -119,7 +122,7 @@ def main() -> int:
 
     fresh, total = bytecode_state()
     base = [timed([sys.executable, "-c", "import numpy"]) for _ in range(a.n)]
-    cold, ratio, cpu, out = cold_pairs(run_in, a.cold)
+    cold, ratio, cpu, out, pair_base = cold_pairs(run_in, a.cold)
     stages = json.loads((out / "manifest.json").read_text())["stages"]
     warm = [timed(run_in(out)) for _ in range(a.n)]
     serial = timed(run_in(Path(tempfile.mkdtemp(prefix="aliv3-cold-serial-")) / "out") + ["--jobs", "1"]) \
@@ -130,19 +133,23 @@ def main() -> int:
         copy = source_copy()
         timed(run_in(Path(tempfile.mkdtemp(prefix="aliv3-first-")) / "out", copy), env=env, cwd=copy)
         nobc = cold_pairs(lambda folder: run_in(folder, copy), a.cold, env=env, cwd=copy)
-    b, w, c, x = (statistics.median(v) for v in (base, warm, cold, ratio))
+    b, w, c = (statistics.median(v) for v in (base + pair_base, warm, cold))
+    x = c / b
     print(f"package bytecode: {fresh} of {total} modules fresh in __pycache__"
           + ("" if fresh == total else " (the README's set-up writes it: python -m compileall -q aliv3_ident sim)"))
-    print(f"baseline: python + numpy start-up {b:7.3f} s (median of {a.n})")
-    print(f"cold run (median of {a.cold})          {c:7.2f} s   (median {x:.0f} x its baseline; runs "
-          + ", ".join(f"{v:.2f}" for v in cold) + f" s; {statistics.median(cpu):.1f} CPU-s in all processes)")
+    print(f"baseline: python + numpy start-up {b:7.3f} s (median of {len(base + pair_base)}, "
+          f"{min(base + pair_base):.3f}-{max(base + pair_base):.3f} s)")
+    print(f"cold run (median of {a.cold})          {c:7.2f} s   ({x:.0f} x the baseline; runs "
+          + ", ".join(f"{v:.2f}" for v in cold) + f" s; each / the baseline just before it: "
+          + ", ".join(f"{v:.0f}" for v in ratio) + f" x; {statistics.median(cpu):.1f} CPU-s in all processes)")
     for name, m in sorted(stages.items(), key=lambda kv: -float(kv[1].get("seconds", 0))):
         print(f"  {name:<28} {float(m.get('seconds', 0)):7.2f} s")
     if serial is not None:
         print(f"cold run, --jobs 1                {serial:7.2f} s   (side by side: {serial / c:.2f} x faster)")
     if nobc is not None:
         print(f"cold run, no bytecode (median)    {statistics.median(nobc[0]):7.2f} s   "
-              f"({statistics.median(nobc[1]):.0f} x baseline; {statistics.median(nobc[2]):.1f} CPU-s; information)")
+              f"({statistics.median(nobc[0]) / statistics.median(nobc[4]):.0f} x its pairs' baseline; "
+              f"{statistics.median(nobc[2]):.1f} CPU-s; information)")
     print(f"warm run (median of {a.n})           {w:7.3f} s   ({w / b:.1f} x baseline)")
     ok_c, ok_w = c <= COLD_TARGET_S and x <= COLD_TARGET_X, w <= WARM_TARGET_S
     print(f"cold target <= {COLD_TARGET_S:g} s and <= {COLD_TARGET_X:g} x baseline: {'PASS' if ok_c else 'FAIL'}; "
