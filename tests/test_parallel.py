@@ -477,38 +477,3 @@ def test_the_cache_is_empty_until_numba_has_written_an_index(monkeypatch, tmp_pa
     assert kernel.compiled_cache_empty()
     (tmp_path / "plant_0123" / "_compiled._advance-21.py311.nbi").write_bytes(b"")
     assert not kernel.compiled_cache_empty()
-
-
-def _quick_with_a_figure(inp):
-    return {"results": {"pid": os.getpid()}, "figures": {"fig": "rendered slowly by the stand-in"}}
-
-
-def _slow_png(fig, **kwargs):
-    time.sleep(0.8)
-    return b"\\x89PNG stand-in"
-
-
-def test_a_worker_rendering_figures_does_not_hold_a_slot(monkeypatch, tmp_path):
-    """A stage whose result has been sent is only rendering its figures: another stage may start
-    on an idle worker meanwhile (the figures are on no stage's chain; only computing stages count
-    towards ``jobs``)."""
-    from aliv3_ident.pipeline import parallel
-    from aliv3_ident.pipeline.workers import start_pool
-    from sim import util
-
-    monkeypatch.setattr(parallel, "_warm_plant", _warm_marker(tmp_path))
-    monkeypatch.setattr(util, "png_bytes", _slow_png)            # inherited by the workers
-    pool = start_pool(2, warm_plant=True)
-    try:
-        _run_on_every_worker(pool, _quick, jobs=3)               # every worker ready
-        early = [pool.submit_early(f"fig{i}", _quick_with_a_figure, None) for i in range(2)]
-        for result, _ in early:
-            result.result(timeout=60)
-        t_results = time.time()
-        nxt = pool.submit("next", _timed_pid, None).result(timeout=60).results
-        figures = [done.result(timeout=60) for _, done in early]
-        t_figures = time.time()
-    finally:
-        pool.close()
-    assert all(f == {"fig": b"\\x89PNG stand-in"} for f in figures)
-    assert nxt["t0"] - t_results < 0.5 < t_figures - t_results     # started while both still rendered

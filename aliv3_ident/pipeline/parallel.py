@@ -262,7 +262,7 @@ def _early_ok(runner, name: str) -> bool:
 
 
 def run_parallel(runner, names: list, pool=None) -> list:
-    """Run the stages ``names`` (in dependency order) of ``runner`` with up to ``runner.jobs`` computing at a time.
+    """Run the stages ``names`` (in dependency order) of ``runner`` with up to ``runner.jobs`` at a time.
 
     A stage starts when every stage it needs has returned its result, the one heading the longest
     expected chain first; up-to-date stages are taken from the cache as in a serial run.  A worker
@@ -308,8 +308,8 @@ def run_parallel(runner, names: list, pool=None) -> list:
         for n in ready if error is None else ():
             o = runner._up_to_date_outcome(n)
             if o is None:
-                if len({v[0] for v in running.values()} - set(partial)) >= runner.jobs:
-                    continue            # (a stage rendering its figures is not counted)
+                if len({v[0] for v in running.values()}) >= runner.jobs:
+                    continue
                 sd = runner.stages[n]
                 reason = runner.skip_reason(n)
                 if reason:

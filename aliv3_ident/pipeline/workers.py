@@ -150,7 +150,7 @@ def _zygote(run_pid: int, ends: list, warm_plant: bool) -> None:
 
 
 class Pool:
-    """Worker processes forked from one zygote, at most ``jobs`` computing at a time (Linux; see the
+    """Worker processes forked from one zygote, at most ``jobs`` busy at a time (Linux; see the
     module docstring).
 
     With ``warm_plant`` (and ``jobs`` > 1) there are ``jobs + 1`` workers: one forked by the zygote
@@ -158,14 +158,12 @@ class Pool:
     loaded the compiled plant first, which inherit it.  Work submitted with ``simulates`` goes to those
     (one is idle whenever fewer than ``jobs`` are busy), other work to the first one when it is
     idle: no simulating stage loads numba again (~0.6 CPU-s of a cold run on the worker that had
-    not, measured), and the run never has more than ``jobs`` stages computing.  A worker that has
-    sent a stage's result early (:meth:`submit_early`) and only renders its figures does not count:
-    an idle worker may take the next stage meanwhile (figures are on no stage's chain).
+    not, measured), and the run never has more than ``jobs`` stages running.
 
     Parameters
     ----------
     jobs : int
-        Stages computing at a time.
+        Stages running at a time.
     warm_plant : bool
         Fork workers that have the simulator's plant loaded (compiled on a first run) too.
     """
@@ -194,7 +192,6 @@ class Pool:
         self._ready = [False] * n
         self._warm = [warm_plant and i > 0 for i in range(n)]    # what each worker will have loaded
         self._busy: dict = {}                          # worker index -> (future, early future, stage)
-        self._rendering: set = set()                   # busy workers whose stage returned: figures left
         self._queue: deque = deque()
         self._lock = threading.Lock()
         self._closing = False
@@ -250,7 +247,7 @@ class Pool:
         idle = [i for i in range(len(self._conns))
                 if self._ready[i] and i not in self._busy and self._conns[i] is not None]
         waiting: deque = deque()
-        while idle and self._queue and len(self._busy) - len(self._rendering) < self.jobs:
+        while idle and self._queue and len(self._busy) < self.jobs:
             fut, early, task, simulates = item = self._queue.popleft()
             if fut.cancelled():                                # cancelled while queued
                 continue
@@ -296,7 +293,6 @@ class Pool:
                 for fut, early, _ in list(self._busy.values()):
                     self._fail(fut, early, bug)
                 self._busy.clear()
-                self._rendering.clear()
                 while self._queue:
                     f, early = self._queue.popleft()[:2]
                     if f.set_running_or_notify_cancel():
@@ -310,7 +306,6 @@ class Pool:
             self._conns[i] = None
             _close_all([c])
             fut, early, name = self._busy.pop(i, (None, None, None))
-            self._rendering.discard(i)
             if fut is not None:
                 why = "its worker process died (killed, or out of memory)" if not self._closing else "stopped"
                 self._fail(fut, early, StageBug(f"stage '{name}': {why}"))
@@ -326,13 +321,9 @@ class Pool:
             self._pids[i], self._ready[i] = msg[1], True
         elif msg[0] == "result" and i in self._busy:
             self._busy[i][1].set_result(msg[1])
-            self._rendering.add(i)                 # still busy, rendering: no longer counted in ``jobs``
-            if not self._closing:
-                self._dispatch()
-            return
+            return                                 # the worker is still rendering
         elif i in self._busy:
             fut, early, _ = self._busy.pop(i)
-            self._rendering.discard(i)
             if msg[0] == "done":
                 fut.set_result(msg[1])
             else:
