@@ -194,14 +194,14 @@ SIM_LIBRARIES = ("scipy.optimize",)
 
 def _warm_plant() -> None:
     """Compile or load the plant, the closed loop and the tilt-rotor plant now, and import
-    :data:`SIM_STAGE_MODULES` and :data:`SIM_LIBRARIES` (in the process that forks the warm workers, while the first worker
-    identifies: no simulating stage waits for numba); any failure is left to the stage that
-    simulates (it warns).
+    :data:`SIM_STAGE_MODULES` and :data:`SIM_LIBRARIES` (in the process that forks the warm
+    workers, while the first worker identifies: no simulating stage waits for numba); any failure
+    is left to the stage that simulates (it warns).
 
     On an empty numba cache (a first run) a forked child compiles the plant and the tilt-rotor
     plant into the cache while this process compiles the closed loop, then loads them from it:
-    the compilations run on two cores (the first run's wall time less by ~their 4-5 s; a child
-    that fails only leaves this process compiling them itself)."""
+    the compilations run side by side, not one after the other (a child that fails only leaves
+    this process compiling them itself)."""
     import importlib
     import warnings
 
