@@ -59,11 +59,12 @@ def timed(cmd, cpu: bool = False, env=None, cwd=ROOT):
 
 
 def bytecode_state() -> tuple[int, int]:
-    """``(fresh, total)``: how many of the package's modules (aliv3_ident, sim, pipeline.py) have
-    bytecode in ``__pycache__`` that matches their source (what the interpreter would load)."""
+    """``(fresh, total)``: how many of the package's modules (aliv3_ident, sim) have bytecode in
+    ``__pycache__`` that matches their source (what the interpreter would load; never for the
+    script run, pipeline.py)."""
     import importlib.util
 
-    files = [ROOT / "pipeline.py", *(ROOT / "aliv3_ident").rglob("*.py"), *(ROOT / "sim").rglob("*.py")]
+    files = [*(ROOT / "aliv3_ident").rglob("*.py"), *(ROOT / "sim").rglob("*.py")]
     fresh = 0
     for f in files:
         pyc = Path(importlib.util.cache_from_source(str(f)))

@@ -81,7 +81,8 @@ def _in_view_locator(inner, axis, contains):
 
 def _memo_for_draw(func, state=None):
     """``func`` remembered for the draw, by its arguments: numbers by value, anything else (the
-    renderer) by identity; with ``state`` by ``state()`` too (what else the answer depends on)."""
+    renderer, a list of ticks) by identity, kept alive with the answer so that no other object
+    takes its id; with ``state`` by ``state()`` too (what else the answer depends on)."""
     seen: dict = {}
 
     def call(*args):
@@ -89,8 +90,8 @@ def _memo_for_draw(func, state=None):
         if state is not None:
             key += tuple(state())
         if key not in seen:
-            seen[key] = func(*args)
-        return seen[key]
+            seen[key] = (args, func(*args))
+        return seen[key][1]
     return call
 
 
@@ -109,24 +110,9 @@ def _tick_state(axis):
 
 def _memo_ticks(axis, undo) -> None:
     """Remember, for the draw, ``axis``' tick update and tick label extents per :func:`_tick_state`."""
-    update, boxes = axis._update_ticks, axis._get_ticklabel_bboxes
-    seen: dict = {}
-
-    def _update_ticks():
-        key = ("ticks", _tick_state(axis))
-        if key not in seen:
-            seen[key] = update()
-        return seen[key]
-
-    def _get_ticklabel_bboxes(ticks, renderer):
-        key = ("boxes", _tick_state(axis), id(ticks), id(renderer))
-        if key not in seen:
-            seen[key] = (ticks, boxes(ticks, renderer))     # the list is kept: its id stays unique
-        return seen[key][1]
-
-    axis._update_ticks, axis._get_ticklabel_bboxes = _update_ticks, _get_ticklabel_bboxes
-    undo.append((axis, "method", "_update_ticks"))
-    undo.append((axis, "method", "_get_ticklabel_bboxes"))
+    for name in ("_update_ticks", "_get_ticklabel_bboxes"):
+        setattr(axis, name, _memo_for_draw(getattr(axis, name), lambda: _tick_state(axis)))
+        undo.append((axis, "method", name))
 
 
 def _memo_boxes(box, undo) -> None:

@@ -126,7 +126,6 @@ def _zygote(run_pid: int, ends: list, warm_plant: bool) -> None:
         if pid == 0:                                 # loads the plant, forks the warm workers
             code = 1
             try:
-                ends[0].close()
                 die_with_parent(zygote)
                 from aliv3_ident.pipeline.parallel import _warm_plant
 
